@@ -1,0 +1,492 @@
+//! BT Volume storage: the ordinate lattice (f32 or f16), the world transform, and the
+//! per-cube and per-macrocell ranges used for culling and empty-space skipping.
+
+use half::f16;
+use rayon::prelude::*;
+
+use crate::bezier::{self, Coeffs};
+use crate::error::{checked_product, invalid, Error, Result, MAX_LATTICE_VALUES};
+use crate::lattice::LatticeDims;
+
+/// Storage precision of the ordinates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// 32-bit IEEE floats.
+    #[default]
+    F32,
+    /// 16-bit IEEE floats (half the memory; ~3 decimal digits).
+    F16,
+}
+
+/// The ordinate lattice in its storage precision.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Ordinates {
+    /// 32-bit ordinates.
+    F32(Vec<f32>),
+    /// 16-bit ordinates.
+    F16(Vec<f16>),
+}
+
+impl Ordinates {
+    /// Ordinate `i` as f64.
+    #[inline]
+    #[must_use]
+    pub fn get(&self, i: usize) -> f64 {
+        match self {
+            Ordinates::F32(v) => v[i] as f64,
+            Ordinates::F16(v) => v[i].to_f64(),
+        }
+    }
+
+    /// Number of ordinates.
+    #[must_use]
+    pub fn len(&self) -> usize {
+        match self {
+            Ordinates::F32(v) => v.len(),
+            Ordinates::F16(v) => v.len(),
+        }
+    }
+
+    /// True when empty.
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Storage precision.
+    #[must_use]
+    pub fn precision(&self) -> Precision {
+        match self {
+            Ordinates::F32(_) => Precision::F32,
+            Ordinates::F16(_) => Precision::F16,
+        }
+    }
+
+    /// All ordinates as f32.
+    #[must_use]
+    pub fn to_f32(&self) -> Vec<f32> {
+        match self {
+            Ordinates::F32(v) => v.clone(),
+            Ordinates::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
+        }
+    }
+
+    /// Bytes used by the ordinates.
+    #[must_use]
+    pub fn bytes(&self) -> usize {
+        match self {
+            Ordinates::F32(v) => v.len() * 4,
+            Ordinates::F16(v) => v.len() * 2,
+        }
+    }
+}
+
+/// Affine map from the BT Volume's voxel coordinates to world coordinates:
+/// `world = origin + spacing * voxel` per axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorldTransform {
+    /// World position of voxel coordinate (0, 0, 0).
+    pub origin: [f64; 3],
+    /// World size of one voxel along each axis (positive).
+    pub spacing: [f64; 3],
+}
+
+impl Default for WorldTransform {
+    fn default() -> Self {
+        Self {
+            origin: [0.0; 3],
+            spacing: [1.0; 3],
+        }
+    }
+}
+
+impl WorldTransform {
+    /// Checks that the transform is finite with positive spacing.
+    pub fn validate(&self) -> Result<()> {
+        if self.origin.iter().any(|v| !v.is_finite()) {
+            return Err(invalid(format!("origin {:?} is not finite", self.origin)));
+        }
+        if self.spacing.iter().any(|v| !v.is_finite() || *v <= 0.0) {
+            return Err(invalid(format!(
+                "spacing {:?} must be finite and positive",
+                self.spacing
+            )));
+        }
+        Ok(())
+    }
+
+    /// World point of voxel coordinates `v`.
+    #[inline]
+    #[must_use]
+    pub fn to_world(&self, v: [f64; 3]) -> [f64; 3] {
+        [
+            self.origin[0] + self.spacing[0] * v[0],
+            self.origin[1] + self.spacing[1] * v[1],
+            self.origin[2] + self.spacing[2] * v[2],
+        ]
+    }
+
+    /// Voxel coordinates of world point `w`.
+    #[inline]
+    #[must_use]
+    pub fn to_voxel(&self, w: [f64; 3]) -> [f64; 3] {
+        [
+            (w[0] - self.origin[0]) / self.spacing[0],
+            (w[1] - self.origin[1]) / self.spacing[1],
+            (w[2] - self.origin[2]) / self.spacing[2],
+        ]
+    }
+}
+
+/// Default macrocell edge, in cubes.
+pub const DEFAULT_MACROCELL: usize = 8;
+
+/// A C0 cubic BT Volume: 6 Bezier tetrahedra per cube, stored as the scalar lattice
+/// of their shared ordinates.
+///
+/// Coordinates: *voxel* units run over `[0, cubes / refinement]` per axis; a cube is
+/// `1 / refinement` voxels wide; the world transform maps voxel units to world units.
+#[derive(Clone, Debug)]
+pub struct BtVolume {
+    dims: LatticeDims,
+    refinement: usize,
+    transform: WorldTransform,
+    ordinates: Ordinates,
+    cube_range: Vec<[f32; 2]>,
+    macrocell: usize,
+    macro_dims: [usize; 3],
+    macro_range: Vec<[f32; 2]>,
+    value_range: [f32; 2],
+}
+
+impl BtVolume {
+    /// Builds a BT Volume from its lattice of ordinates (x fastest, `3 cubes + 1` per
+    /// axis). Fails on empty or oversized grids, a wrong length, non-finite ordinates
+    /// or a bad transform.
+    pub fn from_lattice(
+        cubes: [usize; 3],
+        refinement: usize,
+        ordinates: Vec<f32>,
+        transform: WorldTransform,
+        precision: Precision,
+    ) -> Result<Self> {
+        if cubes.contains(&0) {
+            return Err(invalid(format!("cube counts {cubes:?} must all be >= 1")));
+        }
+        if !(1..=16).contains(&refinement) {
+            return Err(invalid(format!(
+                "refinement {refinement} must be in 1..=16"
+            )));
+        }
+        transform.validate()?;
+        let dims = LatticeDims { cubes };
+        let points = dims.points();
+        let n = checked_product(&points, MAX_LATTICE_VALUES, "lattice")?;
+        if ordinates.len() != n {
+            return Err(invalid(format!(
+                "lattice of {points:?} needs {n} ordinates, got {}",
+                ordinates.len()
+            )));
+        }
+        if let Some(i) = ordinates.iter().position(|v| !v.is_finite()) {
+            return Err(invalid(format!("ordinate {i} is not finite")));
+        }
+        let ordinates = match precision {
+            Precision::F32 => Ordinates::F32(ordinates),
+            Precision::F16 => {
+                let max = ordinates.iter().fold(0f32, |m, v| m.max(v.abs()));
+                if max > f16::MAX.to_f32() {
+                    return Err(Error::Unsupported(format!(
+                        "ordinates up to {max} do not fit f16 (max {}); use f32",
+                        f16::MAX
+                    )));
+                }
+                Ordinates::F16(ordinates.iter().map(|&v| f16::from_f32(v)).collect())
+            }
+        };
+        Self::from_ordinates(dims, refinement, transform, ordinates, DEFAULT_MACROCELL)
+    }
+
+    /// Builds from already-validated ordinates and computes the ranges.
+    pub(crate) fn from_ordinates(
+        dims: LatticeDims,
+        refinement: usize,
+        transform: WorldTransform,
+        ordinates: Ordinates,
+        macrocell: usize,
+    ) -> Result<Self> {
+        let cube_range = compute_cube_ranges(&dims, &ordinates);
+        let macro_dims = [
+            dims.cubes[0].div_ceil(macrocell),
+            dims.cubes[1].div_ceil(macrocell),
+            dims.cubes[2].div_ceil(macrocell),
+        ];
+        let macro_range = compute_macro_ranges(&dims, &cube_range, macrocell, macro_dims);
+        let value_range = cube_range
+            .iter()
+            .fold([f32::INFINITY, f32::NEG_INFINITY], |r, c| {
+                [r[0].min(c[0]), r[1].max(c[1])]
+            });
+        Ok(Self {
+            dims,
+            refinement,
+            transform,
+            ordinates,
+            cube_range,
+            macrocell,
+            macro_dims,
+            macro_range,
+            value_range,
+        })
+    }
+
+    /// Grid size.
+    #[must_use]
+    pub fn dims(&self) -> LatticeDims {
+        self.dims
+    }
+
+    /// Cubes per voxel edge.
+    #[must_use]
+    pub fn refinement(&self) -> usize {
+        self.refinement
+    }
+
+    /// Voxel-to-world transform.
+    #[must_use]
+    pub fn transform(&self) -> WorldTransform {
+        self.transform
+    }
+
+    /// Replaces the voxel-to-world transform.
+    pub fn set_transform(&mut self, t: WorldTransform) -> Result<()> {
+        t.validate()?;
+        self.transform = t;
+        Ok(())
+    }
+
+    /// The ordinate lattice.
+    #[must_use]
+    pub fn ordinates(&self) -> &Ordinates {
+        &self.ordinates
+    }
+
+    /// Extent in voxel units: `cubes / refinement` per axis.
+    #[must_use]
+    pub fn extent_voxels(&self) -> [f64; 3] {
+        let r = self.refinement as f64;
+        [
+            self.dims.cubes[0] as f64 / r,
+            self.dims.cubes[1] as f64 / r,
+            self.dims.cubes[2] as f64 / r,
+        ]
+    }
+
+    /// World-space bounding box (min corner, max corner).
+    #[must_use]
+    pub fn world_bounds(&self) -> ([f64; 3], [f64; 3]) {
+        let a = self.transform.to_world([0.0; 3]);
+        let b = self.transform.to_world(self.extent_voxels());
+        (a, b)
+    }
+
+    /// Smallest and largest ordinate: bounds every value of the field.
+    #[must_use]
+    pub fn value_range(&self) -> [f32; 2] {
+        self.value_range
+    }
+
+    /// Min/max ordinate of each cube (x fastest): bounds the field in that cube.
+    #[must_use]
+    pub fn cube_ranges(&self) -> &[[f32; 2]] {
+        &self.cube_range
+    }
+
+    /// Macrocell edge in cubes.
+    #[must_use]
+    pub fn macrocell_size(&self) -> usize {
+        self.macrocell
+    }
+
+    /// Number of macrocells per axis.
+    #[must_use]
+    pub fn macro_dims(&self) -> [usize; 3] {
+        self.macro_dims
+    }
+
+    /// Min/max of each macrocell (x fastest).
+    #[must_use]
+    pub fn macro_ranges(&self) -> &[[f32; 2]] {
+        &self.macro_range
+    }
+
+    /// Bytes used by ordinates and range tables.
+    #[must_use]
+    pub fn memory_bytes(&self) -> usize {
+        self.ordinates.bytes() + (self.cube_range.len() + self.macro_range.len()) * 8
+    }
+
+    /// Bytes per voxel of the *input* grid (one voxel = `refinement^3` cubes).
+    #[must_use]
+    pub fn bytes_per_voxel(&self) -> f64 {
+        let r3 = (self.refinement * self.refinement * self.refinement) as f64;
+        self.memory_bytes() as f64 / (self.dims.cube_count() as f64 / r3)
+    }
+
+    /// The 20 coefficients of tetrahedron `h` in cube `c`.
+    #[inline]
+    #[must_use]
+    pub fn tet_coefficients(&self, c: [usize; 3], h: usize) -> Coeffs {
+        let idx = self.dims.tet_indices(c, h);
+        let mut out = [0.0; 20];
+        for (o, &i) in out.iter_mut().zip(idx.iter()) {
+            *o = self.ordinates.get(i);
+        }
+        out
+    }
+
+    /// Converts a point in voxel units to (cube, tet, fractional coordinates).
+    #[inline]
+    #[must_use]
+    pub fn locate_voxel(&self, v: [f64; 3]) -> ([usize; 3], usize, [f64; 3]) {
+        let r = self.refinement as f64;
+        self.dims.locate([v[0] * r, v[1] * r, v[2] * r])
+    }
+
+    /// Field value at a point in voxel units (clamped into the grid).
+    #[must_use]
+    pub fn value_voxel(&self, v: [f64; 3]) -> f64 {
+        let (c, h, f) = self.locate_voxel(v);
+        bezier::eval(
+            &self.tet_coefficients(c, h),
+            crate::lattice::barycentric(f, h),
+        )
+    }
+
+    /// Field value and gradient (per voxel unit) at a point in voxel units.
+    #[must_use]
+    pub fn value_gradient_voxel(&self, v: [f64; 3]) -> (f64, [f64; 3]) {
+        let (c, h, f) = self.locate_voxel(v);
+        let (val, g) = bezier::eval_with_gradient(
+            &self.tet_coefficients(c, h),
+            h,
+            crate::lattice::barycentric(f, h),
+        );
+        let r = self.refinement as f64;
+        (val, [g[0] * r, g[1] * r, g[2] * r])
+    }
+
+    /// Field value at a world point (clamped into the volume).
+    #[must_use]
+    pub fn value(&self, world: [f64; 3]) -> f64 {
+        self.value_voxel(self.transform.to_voxel(world))
+    }
+
+    /// Field value and world-space gradient at a world point.
+    #[must_use]
+    pub fn value_gradient(&self, world: [f64; 3]) -> (f64, [f64; 3]) {
+        let (v, g) = self.value_gradient_voxel(self.transform.to_voxel(world));
+        let s = self.transform.spacing;
+        (v, [g[0] / s[0], g[1] / s[1], g[2] / s[2]])
+    }
+
+    /// A copy in another precision.
+    pub fn with_precision(&self, p: Precision) -> Result<Self> {
+        if p == self.ordinates.precision() {
+            return Ok(self.clone());
+        }
+        Self::from_lattice(
+            self.dims.cubes,
+            self.refinement,
+            self.ordinates.to_f32(),
+            self.transform,
+            p,
+        )
+    }
+
+    /// Number of tetrahedra whose coefficient range contains at least one iso level.
+    #[must_use]
+    pub fn count_active_tets(&self, isos: &[f64]) -> usize {
+        let c = self.dims.cubes;
+        (0..c[2])
+            .into_par_iter()
+            .map(|z| {
+                let mut n = 0;
+                for y in 0..c[1] {
+                    for x in 0..c[0] {
+                        let ci = x + c[0] * (y + c[1] * z);
+                        let r = self.cube_range[ci];
+                        if !isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64) {
+                            continue;
+                        }
+                        for h in 0..6 {
+                            let (lo, hi) = bezier::hull_range(&self.tet_coefficients([x, y, z], h));
+                            if isos.iter().any(|&t| lo <= t && t <= hi) {
+                                n += 1;
+                            }
+                        }
+                    }
+                }
+                n
+            })
+            .sum()
+    }
+}
+
+fn compute_cube_ranges(dims: &LatticeDims, ord: &Ordinates) -> Vec<[f32; 2]> {
+    match ord {
+        Ordinates::F32(v) => cube_ranges_of(dims, |i| v[i]),
+        Ordinates::F16(v) => cube_ranges_of(dims, |i| v[i].to_f32()),
+    }
+}
+
+/// Min/max over each cube's 4x4x4 lattice block.
+fn cube_ranges_of(dims: &LatticeDims, get: impl Fn(usize) -> f32 + Sync) -> Vec<[f32; 2]> {
+    let c = dims.cubes;
+    let p = dims.points();
+    let mut out = vec![[0f32; 2]; dims.cube_count()];
+    out.par_chunks_mut(c[0] * c[1])
+        .enumerate()
+        .for_each(|(z, plane)| {
+            for y in 0..c[1] {
+                for x in 0..c[0] {
+                    let mut lo = f32::INFINITY;
+                    let mut hi = f32::NEG_INFINITY;
+                    for dz in 0..4 {
+                        for dy in 0..4 {
+                            let row = (3 * x) + p[0] * ((3 * y + dy) + p[1] * (3 * z + dz));
+                            for dx in 0..4 {
+                                let v = get(row + dx);
+                                lo = lo.min(v);
+                                hi = hi.max(v);
+                            }
+                        }
+                    }
+                    plane[x + c[0] * y] = [lo, hi];
+                }
+            }
+        });
+    out
+}
+
+fn compute_macro_ranges(
+    dims: &LatticeDims,
+    cube_range: &[[f32; 2]],
+    m: usize,
+    md: [usize; 3],
+) -> Vec<[f32; 2]> {
+    let c = dims.cubes;
+    let mut out = vec![[f32::INFINITY, f32::NEG_INFINITY]; md[0] * md[1] * md[2]];
+    for z in 0..c[2] {
+        for y in 0..c[1] {
+            for x in 0..c[0] {
+                let r = cube_range[x + c[0] * (y + c[1] * z)];
+                let mi = x / m + md[0] * (y / m + md[1] * (z / m));
+                let o = &mut out[mi];
+                o[0] = o[0].min(r[0]);
+                o[1] = o[1].max(r[1]);
+            }
+        }
+    }
+    out
+}

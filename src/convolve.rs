@@ -1,0 +1,437 @@
+//! Convolution of a sampled volume with a BT filter into a new BT Volume (paper
+//! equation 13), three ways:
+//!
+//! * [`ConvolveMethod::Lattice`]: integer shifts map the ordinate lattice to itself, so
+//!   the output ordinates are `F[m] = sum_n v[n] H[m - 3 r n]`. Splitting
+//!   `m = 3 r q + p` gives `(3r)^3` ordinary 3D convolutions of `v`, one per phase `p`,
+//!   with the sub-kernels `H_p[t] = H[3 r t + p]`. Exact, no per-tetrahedron work.
+//! * [`ConvolveMethod::Separable`]: for separable kernels, the exact reconstruction
+//!   `v * h` at every lattice point by 1D passes per axis, then the local
+//!   value-to-Bernstein stencil. Equals the lattice path with an interpolated filter.
+//! * [`ConvolveMethod::Reference`]: equation 13 evaluated per output tetrahedron by
+//!   summing the shifted filter tetrahedra; slow and obviously correct, for tests.
+
+use ndarray::Array3;
+use rayon::prelude::*;
+
+use crate::btvolume::{BtVolume, Precision};
+use crate::error::{checked_product, invalid, Result, MAX_LATTICE_VALUES};
+use crate::fit::values_to_ordinates;
+use crate::kernel::{BtFilter, Kernel};
+use crate::lattice::LatticeDims;
+use crate::volume::{Boundary, SampledVolume};
+
+/// Which algorithm computes the convolution.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ConvolveMethod {
+    /// Phase-split lattice convolution (default; any kernel).
+    #[default]
+    Lattice,
+    /// Separable passes + interpolation stencil (separable kernels only).
+    Separable,
+    /// Per-tetrahedron equation 13 (slow reference).
+    Reference,
+}
+
+/// Options of [`convolve`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ConvolveOptions {
+    /// Rule for samples outside the volume.
+    pub boundary: Boundary,
+    /// Algorithm.
+    pub method: ConvolveMethod,
+    /// Storage precision of the result.
+    pub precision: Precision,
+}
+
+/// Progress callback: receives the fraction of work done, in `[0, 1]`.
+pub type Progress<'a> = &'a (dyn Fn(f64) + Sync);
+
+/// Convolves `volume` with `filter` into a BT Volume over the volume's box
+/// `[0, n - 1]` per axis, with the volume's world transform.
+pub fn convolve(
+    volume: &SampledVolume,
+    filter: &BtFilter,
+    opts: &ConvolveOptions,
+) -> Result<BtVolume> {
+    convolve_with_progress(volume, filter, opts, &|_| {})
+}
+
+/// [`convolve`] reporting progress.
+pub fn convolve_with_progress(
+    volume: &SampledVolume,
+    filter: &BtFilter,
+    opts: &ConvolveOptions,
+    progress: Progress,
+) -> Result<BtVolume> {
+    let n = volume.dims();
+    if n.iter().any(|&d| d < 2) {
+        return Err(invalid(format!(
+            "convolution needs at least 2 samples per axis, got {n:?}"
+        )));
+    }
+    let r = filter.refinement();
+    let cubes = [r * (n[0] - 1), r * (n[1] - 1), r * (n[2] - 1)];
+    let dims = LatticeDims { cubes };
+    checked_product(&dims.points(), MAX_LATTICE_VALUES, "output lattice")?;
+    let coeffs;
+    let volume = if filter.kernel().needs_prefilter() {
+        coeffs = prefilter_bspline(volume, opts.boundary);
+        &coeffs
+    } else {
+        volume
+    };
+    let ord = match opts.method {
+        ConvolveMethod::Lattice => lattice_convolve(volume, filter, opts.boundary, &dims, progress),
+        ConvolveMethod::Separable => {
+            if !filter.kernel().is_separable() {
+                return Err(invalid(format!(
+                    "the separable method needs a separable kernel, not {}",
+                    filter.kernel().name()
+                )));
+            }
+            separable_convolve(volume, filter.kernel(), r, opts.boundary, &dims, progress)
+        }
+        ConvolveMethod::Reference => reference_convolve(volume, filter, opts.boundary, &dims),
+    };
+    progress(1.0);
+    BtVolume::from_lattice(cubes, r, ord, volume.transform(), opts.precision)
+}
+
+/// One non-zero row of a phase sub-kernel: `(tz, ty, first tap, taps)`.
+type TapRow = (usize, usize, usize, Vec<f32>);
+
+/// PASS (lattice): one output z-plane at a time; per output row, each x phase is an
+/// accumulation of shifted input rows scaled by sub-kernel taps.
+fn lattice_convolve(
+    volume: &SampledVolume,
+    filter: &BtFilter,
+    boundary: Boundary,
+    dims: &LatticeDims,
+    progress: Progress,
+) -> Vec<f32> {
+    let big_r = filter.radius();
+    let ph = 3 * filter.refinement();
+    let h = filter.bt().ordinates().to_f32();
+    let hd = filter.bt().dims().points()[0];
+    let pad = volume.padded(big_r, boundary);
+    let (_, py_len, px_len) = pad.dim();
+    let pad = pad.as_slice().expect("standard layout");
+    let l = dims.points();
+    let plane = l[0] * l[1];
+    let taps = 2 * big_r + 1;
+    // The non-zero sub-kernel rows of every phase, as (tz, ty, first tap, taps), taps
+    // reversed so that acc[q] += sum_k w[k] * row[q + k].
+    let tap_rows: Vec<Vec<TapRow>> = (0..ph * ph * ph)
+        .map(|phase| {
+            let (px, py, pz) = (phase % ph, (phase / ph) % ph, phase / (ph * ph));
+            let mut rows = Vec::new();
+            for tz in (0..taps).take_while(|&t| ph * t + pz < hd) {
+                for ty in (0..taps).take_while(|&t| ph * t + py < hd) {
+                    let (hz, hy) = (ph * tz + pz, ph * ty + py);
+                    let w: Vec<f32> = (0..taps)
+                        .map(|k| {
+                            let hx = ph * (taps - 1 - k) + px;
+                            if hx < hd {
+                                h[(hz * hd + hy) * hd + hx]
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect();
+                    // Only the span of non-zero taps (zero-boundary filters end in zeros).
+                    if let Some(k0) = w.iter().position(|&v| v != 0.0) {
+                        let k1 = w.iter().rposition(|&v| v != 0.0).unwrap_or(k0);
+                        rows.push((tz, ty, k0, w[k0..=k1].to_vec()));
+                    }
+                }
+            }
+            rows
+        })
+        .collect();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let mut out = prefaulted_zeros(dims.len());
+    out.par_chunks_mut(plane)
+        .enumerate()
+        .for_each(|(mz, oplane)| {
+            let (qz, pz) = (mz / ph, mz % ph);
+            let mut acc = vec![0f32; px_len];
+            for my in 0..l[1] {
+                let (qy, py) = (my / ph, my % ph);
+                let orow = &mut oplane[my * l[0]..(my + 1) * l[0]];
+                for px in 0..ph.min(l[0]) {
+                    let nq = (l[0] - 1 - px) / ph + 1;
+                    let acc = &mut acc[..nq];
+                    acc.fill(0.0);
+                    for (tz, ty, k0, w) in &tap_rows[px + ph * (py + ph * pz)] {
+                        let (zrow, yrow) = (qz + 2 * big_r - tz, qy + 2 * big_r - ty);
+                        let vrow = &pad[(zrow * py_len + yrow) * px_len + k0..][..px_len - k0];
+                        correlate_row(acc, vrow, w);
+                    }
+                    for (q, &a) in acc.iter().enumerate() {
+                        orow[q * ph + px] = a;
+                    }
+                }
+            }
+            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            progress(d as f64 / l[2] as f64);
+        });
+    out
+}
+
+/// `acc[q] += sum_k w[k] * src[q + k]` for every `q` of `acc` (`src` is at least
+/// `acc.len() + w.len() - 1` long). Blocks of 16 outputs stay in registers across the
+/// taps; compiled for AVX-512 and AVX2 with a runtime choice. No fused multiply-add,
+/// so every target gives bit-identical results.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
+fn correlate_row(acc: &mut [f32], src: &[f32], w: &[f32]) {
+    const B: usize = 16;
+    let n = acc.len();
+    let mut q = 0;
+    while q + B <= n {
+        let mut loc = [0f32; B];
+        loc.copy_from_slice(&acc[q..q + B]);
+        for (k, &wk) in w.iter().enumerate() {
+            let s = &src[q + k..q + k + B];
+            for j in 0..B {
+                loc[j] += wk * s[j];
+            }
+        }
+        acc[q..q + B].copy_from_slice(&loc);
+        q += B;
+    }
+    for (i, a) in acc.iter_mut().enumerate().skip(q) {
+        *a += w
+            .iter()
+            .enumerate()
+            .map(|(k, &wk)| wk * src[i + k])
+            .sum::<f32>();
+    }
+}
+
+/// `out[i] += w * src[i]`, vectorised like [`correlate_row`].
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
+fn axpy(out: &mut [f32], src: &[f32], w: f32) {
+    for (o, &s) in out.iter_mut().zip(src) {
+        *o += w * s;
+    }
+}
+
+/// A zeroed buffer whose pages are touched once, sequentially, before parallel code
+/// writes it: first-touch page faults from several threads at once contend for the
+/// address-space lock and can cost more than the arithmetic.
+pub(crate) fn prefaulted_zeros(n: usize) -> Vec<f32> {
+    let mut v = Vec::with_capacity(n);
+    v.resize(n, 0.0);
+    v
+}
+
+/// 1D weights per phase: `w[p][j + R] = h1(p / P - j)` for `j in -R..=R`.
+fn phase_weights(kernel: &Kernel, ph: usize) -> Vec<Vec<f32>> {
+    let r = kernel.radius() as i64;
+    (0..ph)
+        .map(|p| {
+            (-r..=r)
+                .map(|j| {
+                    kernel
+                        .profile(p as f64 / ph as f64 - j as f64)
+                        .unwrap_or(0.0) as f32
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// PASS (separable): exact reconstruction at every lattice point by three 1D passes
+/// (x, then y, then z), then the value-to-ordinate stencil.
+fn separable_convolve(
+    volume: &SampledVolume,
+    kernel: &Kernel,
+    refinement: usize,
+    boundary: Boundary,
+    dims: &LatticeDims,
+    progress: Progress,
+) -> Vec<f32> {
+    let r = kernel.radius();
+    let ph = 3 * refinement;
+    let w = phase_weights(kernel, ph);
+    let pad = volume.padded(r, boundary);
+    let (pz, py, px) = pad.dim();
+    let pad = pad.as_slice().expect("standard layout");
+    let l = dims.points();
+    let taps = 2 * r + 1;
+    // PASS 1: along x, (pz, py, px) -> (pz, py, lx).
+    let mut a = prefaulted_zeros(pz * py * l[0]);
+    a.par_chunks_mut(l[0]).enumerate().for_each(|(row, out)| {
+        let src = &pad[row * px..(row + 1) * px];
+        for (m, o) in out.iter_mut().enumerate() {
+            let (q, p) = (m / ph, m % ph);
+            *o = (0..taps).map(|t| w[p][t] * src[q + t]).sum();
+        }
+    });
+    progress(0.2);
+    // PASS 2: along y, (pz, py, lx) -> (pz, ly, lx).
+    let mut b = prefaulted_zeros(pz * l[1] * l[0]);
+    b.par_chunks_mut(l[1] * l[0])
+        .enumerate()
+        .for_each(|(z, out)| {
+            for (m, orow) in out.chunks_mut(l[0]).enumerate() {
+                let (q, p) = (m / ph, m % ph);
+                for t in 0..taps {
+                    let wt = w[p][t];
+                    if wt == 0.0 {
+                        continue;
+                    }
+                    axpy(orow, &a[(z * py + q + t) * l[0]..][..l[0]], wt);
+                }
+            }
+        });
+    drop(a);
+    progress(0.4);
+    // PASS 3: along z, (pz, ly, lx) -> (lz, ly, lx). The `ph` output planes of one
+    // integer step `q` read the same input rows, so they are made together, row by row.
+    let plane = l[0] * l[1];
+    let mut vals = prefaulted_zeros(dims.len());
+    vals.par_chunks_mut(ph * plane)
+        .enumerate()
+        .for_each(|(q, out)| {
+            for y in 0..l[1] {
+                for (p, oplane) in out.chunks_mut(plane).enumerate() {
+                    let orow = &mut oplane[y * l[0]..(y + 1) * l[0]];
+                    for t in 0..taps {
+                        let wt = w[p][t];
+                        if wt != 0.0 {
+                            axpy(orow, &b[(q + t) * plane + y * l[0]..][..l[0]], wt);
+                        }
+                    }
+                }
+            }
+        });
+    drop(b);
+    progress(0.7);
+    // PASS 4: values -> Bernstein ordinates.
+    values_to_ordinates(&vals, dims)
+}
+
+/// Equation 13 per tetrahedron: each output tetrahedron's 20 coefficients are the sum,
+/// over the samples whose shifted filter covers it, of the sample times the matching
+/// filter tetrahedron's coefficients.
+fn reference_convolve(
+    volume: &SampledVolume,
+    filter: &BtFilter,
+    boundary: Boundary,
+    dims: &LatticeDims,
+) -> Vec<f32> {
+    let r = filter.refinement() as i64;
+    let big_r = filter.radius() as i64;
+    let kb = filter.bt();
+    let kcubes = (2 * big_r * r) as usize;
+    let mut out = prefaulted_zeros(dims.len());
+    let c = dims.cubes;
+    for cz in 0..c[2] {
+        for cy in 0..c[1] {
+            for cx in 0..c[0] {
+                let cube = [cx as i64, cy as i64, cz as i64];
+                // Samples n with kernel cube c - r n + R r inside [0, 2 R r).
+                let lo = |ci: i64| {
+                    (ci - big_r * r + 1).div_euclid(r)
+                        + i64::from((ci - big_r * r + 1).rem_euclid(r) != 0)
+                };
+                let hi = |ci: i64| (ci + big_r * r).div_euclid(r);
+                for h in 0..6 {
+                    let mut acc = [0f64; 20];
+                    for nz in lo(cube[2])..=hi(cube[2]) {
+                        for ny in lo(cube[1])..=hi(cube[1]) {
+                            for nx in lo(cube[0])..=hi(cube[0]) {
+                                let kc = [
+                                    cube[0] - r * nx + big_r * r,
+                                    cube[1] - r * ny + big_r * r,
+                                    cube[2] - r * nz + big_r * r,
+                                ];
+                                if kc.iter().any(|&k| k < 0 || k as usize >= kcubes) {
+                                    continue;
+                                }
+                                let v =
+                                    volume.sample(nx as isize, ny as isize, nz as isize, boundary)
+                                        as f64;
+                                if v == 0.0 {
+                                    continue;
+                                }
+                                let kt = kb.tet_coefficients(
+                                    [kc[0] as usize, kc[1] as usize, kc[2] as usize],
+                                    h,
+                                );
+                                for (a, k) in acc.iter_mut().zip(kt.iter()) {
+                                    *a += v * k;
+                                }
+                            }
+                        }
+                    }
+                    for (i, a) in dims.tet_indices([cx, cy, cz], h).iter().zip(acc) {
+                        out[*i] = a as f32;
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Unser's cubic B-spline prefilter, exact for the boundary rule: solves
+/// `(c[n-1] + 4 c[n] + c[n+1]) / 6 = v[n]` along each axis, with `c[-1]` and `c[N]`
+/// given by the same rule, so the B-spline through the coefficients interpolates the
+/// samples.
+#[must_use]
+pub fn prefilter_bspline(volume: &SampledVolume, boundary: Boundary) -> SampledVolume {
+    let mut data: Array3<f64> = volume.data().mapv(|v| v as f64);
+    for axis in 0..3 {
+        let ax = ndarray::Axis(2 - axis);
+        data.lanes_mut(ax).into_iter().for_each(|mut lane| {
+            let mut line: Vec<f64> = lane.iter().copied().collect();
+            solve_bspline_line(&mut line, boundary);
+            for (o, v) in lane.iter_mut().zip(line) {
+                *o = v;
+            }
+        });
+    }
+    volume.with_data(data.mapv(|v| v as f32))
+}
+
+/// Thomas algorithm for the B-spline interpolation system of one line.
+fn solve_bspline_line(v: &mut [f64], boundary: Boundary) {
+    let n = v.len();
+    if n == 1 {
+        if boundary == Boundary::Zero {
+            v[0] *= 1.5;
+        }
+        return;
+    }
+    let (s, d) = (1.0 / 6.0, 4.0 / 6.0);
+    // Row i: a[i] c[i-1] + b[i] c[i] + e[i] c[i+1] = v[i].
+    let mut a = vec![s; n];
+    let mut b = vec![d; n];
+    let mut e = vec![s; n];
+    match boundary {
+        Boundary::Clamp => {
+            b[0] += s;
+            b[n - 1] += s;
+        }
+        Boundary::Mirror => {
+            e[0] += s;
+            a[n - 1] += s;
+        }
+        Boundary::Zero => {}
+    }
+    a[0] = 0.0;
+    e[n - 1] = 0.0;
+    // Forward sweep.
+    for i in 1..n {
+        let m = a[i] / b[i - 1];
+        b[i] -= m * e[i - 1];
+        v[i] -= m * v[i - 1];
+    }
+    v[n - 1] /= b[n - 1];
+    for i in (0..n - 1).rev() {
+        v[i] = (v[i] - e[i] * v[i + 1]) / b[i];
+    }
+}

@@ -1,0 +1,28 @@
+//! # btvol: exact isosurfaces of volume data with BT Volumes
+//!
+//! A BT Volume represents a volume's reconstruction as cubic Bezier tetrahedra, 6 per
+//! cube, C0 across faces (Kloetzli, Olano, Rheingans, I3D 2008). On this grid such a
+//! field is exactly a scalar lattice of ordinates at 1/3-cube spacing, which is how
+//! btvol stores it. The pipeline, one module per stage:
+//!
+//! `lattice` (kappa, indexing) -> `bezier` (one tetrahedron) -> `volume` (samples) ->
+//! `kernel` + `fit` (filters, least squares) -> `convolve` -> `btvolume` (storage) ->
+//! renderers and meshing -> files -> C ABI.
+
+#![warn(missing_docs)]
+
+pub mod bezier;
+pub mod btvolume;
+pub mod convolve;
+pub mod error;
+pub mod fit;
+pub mod kernel;
+pub mod lattice;
+pub mod volume;
+
+pub use btvolume::{BtVolume, Ordinates, Precision, WorldTransform};
+pub use convolve::{convolve, ConvolveMethod, ConvolveOptions};
+pub use error::{Error, Result};
+pub use fit::{fit, FitMode, FitOptions, Grid};
+pub use kernel::{BtFilter, FilterOptions, Kernel, KernelError};
+pub use volume::{Boundary, SampledVolume};

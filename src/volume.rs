@@ -1,0 +1,193 @@
+//! The sampled input volume: a regular grid of scalar samples on an ndarray, with its
+//! world transform and the boundary rule used outside it.
+//!
+//! Sample `(i, j, k)` sits at voxel coordinate `(i, j, k)`; arrays are indexed
+//! `[[k, j, i]]` (z, y, x), so x is fastest in memory, as in VTK and raw files.
+
+use ndarray::{Array3, ArrayView3};
+
+use crate::btvolume::WorldTransform;
+use crate::error::{checked_product, invalid, Result, MAX_LATTICE_VALUES};
+
+/// Scalar types a sampled volume can be built from.
+pub trait Sample: Copy + Send + Sync {
+    /// The sample as f64.
+    fn to_f64(self) -> f64;
+}
+
+macro_rules! impl_sample {
+    ($($t:ty),*) => {$(
+        impl Sample for $t {
+            #[inline]
+            fn to_f64(self) -> f64 {
+                self as f64
+            }
+        }
+    )*};
+}
+impl_sample!(u8, u16, i16, u32, i32, f32, f64);
+
+/// How samples outside the volume are defined during convolution.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Boundary {
+    /// Repeat the nearest edge sample (the default).
+    #[default]
+    Clamp,
+    /// Zero outside the volume.
+    Zero,
+    /// Reflect about the edge sample: `v[-1] = v[1]`.
+    Mirror,
+}
+
+impl Boundary {
+    /// Maps index `i` (may be outside `0..n`) to an in-range index, or None for zero.
+    #[inline]
+    #[must_use]
+    pub fn resolve(self, i: isize, n: usize) -> Option<usize> {
+        let n = n as isize;
+        if (0..n).contains(&i) {
+            return Some(i as usize);
+        }
+        match self {
+            Boundary::Clamp => Some(i.clamp(0, n - 1) as usize),
+            Boundary::Zero => None,
+            Boundary::Mirror => {
+                if n == 1 {
+                    return Some(0);
+                }
+                let period = 2 * (n - 1);
+                let mut j = i.rem_euclid(period);
+                if j >= n {
+                    j = period - j;
+                }
+                Some(j as usize)
+            }
+        }
+    }
+}
+
+/// A regular grid of scalar samples (stored as f32) with its world transform.
+#[derive(Clone, Debug)]
+pub struct SampledVolume {
+    data: Array3<f32>,
+    transform: WorldTransform,
+}
+
+impl SampledVolume {
+    /// Builds from an array indexed `[[z, y, x]]` of any [`Sample`] type. Fails on an
+    /// empty array, non-finite samples or a bad transform.
+    pub fn from_array<T: Sample>(data: ArrayView3<T>, transform: WorldTransform) -> Result<Self> {
+        transform.validate()?;
+        let (nz, ny, nx) = data.dim();
+        if nx == 0 || ny == 0 || nz == 0 {
+            return Err(invalid(format!(
+                "volume dims {nx}x{ny}x{nz} must all be >= 1"
+            )));
+        }
+        checked_product(&[nx, ny, nz], MAX_LATTICE_VALUES, "volume")?;
+        let mut bad = None;
+        let data = data.map(|&v| {
+            let x = v.to_f64();
+            if !x.is_finite() && bad.is_none() {
+                bad = Some(x);
+            }
+            x as f32
+        });
+        if let Some(x) = bad {
+            return Err(invalid(format!("volume holds a non-finite sample ({x})")));
+        }
+        if data.iter().any(|v| !v.is_finite()) {
+            return Err(invalid("volume holds a sample beyond the f32 range"));
+        }
+        Ok(Self { data, transform })
+    }
+
+    /// Builds from a flat x-fastest buffer of `dims = [nx, ny, nz]` samples.
+    pub fn from_slice<T: Sample>(
+        values: &[T],
+        dims: [usize; 3],
+        transform: WorldTransform,
+    ) -> Result<Self> {
+        let n = checked_product(&dims, MAX_LATTICE_VALUES, "volume")?;
+        if values.len() != n {
+            return Err(invalid(format!(
+                "volume of {dims:?} needs {n} samples, got {}",
+                values.len()
+            )));
+        }
+        let view = ArrayView3::from_shape((dims[2], dims[1], dims[0]), values)
+            .map_err(|e| invalid(e.to_string()))?;
+        Self::from_array(view, transform)
+    }
+
+    /// Samples `f(x, y, z)` (voxel coordinates) on a grid of `dims = [nx, ny, nz]`.
+    pub fn from_fn(
+        dims: [usize; 3],
+        transform: WorldTransform,
+        f: impl Fn([f64; 3]) -> f64,
+    ) -> Result<Self> {
+        checked_product(&dims, MAX_LATTICE_VALUES, "volume")?;
+        let data = Array3::from_shape_fn((dims[2], dims[1], dims[0]), |(z, y, x)| {
+            f([x as f64, y as f64, z as f64])
+        });
+        Self::from_array(data.view(), transform)
+    }
+
+    /// Samples per axis `[nx, ny, nz]`.
+    #[must_use]
+    pub fn dims(&self) -> [usize; 3] {
+        let (nz, ny, nx) = self.data.dim();
+        [nx, ny, nz]
+    }
+
+    /// The samples, indexed `[[z, y, x]]`.
+    #[must_use]
+    pub fn data(&self) -> &Array3<f32> {
+        &self.data
+    }
+
+    /// Voxel-to-world transform.
+    #[must_use]
+    pub fn transform(&self) -> WorldTransform {
+        self.transform
+    }
+
+    /// Sample at `(x, y, z)`, with the boundary rule outside the grid.
+    #[inline]
+    #[must_use]
+    pub fn sample(&self, x: isize, y: isize, z: isize, b: Boundary) -> f32 {
+        let [nx, ny, nz] = self.dims();
+        match (b.resolve(x, nx), b.resolve(y, ny), b.resolve(z, nz)) {
+            (Some(i), Some(j), Some(k)) => self.data[[k, j, i]],
+            _ => 0.0,
+        }
+    }
+
+    /// Smallest and largest sample.
+    #[must_use]
+    pub fn range(&self) -> [f32; 2] {
+        self.data
+            .iter()
+            .fold([f32::INFINITY, f32::NEG_INFINITY], |r, &v| {
+                [r[0].min(v), r[1].max(v)]
+            })
+    }
+
+    /// A copy of the samples padded by `pad` on every side with the boundary rule.
+    #[must_use]
+    pub fn padded(&self, pad: usize, b: Boundary) -> Array3<f32> {
+        let [nx, ny, nz] = self.dims();
+        let p = pad as isize;
+        Array3::from_shape_fn((nz + 2 * pad, ny + 2 * pad, nx + 2 * pad), |(z, y, x)| {
+            self.sample(x as isize - p, y as isize - p, z as isize - p, b)
+        })
+    }
+
+    /// Replaces the samples by `f(samples)`; used by prefilters.
+    pub(crate) fn with_data(&self, data: Array3<f32>) -> Self {
+        Self {
+            data,
+            transform: self.transform,
+        }
+    }
+}
