@@ -26,3 +26,9 @@ pub use error::{Error, Result};
 pub use fit::{fit, FitMode, FitOptions, Grid};
 pub use kernel::{BtFilter, FilterOptions, Kernel, KernelError};
 pub use volume::{Boundary, SampledVolume};
+pub mod mesh;
+pub mod render;
+pub mod roots;
+pub mod synthetic;
+
+pub use render::{render_cpu, Camera, Image, IsoLevel, Projection, RenderOptions};

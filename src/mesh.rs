@@ -1,0 +1,335 @@
+//! Triangle meshes of the exact BT isosurface: marching tetrahedra on a Kuhn grid `s`
+//! times finer than the BT grid (its tetrahedra nest inside the BT tetrahedra, so every
+//! fine edge lies in one Bezier tetrahedron), with every vertex placed at the exact root
+//! of the cubic along its edge. Also: points sampled on the surface.
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
+
+use crate::bezier;
+use crate::btvolume::BtVolume;
+use crate::error::{invalid, Result};
+use crate::lattice::{barycentric, tet_vertices};
+use crate::render::camera::{cross, dot, normalize, sub};
+use crate::roots;
+
+/// A triangle mesh in world coordinates.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    /// Vertex positions.
+    pub positions: Vec<[f64; 3]>,
+    /// Unit normals (the field gradient's direction, towards higher values).
+    pub normals: Vec<[f64; 3]>,
+    /// Vertex indices, counter-clockwise seen from the side the normals point to.
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    /// Total area.
+    #[must_use]
+    pub fn area(&self) -> f64 {
+        self.triangles.iter().map(|t| triangle_area(self, t)).sum()
+    }
+}
+
+fn triangle_area(m: &Mesh, t: &[u32; 3]) -> f64 {
+    let [a, b, c] = t.map(|i| m.positions[i as usize]);
+    let n = cross(sub(b, a), sub(c, a));
+    0.5 * dot(n, n).sqrt()
+}
+
+/// Options of [`extract_mesh`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MeshOptions {
+    /// Fine cells per BT cube edge (1..=8); more gives smaller triangles.
+    pub subdivisions: usize,
+}
+
+impl Default for MeshOptions {
+    fn default() -> Self {
+        Self { subdivisions: 3 }
+    }
+}
+
+/// Field value at a fine-grid point given in integer fine units: computed from the
+/// point alone, so every fine cube that shares the point sees the same value.
+#[inline]
+fn fine_value(bt: &BtVolume, s: usize, p: [usize; 3]) -> f64 {
+    let q = [
+        p[0] as f64 / s as f64,
+        p[1] as f64 / s as f64,
+        p[2] as f64 / s as f64,
+    ];
+    let (c, h, f) = bt.dims().locate(q);
+    bezier::eval(&bt.tet_coefficients(c, h), barycentric(f, h))
+}
+
+/// Extracts the isosurface `iso` as a triangle mesh.
+pub fn extract_mesh(bt: &BtVolume, iso: f64, opts: &MeshOptions) -> Result<Mesh> {
+    if !iso.is_finite() {
+        return Err(invalid(format!("iso value {iso} is not finite")));
+    }
+    if !(1..=8).contains(&opts.subdivisions) {
+        return Err(invalid("subdivisions must be in 1..=8"));
+    }
+    let s = opts.subdivisions;
+    let cubes = bt.dims().cubes;
+    let ranges = bt.cube_ranges();
+    // PASS 1: the cubes whose range contains the iso value.
+    let active: Vec<[usize; 3]> = (0..cubes[2])
+        .flat_map(|z| (0..cubes[1]).flat_map(move |y| (0..cubes[0]).map(move |x| [x, y, z])))
+        .filter(|c| {
+            let r = ranges[c[0] + cubes[0] * (c[1] + cubes[1] * c[2])];
+            r[0] as f64 <= iso && iso <= r[1] as f64
+        })
+        .collect();
+    // PASS 2: per active cube, marching tetrahedra on its fine cells. Edges are keyed by
+    // their fine end points so neighbouring cubes produce the same vertex.
+    type Edge = (u64, u64);
+    let fp = [s * cubes[0] + 1, s * cubes[1] + 1, s * cubes[2] + 1];
+    let key = |p: [usize; 3]| (p[0] + fp[0] * (p[1] + fp[1] * p[2])) as u64;
+    let per_cube: Vec<Vec<[Edge; 3]>> = active
+        .par_iter()
+        .map(|&c| {
+            let base = [c[0] * s, c[1] * s, c[2] * s];
+            let n = s + 1;
+            let mut vals = vec![0.0; n * n * n];
+            for k in 0..n {
+                for j in 0..n {
+                    for i in 0..n {
+                        vals[i + n * (j + n * k)] =
+                            fine_value(bt, s, [base[0] + i, base[1] + j, base[2] + k]) - iso;
+                    }
+                }
+            }
+            let mut tris = Vec::new();
+            for k in 0..s {
+                for j in 0..s {
+                    for i in 0..s {
+                        for h in 0..6 {
+                            let vs = tet_vertices(h)
+                                .map(|v| [i + v[0] as usize, j + v[1] as usize, k + v[2] as usize]);
+                            let f = vs.map(|v| vals[v[0] + n * (v[1] + n * v[2])]);
+                            let g =
+                                vs.map(|v| key([base[0] + v[0], base[1] + v[1], base[2] + v[2]]));
+                            march_tet(&f, &g, &mut tris);
+                        }
+                    }
+                }
+            }
+            tris
+        })
+        .collect();
+    // PASS 3: one vertex per cut edge, at the exact root along the edge.
+    let mut index: HashMap<Edge, u32> = HashMap::new();
+    let mut edges: Vec<Edge> = Vec::new();
+    let mut triangles = Vec::new();
+    for tris in &per_cube {
+        for t in tris {
+            let ids = t.map(|e| {
+                *index.entry(e).or_insert_with(|| {
+                    edges.push(e);
+                    (edges.len() - 1) as u32
+                })
+            });
+            triangles.push(ids);
+        }
+    }
+    let unkey = |k: u64| {
+        let k = k as usize;
+        [k % fp[0], (k / fp[0]) % fp[1], k / (fp[0] * fp[1])]
+    };
+    let verts: Vec<([f64; 3], [f64; 3])> = edges
+        .par_iter()
+        .map(|&(a, b)| edge_vertex(bt, s, unkey(a), unkey(b), iso))
+        .collect();
+    let mut mesh = Mesh {
+        positions: verts.iter().map(|v| v.0).collect(),
+        normals: verts.iter().map(|v| v.1).collect(),
+        triangles,
+    };
+    orient(&mut mesh);
+    Ok(mesh)
+}
+
+/// Marching tetrahedra on one fine tetrahedron: `f` are values minus iso at its 4
+/// vertices (>= 0 counts as inside), `g` their keys. Emits cut edges per triangle.
+fn march_tet(f: &[f64; 4], g: &[u64; 4], out: &mut Vec<[(u64, u64); 3]>) {
+    let e = |a: usize, b: usize| {
+        if g[a] < g[b] {
+            (g[a], g[b])
+        } else {
+            (g[b], g[a])
+        }
+    };
+    let inside: Vec<usize> = (0..4).filter(|&i| f[i] >= 0.0).collect();
+    let outside: Vec<usize> = (0..4).filter(|&i| f[i] < 0.0).collect();
+    match inside.len() {
+        1 | 3 => {
+            let (lone, others) = if inside.len() == 1 {
+                (inside[0], &outside)
+            } else {
+                (outside[0], &inside)
+            };
+            out.push([e(lone, others[0]), e(lone, others[1]), e(lone, others[2])]);
+        }
+        2 => {
+            let (a, b) = (inside[0], inside[1]);
+            let (c, d) = (outside[0], outside[1]);
+            out.push([e(a, c), e(a, d), e(b, d)]);
+            out.push([e(a, c), e(b, d), e(b, c)]);
+        }
+        _ => {}
+    }
+}
+
+/// Vertex on the fine edge `a-b` (fine units): the root of the exact cubic along it,
+/// and the unit gradient there.
+fn edge_vertex(
+    bt: &BtVolume,
+    s: usize,
+    a: [usize; 3],
+    b: [usize; 3],
+    iso: f64,
+) -> ([f64; 3], [f64; 3]) {
+    let to_cube = |p: [usize; 3]| {
+        [
+            p[0] as f64 / s as f64,
+            p[1] as f64 / s as f64,
+            p[2] as f64 / s as f64,
+        ]
+    };
+    let (pa, pb) = (to_cube(a), to_cube(b));
+    let mid = [
+        0.5 * (pa[0] + pb[0]),
+        0.5 * (pa[1] + pb[1]),
+        0.5 * (pa[2] + pb[2]),
+    ];
+    let (c, h, _) = bt.dims().locate(mid);
+    let local = |p: [f64; 3]| [p[0] - c[0] as f64, p[1] - c[1] as f64, p[2] - c[2] as f64];
+    let (la, lb) = (barycentric(local(pa), h), barycentric(local(pb), h));
+    let coeffs = bt.tet_coefficients(c, h);
+    let cubic = bezier::restrict_to_segment(&coeffs, la, lb);
+    let shifted = [
+        cubic[0] - iso,
+        cubic[1] - iso,
+        cubic[2] - iso,
+        cubic[3] - iso,
+    ];
+    let rs = roots::roots(&shifted);
+    let lin = shifted[0] / (shifted[0] - shifted[3]);
+    let t = if rs.is_empty() {
+        // Rounding put both ends on one side: take the end nearer the surface.
+        if shifted[0].abs() <= shifted[3].abs() {
+            0.0
+        } else {
+            1.0
+        }
+    } else {
+        // Of several roots, the one nearest the linear estimate.
+        *rs.as_slice()
+            .iter()
+            .min_by(|x, y| (*x - lin).abs().total_cmp(&(*y - lin).abs()))
+            .unwrap_or(&0.5)
+    };
+    let l: [f64; 4] = std::array::from_fn(|i| la[i] + t * (lb[i] - la[i]));
+    let (_, g) = bezier::eval_with_gradient(&coeffs, h, l);
+    let tr = bt.transform();
+    let r = bt.refinement() as f64;
+    let cube_pt = [
+        pa[0] + t * (pb[0] - pa[0]),
+        pa[1] + t * (pb[1] - pa[1]),
+        pa[2] + t * (pb[2] - pa[2]),
+    ];
+    let world = tr.to_world([cube_pt[0] / r, cube_pt[1] / r, cube_pt[2] / r]);
+    let gw = [
+        g[0] * r / tr.spacing[0],
+        g[1] * r / tr.spacing[1],
+        g[2] * r / tr.spacing[2],
+    ];
+    (world, normalize(gw))
+}
+
+/// Orders each triangle counter-clockwise around the mean vertex normal.
+fn orient(m: &mut Mesh) {
+    let (pos, nor) = (&m.positions, &m.normals);
+    m.triangles.par_iter_mut().for_each(|t| {
+        let [a, b, c] = t.map(|i| pos[i as usize]);
+        let face = cross(sub(b, a), sub(c, a));
+        let n = [0, 1, 2].iter().fold([0.0; 3], |acc, &k| {
+            let v = nor[t[k] as usize];
+            [acc[0] + v[0], acc[1] + v[1], acc[2] + v[2]]
+        });
+        if dot(face, n) < 0.0 {
+            t.swap(1, 2);
+        }
+    });
+}
+
+/// Points on an isosurface with their unit normals.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SurfaceSamples {
+    /// World positions.
+    pub positions: Vec<[f64; 3]>,
+    /// Unit normals (gradient direction).
+    pub normals: Vec<[f64; 3]>,
+}
+
+/// `n` points on the isosurface, spread over the mesh by area and pulled onto the exact
+/// surface by Newton steps along the gradient. Deterministic for a given `seed`.
+pub fn sample_surface(
+    bt: &BtVolume,
+    mesh: &Mesh,
+    iso: f64,
+    n: usize,
+    seed: u64,
+) -> Result<SurfaceSamples> {
+    if mesh.triangles.is_empty() {
+        return Err(invalid("the surface is empty: nothing to sample"));
+    }
+    let mut cum = Vec::with_capacity(mesh.triangles.len());
+    let mut total = 0.0;
+    for t in &mesh.triangles {
+        total += triangle_area(mesh, t);
+        cum.push(total);
+    }
+    let range = (bt.value_range()[1] - bt.value_range()[0]) as f64;
+    let mut state = seed ^ 0x9E37_79B9_7F4A_7C15;
+    let mut rnd = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let picks: Vec<(usize, f64, f64)> = (0..n)
+        .map(|_| {
+            let x = rnd() * total;
+            let i = cum.partition_point(|&c| c < x).min(cum.len() - 1);
+            (i, rnd(), rnd())
+        })
+        .collect();
+    let out: Vec<([f64; 3], [f64; 3])> = picks
+        .par_iter()
+        .map(|&(i, u, v)| {
+            let [a, b, c] = mesh.triangles[i].map(|k| mesh.positions[k as usize]);
+            let su = u.sqrt();
+            let (wa, wb, wc) = (1.0 - su, su * (1.0 - v), su * v);
+            let mut p: [f64; 3] = std::array::from_fn(|k| wa * a[k] + wb * b[k] + wc * c[k]);
+            for _ in 0..20 {
+                let (f, g) = bt.value_gradient(p);
+                let d = f - iso;
+                let gg = dot(g, g);
+                if d.abs() <= 1e-9 * range || gg == 0.0 {
+                    break;
+                }
+                p = std::array::from_fn(|k| p[k] - d * g[k] / gg);
+            }
+            let (_, g) = bt.value_gradient(p);
+            (p, normalize(g))
+        })
+        .collect();
+    let (positions, normals) = out.into_iter().unzip();
+    Ok(SurfaceSamples { positions, normals })
+}

@@ -1,0 +1,237 @@
+//! Cameras: orthographic (the paper) and perspective, look-at, image size.
+
+use crate::error::{invalid, Result};
+
+/// A ray in world space with a unit direction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Start point.
+    pub origin: [f64; 3],
+    /// Unit direction.
+    pub dir: [f64; 3],
+}
+
+impl Ray {
+    /// Point at distance `t` along the ray.
+    #[inline]
+    #[must_use]
+    pub fn at(&self, t: f64) -> [f64; 3] {
+        [
+            self.origin[0] + t * self.dir[0],
+            self.origin[1] + t * self.dir[1],
+            self.origin[2] + t * self.dir[2],
+        ]
+    }
+}
+
+/// How the camera projects.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Projection {
+    /// Parallel rays; `height` is the world height of the view.
+    Orthographic {
+        /// World height of the image.
+        height: f64,
+    },
+    /// Rays from the eye; `fov_y_degrees` is the vertical field of view.
+    Perspective {
+        /// Vertical field of view in degrees (0, 180).
+        fov_y_degrees: f64,
+    },
+}
+
+/// Largest image edge in pixels.
+pub const MAX_IMAGE_EDGE: u32 = 32768;
+
+/// A look-at camera with its image size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Eye position (for orthographic: a point on the image plane's centre line).
+    pub eye: [f64; 3],
+    /// Point looked at.
+    pub target: [f64; 3],
+    /// Approximate up direction.
+    pub up: [f64; 3],
+    /// Projection.
+    pub projection: Projection,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+}
+
+#[inline]
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+#[inline]
+pub(crate) fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+#[inline]
+pub(crate) fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+#[inline]
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+#[inline]
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+#[inline]
+pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
+    let n = dot(a, a).sqrt();
+    if n > 0.0 {
+        scale(a, 1.0 / n)
+    } else {
+        a
+    }
+}
+
+impl Camera {
+    /// Checks sizes, finiteness, a non-degenerate view and projection parameters.
+    pub fn validate(&self) -> Result<()> {
+        if self.width == 0
+            || self.height == 0
+            || self.width > MAX_IMAGE_EDGE
+            || self.height > MAX_IMAGE_EDGE
+        {
+            return Err(invalid(format!(
+                "image size {}x{} must be within 1..={MAX_IMAGE_EDGE}",
+                self.width, self.height
+            )));
+        }
+        let all = self.eye.iter().chain(&self.target).chain(&self.up);
+        if all.clone().any(|v| !v.is_finite()) {
+            return Err(invalid("camera eye, target and up must be finite"));
+        }
+        let f = sub(self.target, self.eye);
+        if dot(f, f) == 0.0 {
+            return Err(invalid("camera eye and target coincide"));
+        }
+        let r = cross(normalize(f), normalize(self.up));
+        if dot(r, r) < 1e-12 {
+            return Err(invalid(
+                "camera up is parallel to the view direction (or zero)",
+            ));
+        }
+        match self.projection {
+            Projection::Orthographic { height } if !(height.is_finite() && height > 0.0) => {
+                Err(invalid(format!(
+                    "orthographic height {height} must be finite and > 0"
+                )))
+            }
+            Projection::Perspective { fov_y_degrees: f }
+                if !(f.is_finite() && f > 0.0 && f < 180.0) =>
+            {
+                Err(invalid(format!(
+                    "field of view {f} must be in (0, 180) degrees"
+                )))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Orthonormal basis (right, up, forward).
+    #[must_use]
+    pub fn basis(&self) -> ([f64; 3], [f64; 3], [f64; 3]) {
+        let f = normalize(sub(self.target, self.eye));
+        let r = normalize(cross(f, self.up));
+        let u = cross(r, f);
+        (r, u, f)
+    }
+
+    /// The ray through image point `(x, y)` in pixels; `(0, 0)` is the top-left corner
+    /// of the image, pixel centres sit at half-integers. Depth along orthographic rays
+    /// is measured from the plane through the eye.
+    #[must_use]
+    pub fn ray(&self, x: f64, y: f64) -> Ray {
+        let (r, u, f) = self.basis();
+        let aspect = self.width as f64 / self.height as f64;
+        let nx = 2.0 * x / self.width as f64 - 1.0;
+        let ny = 1.0 - 2.0 * y / self.height as f64;
+        match self.projection {
+            Projection::Orthographic { height } => {
+                let hh = 0.5 * height;
+                Ray {
+                    origin: add(self.eye, add(scale(r, nx * hh * aspect), scale(u, ny * hh))),
+                    dir: f,
+                }
+            }
+            Projection::Perspective { fov_y_degrees } => {
+                let t = (0.5 * fov_y_degrees.to_radians()).tan();
+                Ray {
+                    origin: self.eye,
+                    dir: normalize(add(f, add(scale(r, nx * t * aspect), scale(u, ny * t)))),
+                }
+            }
+        }
+    }
+
+    /// A camera looking along `view_dir` that frames the box `(lo, hi)` with a small margin.
+    #[must_use]
+    pub fn framing(
+        lo: [f64; 3],
+        hi: [f64; 3],
+        view_dir: [f64; 3],
+        up: [f64; 3],
+        perspective: bool,
+        width: u32,
+        height: u32,
+    ) -> Camera {
+        let center = scale(add(lo, hi), 0.5);
+        let radius = 0.5 * dot(sub(hi, lo), sub(hi, lo)).sqrt();
+        let dir = normalize(view_dir);
+        let aspect = (width as f64 / height.max(1) as f64).min(1.0);
+        let (projection, dist) = if perspective {
+            let fov: f64 = 30.0;
+            let half = (0.5 * fov.to_radians()).tan() * aspect;
+            (
+                Projection::Perspective { fov_y_degrees: fov },
+                1.05 * radius / half.atan().sin(),
+            )
+        } else {
+            (
+                Projection::Orthographic {
+                    height: 2.1 * radius / aspect,
+                },
+                3.0 * radius,
+            )
+        };
+        Camera {
+            eye: sub(center, scale(dir, dist)),
+            target: center,
+            up,
+            projection,
+            width,
+            height,
+        }
+    }
+
+    /// The same camera turned about its target: `yaw` about the up axis, then `pitch`
+    /// about the right axis (radians).
+    #[must_use]
+    pub fn orbit(&self, yaw: f64, pitch: f64) -> Camera {
+        let (r, u, _) = self.basis();
+        let rot = |v: [f64; 3], axis: [f64; 3], a: f64| {
+            let (s, c) = a.sin_cos();
+            add(
+                add(scale(v, c), scale(cross(axis, v), s)),
+                scale(axis, dot(axis, v) * (1.0 - c)),
+            )
+        };
+        let off = sub(self.eye, self.target);
+        let off = rot(rot(off, u, yaw), r, pitch);
+        let up = rot(u, r, pitch);
+        Camera {
+            eye: add(self.target, off),
+            up,
+            ..*self
+        }
+    }
+}

@@ -1,0 +1,98 @@
+//! The CPU renderer: one exact ray trace per pixel (or per sub-sample), rayon over
+//! bands of rows, front-to-back compositing of every iso level.
+
+use rayon::prelude::*;
+
+use crate::btvolume::BtVolume;
+use crate::error::Result;
+use crate::render::{shade, trace, validate_levels, Camera, Image, IsoLevel, Ray, RenderOptions};
+
+/// Rows per parallel job: fixed, so images do not depend on the thread count.
+const BAND_ROWS: usize = 4;
+
+/// Accumulated opacity at which a ray stops.
+const OPAQUE: f64 = 0.9999;
+
+/// Colour, opacity and first-hit depth of one ray.
+#[must_use]
+pub fn shade_ray(
+    bt: &BtVolume,
+    ray: &Ray,
+    levels: &[IsoLevel],
+    isos: &[f64],
+    opts: &RenderOptions,
+) -> ([f64; 3], f64, f64) {
+    let mut c = [0.0f64; 3];
+    let mut a = 0.0f64;
+    let mut depth = f64::INFINITY;
+    trace(bt, ray, isos, 0.0, f64::INFINITY, |hit| {
+        if depth.is_infinite() {
+            depth = hit.t;
+        }
+        let lv = &levels[hit.level];
+        let alpha = lv.opacity as f64;
+        if alpha > 0.0 {
+            let s = shade(hit.gradient, ray.dir, lv.color, &opts.shading);
+            let w = (1.0 - a) * alpha;
+            for k in 0..3 {
+                c[k] += w * s[k];
+            }
+            a += w;
+        }
+        a < OPAQUE
+    });
+    (c, a, depth)
+}
+
+/// Renders the isosurfaces of `levels` as seen by `camera`.
+pub fn render_cpu(
+    bt: &BtVolume,
+    camera: &Camera,
+    levels: &[IsoLevel],
+    opts: &RenderOptions,
+) -> Result<Image> {
+    camera.validate()?;
+    validate_levels(levels)?;
+    opts.validate()?;
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
+    let ss = opts.supersample as usize;
+    let bg = opts.background;
+    let mut rgba = vec![0u8; 4 * w * h];
+    let mut depth = vec![f32::INFINITY; w * h];
+    rgba.par_chunks_mut(4 * w * BAND_ROWS)
+        .zip(depth.par_chunks_mut(w * BAND_ROWS))
+        .enumerate()
+        .for_each(|(band, (px, dp))| {
+            for (i, (p, d)) in px.chunks_exact_mut(4).zip(dp.iter_mut()).enumerate() {
+                let (x, y) = (i % w, band * BAND_ROWS + i / w);
+                let mut col = [0.0f64; 4];
+                let mut best = f64::INFINITY;
+                for sy in 0..ss {
+                    for sx in 0..ss {
+                        let ray = camera.ray(
+                            x as f64 + (sx as f64 + 0.5) / ss as f64,
+                            y as f64 + (sy as f64 + 0.5) / ss as f64,
+                        );
+                        let (c, a, t) = shade_ray(bt, &ray, levels, &isos, opts);
+                        for k in 0..3 {
+                            col[k] += c[k] + (1.0 - a) * bg[k] as f64;
+                        }
+                        col[3] += a + (1.0 - a) * bg[3] as f64;
+                        best = best.min(t);
+                    }
+                }
+                let n = (ss * ss) as f64;
+                for k in 0..4 {
+                    p[k] = (col[k] / n * 255.0).round().clamp(0.0, 255.0) as u8;
+                }
+                *d = best as f32;
+            }
+        });
+    Ok(Image {
+        width: camera.width,
+        height: camera.height,
+        rgba,
+        depth,
+    })
+}

@@ -1,0 +1,85 @@
+//! Synthetic volumes that need no download: the C60 "bucky" density (the embedded
+//! default of the demo, CLI and viewer), Marschner-Lobb, and analytic fields.
+
+use crate::btvolume::WorldTransform;
+use crate::error::Result;
+use crate::volume::SampledVolume;
+
+/// The golden ratio.
+const PHI: f64 = 1.618_033_988_749_895;
+
+/// The 60 atom positions of buckminsterfullerene (C60), edge length 2, centred at 0:
+/// the cyclic permutations of `(0, ±1, ±3φ)`, `(±1, ±(2+φ), ±2φ)`, `(±φ, ±2, ±(2φ+1))`.
+#[must_use]
+pub fn c60_atoms() -> Vec<[f64; 3]> {
+    let bases = [
+        [0.0, 1.0, 3.0 * PHI],
+        [1.0, 2.0 + PHI, 2.0 * PHI],
+        [PHI, 2.0, 2.0 * PHI + 1.0],
+    ];
+    let mut out = Vec::with_capacity(60);
+    for b in bases {
+        for signs in 0..8u32 {
+            let v: [f64; 3] =
+                std::array::from_fn(|k| if signs & (1 << k) != 0 { -b[k] } else { b[k] });
+            if (0..3).any(|k| b[k] == 0.0 && signs & (1 << k) != 0) {
+                continue; // -0 duplicates +0
+            }
+            for r in 0..3 {
+                out.push([v[r % 3], v[(r + 1) % 3], v[(r + 2) % 3]]);
+            }
+        }
+    }
+    out
+}
+
+/// Circumradius of [`c60_atoms`].
+pub const C60_RADIUS: f64 = 4.956_037_874_883_693;
+
+/// A C60 electron-density-like volume of `n^3` samples (values 0..~255): a Gaussian
+/// blob per atom and a fainter one per bond, the molecule filling ~80% of the box.
+pub fn bucky(n: usize) -> Result<SampledVolume> {
+    let atoms = c60_atoms();
+    let mut bonds = Vec::new();
+    for (i, a) in atoms.iter().enumerate() {
+        for b in &atoms[i + 1..] {
+            let d2: f64 = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum();
+            if (d2 - 4.0).abs() < 1e-6 {
+                bonds.push(std::array::from_fn::<f64, 3, _>(|k| 0.5 * (a[k] + b[k])));
+            }
+        }
+    }
+    let half = (n as f64 - 1.0) / 2.0;
+    let scale = (C60_RADIUS + 1.2) / (0.9 * half); // molecule units per voxel
+    let blob = |p: [f64; 3], c: &[f64; 3], s2: f64| {
+        let d2: f64 = (0..3).map(|k| (p[k] - c[k]).powi(2)).sum();
+        (-d2 / (2.0 * s2)).exp()
+    };
+    SampledVolume::from_fn([n, n, n], WorldTransform::default(), |v| {
+        let p = [
+            (v[0] - half) * scale,
+            (v[1] - half) * scale,
+            (v[2] - half) * scale,
+        ];
+        let a: f64 = atoms.iter().map(|c| blob(p, c, 0.45 * 0.45)).sum();
+        let b: f64 = bonds.iter().map(|c| blob(p, c, 0.35 * 0.35)).sum();
+        (200.0 * a + 60.0 * b).min(255.0)
+    })
+}
+
+/// The Marschner-Lobb function on `[-1, 1]^3` (`fm = 6`, `alpha = 0.25` are the classic values).
+#[must_use]
+pub fn marschner_lobb(p: [f64; 3], fm: f64, alpha: f64) -> f64 {
+    use std::f64::consts::PI;
+    let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+    let rho_r = (2.0 * PI * fm * (PI * r / 2.0).cos()).cos();
+    (1.0 - (PI * p[2] / 2.0).sin() + alpha * (1.0 + rho_r)) / (2.0 * (1.0 + alpha))
+}
+
+/// Marschner-Lobb sampled on `n^3` points spanning `[-1, 1]^3` (unit voxel spacing).
+pub fn marschner_lobb_volume(n: usize) -> Result<SampledVolume> {
+    let s = 2.0 / (n.max(2) - 1) as f64;
+    SampledVolume::from_fn([n, n, n], WorldTransform::default(), |v| {
+        marschner_lobb([v[0] * s - 1.0, v[1] * s - 1.0, v[2] * s - 1.0], 6.0, 0.25)
+    })
+}
