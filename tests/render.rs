@@ -66,13 +66,13 @@ fn sphere_is_watertight_and_exact_at_1024() {
                 let ray = cam.ray(cx, cy);
                 let want = sphere_hit(&ray, r);
                 let d = img.depth[(y * cam.width + x) as usize];
-                if ring.iter().all(|&h| h) && want.is_some() {
+                if let (true, Some((t0, _))) = (ring.iter().all(|&h| h), want) {
                     inside_n += 1;
                     if !d.is_finite() {
                         holes += 1;
                         continue;
                     }
-                    worst_depth = worst_depth.max((d as f64 - want.unwrap().0).abs());
+                    worst_depth = worst_depth.max((d as f64 - t0).abs());
                 }
                 if ring.iter().all(|&h| !h) && want.is_none() && d.is_finite() {
                     outside += 1;
