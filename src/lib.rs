@@ -15,6 +15,7 @@ pub mod bezier;
 pub mod btvolume;
 pub mod convolve;
 pub mod error;
+pub mod ffi;
 pub mod fit;
 pub mod kernel;
 pub mod lattice;

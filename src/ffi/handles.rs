@@ -1,0 +1,1066 @@
+//! Handles and the pipeline functions of the C ABI.
+
+use std::ffi::c_void;
+
+use super::{arg, boundary, btv_status, give, out, slice, slice_mut, take, vec3_or, FfiError};
+use crate::btvolume::{BtVolume, Precision, WorldTransform};
+use crate::convolve::{convolve, ConvolveMethod, ConvolveOptions};
+use crate::error::invalid;
+use crate::fit::{fit, FitMode, FitOptions, Grid};
+use crate::kernel::{BtFilter, FilterOptions, Kernel};
+use crate::mesh::{extract_mesh, sample_surface, Mesh, MeshOptions};
+use crate::render::{render_cpu, Camera, IsoLevel, Projection, RenderOptions, Shading};
+use crate::volume::{Boundary, SampledVolume};
+
+/// A sampled input volume (copied from the caller's buffer).
+pub struct btv_volume {
+    pub(crate) inner: SampledVolume,
+}
+
+/// A reconstruction kernel fitted as a BT Volume filter.
+pub struct btv_filter {
+    pub(crate) inner: BtFilter,
+}
+
+/// A BT Volume: the exact C0 cubic reconstruction, ready to render and mesh.
+pub struct btv_bt {
+    pub(crate) inner: BtVolume,
+}
+
+/// A triangle mesh of an exact isosurface.
+pub struct btv_mesh {
+    pub(crate) inner: Mesh,
+}
+
+/// Scalar type of a caller buffer.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum btv_dtype {
+    /// unsigned 8-bit
+    U8 = 0,
+    /// unsigned 16-bit
+    U16 = 1,
+    /// signed 16-bit
+    I16 = 2,
+    /// 32-bit float
+    F32 = 3,
+    /// 64-bit float
+    F64 = 4,
+}
+
+/// Synthetic volumes built in, no download needed.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum btv_synthetic {
+    /// C60 "bucky" electron density, values 0..255.
+    Bucky = 0,
+    /// Marschner-Lobb test function (fm 6, alpha 0.25), values 0..1, on [-1, 1]^3.
+    MarschnerLobb = 1,
+}
+
+/// Reconstruction kernels.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum btv_kernel_type {
+    /// Nearest neighbour.
+    Box = 0,
+    /// Trilinear.
+    Tent = 1,
+    /// Cubic B-spline (smoothing).
+    CubicBspline = 2,
+    /// Prefiltered (interpolating) cubic B-spline.
+    PrefilteredBspline = 3,
+    /// Catmull-Rom.
+    CatmullRom = 4,
+    /// Mitchell-Netravali with `b`, `c`.
+    MitchellNetravali = 5,
+    /// Gaussian with `sigma`, `radius`.
+    Gaussian = 6,
+    /// Lanczos with `radius` lobes.
+    Lanczos = 7,
+}
+
+/// How a kernel or function becomes a BT Volume.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum btv_fit_mode {
+    /// Global least squares (the paper's method).
+    LeastSquares = 0,
+    /// Interpolation at the lattice points.
+    Interpolate = 1,
+}
+
+/// A kernel and how to fit it. Fields a kernel does not use are ignored.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct btv_kernel_desc {
+    /// Which kernel: a `btv_kernel_type` value.
+    pub kind: u32,
+    /// Mitchell-Netravali B.
+    pub b: f64,
+    /// Mitchell-Netravali C.
+    pub c: f64,
+    /// Gaussian standard deviation (voxels).
+    pub sigma: f64,
+    /// Gaussian radius or Lanczos lobes (voxels, 1..=16).
+    pub radius: u32,
+    /// A `btv_fit_mode` value.
+    pub fit: u32,
+    /// Cubes per voxel edge, 1..=4 (0 means 1).
+    pub refinement: u32,
+}
+
+/// Samples outside the volume.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum btv_boundary {
+    /// Repeat the edge sample.
+    Clamp = 0,
+    /// Zero.
+    Zero = 1,
+    /// Mirror about the edge sample.
+    Mirror = 2,
+}
+
+/// Convolution algorithm.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum btv_method {
+    /// Phase-split lattice convolution (any kernel).
+    Lattice = 0,
+    /// Separable passes (separable kernels).
+    Separable = 1,
+    /// Per-tetrahedron reference (slow).
+    Reference = 2,
+}
+
+/// Ordinate storage precision.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum btv_precision {
+    /// 32-bit floats.
+    #[default]
+    F32 = 0,
+    /// 16-bit floats.
+    F16 = 1,
+}
+
+/// Convolution options (pass NULL for the defaults: clamp, lattice, f32).
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct btv_convolve_options {
+    /// Boundary rule: a `btv_boundary` value.
+    pub boundary: u32,
+    /// Algorithm: a `btv_method` value.
+    pub method: u32,
+    /// Result precision: a `btv_precision` value.
+    pub precision: u32,
+}
+
+/// A function of world coordinates for least-squares fitting. Called from several
+/// threads at once: it must be thread-safe. It must return finite values.
+pub type btv_function =
+    Option<unsafe extern "C" fn(user: *mut c_void, x: f64, y: f64, z: f64) -> f64>;
+
+/// Read-only facts about a BT Volume.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct btv_bt_info {
+    /// Cubes per axis.
+    pub cubes: [usize; 3],
+    /// Cubes per voxel edge.
+    pub refinement: u32,
+    /// Lattice ordinates stored.
+    pub ordinates: usize,
+    /// Smallest ordinate (bounds every value).
+    pub value_min: f64,
+    /// Largest ordinate.
+    pub value_max: f64,
+    /// Bytes of ordinates and range tables.
+    pub memory_bytes: usize,
+    /// Bytes per voxel of the input grid.
+    pub bytes_per_voxel: f64,
+    /// World origin.
+    pub origin: [f64; 3],
+    /// World spacing per voxel.
+    pub spacing: [f64; 3],
+    /// World bounding box, minimum corner.
+    pub bounds_min: [f64; 3],
+    /// World bounding box, maximum corner.
+    pub bounds_max: [f64; 3],
+    /// Ordinate precision: a `btv_precision` value.
+    pub precision: u32,
+}
+
+/// Camera projection.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum btv_projection {
+    /// Parallel rays (the paper).
+    Orthographic = 0,
+    /// Rays from the eye.
+    Perspective = 1,
+}
+
+/// A look-at camera with its image size.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct btv_camera {
+    /// Eye position (world).
+    pub eye: [f64; 3],
+    /// Point looked at.
+    pub target: [f64; 3],
+    /// Up direction.
+    pub up: [f64; 3],
+    /// Projection: a `btv_projection` value.
+    pub projection: u32,
+    /// Orthographic: world height of the image.
+    pub ortho_height: f64,
+    /// Perspective: vertical field of view in degrees.
+    pub fov_y_degrees: f64,
+    /// Image width in pixels (1..=32768).
+    pub width: u32,
+    /// Image height in pixels (1..=32768).
+    pub height: u32,
+}
+
+/// One isosurface to draw.
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct btv_iso_level {
+    /// Iso value (finite).
+    pub value: f64,
+    /// RGB in [0, 1].
+    pub color: [f32; 3],
+    /// Opacity in [0, 1].
+    pub opacity: f32,
+}
+
+/// Render options (NULL for the defaults: white background, no supersampling).
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct btv_render_options {
+    /// Background RGBA in [0, 1].
+    pub background: [f32; 4],
+    /// Rays per pixel edge, 1..=8.
+    pub supersample: u32,
+}
+
+/// Reads a C enum value passed as an integer: out-of-range values are an error, not UB.
+macro_rules! c_enum {
+    ($t:ident { $($v:ident),* $(,)? }) => {
+        impl $t {
+            pub(crate) fn from_c(v: u32, what: &'static str) -> Result<Self, FfiError> {
+                $(if v == $t::$v as u32 { return Ok($t::$v); })*
+                Err(FfiError::Status(
+                    btv_status::InvalidArgument,
+                    format!("{what}: {v} is not a valid {}", stringify!($t)),
+                ))
+            }
+        }
+    };
+}
+c_enum!(btv_dtype {
+    U8,
+    U16,
+    I16,
+    F32,
+    F64
+});
+c_enum!(btv_synthetic {
+    Bucky,
+    MarschnerLobb
+});
+c_enum!(btv_kernel_type {
+    Box,
+    Tent,
+    CubicBspline,
+    PrefilteredBspline,
+    CatmullRom,
+    MitchellNetravali,
+    Gaussian,
+    Lanczos
+});
+c_enum!(btv_fit_mode {
+    LeastSquares,
+    Interpolate
+});
+c_enum!(btv_boundary {
+    Clamp,
+    Zero,
+    Mirror
+});
+c_enum!(btv_method {
+    Lattice,
+    Separable,
+    Reference
+});
+c_enum!(btv_precision { F32, F16 });
+c_enum!(btv_projection {
+    Orthographic,
+    Perspective
+});
+
+fn fit_mode_of(v: u32) -> Result<FitMode, FfiError> {
+    Ok(match btv_fit_mode::from_c(v, "fit mode")? {
+        btv_fit_mode::LeastSquares => FitMode::LeastSquares,
+        btv_fit_mode::Interpolate => FitMode::Interpolate,
+    })
+}
+
+fn kernel_of(d: &btv_kernel_desc) -> Result<(Kernel, FilterOptions), FfiError> {
+    let kernel = match btv_kernel_type::from_c(d.kind, "kernel kind")? {
+        btv_kernel_type::Box => Kernel::Box,
+        btv_kernel_type::Tent => Kernel::Tent,
+        btv_kernel_type::CubicBspline => Kernel::CubicBSpline,
+        btv_kernel_type::PrefilteredBspline => Kernel::PrefilteredBSpline,
+        btv_kernel_type::CatmullRom => Kernel::CatmullRom,
+        btv_kernel_type::MitchellNetravali => Kernel::MitchellNetravali { b: d.b, c: d.c },
+        btv_kernel_type::Gaussian => Kernel::Gaussian {
+            sigma: d.sigma,
+            radius: d.radius as usize,
+        },
+        btv_kernel_type::Lanczos => Kernel::Lanczos {
+            a: d.radius as usize,
+        },
+    };
+    let fit = fit_mode_of(d.fit)?;
+    Ok((
+        kernel,
+        FilterOptions {
+            fit,
+            refinement: d.refinement.max(1) as usize,
+        },
+    ))
+}
+
+fn transform_of(origin: *const f64, spacing: *const f64) -> Result<WorldTransform, FfiError> {
+    let t = WorldTransform {
+        origin: vec3_or(origin, [0.0; 3], "origin")?,
+        spacing: vec3_or(spacing, [1.0; 3], "spacing")?,
+    };
+    t.validate()?;
+    Ok(t)
+}
+
+// ---- volumes ------------------------------------------------------------------------
+
+/// Creates a volume by copying `count = nx * ny * nz` samples of type `dtype` (a
+/// `btv_dtype` value) from
+/// `data` (x fastest). `spacing` and `origin` point to 3 doubles each, or are NULL for
+/// (1,1,1) and (0,0,0).
+///
+/// Errors: NULL_POINTER (data, out); INVALID_ARGUMENT (a zero dimension, `count` not
+/// the product of the dims, NaN/Inf samples, spacing <= 0 or non-finite, bad dtype);
+/// TOO_LARGE (the product overflows or exceeds 2^32 samples).
+///
+/// # Safety
+/// `data` must point to `count` readable elements of `dtype`.
+#[no_mangle]
+pub unsafe extern "C" fn btv_volume_new(
+    dtype: u32,
+    data: *const c_void,
+    count: usize,
+    nx: usize,
+    ny: usize,
+    nz: usize,
+    spacing: *const f64,
+    origin: *const f64,
+    out_volume: *mut *mut btv_volume,
+) -> btv_status {
+    boundary(|| {
+        out(out_volume, "out_volume")?;
+        let t = transform_of(origin, spacing)?;
+        let dims = [nx, ny, nz];
+        let v = match btv_dtype::from_c(dtype, "dtype")? {
+            btv_dtype::U8 => {
+                SampledVolume::from_slice(slice(data as *const u8, count, "data")?, dims, t)
+            }
+            btv_dtype::U16 => {
+                SampledVolume::from_slice(slice(data as *const u16, count, "data")?, dims, t)
+            }
+            btv_dtype::I16 => {
+                SampledVolume::from_slice(slice(data as *const i16, count, "data")?, dims, t)
+            }
+            btv_dtype::F32 => {
+                SampledVolume::from_slice(slice(data as *const f32, count, "data")?, dims, t)
+            }
+            btv_dtype::F64 => {
+                SampledVolume::from_slice(slice(data as *const f64, count, "data")?, dims, t)
+            }
+        }?;
+        give(out_volume, btv_volume { inner: v })
+    })
+}
+
+/// Creates one of the built-in synthetic volumes (`kind`: a `btv_synthetic` value)
+/// with `n^3` samples (2..=512).
+///
+/// Errors: NULL_POINTER (out); INVALID_ARGUMENT (n out of range).
+#[no_mangle]
+pub extern "C" fn btv_volume_new_synthetic(
+    kind: u32,
+    n: usize,
+    out_volume: *mut *mut btv_volume,
+) -> btv_status {
+    boundary(|| {
+        out(out_volume, "out_volume")?;
+        if !(2..=512).contains(&n) {
+            return Err(invalid(format!("synthetic volume size {n} must be in 2..=512")).into());
+        }
+        let v = match btv_synthetic::from_c(kind, "synthetic kind")? {
+            btv_synthetic::Bucky => crate::synthetic::bucky(n)?,
+            btv_synthetic::MarschnerLobb => crate::synthetic::marschner_lobb_volume(n)?,
+        };
+        give(out_volume, btv_volume { inner: v })
+    })
+}
+
+/// Writes the volume's dims (3 values) and value range (min, max) to the given
+/// pointers; any of them may be NULL.
+///
+/// Errors: NULL_POINTER (volume).
+#[no_mangle]
+pub extern "C" fn btv_volume_info(
+    volume: *const btv_volume,
+    dims: *mut usize,
+    range: *mut f64,
+) -> btv_status {
+    boundary(|| {
+        let v = &arg(volume, "volume")?.inner;
+        if !dims.is_null() {
+            slice_mut(dims, 3, 3, "dims")?.copy_from_slice(&v.dims());
+        }
+        if !range.is_null() {
+            let r = v.range();
+            slice_mut(range, 2, 2, "range")?.copy_from_slice(&[r[0] as f64, r[1] as f64]);
+        }
+        Ok(())
+    })
+}
+
+/// Copies the samples as floats (x fastest) into `dst`, which holds `dst_len` floats.
+///
+/// Errors: NULL_POINTER (volume, dst); BUFFER_TOO_SMALL (`dst_len` < sample count).
+#[no_mangle]
+pub extern "C" fn btv_volume_copy_samples(
+    volume: *const btv_volume,
+    dst: *mut f32,
+    dst_len: usize,
+) -> btv_status {
+    boundary(|| {
+        let v = &arg(volume, "volume")?.inner;
+        let n = v.data().len();
+        let d = slice_mut(dst, dst_len, n, "dst")?;
+        for (o, s) in d.iter_mut().zip(v.data().iter()) {
+            *o = *s;
+        }
+        Ok(())
+    })
+}
+
+/// Frees a volume; NULL is a no-op.
+#[no_mangle]
+pub extern "C" fn btv_volume_free(volume: *mut btv_volume) {
+    take(volume)
+}
+
+// ---- filters ------------------------------------------------------------------------
+
+/// Fits a kernel into a BT Volume filter.
+///
+/// Errors: NULL_POINTER (desc, out); INVALID_ARGUMENT (radius 0 or > 16, sigma <= 0,
+/// NaN parameters, refinement > 4, bad enum values).
+#[no_mangle]
+pub extern "C" fn btv_filter_new(
+    desc: *const btv_kernel_desc,
+    out_filter: *mut *mut btv_filter,
+) -> btv_status {
+    boundary(|| {
+        out(out_filter, "out_filter")?;
+        let (k, o) = kernel_of(arg(desc, "desc")?)?;
+        give(
+            out_filter,
+            btv_filter {
+                inner: BtFilter::new(k, o)?,
+            },
+        )
+    })
+}
+
+struct UserFn {
+    f: unsafe extern "C" fn(*mut c_void, f64, f64, f64) -> f64,
+    user: usize,
+}
+
+impl UserFn {
+    fn call(&self, p: [f64; 3]) -> f64 {
+        // SAFETY: the caller promised a valid, thread-safe function and user pointer.
+        unsafe { (self.f)(self.user as *mut c_void, p[0], p[1], p[2]) }
+    }
+}
+
+/// Fits a caller kernel `f(user, x, y, z)` (voxel offsets from the kernel centre,
+/// zero outside `[-radius, radius]^3`) into a BT Volume filter.
+///
+/// Errors: NULL_POINTER (f, out); INVALID_ARGUMENT (radius 0 or > 16, refinement > 4,
+/// the function returned NaN/Inf).
+///
+/// # Safety
+/// `f` must be safe to call from several threads at once with `user`.
+#[no_mangle]
+pub unsafe extern "C" fn btv_filter_new_custom(
+    f: btv_function,
+    user: *mut c_void,
+    radius: u32,
+    fit_mode: u32,
+    refinement: u32,
+    out_filter: *mut *mut btv_filter,
+) -> btv_status {
+    boundary(|| {
+        out(out_filter, "out_filter")?;
+        let f = f.ok_or(FfiError::Null("f"))?;
+        let uf = std::sync::Arc::new(UserFn {
+            f,
+            user: user as usize,
+        });
+        let kernel = Kernel::Custom {
+            name: "custom".into(),
+            f: std::sync::Arc::new(move |p| uf.call(p)),
+            radius: radius as usize,
+        };
+        let fit = fit_mode_of(fit_mode)?;
+        let opts = FilterOptions {
+            fit,
+            refinement: refinement.max(1) as usize,
+        };
+        give(
+            out_filter,
+            btv_filter {
+                inner: BtFilter::new(kernel, opts)?,
+            },
+        )
+    })
+}
+
+/// The filter's approximation error against its kernel: max, RMS and the kernel's
+/// peak value. Any pointer except `filter` may be NULL.
+///
+/// Errors: NULL_POINTER (filter).
+#[no_mangle]
+pub extern "C" fn btv_filter_error(
+    filter: *const btv_filter,
+    max_abs: *mut f64,
+    rms: *mut f64,
+    peak: *mut f64,
+) -> btv_status {
+    boundary(|| {
+        let e = arg(filter, "filter")?.inner.error();
+        for (p, v) in [(max_abs, e.max_abs), (rms, e.rms), (peak, e.peak)] {
+            if !p.is_null() {
+                *out(p, "output")? = v;
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Frees a filter; NULL is a no-op.
+#[no_mangle]
+pub extern "C" fn btv_filter_free(filter: *mut btv_filter) {
+    take(filter)
+}
+
+// ---- BT Volumes ---------------------------------------------------------------------
+
+/// Convolves a volume with a filter into a new BT Volume (options may be NULL).
+///
+/// Errors: NULL_POINTER (volume, filter, out); INVALID_ARGUMENT (fewer than 2 samples
+/// on an axis, the separable method with a custom kernel); TOO_LARGE.
+#[no_mangle]
+pub extern "C" fn btv_convolve(
+    volume: *const btv_volume,
+    filter: *const btv_filter,
+    options: *const btv_convolve_options,
+    out_bt: *mut *mut btv_bt,
+) -> btv_status {
+    boundary(|| {
+        out(out_bt, "out_bt")?;
+        let v = &arg(volume, "volume")?.inner;
+        let f = &arg(filter, "filter")?.inner;
+        let o = if options.is_null() {
+            ConvolveOptions::default()
+        } else {
+            let o = arg(options, "options")?;
+            ConvolveOptions {
+                boundary: match btv_boundary::from_c(o.boundary, "boundary")? {
+                    btv_boundary::Clamp => Boundary::Clamp,
+                    btv_boundary::Zero => Boundary::Zero,
+                    btv_boundary::Mirror => Boundary::Mirror,
+                },
+                method: match btv_method::from_c(o.method, "method")? {
+                    btv_method::Lattice => ConvolveMethod::Lattice,
+                    btv_method::Separable => ConvolveMethod::Separable,
+                    btv_method::Reference => ConvolveMethod::Reference,
+                },
+                precision: precision_of(btv_precision::from_c(o.precision, "precision")?),
+            }
+        };
+        give(
+            out_bt,
+            btv_bt {
+                inner: convolve(v, f, &o)?,
+            },
+        )
+    })
+}
+
+fn precision_of(p: btv_precision) -> Precision {
+    match p {
+        btv_precision::F32 => Precision::F32,
+        btv_precision::F16 => Precision::F16,
+    }
+}
+
+/// Fits `f(user, x, y, z)` (world coordinates) by least squares (or interpolation) on
+/// the box of `nx * ny * nz` voxels at `origin` with `spacing` (3 doubles each, NULL for
+/// defaults), with `refinement` cubes per voxel edge (0 means 1).
+///
+/// Errors: NULL_POINTER (f, out); INVALID_ARGUMENT (zero dims, refinement > 16, bad
+/// spacing, non-finite function values); TOO_LARGE; NO_CONVERGENCE.
+///
+/// # Safety
+/// `f` must be safe to call from several threads at once with `user`.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn btv_fit_function(
+    f: btv_function,
+    user: *mut c_void,
+    nx: usize,
+    ny: usize,
+    nz: usize,
+    spacing: *const f64,
+    origin: *const f64,
+    fit_mode: u32,
+    refinement: u32,
+    out_bt: *mut *mut btv_bt,
+) -> btv_status {
+    boundary(|| {
+        out(out_bt, "out_bt")?;
+        let f = f.ok_or(FfiError::Null("f"))?;
+        let uf = UserFn {
+            f,
+            user: user as usize,
+        };
+        let grid = Grid {
+            transform: transform_of(origin, spacing)?,
+            voxels: [nx, ny, nz],
+        };
+        let opts = FitOptions {
+            mode: fit_mode_of(fit_mode)?,
+            refinement: refinement.max(1) as usize,
+            ..FitOptions::default()
+        };
+        let g = move |p: [f64; 3]| uf.call(p);
+        give(
+            out_bt,
+            btv_bt {
+                inner: fit(&g, &grid, &opts)?,
+            },
+        )
+    })
+}
+
+/// Field value at a world point (3 doubles), clamped into the volume.
+///
+/// Errors: NULL_POINTER (bt, point, value); INVALID_ARGUMENT (non-finite point).
+#[no_mangle]
+pub extern "C" fn btv_bt_value(
+    bt: *const btv_bt,
+    point: *const f64,
+    value: *mut f64,
+) -> btv_status {
+    btv_bt_value_gradient(bt, point, value, std::ptr::null_mut())
+}
+
+/// Field value and world-space gradient (3 doubles; NULL to skip) at a world point.
+///
+/// Errors: NULL_POINTER (bt, point, value); INVALID_ARGUMENT (non-finite point).
+#[no_mangle]
+pub extern "C" fn btv_bt_value_gradient(
+    bt: *const btv_bt,
+    point: *const f64,
+    value: *mut f64,
+    gradient: *mut f64,
+) -> btv_status {
+    boundary(|| {
+        let b = &arg(bt, "bt")?.inner;
+        let p = slice(point, 3, "point")?;
+        let v = out(value, "value")?;
+        if p.iter().any(|x| !x.is_finite()) {
+            return Err(invalid("point must be finite").into());
+        }
+        let (val, g) = b.value_gradient([p[0], p[1], p[2]]);
+        if !gradient.is_null() {
+            slice_mut(gradient, 3, 3, "gradient")?.copy_from_slice(&g);
+        }
+        *v = val;
+        Ok(())
+    })
+}
+
+/// Facts about a BT Volume.
+///
+/// Errors: NULL_POINTER (bt, info).
+#[no_mangle]
+pub extern "C" fn btv_bt_info(bt: *const btv_bt, info: *mut btv_bt_info) -> btv_status {
+    boundary(|| {
+        let b = &arg(bt, "bt")?.inner;
+        let o = out(info, "info")?;
+        let t = b.transform();
+        let (lo, hi) = b.world_bounds();
+        let r = b.value_range();
+        *o = btv_bt_info {
+            cubes: b.dims().cubes,
+            refinement: b.refinement() as u32,
+            ordinates: b.ordinates().len(),
+            value_min: r[0] as f64,
+            value_max: r[1] as f64,
+            memory_bytes: b.memory_bytes(),
+            bytes_per_voxel: b.bytes_per_voxel(),
+            origin: t.origin,
+            spacing: t.spacing,
+            bounds_min: lo,
+            bounds_max: hi,
+            precision: match b.ordinates().precision() {
+                Precision::F32 => btv_precision::F32 as u32,
+                Precision::F16 => btv_precision::F16 as u32,
+            },
+        };
+        Ok(())
+    })
+}
+
+/// Number of tetrahedra whose coefficient range contains at least one of the
+/// `n_isos` iso values (what a culling pass keeps).
+///
+/// Errors: NULL_POINTER (bt, isos when n_isos > 0, count); INVALID_ARGUMENT (NaN iso).
+#[no_mangle]
+pub extern "C" fn btv_bt_count_active_tets(
+    bt: *const btv_bt,
+    isos: *const f64,
+    n_isos: usize,
+    count: *mut usize,
+) -> btv_status {
+    boundary(|| {
+        let b = &arg(bt, "bt")?.inner;
+        let c = out(count, "count")?;
+        let isos = if n_isos == 0 {
+            &[][..]
+        } else {
+            slice(isos, n_isos, "isos")?
+        };
+        if isos.iter().any(|v| !v.is_finite()) {
+            return Err(invalid("iso values must be finite").into());
+        }
+        *c = b.count_active_tets(isos);
+        Ok(())
+    })
+}
+
+/// Frees a BT Volume; NULL is a no-op.
+#[no_mangle]
+pub extern "C" fn btv_bt_free(bt: *mut btv_bt) {
+    take(bt)
+}
+
+// ---- rendering ------------------------------------------------------------------------
+
+pub(crate) fn camera_of(c: &btv_camera) -> Result<Camera, FfiError> {
+    Ok(Camera {
+        eye: c.eye,
+        target: c.target,
+        up: c.up,
+        projection: match btv_projection::from_c(c.projection, "camera projection")? {
+            btv_projection::Orthographic => Projection::Orthographic {
+                height: c.ortho_height,
+            },
+            btv_projection::Perspective => Projection::Perspective {
+                fov_y_degrees: c.fov_y_degrees,
+            },
+        },
+        width: c.width,
+        height: c.height,
+    })
+}
+
+/// A camera looking along `view_dir` (3 doubles) with `up` (3 doubles) that frames the
+/// BT Volume's bounding box; `perspective` non-zero for a perspective camera.
+///
+/// Errors: NULL_POINTER (bt, view_dir, up, camera); INVALID_ARGUMENT (zero size, a
+/// zero or non-finite direction, up parallel to the view).
+#[no_mangle]
+pub extern "C" fn btv_camera_frame(
+    bt: *const btv_bt,
+    view_dir: *const f64,
+    up: *const f64,
+    perspective: i32,
+    width: u32,
+    height: u32,
+    camera: *mut btv_camera,
+) -> btv_status {
+    boundary(|| {
+        let b = &arg(bt, "bt")?.inner;
+        let d = slice(view_dir, 3, "view_dir")?;
+        let u = slice(up, 3, "up")?;
+        let o = out(camera, "camera")?;
+        let (lo, hi) = b.world_bounds();
+        let c = Camera::framing(
+            lo,
+            hi,
+            [d[0], d[1], d[2]],
+            [u[0], u[1], u[2]],
+            perspective != 0,
+            width,
+            height,
+        );
+        c.validate()?;
+        let (projection, ortho_height, fov_y_degrees) = match c.projection {
+            Projection::Orthographic { height } => {
+                (btv_projection::Orthographic as u32, height, 30.0)
+            }
+            Projection::Perspective { fov_y_degrees } => {
+                (btv_projection::Perspective as u32, 1.0, fov_y_degrees)
+            }
+        };
+        *o = btv_camera {
+            eye: c.eye,
+            target: c.target,
+            up: c.up,
+            projection,
+            ortho_height,
+            fov_y_degrees,
+            width,
+            height,
+        };
+        Ok(())
+    })
+}
+
+pub(crate) fn levels_of(levels: *const btv_iso_level, n: usize) -> Result<Vec<IsoLevel>, FfiError> {
+    let l = if n == 0 {
+        &[][..]
+    } else {
+        slice(levels, n, "levels")?
+    };
+    Ok(l.iter()
+        .map(|l| IsoLevel {
+            value: l.value,
+            color: l.color,
+            opacity: l.opacity,
+        })
+        .collect())
+}
+
+pub(crate) fn render_options_of(o: *const btv_render_options) -> Result<RenderOptions, FfiError> {
+    if o.is_null() {
+        return Ok(RenderOptions::default());
+    }
+    let o = arg(o, "options")?;
+    Ok(RenderOptions {
+        background: o.background,
+        supersample: o.supersample,
+        shading: Shading::default(),
+    })
+}
+
+/// Renders the iso levels with the CPU ray tracer into `rgba` (`4 * width * height`
+/// bytes, top row first) and, unless NULL, `depth` (`width * height` floats: distance
+/// along each ray to the first surface, +infinity where none).
+///
+/// Errors: NULL_POINTER (bt, camera, rgba, levels when n_levels > 0);
+/// INVALID_ARGUMENT (camera: zero or > 32768 size, NaN/Inf, eye == target, up
+/// parallel to the view, fov outside (0, 180); levels: more than 4, NaN value, colour
+/// or opacity outside [0, 1]; options: supersample outside 1..=8);
+/// BUFFER_TOO_SMALL (rgba_len or depth_len too small).
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub extern "C" fn btv_render_cpu(
+    bt: *const btv_bt,
+    camera: *const btv_camera,
+    levels: *const btv_iso_level,
+    n_levels: usize,
+    options: *const btv_render_options,
+    rgba: *mut u8,
+    rgba_len: usize,
+    depth: *mut f32,
+    depth_len: usize,
+) -> btv_status {
+    boundary(|| {
+        let b = &arg(bt, "bt")?.inner;
+        let cam = camera_of(arg(camera, "camera")?)?;
+        cam.validate()?;
+        let lv = levels_of(levels, n_levels)?;
+        let opts = render_options_of(options)?;
+        let n = cam.width as usize * cam.height as usize;
+        let dst = slice_mut(rgba, rgba_len, 4 * n, "rgba")?;
+        let ddst = if depth.is_null() {
+            None
+        } else {
+            Some(slice_mut(depth, depth_len, n, "depth")?)
+        };
+        let img = render_cpu(b, &cam, &lv, &opts)?;
+        dst.copy_from_slice(&img.rgba);
+        if let Some(d) = ddst {
+            d.copy_from_slice(&img.depth);
+        }
+        Ok(())
+    })
+}
+
+// ---- meshes -------------------------------------------------------------------------
+
+/// Extracts the isosurface `iso` as a triangle mesh whose vertices lie on the exact
+/// surface; `subdivisions` fine cells per cube edge (0 for the default 3, max 8).
+///
+/// Errors: NULL_POINTER (bt, out); INVALID_ARGUMENT (NaN iso, subdivisions > 8).
+#[no_mangle]
+pub extern "C" fn btv_mesh_extract(
+    bt: *const btv_bt,
+    iso: f64,
+    subdivisions: u32,
+    out_mesh: *mut *mut btv_mesh,
+) -> btv_status {
+    boundary(|| {
+        out(out_mesh, "out_mesh")?;
+        let b = &arg(bt, "bt")?.inner;
+        let opts = MeshOptions {
+            subdivisions: if subdivisions == 0 {
+                MeshOptions::default().subdivisions
+            } else {
+                subdivisions as usize
+            },
+        };
+        give(
+            out_mesh,
+            btv_mesh {
+                inner: extract_mesh(b, iso, &opts)?,
+            },
+        )
+    })
+}
+
+/// Vertex and triangle counts of a mesh (either pointer may be NULL).
+///
+/// Errors: NULL_POINTER (mesh).
+#[no_mangle]
+pub extern "C" fn btv_mesh_counts(
+    mesh: *const btv_mesh,
+    n_vertices: *mut usize,
+    n_triangles: *mut usize,
+) -> btv_status {
+    boundary(|| {
+        let m = &arg(mesh, "mesh")?.inner;
+        if !n_vertices.is_null() {
+            *out(n_vertices, "n_vertices")? = m.positions.len();
+        }
+        if !n_triangles.is_null() {
+            *out(n_triangles, "n_triangles")? = m.triangles.len();
+        }
+        Ok(())
+    })
+}
+
+/// Copies a mesh: `positions` and `normals` (3 doubles per vertex; normals may be
+/// NULL) and `triangles` (3 vertex indices each; may be NULL). Lengths are in elements.
+///
+/// Errors: NULL_POINTER (mesh, positions); BUFFER_TOO_SMALL.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub extern "C" fn btv_mesh_copy(
+    mesh: *const btv_mesh,
+    positions: *mut f64,
+    positions_len: usize,
+    normals: *mut f64,
+    normals_len: usize,
+    triangles: *mut u32,
+    triangles_len: usize,
+) -> btv_status {
+    boundary(|| {
+        let m = &arg(mesh, "mesh")?.inner;
+        let nv = 3 * m.positions.len();
+        let p = slice_mut(positions, positions_len, nv, "positions")?;
+        let nd = if normals.is_null() {
+            None
+        } else {
+            Some(slice_mut(normals, normals_len, nv, "normals")?)
+        };
+        let td = if triangles.is_null() {
+            None
+        } else {
+            Some(slice_mut(
+                triangles,
+                triangles_len,
+                3 * m.triangles.len(),
+                "triangles",
+            )?)
+        };
+        p.copy_from_slice(m.positions.as_flattened());
+        if let Some(d) = nd {
+            d.copy_from_slice(m.normals.as_flattened());
+        }
+        if let Some(d) = td {
+            d.copy_from_slice(m.triangles.as_flattened());
+        }
+        Ok(())
+    })
+}
+
+/// Samples `n` points on the isosurface `iso` of `bt`, spread over `mesh` (extracted
+/// from the same BT Volume and iso) by area and projected onto the exact surface.
+/// Writes 3 doubles per point to `positions` and, unless NULL, to `normals`.
+///
+/// Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0);
+/// BUFFER_TOO_SMALL.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub extern "C" fn btv_mesh_sample(
+    bt: *const btv_bt,
+    mesh: *const btv_mesh,
+    iso: f64,
+    n: usize,
+    seed: u64,
+    positions: *mut f64,
+    positions_len: usize,
+    normals: *mut f64,
+    normals_len: usize,
+) -> btv_status {
+    boundary(|| {
+        let b = &arg(bt, "bt")?.inner;
+        let m = &arg(mesh, "mesh")?.inner;
+        if n == 0 {
+            return Err(invalid("n must be >= 1").into());
+        }
+        let need = n
+            .checked_mul(3)
+            .ok_or(FfiError::Lib(crate::Error::TooLarge("n".into())))?;
+        let p = slice_mut(positions, positions_len, need, "positions")?;
+        let nd = if normals.is_null() {
+            None
+        } else {
+            Some(slice_mut(normals, normals_len, need, "normals")?)
+        };
+        let s = sample_surface(b, m, iso, n, seed)?;
+        p.copy_from_slice(s.positions.as_flattened());
+        if let Some(d) = nd {
+            d.copy_from_slice(s.normals.as_flattened());
+        }
+        Ok(())
+    })
+}
+
+/// Frees a mesh; NULL is a no-op.
+#[no_mangle]
+pub extern "C" fn btv_mesh_free(mesh: *mut btv_mesh) {
+    take(mesh)
+}
