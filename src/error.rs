@@ -23,6 +23,9 @@ pub enum Error {
     /// An iterative solver did not converge.
     #[error("did not converge: {0}")]
     NoConvergence(String),
+    /// No GPU adapter (or device) is available.
+    #[error("no GPU: {0}")]
+    NoAdapter(String),
 }
 
 /// Result with [`Error`].

@@ -92,6 +92,7 @@ fn status_of(e: FfiError) -> btv_status {
                 Error::Format(_) => btv_status::Format,
                 Error::Unsupported(_) => btv_status::Unsupported,
                 Error::NoConvergence(_) => btv_status::NoConvergence,
+                Error::NoAdapter(_) => btv_status::NoAdapter,
             };
             set_error(s, e.to_string())
         }

@@ -3,6 +3,8 @@
 
 pub mod camera;
 pub mod cpu;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod trace;
 
 use crate::error::{invalid, Error, Result};

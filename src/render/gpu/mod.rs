@@ -1,0 +1,883 @@
+//! The GPU renderer (wgpu): the paper's per-tetrahedron ray casting.
+//!
+//! Stages, one WGSL file each (plus `shaders/common.wgsl`):
+//! 1. `cull.wgsl` (compute): keep the tetrahedra whose coefficient range contains an
+//!    iso level, compacted into an instance list whose length lands directly in the
+//!    indirect draw's instance count. Re-run only when the iso levels change.
+//! 2. `tet.wgsl` (render): rasterise each survivor's 4 outward faces; the fragment
+//!    shader solves the exact cubic along the pixel ray inside the tetrahedron, writes
+//!    frag_depth and the shaded colour. Translucent levels are composited by depth
+//!    peeling: each pass finds the nearest surface beyond the previous layer.
+//! 3. `composite.wgsl` (compute): front-to-back accumulation of each layer and the
+//!    final RGBA8 resolve, the same arithmetic as the CPU renderer.
+
+use std::sync::mpsc;
+
+use crate::btvolume::{BtVolume, Ordinates};
+use crate::error::{invalid, Error, Result};
+use crate::render::camera::{dot, sub};
+use crate::render::{
+    validate_levels, Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS,
+};
+
+pub mod twin;
+
+/// The WGSL sources, embedded at build time.
+pub mod shaders {
+    /// Shared code, prepended to every stage.
+    pub const COMMON: &str = include_str!("../../../shaders/common.wgsl");
+    /// Culling compute pass.
+    pub const CULL: &str = include_str!("../../../shaders/cull.wgsl");
+    /// Tetrahedron rasterisation and ray casting.
+    pub const TET: &str = include_str!("../../../shaders/tet.wgsl");
+    /// Layer accumulation and resolve.
+    pub const COMPOSITE: &str = include_str!("../../../shaders/composite.wgsl");
+    /// Every stage with its name.
+    pub const STAGES: [(&str, &str); 3] = [("cull", CULL), ("tet", TET), ("composite", COMPOSITE)];
+
+    /// A stage's full source: common code followed by the stage.
+    #[must_use]
+    pub fn source(stage: &str) -> String {
+        format!("{COMMON}\n{stage}")
+    }
+}
+
+/// Most depth-peeling layers per frame (translucent levels).
+pub const MAX_LAYERS: u32 = 16;
+
+/// The uniforms shared by all stages (`Frame` in common.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct FrameUniforms {
+    eye: [f32; 4],
+    right: [f32; 4],
+    up: [f32; 4],
+    forward: [f32; 4],
+    proj: [f32; 4],
+    viewport: [f32; 4],
+    origin: [f32; 4],
+    spacing: [f32; 4],
+    cubes: [u32; 4],
+    points: [u32; 4],
+    iso: [f32; 4],
+    colors: [[f32; 4]; 4],
+    shading: [f32; 4],
+    background: [f32; 4],
+    view_proj: [[f32; 4]; 4],
+}
+
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 17 * 16 + 64);
+
+/// A wgpu device and queue, shared by renderers and reused across frames.
+#[derive(Clone, Debug)]
+pub struct GpuContext {
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    adapter_info: wgpu::AdapterInfo,
+}
+
+impl GpuContext {
+    /// Opens the first adapter wgpu finds (Vulkan, else GL; a software adapter such as
+    /// lavapipe counts). [`Error::NoAdapter`] when there is none.
+    pub fn new() -> Result<Self> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
+            backends: wgpu::Backends::VULKAN | wgpu::Backends::GL,
+            ..wgpu::InstanceDescriptor::new_without_display_handle_from_env()
+        });
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            ..Default::default()
+        }))
+        .map_err(|e| Error::NoAdapter(format!("no GPU adapter: {e}")))?;
+        Self::from_adapter(&adapter)
+    }
+
+    /// Opens a device on a given adapter (for callers that also present to a window).
+    pub fn from_adapter(adapter: &wgpu::Adapter) -> Result<Self> {
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("btvol"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits,
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|e| Error::NoAdapter(format!("could not open the GPU device: {e}")))?;
+        Ok(Self {
+            device,
+            queue,
+            adapter_info: adapter.get_info(),
+        })
+    }
+
+    /// A description of the adapter, e.g. "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu)".
+    #[must_use]
+    pub fn adapter_name(&self) -> String {
+        let i = &self.adapter_info;
+        format!("{} ({:?}, {:?})", i.name, i.backend, i.device_type)
+    }
+
+    /// The wgpu device.
+    #[must_use]
+    pub fn device(&self) -> &wgpu::Device {
+        &self.device
+    }
+
+    /// The wgpu queue.
+    #[must_use]
+    pub fn queue(&self) -> &wgpu::Queue {
+        &self.queue
+    }
+}
+
+struct Pipelines {
+    cull: wgpu::ComputePipeline,
+    tet: wgpu::RenderPipeline,
+    accumulate: wgpu::ComputePipeline,
+    resolve: wgpu::ComputePipeline,
+    cull_layout: wgpu::BindGroupLayout,
+    tet_layout: wgpu::BindGroupLayout,
+    composite_layout: wgpu::BindGroupLayout,
+}
+
+const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
+const T_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+fn layout_entry(
+    binding: u32,
+    visibility: wgpu::ShaderStages,
+    ty: wgpu::BindingType,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty,
+        count: None,
+    }
+}
+
+fn uniform() -> wgpu::BindingType {
+    wgpu::BindingType::Buffer {
+        ty: wgpu::BufferBindingType::Uniform,
+        has_dynamic_offset: false,
+        min_binding_size: None,
+    }
+}
+
+fn storage(read_only: bool) -> wgpu::BindingType {
+    wgpu::BindingType::Buffer {
+        ty: wgpu::BufferBindingType::Storage { read_only },
+        has_dynamic_offset: false,
+        min_binding_size: None,
+    }
+}
+
+fn texture() -> wgpu::BindingType {
+    wgpu::BindingType::Texture {
+        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+        view_dimension: wgpu::TextureViewDimension::D2,
+        multisampled: false,
+    }
+}
+
+impl Pipelines {
+    fn new(device: &wgpu::Device) -> Self {
+        use wgpu::ShaderStages as S;
+        let module = |name: &str, src: &str| {
+            device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(name),
+                source: wgpu::ShaderSource::Wgsl(shaders::source(src).into()),
+            })
+        };
+        let bgl = |label: &str, entries: &[wgpu::BindGroupLayoutEntry]| {
+            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(label),
+                entries,
+            })
+        };
+        let all = S::COMPUTE | S::VERTEX | S::FRAGMENT;
+        let cull_layout = bgl(
+            "cull",
+            &[
+                layout_entry(0, S::COMPUTE, uniform()),
+                layout_entry(1, S::COMPUTE, storage(true)),
+                layout_entry(2, S::COMPUTE, storage(false)),
+                layout_entry(3, S::COMPUTE, storage(false)),
+            ],
+        );
+        let tet_layout = bgl(
+            "tet",
+            &[
+                layout_entry(0, all, uniform()),
+                layout_entry(1, S::FRAGMENT, storage(true)),
+                layout_entry(2, S::VERTEX, storage(true)),
+                layout_entry(3, S::FRAGMENT, texture()),
+                layout_entry(4, S::FRAGMENT, storage(true)),
+            ],
+        );
+        let composite_layout = bgl(
+            "composite",
+            &[
+                layout_entry(0, S::COMPUTE, uniform()),
+                layout_entry(1, S::COMPUTE, texture()),
+                layout_entry(2, S::COMPUTE, texture()),
+                layout_entry(3, S::COMPUTE, storage(false)),
+                layout_entry(4, S::COMPUTE, storage(false)),
+                layout_entry(5, S::COMPUTE, storage(false)),
+                layout_entry(6, S::COMPUTE, storage(false)),
+            ],
+        );
+        let pl = |l: &wgpu::BindGroupLayout| {
+            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: None,
+                bind_group_layouts: &[Some(l)],
+                immediate_size: 0,
+            })
+        };
+        let compute = |layout: &wgpu::BindGroupLayout, m: &wgpu::ShaderModule, entry: &str| {
+            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&pl(layout)),
+                module: m,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+        };
+        let cull_m = module("cull", shaders::CULL);
+        let tet_m = module("tet", shaders::TET);
+        let comp_m = module("composite", shaders::COMPOSITE);
+        let tet = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("tet"),
+            layout: Some(&pl(&tet_layout)),
+            vertex: wgpu::VertexState {
+                module: &tet_m,
+                entry_point: Some("vs_main"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                front_face: wgpu::FrontFace::Ccw,
+                cull_mode: Some(wgpu::Face::Back),
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &tet_m,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(COLOR_FORMAT.into()), Some(T_FORMAT.into())],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        Self {
+            cull: compute(&cull_layout, &cull_m, "cull"),
+            accumulate: compute(&composite_layout, &comp_m, "accumulate"),
+            resolve: compute(&composite_layout, &comp_m, "resolve"),
+            tet,
+            cull_layout,
+            tet_layout,
+            composite_layout,
+        }
+    }
+}
+
+/// Size-dependent render targets and buffers.
+struct Targets {
+    width: u32,
+    height: u32,
+    color: wgpu::TextureView,
+    t: [wgpu::TextureView; 2],
+    depth: wgpu::TextureView,
+    accum: wgpu::Buffer,
+    depth_out: wgpu::Buffer,
+    counters: wgpu::Buffer,
+    rgba: wgpu::Buffer,
+    readback: wgpu::Buffer,
+    counter_readback: wgpu::Buffer,
+}
+
+/// Renders one BT Volume on the GPU. The ordinates are uploaded once; changing the
+/// camera or the iso levels needs no re-upload (new levels re-run only the culling).
+pub struct GpuRenderer {
+    ctx: GpuContext,
+    pipes: Pipelines,
+    frame: wgpu::Buffer,
+    ordinates: wgpu::Buffer,
+    survivors: wgpu::Buffer,
+    draw_args: wgpu::Buffer,
+    args_readback: wgpu::Buffer,
+    base: FrameUniforms,
+    bounds: ([f64; 3], [f64; 3]),
+    culled_for: Option<Vec<f64>>,
+    drawn: u32,
+    targets: Option<Targets>,
+}
+
+impl GpuRenderer {
+    /// Uploads `bt` (its ordinates in their storage precision, f32 or f16).
+    pub fn new(ctx: &GpuContext, bt: &BtVolume) -> Result<Self> {
+        let device = &ctx.device;
+        let dims = bt.dims();
+        let tets = dims
+            .cube_count()
+            .checked_mul(6)
+            .filter(|&n| n <= u32::MAX as usize)
+            .ok_or_else(|| Error::TooLarge("too many tetrahedra for the GPU renderer".into()))?;
+        let (words, f16) = match bt.ordinates() {
+            Ordinates::F32(v) => (v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>(), false),
+            Ordinates::F16(v) => (
+                v.chunks(2)
+                    .map(|p| {
+                        p[0].to_bits() as u32 | (p.get(1).map_or(0, |x| x.to_bits()) as u32) << 16
+                    })
+                    .collect(),
+                true,
+            ),
+        };
+        let limit = device.limits().max_storage_buffer_binding_size as usize;
+        if words.len() * 4 > limit || tets * 4 > limit {
+            return Err(Error::TooLarge(format!(
+                "the BT Volume needs {} MB of GPU storage in one buffer, the adapter allows {} MB (try f16)",
+                (words.len() * 4).max(tets * 4) >> 20,
+                limit >> 20
+            )));
+        }
+        use wgpu::util::DeviceExt;
+        let ordinates = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("ordinates"),
+            contents: bytemuck::cast_slice(&words),
+            usage: wgpu::BufferUsages::STORAGE,
+        });
+        let survivors = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("survivors"),
+            size: (tets.max(1) * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE,
+            mapped_at_creation: false,
+        });
+        let draw_args = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("draw args"),
+            size: 16,
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::INDIRECT
+                | wgpu::BufferUsages::COPY_DST
+                | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let args_readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("draw args readback"),
+            size: 16,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let frame = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("frame"),
+            size: std::mem::size_of::<FrameUniforms>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let t = bt.transform();
+        let p = dims.points();
+        let base = FrameUniforms {
+            origin: [
+                t.origin[0] as f32,
+                t.origin[1] as f32,
+                t.origin[2] as f32,
+                0.0,
+            ],
+            spacing: [
+                t.spacing[0] as f32,
+                t.spacing[1] as f32,
+                t.spacing[2] as f32,
+                if f16 { 1.0 } else { 0.0 },
+            ],
+            cubes: [
+                dims.cubes[0] as u32,
+                dims.cubes[1] as u32,
+                dims.cubes[2] as u32,
+                0,
+            ],
+            points: [p[0] as u32, p[1] as u32, p[2] as u32, tets as u32],
+            proj: [0.0, 0.0, 0.0, bt.refinement() as f32],
+            ..Default::default()
+        };
+        Ok(Self {
+            pipes: Pipelines::new(device),
+            ctx: ctx.clone(),
+            frame,
+            ordinates,
+            survivors,
+            draw_args,
+            args_readback,
+            base,
+            bounds: bt.world_bounds(),
+            culled_for: None,
+            drawn: 0,
+            targets: None,
+        })
+    }
+
+    /// Tetrahedra drawn in the last frame (the culling pass's survivors).
+    #[must_use]
+    pub fn drawn_tets(&self) -> u32 {
+        self.drawn
+    }
+
+    /// The context this renderer draws with.
+    #[must_use]
+    pub fn context(&self) -> &GpuContext {
+        &self.ctx
+    }
+
+    /// Renders like [`crate::render::render_cpu`]: same camera, levels, options and image.
+    pub fn render(
+        &mut self,
+        camera: &Camera,
+        levels: &[IsoLevel],
+        opts: &RenderOptions,
+    ) -> Result<Image> {
+        camera.validate()?;
+        validate_levels(levels)?;
+        opts.validate()?;
+        let ss = opts.supersample;
+        let (w, h) = (camera.width * ss, camera.height * ss);
+        if w > 16384 || h > 16384 {
+            return Err(invalid(
+                "GPU images are limited to 16384 pixels per edge (incl. supersampling)",
+            ));
+        }
+        let big = Camera {
+            width: w,
+            height: h,
+            ..*camera
+        };
+        let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
+        let mut u = self.base;
+        self.fill_frame(&mut u, &big, levels, opts);
+        self.ctx
+            .queue
+            .write_buffer(&self.frame, 0, bytemuck::bytes_of(&u));
+        if self.culled_for.as_deref() != Some(&isos[..]) {
+            self.cull()?;
+            self.culled_for = Some(isos);
+        }
+        self.ensure_targets(w, h);
+        let img = self.draw(levels)?;
+        Ok(if ss == 1 {
+            img
+        } else {
+            downsample(&img, ss, camera.width, camera.height)
+        })
+    }
+
+    fn fill_frame(
+        &self,
+        u: &mut FrameUniforms,
+        cam: &Camera,
+        levels: &[IsoLevel],
+        opts: &RenderOptions,
+    ) {
+        let (r, up, f) = cam.basis();
+        let aspect = cam.width as f64 / cam.height as f64;
+        let (kind, hw, hh) = match cam.projection {
+            Projection::Orthographic { height } => (0.0, 0.5 * height * aspect, 0.5 * height),
+            Projection::Perspective { fov_y_degrees } => {
+                let t = (0.5 * fov_y_degrees.to_radians()).tan();
+                (1.0, t * aspect, t)
+            }
+        };
+        // Ray distances spanning the volume: its corners seen from the eye.
+        let (lo, hi) = self.bounds;
+        let mut near = f64::INFINITY;
+        let mut far = 0.0f64;
+        for k in 0..8 {
+            let c = [
+                if k & 1 == 0 { lo[0] } else { hi[0] },
+                if k & 2 == 0 { lo[1] } else { hi[1] },
+                if k & 4 == 0 { lo[2] } else { hi[2] },
+            ];
+            let d = sub(c, cam.eye);
+            near = near.min(dot(d, f));
+            far = far.max(if kind == 0.0 {
+                dot(d, f)
+            } else {
+                dot(d, d).sqrt()
+            });
+        }
+        let span = (far - near).max(1e-9);
+        if kind == 0.0 {
+            near -= 1e-3 * span;
+        } else {
+            near = near.max(1e-4 * far);
+        }
+        far += 1e-3 * span;
+        let v4 = |a: [f64; 3], w: f64| [a[0] as f32, a[1] as f32, a[2] as f32, w as f32];
+        u.eye = v4(cam.eye, 0.0);
+        u.right = v4(r, 0.0);
+        u.up = v4(up, 0.0);
+        u.forward = v4(f, 0.0);
+        u.proj = [kind as f32, hw as f32, hh as f32, u.proj[3]];
+        u.viewport = [cam.width as f32, cam.height as f32, near as f32, far as f32];
+        u.origin[3] = (2e-5 * (far - near)) as f32;
+        u.cubes[3] = levels.len() as u32;
+        for (i, l) in levels.iter().enumerate().take(MAX_LEVELS) {
+            u.iso[i] = l.value as f32;
+            u.colors[i] = [l.color[0], l.color[1], l.color[2], l.opacity];
+        }
+        let s = &opts.shading;
+        u.shading = [
+            s.ambient as f32,
+            s.diffuse as f32,
+            s.specular as f32,
+            s.shininess as f32,
+        ];
+        u.background = opts.background;
+        // world -> clip, rows of the matrix then transposed to columns.
+        let e = cam.eye;
+        let rows: [[f64; 4]; 4] = if kind == 0.0 {
+            let zs = 1.0 / (far - near);
+            [
+                [r[0] / hw, r[1] / hw, r[2] / hw, -dot(e, r) / hw],
+                [up[0] / hh, up[1] / hh, up[2] / hh, -dot(e, up) / hh],
+                [f[0] * zs, f[1] * zs, f[2] * zs, -(dot(e, f) + near) * zs],
+                [0.0, 0.0, 0.0, 1.0],
+            ]
+        } else {
+            let zs = far / (far - near);
+            [
+                [r[0] / hw, r[1] / hw, r[2] / hw, -dot(e, r) / hw],
+                [up[0] / hh, up[1] / hh, up[2] / hh, -dot(e, up) / hh],
+                [f[0] * zs, f[1] * zs, f[2] * zs, -(dot(e, f) + near) * zs],
+                [f[0], f[1], f[2], -dot(e, f)],
+            ]
+        };
+        for (c, col) in u.view_proj.iter_mut().enumerate() {
+            for (rr, v) in col.iter_mut().enumerate() {
+                *v = rows[rr][c] as f32;
+            }
+        }
+    }
+
+    fn cull(&mut self) -> Result<()> {
+        let d = &self.ctx.device;
+        self.ctx
+            .queue
+            .write_buffer(&self.draw_args, 0, bytemuck::cast_slice(&[12u32, 0, 0, 0]));
+        let bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("cull"),
+            layout: &self.pipes.cull_layout,
+            entries: &[
+                entry(0, &self.frame),
+                entry(1, &self.ordinates),
+                entry(2, &self.survivors),
+                entry(3, &self.draw_args),
+            ],
+        });
+        let tets = self.base.points[3];
+        let groups = tets.div_ceil(256);
+        let (gx, gy) = if groups <= 65535 {
+            (groups.max(1), 1)
+        } else {
+            (65535, groups.div_ceil(65535))
+        };
+        let mut enc = d.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipes.cull);
+            pass.set_bind_group(0, &bg, &[]);
+            pass.dispatch_workgroups(gx, gy, 1);
+        }
+        enc.copy_buffer_to_buffer(&self.draw_args, 0, &self.args_readback, 0, 16);
+        self.ctx.queue.submit([enc.finish()]);
+        let args: Vec<u32> = read_buffer(&self.ctx, &self.args_readback)?;
+        self.drawn = args[1];
+        Ok(())
+    }
+
+    fn ensure_targets(&mut self, w: u32, h: u32) {
+        if self
+            .targets
+            .as_ref()
+            .is_some_and(|t| t.width == w && t.height == h)
+        {
+            return;
+        }
+        let d = &self.ctx.device;
+        let tex = |label: &str, format, usage| {
+            d.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+            .create_view(&Default::default())
+        };
+        use wgpu::BufferUsages as B;
+        use wgpu::TextureUsages as T;
+        let n = (w as u64) * (h as u64);
+        let buf = |label: &str, size: u64, usage| {
+            d.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        let rw = T::RENDER_ATTACHMENT | T::TEXTURE_BINDING;
+        self.targets = Some(Targets {
+            width: w,
+            height: h,
+            color: tex("layer colour", COLOR_FORMAT, rw),
+            t: [
+                tex("layer t A", T_FORMAT, rw),
+                tex("layer t B", T_FORMAT, rw),
+            ],
+            depth: tex("depth", DEPTH_FORMAT, T::RENDER_ATTACHMENT),
+            accum: buf("accum", 16 * n, B::STORAGE | B::COPY_DST),
+            depth_out: buf("depth out", 4 * n, B::STORAGE | B::COPY_DST | B::COPY_SRC),
+            counters: buf("counters", 16, B::STORAGE | B::COPY_DST | B::COPY_SRC),
+            rgba: buf("rgba", 4 * n, B::STORAGE | B::COPY_SRC),
+            readback: buf("readback", 8 * n, B::MAP_READ | B::COPY_DST),
+            counter_readback: buf("counter readback", 16, B::MAP_READ | B::COPY_DST),
+        });
+    }
+
+    fn draw(&mut self, levels: &[IsoLevel]) -> Result<Image> {
+        let d = &self.ctx.device;
+        let q = &self.ctx.queue;
+        let tg = self
+            .targets
+            .as_ref()
+            .expect("targets made by ensure_targets");
+        let (w, h) = (tg.width, tg.height);
+        let n = (w as usize) * (h as usize);
+        q.write_buffer(&tg.depth_out, 0, bytemuck::cast_slice(&vec![3.0e38f32; n]));
+        let tet_bg = |prev: &wgpu::TextureView| {
+            d.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("tet"),
+                layout: &self.pipes.tet_layout,
+                entries: &[
+                    entry(0, &self.frame),
+                    entry(1, &self.ordinates),
+                    entry(2, &self.survivors),
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: wgpu::BindingResource::TextureView(prev),
+                    },
+                    entry(4, &tg.accum),
+                ],
+            })
+        };
+        let comp_bg = |layer: &wgpu::TextureView| {
+            d.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("composite"),
+                layout: &self.pipes.composite_layout,
+                entries: &[
+                    entry(0, &self.frame),
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::TextureView(&tg.color),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: wgpu::BindingResource::TextureView(layer),
+                    },
+                    entry(3, &tg.accum),
+                    entry(4, &tg.depth_out),
+                    entry(5, &tg.counters),
+                    entry(6, &tg.rgba),
+                ],
+            })
+        };
+        // t[0] starts as "-infinity": nothing is in front of the first layer.
+        let mut enc = d.create_command_encoder(&Default::default());
+        enc.clear_buffer(&tg.accum, 0, None);
+        clear_target(&mut enc, &tg.t[0], -3.0e38);
+        q.submit([enc.finish()]);
+        let all_opaque = levels.iter().all(|l| l.opacity >= 1.0);
+        let max_layers = if all_opaque { 1 } else { MAX_LAYERS };
+        let (gx, gy) = (w.div_ceil(8), h.div_ceil(8));
+        let mut cur = 1;
+        for _layer in 0..max_layers {
+            let prev = 1 - cur;
+            let tbg = tet_bg(&tg.t[prev]);
+            let cbg = comp_bg(&tg.t[cur]);
+            let mut enc = d.create_command_encoder(&Default::default());
+            enc.clear_buffer(&tg.counters, 0, None);
+            {
+                let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("tet"),
+                    color_attachments: &[
+                        Some(color_attachment(&tg.color, 0.0)),
+                        Some(color_attachment(&tg.t[cur], 3.0e38)),
+                    ],
+                    depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                        view: &tg.depth,
+                        depth_ops: Some(wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(1.0),
+                            store: wgpu::StoreOp::Discard,
+                        }),
+                        stencil_ops: None,
+                    }),
+                    ..Default::default()
+                });
+                pass.set_pipeline(&self.pipes.tet);
+                pass.set_bind_group(0, &tbg, &[]);
+                pass.draw_indirect(&self.draw_args, 0);
+            }
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                pass.set_pipeline(&self.pipes.accumulate);
+                pass.set_bind_group(0, &cbg, &[]);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+            enc.copy_buffer_to_buffer(&tg.counters, 0, &tg.counter_readback, 0, 16);
+            q.submit([enc.finish()]);
+            if max_layers > 1 {
+                let c: Vec<u32> = read_buffer(&self.ctx, &tg.counter_readback)?;
+                if c[0] == 0 {
+                    break;
+                }
+            }
+            cur = prev;
+        }
+        let cbg = comp_bg(&tg.t[0]);
+        let mut enc = d.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipes.resolve);
+            pass.set_bind_group(0, &cbg, &[]);
+            pass.dispatch_workgroups(gx, gy, 1);
+        }
+        enc.copy_buffer_to_buffer(&tg.rgba, 0, &tg.readback, 0, 4 * n as u64);
+        enc.copy_buffer_to_buffer(&tg.depth_out, 0, &tg.readback, 4 * n as u64, 4 * n as u64);
+        q.submit([enc.finish()]);
+        let words: Vec<u32> = read_buffer(&self.ctx, &tg.readback)?;
+        let rgba: Vec<u8> = bytemuck::cast_slice(&words[..n]).to_vec();
+        let depth = words[n..]
+            .iter()
+            .map(|&b| {
+                let v = f32::from_bits(b);
+                if v >= 3.0e38 {
+                    f32::INFINITY
+                } else {
+                    v
+                }
+            })
+            .collect();
+        Ok(Image {
+            width: w,
+            height: h,
+            rgba,
+            depth,
+        })
+    }
+}
+
+fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+    wgpu::BindGroupEntry {
+        binding,
+        resource: buffer.as_entire_binding(),
+    }
+}
+
+fn color_attachment(view: &wgpu::TextureView, clear: f64) -> wgpu::RenderPassColorAttachment<'_> {
+    wgpu::RenderPassColorAttachment {
+        view,
+        depth_slice: None,
+        resolve_target: None,
+        ops: wgpu::Operations {
+            load: wgpu::LoadOp::Clear(wgpu::Color {
+                r: clear,
+                g: clear,
+                b: clear,
+                a: clear,
+            }),
+            store: wgpu::StoreOp::Store,
+        },
+    }
+}
+
+fn clear_target(enc: &mut wgpu::CommandEncoder, view: &wgpu::TextureView, value: f64) {
+    let _pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some("clear"),
+        color_attachments: &[Some(color_attachment(view, value))],
+        ..Default::default()
+    });
+}
+
+/// Maps a MAP_READ buffer and copies it out (blocking).
+fn read_buffer<T: bytemuck::Pod>(ctx: &GpuContext, buf: &wgpu::Buffer) -> Result<Vec<T>> {
+    let (tx, rx) = mpsc::channel();
+    buf.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+        let _ = tx.send(r);
+    });
+    ctx.device
+        .poll(wgpu::PollType::Wait {
+            submission_index: None,
+            timeout: None,
+        })
+        .map_err(|e| Error::Unsupported(format!("GPU poll failed: {e}")))?;
+    rx.recv()
+        .map_err(|_| Error::Unsupported("GPU readback was dropped".into()))?
+        .map_err(|e| Error::Unsupported(format!("GPU readback failed: {e}")))?;
+    let out = {
+        let view = buf
+            .slice(..)
+            .get_mapped_range()
+            .map_err(|e| Error::Unsupported(format!("GPU readback failed: {e:?}")))?;
+        bytemuck::cast_slice(&view).to_vec()
+    };
+    buf.unmap();
+    Ok(out)
+}
+
+/// Box-filters an `s`-times supersampled image down to `w x h` (depth: nearest of the samples).
+fn downsample(img: &Image, s: u32, w: u32, h: u32) -> Image {
+    let (s, w, h) = (s as usize, w as usize, h as usize);
+    let bw = w * s;
+    let mut rgba = vec![0u8; 4 * w * h];
+    let mut depth = vec![f32::INFINITY; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let mut acc = [0u32; 4];
+            for sy in 0..s {
+                for sx in 0..s {
+                    let i = (y * s + sy) * bw + x * s + sx;
+                    for (a, &v) in acc.iter_mut().zip(&img.rgba[4 * i..4 * i + 4]) {
+                        *a += v as u32;
+                    }
+                    depth[y * w + x] = depth[y * w + x].min(img.depth[i]);
+                }
+            }
+            for k in 0..4 {
+                rgba[4 * (y * w + x) + k] = ((acc[k] as f64) / (s * s) as f64).round() as u8;
+            }
+        }
+    }
+    Image {
+        width: w as u32,
+        height: h as u32,
+        rgba,
+        depth,
+    }
+}

@@ -1,0 +1,304 @@
+//! The GPU renderer: WGSL validation (no adapter needed), the root finder's CPU twin,
+//! and, on any adapter (Mesa lavapipe in CI), parity with the CPU renderer.
+
+#![cfg(feature = "gpu")]
+
+mod common;
+
+use btvol::render::gpu::{shaders, twin, GpuContext, GpuRenderer};
+use btvol::render::{render_cpu, Camera, Image, IsoLevel, RenderOptions};
+use btvol::*;
+
+#[test]
+fn every_wgsl_stage_validates_with_naga() {
+    for (name, stage) in shaders::STAGES {
+        let src = shaders::source(stage);
+        let module = naga::front::wgsl::parse_str(&src)
+            .unwrap_or_else(|e| panic!("{name}.wgsl: {}", e.emit_to_string(&src)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name}.wgsl: {e:?}"));
+    }
+}
+
+#[test]
+fn gpu_root_finder_twin_agrees_with_the_cpu_solver() {
+    let mut rng = common::Rng(5);
+    let mut checked = 0;
+    for _ in 0..50000 {
+        let c: [f64; 4] = std::array::from_fn(|_| rng.range(-1.0, 1.0));
+        let cpu = btvol::roots::roots(&c);
+        let gpu = twin::cubic_roots(c.map(|v| v as f32));
+        // Compare the first root where the CPU finds a well-separated simple one.
+        if let Some(&t) = cpu.as_slice().first() {
+            let slope = btvol::roots::derivative(&c, t).abs();
+            if slope > 1e-2 && t > 1e-3 && t < 1.0 - 1e-3 {
+                let g = gpu.first().copied().unwrap_or(f32::NAN);
+                assert!((g as f64 - t).abs() < 1e-4, "{c:?}: cpu {t} gpu {gpu:?}");
+                checked += 1;
+            }
+        } else {
+            // No CPU root: the GPU may only report a near-touch.
+            for g in gpu {
+                assert!(
+                    twin::cubic_eval(c.map(|v| v as f32), g).abs() < 1e-5,
+                    "{c:?}"
+                );
+            }
+        }
+    }
+    assert!(checked > 10000);
+}
+
+/// The GPU context, or None (with a message) when there is no adapter at all.
+/// With BTVOL_REQUIRE_GPU set (CI), a missing adapter is a failure.
+fn gpu() -> Option<GpuContext> {
+    match GpuContext::new() {
+        Ok(c) => {
+            eprintln!("GPU adapter: {}", c.adapter_name());
+            Some(c)
+        }
+        Err(e) => {
+            if std::env::var_os("BTVOL_REQUIRE_GPU").is_some() {
+                panic!("BTVOL_REQUIRE_GPU is set but {e}");
+            }
+            eprintln!("skipped: {e} (install mesa-vulkan-drivers for lavapipe)");
+            None
+        }
+    }
+}
+
+const CENTER: [f64; 3] = [10.3, 9.7, 10.1];
+
+fn sphere_bt() -> BtVolume {
+    let g = |p: [f64; 3]| (0..3).map(|k| (p[k] - CENTER[k]).powi(2)).sum::<f64>();
+    fit(
+        &g,
+        &Grid {
+            transform: WorldTransform::default(),
+            voxels: [20, 20, 20],
+        },
+        &FitOptions::default(),
+    )
+    .unwrap()
+}
+
+fn convolved(vol: SampledVolume, k: Kernel) -> BtVolume {
+    convolve(
+        &vol,
+        &BtFilter::new(k, FilterOptions::default()).unwrap(),
+        &ConvolveOptions::default(),
+    )
+    .unwrap()
+}
+
+/// CPU/GPU parity: mean |difference| <= 1/255 per channel, >= 99.5% of pixels within
+/// 2/255, depth within 1e-3 voxel where both hit. Depth along a ray that grazes the
+/// surface is ill-conditioned (an f32 error e in the field moves the hit by
+/// e / (|grad f| cos)), so pixels where the ray meets the surface within ~1 degree of
+/// tangent (|cos| < 0.02) are counted separately and must be under 0.5%.
+fn assert_parity(name: &str, cpu: &Image, gpu: &Image, cos_at: &dyn Fn(usize) -> f64) {
+    assert_eq!((cpu.width, cpu.height), (gpu.width, gpu.height));
+    let n = (cpu.width * cpu.height) as usize;
+    let mean = cpu
+        .rgba
+        .iter()
+        .zip(&gpu.rgba)
+        .map(|(a, b)| a.abs_diff(*b) as f64)
+        .sum::<f64>()
+        / (4 * n) as f64;
+    let within = cpu
+        .rgba
+        .chunks(4)
+        .zip(gpu.rgba.chunks(4))
+        .filter(|(a, b)| a.iter().zip(b.iter()).all(|(x, y)| x.abs_diff(*y) <= 2))
+        .count() as f64
+        / n as f64;
+    let (mut worst, mut both, mut grazing) = (0.0f64, 0, 0);
+    for (i, (a, b)) in cpu.depth.iter().zip(&gpu.depth).enumerate() {
+        if a.is_finite() && b.is_finite() {
+            both += 1;
+            if cos_at(i).abs() < 0.02 {
+                grazing += 1;
+                continue;
+            }
+            worst = worst.max((a - b).abs() as f64);
+        }
+    }
+    eprintln!(
+        "{name}: mean diff {:.4}/255, {:.3}% within 2/255, depth max diff {worst:.2e} over {both} pixels ({grazing} grazing)",
+        mean,
+        within * 100.0
+    );
+    assert!(
+        grazing * 200 < both,
+        "{name}: {grazing} of {both} hits are grazing"
+    );
+    assert!(both > n / 20, "{name}: surface covers only {both} pixels");
+    assert!(mean <= 1.0, "{name}: mean difference {mean}/255");
+    assert!(
+        within >= 0.995,
+        "{name}: only {:.3}% of pixels within 2/255",
+        within * 100.0
+    );
+    assert!(worst < 1e-3, "{name}: depth difference {worst}");
+}
+
+#[test]
+fn gpu_matches_cpu_on_spheres_and_synthetic_volumes() {
+    let Some(ctx) = gpu() else { return };
+    let sphere = sphere_bt();
+    let bucky = convolved(btvol::synthetic::bucky(32).unwrap(), Kernel::CatmullRom);
+    let ml = convolved(
+        btvol::synthetic::marschner_lobb_volume(41).unwrap(),
+        Kernel::CubicBSpline,
+    );
+    let nested = vec![
+        IsoLevel {
+            value: 49.0,
+            color: [0.9, 0.2, 0.2],
+            opacity: 0.3,
+        },
+        IsoLevel {
+            value: 25.0,
+            color: [0.2, 0.9, 0.2],
+            opacity: 0.5,
+        },
+        IsoLevel {
+            value: 9.0,
+            color: [0.2, 0.3, 0.9],
+            opacity: 1.0,
+        },
+    ];
+    let scenes: Vec<(&str, &BtVolume, Vec<IsoLevel>, bool)> = vec![
+        (
+            "sphere ortho",
+            &sphere,
+            vec![IsoLevel::opaque(53.29, [0.8, 0.8, 0.8])],
+            false,
+        ),
+        (
+            "sphere perspective",
+            &sphere,
+            vec![IsoLevel::opaque(53.29, [0.8, 0.8, 0.8])],
+            true,
+        ),
+        ("nested spheres", &sphere, nested, false),
+        (
+            "bucky",
+            &bucky,
+            vec![
+                IsoLevel {
+                    value: 40.0,
+                    color: [0.3, 0.6, 1.0],
+                    opacity: 0.35,
+                },
+                IsoLevel::opaque(120.0, [1.0, 0.8, 0.3]),
+            ],
+            true,
+        ),
+        (
+            "marschner-lobb",
+            &ml,
+            vec![IsoLevel::opaque(0.5, [0.9, 0.7, 0.3])],
+            false,
+        ),
+    ];
+    for (name, bt, levels, persp) in scenes {
+        let (lo, hi) = bt.world_bounds();
+        let cam = Camera::framing(lo, hi, [0.3, -0.45, -1.0], [0.0, 1.0, 0.0], persp, 200, 160);
+        let opts = RenderOptions::default();
+        let cpu = render_cpu(bt, &cam, &levels, &opts).unwrap();
+        let mut r = GpuRenderer::new(&ctx, bt).unwrap();
+        let gpu = r.render(&cam, &levels, &opts).unwrap();
+        let cos_at = |i: usize| {
+            let w = cam.width as usize;
+            let ray = cam.ray((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+            let (_, g) = bt.value_gradient(ray.at(cpu.depth[i] as f64));
+            let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            (g[0] * ray.dir[0] + g[1] * ray.dir[1] + g[2] * ray.dir[2]) / gn.max(1e-300)
+        };
+        assert_parity(name, &cpu, &gpu, &cos_at);
+    }
+}
+
+#[test]
+fn gpu_sphere_at_1024_has_no_holes() {
+    let Some(ctx) = gpu() else { return };
+    let bt = sphere_bt();
+    let r = 7.3;
+    let (lo, hi) = bt.world_bounds();
+    let mut ren = GpuRenderer::new(&ctx, &bt).unwrap();
+    for persp in [false, true] {
+        let cam = Camera::framing(
+            lo,
+            hi,
+            [0.3, -0.45, -1.0],
+            [0.0, 1.0, 0.0],
+            persp,
+            1024,
+            1024,
+        );
+        let img = ren
+            .render(
+                &cam,
+                &[IsoLevel::opaque(r * r, [0.8; 3])],
+                &RenderOptions::default(),
+            )
+            .unwrap();
+        let hit = |x: f64, y: f64| {
+            let ray = cam.ray(x, y);
+            let oc: [f64; 3] = std::array::from_fn(|k| ray.origin[k] - CENTER[k]);
+            let b: f64 = (0..3).map(|k| oc[k] * ray.dir[k]).sum();
+            let c: f64 = (0..3).map(|k| oc[k] * oc[k]).sum::<f64>() - r * r;
+            b * b - c >= 0.0
+        };
+        let (mut holes, mut outside, mut inside) = (0, 0, 0);
+        for y in 0..cam.height {
+            for x in 0..cam.width {
+                let (cx, cy) = (x as f64 + 0.5, y as f64 + 0.5);
+                let ring: Vec<bool> = (0..16)
+                    .map(|k| {
+                        let a = k as f64 * std::f64::consts::TAU / 16.0;
+                        hit(cx + 1.5 * a.cos(), cy + 1.5 * a.sin())
+                    })
+                    .collect();
+                let d = img.depth[(y * cam.width + x) as usize];
+                if ring.iter().all(|&h| h) && hit(cx, cy) {
+                    inside += 1;
+                    holes += usize::from(!d.is_finite());
+                }
+                if ring.iter().all(|&h| !h) && !hit(cx, cy) && d.is_finite() {
+                    outside += 1;
+                }
+            }
+        }
+        assert!(inside > 100_000);
+        assert_eq!(holes, 0, "perspective={persp}: {holes} hole pixels");
+        assert_eq!(outside, 0, "perspective={persp}: {outside} hits outside");
+    }
+}
+
+#[test]
+fn gpu_culling_draws_exactly_the_active_tetrahedra() {
+    let Some(ctx) = gpu() else { return };
+    let bt = convolved(btvol::synthetic::bucky(32).unwrap(), Kernel::CatmullRom);
+    for precision in [Precision::F32, Precision::F16] {
+        let bt = bt.with_precision(precision).unwrap();
+        let mut r = GpuRenderer::new(&ctx, &bt).unwrap();
+        let (lo, hi) = bt.world_bounds();
+        let cam = Camera::framing(lo, hi, [0.0, 0.0, -1.0], [0.0, 1.0, 0.0], false, 64, 64);
+        for isos in [vec![100.0], vec![30.0, 150.0], vec![1000.0]] {
+            let levels: Vec<IsoLevel> = isos
+                .iter()
+                .map(|&v| IsoLevel::opaque(v, [1.0; 3]))
+                .collect();
+            r.render(&cam, &levels, &RenderOptions::default()).unwrap();
+            let want = bt.count_active_tets(&isos);
+            assert_eq!(r.drawn_tets() as usize, want, "{precision:?} isos {isos:?}");
+        }
+    }
+}
