@@ -16,6 +16,7 @@ pub mod btvolume;
 pub mod convolve;
 pub mod error;
 pub mod fit;
+pub mod io;
 pub mod kernel;
 pub mod lattice;
 pub mod volume;

@@ -1,0 +1,653 @@
+//! The file layer: the `.btv` format for BT Volumes, readers of common volume formats
+//! into a [`SampledVolume`], and writers for some of them.
+//!
+//! | format | read | write | module |
+//! | --- | --- | --- | --- |
+//! | `.btv` (BT Volume) | [`load_btv`] | [`save_btv`] | [`btv`] |
+//! | raw (`.raw`, any name with a [`RawSpec`]) | yes | yes | [`raw`] |
+//! | NRRD (`.nrrd` attached, `.nhdr` detached; raw, gzip, ascii) | yes | yes | [`nrrd`] |
+//! | MetaImage (`.mha` attached, `.mhd` detached; zlib) | yes | yes | [`metaimage`] |
+//! | NIfTI-1 (`.nii`, `.nii.gz`) | yes | no | [`nifti`] |
+//! | NumPy (`.npy`, `.npz`) | yes | `.npy` | [`npy`] |
+//! | OpenDX regular grid (`.dx`, ASCII) | yes | no | [`dx`] |
+//! | InVesalius project (`.inv3`) | yes | no | [`inv3`] |
+//!
+//! Every reader returns samples x fastest (`[[z, y, x]]`) with spacing and origin
+//! filled in. Orientation (rotations, axis flips) is not kept: the grid axes are taken
+//! as the world axes, the origin is the file's origin and the spacing its (absolute)
+//! step per axis.
+//!
+//! Readers never panic and never allocate more than the file justifies: declared
+//! sizes are checked against the file's length (or, for compressed data, against the
+//! most a deflate stream of that length can expand to) before any buffer for them is
+//! made, and compressed data is decompressed into buffers that grow only as data
+//! arrives. Malformed files give [`Error::Format`] (or [`Error::TooLarge`] for sizes
+//! beyond btvol's limits, [`Error::Unsupported`] for valid features btvol does not
+//! read), with a message naming the file and the problem.
+//!
+//! Writers are atomic: they write a temporary file in the target's directory, fsync
+//! it and rename it over the target, so a failed write leaves an existing file intact.
+
+use std::fmt::Display;
+use std::fs::File;
+use std::io::{BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
+
+use crate::btvolume::WorldTransform;
+use crate::error::{checked_product, Error, Result, MAX_LATTICE_VALUES};
+use crate::volume::SampledVolume;
+
+pub mod btv;
+pub mod dx;
+pub mod inv3;
+pub mod metaimage;
+pub mod nifti;
+pub mod npy;
+pub mod nrrd;
+pub mod raw;
+
+pub use btv::{decode, encode, load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
+pub use raw::RawSpec;
+
+/// Scalar sample types of volume files.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum DType {
+    /// Unsigned 8-bit integer.
+    U8,
+    /// Signed 8-bit integer.
+    I8,
+    /// Unsigned 16-bit integer.
+    U16,
+    /// Signed 16-bit integer.
+    I16,
+    /// Unsigned 32-bit integer.
+    U32,
+    /// Signed 32-bit integer.
+    I32,
+    /// 32-bit IEEE float.
+    #[default]
+    F32,
+    /// 64-bit IEEE float.
+    F64,
+}
+
+impl DType {
+    /// Bytes per sample.
+    #[must_use]
+    pub fn size(self) -> usize {
+        match self {
+            DType::U8 | DType::I8 => 1,
+            DType::U16 | DType::I16 => 2,
+            DType::U32 | DType::I32 | DType::F32 => 4,
+            DType::F64 => 8,
+        }
+    }
+
+    /// Short name (`u8`, `i16`, `f32`, ...).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            DType::U8 => "u8",
+            DType::I8 => "i8",
+            DType::U16 => "u16",
+            DType::I16 => "i16",
+            DType::U32 => "u32",
+            DType::I32 => "i32",
+            DType::F32 => "f32",
+            DType::F64 => "f64",
+        }
+    }
+
+    /// True for the integer types.
+    #[must_use]
+    pub fn is_integer(self) -> bool {
+        !matches!(self, DType::F32 | DType::F64)
+    }
+
+    /// Smallest and largest value of an integer type (None for floats).
+    fn int_range(self) -> Option<(f64, f64)> {
+        Some(match self {
+            DType::U8 => (0.0, u8::MAX as f64),
+            DType::I8 => (i8::MIN as f64, i8::MAX as f64),
+            DType::U16 => (0.0, u16::MAX as f64),
+            DType::I16 => (i16::MIN as f64, i16::MAX as f64),
+            DType::U32 => (0.0, u32::MAX as f64),
+            DType::I32 => (i32::MIN as f64, i32::MAX as f64),
+            DType::F32 | DType::F64 => return None,
+        })
+    }
+}
+
+/// Byte order of multi-byte samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Endian {
+    /// Least significant byte first (x86, ARM).
+    #[default]
+    Little,
+    /// Most significant byte first.
+    Big,
+}
+
+/// Options of [`read_volume`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReadOptions {
+    /// Layout of a headerless raw file. When set, the file is read as raw whatever
+    /// its extension; a `.raw` file needs it.
+    pub raw: Option<RawSpec>,
+    /// Name of the array to read from a `.npz` file (without `.npy`); the first
+    /// array when None.
+    pub npz_array: Option<String>,
+}
+
+/// Options of [`write_volume`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct WriteOptions {
+    /// Sample type written; integer types round to nearest and fail on samples out
+    /// of their range.
+    pub dtype: DType,
+    /// Byte order (raw, NRRD, MetaImage; `.npy` always writes little endian).
+    pub endian: Endian,
+    /// Compress the data: gzip for NRRD, zlib for MetaImage. Raw and `.npy` files
+    /// are never compressed.
+    pub compress: bool,
+}
+
+/// The file formats [`read_volume`] and [`write_volume`] know.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// Headerless samples.
+    Raw,
+    /// NRRD with attached (`.nrrd`) or detached (`.nhdr`) data.
+    Nrrd,
+    /// MetaImage with attached (`.mha`) or detached (`.mhd`) data.
+    MetaImage,
+    /// NIfTI-1 (`.nii`, `.nii.gz`).
+    Nifti,
+    /// NumPy `.npy`.
+    Npy,
+    /// NumPy `.npz` archive.
+    Npz,
+    /// OpenDX regular grid.
+    Dx,
+    /// InVesalius 3 project.
+    Inv3,
+}
+
+impl Format {
+    /// The format a file name's extension names (case-insensitive).
+    #[must_use]
+    pub fn from_path(path: &Path) -> Option<Format> {
+        let name = path.file_name()?.to_string_lossy().to_ascii_lowercase();
+        let ext = |e: &str| name.ends_with(e);
+        Some(if ext(".nii.gz") || ext(".nii") {
+            Format::Nifti
+        } else if ext(".nrrd") || ext(".nhdr") {
+            Format::Nrrd
+        } else if ext(".mha") || ext(".mhd") {
+            Format::MetaImage
+        } else if ext(".npy") {
+            Format::Npy
+        } else if ext(".npz") {
+            Format::Npz
+        } else if ext(".dx") {
+            Format::Dx
+        } else if ext(".inv3") {
+            Format::Inv3
+        } else if ext(".raw") {
+            Format::Raw
+        } else {
+            return None;
+        })
+    }
+}
+
+/// Reads a volume, choosing the reader by the file's extension (see the module
+/// table). With [`ReadOptions::raw`] set the file is read as raw whatever its name.
+pub fn read_volume(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<SampledVolume> {
+    let path = path.as_ref();
+    if let Some(spec) = &opts.raw {
+        return raw::read_raw(path, spec);
+    }
+    match Format::from_path(path) {
+        Some(Format::Raw) => Err(Error::InvalidArgument(format!(
+            "{}: a raw file needs a RawSpec (ReadOptions::raw) giving its layout",
+            path.display()
+        ))),
+        Some(Format::Nrrd) => nrrd::read_nrrd(path),
+        Some(Format::MetaImage) => metaimage::read_metaimage(path),
+        Some(Format::Nifti) => nifti::read_nifti(path),
+        Some(Format::Npy) => npy::read_npy(path),
+        Some(Format::Npz) => npy::read_npz(path, opts.npz_array.as_deref()),
+        Some(Format::Dx) => dx::read_dx(path),
+        Some(Format::Inv3) => inv3::read_inv3(path),
+        None => Err(Error::Unsupported(format!(
+            "{}: unknown volume file extension (known: .raw .nrrd .nhdr .mha .mhd .nii \
+             .nii.gz .npy .npz .dx .inv3)",
+            path.display()
+        ))),
+    }
+}
+
+/// Writes a volume, choosing the writer by the file's extension: `.raw` (samples
+/// only), `.nrrd` / `.nhdr` (NRRD; `.nhdr` writes its data beside it), `.mha` /
+/// `.mhd` (MetaImage; `.mhd` writes its data beside it), `.npy`.
+pub fn write_volume(
+    path: impl AsRef<Path>,
+    volume: &SampledVolume,
+    opts: &WriteOptions,
+) -> Result<()> {
+    let path = path.as_ref();
+    match Format::from_path(path) {
+        Some(Format::Raw) => raw::write_raw(path, volume, opts.dtype, opts.endian).map(|_| ()),
+        Some(Format::Nrrd) => nrrd::write_nrrd(path, volume, opts),
+        Some(Format::MetaImage) => metaimage::write_metaimage(path, volume, opts),
+        Some(Format::Npy) => npy::write_npy(path, volume, opts.dtype),
+        _ => Err(Error::Unsupported(format!(
+            "{}: no writer for this extension (known: .raw .nrrd .nhdr .mha .mhd .npy)",
+            path.display()
+        ))),
+    }
+}
+
+// ---------------------------------------------------------------------------------
+// Helpers shared by the readers and writers.
+
+/// Largest expansion of a deflate stream (zlib, gzip): 1032 output bytes per input
+/// byte, plus a little slack for headers.
+pub(crate) const MAX_DEFLATE_RATIO: u64 = 1032;
+
+/// A [`Error::Format`] naming the file.
+pub(crate) fn bad(name: &str, msg: impl Display) -> Error {
+    Error::Format(format!("{name}: {msg}"))
+}
+
+/// An [`Error::Unsupported`] naming the file.
+pub(crate) fn unsupported(name: &str, msg: impl Display) -> Error {
+    Error::Unsupported(format!("{name}: {msg}"))
+}
+
+/// An I/O error naming the file.
+pub(crate) fn io_err(path: &Path, e: std::io::Error) -> Error {
+    Error::Io(std::io::Error::new(
+        e.kind(),
+        format!("{}: {e}", path.display()),
+    ))
+}
+
+/// Reads a whole file with one read.
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(|e| io_err(path, e))
+}
+
+/// Sample count of `dims`, checked against btvol's limit.
+pub(crate) fn sample_count(name: &str, dims: [usize; 3]) -> Result<usize> {
+    if dims.contains(&0) {
+        return Err(bad(name, format!("dimensions {dims:?} must all be >= 1")));
+    }
+    checked_product(&dims, MAX_LATTICE_VALUES, "volume")
+        .map_err(|e| Error::TooLarge(format!("{name}: {e}")))
+}
+
+/// Bytes of `n` samples of `dtype`, checked for overflow.
+pub(crate) fn byte_count(name: &str, n: usize, dtype: DType) -> Result<usize> {
+    n.checked_mul(dtype.size())
+        .ok_or_else(|| Error::TooLarge(format!("{name}: {n} samples overflow the byte count")))
+}
+
+/// Decompresses up to `expected` bytes from `decoder` (fed by `compressed_len`
+/// bytes), failing before any buffer is made when no deflate stream of that length
+/// can hold so much, and when the data ends early. The buffer grows as data arrives.
+pub(crate) fn inflate_bounded(
+    name: &str,
+    decoder: impl Read,
+    compressed_len: usize,
+    expected: usize,
+) -> Result<Vec<u8>> {
+    let most = (compressed_len as u64)
+        .saturating_mul(MAX_DEFLATE_RATIO)
+        .saturating_add(4096);
+    if expected as u64 > most {
+        return Err(bad(
+            name,
+            format!(
+                "declares {expected} bytes of data but {compressed_len} compressed bytes \
+                 can expand to at most {most}"
+            ),
+        ));
+    }
+    let mut out = Vec::new();
+    decoder
+        .take(expected as u64)
+        .read_to_end(&mut out)
+        .map_err(|e| bad(name, format!("corrupt compressed data: {e}")))?;
+    if out.len() < expected {
+        return Err(bad(
+            name,
+            format!(
+                "compressed data ends after {} of the {expected} bytes declared",
+                out.len()
+            ),
+        ));
+    }
+    Ok(out)
+}
+
+/// Decodes `n` samples from the start of `bytes` (which must hold them) to f32.
+pub(crate) fn decode_samples(bytes: &[u8], n: usize, dtype: DType, endian: Endian) -> Vec<f32> {
+    macro_rules! conv {
+        ($t:ty, $w:expr) => {{
+            let it = bytes[..n * $w].chunks_exact($w).map(|c| {
+                let a: [u8; $w] = c.try_into().unwrap_or([0; $w]);
+                match endian {
+                    Endian::Little => <$t>::from_le_bytes(a),
+                    Endian::Big => <$t>::from_be_bytes(a),
+                }
+            });
+            it.map(|v| v as f32).collect()
+        }};
+    }
+    match dtype {
+        DType::U8 => bytes[..n].iter().map(|&v| v as f32).collect(),
+        DType::I8 => bytes[..n].iter().map(|&v| v as i8 as f32).collect(),
+        DType::U16 => conv!(u16, 2),
+        DType::I16 => conv!(i16, 2),
+        DType::U32 => conv!(u32, 4),
+        DType::I32 => conv!(i32, 4),
+        DType::F32 => conv!(f32, 4),
+        DType::F64 => conv!(f64, 8),
+    }
+}
+
+/// Parses exactly `n` whitespace-separated numbers from `text` (ASCII encodings).
+pub(crate) fn parse_ascii_samples(name: &str, text: &[u8], n: usize) -> Result<Vec<f32>> {
+    // Every number takes at least one character and one separator.
+    if n > text.len() / 2 + 1 {
+        return Err(bad(
+            name,
+            format!(
+                "declares {n} text samples but only {} bytes of text follow",
+                text.len()
+            ),
+        ));
+    }
+    let mut out = Vec::with_capacity(n);
+    for tok in text
+        .split(|b| b.is_ascii_whitespace() || *b == b',')
+        .filter(|t| !t.is_empty())
+    {
+        if out.len() == n {
+            return Err(bad(
+                name,
+                format!("more than the {n} text samples declared"),
+            ));
+        }
+        out.push(parse_f64_token(name, tok)? as f32);
+    }
+    if out.len() < n {
+        return Err(bad(
+            name,
+            format!(
+                "text data ends after {} of the {n} samples declared",
+                out.len()
+            ),
+        ));
+    }
+    Ok(out)
+}
+
+/// Parses one number token.
+pub(crate) fn parse_f64_token(name: &str, tok: &[u8]) -> Result<f64> {
+    std::str::from_utf8(tok)
+        .ok()
+        .and_then(|s| s.parse::<f64>().ok())
+        .ok_or_else(|| {
+            bad(
+                name,
+                format!("'{}' is not a number", String::from_utf8_lossy(tok)),
+            )
+        })
+}
+
+/// Builds the volume from x-fastest samples, with errors that name the file.
+pub(crate) fn finish_volume(
+    name: &str,
+    values: Vec<f32>,
+    dims: [usize; 3],
+    spacing: [f64; 3],
+    origin: [f64; 3],
+) -> Result<SampledVolume> {
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        let x = i % dims[0];
+        let y = (i / dims[0]) % dims[1];
+        let z = i / (dims[0] * dims[1]);
+        return Err(bad(
+            name,
+            format!(
+                "sample at voxel ({x}, {y}, {z}) is {} (samples must be finite)",
+                values[i]
+            ),
+        ));
+    }
+    if spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+        return Err(bad(
+            name,
+            format!("spacing {spacing:?} must be finite and positive"),
+        ));
+    }
+    if origin.iter().any(|o| !o.is_finite()) {
+        return Err(bad(name, format!("origin {origin:?} is not finite")));
+    }
+    let transform = WorldTransform { origin, spacing };
+    let arr = ndarray::Array3::from_shape_vec((dims[2], dims[1], dims[0]), values)
+        .map_err(|e| bad(name, e))?;
+    SampledVolume::from_array(arr.view(), transform).map_err(|e| bad(name, e))
+}
+
+/// Encodes the volume's samples (x fastest) as `dtype`; integer types round to
+/// nearest and fail on samples out of range.
+pub(crate) fn encode_samples(
+    volume: &SampledVolume,
+    dtype: DType,
+    endian: Endian,
+) -> Result<Vec<u8>> {
+    let data = volume.data();
+    let mut out = Vec::with_capacity(data.len() * dtype.size());
+    let range = dtype.int_range();
+    for (i, &v) in data.iter().enumerate() {
+        let r = v as f64;
+        if let Some((lo, hi)) = range {
+            let q = r.round();
+            if !(lo..=hi).contains(&q) {
+                let [nx, ny, _] = volume.dims();
+                return Err(Error::InvalidArgument(format!(
+                    "sample {v} at voxel ({}, {}, {}) does not fit {}",
+                    i % nx,
+                    (i / nx) % ny,
+                    i / (nx * ny),
+                    dtype.name()
+                )));
+            }
+        }
+        macro_rules! put {
+            ($x:expr) => {
+                match endian {
+                    Endian::Little => out.extend_from_slice(&$x.to_le_bytes()),
+                    Endian::Big => out.extend_from_slice(&$x.to_be_bytes()),
+                }
+            };
+        }
+        let q = r.round();
+        match dtype {
+            DType::U8 => out.push(q as u8),
+            DType::I8 => out.push(q as i8 as u8),
+            DType::U16 => put!(q as u16),
+            DType::I16 => put!(q as i16),
+            DType::U32 => put!(q as u32),
+            DType::I32 => put!(q as i32),
+            DType::F32 => put!(v),
+            DType::F64 => put!(r),
+        }
+    }
+    Ok(out)
+}
+
+/// Writes a file atomically: a temporary file in the same directory, flushed and
+/// fsynced, then renamed over `path` (the directory is fsynced too where possible).
+/// On any error the temporary file is removed and an existing `path` is untouched.
+pub(crate) fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> Result<()>,
+) -> Result<()> {
+    let dir: PathBuf = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".btvol-").suffix(".tmp");
+    #[cfg(unix)]
+    let perms = {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::metadata(path)
+            .map(|m| m.permissions())
+            .unwrap_or_else(|_| std::fs::Permissions::from_mode(0o644))
+    };
+    #[cfg(unix)]
+    builder.permissions(perms);
+    let mut tmp = builder.tempfile_in(&dir).map_err(|e| io_err(path, e))?;
+    {
+        let mut w = BufWriter::new(tmp.as_file_mut());
+        write(&mut w)?;
+        w.flush().map_err(|e| io_err(path, e))?;
+    }
+    tmp.as_file().sync_all().map_err(|e| io_err(path, e))?;
+    tmp.persist(path).map_err(|e| io_err(path, e.error))?;
+    if let Ok(d) = File::open(&dir) {
+        // Makes the rename durable; not every platform can fsync a directory.
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// Splits `key<sep>value` header lines of text formats: returns (key, value), both
+/// trimmed, or None when `sep` is absent.
+pub(crate) fn split_field<'a>(line: &'a str, sep: &str) -> Option<(&'a str, &'a str)> {
+    let i = line.find(sep)?;
+    Some((line[..i].trim(), line[i + sep.len()..].trim()))
+}
+
+/// Parses whitespace-separated numbers of a header field.
+pub(crate) fn parse_numbers<T: std::str::FromStr>(
+    name: &str,
+    field: &str,
+    v: &str,
+) -> Result<Vec<T>> {
+    v.split_whitespace()
+        .map(|t| {
+            t.parse::<T>().map_err(|_| {
+                bad(
+                    name,
+                    format!("field '{field}': '{t}' is not a valid number"),
+                )
+            })
+        })
+        .collect()
+}
+
+/// Parses exactly three numbers of a header field.
+pub(crate) fn parse_three<T: std::str::FromStr + Copy>(
+    name: &str,
+    field: &str,
+    v: &str,
+) -> Result<[T; 3]> {
+    let n = parse_numbers::<T>(name, field, v)?;
+    match n[..] {
+        [a, b, c] => Ok([a, b, c]),
+        _ => Err(bad(
+            name,
+            format!("field '{field}' needs 3 values, got {} ('{v}')", n.len()),
+        )),
+    }
+}
+
+/// A data file named by a detached header, relative to the header's directory.
+pub(crate) fn sibling(header: &Path, file: &str) -> PathBuf {
+    let p = Path::new(file);
+    if p.is_absolute() {
+        p.to_path_buf()
+    } else {
+        header.parent().unwrap_or(Path::new("")).join(p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failing_atomic_write_leaves_the_old_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.bin");
+        std::fs::write(&p, b"old").unwrap();
+        let r = write_atomic(&p, |w: &mut dyn Write| {
+            w.write_all(b"new partial").unwrap();
+            Err(Error::InvalidArgument("boom".into()))
+        });
+        assert!(r.is_err());
+        assert_eq!(std::fs::read(&p).unwrap(), b"old");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+        write_atomic(&p, |w: &mut dyn Write| Ok(w.write_all(b"new")?)).unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"new");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn inflate_refuses_impossible_sizes_and_short_data() {
+        use flate2::write::GzEncoder;
+        let mut e = GzEncoder::new(Vec::new(), flate2::Compression::default());
+        e.write_all(&[7u8; 1000]).unwrap();
+        let gz = e.finish().unwrap();
+        let d = || flate2::read::MultiGzDecoder::new(&gz[..]);
+        assert_eq!(
+            inflate_bounded("t", d(), gz.len(), 1000).unwrap(),
+            vec![7u8; 1000]
+        );
+        assert!(matches!(
+            inflate_bounded("t", d(), gz.len(), 1001),
+            Err(Error::Format(_))
+        ));
+        assert!(matches!(
+            inflate_bounded("t", d(), gz.len(), usize::MAX / 2),
+            Err(Error::Format(_))
+        ));
+    }
+
+    #[test]
+    fn samples_round_trip_through_every_dtype() {
+        let v = SampledVolume::from_slice(
+            &[0.0f32, 1.0, 2.0, 3.0, 100.0, 7.0, 8.0, 9.0],
+            [2, 2, 2],
+            WorldTransform::default(),
+        )
+        .unwrap();
+        for dt in [
+            DType::U8,
+            DType::I8,
+            DType::U16,
+            DType::I16,
+            DType::U32,
+            DType::I32,
+            DType::F32,
+            DType::F64,
+        ] {
+            for en in [Endian::Little, Endian::Big] {
+                let b = encode_samples(&v, dt, en).unwrap();
+                assert_eq!(b.len(), 8 * dt.size());
+                let back = decode_samples(&b, 8, dt, en);
+                assert_eq!(back, v.data().iter().copied().collect::<Vec<_>>());
+            }
+        }
+        let neg =
+            SampledVolume::from_slice(&[-1.0f32], [1, 1, 1], WorldTransform::default()).unwrap();
+        assert!(encode_samples(&neg, DType::U8, Endian::Little).is_err());
+    }
+}
