@@ -2,7 +2,8 @@
 # Installs what btvol's demo and tests need on a fresh Debian 12 machine with Rust.
 # Safe to run again: it only installs what is missing.
 set -euo pipefail
-pkgs=(cmake g++ pkg-config libvtk9-dev xvfb xauth mesa-vulkan-drivers libvulkan1)
+pkgs=(cmake g++ pkg-config libvtk9-dev xvfb xauth mesa-vulkan-drivers libvulkan1
+      invesalius-examples dxsamples mricron-data) # real volumes for tests/io.rs
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

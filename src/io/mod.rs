@@ -256,6 +256,9 @@ pub fn write_volume(
 /// byte, plus a little slack for headers.
 pub(crate) const MAX_DEFLATE_RATIO: u64 = 1032;
 
+/// Most bytes decompressed past the data to reach (and check) a stream's trailer.
+const MAX_TRAILING_INFLATE: u64 = 16 << 20;
+
 /// A [`Error::Format`] naming the file.
 pub(crate) fn bad(name: &str, msg: impl Display) -> Error {
     Error::Format(format!("{name}: {msg}"))
@@ -316,7 +319,8 @@ pub(crate) fn inflate_bounded(
         ));
     }
     let mut out = Vec::new();
-    decoder
+    let mut decoder = decoder;
+    (&mut decoder)
         .take(expected as u64)
         .read_to_end(&mut out)
         .map_err(|e| bad(name, format!("corrupt compressed data: {e}")))?;
@@ -329,6 +333,13 @@ pub(crate) fn inflate_bounded(
             ),
         ));
     }
+    // Read on to the end of the stream (a bounded amount, into no buffer) so that
+    // its checksum trailer is verified and a truncated stream is caught.
+    std::io::copy(
+        &mut decoder.take(MAX_TRAILING_INFLATE),
+        &mut std::io::sink(),
+    )
+    .map_err(|e| bad(name, format!("corrupt compressed data: {e}")))?;
     Ok(out)
 }
 
