@@ -714,6 +714,185 @@ fn bad_headers_give_clear_errors() {
     assert!(matches!(e, Error::Io(_)) && e.to_string().contains("/nonexistent/dir/file.nrrd"));
 }
 
+#[test]
+fn nrrd_skips_and_options() {
+    let dir = tempfile::tempdir().unwrap();
+    let vals: Vec<u8> = (0..24).map(|i| i as u8).collect();
+    let want = |vol: &SampledVolume| {
+        assert_eq!(vol.dims(), [4, 3, 2]);
+        let got: Vec<f32> = vol.data().iter().copied().collect();
+        assert_eq!(got, (0..24).map(|i| i as f32).collect::<Vec<_>>());
+    };
+    let head = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 3 2\n";
+    // byte skip -1: the data are the last bytes of the file.
+    let mut b = format!("{head}encoding: raw\nbyte skip: -1\nspacings: nan 2 NaN\n\n").into_bytes();
+    b.extend_from_slice(b"junk before the data");
+    b.extend_from_slice(&vals);
+    let vol = nrrd::decode_nrrd("s.nrrd", &b, None).unwrap();
+    want(&vol);
+    assert_transform(&vol, [1.0, 2.0, 1.0], [0.0; 3]);
+    // byte skip after gzip decompression.
+    let mut raw = vec![9u8; 5];
+    raw.extend_from_slice(&vals);
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    std::io::Write::write_all(&mut e, &raw).unwrap();
+    let mut b = format!("{head}encoding: gzip\nbyte skip: 5\n\n").into_bytes();
+    b.extend_from_slice(&e.finish().unwrap());
+    want(&nrrd::decode_nrrd("s.nrrd", &b, None).unwrap());
+    // line skip in a detached data file, resolved beside the header.
+    let mut d = b"line one\nline two\n".to_vec();
+    d.extend_from_slice(&vals);
+    std::fs::write(dir.path().join("s.dat"), &d).unwrap();
+    let h = dir.path().join("s.nhdr");
+    std::fs::write(
+        &h,
+        format!("{head}encoding: raw\nline skip: 2\ndata file: s.dat\n"),
+    )
+    .unwrap();
+    want(&read(&h).unwrap());
+    // A missing data file is an i/o error naming it.
+    std::fs::write(&h, format!("{head}encoding: raw\ndata file: gone.raw\n")).unwrap();
+    let e = read(&h).unwrap_err();
+    assert!(
+        matches!(e, Error::Io(_)) && e.to_string().contains("gone.raw"),
+        "{e}"
+    );
+    // Without a directory a data file cannot be found.
+    let r = nrrd::decode_nrrd(
+        "s.nhdr",
+        b"NRRD0004\ntype: uint8\ndimension: 3\nsizes: 1 1 1\nencoding: raw\ndata file: x\n",
+        None,
+    );
+    assert!(matches!(r, Err(Error::Format(_))));
+    // Upper-case extensions dispatch too.
+    let up = dir.path().join("UP.NRRD");
+    write_volume(&up, &small_positive_volume(), &WriteOptions::default()).unwrap();
+    same_volume(&small_positive_volume(), &read(&up).unwrap());
+    assert_eq!(
+        Format::from_path(Path::new("a/b.NII.GZ")),
+        Some(Format::Nifti)
+    );
+}
+
+#[test]
+fn metaimage_header_size_ascii_and_aliases() {
+    let dir = tempfile::tempdir().unwrap();
+    let vals: Vec<u8> = (0..24).map(|i| i as u8).collect();
+    let want = |vol: &SampledVolume| {
+        let got: Vec<f32> = vol.data().iter().copied().collect();
+        assert_eq!(got, (0..24).map(|i| i as f32).collect::<Vec<_>>());
+    };
+    let head = "NDims = 3\nDimSize = 4 3 2\nElementType = MET_UCHAR\n";
+    for (hs, prefix) in [("-1", &b"some header of any length"[..]), ("3", b"abc")] {
+        let mut d = prefix.to_vec();
+        d.extend_from_slice(&vals);
+        std::fs::write(dir.path().join("m.raw"), &d).unwrap();
+        let h = dir.path().join("m.mhd");
+        std::fs::write(
+            &h,
+            format!("{head}HeaderSize = {hs}\nElementSize = 2 3 4\nPosition = 1 1 1\nElementDataFile = m.raw\n"),
+        )
+        .unwrap();
+        let vol = read(&h).unwrap();
+        want(&vol);
+        assert_transform(&vol, [2.0, 3.0, 4.0], [1.0; 3]);
+    }
+    let text: Vec<String> = (0..24).map(|i| i.to_string()).collect();
+    let a = format!(
+        "{head}BinaryData = False\nElementDataFile = LOCAL\n{}\n",
+        text.join(" ")
+    );
+    want(&metaimage::decode_metaimage("a.mha", a.as_bytes(), None).unwrap());
+    let r = metaimage::decode_metaimage(
+        "a.mha",
+        format!("{head}ElementNumberOfChannels = 3\nElementDataFile = LOCAL\n").as_bytes(),
+        None,
+    );
+    assert!(matches!(r, Err(Error::Unsupported(_))));
+}
+
+#[test]
+fn npy_misaligned_buffer_is_read() {
+    // The same file one byte off any alignment: the crate's view refuses it, the
+    // reader then reads it (its size already checked).
+    for file in ["tiny_c.npy", "tiny_be.npy", "tiny_f.npy"] {
+        let b = std::fs::read(data(file)).unwrap();
+        let mut shifted = vec![0u8];
+        shifted.extend_from_slice(&b);
+        let a = npy::decode_npy(file, &b).unwrap();
+        let s = npy::decode_npy(file, &shifted[1..]).unwrap();
+        same_volume(&a, &s);
+    }
+}
+
+#[test]
+fn unsupported_features_are_reported() {
+    let unsupported = |r: Result<SampledVolume>| {
+        let e = r.unwrap_err();
+        assert!(matches!(e, Error::Unsupported(_)), "{e}");
+    };
+    // DX: binary data, a rotated grid, cell-centred data.
+    let dx = std::fs::read_to_string(data("tiny.dx")).unwrap();
+    unsupported(dx::decode_dx(
+        "b.dx",
+        dx.replace(
+            "rank 0 items 24 data follows",
+            "rank 0 items 24 binary data follows",
+        )
+        .as_bytes(),
+    ));
+    unsupported(dx::decode_dx(
+        "r.dx",
+        dx.replace("delta 0.1 0 0", "delta 0.1 0.1 0").as_bytes(),
+    ));
+    unsupported(dx::decode_dx(
+        "c.dx",
+        dx.replace(
+            "\"positions\"\nobject \"tiny\"",
+            "\"connections\"\nobject \"tiny\"",
+        )
+        .as_bytes(),
+    ));
+    // NIfTI: a 4-D series, a .hdr/.img header, an unsupported datatype.
+    let nii = std::fs::read(data("tiny.nii")).unwrap();
+    let mut b = nii.clone();
+    b[40..42].copy_from_slice(&4i16.to_le_bytes());
+    b[48..50].copy_from_slice(&2i16.to_le_bytes());
+    unsupported(nifti::decode_nifti("s.nii", &b));
+    let mut b = nii.clone();
+    b[344..348].copy_from_slice(b"ni1\0");
+    unsupported(nifti::decode_nifti("s.nii", &b));
+    let mut b = nii.clone();
+    b[70..72].copy_from_slice(&32i16.to_le_bytes()); // complex64
+    b[72..74].copy_from_slice(&64i16.to_le_bytes());
+    unsupported(nifti::decode_nifti("s.nii", &b));
+    // bitpix not matching the datatype is malformed.
+    let mut b = nii.clone();
+    b[72..74].copy_from_slice(&8i16.to_le_bytes());
+    assert!(is_format_error(&nifti::decode_nifti("s.nii", &b)));
+    // NRRD: 2-D, bzip2.
+    unsupported(nrrd::decode_nrrd(
+        "t.nrrd",
+        b"NRRD0004\ntype: uchar\ndimension: 2\nsizes: 2 2\nencoding: raw\n\n0000",
+        None,
+    ));
+    unsupported(nrrd::decode_nrrd(
+        "t.nrrd",
+        b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 1 1 1\nencoding: bzip2\n\n0",
+        None,
+    ));
+    // .npy: a 2-D array is malformed for a volume reader; bool is unsupported.
+    let b = std::fs::read(data("tiny_c.npy")).unwrap();
+    let mut m = b.clone();
+    let at = m.windows(9).position(|w| w == b"(2, 3, 4)").unwrap();
+    m[at..at + 9].copy_from_slice(b"(6, 4)   ");
+    assert!(is_format_error(&npy::decode_npy("m.npy", &m)));
+    let mut m = b.clone();
+    let at = m.windows(3).position(|w| w == b"<f4").unwrap();
+    m[at..at + 3].copy_from_slice(b"|b1");
+    unsupported(npy::decode_npy("m.npy", &m));
+}
+
 // ---------------------------------------------------------------------------------
 // .btv
 
