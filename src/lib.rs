@@ -17,6 +17,7 @@ pub mod convolve;
 pub mod error;
 pub mod ffi;
 pub mod fit;
+pub mod io;
 pub mod kernel;
 pub mod lattice;
 pub mod volume;
