@@ -226,6 +226,17 @@ typedef struct btv_bt btv_bt;
 typedef struct btv_filter btv_filter;
 
 /**
+ * A GPU device and queue, reusable across renderers and frames. Thread-safe.
+ */
+typedef struct btv_gpu_context btv_gpu_context;
+
+/**
+ * A BT Volume uploaded to the GPU with its pipelines. Calls on one renderer are
+ * serialised internally (safe from several threads, but not concurrent).
+ */
+typedef struct btv_gpu_renderer btv_gpu_renderer;
+
+/**
  * A triangle mesh of an exact isosurface.
  */
 typedef struct btv_mesh btv_mesh;
@@ -234,6 +245,108 @@ typedef struct btv_mesh btv_mesh;
  * A sampled input volume (copied from the caller's buffer).
  */
 typedef struct btv_volume btv_volume;
+
+/**
+ * How a .btv file is written (pass NULL for the defaults: the volume's precision,
+ * no culling).
+ */
+typedef struct btv_save_options {
+  /**
+   * Non-zero to convert to `precision` (a `btv_precision` value) when writing.
+   */
+  int32_t set_precision;
+  /**
+   * The precision to write when `set_precision` is non-zero.
+   */
+  uint32_t precision;
+  /**
+   * Non-zero to drop cubes whose range lies outside [cull_lo, cull_hi] (lossless
+   * for iso levels inside the window).
+   */
+  int32_t cull;
+  /**
+   * Lowest iso level the file must render exactly.
+   */
+  double cull_lo;
+  /**
+   * Highest iso level the file must render exactly.
+   */
+  double cull_hi;
+  /**
+   * Lossy: cubes with max - min below this are stored as their mean (0 = off).
+   */
+  float flat_threshold;
+} btv_save_options;
+
+/**
+ * A look-at camera with its image size.
+ */
+typedef struct btv_camera {
+  /**
+   * Eye position (world).
+   */
+  double eye[3];
+  /**
+   * Point looked at.
+   */
+  double target[3];
+  /**
+   * Up direction.
+   */
+  double up[3];
+  /**
+   * Projection: a `btv_projection` value.
+   */
+  uint32_t projection;
+  /**
+   * Orthographic: world height of the image.
+   */
+  double ortho_height;
+  /**
+   * Perspective: vertical field of view in degrees.
+   */
+  double fov_y_degrees;
+  /**
+   * Image width in pixels (1..=32768).
+   */
+  uint32_t width;
+  /**
+   * Image height in pixels (1..=32768).
+   */
+  uint32_t height;
+} btv_camera;
+
+/**
+ * One isosurface to draw.
+ */
+typedef struct btv_iso_level {
+  /**
+   * Iso value (finite).
+   */
+  double value;
+  /**
+   * RGB in [0, 1].
+   */
+  float color[3];
+  /**
+   * Opacity in [0, 1].
+   */
+  float opacity;
+} btv_iso_level;
+
+/**
+ * Render options (NULL for the defaults: white background, no supersampling).
+ */
+typedef struct btv_render_options {
+  /**
+   * Background RGBA in [0, 1].
+   */
+  float background[4];
+  /**
+   * Rays per pixel edge, 1..=8.
+   */
+  uint32_t supersample;
+} btv_render_options;
 
 /**
  * A kernel and how to fit it. Fields a kernel does not use are ignored.
@@ -347,76 +460,6 @@ typedef struct btv_bt_info {
   uint32_t precision;
 } btv_bt_info;
 
-/**
- * A look-at camera with its image size.
- */
-typedef struct btv_camera {
-  /**
-   * Eye position (world).
-   */
-  double eye[3];
-  /**
-   * Point looked at.
-   */
-  double target[3];
-  /**
-   * Up direction.
-   */
-  double up[3];
-  /**
-   * Projection: a `btv_projection` value.
-   */
-  uint32_t projection;
-  /**
-   * Orthographic: world height of the image.
-   */
-  double ortho_height;
-  /**
-   * Perspective: vertical field of view in degrees.
-   */
-  double fov_y_degrees;
-  /**
-   * Image width in pixels (1..=32768).
-   */
-  uint32_t width;
-  /**
-   * Image height in pixels (1..=32768).
-   */
-  uint32_t height;
-} btv_camera;
-
-/**
- * One isosurface to draw.
- */
-typedef struct btv_iso_level {
-  /**
-   * Iso value (finite).
-   */
-  double value;
-  /**
-   * RGB in [0, 1].
-   */
-  float color[3];
-  /**
-   * Opacity in [0, 1].
-   */
-  float opacity;
-} btv_iso_level;
-
-/**
- * Render options (NULL for the defaults: white background, no supersampling).
- */
-typedef struct btv_render_options {
-  /**
-   * Background RGBA in [0, 1].
-   */
-  float background[4];
-  /**
-   * Rays per pixel edge, 1..=8.
-   */
-  uint32_t supersample;
-} btv_render_options;
-
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -436,6 +479,95 @@ const char *btv_version(void);
  * A static name for a status, e.g. "BTV_STATUS_NULL_POINTER".
  */
 const char *btv_status_name(enum btv_status status);
+
+/**
+ * Writes a BT Volume to `path` (a .btv file), atomically: a temporary file in the same
+ * folder is written, synced and renamed, so a failure never leaves a partial file.
+ *
+ * Errors: NULL_POINTER (bt, path); INVALID_ARGUMENT (path not UTF-8, NaN or reversed
+ * cull window, negative threshold, bad precision value); UNSUPPORTED (ordinates that
+ * do not fit f16); IO.
+ *
+ * # Safety
+ * `path` must be a NUL-terminated string.
+ */
+enum btv_status btv_bt_save(const struct btv_bt *bt,
+                            const char *path,
+                            const struct btv_save_options *options);
+
+/**
+ * Loads a .btv file into a new BT Volume.
+ *
+ * Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path not UTF-8); IO (missing or
+ * unreadable file); FORMAT (wrong magic, unknown version, truncated or corrupt data,
+ * checksum mismatch); TOO_LARGE (declared sizes beyond the file or the limits).
+ *
+ * # Safety
+ * `path` must be a NUL-terminated string.
+ */
+enum btv_status btv_bt_load(const char *path, struct btv_bt **out_bt);
+
+/**
+ * Opens the first GPU adapter (Vulkan, else GL; software adapters such as Mesa's
+ * lavapipe count).
+ *
+ * Errors: NULL_POINTER (out); NO_ADAPTER (no adapter or device); UNSUPPORTED (built
+ * without GPU support).
+ */
+enum btv_status btv_gpu_context_new(struct btv_gpu_context **out_ctx);
+
+/**
+ * Writes the adapter's name (NUL-terminated, truncated to fit) into `buf` of `len` bytes.
+ *
+ * Errors: NULL_POINTER (ctx, buf); BUFFER_TOO_SMALL (len == 0).
+ */
+enum btv_status btv_gpu_context_adapter_name(const struct btv_gpu_context *ctx,
+                                             char *buf,
+                                             size_t len);
+
+/**
+ * Frees a GPU context; NULL is a no-op. Renderers made from it stay valid.
+ */
+void btv_gpu_context_free(struct btv_gpu_context *ctx);
+
+/**
+ * Uploads a BT Volume for GPU rendering.
+ *
+ * Errors: NULL_POINTER (ctx, bt, out); TOO_LARGE (beyond the adapter's buffer
+ * limits; try f16); UNSUPPORTED.
+ */
+enum btv_status btv_gpu_renderer_new(const struct btv_gpu_context *ctx,
+                                     const struct btv_bt *bt,
+                                     struct btv_gpu_renderer **out_renderer);
+
+/**
+ * Renders on the GPU with the same arguments, checks and image as `btv_render_cpu`.
+ * Changing the camera or iso levels between calls needs no re-upload.
+ *
+ * Errors: as `btv_render_cpu`; UNSUPPORTED.
+ */
+enum btv_status btv_gpu_render(const struct btv_gpu_renderer *renderer,
+                               const struct btv_camera *camera,
+                               const struct btv_iso_level *levels,
+                               size_t n_levels,
+                               const struct btv_render_options *options,
+                               uint8_t *rgba,
+                               size_t rgba_len,
+                               float *depth,
+                               size_t depth_len);
+
+/**
+ * Tetrahedra the last frame drew (those whose range contains an iso level).
+ *
+ * Errors: NULL_POINTER (renderer, count); UNSUPPORTED.
+ */
+enum btv_status btv_gpu_renderer_drawn_tets(const struct btv_gpu_renderer *renderer,
+                                            uint32_t *count);
+
+/**
+ * Frees a GPU renderer; NULL is a no-op.
+ */
+void btv_gpu_renderer_free(struct btv_gpu_renderer *renderer);
 
 /**
  * Creates a volume by copying `count = nx * ny * nz` samples of type `dtype` (a

@@ -11,6 +11,8 @@
 //!   no-op. Callbacks may be called from several threads at once and must be thread-safe.
 #![allow(non_camel_case_types)]
 
+mod files;
+mod gpu;
 mod handles;
 
 use std::cell::RefCell;
@@ -19,6 +21,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use crate::error::Error;
 
+pub use files::*;
+pub use gpu::*;
 pub use handles::*;
 
 /// Result of every btvol C function. The values are fixed and never reused.

@@ -1,0 +1,106 @@
+//! C ABI: saving and loading BT Volumes as .btv files.
+
+use std::ffi::c_char;
+
+use super::{arg, boundary, btv_status, give, out, FfiError};
+use crate::btvolume::Precision;
+use crate::error::invalid;
+use crate::ffi::handles::{btv_bt, btv_precision};
+use crate::io::btv::{load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
+
+/// How a .btv file is written (pass NULL for the defaults: the volume's precision,
+/// no culling).
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct btv_save_options {
+    /// Non-zero to convert to `precision` (a `btv_precision` value) when writing.
+    pub set_precision: i32,
+    /// The precision to write when `set_precision` is non-zero.
+    pub precision: u32,
+    /// Non-zero to drop cubes whose range lies outside [cull_lo, cull_hi] (lossless
+    /// for iso levels inside the window).
+    pub cull: i32,
+    /// Lowest iso level the file must render exactly.
+    pub cull_lo: f64,
+    /// Highest iso level the file must render exactly.
+    pub cull_hi: f64,
+    /// Lossy: cubes with max - min below this are stored as their mean (0 = off).
+    pub flat_threshold: f32,
+}
+
+/// A C string argument as UTF-8.
+fn c_str<'a>(p: *const c_char, name: &'static str) -> Result<&'a str, FfiError> {
+    if p.is_null() {
+        return Err(FfiError::Null(name));
+    }
+    // SAFETY: non-NULL; the caller promises a NUL-terminated string.
+    let s = unsafe { std::ffi::CStr::from_ptr(p) };
+    s.to_str()
+        .map_err(|_| FfiError::Status(btv_status::InvalidArgument, format!("{name} is not UTF-8")))
+}
+
+/// Writes a BT Volume to `path` (a .btv file), atomically: a temporary file in the same
+/// folder is written, synced and renamed, so a failure never leaves a partial file.
+///
+/// Errors: NULL_POINTER (bt, path); INVALID_ARGUMENT (path not UTF-8, NaN or reversed
+/// cull window, negative threshold, bad precision value); UNSUPPORTED (ordinates that
+/// do not fit f16); IO.
+///
+/// # Safety
+/// `path` must be a NUL-terminated string.
+#[no_mangle]
+pub unsafe extern "C" fn btv_bt_save(
+    bt: *const btv_bt,
+    path: *const c_char,
+    options: *const btv_save_options,
+) -> btv_status {
+    boundary(|| {
+        let b = &arg(bt, "bt")?.inner;
+        let path = c_str(path, "path")?;
+        let mut opts = SaveOptions::default();
+        if !options.is_null() {
+            let o = arg(options, "options")?;
+            if o.set_precision != 0 {
+                opts.precision = Some(match btv_precision::from_c(o.precision, "precision")? {
+                    btv_precision::F32 => Precision::F32,
+                    btv_precision::F16 => Precision::F16,
+                });
+            }
+            if o.cull != 0 {
+                if !(o.cull_lo.is_finite() && o.cull_hi.is_finite() && o.cull_lo <= o.cull_hi) {
+                    return Err(invalid("the cull window must be finite with lo <= hi").into());
+                }
+                opts.cull = Some(CullWindow {
+                    lo: o.cull_lo,
+                    hi: o.cull_hi,
+                });
+            }
+            if o.flat_threshold != 0.0 {
+                if !(o.flat_threshold.is_finite() && o.flat_threshold > 0.0) {
+                    return Err(invalid("flat_threshold must be finite and >= 0").into());
+                }
+                opts.flat_threshold = Some(o.flat_threshold);
+            }
+        }
+        save_btv(path, b, &BtvMeta::default(), &opts)?;
+        Ok(())
+    })
+}
+
+/// Loads a .btv file into a new BT Volume.
+///
+/// Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path not UTF-8); IO (missing or
+/// unreadable file); FORMAT (wrong magic, unknown version, truncated or corrupt data,
+/// checksum mismatch); TOO_LARGE (declared sizes beyond the file or the limits).
+///
+/// # Safety
+/// `path` must be a NUL-terminated string.
+#[no_mangle]
+pub unsafe extern "C" fn btv_bt_load(path: *const c_char, out_bt: *mut *mut btv_bt) -> btv_status {
+    boundary(|| {
+        out(out_bt, "out_bt")?;
+        let path = c_str(path, "path")?;
+        let (bt, _meta) = load_btv(path)?;
+        give(out_bt, btv_bt { inner: bt })
+    })
+}

@@ -1,0 +1,198 @@
+//! C ABI: the GPU renderer. A context (device and queue) is made once and reused;
+//! each renderer keeps one uploaded BT Volume. Builds without the `gpu` feature return
+//! BTV_STATUS_UNSUPPORTED from every function here.
+
+#[cfg(feature = "gpu")]
+use super::slice_mut;
+use super::{arg, boundary, btv_status, give, out, FfiError};
+use crate::ffi::handles::{btv_bt, btv_camera, btv_iso_level, btv_render_options};
+
+/// A GPU device and queue, reusable across renderers and frames. Thread-safe.
+pub struct btv_gpu_context {
+    #[cfg(feature = "gpu")]
+    inner: crate::render::gpu::GpuContext,
+}
+
+/// A BT Volume uploaded to the GPU with its pipelines. Calls on one renderer are
+/// serialised internally (safe from several threads, but not concurrent).
+pub struct btv_gpu_renderer {
+    #[cfg(feature = "gpu")]
+    inner: std::sync::Mutex<crate::render::gpu::GpuRenderer>,
+}
+
+#[cfg(not(feature = "gpu"))]
+fn no_gpu() -> FfiError {
+    FfiError::Status(
+        btv_status::Unsupported,
+        "this btvol was built without the `gpu` feature".into(),
+    )
+}
+
+/// Opens the first GPU adapter (Vulkan, else GL; software adapters such as Mesa's
+/// lavapipe count).
+///
+/// Errors: NULL_POINTER (out); NO_ADAPTER (no adapter or device); UNSUPPORTED (built
+/// without GPU support).
+#[no_mangle]
+pub extern "C" fn btv_gpu_context_new(out_ctx: *mut *mut btv_gpu_context) -> btv_status {
+    boundary(|| {
+        out(out_ctx, "out_ctx")?;
+        #[cfg(feature = "gpu")]
+        {
+            give(
+                out_ctx,
+                btv_gpu_context {
+                    inner: crate::render::gpu::GpuContext::new()?,
+                },
+            )
+        }
+        #[cfg(not(feature = "gpu"))]
+        Err(no_gpu())
+    })
+}
+
+/// Writes the adapter's name (NUL-terminated, truncated to fit) into `buf` of `len` bytes.
+///
+/// Errors: NULL_POINTER (ctx, buf); BUFFER_TOO_SMALL (len == 0).
+#[no_mangle]
+pub extern "C" fn btv_gpu_context_adapter_name(
+    ctx: *const btv_gpu_context,
+    buf: *mut std::ffi::c_char,
+    len: usize,
+) -> btv_status {
+    boundary(|| {
+        let _c = arg(ctx, "ctx")?;
+        if buf.is_null() {
+            return Err(FfiError::Null("buf"));
+        }
+        if len == 0 {
+            return Err(FfiError::Buffer("buf has no room for the name".into()));
+        }
+        #[cfg(feature = "gpu")]
+        {
+            let name = _c.inner.adapter_name();
+            let bytes = name.as_bytes();
+            let n = bytes.len().min(len - 1);
+            let dst = slice_mut(buf as *mut u8, len, n + 1, "buf")?;
+            dst[..n].copy_from_slice(&bytes[..n]);
+            dst[n] = 0;
+            Ok(())
+        }
+        #[cfg(not(feature = "gpu"))]
+        Err(no_gpu())
+    })
+}
+
+/// Frees a GPU context; NULL is a no-op. Renderers made from it stay valid.
+#[no_mangle]
+pub extern "C" fn btv_gpu_context_free(ctx: *mut btv_gpu_context) {
+    super::take(ctx)
+}
+
+/// Uploads a BT Volume for GPU rendering.
+///
+/// Errors: NULL_POINTER (ctx, bt, out); TOO_LARGE (beyond the adapter's buffer
+/// limits; try f16); UNSUPPORTED.
+#[no_mangle]
+pub extern "C" fn btv_gpu_renderer_new(
+    ctx: *const btv_gpu_context,
+    bt: *const btv_bt,
+    out_renderer: *mut *mut btv_gpu_renderer,
+) -> btv_status {
+    boundary(|| {
+        out(out_renderer, "out_renderer")?;
+        let _c = arg(ctx, "ctx")?;
+        let _b = arg(bt, "bt")?;
+        #[cfg(feature = "gpu")]
+        {
+            let r = crate::render::gpu::GpuRenderer::new(&_c.inner, &_b.inner)?;
+            give(
+                out_renderer,
+                btv_gpu_renderer {
+                    inner: std::sync::Mutex::new(r),
+                },
+            )
+        }
+        #[cfg(not(feature = "gpu"))]
+        Err(no_gpu())
+    })
+}
+
+/// Renders on the GPU with the same arguments, checks and image as `btv_render_cpu`.
+/// Changing the camera or iso levels between calls needs no re-upload.
+///
+/// Errors: as `btv_render_cpu`; UNSUPPORTED.
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub extern "C" fn btv_gpu_render(
+    renderer: *const btv_gpu_renderer,
+    camera: *const btv_camera,
+    levels: *const btv_iso_level,
+    n_levels: usize,
+    options: *const btv_render_options,
+    rgba: *mut u8,
+    rgba_len: usize,
+    depth: *mut f32,
+    depth_len: usize,
+) -> btv_status {
+    boundary(|| {
+        let _r = arg(renderer, "renderer")?;
+        let cam = super::handles::camera_of(arg(camera, "camera")?)?;
+        cam.validate()?;
+        let lv = super::handles::levels_of(levels, n_levels)?;
+        let opts = super::handles::render_options_of(options)?;
+        #[cfg(feature = "gpu")]
+        {
+            let n = cam.width as usize * cam.height as usize;
+            let dst = slice_mut(rgba, rgba_len, 4 * n, "rgba")?;
+            let ddst = if depth.is_null() {
+                None
+            } else {
+                Some(slice_mut(depth, depth_len, n, "depth")?)
+            };
+            let mut guard = _r.inner.lock().unwrap_or_else(|p| p.into_inner());
+            let img = guard.render(&cam, &lv, &opts)?;
+            dst.copy_from_slice(&img.rgba);
+            if let Some(d) = ddst {
+                d.copy_from_slice(&img.depth);
+            }
+            Ok(())
+        }
+        #[cfg(not(feature = "gpu"))]
+        {
+            let _ = (rgba, rgba_len, depth, depth_len, lv, opts);
+            Err(no_gpu())
+        }
+    })
+}
+
+/// Tetrahedra the last frame drew (those whose range contains an iso level).
+///
+/// Errors: NULL_POINTER (renderer, count); UNSUPPORTED.
+#[no_mangle]
+pub extern "C" fn btv_gpu_renderer_drawn_tets(
+    renderer: *const btv_gpu_renderer,
+    count: *mut u32,
+) -> btv_status {
+    boundary(|| {
+        let _r = arg(renderer, "renderer")?;
+        let _c = out(count, "count")?;
+        #[cfg(feature = "gpu")]
+        {
+            *_c = _r
+                .inner
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .drawn_tets();
+            Ok(())
+        }
+        #[cfg(not(feature = "gpu"))]
+        Err(no_gpu())
+    })
+}
+
+/// Frees a GPU renderer; NULL is a no-op.
+#[no_mangle]
+pub extern "C" fn btv_gpu_renderer_free(renderer: *mut btv_gpu_renderer) {
+    super::take(renderer)
+}
