@@ -2,9 +2,9 @@
 //! each renderer keeps one uploaded BT Volume. Builds without the `gpu` feature return
 //! BTV_STATUS_UNSUPPORTED from every function here.
 
+use super::{arg, boundary, btv_status, out, FfiError};
 #[cfg(feature = "gpu")]
-use super::slice_mut;
-use super::{arg, boundary, btv_status, give, out, FfiError};
+use super::{give, slice_mut};
 use crate::ffi::handles::{btv_bt, btv_camera, btv_iso_level, btv_render_options};
 
 /// A GPU device and queue, reusable across renderers and frames. Thread-safe.
