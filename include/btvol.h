@@ -582,11 +582,11 @@ enum btv_status btv_bt_value_gradient(const struct btv_bt *bt,
                                       double *gradient);
 
 /**
- * Facts about a BT Volume.
+ * Facts about a BT Volume. (Not `btv_bt_info`: in C that name is the struct's typedef.)
  *
  * Errors: NULL_POINTER (bt, info).
  */
-enum btv_status btv_bt_info(const struct btv_bt *bt, struct btv_bt_info *info);
+enum btv_status btv_bt_get_info(const struct btv_bt *bt, struct btv_bt_info *info);
 
 /**
  * Number of tetrahedra whose coefficient range contains at least one of the

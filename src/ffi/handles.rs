@@ -709,11 +709,11 @@ pub extern "C" fn btv_bt_value_gradient(
     })
 }
 
-/// Facts about a BT Volume.
+/// Facts about a BT Volume. (Not `btv_bt_info`: in C that name is the struct's typedef.)
 ///
 /// Errors: NULL_POINTER (bt, info).
 #[no_mangle]
-pub extern "C" fn btv_bt_info(bt: *const btv_bt, info: *mut btv_bt_info) -> btv_status {
+pub extern "C" fn btv_bt_get_info(bt: *const btv_bt, info: *mut btv_bt_info) -> btv_status {
     boundary(|| {
         let b = &arg(bt, "bt")?.inner;
         let o = out(info, "info")?;
