@@ -1,0 +1,125 @@
+// The C++ wrapper btvol.hpp: RAII handles (move-only), methods over the whole pipeline,
+// and btvol::Error (status + message) on failure.
+#include "btvol.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+#include <type_traits>
+
+static int g_failures = 0;
+#define CHECK(cond)                                                            \
+  do {                                                                         \
+    if (!(cond)) {                                                             \
+      std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__,    \
+                   #cond);                                                     \
+      g_failures++;                                                            \
+    }                                                                          \
+  } while (0)
+
+// `expr` throws btvol::Error with status `want` and a non-empty message.
+#define CHECK_THROWS(want, expr)                                             \
+  do {                                                                         \
+    bool thrown_ = false;                                                      \
+    try {                                                                      \
+      (void)(expr);                                                            \
+    } catch (const btvol::Error& e) {                                          \
+      thrown_ = true;                                                          \
+      CHECK(e.status() == (want));                                           \
+      CHECK(!e.message().empty());                                             \
+      CHECK(std::string(e.what()).find(btv_status_name(want)) == 0);         \
+    }                                                                          \
+    CHECK(thrown_);                                                            \
+  } while (0)
+
+// Move-only ownership.
+static_assert(!std::is_copy_constructible_v<btvol::Volume>);
+static_assert(!std::is_copy_assignable_v<btvol::BtVolume>);
+static_assert(std::is_nothrow_move_constructible_v<btvol::Filter>);
+static_assert(std::is_nothrow_move_assignable_v<btvol::Mesh>);
+static_assert(std::is_base_of_v<std::runtime_error, btvol::Error>);
+
+int main() {
+  try {
+    std::printf("btvol %s C++ wrapper test\n", btvol::version().c_str());
+    const size_t n = 12;
+    std::vector<double> s(n * n * n);
+    for (size_t k = 0; k < n; k++)
+      for (size_t j = 0; j < n; j++)
+        for (size_t i = 0; i < n; i++)
+          s[i + n * (j + n * k)] = std::hypot(i - 5.5, j - 5.5, k - 5.5);
+    auto vol = btvol::Volume::from_samples(s, {n, n, n}, {0.5, 0.5, 0.5}, {-2.75, -2.75, -2.75});
+    CHECK(vol.dims()[2] == n);
+    CHECK(vol.range()[1] > 9.0);
+    CHECK(vol.samples().size() == n * n * n);
+
+    btvol::Filter cr(btvol::kernel(BTV_KERNEL_TYPE_CATMULL_ROM, 2));
+    CHECK(cr.error().rms < 0.01);
+    // Moves transfer ownership; the moved-from handle is empty.
+    btvol::Filter moved = std::move(cr);
+    CHECK(cr.get() == nullptr && moved.get() != nullptr);
+
+    auto bt = btvol::BtVolume::convolve(vol, moved);
+    CHECK(bt.info().refinement == 2);
+    std::array<double, 3> g{};
+    double v = bt.value_gradient({0.0, 0.0, 1.5}, g);  // world: 3 voxels from the centre
+    CHECK(std::fabs(v - 3.0) < 0.02);
+    CHECK(std::fabs(g[2] - 2.0) < 0.05);  // 1 per voxel = 2 per world unit
+    CHECK(bt.count_active_tets({3.0}) > 0);
+
+    auto cam = bt.camera_frame({-1, -1, -1}, {0, 0, 1}, false, 80, 60);
+    auto img = bt.render_cpu(cam, {btvol::iso_level(3.0, {0.2f, 0.5f, 0.9f})}, nullptr, true);
+    size_t hits = 0;
+    for (float d : img.depth) hits += std::isfinite(d) ? 1 : 0;
+    CHECK(hits > 100 && img.rgba.size() == 4 * 80 * 60);
+
+    auto mesh = btvol::Mesh::extract(bt, 3.0);
+    CHECK(mesh.triangle_count() > 100);
+    CHECK(mesh.positions().size() == 3 * mesh.vertex_count());
+    CHECK(mesh.normals().size() == 3 * mesh.vertex_count());
+    CHECK(mesh.triangles().size() == 3 * mesh.triangle_count());
+    std::vector<double> nor;
+    auto pts = mesh.sample(bt, 3.0, 50, 1, &nor);
+    CHECK(pts.size() == 150 && nor.size() == 150);
+    CHECK(std::fabs(bt.value({pts[0], pts[1], pts[2]}) - 3.0) < 1e-4);
+
+    // Callables as a custom kernel and as a fitted function.
+    auto tent = [](double x, double y, double z) {
+      auto t = [](double a) { return std::fabs(a) < 1 ? 1 - std::fabs(a) : 0.0; };
+      return t(x) * t(y) * t(z);
+    };
+    auto custom = btvol::Filter::custom(tent, 1);
+    CHECK(custom.error().peak > 0.5 && custom.error().peak <= 1.0);
+    auto plane = btvol::BtVolume::fit([](double x, double, double) { return 3 * x; }, {3, 3, 3});
+    CHECK(std::fabs(plane.value({1.25, 1.0, 1.0}) - 3.75) < 1e-4);
+    auto synth = btvol::Volume::synthetic(BTV_SYNTHETIC_MARSCHNER_LOBB, 8);
+    CHECK(synth.dims()[0] == 8);
+
+    // Errors become btvol::Error with the C status.
+    CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT, btvol::Volume::synthetic(BTV_SYNTHETIC_BUCKY, 1));
+    CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT, btvol::Mesh::extract(bt, std::nan(""), 0));
+    CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT,
+                 btvol::Volume::from_samples(std::vector<float>{1, 2, 3}, {2, 2, 1}));
+    CHECK_THROWS(BTV_STATUS_NULL_POINTER,
+                 btvol::Volume::from_buffer(BTV_DTYPE_U8, nullptr, 8, 2, 2, 2));
+    CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT,
+                 btvol::Filter(btvol::kernel(static_cast<btv_kernel_type>(42))));
+    CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT, bt.value({0.0, std::nan(""), 0.0}));
+    CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT, bt.camera_frame({0, 0, 1}, {0, 0, 1}, false, 8, 8));
+    // A throwing callable becomes NaN inside btvol, then INVALID_ARGUMENT.
+    auto thrower = [](double, double, double) -> double { throw std::runtime_error("no"); };
+    CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT, btvol::BtVolume::fit(thrower, {2, 2, 2}));
+    // A moved-from handle is NULL to the C API.
+    btvol::Mesh gone = std::move(mesh);
+    CHECK_THROWS(BTV_STATUS_NULL_POINTER, mesh.vertex_count());
+    CHECK(gone.vertex_count() > 0);
+    CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT,
+                 btvol::Mesh::extract(bt, 1e9).sample(bt, 1e9, 10));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "unexpected exception: %s\n", e.what());
+    return EXIT_FAILURE;
+  }
+  std::printf("%d failed\n", g_failures);
+  return g_failures == 0 ? EXIT_SUCCESS : EXIT_FAILURE;
+}
