@@ -1,0 +1,63 @@
+# btvol: the Rust library built by cargo, exposed to C and C++ as btvol::btvol, with
+# the C/C++ API tests (tests/c), the VTK filter (vtk/) and the VTK demo (cpp_demo/).
+#
+#   cmake -S . -B build -DCMAKE_BUILD_TYPE=Release && cmake --build build && ctest --test-dir build
+#
+# Options:
+#   BTVOL_CARGO_TARGET_DIR  cargo's target dir (default: inside the build dir; point it at an
+#                           existing one, e.g. $CARGO_TARGET_DIR, to reuse its release build)
+#   BTVOL_WITH_VTK          build vtkBTIsosurface and the demo (default ON; skipped with a
+#                           message when VTK 9 is not found, the C/C++ tests still run)
+cmake_minimum_required(VERSION 3.18)
+project(btvol VERSION 0.1.0 LANGUAGES C CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(BTVOL_WITH_VTK "Build the VTK filter vtkBTIsosurface and the btvol_demo program" ON)
+set(BTVOL_CARGO_TARGET_DIR "${CMAKE_BINARY_DIR}/cargo-target" CACHE PATH
+  "CARGO_TARGET_DIR for building the Rust library (reuse an existing one to avoid a rebuild)")
+
+# ---- the Rust library ---------------------------------------------------------------
+find_program(CARGO_EXECUTABLE cargo HINTS "$ENV{HOME}/.cargo/bin" REQUIRED)
+set(BTVOL_LIBRARY
+  "${BTVOL_CARGO_TARGET_DIR}/release/${CMAKE_SHARED_LIBRARY_PREFIX}btvol${CMAKE_SHARED_LIBRARY_SUFFIX}")
+# cargo decides itself what is out of date, so it runs on every build (a no-op when current).
+add_custom_target(btvol_cargo ALL
+  COMMAND ${CMAKE_COMMAND} -E env "CARGO_TARGET_DIR=${BTVOL_CARGO_TARGET_DIR}"
+          "${CARGO_EXECUTABLE}" build --release --lib
+  WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
+  BYPRODUCTS "${BTVOL_LIBRARY}"
+  COMMENT "cargo build --release --lib (CARGO_TARGET_DIR=${BTVOL_CARGO_TARGET_DIR})"
+  USES_TERMINAL
+  VERBATIM)
+
+add_library(btvol::btvol SHARED IMPORTED GLOBAL)
+set_target_properties(btvol::btvol PROPERTIES
+  IMPORTED_LOCATION "${BTVOL_LIBRARY}"
+  # The cdylib has no SONAME: link it by name so dependents do not record its absolute path.
+  IMPORTED_NO_SONAME TRUE
+  INTERFACE_INCLUDE_DIRECTORIES "${CMAKE_CURRENT_SOURCE_DIR}/include")
+add_dependencies(btvol::btvol btvol_cargo)
+
+# ---- tests, filter, demo -------------------------------------------------------------
+enable_testing()
+add_subdirectory(tests/c)
+
+if(BTVOL_WITH_VTK)
+  find_package(VTK 9 QUIET COMPONENTS
+    CommonCore CommonDataModel CommonExecutionModel CommonMisc FiltersCore
+    IOImage IOLegacy IOXML ImagingCore
+    RenderingCore RenderingOpenGL2 RenderingFreeType InteractionStyle)
+  if(VTK_FOUND)
+    message(STATUS "btvol: VTK ${VTK_VERSION} found: building vtkBTIsosurface and btvol_demo")
+    add_subdirectory(vtk)
+    add_subdirectory(cpp_demo)
+  else()
+    message(WARNING "btvol: VTK 9 not found (Debian: apt-get install libvtk9-dev, or set VTK_DIR): "
+      "building without vtkBTIsosurface and btvol_demo; the C and C++ API tests still run.")
+  endif()
+else()
+  message(STATUS "btvol: BTVOL_WITH_VTK=OFF: building without vtkBTIsosurface and btvol_demo")
+endif()

@@ -1,0 +1,420 @@
+#include "vtkBTIsosurface.h"
+
+#include "btvol.h"
+
+#include "vtkCellArray.h"
+#include "vtkContourValues.h"
+#include "vtkDataArray.h"
+#include "vtkDoubleArray.h"
+#include "vtkFloatArray.h"
+#include "vtkIdTypeArray.h"
+#include "vtkImageData.h"
+#include "vtkInformation.h"
+#include "vtkInformationVector.h"
+#include "vtkMatrix3x3.h"
+#include "vtkNew.h"
+#include "vtkObjectFactory.h"
+#include "vtkPointData.h"
+#include "vtkPoints.h"
+#include "vtkPolyData.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+vtkStandardNewMacro(vtkBTIsosurface);
+
+// What the cached BT Volume was built from: rebuilt when any of it changes.
+struct vtkBTIsosurface::Key
+{
+  vtkDataArray* Array = nullptr;
+  vtkMTimeType ArrayMTime = 0;
+  vtkMTimeType InputMTime = 0;
+  int Component = 0;
+  std::array<int, 6> Extent{};
+  std::array<double, 3> Spacing{};
+  std::array<double, 3> Origin{};
+  std::array<double, 4> KernelParams{}; // sigma, b, c, radius
+  std::array<int, 4> Modes{};           // kernel, fit, refinement, boundary
+
+  bool operator==(const Key& o) const
+  {
+    return this->Array == o.Array && this->ArrayMTime == o.ArrayMTime &&
+      this->InputMTime == o.InputMTime && this->Component == o.Component &&
+      this->Extent == o.Extent && this->Spacing == o.Spacing && this->Origin == o.Origin &&
+      this->KernelParams == o.KernelParams && this->Modes == o.Modes;
+  }
+};
+
+namespace
+{
+double Seconds(std::chrono::steady_clock::time_point since)
+{
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+}
+
+// Owns a btvol handle for the scope of RequestData.
+template <class T, void (*Free)(T*)>
+struct Owned
+{
+  T* P = nullptr;
+  Owned() = default;
+  Owned(const Owned&) = delete;
+  Owned& operator=(const Owned&) = delete;
+  ~Owned() { Free(this->P); }
+};
+
+// The btvol dtype of a single-component array whose memory can be passed as is, or -1.
+int DirectDType(vtkDataArray* a)
+{
+  if (a->GetNumberOfComponents() != 1 || !a->HasStandardMemoryLayout())
+  {
+    return -1;
+  }
+  switch (a->GetDataType())
+  {
+    case VTK_UNSIGNED_CHAR:
+      return BTV_DTYPE_U8;
+    case VTK_UNSIGNED_SHORT:
+      return BTV_DTYPE_U16;
+    case VTK_SHORT:
+      return BTV_DTYPE_I16;
+    case VTK_FLOAT:
+      return BTV_DTYPE_F32;
+    case VTK_DOUBLE:
+      return BTV_DTYPE_F64;
+    default:
+      return -1;
+  }
+}
+} // namespace
+
+//------------------------------------------------------------------------------
+vtkBTIsosurface::vtkBTIsosurface()
+  : ContourValues(vtkContourValues::New())
+  , KernelType(PREFILTERED_BSPLINE)
+  , Sigma(1.0)
+  , Radius(2)
+  , B(1.0 / 3.0)
+  , C(1.0 / 3.0)
+  , FitMode(INTERPOLATE)
+  , Refinement(1)
+  , MeshSubdivisions(2)
+  , BoundaryMode(CLAMP)
+  , ArrayComponent(0)
+  , ComputeNormals(1)
+  , ComputeScalars(1)
+  , ConvolveTime(0.0)
+  , MeshTime(0.0)
+  , BT(nullptr)
+  , BTKey(new Key)
+{
+  // By default process the active point scalars.
+  this->SetInputArrayToProcess(
+    0, 0, 0, vtkDataObject::FIELD_ASSOCIATION_POINTS, vtkDataSetAttributes::SCALARS);
+}
+
+//------------------------------------------------------------------------------
+vtkBTIsosurface::~vtkBTIsosurface()
+{
+  this->ContourValues->Delete();
+  btv_bt_free(this->BT);
+  delete this->BTKey;
+}
+
+//------------------------------------------------------------------------------
+void vtkBTIsosurface::SetValue(int i, double value)
+{
+  this->ContourValues->SetValue(i, value);
+}
+double vtkBTIsosurface::GetValue(int i)
+{
+  return this->ContourValues->GetValue(i);
+}
+double* vtkBTIsosurface::GetValues()
+{
+  return this->ContourValues->GetValues();
+}
+void vtkBTIsosurface::GetValues(double* contourValues)
+{
+  this->ContourValues->GetValues(contourValues);
+}
+void vtkBTIsosurface::SetNumberOfContours(int number)
+{
+  this->ContourValues->SetNumberOfContours(number);
+}
+vtkIdType vtkBTIsosurface::GetNumberOfContours()
+{
+  return this->ContourValues->GetNumberOfContours();
+}
+void vtkBTIsosurface::GenerateValues(int numContours, double range[2])
+{
+  this->ContourValues->GenerateValues(numContours, range);
+}
+void vtkBTIsosurface::GenerateValues(int numContours, double rangeStart, double rangeEnd)
+{
+  this->ContourValues->GenerateValues(numContours, rangeStart, rangeEnd);
+}
+
+//------------------------------------------------------------------------------
+vtkMTimeType vtkBTIsosurface::GetMTime()
+{
+  vtkMTimeType mTime = this->Superclass::GetMTime();
+  vtkMTimeType mTime2 = this->ContourValues->GetMTime();
+  return mTime2 > mTime ? mTime2 : mTime;
+}
+
+//------------------------------------------------------------------------------
+int vtkBTIsosurface::FillInputPortInformation(int, vtkInformation* info)
+{
+  info->Set(vtkAlgorithm::INPUT_REQUIRED_DATA_TYPE(), "vtkImageData");
+  return 1;
+}
+
+//------------------------------------------------------------------------------
+int vtkBTIsosurface::RequestData(
+  vtkInformation*, vtkInformationVector** inputVector, vtkInformationVector* outputVector)
+{
+  vtkImageData* input = vtkImageData::GetData(inputVector[0]);
+  vtkPolyData* output = vtkPolyData::GetData(outputVector);
+  this->ConvolveTime = 0.0;
+  this->MeshTime = 0.0;
+  if (!input || !output)
+  {
+    return 0;
+  }
+  vtkDataArray* scalars = this->GetInputArrayToProcess(0, inputVector);
+  if (!scalars)
+  {
+    vtkErrorMacro(<< "the input has no point scalars to contour");
+    return 1;
+  }
+  const int comp = this->ArrayComponent;
+  if (comp < 0 || comp >= scalars->GetNumberOfComponents())
+  {
+    vtkErrorMacro(<< "ArrayComponent " << comp << " is not a component of array "
+                  << (scalars->GetName() ? scalars->GetName() : "(unnamed)"));
+    return 1;
+  }
+  auto fail = [this](const char* what, btv_status s) {
+    vtkErrorMacro(<< what << " failed: " << btv_status_name(s) << ": "
+                  << btv_last_error_message());
+    return 0;
+  };
+
+  // PASS 1: the BT Volume of the input (reused when nothing it depends on changed).
+  Key key;
+  key.Array = scalars;
+  key.ArrayMTime = scalars->GetMTime();
+  key.InputMTime = input->GetMTime();
+  key.Component = comp;
+  input->GetExtent(key.Extent.data());
+  input->GetSpacing(key.Spacing.data());
+  input->GetOrigin(key.Origin.data());
+  key.KernelParams = { this->Sigma, this->B, this->C, static_cast<double>(this->Radius) };
+  key.Modes = { this->KernelType, this->FitMode, this->Refinement, this->BoundaryMode };
+  if (!this->BT || !(key == *this->BTKey))
+  {
+    auto start = std::chrono::steady_clock::now();
+    btv_bt_free(this->BT);
+    this->BT = nullptr;
+    vtkMatrix3x3* dir = input->GetDirectionMatrix();
+    if (dir && !dir->IsIdentity())
+    {
+      vtkWarningMacro(<< "the input's direction matrix is ignored");
+    }
+    const int* e = key.Extent.data();
+    const size_t nx = static_cast<size_t>(e[1] - e[0] + 1);
+    const size_t ny = static_cast<size_t>(e[3] - e[2] + 1);
+    const size_t nz = static_cast<size_t>(e[5] - e[4] + 1);
+    const size_t count = nx * ny * nz;
+    if (e[1] < e[0] || e[3] < e[2] || e[5] < e[4] ||
+      static_cast<size_t>(scalars->GetNumberOfTuples()) != count)
+    {
+      vtkErrorMacro(<< "the scalars do not match the image extent");
+      return 0;
+    }
+    // World position of sample (i, j, k) = origin + spacing * (extent minimum + (i, j, k)).
+    double origin[3], spacing[3];
+    for (int a = 0; a < 3; a++)
+    {
+      spacing[a] = key.Spacing[a];
+      origin[a] = key.Origin[a] + spacing[a] * e[2 * a];
+    }
+    Owned<btv_volume, btv_volume_free> vol;
+    btv_status s;
+    const int dtype = DirectDType(scalars);
+    if (dtype >= 0)
+    {
+      s = btv_volume_new(static_cast<uint32_t>(dtype), scalars->GetVoidPointer(0), count, nx, ny,
+        nz, spacing, origin, &vol.P);
+    }
+    else
+    {
+      std::vector<double> values(count);
+      for (size_t i = 0; i < count; i++)
+      {
+        values[i] = scalars->GetComponent(static_cast<vtkIdType>(i), comp);
+      }
+      s = btv_volume_new(
+        BTV_DTYPE_F64, values.data(), count, nx, ny, nz, spacing, origin, &vol.P);
+    }
+    if (s != BTV_STATUS_OK)
+    {
+      return fail("btv_volume_new", s);
+    }
+    btv_kernel_desc desc{};
+    desc.kind = static_cast<uint32_t>(this->KernelType);
+    desc.b = this->B;
+    desc.c = this->C;
+    desc.sigma = this->Sigma;
+    desc.radius = static_cast<uint32_t>(this->Radius);
+    desc.fit = static_cast<uint32_t>(this->FitMode);
+    desc.refinement = static_cast<uint32_t>(this->Refinement);
+    Owned<btv_filter, btv_filter_free> filter;
+    s = btv_filter_new(&desc, &filter.P);
+    if (s != BTV_STATUS_OK)
+    {
+      return fail("btv_filter_new", s);
+    }
+    btv_convolve_options opts{};
+    opts.boundary = static_cast<uint32_t>(this->BoundaryMode);
+    opts.method = BTV_METHOD_LATTICE;
+    opts.precision = BTV_PRECISION_F32;
+    s = btv_convolve(vol.P, filter.P, &opts, &this->BT);
+    if (s != BTV_STATUS_OK)
+    {
+      return fail("btv_convolve", s);
+    }
+    *this->BTKey = key;
+    this->ConvolveTime = Seconds(start);
+  }
+
+  // PASS 2: one exact mesh per iso value.
+  auto start = std::chrono::steady_clock::now();
+  struct Surface
+  {
+    double Iso;
+    size_t Vertices, Triangles;
+  };
+  std::vector<std::unique_ptr<btv_mesh, void (*)(btv_mesh*)>> meshes;
+  std::vector<Surface> surfaces;
+  size_t totalVertices = 0, totalTriangles = 0;
+  const vtkIdType nIsos = this->ContourValues->GetNumberOfContours();
+  for (vtkIdType c = 0; c < nIsos; c++)
+  {
+    const double iso = this->ContourValues->GetValue(static_cast<int>(c));
+    btv_mesh* m = nullptr;
+    btv_status s =
+      btv_mesh_extract(this->BT, iso, static_cast<uint32_t>(this->MeshSubdivisions), &m);
+    meshes.emplace_back(m, btv_mesh_free);
+    Surface surf{ iso, 0, 0 };
+    if (s == BTV_STATUS_OK)
+    {
+      s = btv_mesh_counts(m, &surf.Vertices, &surf.Triangles);
+    }
+    if (s != BTV_STATUS_OK)
+    {
+      return fail("btv_mesh_extract", s);
+    }
+    surfaces.push_back(surf);
+    totalVertices += surf.Vertices;
+    totalTriangles += surf.Triangles;
+  }
+
+  // PASS 3: copy into the VTK arrays. Normals point towards lower values as in
+  // vtkMarchingCubes (btvol's follow the gradient), so the triangles are flipped to
+  // stay counter-clockwise around them.
+  const vtkIdType nPoints = static_cast<vtkIdType>(totalVertices);
+  vtkNew<vtkDoubleArray> pointArray;
+  pointArray->SetNumberOfComponents(3);
+  pointArray->SetNumberOfTuples(nPoints);
+  vtkNew<vtkFloatArray> normalArray;
+  normalArray->SetName("Normals");
+  normalArray->SetNumberOfComponents(3);
+  normalArray->SetNumberOfTuples(this->ComputeNormals ? nPoints : 0);
+  vtkNew<vtkDoubleArray> scalarArray;
+  scalarArray->SetName(scalars->GetName() ? scalars->GetName() : "IsoValue");
+  scalarArray->SetNumberOfTuples(this->ComputeScalars ? nPoints : 0);
+  vtkNew<vtkIdTypeArray> conn;
+  conn->SetNumberOfTuples(static_cast<vtkIdType>(3 * totalTriangles));
+  std::vector<double> normals;
+  std::vector<uint32_t> triangles;
+  size_t base = 0, cell = 0;
+  for (size_t m = 0; m < meshes.size(); m++)
+  {
+    const Surface& surf = surfaces[m];
+    if (surf.Triangles == 0)
+    {
+      continue;
+    }
+    normals.resize(3 * surf.Vertices);
+    triangles.resize(3 * surf.Triangles);
+    btv_status s = btv_mesh_copy(meshes[m].get(), pointArray->GetPointer(3 * base),
+      3 * surf.Vertices, normals.data(), normals.size(), triangles.data(), triangles.size());
+    if (s != BTV_STATUS_OK)
+    {
+      return fail("btv_mesh_copy", s);
+    }
+    vtkIdType* dst = conn->GetPointer(3 * cell);
+    for (size_t t = 0; t < surf.Triangles; t++)
+    {
+      dst[3 * t] = static_cast<vtkIdType>(base + triangles[3 * t]);
+      dst[3 * t + 1] = static_cast<vtkIdType>(base + triangles[3 * t + 2]);
+      dst[3 * t + 2] = static_cast<vtkIdType>(base + triangles[3 * t + 1]);
+    }
+    if (this->ComputeNormals)
+    {
+      float* n = normalArray->GetPointer(3 * base);
+      for (size_t i = 0; i < normals.size(); i++)
+      {
+        n[i] = static_cast<float>(-normals[i]);
+      }
+    }
+    if (this->ComputeScalars)
+    {
+      std::fill_n(scalarArray->GetPointer(base), surf.Vertices, surf.Iso);
+    }
+    base += surf.Vertices;
+    cell += surf.Triangles;
+  }
+  vtkNew<vtkPoints> points;
+  points->SetData(pointArray);
+  output->SetPoints(points);
+  vtkNew<vtkCellArray> polys;
+  polys->SetData(3, conn);
+  output->SetPolys(polys);
+  if (this->ComputeNormals)
+  {
+    output->GetPointData()->SetNormals(normalArray);
+  }
+  if (this->ComputeScalars)
+  {
+    output->GetPointData()->SetScalars(scalarArray);
+  }
+  this->MeshTime = Seconds(start);
+  return 1;
+}
+
+//------------------------------------------------------------------------------
+void vtkBTIsosurface::PrintSelf(ostream& os, vtkIndent indent)
+{
+  this->Superclass::PrintSelf(os, indent);
+  this->ContourValues->PrintSelf(os, indent.GetNextIndent());
+  os << indent << "KernelType: " << this->KernelType << "\n";
+  os << indent << "Sigma: " << this->Sigma << "\n";
+  os << indent << "Radius: " << this->Radius << "\n";
+  os << indent << "B: " << this->B << "\n";
+  os << indent << "C: " << this->C << "\n";
+  os << indent << "FitMode: " << this->FitMode << "\n";
+  os << indent << "Refinement: " << this->Refinement << "\n";
+  os << indent << "MeshSubdivisions: " << this->MeshSubdivisions << "\n";
+  os << indent << "BoundaryMode: " << this->BoundaryMode << "\n";
+  os << indent << "ArrayComponent: " << this->ArrayComponent << "\n";
+  os << indent << "ComputeNormals: " << (this->ComputeNormals ? "On" : "Off") << "\n";
+  os << indent << "ComputeScalars: " << (this->ComputeScalars ? "On" : "Off") << "\n";
+  os << indent << "BTVolume: " << (this->BT ? "built" : "none") << "\n";
+}

@@ -1,0 +1,186 @@
+// vtkBTIsosurface on a distance field |p - c| sampled with anisotropic spacing, an
+// origin and an extent that does not start at 0, in several scalar types: every output
+// point lies on the right sphere in world space, normals point towards lower values,
+// triangles turn counter-clockwise around them, several iso values give all their
+// surfaces, and the BT Volume is reused when only the iso values change.
+#include "vtkBTIsosurface.h"
+
+#include <vtkCellArray.h>
+#include <vtkCellArrayIterator.h>
+#include <vtkDataArray.h>
+#include <vtkDoubleArray.h>
+#include <vtkFloatArray.h>
+#include <vtkImageData.h>
+#include <vtkIntArray.h>
+#include <vtkNew.h>
+#include <vtkPointData.h>
+#include <vtkPolyData.h>
+#include <vtkShortArray.h>
+#include <vtkSmartPointer.h>
+#include <vtkUnsignedCharArray.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <set>
+
+static int g_failures = 0;
+#define CHECK(cond)                                                                    \
+  do {                                                                                 \
+    if (!(cond)) {                                                                     \
+      std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond);    \
+      g_failures++;                                                                    \
+    }                                                                                  \
+  } while (0)
+
+static const double kSpacing[3] = {0.5, 0.25, 1.0};
+static const double kOrigin[3] = {-3.0, 1.0, 2.0};
+static const int kExtent[6] = {2, 25, -3, 40, 5, 16};  // 24 x 44 x 12 samples
+
+// World centre of the field; the field is the world distance to it, times `scale`.
+static void Centre(double c[3]) {
+  for (int a = 0; a < 3; a++) c[a] = kOrigin[a] + kSpacing[a] * 0.5 * (kExtent[2 * a] + kExtent[2 * a + 1]);
+}
+
+static vtkSmartPointer<vtkImageData> Image(vtkDataArray* a, int comps, double scale, bool round) {
+  auto img = vtkSmartPointer<vtkImageData>::New();
+  img->SetExtent(const_cast<int*>(kExtent));
+  img->SetSpacing(kSpacing[0], kSpacing[1], kSpacing[2]);
+  img->SetOrigin(kOrigin[0], kOrigin[1], kOrigin[2]);
+  a->SetName("distance");
+  a->SetNumberOfComponents(comps);
+  a->SetNumberOfTuples(img->GetNumberOfPoints());
+  double c[3];
+  Centre(c);
+  for (vtkIdType i = 0; i < img->GetNumberOfPoints(); i++) {
+    double p[3];
+    img->GetPoint(i, p);
+    const double d = std::sqrt((p[0] - c[0]) * (p[0] - c[0]) + (p[1] - c[1]) * (p[1] - c[1]) +
+                               (p[2] - c[2]) * (p[2] - c[2]));
+    for (int k = 0; k < comps; k++) a->SetComponent(i, k, k < comps - 1 ? -1.0 : round ? std::round(scale * d) : scale * d);
+  }
+  img->GetPointData()->SetScalars(a);
+  return img;
+}
+
+// Checks the surfaces of `f` for iso values `isos` of a field `scale * distance`; `tol`
+// (world units) allows for the reconstruction error at 2 voxels radius along z, far
+// below what a wrong origin, spacing or extent would give.
+static void CheckSurfaces(vtkBTIsosurface* f, const std::set<double>& isos, double scale, double tol) {
+  vtkPolyData* out = f->GetOutput();
+  CHECK(out->GetNumberOfPolys() > 100);
+  CHECK(out->GetPoints()->GetDataType() == VTK_DOUBLE);
+  vtkDataArray* n = out->GetPointData()->GetNormals();
+  vtkDataArray* s = out->GetPointData()->GetScalars();
+  CHECK(n != nullptr && s != nullptr);
+  if (!n || !s) return;
+  double c[3];
+  Centre(c);
+  std::set<double> seen;
+  int badRadius = 0, badNormal = 0, badWinding = 0;
+  double worst = 0;
+  for (vtkIdType i = 0; i < out->GetNumberOfPoints(); i++) {
+    double p[3], nn[3], v[3];
+    out->GetPoint(i, p);
+    n->GetTuple(i, nn);
+    const double iso = s->GetTuple1(i);
+    seen.insert(iso);
+    for (int a = 0; a < 3; a++) v[a] = p[a] - c[a];
+    const double r = std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+    worst = std::max(worst, std::fabs(r - iso / scale));
+    if (std::fabs(r - iso / scale) > tol) badRadius++;
+    // The field grows outwards, so the normals (towards lower values) point inwards.
+    if ((nn[0] * v[0] + nn[1] * v[1] + nn[2] * v[2]) / r > -0.9) badNormal++;
+  }
+  auto it = vtk::TakeSmartPointer(out->GetPolys()->NewIterator());
+  for (it->GoToFirstCell(); !it->IsDoneWithTraversal(); it->GoToNextCell()) {
+    vtkIdType np;
+    const vtkIdType* ids;
+    it->GetCurrentCell(np, ids);
+    double a[3], b[3], cc[3], nn[3] = {0, 0, 0};
+    out->GetPoint(ids[0], a);
+    out->GetPoint(ids[1], b);
+    out->GetPoint(ids[2], cc);
+    for (int k = 0; k < 3; k++) {
+      double t[3];
+      n->GetTuple(ids[k], t);
+      for (int q = 0; q < 3; q++) nn[q] += t[q];
+    }
+    double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w[3] = {cc[0] - a[0], cc[1] - a[1], cc[2] - a[2]};
+    double x[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+    if (np != 3 || x[0] * nn[0] + x[1] * nn[1] + x[2] * nn[2] < 0) badWinding++;
+  }
+  CHECK(badRadius == 0);
+  CHECK(badNormal == 0);
+  CHECK(badWinding == 0);
+  CHECK(seen == isos);
+  if (badRadius || badNormal || badWinding)
+    std::fprintf(stderr, "  %d points off the sphere (worst %g), %d bad normals, %d flipped triangles\n", badRadius,
+                 worst, badNormal, badWinding);
+}
+
+int main() {
+  // Doubles: two iso values, then reuse of the BT Volume when only they change.
+  {
+    vtkNew<vtkDoubleArray> a;
+    auto img = Image(a, 1, 1.0, false);
+    vtkNew<vtkBTIsosurface> f;
+    f->SetInputData(img);
+    f->SetNumberOfContours(2);
+    f->SetValue(0, 2.0);
+    f->SetValue(1, 3.0);
+    f->Update();
+    CHECK(f->GetBTVolume() != nullptr);
+    CHECK(f->GetConvolveTime() > 0.0);
+    CheckSurfaces(f, {2.0, 3.0}, 1.0, 0.03);
+    f->SetNumberOfContours(1);
+    f->SetValue(0, 2.5);
+    f->SetMeshSubdivisions(1);
+    f->Update();
+    CHECK(f->GetConvolveTime() == 0.0);  // reused
+    CheckSurfaces(f, {2.5}, 1.0, 0.03);
+    f->SetKernelTypeToCatmullRom();
+    f->Update();
+    CHECK(f->GetConvolveTime() > 0.0);  // rebuilt
+    CheckSurfaces(f, {2.5}, 1.0, 0.03);
+    a->Modified();  // new data in the same array: rebuilt
+    f->Update();
+    CHECK(f->GetConvolveTime() > 0.0);
+  }
+  // Scalar types passed as they are (u8, i16, f32) and converted (int32), and a
+  // component of a 2-component array. Integer samples are rounded: looser tolerance.
+  {
+    vtkNew<vtkUnsignedCharArray> u8;
+    vtkNew<vtkShortArray> i16;
+    vtkNew<vtkFloatArray> f32;
+    vtkNew<vtkIntArray> i32;
+    vtkNew<vtkFloatArray> two;
+    struct Case {
+      vtkDataArray* array;
+      int comps;
+    } cases[] = {{u8, 1}, {i16, 1}, {f32, 1}, {i32, 1}, {two, 2}};
+    for (const Case& c : cases) {
+      auto img = Image(c.array, c.comps, 20.0, true);
+      vtkNew<vtkBTIsosurface> f;
+      f->SetInputData(img);
+      f->SetArrayComponent(c.comps - 1);
+      f->SetValue(0, 50.5);
+      f->Update();
+      CheckSurfaces(f, {50.5}, 20.0, 0.04);
+    }
+  }
+  // No scalars: an error and an empty output, no crash.
+  {
+    vtkNew<vtkImageData> img;
+    img->SetDimensions(4, 4, 4);
+    vtkNew<vtkBTIsosurface> f;
+    f->SetInputData(img);
+    f->SetValue(0, 1.0);
+    f->GlobalWarningDisplayOff();
+    f->Update();
+    CHECK(f->GetOutput()->GetNumberOfPoints() == 0);
+    f->GlobalWarningDisplayOn();
+  }
+  std::printf("vtkBTIsosurface test: %d failed\n", g_failures);
+  return g_failures == 0 ? 0 : 1;
+}
