@@ -1,0 +1,746 @@
+// btvol_demo: vtkMarchingCubes / vtkFlyingEdges3D next to btvol's exact BT isosurface on
+// the same volume and iso value, rendered with the same camera into one side-by-side
+// PNG, with timings and, for the analytic test fields, each surface's distance to the
+// true isosurface.
+//
+//   btvol_demo                          the embedded default (C60 "bucky", 64^3, iso 50)
+//   btvol_demo head.nii.gz --iso 80     a volume read by VTK (.vti .mhd .mha .nrrd .nhdr
+//                                       .vtk .nii .nii.gz, or .raw with --dims/--type)
+//   btvol_demo --field torus --check    an analytic field; fail unless BT beats MC
+//
+// Run `btvol_demo --help` for every option. Rendering needs an X display (Debian's VTK
+// 9.1 renders through GLX only): run it under `xvfb-run -a` on a headless machine.
+#include "btvol.h"
+#include "fields.h"
+#include "vtkBTIsosurface.h"
+
+#include <vtkActor.h>
+#include <vtkAlgorithm.h>
+#include <vtkCamera.h>
+#include <vtkCellArray.h>
+#include <vtkCellArrayIterator.h>
+#include <vtkCoordinate.h>
+#include <vtkDataArray.h>
+#include <vtkDoubleArray.h>
+#include <vtkFlyingEdges3D.h>
+#include <vtkFloatArray.h>
+#include <vtkImageActor.h>
+#include <vtkImageData.h>
+#include <vtkImageReader2.h>
+#include <vtkMarchingCubes.h>
+#include <vtkMatrix4x4.h>
+#include <vtkMetaImageReader.h>
+#include <vtkMetaImageWriter.h>
+#include <vtkNIFTIImageReader.h>
+#include <vtkNIFTIImageWriter.h>
+#include <vtkNew.h>
+#include <vtkNrrdReader.h>
+#include <vtkPNGWriter.h>
+#include <vtkPointData.h>
+#include <vtkPoints.h>
+#include <vtkPolyData.h>
+#include <vtkPolyDataMapper.h>
+#include <vtkProperty.h>
+#include <vtkRenderWindow.h>
+#include <vtkRenderer.h>
+#include <vtkSmartPointer.h>
+#include <vtkStructuredPointsReader.h>
+#include <vtkStructuredPointsWriter.h>
+#include <vtkTextActor.h>
+#include <vtkTextProperty.h>
+#include <vtkUnsignedCharArray.h>
+#include <vtkWindowToImageFilter.h>
+#include <vtkXMLImageDataReader.h>
+#include <vtkXMLImageDataWriter.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace {
+
+const char* kUsage = R"(usage: btvol_demo [INPUT] [options]
+
+INPUT is read by extension: .vti .mhd .mha .nrrd .nhdr .vtk .nii .nii.gz, or .raw
+(with --dims and --type). Without INPUT (and without --field) the embedded default is
+used: the synthetic C60 "bucky" density, 64^3, iso 50 (atoms and bonds; 100: atoms).
+
+  --iso V             iso value (default: 50 for bucky, the field's for --field,
+                      mid-range for a file)
+  --output PNG        side-by-side image (default btvol_demo.png)
+  --dims NX,NY,NZ     .raw: samples per axis
+  --type T            .raw: u8 | u16 | i16 | f32 (little-endian, x fastest)
+  --spacing SX,SY,SZ  .raw: voxel spacing (default 1,1,1)
+  --origin OX,OY,OZ   .raw: position of the first sample (default 0,0,0)
+  --field F           analytic field on [-1,1]^3: sphere (32^3) | torus (48^3) |
+                      marschner-lobb (41^3); prints each surface's deviation. With an
+                      INPUT: the true field of that file (e.g. one --save-volume wrote)
+  --n N               samples per axis of --field
+  --kernel K          prefiltered-bspline (default) | catmull-rom | bspline | tent | box |
+                      mitchell | gaussian | lanczos
+  --sigma S --radius R   gaussian sigma / support, lanczos lobes
+  --fit F             kernel fit: interpolate (default) | least-squares
+  --boundary B        convolution boundary: clamp (default) | zero | mirror
+  --refinement R      BT cubes per voxel edge, 1..4 (default 1)
+  --subdivisions S    BT mesh cells per cube edge, 1..8 (default 1: about 3x the
+                      triangles of MC; the BT half of the image is ray traced, not meshed)
+  --size WxH          size of each half (default 800x600)
+  --view X,Y,Z        view direction (default -1,-0.65,-0.5); up is +z
+  --perspective       perspective camera (default orthographic)
+  --samples N         surface points sampled per mesh for the deviation (default 20000)
+  --no-render         skip rendering (no X display needed)
+  --check             exit 1 unless BT mean deviation <= 0.25 MC's and BT max < MC max
+  --save-volume FILE  also write the volume (.vti .mhd .mha .nii .nii.gz .vtk .nrrd .raw)
+)";
+
+using Clock = std::chrono::steady_clock;
+double Ms(Clock::time_point since) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - since).count();
+}
+
+struct Options {
+  std::string input, output = "btvol_demo.png", rawType, field, kernel = "prefiltered-bspline";
+  std::string saveVolume, fit = "interpolate", boundary = "clamp";
+  std::array<int, 3> dims{0, 0, 0};
+  std::array<double, 3> spacing{1, 1, 1}, origin{0, 0, 0};
+  std::array<double, 3> view{-1.0, -0.65, -0.5};
+  bool haveIso = false, render = true, check = false, perspective = false;
+  double iso = 0, sigma = 1.0;
+  int radius = 2, refinement = 1, subdivisions = 1, n = 0, width = 800, height = 600;
+  size_t samples = 20000;
+};
+
+bool EndsWith(const std::string& s, const std::string& suffix) {
+  if (s.size() < suffix.size()) return false;
+  std::string tail = s.substr(s.size() - suffix.size());
+  std::transform(tail.begin(), tail.end(), tail.begin(), [](unsigned char c) { return std::tolower(c); });
+  return tail == suffix;
+}
+
+template <class T, size_t N>
+std::array<T, N> ParseList(const std::string& s, char sep = ',') {
+  std::array<T, N> out{};
+  std::stringstream ss(s);
+  std::string item;
+  for (size_t i = 0; i < N; i++) {
+    if (!std::getline(ss, item, sep)) throw std::runtime_error("expected " + std::to_string(N) + " values in '" + s + "'");
+    std::stringstream is(item);
+    if (!(is >> out[i])) throw std::runtime_error("bad number '" + item + "' in '" + s + "'");
+  }
+  return out;
+}
+
+Options Parse(int argc, char** argv) {
+  Options o;
+  for (int i = 1; i < argc; i++) {
+    std::string a = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) throw std::runtime_error(a + " needs a value");
+      return argv[++i];
+    };
+    if (a == "-h" || a == "--help") {
+      std::fputs(kUsage, stdout);
+      std::exit(0);
+    } else if (a == "--iso") {
+      o.iso = std::stod(next());
+      o.haveIso = true;
+    } else if (a == "--output") {
+      o.output = next();
+    } else if (a == "--dims") {
+      o.dims = ParseList<int, 3>(next());
+    } else if (a == "--type") {
+      o.rawType = next();
+    } else if (a == "--spacing") {
+      o.spacing = ParseList<double, 3>(next());
+    } else if (a == "--origin") {
+      o.origin = ParseList<double, 3>(next());
+    } else if (a == "--field") {
+      o.field = next();
+    } else if (a == "--n") {
+      o.n = std::stoi(next());
+    } else if (a == "--kernel") {
+      o.kernel = next();
+    } else if (a == "--sigma") {
+      o.sigma = std::stod(next());
+    } else if (a == "--radius") {
+      o.radius = std::stoi(next());
+    } else if (a == "--fit") {
+      o.fit = next();
+    } else if (a == "--boundary") {
+      o.boundary = next();
+    } else if (a == "--refinement") {
+      o.refinement = std::stoi(next());
+    } else if (a == "--subdivisions") {
+      o.subdivisions = std::stoi(next());
+    } else if (a == "--size") {
+      auto wh = ParseList<int, 2>(next(), 'x');
+      o.width = wh[0];
+      o.height = wh[1];
+    } else if (a == "--view") {
+      o.view = ParseList<double, 3>(next());
+    } else if (a == "--perspective") {
+      o.perspective = true;
+    } else if (a == "--samples") {
+      o.samples = static_cast<size_t>(std::stoul(next()));
+    } else if (a == "--no-render") {
+      o.render = false;
+    } else if (a == "--check") {
+      o.check = true;
+    } else if (a == "--save-volume") {
+      o.saveVolume = next();
+    } else if (!a.empty() && a[0] == '-') {
+      throw std::runtime_error("unknown option " + a + " (see --help)");
+    } else if (o.input.empty()) {
+      o.input = a;
+    } else {
+      throw std::runtime_error("more than one input: " + o.input + ", " + a);
+    }
+  }
+  if (o.width < 16 || o.height < 16) throw std::runtime_error("--size must be at least 16x16");
+  return o;
+}
+
+void Check(btv_status s, const char* what) {
+  if (s != BTV_STATUS_OK)
+    throw std::runtime_error(std::string(what) + ": " + btv_status_name(s) + ": " + btv_last_error_message());
+}
+
+int KernelType(const std::string& k) {
+  if (k == "box") return vtkBTIsosurface::BOX;
+  if (k == "tent") return vtkBTIsosurface::TENT;
+  if (k == "bspline") return vtkBTIsosurface::CUBIC_BSPLINE;
+  if (k == "prefiltered-bspline") return vtkBTIsosurface::PREFILTERED_BSPLINE;
+  if (k == "catmull-rom") return vtkBTIsosurface::CATMULL_ROM;
+  if (k == "mitchell") return vtkBTIsosurface::MITCHELL_NETRAVALI;
+  if (k == "gaussian") return vtkBTIsosurface::GAUSSIAN;
+  if (k == "lanczos") return vtkBTIsosurface::LANCZOS;
+  throw std::runtime_error("unknown kernel " + k + " (see --help)");
+}
+
+std::unique_ptr<fields::Field> MakeField(const std::string& name) {
+  if (name == "sphere") return std::make_unique<fields::Sphere>();
+  if (name == "torus") return std::make_unique<fields::Torus>();
+  if (name == "marschner-lobb" || name == "ml") return std::make_unique<fields::MarschnerLobb>();
+  throw std::runtime_error("unknown field " + name + " (sphere | torus | marschner-lobb)");
+}
+
+// ---- volumes ---------------------------------------------------------------------------
+
+// The embedded default: btvol's synthetic bucky volume copied into a vtkImageData.
+vtkSmartPointer<vtkImageData> Bucky(size_t n) {
+  btv_volume* v = nullptr;
+  Check(btv_volume_new_synthetic(BTV_SYNTHETIC_BUCKY, n, &v), "btv_volume_new_synthetic");
+  vtkNew<vtkFloatArray> a;
+  a->SetName("density");
+  a->SetNumberOfTuples(static_cast<vtkIdType>(n * n * n));
+  btv_status s = btv_volume_copy_samples(v, a->GetPointer(0), n * n * n);
+  btv_volume_free(v);
+  Check(s, "btv_volume_copy_samples");
+  auto img = vtkSmartPointer<vtkImageData>::New();
+  img->SetDimensions(static_cast<int>(n), static_cast<int>(n), static_cast<int>(n));
+  img->GetPointData()->SetScalars(a);
+  return img;
+}
+
+// An analytic field sampled on n^3 points spanning [-1, 1]^3.
+vtkSmartPointer<vtkImageData> Sample(const fields::Field& f, int n) {
+  const double h = 2.0 / (n - 1);
+  vtkNew<vtkDoubleArray> a;
+  a->SetName(f.name.c_str());
+  a->SetNumberOfTuples(vtkIdType(n) * n * n);
+  double* d = a->GetPointer(0);
+  for (int k = 0; k < n; k++)
+    for (int j = 0; j < n; j++)
+      for (int i = 0; i < n; i++) *d++ = f.value({-1 + h * i, -1 + h * j, -1 + h * k});
+  auto img = vtkSmartPointer<vtkImageData>::New();
+  img->SetDimensions(n, n, n);
+  img->SetSpacing(h, h, h);
+  img->SetOrigin(-1, -1, -1);
+  img->GetPointData()->SetScalars(a);
+  return img;
+}
+
+vtkSmartPointer<vtkImageData> Read(const Options& o) {
+  const std::string& f = o.input;
+  vtkSmartPointer<vtkAlgorithm> reader;
+  if (EndsWith(f, ".vti")) {
+    reader = vtkSmartPointer<vtkXMLImageDataReader>::New();
+    static_cast<vtkXMLImageDataReader*>(reader.Get())->SetFileName(f.c_str());
+  } else if (EndsWith(f, ".vtk")) {
+    reader = vtkSmartPointer<vtkStructuredPointsReader>::New();
+    static_cast<vtkStructuredPointsReader*>(reader.Get())->SetFileName(f.c_str());
+  } else {
+    vtkSmartPointer<vtkImageReader2> r;
+    if (EndsWith(f, ".mhd") || EndsWith(f, ".mha")) {
+      r = vtkSmartPointer<vtkMetaImageReader>::New();
+    } else if (EndsWith(f, ".nrrd") || EndsWith(f, ".nhdr")) {
+      r = vtkSmartPointer<vtkNrrdReader>::New();
+    } else if (EndsWith(f, ".nii") || EndsWith(f, ".nii.gz")) {
+      r = vtkSmartPointer<vtkNIFTIImageReader>::New();
+    } else if (EndsWith(f, ".raw")) {
+      if (o.dims[0] < 1 || o.dims[1] < 1 || o.dims[2] < 1 || o.rawType.empty())
+        throw std::runtime_error(".raw needs --dims NX,NY,NZ and --type u8|u16|i16|f32");
+      r = vtkSmartPointer<vtkImageReader2>::New();
+      if (o.rawType == "u8") r->SetDataScalarTypeToUnsignedChar();
+      else if (o.rawType == "u16") r->SetDataScalarTypeToUnsignedShort();
+      else if (o.rawType == "i16") r->SetDataScalarTypeToShort();
+      else if (o.rawType == "f32") r->SetDataScalarTypeToFloat();
+      else throw std::runtime_error("--type must be u8, u16, i16 or f32");
+      r->SetFileDimensionality(3);
+      r->SetDataExtent(0, o.dims[0] - 1, 0, o.dims[1] - 1, 0, o.dims[2] - 1);
+      r->SetDataSpacing(o.spacing[0], o.spacing[1], o.spacing[2]);
+      r->SetDataOrigin(o.origin[0], o.origin[1], o.origin[2]);
+      r->SetDataByteOrderToLittleEndian();
+      r->SetNumberOfScalarComponents(1);
+      r->FileLowerLeftOn();
+    } else {
+      throw std::runtime_error("unknown volume extension: " + f + " (see --help)");
+    }
+    r->SetFileName(f.c_str());
+    reader = r;
+  }
+  { std::ifstream probe(f, std::ios::binary);
+    if (!probe) throw std::runtime_error("cannot open " + f); }
+  reader->Update();
+  vtkSmartPointer<vtkImageData> img = vtkImageData::SafeDownCast(reader->GetOutputDataObject(0));
+  if (!img || !img->GetPointData()->GetScalars() || img->GetNumberOfPoints() == 0)
+    throw std::runtime_error("no point scalars read from " + f);
+  if (auto* nifti = vtkNIFTIImageReader::SafeDownCast(reader)) {
+    // NIfTI keeps the position in the sform/qform matrix, not in the image origin. Take its
+    // translation; a rotation is ignored (like the direction matrix of every input).
+    vtkMatrix4x4* m = nifti->GetSFormMatrix() ? nifti->GetSFormMatrix() : nifti->GetQFormMatrix();
+    if (m) {
+      bool rotated = false;
+      for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++) rotated = rotated || std::fabs(m->GetElement(r, c) - (r == c)) > 1e-6;
+      if (rotated) std::printf("note: %s: the orientation in its s/qform matrix is ignored\n", f.c_str());
+      double org[3];
+      img->GetOrigin(org);
+      img->SetOrigin(org[0] + m->GetElement(0, 3), org[1] + m->GetElement(1, 3), org[2] + m->GetElement(2, 3));
+    }
+  }
+  return img;
+}
+
+void Save(vtkImageData* img, const std::string& f) {
+  if (EndsWith(f, ".vti")) {
+    vtkNew<vtkXMLImageDataWriter> w;
+    w->SetInputData(img);
+    w->SetFileName(f.c_str());
+    w->Write();
+  } else if (EndsWith(f, ".mhd") || EndsWith(f, ".mha")) {
+    vtkNew<vtkMetaImageWriter> w;
+    w->SetInputData(img);
+    w->SetFileName(f.c_str());
+    w->SetCompression(false);
+    w->Write();
+  } else if (EndsWith(f, ".nii") || EndsWith(f, ".nii.gz")) {
+    vtkNew<vtkNIFTIImageWriter> w;
+    w->SetInputData(img);
+    w->SetFileName(f.c_str());
+    w->Write();
+  } else if (EndsWith(f, ".vtk")) {
+    vtkNew<vtkStructuredPointsWriter> w;
+    w->SetInputData(img);
+    w->SetFileName(f.c_str());
+    w->SetFileTypeToBinary();
+    w->Write();
+  } else if (EndsWith(f, ".nrrd") || EndsWith(f, ".raw")) {
+    // Little-endian f32, x fastest; .nrrd with an attached header (no VTK writer exists).
+    int d[3];
+    double sp[3], org[3];
+    img->GetDimensions(d);
+    img->GetSpacing(sp);
+    img->GetOrigin(org);
+    vtkDataArray* s = img->GetPointData()->GetScalars();
+    std::vector<float> v(static_cast<size_t>(s->GetNumberOfTuples()));
+    for (size_t i = 0; i < v.size(); i++) v[i] = static_cast<float>(s->GetComponent(vtkIdType(i), 0));
+    std::ofstream out(f, std::ios::binary);
+    if (EndsWith(f, ".nrrd")) {
+      out.precision(17);
+      out << "NRRD0004\ntype: float\ndimension: 3\nspace dimension: 3\nsizes: " << d[0] << " " << d[1] << " "
+          << d[2] << "\nspace directions: (" << sp[0] << ",0,0) (0," << sp[1] << ",0) (0,0," << sp[2]
+          << ")\nspace origin: (" << org[0] << "," << org[1] << "," << org[2]
+          << ")\nendian: little\nencoding: raw\n\n";
+    }
+    out.write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * sizeof(float)));
+    if (!out) throw std::runtime_error("cannot write " + f);
+  } else {
+    throw std::runtime_error("unknown extension for --save-volume: " + f);
+  }
+  std::printf("wrote %s\n", f.c_str());
+}
+
+// ---- deviation ---------------------------------------------------------------------------
+
+struct Deviation {
+  size_t points = 0;
+  double mean = 0, max = 0;
+};
+
+Deviation Measure(const fields::Field& f, const std::vector<fields::Vec3>& pts) {
+  Deviation d;
+  d.points = pts.size();
+  double sum = 0;
+  for (const auto& p : pts) {
+    const double e = f.distance(p);
+    sum += e;
+    d.max = std::max(d.max, e);
+  }
+  d.mean = pts.empty() ? 0.0 : sum / double(pts.size());
+  return d;
+}
+
+std::vector<fields::Vec3> Vertices(vtkPolyData* pd) {
+  std::vector<fields::Vec3> out(static_cast<size_t>(pd->GetNumberOfPoints()));
+  for (size_t i = 0; i < out.size(); i++) pd->GetPoint(vtkIdType(i), out[i].data());
+  return out;
+}
+
+// `n` points spread over the triangles by area (deterministic), for a mesh whose surface
+// between the vertices is the flat triangles (marching cubes).
+std::vector<fields::Vec3> SampleTriangles(vtkPolyData* pd, size_t n, uint64_t seed) {
+  std::vector<std::array<fields::Vec3, 3>> tris;
+  std::vector<double> cum;
+  double total = 0;
+  auto it = vtk::TakeSmartPointer(pd->GetPolys()->NewIterator());
+  for (it->GoToFirstCell(); !it->IsDoneWithTraversal(); it->GoToNextCell()) {
+    vtkIdType npts;
+    const vtkIdType* ids;
+    it->GetCurrentCell(npts, ids);
+    if (npts != 3) continue;
+    std::array<fields::Vec3, 3> t;
+    for (int k = 0; k < 3; k++) pd->GetPoint(ids[k], t[k].data());
+    fields::Vec3 u, v;
+    for (int a = 0; a < 3; a++) {
+      u[a] = t[1][a] - t[0][a];
+      v[a] = t[2][a] - t[0][a];
+    }
+    const double cx = u[1] * v[2] - u[2] * v[1], cy = u[2] * v[0] - u[0] * v[2], cz = u[0] * v[1] - u[1] * v[0];
+    total += 0.5 * std::sqrt(cx * cx + cy * cy + cz * cz);
+    tris.push_back(t);
+    cum.push_back(total);
+  }
+  std::vector<fields::Vec3> out;
+  if (tris.empty()) return out;
+  uint64_t state = seed ^ 0x9E3779B97F4A7C15ull;
+  auto rnd = [&state]() {  // splitmix64 in [0, 1)
+    uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return double((z ^ (z >> 31)) >> 11) / double(1ull << 53);
+  };
+  out.reserve(n);
+  for (size_t i = 0; i < n; i++) {
+    const double x = rnd() * total;
+    size_t t = size_t(std::lower_bound(cum.begin(), cum.end(), x) - cum.begin());
+    t = std::min(t, tris.size() - 1);
+    const double su = std::sqrt(rnd()), v = rnd();
+    const double wa = 1 - su, wb = su * (1 - v), wc = su * v;
+    fields::Vec3 p;
+    for (int a = 0; a < 3; a++) p[a] = wa * tris[t][0][a] + wb * tris[t][1][a] + wc * tris[t][2][a];
+    out.push_back(p);
+  }
+  return out;
+}
+
+// BT: the mesh vertices (on the exact surface) and points sampled on the exact surface.
+std::vector<fields::Vec3> BtPoints(const btv_bt* bt, vtkPolyData* mesh, double iso, int subdivisions,
+                                   size_t n) {
+  std::vector<fields::Vec3> out = Vertices(mesh);
+  btv_mesh* m = nullptr;
+  Check(btv_mesh_extract(bt, iso, uint32_t(subdivisions), &m), "btv_mesh_extract");
+  std::vector<double> p(3 * n);
+  btv_status s = btv_mesh_sample(bt, m, iso, n, 1, p.data(), p.size(), nullptr, 0);
+  btv_mesh_free(m);
+  Check(s, "btv_mesh_sample");
+  for (size_t i = 0; i < n; i++) out.push_back({p[3 * i], p[3 * i + 1], p[3 * i + 2]});
+  return out;
+}
+
+// ---- rendering -------------------------------------------------------------------------
+
+const double kBackground[3] = {0.09, 0.10, 0.13};
+const float kSurface[3] = {0.85f, 0.72f, 0.45f};
+
+void SetCamera(vtkCamera* c, const btv_camera& cam) {
+  c->SetPosition(cam.eye[0], cam.eye[1], cam.eye[2]);
+  c->SetFocalPoint(cam.target[0], cam.target[1], cam.target[2]);
+  c->SetViewUp(cam.up[0], cam.up[1], cam.up[2]);
+  if (cam.projection == BTV_PROJECTION_ORTHOGRAPHIC) {
+    c->ParallelProjectionOn();
+    c->SetParallelScale(0.5 * cam.ortho_height);
+  } else {
+    c->ParallelProjectionOff();
+    c->SetViewAngle(cam.fov_y_degrees);
+  }
+}
+
+vtkSmartPointer<vtkTextActor> Label(const std::string& big, const std::string& small, int height) {
+  auto t = vtkSmartPointer<vtkTextActor>::New();
+  t->SetInput((big + "\n" + small).c_str());
+  t->GetTextProperty()->SetFontSize(22);
+  t->GetTextProperty()->SetColor(1, 1, 1);
+  t->GetTextProperty()->SetVerticalJustificationToTop();
+  t->GetPositionCoordinate()->SetCoordinateSystemToViewport();  // not the whole window
+  t->GetPositionCoordinate()->SetValue(14, height - 12);
+  return t;
+}
+
+// Renders the MC mesh (left) and the BT image (right) in one window and writes the PNG.
+double RenderSideBySide(vtkPolyData* mc, const std::vector<uint8_t>& btRgba, const btv_camera& cam,
+                        const std::string& btCaption, const std::string& path) {
+  const int w = int(cam.width), h = int(cam.height);
+  vtkNew<vtkRenderWindow> win;
+  win->SetOffScreenRendering(1);
+  win->SetMultiSamples(0);  // the BT half has one ray per pixel: no antialiasing on either side
+  win->SetSize(2 * w, h);
+
+  // Left: VTK's MC mesh, lit like btvol's renderer (Blinn-Phong headlight, same factors).
+  vtkNew<vtkPolyDataMapper> mapper;
+  mapper->SetInputData(mc);
+  mapper->ScalarVisibilityOff();
+  vtkNew<vtkActor> actor;
+  actor->SetMapper(mapper);
+  vtkProperty* p = actor->GetProperty();
+  p->SetColor(kSurface[0], kSurface[1], kSurface[2]);
+  p->SetAmbientColor(kSurface[0], kSurface[1], kSurface[2]);
+  p->SetAmbient(0.15);
+  p->SetDiffuse(0.75);
+  p->SetSpecular(0.25);
+  p->SetSpecularColor(1, 1, 1);
+  p->SetSpecularPower(40);
+  p->SetInterpolationToPhong();
+  vtkNew<vtkRenderer> left;
+  left->SetViewport(0, 0, 0.5, 1);
+  left->SetBackground(kBackground[0], kBackground[1], kBackground[2]);
+  left->AddActor(actor);
+  left->AddViewProp(Label("MC", "vtkMarchingCubes (trilinear)", h));
+  SetCamera(left->GetActiveCamera(), cam);
+  left->ResetCameraClippingRange();
+  win->AddRenderer(left);
+
+  // Right: btvol's CPU ray-traced image, pixel for pixel (rows flipped: VTK is bottom-up).
+  vtkNew<vtkUnsignedCharArray> px;
+  px->SetNumberOfComponents(3);
+  px->SetNumberOfTuples(vtkIdType(w) * h);
+  uint8_t* dst = px->GetPointer(0);
+  for (int y = 0; y < h; y++)
+    for (int x = 0; x < w; x++)
+      for (int c = 0; c < 3; c++) dst[3 * (size_t(y) * w + x) + c] = btRgba[4 * (size_t(h - 1 - y) * w + x) + c];
+  vtkNew<vtkImageData> img;
+  img->SetDimensions(w, h, 1);
+  img->GetPointData()->SetScalars(px);
+  vtkNew<vtkImageActor> imageActor;
+  imageActor->SetInputData(img);
+  imageActor->InterpolateOff();
+  vtkNew<vtkRenderer> right;
+  right->SetViewport(0.5, 0, 1, 1);
+  right->SetBackground(kBackground[0], kBackground[1], kBackground[2]);
+  right->AddActor(imageActor);
+  right->AddViewProp(Label("BT", btCaption, h));
+  vtkCamera* rc = right->GetActiveCamera();
+  rc->ParallelProjectionOn();
+  rc->SetFocalPoint(0.5 * w - 0.5, 0.5 * h - 0.5, 0);
+  rc->SetPosition(0.5 * w - 0.5, 0.5 * h - 0.5, 10);
+  rc->SetViewUp(0, 1, 0);
+  rc->SetParallelScale(0.5 * h);
+  right->ResetCameraClippingRange();
+  win->AddRenderer(right);
+
+  auto t0 = Clock::now();
+  win->Render();
+  const double ms = Ms(t0);
+  vtkNew<vtkWindowToImageFilter> grab;
+  grab->SetInput(win);
+  grab->SetInputBufferTypeToRGB();
+  grab->ReadFrontBufferOff();
+  grab->Update();
+  vtkNew<vtkPNGWriter> png;
+  png->SetInputConnection(grab->GetOutputPort());
+  png->SetFileName(path.c_str());
+  png->Write();
+  if (png->GetErrorCode() != 0) throw std::runtime_error("cannot write " + path);
+  return ms;
+}
+
+int Run(const Options& o) {
+  // ---- the volume
+  std::unique_ptr<fields::Field> field;
+  vtkSmartPointer<vtkImageData> image;
+  std::string what;
+  double iso = o.iso;
+  if (!o.field.empty()) field = MakeField(o.field);
+  if (field && o.input.empty()) {
+    int n = o.n > 0 ? o.n : (field->name == "sphere" ? 32 : field->name == "torus" ? 48 : 41);
+    image = Sample(*field, n);
+    if (!o.haveIso) iso = field->iso;
+    what = field->name + " " + std::to_string(n) + "^3";
+  } else if (o.input.empty()) {
+    image = Bucky(64);
+    if (!o.haveIso) iso = 50.0;
+    what = "bucky 64^3 (embedded default)";
+  } else {
+    image = Read(o);
+    double r[2];
+    image->GetPointData()->GetScalars()->GetRange(r, 0);
+    if (!o.haveIso) iso = field ? field->iso : 0.5 * (r[0] + r[1]);
+    int d[3];
+    image->GetDimensions(d);
+    double sp[3], org[3];
+    image->GetSpacing(sp);
+    image->GetOrigin(org);
+    char buf[512];
+    std::snprintf(buf, sizeof buf, "%s %dx%dx%d %s, range [%g, %g], spacing (%g, %g, %g), origin (%g, %g, %g)",
+                  o.input.c_str(), d[0], d[1], d[2], image->GetPointData()->GetScalars()->GetDataTypeAsString(), r[0],
+                  r[1], sp[0], sp[1], sp[2], org[0], org[1], org[2]);
+    what = buf;
+  }
+  if (!o.saveVolume.empty()) Save(image, o.saveVolume);
+  std::printf("volume: %s, iso %g\n", what.c_str(), iso);
+
+  // ---- the three isosurface extractions
+  vtkNew<vtkMarchingCubes> mc;
+  mc->SetInputData(image);
+  mc->SetValue(0, iso);
+  mc->ComputeNormalsOn();
+  mc->ComputeScalarsOff();
+  auto t0 = Clock::now();
+  mc->Update();
+  const double msMC = Ms(t0);
+
+  vtkNew<vtkFlyingEdges3D> fe;
+  fe->SetInputData(image);
+  fe->SetValue(0, iso);
+  fe->ComputeNormalsOn();
+  fe->ComputeScalarsOff();
+  t0 = Clock::now();
+  fe->Update();
+  const double msFE = Ms(t0);
+
+  vtkNew<vtkBTIsosurface> bt;
+  bt->SetInputData(image);
+  bt->SetValue(0, iso);
+  bt->SetKernelType(KernelType(o.kernel));
+  bt->SetSigma(o.sigma);
+  bt->SetRadius(o.radius);
+  bt->SetRefinement(o.refinement);
+  if (o.fit == "interpolate") bt->SetFitMode(vtkBTIsosurface::INTERPOLATE);
+  else if (o.fit == "least-squares") bt->SetFitMode(vtkBTIsosurface::LEAST_SQUARES);
+  else throw std::runtime_error("--fit must be interpolate or least-squares");
+  if (o.boundary == "clamp") bt->SetBoundaryMode(vtkBTIsosurface::CLAMP);
+  else if (o.boundary == "zero") bt->SetBoundaryMode(vtkBTIsosurface::ZERO);
+  else if (o.boundary == "mirror") bt->SetBoundaryMode(vtkBTIsosurface::MIRROR);
+  else throw std::runtime_error("--boundary must be clamp, zero or mirror");
+  bt->SetMeshSubdivisions(o.subdivisions);
+  bt->Update();
+  const btv_bt* btv = bt->GetBTVolume();
+  if (!btv) throw std::runtime_error("vtkBTIsosurface failed (see the error above)");
+  vtkPolyData* btMesh = bt->GetOutput();
+  const std::string kernelName = o.kernel + ", refinement " + std::to_string(o.refinement);
+  std::printf("surfaces: MC %lld triangles, FlyingEdges %lld, BT %lld (%s, %d subdivisions)\n",
+              static_cast<long long>(mc->GetOutput()->GetNumberOfPolys()),
+              static_cast<long long>(fe->GetOutput()->GetNumberOfPolys()),
+              static_cast<long long>(btMesh->GetNumberOfPolys()), kernelName.c_str(), o.subdivisions);
+  if (btMesh->GetNumberOfPolys() == 0 || mc->GetOutput()->GetNumberOfPolys() == 0)
+    throw std::runtime_error("empty surface: is the iso value inside the data range?");
+
+  // ---- the side-by-side image
+  double msRender = 0, msVtkRender = 0;
+  if (o.render) {
+    if (!std::getenv("DISPLAY"))
+      throw std::runtime_error(
+          "no X display: Debian's VTK renders through X only; run under `xvfb-run -a` (or pass --no-render)");
+    btv_camera cam;
+    const double up[3] = {0, 0, 1};
+    Check(btv_camera_frame(btv, o.view.data(), up, o.perspective ? 1 : 0, uint32_t(o.width), uint32_t(o.height),
+                           &cam),
+          "btv_camera_frame");
+    // Zoom onto the surface: btv_camera_frame frames the whole volume box.
+    double vb[6], sb[6];
+    image->GetBounds(vb);
+    mc->GetOutput()->GetBounds(sb);
+    auto radius = [](const double* b) {
+      return 0.5 * std::sqrt((b[1] - b[0]) * (b[1] - b[0]) + (b[3] - b[2]) * (b[3] - b[2]) + (b[5] - b[4]) * (b[5] - b[4]));
+    };
+    const double zoom = std::min(1.0, 0.8 * radius(sb) / radius(vb));
+    for (int a = 0; a < 3; a++) {
+      const double c = 0.5 * (sb[2 * a] + sb[2 * a + 1]);
+      cam.eye[a] += c - cam.target[a];
+      cam.target[a] = c;
+    }
+    if (cam.projection == BTV_PROJECTION_ORTHOGRAPHIC) {
+      cam.ortho_height *= zoom;
+    } else {
+      for (int a = 0; a < 3; a++) cam.eye[a] = cam.target[a] + zoom * (cam.eye[a] - cam.target[a]);
+    }
+    btv_iso_level level{iso, {kSurface[0], kSurface[1], kSurface[2]}, 1.0f};
+    btv_render_options ro{{float(kBackground[0]), float(kBackground[1]), float(kBackground[2]), 1.0f}, 1};
+    std::vector<uint8_t> rgba(4 * size_t(o.width) * size_t(o.height));
+    t0 = Clock::now();
+    Check(btv_render_cpu(btv, &cam, &level, 1, &ro, rgba.data(), rgba.size(), nullptr, 0), "btv_render_cpu");
+    msRender = Ms(t0);
+    msVtkRender = RenderSideBySide(mc->GetOutput(), rgba, cam, "btvol exact isosurface (" + kernelName + ")",
+                                   o.output);
+    std::printf("image: %s (%dx%d: MC left, BT right)\n", o.output.c_str(), 2 * o.width, o.height);
+  }
+
+  std::printf("timings (ms): MC %.1f, FlyingEdges %.1f, BT convolve %.1f, BT mesh %.1f", msMC, msFE,
+              1000 * bt->GetConvolveTime(), 1000 * bt->GetMeshTime());
+  if (o.render) std::printf(", BT render %.1f (%dx%d, CPU), VTK render %.1f", msRender, o.width, o.height, msVtkRender);
+  std::printf("\n");
+
+  // ---- deviation from the true surface
+  if (!field) {
+    if (o.check) throw std::runtime_error("--check needs --field");
+    return 0;
+  }
+  double h[3];
+  image->GetSpacing(h);
+  auto mcPts = Vertices(mc->GetOutput());
+  auto mcSamples = SampleTriangles(mc->GetOutput(), o.samples, 1);
+  mcPts.insert(mcPts.end(), mcSamples.begin(), mcSamples.end());
+  auto fePts = Vertices(fe->GetOutput());
+  auto feSamples = SampleTriangles(fe->GetOutput(), o.samples, 1);
+  fePts.insert(fePts.end(), feSamples.begin(), feSamples.end());
+  const Deviation dMC = Measure(*field, mcPts);
+  const Deviation dFE = Measure(*field, fePts);
+  const Deviation dBT = Measure(*field, BtPoints(btv, btMesh, iso, o.subdivisions, o.samples));
+  std::printf("deviation from the true %s surface (world units; voxel h = %.4g), vertices + %zu samples:\n",
+              field->name.c_str(), h[0], o.samples);
+  auto row = [&](const char* name, const Deviation& d) {
+    std::printf("  %-12s points %7zu  mean %.3e (%.4f h)  max %.3e (%.4f h)\n", name, d.points, d.mean,
+                d.mean / h[0], d.max, d.max / h[0]);
+  };
+  row("MC", dMC);
+  row("FlyingEdges", dFE);
+  row("BT", dBT);
+  // For information: the flat triangles of the BT mesh (what a mesh renderer shows).
+  auto flat = SampleTriangles(btMesh, o.samples, 1);
+  row("BT mesh flat", Measure(*field, flat));
+  const bool ok = dBT.mean <= 0.25 * dMC.mean && dBT.max < dMC.max;
+  std::printf("  BT/MC: mean %.3f, max %.3f; required mean <= 0.25 and max < 1: %s\n", dBT.mean / dMC.mean,
+              dBT.max / dMC.max, ok ? "met" : "NOT met");
+  return (o.check && !ok) ? 1 : 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    return Run(Parse(argc, argv));
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "btvol_demo: %s\n", e.what());
+    return 2;
+  }
+}
