@@ -25,6 +25,14 @@ add_test(NAME demo_default
 set_tests_properties(demo_default PROPERTIES LABELS "demo" FIXTURES_SETUP demo_png TIMEOUT 300)
 add_test(NAME demo_png_halves COMMAND btvol_png_check "${OUT}/demo_default.png")
 set_tests_properties(demo_png_halves PROPERTIES LABELS "demo" FIXTURES_REQUIRED demo_png)
+# The same with a perspective camera (vtkCamera view angle = btv_camera fov).
+add_test(NAME demo_perspective
+  COMMAND ${WITH_X} $<TARGET_FILE:btvol_demo> --field torus --perspective --view -1,-0.3,-0.9
+    --samples 1000 --output "${OUT}/demo_perspective.png")
+set_tests_properties(demo_perspective PROPERTIES LABELS "demo" FIXTURES_SETUP demo_png_persp TIMEOUT 300)
+add_test(NAME demo_perspective_png_halves COMMAND btvol_png_check "${OUT}/demo_perspective.png")
+set_tests_properties(demo_perspective_png_halves PROPERTIES LABELS "demo"
+  FIXTURES_REQUIRED demo_png_persp)
 
 # Every reader: write a small torus in each format, read it back and check the surfaces
 # against the analytic torus (a wrong spacing or origin fails --check).
@@ -54,6 +62,6 @@ foreach(case "sphere;32" "torus;48" "marschner-lobb;41" "marschner-lobb;64")
 endforeach()
 # Known failure, kept strict and disabled rather than loosened: Marschner-Lobb at 41^3 is
 # sampled just below Nyquist towards r = 1, where no cubic kernel reconstructs it. Measured
-# BT/MC mean 0.48 (required <= 0.25), max 0.87 (met); Catmull-Rom r1 0.75 / 0.99. The
-# inner region r < 0.4 alone gives 0.09. At 64^3 the requirement is met (0.15 / 0.74).
+# BT/MC mean 0.42 (required <= 0.25), max 0.71 (met); Catmull-Rom r1 0.75 / 0.99, r2 0.83 /
+# 0.99. The inner region r < 0.4 alone gives 0.09. At 64^3 it is met (0.12 / 0.74).
 set_tests_properties(deviation_marschner-lobb_41 PROPERTIES DISABLED TRUE)

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs every btvol test: formatting, clippy, the header check, cargo tests and ctest.
+# Runs every btvol test: formatting, clippy, the header check, cargo tests, then the
+# CMake build (C/C++ API tests, vtkBTIsosurface, btvol_demo) and ctest under a private Xvfb.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -7,3 +8,8 @@ export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"; chmod 700 "$XDG_RUNTI
 cargo fmt --all -- --check
 cargo clippy --all-targets --quiet -- -D warnings
 cargo test --quiet
+# The release cdylib shares cargo's target dir (CARGO_TARGET_DIR or ./target).
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release \
+  -DBTVOL_CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
+cmake --build build -j "$(nproc)"
+bash scripts/with-xvfb.sh ctest --test-dir build --output-on-failure
