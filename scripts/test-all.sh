@@ -7,6 +7,8 @@ bash scripts/install-deps.sh
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"; chmod 700 "$XDG_RUNTIME_DIR"
 cargo fmt --all -- --check
 cargo clippy --all-targets --quiet -- -D warnings
+# GPU tests must run in CI (Mesa lavapipe is installed above); no adapter is a failure.
+export BTVOL_REQUIRE_GPU=1
 cargo test --quiet
 # The release cdylib shares cargo's target dir (CARGO_TARGET_DIR or ./target).
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release \
