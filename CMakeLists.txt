@@ -18,18 +18,25 @@ endif()
 option(BTVOL_WITH_VTK "Build the VTK filter vtkBTIsosurface and the btvol_demo program" ON)
 set(BTVOL_CARGO_TARGET_DIR "${CMAKE_BINARY_DIR}/cargo-target" CACHE PATH
   "CARGO_TARGET_DIR for building the Rust library (reuse an existing one to avoid a rebuild)")
+set(BTVOL_CARGO_PROFILE "release" CACHE STRING
+  "cargo profile of the Rust library: release, or test to reuse the dependencies `cargo test` built")
+if(BTVOL_CARGO_PROFILE STREQUAL "release")
+  set(_btvol_profile_dir release)
+else()
+  set(_btvol_profile_dir debug) # cargo puts the dev-derived profiles (dev, test) there
+endif()
 
 # ---- the Rust library ---------------------------------------------------------------
 find_program(CARGO_EXECUTABLE cargo HINTS "$ENV{HOME}/.cargo/bin" REQUIRED)
 set(BTVOL_LIBRARY
-  "${BTVOL_CARGO_TARGET_DIR}/release/${CMAKE_SHARED_LIBRARY_PREFIX}btvol${CMAKE_SHARED_LIBRARY_SUFFIX}")
+  "${BTVOL_CARGO_TARGET_DIR}/${_btvol_profile_dir}/${CMAKE_SHARED_LIBRARY_PREFIX}btvol${CMAKE_SHARED_LIBRARY_SUFFIX}")
 # cargo decides itself what is out of date, so it runs on every build (a no-op when current).
 add_custom_target(btvol_cargo ALL
   COMMAND ${CMAKE_COMMAND} -E env "CARGO_TARGET_DIR=${BTVOL_CARGO_TARGET_DIR}"
-          "${CARGO_EXECUTABLE}" build --release --lib
+          "${CARGO_EXECUTABLE}" build --profile ${BTVOL_CARGO_PROFILE} --lib
   WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
   BYPRODUCTS "${BTVOL_LIBRARY}"
-  COMMENT "cargo build --release --lib (CARGO_TARGET_DIR=${BTVOL_CARGO_TARGET_DIR})"
+  COMMENT "cargo build --profile ${BTVOL_CARGO_PROFILE} --lib (CARGO_TARGET_DIR=${BTVOL_CARGO_TARGET_DIR})"
   USES_TERMINAL
   VERBATIM)
 

@@ -11,7 +11,8 @@ cargo clippy --all-targets --quiet -- -D warnings
 export BTVOL_REQUIRE_GPU=1
 cargo test --quiet
 # The release cdylib shares cargo's target dir (CARGO_TARGET_DIR or ./target).
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release \
+# The `test` profile (opt-level 3, like release) reuses the dependencies cargo test built.
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DBTVOL_CARGO_PROFILE=test \
   -DBTVOL_CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 cmake --build build -j "$(nproc)"
 bash scripts/with-xvfb.sh ctest --test-dir build --output-on-failure
