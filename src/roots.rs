@@ -137,6 +137,13 @@ fn one_sign(b: &Cubic) -> bool {
 /// polygon, which rules most pieces out without solving anything.
 fn touches(b: &Cubic, lo: f64, hi: f64, tol: f64, out: &mut Roots) {
     let min = b.iter().fold(f64::INFINITY, |m, x| m.min(x.abs()));
+    // Callers pass pieces whose nonzero coefficients share one sign, so with no zero
+    // coefficient the convex hull property bounds |p| below by `min` on all of [0, 1]
+    // (de Casteljau in floating point loses at most a few ulps of it): no value can
+    // be within `tol` of zero, whatever the extrema.
+    if min * (1.0 - 1e-13) > tol {
+        return;
+    }
     let d2 = (b[2] - 2.0 * b[1] + b[0])
         .abs()
         .max((b[3] - 2.0 * b[2] + b[1]).abs());
