@@ -7,8 +7,8 @@
 //! number and a surface crossing the face is found in exactly one of them.
 
 use crate::bezier::{self, Coeffs};
-use crate::btvolume::BtVolume;
-use crate::lattice::{barycentric, kuhn_tet};
+use crate::btvolume::{BtVolume, Ordinates};
+use crate::lattice::{barycentric, kuhn_tet, TET_OFFSETS};
 use crate::render::camera::Ray;
 use crate::roots;
 
@@ -150,11 +150,16 @@ pub fn trace(
     if t0.is_nan() || t1.is_nan() || t0 >= t1 {
         return 0;
     }
+    let vr = bt.value_range();
+    let scale = (vr[0] as f64).abs().max((vr[1] as f64).abs());
+    let iso_max = isos.iter().fold(0.0f64, |m, t| m.max(t.abs()));
     let mut tracer = Tracer {
         bt,
         ray: &cr,
         world: ray,
         isos,
+        cull_margin: CULL_MARGIN * (scale + iso_max),
+        block: [0.0; 64],
         carry: None,
         segments: 0,
         stop: false,
@@ -191,11 +196,67 @@ pub fn trace(
     tracer.segments
 }
 
+/// Relative margin of the per-tetrahedron culling test (see [`Tracer::segment`]): far
+/// above the rounding of blossom values and carried end values (~1e-14 relative), far
+/// below anything that changes which segments have surface crossings.
+const CULL_MARGIN: f64 = 1e-9;
+
+/// Positions of the 20 coefficients of each Kuhn tetrahedron in a cube's 4x4x4 block of
+/// ordinates (x fastest), in [`crate::lattice::MULTI_INDICES`] order.
+const TET_BLOCK: [[u8; 20]; 6] = build_tet_block();
+
+const fn build_tet_block() -> [[u8; 20]; 6] {
+    let mut out = [[0u8; 20]; 6];
+    let mut h = 0;
+    while h < 6 {
+        let mut a = 0;
+        while a < 20 {
+            let o = TET_OFFSETS[h][a];
+            out[h][a] = o[0] + 4 * o[1] + 16 * o[2];
+            a += 1;
+        }
+        h += 1;
+    }
+    out
+}
+
+/// Copies the 4x4x4 block of ordinates of the cube whose corner lattice point is `base`.
+#[inline]
+fn gather_block(ord: &Ordinates, base: usize, points: [usize; 3], out: &mut [f64; 64]) {
+    match ord {
+        Ordinates::F32(v) => gather_rows(v, base, points, out, |x| x as f64),
+        Ordinates::F16(v) => gather_rows(v, base, points, out, |x| x.to_f64()),
+    }
+}
+
+#[inline(always)]
+fn gather_rows<T: Copy>(
+    v: &[T],
+    base: usize,
+    points: [usize; 3],
+    out: &mut [f64; 64],
+    conv: impl Fn(T) -> f64,
+) {
+    for (r, dst) in out.chunks_exact_mut(4).enumerate() {
+        let (dy, dz) = (r % 4, r / 4);
+        let row = base + points[0] * (dy + points[1] * dz);
+        let src = &v[row..row + 4];
+        for (d, &x) in dst.iter_mut().zip(src) {
+            *d = conv(x);
+        }
+    }
+}
+
 struct Tracer<'a> {
     bt: &'a BtVolume,
     ray: &'a CubeRay,
     world: &'a Ray,
     isos: &'a [f64],
+    /// A level is solved in a tetrahedron only when it lies within the coefficient
+    /// range widened by this much.
+    cull_margin: f64,
+    /// The ordinates of the current cube.
+    block: [f64; 64],
     /// Value at the end of the previous segment, when it ended where the next starts.
     carry: Option<f64>,
     segments: usize,
@@ -211,7 +272,9 @@ impl Tracer<'_> {
         hi: [i64; 3],
         on_hit: &mut impl FnMut(&Hit) -> bool,
     ) {
-        let cubes = self.bt.dims().cubes;
+        let dims = self.bt.dims();
+        let cubes = dims.cubes;
+        let points = dims.points();
         let ranges = self.bt.cube_ranges();
         let mut w = Walk::new(self.ray, ta, 1.0, lo, hi);
         let mut t = ta;
@@ -220,6 +283,12 @@ impl Tracer<'_> {
             let c = [w.cell[0] as usize, w.cell[1] as usize, w.cell[2] as usize];
             let ci = c[0] + cubes[0] * (c[1] + cubes[1] * c[2]);
             if te > t && range_has_level(ranges[ci], self.isos) {
+                gather_block(
+                    self.bt.ordinates(),
+                    dims.cube_base(c),
+                    points,
+                    &mut self.block,
+                );
                 self.cube_segments(c, t, te, on_hit);
                 if self.stop {
                     return;
@@ -261,7 +330,7 @@ impl Tracer<'_> {
         let mut start = ta;
         for &end in cuts.iter().take(n + 1) {
             if end > start {
-                self.segment(c, cf, start, end, on_hit);
+                self.segment(cf, start, end, on_hit);
                 if self.stop {
                     return;
                 }
@@ -275,19 +344,24 @@ impl Tracer<'_> {
         [p[0] - cf[0], p[1] - cf[1], p[2] - cf[2]]
     }
 
-    fn segment(
-        &mut self,
-        c: [usize; 3],
-        cf: [f64; 3],
-        ta: f64,
-        tb: f64,
-        on_hit: &mut impl FnMut(&Hit) -> bool,
-    ) {
+    fn segment(&mut self, cf: [f64; 3], ta: f64, tb: f64, on_hit: &mut impl FnMut(&Hit) -> bool) {
         self.segments += 1;
         let h = kuhn_tet(self.local(cf, 0.5 * (ta + tb)));
         let la = barycentric(self.local(cf, ta), h);
         let lb = barycentric(self.local(cf, tb), h);
-        let coeffs = self.bt.tet_coefficients(c, h);
+        let coeffs: Coeffs = std::array::from_fn(|a| self.block[TET_BLOCK[h][a] as usize]);
+        // Culling: every value of the cubic along the segment is a convex combination of
+        // the 20 coefficients (the carried start value too, up to rounding), so a level
+        // outside their range by more than the margin has no root here; the root finder
+        // would reject it too, so skipping it changes nothing.
+        let (lo, hi) = bezier::hull_range(&coeffs);
+        let (lo, hi) = (lo - self.cull_margin, hi + self.cull_margin);
+        let active = |iso: f64| lo <= iso && iso <= hi;
+        if !self.isos.iter().any(|&iso| active(iso)) {
+            // Still carry the end value, computed exactly as the restriction would.
+            self.carry = Some(bezier::eval(&coeffs, lb));
+            return;
+        }
         let mut cubic = bezier::restrict_to_segment(&coeffs, la, lb);
         let skip_start = if let Some(v) = self.carry {
             cubic[0] = v;
@@ -300,6 +374,9 @@ impl Tracer<'_> {
         let mut found: [(f64, usize); 12] = [(0.0, 0); 12];
         let mut nf = 0;
         for (k, &iso) in self.isos.iter().enumerate() {
+            if !active(iso) {
+                continue;
+            }
             let b = [
                 cubic[0] - iso,
                 cubic[1] - iso,
