@@ -136,7 +136,7 @@ fn one_sign(b: &Cubic) -> bool {
 /// (|p| <= tol). The curve stays within `max |second difference| / 3` of its control
 /// polygon, which rules most pieces out without solving anything.
 fn touches(b: &Cubic, lo: f64, hi: f64, tol: f64, out: &mut Roots) {
-    let min = b.iter().fold(f64::INFINITY, |m, x| m.min(x.abs()));
+    let min = abs_min(b);
     // Callers pass pieces whose nonzero coefficients share one sign, so with no zero
     // coefficient the convex hull property bounds |p| below by `min` on all of [0, 1]
     // (de Casteljau in floating point loses at most a few ulps of it): no value can
@@ -246,12 +246,26 @@ fn extrema(b: &Cubic) -> impl Iterator<Item = f64> {
     ts.into_iter().filter(|t| (0.0..=1.0).contains(t))
 }
 
+/// Smallest `|b_i|`; NaN coefficients are ignored, as by a fold with `f64::min`.
+#[inline]
+fn abs_min(b: &Cubic) -> f64 {
+    b.iter()
+        .fold(f64::INFINITY, |m, x| if x.abs() < m { x.abs() } else { m })
+}
+
+/// Largest `|b_i|`; NaN coefficients are ignored, as by a fold with `f64::max`.
+#[inline]
+fn abs_max(b: &Cubic) -> f64 {
+    b.iter()
+        .fold(0.0f64, |m, x| if x.abs() > m { x.abs() } else { m })
+}
+
 /// Relative size below which a value counts as zero for tangency.
 const TOUCH: f64 = 1e-12;
 
 #[inline]
 fn touch_tol(b: &Cubic) -> f64 {
-    TOUCH * b.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    TOUCH * abs_max(b)
 }
 
 /// The single root in `(0, 1)` of a piece whose end values have opposite signs:

@@ -83,7 +83,7 @@ impl Walk {
     /// Exit distance of the current cell.
     #[inline]
     fn exit(&self) -> f64 {
-        self.t_next[0].min(self.t_next[1]).min(self.t_next[2])
+        fmin(fmin(self.t_next[0], self.t_next[1]), self.t_next[2])
     }
 
     /// Moves to the next cell; false when leaving the bounds.
@@ -100,6 +100,43 @@ impl Walk {
         self.t_next[a] += self.t_delta[a];
         self.cell[a] >= self.lo[a] && self.cell[a] < self.hi[a]
     }
+}
+
+/// `a.min(b)` for numbers that are never NaN (plain compare, no NaN handling).
+#[inline(always)]
+fn fmin(a: f64, b: f64) -> f64 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
+/// `a.max(b)` for numbers that are never NaN.
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+/// Smallest and largest of 20 coefficients, as a shallow tree of compares.
+#[inline]
+fn coeff_range(c: &Coeffs) -> (f64, f64) {
+    let mut lo = [c[0], c[1], c[2], c[3]];
+    let mut hi = lo;
+    for k in 1..5 {
+        for j in 0..4 {
+            lo[j] = fmin(lo[j], c[4 * k + j]);
+            hi[j] = fmax(hi[j], c[4 * k + j]);
+        }
+    }
+    (
+        fmin(fmin(lo[0], lo[1]), fmin(lo[2], lo[3])),
+        fmax(fmax(hi[0], hi[1]), fmax(hi[2], hi[3])),
+    )
 }
 
 #[inline]
@@ -171,7 +208,7 @@ pub fn trace(
     let mut mw = Walk::new(&cr, t0, m as f64, [0; 3], hi);
     let mut t = t0;
     loop {
-        let te = mw.exit().min(t1);
+        let te = fmin(mw.exit(), t1);
         let [x, y, z] = mw.cell;
         let mi = x as usize + md[0] * (y as usize + md[1] * z as usize);
         if range_has_level(mranges[mi], isos) && te > t {
@@ -191,7 +228,7 @@ pub fn trace(
         if te >= t1 || !mw.advance() {
             break;
         }
-        t = t.max(te);
+        t = fmax(t, te);
     }
     tracer.segments
 }
@@ -279,7 +316,7 @@ impl Tracer<'_> {
         let mut w = Walk::new(self.ray, ta, 1.0, lo, hi);
         let mut t = ta;
         loop {
-            let te = w.exit().min(tb);
+            let te = fmin(w.exit(), tb);
             let c = [w.cell[0] as usize, w.cell[1] as usize, w.cell[2] as usize];
             let ci = c[0] + cubes[0] * (c[1] + cubes[1] * c[2]);
             if te > t && range_has_level(ranges[ci], self.isos) {
@@ -299,7 +336,7 @@ impl Tracer<'_> {
             if te >= tb || !w.advance() {
                 return;
             }
-            t = t.max(te);
+            t = fmax(t, te);
         }
     }
 
@@ -354,7 +391,7 @@ impl Tracer<'_> {
         // the 20 coefficients (the carried start value too, up to rounding), so a level
         // outside their range by more than the margin has no root here; the root finder
         // would reject it too, so skipping it changes nothing.
-        let (lo, hi) = bezier::hull_range(&coeffs);
+        let (lo, hi) = coeff_range(&coeffs);
         let (lo, hi) = (lo - self.cull_margin, hi + self.cull_margin);
         let active = |iso: f64| lo <= iso && iso <= hi;
         if !self.isos.iter().any(|&iso| active(iso)) {
