@@ -122,21 +122,15 @@ fn fmax(a: f64, b: f64) -> f64 {
     }
 }
 
-/// Smallest and largest of 20 coefficients, as a shallow tree of compares.
+/// True when the Bernstein cubic `b` is so far from zero that the root finder returns
+/// nothing: all coefficients of one sign and the smallest above the finder's tangency
+/// tolerance (`1e-12` of the largest), which by the convex hull property bounds the
+/// cubic away from zero on the whole segment.
 #[inline]
-fn coeff_range(c: &Coeffs) -> (f64, f64) {
-    let mut lo = [c[0], c[1], c[2], c[3]];
-    let mut hi = lo;
-    for k in 1..5 {
-        for j in 0..4 {
-            lo[j] = fmin(lo[j], c[4 * k + j]);
-            hi[j] = fmax(hi[j], c[4 * k + j]);
-        }
-    }
-    (
-        fmin(fmin(lo[0], lo[1]), fmin(lo[2], lo[3])),
-        fmax(fmax(hi[0], hi[1]), fmax(hi[2], hi[3])),
-    )
+fn surely_no_root(b: &[f64; 4]) -> bool {
+    let lo = fmin(fmin(b[0], b[1]), fmin(b[2], b[3]));
+    let hi = fmax(fmax(b[0], b[1]), fmax(b[2], b[3]));
+    lo > 2e-12 * hi || hi < 2e-12 * lo
 }
 
 #[inline]
@@ -187,15 +181,11 @@ pub fn trace(
     if t0.is_nan() || t1.is_nan() || t0 >= t1 {
         return 0;
     }
-    let vr = bt.value_range();
-    let scale = (vr[0] as f64).abs().max((vr[1] as f64).abs());
-    let iso_max = isos.iter().fold(0.0f64, |m, t| m.max(t.abs()));
     let mut tracer = Tracer {
         bt,
         ray: &cr,
         world: ray,
         isos,
-        cull_margin: CULL_MARGIN * (scale + iso_max),
         block: [0.0; 64],
         carry: None,
         segments: 0,
@@ -232,11 +222,6 @@ pub fn trace(
     }
     tracer.segments
 }
-
-/// Relative margin of the per-tetrahedron culling test (see [`Tracer::segment`]): far
-/// above the rounding of blossom values and carried end values (~1e-14 relative), far
-/// below anything that changes which segments have surface crossings.
-const CULL_MARGIN: f64 = 1e-9;
 
 /// Positions of the 20 coefficients of each Kuhn tetrahedron in a cube's 4x4x4 block of
 /// ordinates (x fastest), in [`crate::lattice::MULTI_INDICES`] order.
@@ -289,9 +274,6 @@ struct Tracer<'a> {
     ray: &'a CubeRay,
     world: &'a Ray,
     isos: &'a [f64],
-    /// A level is solved in a tetrahedron only when it lies within the coefficient
-    /// range widened by this much.
-    cull_margin: f64,
     /// The ordinates of the current cube.
     block: [f64; 64],
     /// Value at the end of the previous segment, when it ended where the next starts.
@@ -387,18 +369,6 @@ impl Tracer<'_> {
         let la = barycentric(self.local(cf, ta), h);
         let lb = barycentric(self.local(cf, tb), h);
         let coeffs: Coeffs = std::array::from_fn(|a| self.block[TET_BLOCK[h][a] as usize]);
-        // Culling: every value of the cubic along the segment is a convex combination of
-        // the 20 coefficients (the carried start value too, up to rounding), so a level
-        // outside their range by more than the margin has no root here; the root finder
-        // would reject it too, so skipping it changes nothing.
-        let (lo, hi) = coeff_range(&coeffs);
-        let (lo, hi) = (lo - self.cull_margin, hi + self.cull_margin);
-        let active = |iso: f64| lo <= iso && iso <= hi;
-        if !self.isos.iter().any(|&iso| active(iso)) {
-            // Still carry the end value, computed exactly as the restriction would.
-            self.carry = Some(bezier::eval(&coeffs, lb));
-            return;
-        }
         let mut cubic = bezier::restrict_to_segment(&coeffs, la, lb);
         let skip_start = if let Some(v) = self.carry {
             cubic[0] = v;
@@ -411,15 +381,16 @@ impl Tracer<'_> {
         let mut found: [(f64, usize); 12] = [(0.0, 0); 12];
         let mut nf = 0;
         for (k, &iso) in self.isos.iter().enumerate() {
-            if !active(iso) {
-                continue;
-            }
             let b = [
                 cubic[0] - iso,
                 cubic[1] - iso,
                 cubic[2] - iso,
                 cubic[3] - iso,
             ];
+            // The common case, decided without calling the root finder (same answer).
+            if surely_no_root(&b) {
+                continue;
+            }
             for &s in roots::roots_from(&b, skip_start).as_slice() {
                 if nf < found.len() {
                     found[nf] = (s, k);
