@@ -93,6 +93,49 @@ pub(crate) fn normalize(a: [f64; 3]) -> [f64; 3] {
     }
 }
 
+/// The rays of one camera with its view basis precomputed (see [`Camera::rays`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayGenerator {
+    eye: [f64; 3],
+    r: [f64; 3],
+    u: [f64; 3],
+    f: [f64; 3],
+    width: f64,
+    height: f64,
+    aspect: f64,
+    /// Half the image height: world units (orthographic) or `tan(fov / 2)`.
+    scale: f64,
+    orthographic: bool,
+}
+
+impl RayGenerator {
+    /// The ray through image point `(x, y)` in pixels, as [`Camera::ray`].
+    #[inline]
+    #[must_use]
+    pub fn ray(&self, x: f64, y: f64) -> Ray {
+        let nx = 2.0 * x / self.width - 1.0;
+        let ny = 1.0 - 2.0 * y / self.height;
+        let (r, u, s) = (self.r, self.u, self.scale);
+        if self.orthographic {
+            Ray {
+                origin: add(
+                    self.eye,
+                    add(scale(r, nx * s * self.aspect), scale(u, ny * s)),
+                ),
+                dir: self.f,
+            }
+        } else {
+            Ray {
+                origin: self.eye,
+                dir: normalize(add(
+                    self.f,
+                    add(scale(r, nx * s * self.aspect), scale(u, ny * s)),
+                )),
+            }
+        }
+    }
+}
+
 impl Camera {
     /// Checks sizes, finiteness, a non-degenerate view and projection parameters.
     pub fn validate(&self) -> Result<()> {
@@ -151,25 +194,29 @@ impl Camera {
     /// is measured from the plane through the eye.
     #[must_use]
     pub fn ray(&self, x: f64, y: f64) -> Ray {
+        self.rays().ray(x, y)
+    }
+
+    /// A generator of this camera's rays that computes the view basis once: its rays
+    /// are exactly those of [`Camera::ray`].
+    #[must_use]
+    pub fn rays(&self) -> RayGenerator {
         let (r, u, f) = self.basis();
-        let aspect = self.width as f64 / self.height as f64;
-        let nx = 2.0 * x / self.width as f64 - 1.0;
-        let ny = 1.0 - 2.0 * y / self.height as f64;
-        match self.projection {
-            Projection::Orthographic { height } => {
-                let hh = 0.5 * height;
-                Ray {
-                    origin: add(self.eye, add(scale(r, nx * hh * aspect), scale(u, ny * hh))),
-                    dir: f,
-                }
-            }
-            Projection::Perspective { fov_y_degrees } => {
-                let t = (0.5 * fov_y_degrees.to_radians()).tan();
-                Ray {
-                    origin: self.eye,
-                    dir: normalize(add(f, add(scale(r, nx * t * aspect), scale(u, ny * t)))),
-                }
-            }
+        let (w, h) = (self.width as f64, self.height as f64);
+        let scale = match self.projection {
+            Projection::Orthographic { height } => 0.5 * height,
+            Projection::Perspective { fov_y_degrees } => (0.5 * fov_y_degrees.to_radians()).tan(),
+        };
+        RayGenerator {
+            eye: self.eye,
+            r,
+            u,
+            f,
+            width: w,
+            height: h,
+            aspect: w / h,
+            scale,
+            orthographic: matches!(self.projection, Projection::Orthographic { .. }),
         }
     }
 

@@ -7,8 +7,12 @@ use crate::btvolume::BtVolume;
 use crate::error::Result;
 use crate::render::{shade, trace, validate_levels, Camera, Image, IsoLevel, Ray, RenderOptions};
 
-/// Rows per parallel job: fixed, so images do not depend on the thread count.
-const BAND_ROWS: usize = 4;
+/// Rows per parallel job. Every pixel is computed on its own, so the image does not
+/// depend on how the jobs are shared among threads.
+const BAND_ROWS: usize = 16;
+
+/// Columns of the tiles a job walks through, left to right.
+const TILE_COLS: usize = 16;
 
 /// Accumulated opacity at which a ray stops.
 const OPAQUE: f64 = 0.9999;
@@ -60,33 +64,42 @@ pub fn render_cpu(
     let bg = opts.background;
     let mut rgba = vec![0u8; 4 * w * h];
     let mut depth = vec![f32::INFINITY; w * h];
+    let rays = camera.rays();
     rgba.par_chunks_mut(4 * w * BAND_ROWS)
         .zip(depth.par_chunks_mut(w * BAND_ROWS))
         .enumerate()
         .for_each(|(band, (px, dp))| {
-            for (i, (p, d)) in px.chunks_exact_mut(4).zip(dp.iter_mut()).enumerate() {
-                let (x, y) = (i % w, band * BAND_ROWS + i / w);
-                let mut col = [0.0f64; 4];
-                let mut best = f64::INFINITY;
-                for sy in 0..ss {
-                    for sx in 0..ss {
-                        let ray = camera.ray(
-                            x as f64 + (sx as f64 + 0.5) / ss as f64,
-                            y as f64 + (sy as f64 + 0.5) / ss as f64,
-                        );
-                        let (c, a, t) = shade_ray(bt, &ray, levels, &isos, opts);
-                        for k in 0..3 {
-                            col[k] += c[k] + (1.0 - a) * bg[k] as f64;
+            let rows = dp.len() / w;
+            // Tiles of TILE_COLS x BAND_ROWS pixels: neighbouring rays read the same
+            // cubes, so they run one after another while those cubes are in cache.
+            for x0 in (0..w).step_by(TILE_COLS) {
+                for row in 0..rows {
+                    let y = band * BAND_ROWS + row;
+                    for x in x0..(x0 + TILE_COLS).min(w) {
+                        let i = row * w + x;
+                        let mut col = [0.0f64; 4];
+                        let mut best = f64::INFINITY;
+                        for sy in 0..ss {
+                            for sx in 0..ss {
+                                let ray = rays.ray(
+                                    x as f64 + (sx as f64 + 0.5) / ss as f64,
+                                    y as f64 + (sy as f64 + 0.5) / ss as f64,
+                                );
+                                let (c, a, t) = shade_ray(bt, &ray, levels, &isos, opts);
+                                for k in 0..3 {
+                                    col[k] += c[k] + (1.0 - a) * bg[k] as f64;
+                                }
+                                col[3] += a + (1.0 - a) * bg[3] as f64;
+                                best = best.min(t);
+                            }
                         }
-                        col[3] += a + (1.0 - a) * bg[3] as f64;
-                        best = best.min(t);
+                        let n = (ss * ss) as f64;
+                        for k in 0..4 {
+                            px[4 * i + k] = (col[k] / n * 255.0).round().clamp(0.0, 255.0) as u8;
+                        }
+                        dp[i] = best as f32;
                     }
                 }
-                let n = (ss * ss) as f64;
-                for k in 0..4 {
-                    p[k] = (col[k] / n * 255.0).round().clamp(0.0, 255.0) as u8;
-                }
-                *d = best as f32;
             }
         });
     Ok(Image {
