@@ -5,6 +5,7 @@ use rayon::prelude::*;
 
 use crate::btvolume::BtVolume;
 use crate::error::Result;
+use crate::render::trace::{Hit, PreparedTrace};
 use crate::render::{shade, trace, validate_levels, Camera, Image, IsoLevel, Ray, RenderOptions};
 
 /// Rows per parallel job. Every pixel is computed on its own, so the image does not
@@ -26,26 +27,62 @@ pub fn shade_ray(
     isos: &[f64],
     opts: &RenderOptions,
 ) -> ([f64; 3], f64, f64) {
-    let mut c = [0.0f64; 3];
-    let mut a = 0.0f64;
-    let mut depth = f64::INFINITY;
+    let mut acc = Composite::new();
     trace(bt, ray, isos, 0.0, f64::INFINITY, |hit| {
-        if depth.is_infinite() {
-            depth = hit.t;
+        acc.add(hit, ray, levels, opts)
+    });
+    (acc.color, acc.alpha, acc.depth)
+}
+
+/// [`shade_ray`] with the volume and levels prepared once for many rays.
+#[must_use]
+pub fn shade_ray_prepared(
+    prepared: &PreparedTrace<'_>,
+    ray: &Ray,
+    levels: &[IsoLevel],
+    opts: &RenderOptions,
+) -> ([f64; 3], f64, f64) {
+    let mut acc = Composite::new();
+    prepared.trace(ray, 0.0, f64::INFINITY, |hit| {
+        acc.add(hit, ray, levels, opts)
+    });
+    (acc.color, acc.alpha, acc.depth)
+}
+
+/// Front-to-back compositing state of one ray.
+struct Composite {
+    color: [f64; 3],
+    alpha: f64,
+    depth: f64,
+}
+
+impl Composite {
+    fn new() -> Self {
+        Self {
+            color: [0.0; 3],
+            alpha: 0.0,
+            depth: f64::INFINITY,
+        }
+    }
+
+    /// Adds a hit; false once the ray is opaque.
+    #[inline]
+    fn add(&mut self, hit: &Hit, ray: &Ray, levels: &[IsoLevel], opts: &RenderOptions) -> bool {
+        if self.depth.is_infinite() {
+            self.depth = hit.t;
         }
         let lv = &levels[hit.level];
         let alpha = lv.opacity as f64;
         if alpha > 0.0 {
             let s = shade(hit.gradient, ray.dir, lv.color, &opts.shading);
-            let w = (1.0 - a) * alpha;
-            for k in 0..3 {
-                c[k] += w * s[k];
+            let w = (1.0 - self.alpha) * alpha;
+            for (c, s) in self.color.iter_mut().zip(s) {
+                *c += w * s;
             }
-            a += w;
+            self.alpha += w;
         }
-        a < OPAQUE
-    });
-    (c, a, depth)
+        self.alpha < OPAQUE
+    }
 }
 
 /// Renders the isosurfaces of `levels` as seen by `camera`.
@@ -65,6 +102,7 @@ pub fn render_cpu(
     let mut rgba = vec![0u8; 4 * w * h];
     let mut depth = vec![f32::INFINITY; w * h];
     let rays = camera.rays();
+    let prepared = PreparedTrace::new(bt, &isos);
     rgba.par_chunks_mut(4 * w * BAND_ROWS)
         .zip(depth.par_chunks_mut(w * BAND_ROWS))
         .enumerate()
@@ -85,7 +123,7 @@ pub fn render_cpu(
                                     x as f64 + (sx as f64 + 0.5) / ss as f64,
                                     y as f64 + (sy as f64 + 0.5) / ss as f64,
                                 );
-                                let (c, a, t) = shade_ray(bt, &ray, levels, &isos, opts);
+                                let (c, a, t) = shade_ray_prepared(&prepared, &ray, levels, opts);
                                 for k in 0..3 {
                                     col[k] += c[k] + (1.0 - a) * bg[k] as f64;
                                 }

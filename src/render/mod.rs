@@ -8,7 +8,7 @@ pub mod trace;
 use crate::error::{invalid, Error, Result};
 pub use camera::{Camera, Projection, Ray};
 pub use cpu::render_cpu;
-pub use trace::{trace, Hit};
+pub use trace::{trace, Hit, PreparedTrace};
 
 /// One isosurface to draw.
 #[derive(Clone, Copy, Debug, PartialEq)]

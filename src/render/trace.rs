@@ -5,10 +5,17 @@
 //! Watertight by construction: the value at a segment's end is carried over as the
 //! next segment's start value, so both tetrahedra at a shared face decide with the same
 //! number and a surface crossing the face is found in exactly one of them.
+//!
+//! [`trace`] tests the macrocell and cube ranges against the levels as it goes;
+//! [`PreparedTrace`] does those tests once for a whole frame (one bit per cell) and
+//! then traces any number of rays with exactly the same results.
+
+use half::f16;
+use rayon::prelude::*;
 
 use crate::bezier::{self, Coeffs};
 use crate::btvolume::{BtVolume, Ordinates};
-use crate::lattice::{barycentric, kuhn_tet, TET_OFFSETS};
+use crate::lattice::{barycentric, kuhn_tet, LatticeDims};
 use crate::render::camera::Ray;
 use crate::roots;
 
@@ -53,6 +60,7 @@ struct Walk {
 }
 
 impl Walk {
+    #[inline(always)]
     fn new(ray: &CubeRay, t: f64, cell: f64, lo: [i64; 3], hi: [i64; 3]) -> Walk {
         let p = ray.at(t);
         let mut w = Walk {
@@ -80,22 +88,22 @@ impl Walk {
         w
     }
 
-    /// Exit distance of the current cell.
-    #[inline]
-    fn exit(&self) -> f64 {
-        fmin(fmin(self.t_next[0], self.t_next[1]), self.t_next[2])
+    /// Exit distance of the current cell and the axis it is left through (the lowest
+    /// axis on ties), without branches.
+    #[inline(always)]
+    fn exit(&self) -> (f64, usize) {
+        let [t0, t1, t2] = self.t_next;
+        let (m01, a01) = if t1 < t0 { (t1, 1) } else { (t0, 0) };
+        if t2 < m01 {
+            (t2, 2)
+        } else {
+            (m01, a01)
+        }
     }
 
-    /// Moves to the next cell; false when leaving the bounds.
-    #[inline]
-    fn advance(&mut self) -> bool {
-        let a = if self.t_next[0] <= self.t_next[1] && self.t_next[0] <= self.t_next[2] {
-            0
-        } else if self.t_next[1] <= self.t_next[2] {
-            1
-        } else {
-            2
-        };
+    /// Moves to the next cell through axis `a`; false when leaving the bounds.
+    #[inline(always)]
+    fn advance(&mut self, a: usize) -> bool {
         self.cell[a] += self.step[a];
         self.t_next[a] += self.t_delta[a];
         self.cell[a] >= self.lo[a] && self.cell[a] < self.hi[a]
@@ -126,7 +134,7 @@ fn fmax(a: f64, b: f64) -> f64 {
 /// nothing: all coefficients of one sign and the smallest above the finder's tangency
 /// tolerance (`1e-12` of the largest), which by the convex hull property bounds the
 /// cubic away from zero on the whole segment.
-#[inline]
+#[inline(always)]
 fn surely_no_root(b: &[f64; 4]) -> bool {
     let lo = fmin(fmin(b[0], b[1]), fmin(b[2], b[3]));
     let hi = fmax(fmax(b[0], b[1]), fmax(b[2], b[3]));
@@ -138,11 +146,195 @@ fn range_has_level(r: [f32; 2], isos: &[f64]) -> bool {
     isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64)
 }
 
+/// Which macrocells and cubes can hold a level; both answers must be exactly
+/// [`range_has_level`] of their range.
+trait Cull {
+    fn macro_active(&self, mi: usize) -> bool;
+    fn cube_active(&self, ci: usize) -> bool;
+}
+
+/// Tests the ranges on the fly.
+struct RangeCull<'a> {
+    macro_ranges: &'a [[f32; 2]],
+    cube_ranges: &'a [[f32; 2]],
+    isos: &'a [f64],
+}
+
+impl Cull for RangeCull<'_> {
+    #[inline(always)]
+    fn macro_active(&self, mi: usize) -> bool {
+        range_has_level(self.macro_ranges[mi], self.isos)
+    }
+    #[inline(always)]
+    fn cube_active(&self, ci: usize) -> bool {
+        range_has_level(self.cube_ranges[ci], self.isos)
+    }
+}
+
+/// The same answers, precomputed: one bit per macrocell and per cube.
+struct BitCull {
+    macro_bits: Vec<u64>,
+    cube_bits: Vec<u64>,
+}
+
+#[inline(always)]
+fn bit(bits: &[u64], i: usize) -> bool {
+    (bits[i >> 6] >> (i & 63)) & 1 != 0
+}
+
+/// One bit per range, set where the range holds a level (64 ranges per parallel job).
+fn range_bits(ranges: &[[f32; 2]], isos: &[f64]) -> Vec<u64> {
+    let mut bits = vec![0u64; ranges.len().div_ceil(64)];
+    bits.par_iter_mut()
+        .zip(ranges.par_chunks(64))
+        .for_each(|(w, chunk)| {
+            for (i, &r) in chunk.iter().enumerate() {
+                *w |= (range_has_level(r, isos) as u64) << i;
+            }
+        });
+    bits
+}
+
+impl Cull for BitCull {
+    #[inline(always)]
+    fn macro_active(&self, mi: usize) -> bool {
+        bit(&self.macro_bits, mi)
+    }
+    #[inline(always)]
+    fn cube_active(&self, ci: usize) -> bool {
+        bit(&self.cube_bits, ci)
+    }
+}
+
+/// Linear lattice offsets, from a cube's corner, of each Kuhn tetrahedron's 20
+/// coefficients.
+fn tet_offsets(dims: &LatticeDims) -> [[usize; 20]; 6] {
+    std::array::from_fn(|h| dims.tet_linear_offsets(h))
+}
+
 /// Walks the ray through the volume between distances `t_min` and `t_max`, calling
 /// `on_hit` for every intersection with any of the iso levels, in order of distance.
 /// `on_hit` returns false to stop. Returns the number of tetrahedron segments solved.
 pub fn trace(
     bt: &BtVolume,
+    ray: &Ray,
+    isos: &[f64],
+    t_min: f64,
+    t_max: f64,
+    on_hit: impl FnMut(&Hit) -> bool,
+) -> usize {
+    let cull = RangeCull {
+        macro_ranges: bt.macro_ranges(),
+        cube_ranges: bt.cube_ranges(),
+        isos,
+    };
+    trace_with(
+        bt,
+        &cull,
+        &tet_offsets(&bt.dims()),
+        ray,
+        isos,
+        t_min,
+        t_max,
+        on_hit,
+    )
+}
+
+/// A BT Volume and iso levels made ready for tracing many rays: the macrocell and cube
+/// range tests are done once, so each ray only reads one bit per cell. Its traces are
+/// exactly those of [`trace`] with the same levels.
+pub struct PreparedTrace<'a> {
+    bt: &'a BtVolume,
+    isos: Vec<f64>,
+    cull: BitCull,
+    offsets: [[usize; 20]; 6],
+}
+
+impl<'a> PreparedTrace<'a> {
+    /// Tests every macrocell and cube of `bt` against `isos`.
+    #[must_use]
+    pub fn new(bt: &'a BtVolume, isos: &[f64]) -> Self {
+        Self {
+            bt,
+            isos: isos.to_vec(),
+            cull: BitCull {
+                macro_bits: range_bits(bt.macro_ranges(), isos),
+                cube_bits: range_bits(bt.cube_ranges(), isos),
+            },
+            offsets: tet_offsets(&bt.dims()),
+        }
+    }
+
+    /// The iso levels.
+    #[must_use]
+    pub fn isos(&self) -> &[f64] {
+        &self.isos
+    }
+
+    /// As [`trace`] with this volume and these levels.
+    pub fn trace(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        on_hit: impl FnMut(&Hit) -> bool,
+    ) -> usize {
+        trace_with(
+            self.bt,
+            &self.cull,
+            &self.offsets,
+            ray,
+            &self.isos,
+            t_min,
+            t_max,
+            on_hit,
+        )
+    }
+}
+
+/// An ordinate storage type.
+trait Ordinate: Copy {
+    fn to_f64(self) -> f64;
+}
+
+impl Ordinate for f32 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Ordinate for f16 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        f16::to_f64(self)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn trace_with<C: Cull>(
+    bt: &BtVolume,
+    cull: &C,
+    offsets: &[[usize; 20]; 6],
+    ray: &Ray,
+    isos: &[f64],
+    t_min: f64,
+    t_max: f64,
+    on_hit: impl FnMut(&Hit) -> bool,
+) -> usize {
+    match bt.ordinates() {
+        Ordinates::F32(v) => trace_typed(bt, v, cull, offsets, ray, isos, t_min, t_max, on_hit),
+        Ordinates::F16(v) => trace_typed(bt, v, cull, offsets, ray, isos, t_min, t_max, on_hit),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn trace_typed<T: Ordinate, C: Cull>(
+    bt: &BtVolume,
+    ord: &[T],
+    cull: &C,
+    offsets: &[[usize; 20]; 6],
     ray: &Ray,
     isos: &[f64],
     t_min: f64,
@@ -160,7 +352,8 @@ pub fn trace(
             ray.dir[2] / tr.spacing[2] * r,
         ],
     };
-    let cubes = bt.dims().cubes;
+    let dims = bt.dims();
+    let cubes = dims.cubes;
     // Clip to the grid box [0, cubes].
     let (mut t0, mut t1) = (t_min, t_max);
     for (a, &n) in cubes.iter().enumerate() {
@@ -183,25 +376,28 @@ pub fn trace(
     }
     let mut tracer = Tracer {
         bt,
+        ord,
+        cull,
+        offsets,
+        dims,
         ray: &cr,
         world: ray,
         isos,
-        block: [0.0; 64],
         carry: None,
         segments: 0,
         stop: false,
     };
     let m = bt.macrocell_size() as i64;
     let md = bt.macro_dims();
-    let mranges = bt.macro_ranges();
     let hi = [md[0] as i64, md[1] as i64, md[2] as i64];
     let mut mw = Walk::new(&cr, t0, m as f64, [0; 3], hi);
     let mut t = t0;
     loop {
-        let te = fmin(mw.exit(), t1);
+        let (exit, axis) = mw.exit();
+        let te = fmin(exit, t1);
         let [x, y, z] = mw.cell;
         let mi = x as usize + md[0] * (y as usize + md[1] * z as usize);
-        if range_has_level(mranges[mi], isos) && te > t {
+        if cull.macro_active(mi) && te > t {
             let lo = [x * m, y * m, z * m];
             let chi = [
                 ((x + 1) * m).min(cubes[0] as i64),
@@ -215,7 +411,7 @@ pub fn trace(
         } else {
             tracer.carry = None;
         }
-        if te >= t1 || !mw.advance() {
+        if te >= t1 || !mw.advance(axis) {
             break;
         }
         t = fmax(t, te);
@@ -223,66 +419,22 @@ pub fn trace(
     tracer.segments
 }
 
-/// Positions of the 20 coefficients of each Kuhn tetrahedron in a cube's 4x4x4 block of
-/// ordinates (x fastest), in [`crate::lattice::MULTI_INDICES`] order.
-const TET_BLOCK: [[u8; 20]; 6] = build_tet_block();
-
-const fn build_tet_block() -> [[u8; 20]; 6] {
-    let mut out = [[0u8; 20]; 6];
-    let mut h = 0;
-    while h < 6 {
-        let mut a = 0;
-        while a < 20 {
-            let o = TET_OFFSETS[h][a];
-            out[h][a] = o[0] + 4 * o[1] + 16 * o[2];
-            a += 1;
-        }
-        h += 1;
-    }
-    out
-}
-
-/// Copies the 4x4x4 block of ordinates of the cube whose corner lattice point is `base`.
-#[inline]
-fn gather_block(ord: &Ordinates, base: usize, points: [usize; 3], out: &mut [f64; 64]) {
-    match ord {
-        Ordinates::F32(v) => gather_rows(v, base, points, out, |x| x as f64),
-        Ordinates::F16(v) => gather_rows(v, base, points, out, |x| x.to_f64()),
-    }
-}
-
-#[inline(always)]
-fn gather_rows<T: Copy>(
-    v: &[T],
-    base: usize,
-    points: [usize; 3],
-    out: &mut [f64; 64],
-    conv: impl Fn(T) -> f64,
-) {
-    for (r, dst) in out.chunks_exact_mut(4).enumerate() {
-        let (dy, dz) = (r % 4, r / 4);
-        let row = base + points[0] * (dy + points[1] * dz);
-        let src = &v[row..row + 4];
-        for (d, &x) in dst.iter_mut().zip(src) {
-            *d = conv(x);
-        }
-    }
-}
-
-struct Tracer<'a> {
+struct Tracer<'a, T, C> {
     bt: &'a BtVolume,
+    ord: &'a [T],
+    cull: &'a C,
+    offsets: &'a [[usize; 20]; 6],
+    dims: LatticeDims,
     ray: &'a CubeRay,
     world: &'a Ray,
     isos: &'a [f64],
-    /// The ordinates of the current cube.
-    block: [f64; 64],
     /// Value at the end of the previous segment, when it ended where the next starts.
     carry: Option<f64>,
     segments: usize,
     stop: bool,
 }
 
-impl Tracer<'_> {
+impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
     fn walk_cubes(
         &mut self,
         ta: f64,
@@ -291,23 +443,15 @@ impl Tracer<'_> {
         hi: [i64; 3],
         on_hit: &mut impl FnMut(&Hit) -> bool,
     ) {
-        let dims = self.bt.dims();
-        let cubes = dims.cubes;
-        let points = dims.points();
-        let ranges = self.bt.cube_ranges();
+        let cubes = self.dims.cubes;
         let mut w = Walk::new(self.ray, ta, 1.0, lo, hi);
         let mut t = ta;
         loop {
-            let te = fmin(w.exit(), tb);
+            let (exit, axis) = w.exit();
+            let te = fmin(exit, tb);
             let c = [w.cell[0] as usize, w.cell[1] as usize, w.cell[2] as usize];
             let ci = c[0] + cubes[0] * (c[1] + cubes[1] * c[2]);
-            if te > t && range_has_level(ranges[ci], self.isos) {
-                gather_block(
-                    self.bt.ordinates(),
-                    dims.cube_base(c),
-                    points,
-                    &mut self.block,
-                );
+            if te > t && self.cull.cube_active(ci) {
                 self.cube_segments(c, t, te, on_hit);
                 if self.stop {
                     return;
@@ -315,7 +459,7 @@ impl Tracer<'_> {
             } else if te > t {
                 self.carry = None;
             }
-            if te >= tb || !w.advance() {
+            if te >= tb || !w.advance(axis) {
                 return;
             }
             t = fmax(t, te);
@@ -332,6 +476,7 @@ impl Tracer<'_> {
         on_hit: &mut impl FnMut(&Hit) -> bool,
     ) {
         let cf = [c[0] as f64, c[1] as f64, c[2] as f64];
+        let base = self.dims.cube_base(c);
         let (o, d) = (self.ray.o, self.ray.d);
         let mut cuts = [tb; 4];
         let mut n = 0;
@@ -345,11 +490,11 @@ impl Tracer<'_> {
                 }
             }
         }
-        cuts[..n].sort_by(|a, b| a.total_cmp(b));
+        cuts[..n].sort_unstable_by(|a, b| a.total_cmp(b));
         let mut start = ta;
         for &end in cuts.iter().take(n + 1) {
             if end > start {
-                self.segment(cf, start, end, on_hit);
+                self.segment(base, cf, start, end, on_hit);
                 if self.stop {
                     return;
                 }
@@ -358,17 +503,28 @@ impl Tracer<'_> {
         }
     }
 
+    #[inline(always)]
     fn local(&self, cf: [f64; 3], t: f64) -> [f64; 3] {
         let p = self.ray.at(t);
         [p[0] - cf[0], p[1] - cf[1], p[2] - cf[2]]
     }
 
-    fn segment(&mut self, cf: [f64; 3], ta: f64, tb: f64, on_hit: &mut impl FnMut(&Hit) -> bool) {
+    #[inline(always)]
+    fn segment(
+        &mut self,
+        base: usize,
+        cf: [f64; 3],
+        ta: f64,
+        tb: f64,
+        on_hit: &mut impl FnMut(&Hit) -> bool,
+    ) {
         self.segments += 1;
         let h = kuhn_tet(self.local(cf, 0.5 * (ta + tb)));
         let la = barycentric(self.local(cf, ta), h);
         let lb = barycentric(self.local(cf, tb), h);
-        let coeffs: Coeffs = std::array::from_fn(|a| self.block[TET_BLOCK[h][a] as usize]);
+        let ord = &self.ord[base..];
+        let off = &self.offsets[h];
+        let coeffs: Coeffs = std::array::from_fn(|a| ord[off[a]].to_f64());
         let mut cubic = bezier::restrict_to_segment(&coeffs, la, lb);
         let skip_start = if let Some(v) = self.carry {
             cubic[0] = v;
