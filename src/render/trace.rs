@@ -88,25 +88,31 @@ impl Walk {
         w
     }
 
-    /// Exit distance of the current cell and the axis it is left through (the lowest
-    /// axis on ties), without branches.
+    /// Exit distance of the current cell.
     #[inline(always)]
-    fn exit(&self) -> (f64, usize) {
+    fn exit(&self) -> f64 {
         let [t0, t1, t2] = self.t_next;
-        let (m01, a01) = if t1 < t0 { (t1, 1) } else { (t0, 0) };
-        if t2 < m01 {
-            (t2, 2)
-        } else {
-            (m01, a01)
-        }
+        fmin(fmin(t0, t1), t2)
     }
 
-    /// Moves to the next cell through axis `a`; false when leaving the bounds.
+    /// Moves to the next cell, through the face reached first (the lowest axis on
+    /// ties); false when leaving the bounds. Written with selects rather than an axis
+    /// index so that the walk's state stays in registers.
     #[inline(always)]
-    fn advance(&mut self, a: usize) -> bool {
-        self.cell[a] += self.step[a];
-        self.t_next[a] += self.t_delta[a];
-        self.cell[a] >= self.lo[a] && self.cell[a] < self.hi[a]
+    fn advance(&mut self) -> bool {
+        let [t0, t1, t2] = self.t_next;
+        let x = t0 <= t1 && t0 <= t2;
+        let y = !x && t1 <= t2;
+        let z = !x && !y;
+        let mut inside = true;
+        for (a, go) in [x, y, z].into_iter().enumerate() {
+            if go {
+                self.cell[a] += self.step[a];
+                self.t_next[a] += self.t_delta[a];
+                inside = self.cell[a] >= self.lo[a] && self.cell[a] < self.hi[a];
+            }
+        }
+        inside
     }
 }
 
@@ -393,8 +399,7 @@ fn trace_typed<T: Ordinate, C: Cull>(
     let mut mw = Walk::new(&cr, t0, m as f64, [0; 3], hi);
     let mut t = t0;
     loop {
-        let (exit, axis) = mw.exit();
-        let te = fmin(exit, t1);
+        let te = fmin(mw.exit(), t1);
         let [x, y, z] = mw.cell;
         let mi = x as usize + md[0] * (y as usize + md[1] * z as usize);
         if cull.macro_active(mi) && te > t {
@@ -411,7 +416,7 @@ fn trace_typed<T: Ordinate, C: Cull>(
         } else {
             tracer.carry = None;
         }
-        if te >= t1 || !mw.advance(axis) {
+        if te >= t1 || !mw.advance() {
             break;
         }
         t = fmax(t, te);
@@ -447,8 +452,7 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         let mut w = Walk::new(self.ray, ta, 1.0, lo, hi);
         let mut t = ta;
         loop {
-            let (exit, axis) = w.exit();
-            let te = fmin(exit, tb);
+            let te = fmin(w.exit(), tb);
             let c = [w.cell[0] as usize, w.cell[1] as usize, w.cell[2] as usize];
             let ci = c[0] + cubes[0] * (c[1] + cubes[1] * c[2]);
             if te > t && self.cull.cube_active(ci) {
@@ -459,7 +463,7 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
             } else if te > t {
                 self.carry = None;
             }
-            if te >= tb || !w.advance(axis) {
+            if te >= tb || !w.advance() {
                 return;
             }
             t = fmax(t, te);
