@@ -32,13 +32,39 @@ pub struct Hit {
     pub gradient: [f64; 3],
 }
 
-/// Ray state in cube units.
+/// Ray state in cube units, with the reciprocals the traversal needs.
 struct CubeRay {
     o: [f64; 3],
     d: [f64; 3],
+    /// `1 / d` per axis (unused where `d` is zero).
+    inv_d: [f64; 3],
+    /// For the Kuhn cuts `f_i = f_j` of the axis pairs (0,1), (0,2), (1,2): `o_i - o_j`
+    /// and `1 / (d_i - d_j)` (zero where the ray is parallel to the cut planes).
+    o_ij: [f64; 3],
+    inv_d_ij: [f64; 3],
 }
 
+/// Axis pairs of the Kuhn cut planes.
+const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
+
 impl CubeRay {
+    fn new(o: [f64; 3], d: [f64; 3]) -> CubeRay {
+        CubeRay {
+            o,
+            d,
+            inv_d: d.map(|x| 1.0 / x),
+            o_ij: PAIRS.map(|(i, j)| o[i] - o[j]),
+            inv_d_ij: PAIRS.map(|(i, j)| {
+                let dd = d[i] - d[j];
+                if dd != 0.0 {
+                    1.0 / dd
+                } else {
+                    0.0
+                }
+            }),
+        }
+    }
+
     #[inline]
     fn at(&self, t: f64) -> [f64; 3] {
         [
@@ -47,6 +73,13 @@ impl CubeRay {
             self.o[2] + t * self.d[2],
         ]
     }
+}
+
+/// `floor(x)` as an integer (saturating; NaN gives 0), without a libm call.
+#[inline(always)]
+fn floor_i64(x: f64) -> i64 {
+    let i = x as i64;
+    i - ((i as f64) > x) as i64
 }
 
 /// A 3D digital differential analyser over cells of size `cell` in `[lo, hi)`.
@@ -72,17 +105,17 @@ impl Walk {
             hi,
         };
         for a in 0..3 {
-            let c = ((p[a] / cell).floor() as i64).clamp(lo[a], hi[a] - 1);
+            let c = floor_i64(p[a] / cell).clamp(lo[a], hi[a] - 1);
             w.cell[a] = c;
             let d = ray.d[a];
             if d > 0.0 {
                 w.step[a] = 1;
-                w.t_next[a] = ((c + 1) as f64 * cell - ray.o[a]) / d;
-                w.t_delta[a] = cell / d;
+                w.t_next[a] = ((c + 1) as f64 * cell - ray.o[a]) * ray.inv_d[a];
+                w.t_delta[a] = cell * ray.inv_d[a];
             } else if d < 0.0 {
                 w.step[a] = -1;
-                w.t_next[a] = (c as f64 * cell - ray.o[a]) / d;
-                w.t_delta[a] = -cell / d;
+                w.t_next[a] = (c as f64 * cell - ray.o[a]) * ray.inv_d[a];
+                w.t_delta[a] = -cell * ray.inv_d[a];
             }
         }
         w
@@ -350,14 +383,14 @@ fn trace_typed<T: Ordinate, C: Cull>(
     let tr = bt.transform();
     let r = bt.refinement() as f64;
     let o = tr.to_voxel(ray.origin);
-    let cr = CubeRay {
-        o: [o[0] * r, o[1] * r, o[2] * r],
-        d: [
+    let cr = CubeRay::new(
+        [o[0] * r, o[1] * r, o[2] * r],
+        [
             ray.dir[0] / tr.spacing[0] * r,
             ray.dir[1] / tr.spacing[1] * r,
             ray.dir[2] / tr.spacing[2] * r,
         ],
-    };
+    );
     let dims = bt.dims();
     let cubes = dims.cubes;
     // Clip to the grid box [0, cubes].
@@ -481,13 +514,12 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
     ) {
         let cf = [c[0] as f64, c[1] as f64, c[2] as f64];
         let base = self.dims.cube_base(c);
-        let (o, d) = (self.ray.o, self.ray.d);
         let mut cuts = [tb; 4];
         let mut n = 0;
-        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-            let dd = d[i] - d[j];
-            if dd != 0.0 {
-                let t = ((cf[i] - cf[j]) - (o[i] - o[j])) / dd;
+        for (p, (i, j)) in PAIRS.into_iter().enumerate() {
+            let inv = self.ray.inv_d_ij[p];
+            if inv != 0.0 {
+                let t = ((cf[i] - cf[j]) - self.ray.o_ij[p]) * inv;
                 if t > ta && t < tb {
                     cuts[n] = t;
                     n += 1;
