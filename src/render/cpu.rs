@@ -5,6 +5,7 @@ use rayon::prelude::*;
 
 use crate::btvolume::BtVolume;
 use crate::error::Result;
+use crate::render::camera::RayGenerator;
 use crate::render::trace::{Hit, PreparedTrace};
 use crate::render::{shade, trace, validate_levels, Camera, Image, IsoLevel, Ray, RenderOptions};
 
@@ -36,6 +37,7 @@ pub fn shade_ray(
 
 /// [`shade_ray`] with the volume and levels prepared once for many rays.
 #[must_use]
+#[inline(always)]
 pub fn shade_ray_prepared(
     prepared: &PreparedTrace<'_>,
     ray: &Ray,
@@ -66,7 +68,7 @@ impl Composite {
     }
 
     /// Adds a hit; false once the ray is opaque.
-    #[inline]
+    #[inline(always)]
     fn add(&mut self, hit: &Hit, ray: &Ray, levels: &[IsoLevel], opts: &RenderOptions) -> bool {
         if self.depth.is_infinite() {
             self.depth = hit.t;
@@ -97,8 +99,6 @@ pub fn render_cpu(
     opts.validate()?;
     let (w, h) = (camera.width as usize, camera.height as usize);
     let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
-    let ss = opts.supersample as usize;
-    let bg = opts.background;
     let mut rgba = vec![0u8; 4 * w * h];
     let mut depth = vec![f32::INFINITY; w * h];
     let rays = camera.rays();
@@ -107,38 +107,15 @@ pub fn render_cpu(
         .zip(depth.par_chunks_mut(w * BAND_ROWS))
         .enumerate()
         .for_each(|(band, (px, dp))| {
-            let rows = dp.len() / w;
-            // Tiles of TILE_COLS x BAND_ROWS pixels: neighbouring rays read the same
-            // cubes, so they run one after another while those cubes are in cache.
-            for x0 in (0..w).step_by(TILE_COLS) {
-                for row in 0..rows {
-                    let y = band * BAND_ROWS + row;
-                    for x in x0..(x0 + TILE_COLS).min(w) {
-                        let i = row * w + x;
-                        let mut col = [0.0f64; 4];
-                        let mut best = f64::INFINITY;
-                        for sy in 0..ss {
-                            for sx in 0..ss {
-                                let ray = rays.ray(
-                                    x as f64 + (sx as f64 + 0.5) / ss as f64,
-                                    y as f64 + (sy as f64 + 0.5) / ss as f64,
-                                );
-                                let (c, a, t) = shade_ray_prepared(&prepared, &ray, levels, opts);
-                                for k in 0..3 {
-                                    col[k] += c[k] + (1.0 - a) * bg[k] as f64;
-                                }
-                                col[3] += a + (1.0 - a) * bg[3] as f64;
-                                best = best.min(t);
-                            }
-                        }
-                        let n = (ss * ss) as f64;
-                        for k in 0..4 {
-                            px[4 * i + k] = (col[k] / n * 255.0).round().clamp(0.0, 255.0) as u8;
-                        }
-                        dp[i] = best as f32;
-                    }
-                }
-            }
+            let job = Band {
+                prepared: &prepared,
+                rays: &rays,
+                levels,
+                opts,
+                width: w,
+                y0: band * BAND_ROWS,
+            };
+            render_band(&job, px, dp);
         });
     Ok(Image {
         width: camera.width,
@@ -146,4 +123,57 @@ pub fn render_cpu(
         rgba,
         depth,
     })
+}
+
+/// What one parallel job needs to render its band of rows.
+struct Band<'a> {
+    prepared: &'a PreparedTrace<'a>,
+    rays: &'a RayGenerator,
+    levels: &'a [IsoLevel],
+    opts: &'a RenderOptions,
+    width: usize,
+    y0: usize,
+}
+
+/// Renders the rows of one band into `px` (RGBA8) and `dp` (depth). The whole tracer is
+/// inlined here, so this compiles once per instruction set and picks the best one at
+/// run time; all of them give identical results (no fused multiply-adds are formed).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn render_band<'a>(job: &Band<'a>, px: &mut [u8], dp: &mut [f32]) {
+    let w = job.width;
+    let ss = job.opts.supersample as usize;
+    let bg = job.opts.background;
+    let rows = dp.len() / w;
+    // Tiles of TILE_COLS x BAND_ROWS pixels: neighbouring rays read the same cubes, so
+    // they run one after another while those cubes are in cache.
+    for x0 in (0..w).step_by(TILE_COLS) {
+        for row in 0..rows {
+            let y = job.y0 + row;
+            for x in x0..(x0 + TILE_COLS).min(w) {
+                let i = row * w + x;
+                let mut col = [0.0f64; 4];
+                let mut best = f64::INFINITY;
+                for sy in 0..ss {
+                    for sx in 0..ss {
+                        let ray = job.rays.ray(
+                            x as f64 + (sx as f64 + 0.5) / ss as f64,
+                            y as f64 + (sy as f64 + 0.5) / ss as f64,
+                        );
+                        let (c, a, t) =
+                            shade_ray_prepared(job.prepared, &ray, job.levels, job.opts);
+                        for k in 0..3 {
+                            col[k] += c[k] + (1.0 - a) * bg[k] as f64;
+                        }
+                        col[3] += a + (1.0 - a) * bg[3] as f64;
+                        best = best.min(t);
+                    }
+                }
+                let n = (ss * ss) as f64;
+                for k in 0..4 {
+                    px[4 * i + k] = (col[k] / n * 255.0).round().clamp(0.0, 255.0) as u8;
+                }
+                dp[i] = best as f32;
+            }
+        }
+    }
 }

@@ -87,6 +87,7 @@ impl Default for Shading {
 /// Shaded colour of a surface point: `normal` is the field gradient (any length,
 /// either orientation: lighting is two-sided), `dir` the unit ray direction.
 #[must_use]
+#[inline]
 pub fn shade(gradient: [f64; 3], dir: [f64; 3], color: [f32; 3], s: &Shading) -> [f64; 3] {
     let mut n = camera::normalize(gradient);
     if camera::dot(n, dir) > 0.0 {

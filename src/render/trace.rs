@@ -311,6 +311,7 @@ impl<'a> PreparedTrace<'a> {
     }
 
     /// As [`trace`] with this volume and these levels.
+    #[inline(always)]
     pub fn trace(
         &self,
         ray: &Ray,
@@ -351,7 +352,7 @@ impl Ordinate for f16 {
 }
 
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn trace_with<C: Cull>(
     bt: &BtVolume,
     cull: &C,
@@ -369,6 +370,7 @@ fn trace_with<C: Cull>(
 }
 
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn trace_typed<T: Ordinate, C: Cull>(
     bt: &BtVolume,
     ord: &[T],
@@ -473,6 +475,7 @@ struct Tracer<'a, T, C> {
 }
 
 impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
+    #[inline(always)]
     fn walk_cubes(
         &mut self,
         ta: f64,
@@ -505,6 +508,7 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
 
     /// The Kuhn segments of cube `c` between `ta` and `tb`: split where the order of
     /// the fractional coordinates changes.
+    #[inline(always)]
     fn cube_segments(
         &mut self,
         c: [usize; 3],
@@ -604,6 +608,7 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
     }
 
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn make_hit(
         &self,
         coeffs: &Coeffs,
