@@ -5,10 +5,16 @@ use rayon::prelude::*;
 
 use crate::btvolume::BtVolume;
 use crate::error::Result;
+use crate::render::camera::RayGenerator;
+use crate::render::trace::{Hit, PreparedTrace};
 use crate::render::{shade, trace, validate_levels, Camera, Image, IsoLevel, Ray, RenderOptions};
 
-/// Rows per parallel job: fixed, so images do not depend on the thread count.
-const BAND_ROWS: usize = 4;
+/// Rows per parallel job. Every pixel is computed on its own, so the image does not
+/// depend on how the jobs are shared among threads.
+const BAND_ROWS: usize = 16;
+
+/// Columns of the tiles a job walks through, left to right.
+const TILE_COLS: usize = 16;
 
 /// Accumulated opacity at which a ray stops.
 const OPAQUE: f64 = 0.9999;
@@ -22,26 +28,63 @@ pub fn shade_ray(
     isos: &[f64],
     opts: &RenderOptions,
 ) -> ([f64; 3], f64, f64) {
-    let mut c = [0.0f64; 3];
-    let mut a = 0.0f64;
-    let mut depth = f64::INFINITY;
+    let mut acc = Composite::new();
     trace(bt, ray, isos, 0.0, f64::INFINITY, |hit| {
-        if depth.is_infinite() {
-            depth = hit.t;
+        acc.add(hit, ray, levels, opts)
+    });
+    (acc.color, acc.alpha, acc.depth)
+}
+
+/// [`shade_ray`] with the volume and levels prepared once for many rays.
+#[must_use]
+#[inline(always)]
+pub fn shade_ray_prepared(
+    prepared: &PreparedTrace<'_>,
+    ray: &Ray,
+    levels: &[IsoLevel],
+    opts: &RenderOptions,
+) -> ([f64; 3], f64, f64) {
+    let mut acc = Composite::new();
+    prepared.trace(ray, 0.0, f64::INFINITY, |hit| {
+        acc.add(hit, ray, levels, opts)
+    });
+    (acc.color, acc.alpha, acc.depth)
+}
+
+/// Front-to-back compositing state of one ray.
+struct Composite {
+    color: [f64; 3],
+    alpha: f64,
+    depth: f64,
+}
+
+impl Composite {
+    fn new() -> Self {
+        Self {
+            color: [0.0; 3],
+            alpha: 0.0,
+            depth: f64::INFINITY,
+        }
+    }
+
+    /// Adds a hit; false once the ray is opaque.
+    #[inline(always)]
+    fn add(&mut self, hit: &Hit, ray: &Ray, levels: &[IsoLevel], opts: &RenderOptions) -> bool {
+        if self.depth.is_infinite() {
+            self.depth = hit.t;
         }
         let lv = &levels[hit.level];
         let alpha = lv.opacity as f64;
         if alpha > 0.0 {
             let s = shade(hit.gradient, ray.dir, lv.color, &opts.shading);
-            let w = (1.0 - a) * alpha;
-            for k in 0..3 {
-                c[k] += w * s[k];
+            let w = (1.0 - self.alpha) * alpha;
+            for (c, s) in self.color.iter_mut().zip(s) {
+                *c += w * s;
             }
-            a += w;
+            self.alpha += w;
         }
-        a < OPAQUE
-    });
-    (c, a, depth)
+        self.alpha < OPAQUE
+    }
 }
 
 /// Renders the isosurfaces of `levels` as seen by `camera`.
@@ -56,25 +99,68 @@ pub fn render_cpu(
     opts.validate()?;
     let (w, h) = (camera.width as usize, camera.height as usize);
     let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
-    let ss = opts.supersample as usize;
-    let bg = opts.background;
     let mut rgba = vec![0u8; 4 * w * h];
     let mut depth = vec![f32::INFINITY; w * h];
+    let rays = camera.rays();
+    let prepared = PreparedTrace::new(bt, &isos);
     rgba.par_chunks_mut(4 * w * BAND_ROWS)
         .zip(depth.par_chunks_mut(w * BAND_ROWS))
         .enumerate()
         .for_each(|(band, (px, dp))| {
-            for (i, (p, d)) in px.chunks_exact_mut(4).zip(dp.iter_mut()).enumerate() {
-                let (x, y) = (i % w, band * BAND_ROWS + i / w);
+            let job = Band {
+                prepared: &prepared,
+                rays: &rays,
+                levels,
+                opts,
+                width: w,
+                y0: band * BAND_ROWS,
+            };
+            render_band(&job, px, dp);
+        });
+    Ok(Image {
+        width: camera.width,
+        height: camera.height,
+        rgba,
+        depth,
+    })
+}
+
+/// What one parallel job needs to render its band of rows.
+struct Band<'a> {
+    prepared: &'a PreparedTrace<'a>,
+    rays: &'a RayGenerator,
+    levels: &'a [IsoLevel],
+    opts: &'a RenderOptions,
+    width: usize,
+    y0: usize,
+}
+
+/// Renders the rows of one band into `px` (RGBA8) and `dp` (depth). The whole tracer is
+/// inlined here, so this compiles once per instruction set and picks the best one at
+/// run time; all of them give identical results (no fused multiply-adds are formed).
+#[multiversion::multiversion(targets("x86_64+avx2+fma"))]
+fn render_band<'a>(job: &Band<'a>, px: &mut [u8], dp: &mut [f32]) {
+    let w = job.width;
+    let ss = job.opts.supersample as usize;
+    let bg = job.opts.background;
+    let rows = dp.len() / w;
+    // Tiles of TILE_COLS x BAND_ROWS pixels: neighbouring rays read the same cubes, so
+    // they run one after another while those cubes are in cache.
+    for x0 in (0..w).step_by(TILE_COLS) {
+        for row in 0..rows {
+            let y = job.y0 + row;
+            for x in x0..(x0 + TILE_COLS).min(w) {
+                let i = row * w + x;
                 let mut col = [0.0f64; 4];
                 let mut best = f64::INFINITY;
                 for sy in 0..ss {
                     for sx in 0..ss {
-                        let ray = camera.ray(
+                        let ray = job.rays.ray(
                             x as f64 + (sx as f64 + 0.5) / ss as f64,
                             y as f64 + (sy as f64 + 0.5) / ss as f64,
                         );
-                        let (c, a, t) = shade_ray(bt, &ray, levels, &isos, opts);
+                        let (c, a, t) =
+                            shade_ray_prepared(job.prepared, &ray, job.levels, job.opts);
                         for k in 0..3 {
                             col[k] += c[k] + (1.0 - a) * bg[k] as f64;
                         }
@@ -84,15 +170,10 @@ pub fn render_cpu(
                 }
                 let n = (ss * ss) as f64;
                 for k in 0..4 {
-                    p[k] = (col[k] / n * 255.0).round().clamp(0.0, 255.0) as u8;
+                    px[4 * i + k] = (col[k] / n * 255.0).round().clamp(0.0, 255.0) as u8;
                 }
-                *d = best as f32;
+                dp[i] = best as f32;
             }
-        });
-    Ok(Image {
-        width: camera.width,
-        height: camera.height,
-        rgba,
-        depth,
-    })
+        }
+    }
 }

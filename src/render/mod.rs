@@ -10,7 +10,7 @@ pub mod trace;
 use crate::error::{invalid, Error, Result};
 pub use camera::{Camera, Projection, Ray};
 pub use cpu::render_cpu;
-pub use trace::{trace, Hit};
+pub use trace::{trace, Hit, PreparedTrace};
 
 /// One isosurface to draw.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -89,6 +89,7 @@ impl Default for Shading {
 /// Shaded colour of a surface point: `normal` is the field gradient (any length,
 /// either orientation: lighting is two-sided), `dir` the unit ray direction.
 #[must_use]
+#[inline]
 pub fn shade(gradient: [f64; 3], dir: [f64; 3], color: [f32; 3], s: &Shading) -> [f64; 3] {
     let mut n = camera::normalize(gradient);
     if camera::dot(n, dir) > 0.0 {

@@ -5,10 +5,17 @@
 //! Watertight by construction: the value at a segment's end is carried over as the
 //! next segment's start value, so both tetrahedra at a shared face decide with the same
 //! number and a surface crossing the face is found in exactly one of them.
+//!
+//! [`trace`] tests the macrocell and cube ranges against the levels as it goes;
+//! [`PreparedTrace`] does those tests once for a whole frame (one bit per cell) and
+//! then traces any number of rays with exactly the same results.
+
+use half::f16;
+use rayon::prelude::*;
 
 use crate::bezier::{self, Coeffs};
-use crate::btvolume::BtVolume;
-use crate::lattice::{barycentric, kuhn_tet};
+use crate::btvolume::{BtVolume, Ordinates};
+use crate::lattice::{barycentric, kuhn_tet, LatticeDims};
 use crate::render::camera::Ray;
 use crate::roots;
 
@@ -25,13 +32,39 @@ pub struct Hit {
     pub gradient: [f64; 3],
 }
 
-/// Ray state in cube units.
+/// Ray state in cube units, with the reciprocals the traversal needs.
 struct CubeRay {
     o: [f64; 3],
     d: [f64; 3],
+    /// `1 / d` per axis (unused where `d` is zero).
+    inv_d: [f64; 3],
+    /// For the Kuhn cuts `f_i = f_j` of the axis pairs (0,1), (0,2), (1,2): `o_i - o_j`
+    /// and `1 / (d_i - d_j)` (zero where the ray is parallel to the cut planes).
+    o_ij: [f64; 3],
+    inv_d_ij: [f64; 3],
 }
 
+/// Axis pairs of the Kuhn cut planes.
+const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
+
 impl CubeRay {
+    fn new(o: [f64; 3], d: [f64; 3]) -> CubeRay {
+        CubeRay {
+            o,
+            d,
+            inv_d: d.map(|x| 1.0 / x),
+            o_ij: PAIRS.map(|(i, j)| o[i] - o[j]),
+            inv_d_ij: PAIRS.map(|(i, j)| {
+                let dd = d[i] - d[j];
+                if dd != 0.0 {
+                    1.0 / dd
+                } else {
+                    0.0
+                }
+            }),
+        }
+    }
+
     #[inline]
     fn at(&self, t: f64) -> [f64; 3] {
         [
@@ -40,6 +73,13 @@ impl CubeRay {
             self.o[2] + t * self.d[2],
         ]
     }
+}
+
+/// `floor(x)` as an integer (saturating; NaN gives 0), without a libm call.
+#[inline(always)]
+fn floor_i64(x: f64) -> i64 {
+    let i = x as i64;
+    i - ((i as f64) > x) as i64
 }
 
 /// A 3D digital differential analyser over cells of size `cell` in `[lo, hi)`.
@@ -53,6 +93,7 @@ struct Walk {
 }
 
 impl Walk {
+    #[inline(always)]
     fn new(ray: &CubeRay, t: f64, cell: f64, lo: [i64; 3], hi: [i64; 3]) -> Walk {
         let p = ray.at(t);
         let mut w = Walk {
@@ -64,47 +105,150 @@ impl Walk {
             hi,
         };
         for a in 0..3 {
-            let c = ((p[a] / cell).floor() as i64).clamp(lo[a], hi[a] - 1);
+            let c = floor_i64(p[a] / cell).clamp(lo[a], hi[a] - 1);
             w.cell[a] = c;
             let d = ray.d[a];
             if d > 0.0 {
                 w.step[a] = 1;
-                w.t_next[a] = ((c + 1) as f64 * cell - ray.o[a]) / d;
-                w.t_delta[a] = cell / d;
+                w.t_next[a] = ((c + 1) as f64 * cell - ray.o[a]) * ray.inv_d[a];
+                w.t_delta[a] = cell * ray.inv_d[a];
             } else if d < 0.0 {
                 w.step[a] = -1;
-                w.t_next[a] = (c as f64 * cell - ray.o[a]) / d;
-                w.t_delta[a] = -cell / d;
+                w.t_next[a] = (c as f64 * cell - ray.o[a]) * ray.inv_d[a];
+                w.t_delta[a] = -cell * ray.inv_d[a];
             }
         }
         w
     }
 
     /// Exit distance of the current cell.
-    #[inline]
+    #[inline(always)]
     fn exit(&self) -> f64 {
-        self.t_next[0].min(self.t_next[1]).min(self.t_next[2])
+        let [t0, t1, t2] = self.t_next;
+        fmin(fmin(t0, t1), t2)
     }
 
-    /// Moves to the next cell; false when leaving the bounds.
-    #[inline]
+    /// Moves to the next cell, through the face reached first (the lowest axis on
+    /// ties); false when leaving the bounds. Written with selects rather than an axis
+    /// index so that the walk's state stays in registers.
+    #[inline(always)]
     fn advance(&mut self) -> bool {
-        let a = if self.t_next[0] <= self.t_next[1] && self.t_next[0] <= self.t_next[2] {
-            0
-        } else if self.t_next[1] <= self.t_next[2] {
-            1
-        } else {
-            2
-        };
-        self.cell[a] += self.step[a];
-        self.t_next[a] += self.t_delta[a];
-        self.cell[a] >= self.lo[a] && self.cell[a] < self.hi[a]
+        let [t0, t1, t2] = self.t_next;
+        let x = t0 <= t1 && t0 <= t2;
+        let y = !x && t1 <= t2;
+        let z = !x && !y;
+        let mut inside = true;
+        for (a, go) in [x, y, z].into_iter().enumerate() {
+            if go {
+                self.cell[a] += self.step[a];
+                self.t_next[a] += self.t_delta[a];
+                inside = self.cell[a] >= self.lo[a] && self.cell[a] < self.hi[a];
+            }
+        }
+        inside
     }
+}
+
+/// `a.min(b)` for numbers that are never NaN (plain compare, no NaN handling).
+#[inline(always)]
+fn fmin(a: f64, b: f64) -> f64 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
+/// `a.max(b)` for numbers that are never NaN.
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+/// True when the Bernstein cubic `b` is so far from zero that the root finder returns
+/// nothing: all coefficients of one sign and the smallest above the finder's tangency
+/// tolerance (`1e-12` of the largest), which by the convex hull property bounds the
+/// cubic away from zero on the whole segment.
+#[inline(always)]
+fn surely_no_root(b: &[f64; 4]) -> bool {
+    let lo = fmin(fmin(b[0], b[1]), fmin(b[2], b[3]));
+    let hi = fmax(fmax(b[0], b[1]), fmax(b[2], b[3]));
+    lo > 2e-12 * hi || hi < 2e-12 * lo
 }
 
 #[inline]
 fn range_has_level(r: [f32; 2], isos: &[f64]) -> bool {
     isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64)
+}
+
+/// Which macrocells and cubes can hold a level; both answers must be exactly
+/// [`range_has_level`] of their range.
+trait Cull {
+    fn macro_active(&self, mi: usize) -> bool;
+    fn cube_active(&self, ci: usize) -> bool;
+}
+
+/// Tests the ranges on the fly.
+struct RangeCull<'a> {
+    macro_ranges: &'a [[f32; 2]],
+    cube_ranges: &'a [[f32; 2]],
+    isos: &'a [f64],
+}
+
+impl Cull for RangeCull<'_> {
+    #[inline(always)]
+    fn macro_active(&self, mi: usize) -> bool {
+        range_has_level(self.macro_ranges[mi], self.isos)
+    }
+    #[inline(always)]
+    fn cube_active(&self, ci: usize) -> bool {
+        range_has_level(self.cube_ranges[ci], self.isos)
+    }
+}
+
+/// The same answers, precomputed: one bit per macrocell and per cube.
+struct BitCull {
+    macro_bits: Vec<u64>,
+    cube_bits: Vec<u64>,
+}
+
+#[inline(always)]
+fn bit(bits: &[u64], i: usize) -> bool {
+    (bits[i >> 6] >> (i & 63)) & 1 != 0
+}
+
+/// One bit per range, set where the range holds a level (64 ranges per parallel job).
+fn range_bits(ranges: &[[f32; 2]], isos: &[f64]) -> Vec<u64> {
+    let mut bits = vec![0u64; ranges.len().div_ceil(64)];
+    bits.par_iter_mut()
+        .zip(ranges.par_chunks(64))
+        .for_each(|(w, chunk)| {
+            for (i, &r) in chunk.iter().enumerate() {
+                *w |= (range_has_level(r, isos) as u64) << i;
+            }
+        });
+    bits
+}
+
+impl Cull for BitCull {
+    #[inline(always)]
+    fn macro_active(&self, mi: usize) -> bool {
+        bit(&self.macro_bits, mi)
+    }
+    #[inline(always)]
+    fn cube_active(&self, ci: usize) -> bool {
+        bit(&self.cube_bits, ci)
+    }
+}
+
+/// Linear lattice offsets, from a cube's corner, of each Kuhn tetrahedron's 20
+/// coefficients.
+fn tet_offsets(dims: &LatticeDims) -> [[usize; 20]; 6] {
+    std::array::from_fn(|h| dims.tet_linear_offsets(h))
 }
 
 /// Walks the ray through the volume between distances `t_min` and `t_max`, calling
@@ -116,20 +260,141 @@ pub fn trace(
     isos: &[f64],
     t_min: f64,
     t_max: f64,
+    on_hit: impl FnMut(&Hit) -> bool,
+) -> usize {
+    let cull = RangeCull {
+        macro_ranges: bt.macro_ranges(),
+        cube_ranges: bt.cube_ranges(),
+        isos,
+    };
+    trace_with(
+        bt,
+        &cull,
+        &tet_offsets(&bt.dims()),
+        ray,
+        isos,
+        t_min,
+        t_max,
+        on_hit,
+    )
+}
+
+/// A BT Volume and iso levels made ready for tracing many rays: the macrocell and cube
+/// range tests are done once, so each ray only reads one bit per cell. Its traces are
+/// exactly those of [`trace`] with the same levels.
+pub struct PreparedTrace<'a> {
+    bt: &'a BtVolume,
+    isos: Vec<f64>,
+    cull: BitCull,
+    offsets: [[usize; 20]; 6],
+}
+
+impl<'a> PreparedTrace<'a> {
+    /// Tests every macrocell and cube of `bt` against `isos`.
+    #[must_use]
+    pub fn new(bt: &'a BtVolume, isos: &[f64]) -> Self {
+        Self {
+            bt,
+            isos: isos.to_vec(),
+            cull: BitCull {
+                macro_bits: range_bits(bt.macro_ranges(), isos),
+                cube_bits: range_bits(bt.cube_ranges(), isos),
+            },
+            offsets: tet_offsets(&bt.dims()),
+        }
+    }
+
+    /// The iso levels.
+    #[must_use]
+    pub fn isos(&self) -> &[f64] {
+        &self.isos
+    }
+
+    /// As [`trace`] with this volume and these levels.
+    #[inline(always)]
+    pub fn trace(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        on_hit: impl FnMut(&Hit) -> bool,
+    ) -> usize {
+        trace_with(
+            self.bt,
+            &self.cull,
+            &self.offsets,
+            ray,
+            &self.isos,
+            t_min,
+            t_max,
+            on_hit,
+        )
+    }
+}
+
+/// An ordinate storage type.
+trait Ordinate: Copy {
+    fn to_f64(self) -> f64;
+}
+
+impl Ordinate for f32 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Ordinate for f16 {
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        f16::to_f64(self)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn trace_with<C: Cull>(
+    bt: &BtVolume,
+    cull: &C,
+    offsets: &[[usize; 20]; 6],
+    ray: &Ray,
+    isos: &[f64],
+    t_min: f64,
+    t_max: f64,
+    on_hit: impl FnMut(&Hit) -> bool,
+) -> usize {
+    match bt.ordinates() {
+        Ordinates::F32(v) => trace_typed(bt, v, cull, offsets, ray, isos, t_min, t_max, on_hit),
+        Ordinates::F16(v) => trace_typed(bt, v, cull, offsets, ray, isos, t_min, t_max, on_hit),
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn trace_typed<T: Ordinate, C: Cull>(
+    bt: &BtVolume,
+    ord: &[T],
+    cull: &C,
+    offsets: &[[usize; 20]; 6],
+    ray: &Ray,
+    isos: &[f64],
+    t_min: f64,
+    t_max: f64,
     mut on_hit: impl FnMut(&Hit) -> bool,
 ) -> usize {
     let tr = bt.transform();
     let r = bt.refinement() as f64;
     let o = tr.to_voxel(ray.origin);
-    let cr = CubeRay {
-        o: [o[0] * r, o[1] * r, o[2] * r],
-        d: [
+    let cr = CubeRay::new(
+        [o[0] * r, o[1] * r, o[2] * r],
+        [
             ray.dir[0] / tr.spacing[0] * r,
             ray.dir[1] / tr.spacing[1] * r,
             ray.dir[2] / tr.spacing[2] * r,
         ],
-    };
-    let cubes = bt.dims().cubes;
+    );
+    let dims = bt.dims();
+    let cubes = dims.cubes;
     // Clip to the grid box [0, cubes].
     let (mut t0, mut t1) = (t_min, t_max);
     for (a, &n) in cubes.iter().enumerate() {
@@ -152,6 +417,10 @@ pub fn trace(
     }
     let mut tracer = Tracer {
         bt,
+        ord,
+        cull,
+        offsets,
+        dims,
         ray: &cr,
         world: ray,
         isos,
@@ -161,15 +430,14 @@ pub fn trace(
     };
     let m = bt.macrocell_size() as i64;
     let md = bt.macro_dims();
-    let mranges = bt.macro_ranges();
     let hi = [md[0] as i64, md[1] as i64, md[2] as i64];
     let mut mw = Walk::new(&cr, t0, m as f64, [0; 3], hi);
     let mut t = t0;
     loop {
-        let te = mw.exit().min(t1);
+        let te = fmin(mw.exit(), t1);
         let [x, y, z] = mw.cell;
         let mi = x as usize + md[0] * (y as usize + md[1] * z as usize);
-        if range_has_level(mranges[mi], isos) && te > t {
+        if cull.macro_active(mi) && te > t {
             let lo = [x * m, y * m, z * m];
             let chi = [
                 ((x + 1) * m).min(cubes[0] as i64),
@@ -186,13 +454,17 @@ pub fn trace(
         if te >= t1 || !mw.advance() {
             break;
         }
-        t = t.max(te);
+        t = fmax(t, te);
     }
     tracer.segments
 }
 
-struct Tracer<'a> {
+struct Tracer<'a, T, C> {
     bt: &'a BtVolume,
+    ord: &'a [T],
+    cull: &'a C,
+    offsets: &'a [[usize; 20]; 6],
+    dims: LatticeDims,
     ray: &'a CubeRay,
     world: &'a Ray,
     isos: &'a [f64],
@@ -202,7 +474,8 @@ struct Tracer<'a> {
     stop: bool,
 }
 
-impl Tracer<'_> {
+impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
+    #[inline(always)]
     fn walk_cubes(
         &mut self,
         ta: f64,
@@ -211,15 +484,14 @@ impl Tracer<'_> {
         hi: [i64; 3],
         on_hit: &mut impl FnMut(&Hit) -> bool,
     ) {
-        let cubes = self.bt.dims().cubes;
-        let ranges = self.bt.cube_ranges();
+        let cubes = self.dims.cubes;
         let mut w = Walk::new(self.ray, ta, 1.0, lo, hi);
         let mut t = ta;
         loop {
-            let te = w.exit().min(tb);
+            let te = fmin(w.exit(), tb);
             let c = [w.cell[0] as usize, w.cell[1] as usize, w.cell[2] as usize];
             let ci = c[0] + cubes[0] * (c[1] + cubes[1] * c[2]);
-            if te > t && range_has_level(ranges[ci], self.isos) {
+            if te > t && self.cull.cube_active(ci) {
                 self.cube_segments(c, t, te, on_hit);
                 if self.stop {
                     return;
@@ -230,12 +502,13 @@ impl Tracer<'_> {
             if te >= tb || !w.advance() {
                 return;
             }
-            t = t.max(te);
+            t = fmax(t, te);
         }
     }
 
     /// The Kuhn segments of cube `c` between `ta` and `tb`: split where the order of
     /// the fractional coordinates changes.
+    #[inline(always)]
     fn cube_segments(
         &mut self,
         c: [usize; 3],
@@ -244,24 +517,24 @@ impl Tracer<'_> {
         on_hit: &mut impl FnMut(&Hit) -> bool,
     ) {
         let cf = [c[0] as f64, c[1] as f64, c[2] as f64];
-        let (o, d) = (self.ray.o, self.ray.d);
+        let base = self.dims.cube_base(c);
         let mut cuts = [tb; 4];
         let mut n = 0;
-        for (i, j) in [(0, 1), (0, 2), (1, 2)] {
-            let dd = d[i] - d[j];
-            if dd != 0.0 {
-                let t = ((cf[i] - cf[j]) - (o[i] - o[j])) / dd;
+        for (p, (i, j)) in PAIRS.into_iter().enumerate() {
+            let inv = self.ray.inv_d_ij[p];
+            if inv != 0.0 {
+                let t = ((cf[i] - cf[j]) - self.ray.o_ij[p]) * inv;
                 if t > ta && t < tb {
                     cuts[n] = t;
                     n += 1;
                 }
             }
         }
-        cuts[..n].sort_by(|a, b| a.total_cmp(b));
+        cuts[..n].sort_unstable_by(|a, b| a.total_cmp(b));
         let mut start = ta;
         for &end in cuts.iter().take(n + 1) {
             if end > start {
-                self.segment(c, cf, start, end, on_hit);
+                self.segment(base, cf, start, end, on_hit);
                 if self.stop {
                     return;
                 }
@@ -270,14 +543,16 @@ impl Tracer<'_> {
         }
     }
 
+    #[inline(always)]
     fn local(&self, cf: [f64; 3], t: f64) -> [f64; 3] {
         let p = self.ray.at(t);
         [p[0] - cf[0], p[1] - cf[1], p[2] - cf[2]]
     }
 
+    #[inline(always)]
     fn segment(
         &mut self,
-        c: [usize; 3],
+        base: usize,
         cf: [f64; 3],
         ta: f64,
         tb: f64,
@@ -287,7 +562,9 @@ impl Tracer<'_> {
         let h = kuhn_tet(self.local(cf, 0.5 * (ta + tb)));
         let la = barycentric(self.local(cf, ta), h);
         let lb = barycentric(self.local(cf, tb), h);
-        let coeffs = self.bt.tet_coefficients(c, h);
+        let ord = &self.ord[base..];
+        let off = &self.offsets[h];
+        let coeffs: Coeffs = std::array::from_fn(|a| ord[off[a]].to_f64());
         let mut cubic = bezier::restrict_to_segment(&coeffs, la, lb);
         let skip_start = if let Some(v) = self.carry {
             cubic[0] = v;
@@ -306,6 +583,10 @@ impl Tracer<'_> {
                 cubic[2] - iso,
                 cubic[3] - iso,
             ];
+            // The common case, decided without calling the root finder (same answer).
+            if surely_no_root(&b) {
+                continue;
+            }
             for &s in roots::roots_from(&b, skip_start).as_slice() {
                 if nf < found.len() {
                     found[nf] = (s, k);
@@ -327,6 +608,7 @@ impl Tracer<'_> {
     }
 
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn make_hit(
         &self,
         coeffs: &Coeffs,
