@@ -285,8 +285,14 @@ fn refine(b: &Cubic) -> f64 {
         } else {
             lo = t;
         }
-        let d = derivative(b, t);
-        let mut next = t - f / d;
+        let step = f / derivative(b, t);
+        let mut next = t - step;
+        // Converged: tested before the bracket, which `t` itself has just become one
+        // end of (a vanishing step would otherwise be taken for one that leaves the
+        // bracket, and bisected away from the root).
+        if step.abs() <= 1e-15 {
+            return next.clamp(lo, hi);
+        }
         if !(next > lo && next < hi) {
             next = 0.5 * (lo + hi);
         }
