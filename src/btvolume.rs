@@ -431,6 +431,31 @@ impl BtVolume {
             })
             .sum()
     }
+
+    /// World-space box (min corner, max corner) of the cubes whose range contains at
+    /// least one iso level: bounds every surface of those levels. None when no cube does.
+    #[must_use]
+    pub fn active_bounds(&self, isos: &[f64]) -> Option<([f64; 3], [f64; 3])> {
+        let c = self.dims.cubes;
+        let mut lo = [usize::MAX; 3];
+        let mut hi = [0usize; 3];
+        for (i, r) in self.cube_range.iter().enumerate() {
+            if isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64) {
+                let p = [i % c[0], (i / c[0]) % c[1], i / (c[0] * c[1])];
+                for k in 0..3 {
+                    lo[k] = lo[k].min(p[k]);
+                    hi[k] = hi[k].max(p[k] + 1);
+                }
+            }
+        }
+        if lo[0] == usize::MAX {
+            return None;
+        }
+        let r = self.refinement as f64;
+        let a = self.transform.to_world(lo.map(|v| v as f64 / r));
+        let b = self.transform.to_world(hi.map(|v| v as f64 / r));
+        Some((a, b))
+    }
 }
 
 fn compute_cube_ranges(dims: &LatticeDims, ord: &Ordinates) -> Vec<[f32; 2]> {
