@@ -1,0 +1,163 @@
+//! `btvol info`: what a .btv file (or a volume, convolved in memory) holds.
+
+use btvol::io::BtvMeta;
+use btvol::{BtVolume, Precision};
+
+use crate::common::{convolve_volume, dims3, mb, Input, InputArgs, KernelArgs, Res, SizeArg};
+
+/// The paper's storage: ~120 floats per voxel.
+const PAPER_BYTES_PER_VOXEL: f64 = 480.0;
+
+/// Print dims, sizes, value range, precision, memory, culling and kernel of a BT Volume.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    input: InputArgs,
+    #[command(flatten)]
+    size: SizeArg,
+    #[command(flatten)]
+    kernel: KernelArgs,
+}
+
+/// The culling fields of a .btv header (see docs/btv-format.md).
+struct Culling {
+    window: Option<[f64; 2]>,
+    flat_threshold: Option<f64>,
+    kept_cubes: usize,
+    flat_cubes: usize,
+    stored_points: usize,
+}
+
+/// Reads the culling fields of a file that has already decoded successfully.
+fn culling(bytes: &[u8], bt: &BtVolume) -> Option<Culling> {
+    let u32_at = |o: usize| Some(u32::from_le_bytes(bytes.get(o..o + 4)?.try_into().ok()?));
+    let u64_at = |o: usize| Some(u64::from_le_bytes(bytes.get(o..o + 8)?.try_into().ok()?));
+    let f64_at = |o: usize| Some(f64::from_le_bytes(bytes.get(o..o + 8)?.try_into().ok()?));
+    let flags = u32_at(12)?;
+    if flags & 3 == 0 {
+        return None;
+    }
+    let meta_len = u32_at(52)? as usize;
+    let ncubes = bt.dims().cube_count();
+    let nmacro: usize = bt.macro_dims().iter().product();
+    let mask_at = btvol::io::btv::FIXED_HEADER_BYTES + meta_len + 4 + 8 * nmacro + 8 * ncubes;
+    let mask = bytes.get(mask_at..mask_at + ncubes.div_ceil(8))?;
+    Some(Culling {
+        window: if flags & 1 != 0 {
+            Some([f64_at(104)?, f64_at(112)?])
+        } else {
+            None
+        },
+        flat_threshold: if flags & 2 != 0 { f64_at(120) } else { None },
+        kept_cubes: mask.iter().map(|b| b.count_ones() as usize).sum(),
+        flat_cubes: u64_at(144)? as usize,
+        stored_points: u64_at(136)? as usize,
+    })
+}
+
+fn print_bt(bt: &BtVolume, meta: &BtvMeta) {
+    let d = bt.dims();
+    let r = bt.refinement();
+    let samples = d.cubes.map(|c| c / r + 1);
+    let voxels = d.cube_count() as f64 / (r * r * r) as f64;
+    let t = bt.transform();
+    outln!("dims: {} samples", dims3(samples));
+    outln!(
+        "cubes: {} ({} cubes, {} tetrahedra), refinement {r}",
+        dims3(d.cubes),
+        d.cube_count(),
+        6 * d.cube_count()
+    );
+    outln!("lattice: {} ordinates", dims3(d.points()));
+    outln!("spacing: {:?}, origin: {:?}", t.spacing, t.origin);
+    let (lo, hi) = bt.world_bounds();
+    outln!("world bounds: {lo:?} .. {hi:?}");
+    let [vlo, vhi] = bt.value_range();
+    outln!("value range: [{vlo}, {vhi}]");
+    let p = match bt.ordinates().precision() {
+        Precision::F32 => "f32",
+        Precision::F16 => "f16",
+    };
+    outln!("precision: {p}");
+    let bpv = bt.memory_bytes() as f64 / voxels;
+    outln!(
+        "memory: {:.2} MB, {bpv:.1} B per voxel ({:.1}x less than the paper's ~480 B = 120 floats)",
+        mb(bt.memory_bytes()),
+        PAPER_BYTES_PER_VOXEL / bpv
+    );
+    if meta.kernel.is_empty() {
+        outln!("kernel: (not recorded)");
+    } else {
+        outln!("kernel: {} ({})", meta.kernel, meta.fit_mode);
+    }
+    if let Some(e) = meta.kernel_error {
+        outln!(
+            "kernel error: max {:.3e}, rms {:.3e} (kernel peak {:.3e}; max is {:.3}% of the peak)",
+            e.max_abs,
+            e.rms,
+            e.peak,
+            100.0 * e.max_abs / e.peak.max(f64::MIN_POSITIVE)
+        );
+    }
+    if !meta.source.is_empty() {
+        outln!("source: {}", meta.source);
+    }
+}
+
+/// Runs the subcommand.
+pub fn run(a: &Args) -> Res<()> {
+    match a.input.with_size(&a.size).load()? {
+        Input::Bt {
+            bt,
+            meta,
+            path,
+            bytes,
+        } => {
+            let d = bt.dims();
+            let r = bt.refinement();
+            let voxels = d.cube_count() as f64 / (r * r * r) as f64;
+            outln!(
+                "file: {} ({:.2} MB, {:.1} B per voxel)",
+                path.display(),
+                mb(bytes.len()),
+                bytes.len() as f64 / voxels
+            );
+            print_bt(&bt, &meta);
+            match culling(&bytes, &bt) {
+                None => outln!("culled: none (every cube stored)"),
+                Some(c) => {
+                    let n = d.cube_count();
+                    let mut how = Vec::new();
+                    if let Some([lo, hi]) = c.window {
+                        how.push(format!("window [{lo}, {hi}]"));
+                    }
+                    if let Some(t) = c.flat_threshold {
+                        how.push(format!("{} flat cubes below {t}", c.flat_cubes));
+                    }
+                    outln!(
+                        "culled: {:.1}% of cubes not stored ({} of {n} kept, {} of {} lattice points stored; {})",
+                        100.0 * (n - c.kept_cubes) as f64 / n as f64,
+                        c.kept_cubes,
+                        c.stored_points,
+                        d.len(),
+                        how.join(", ")
+                    );
+                }
+            }
+        }
+        Input::Volume(vol, name) => {
+            let t = vol.transform();
+            let [lo, hi] = vol.range();
+            outln!(
+                "volume: {name}, {} samples, spacing {:?}, origin {:?}, values [{lo}, {hi}]",
+                dims3(vol.dims()),
+                t.spacing,
+                t.origin
+            );
+            let (bt, meta, took) = convolve_volume(&vol, &name, &a.kernel, Precision::F32)?;
+            outln!("convolved in memory in {:.3} s:", took.as_secs_f64());
+            print_bt(&bt, &meta);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,282 @@
+//! `btvol render`: isosurfaces to a PNG, on the CPU (exact ray tracing) or the GPU.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use btvol::render::{Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS};
+use btvol::{render_cpu, BtVolume};
+
+use crate::common::{
+    default_iso, parse_color, parse_finite, parse_vec3, secs, spinner, InputArgs, KernelArgs, Res,
+};
+
+/// One `--iso` argument: a value, optionally a colour and an opacity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IsoSpec {
+    value: f64,
+    color: Option<[f32; 3]>,
+    opacity: Option<f32>,
+}
+
+/// Parses `V[:#rrggbb[:opacity]]`.
+pub fn parse_iso(s: &str) -> std::result::Result<IsoSpec, String> {
+    let mut it = s.split(':');
+    let value = parse_finite(it.next().unwrap_or(""))?;
+    let color = it.next().map(parse_color).transpose()?;
+    let opacity = it
+        .next()
+        .map(|o| {
+            parse_finite(o)
+                .ok()
+                .filter(|v| (0.0..=1.0).contains(v))
+                .map(|v| v as f32)
+                .ok_or_else(|| format!("opacity '{o}' must be a number in [0, 1]"))
+        })
+        .transpose()?;
+    if it.next().is_some() {
+        return Err(format!(
+            "'{s}' has more than 3 fields (V[:#rrggbb[:opacity]])"
+        ));
+    }
+    Ok(IsoSpec {
+        value,
+        color,
+        opacity,
+    })
+}
+
+/// Parses `WxH`.
+pub fn parse_size(s: &str) -> std::result::Result<[u32; 2], String> {
+    let bad = || format!("'{s}' is not an image size of the form WIDTHxHEIGHT");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let p = |t: &str| t.trim().parse::<u32>().ok().filter(|&v| v >= 1);
+    Ok([p(w).ok_or_else(bad)?, p(h).ok_or_else(bad)?])
+}
+
+/// Default colours of the levels, in the order given.
+const PALETTE: [[f32; 3]; MAX_LEVELS] = [
+    [0.93, 0.89, 0.80],
+    [0.90, 0.40, 0.32],
+    [0.35, 0.58, 0.95],
+    [0.45, 0.80, 0.45],
+];
+
+/// Opacity of a level left unset when several are drawn: all but the highest value
+/// are see-through (in density-like data higher values lie inside).
+const SEE_THROUGH: f32 = 0.4;
+
+/// Camera and image options.
+#[derive(clap::Args, Clone, Debug)]
+pub struct ViewArgs {
+    /// Image size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "1600x1200", value_parser = parse_size, help_heading = "View")]
+    pub size: [u32; 2],
+    /// Viewing direction (from the eye towards the volume's centre).
+    #[arg(long, value_name = "X,Y,Z", default_value = "-1,-0.8,-0.6", value_parser = parse_vec3, allow_hyphen_values = true, help_heading = "View")]
+    pub view: [f64; 3],
+    /// Up direction [default: 0,0,1, or 0,1,0 when the view is along z].
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true, help_heading = "View")]
+    pub up: Option<[f64; 3]>,
+    /// Perspective projection (30 degree field of view) instead of orthographic.
+    #[arg(long, help_heading = "View")]
+    pub perspective: bool,
+    /// Magnification (> 0): 1 frames the box of the cubes the surfaces pass through.
+    #[arg(long, default_value_t = 1.0, value_parser = parse_finite, help_heading = "View")]
+    pub zoom: f64,
+    /// Rays per pixel edge, 1..=8 (S^2 rays per pixel, averaged).
+    #[arg(long, default_value_t = 1, help_heading = "View")]
+    pub supersample: u32,
+    /// Background colour.
+    #[arg(long, value_name = "#RRGGBB", default_value = "#ffffff", value_parser = parse_color, help_heading = "View")]
+    pub background: [f32; 3],
+}
+
+impl ViewArgs {
+    /// The camera framing the part of `bt` where the surfaces of `isos` can be (the
+    /// whole volume when there are none).
+    pub fn camera(&self, bt: &BtVolume, isos: &[f64]) -> Res<Camera> {
+        if self.zoom <= 0.0 {
+            return Err(format!("--zoom {} must be > 0", self.zoom).into());
+        }
+        if self.view.iter().all(|&v| v == 0.0) {
+            return Err("--view must not be zero".into());
+        }
+        let up = self.up.unwrap_or_else(|| {
+            let n = self.view.iter().map(|v| v * v).sum::<f64>().sqrt();
+            if (self.view[2] / n).abs() > 0.99 {
+                [0.0, 1.0, 0.0]
+            } else {
+                [0.0, 0.0, 1.0]
+            }
+        });
+        let (lo, hi) = bt.active_bounds(isos).unwrap_or_else(|| bt.world_bounds());
+        let [w, h] = self.size;
+        let mut cam = Camera::framing(lo, hi, self.view, up, self.perspective, w, h);
+        match &mut cam.projection {
+            Projection::Orthographic { height } => *height /= self.zoom,
+            Projection::Perspective { .. } => {
+                for k in 0..3 {
+                    cam.eye[k] = cam.target[k] + (cam.eye[k] - cam.target[k]) / self.zoom;
+                }
+            }
+        }
+        cam.validate()?;
+        Ok(cam)
+    }
+
+    /// Render options.
+    #[must_use]
+    pub fn options(&self) -> RenderOptions {
+        let [r, g, b] = self.background;
+        RenderOptions {
+            background: [r, g, b, 1.0],
+            supersample: self.supersample,
+            ..RenderOptions::default()
+        }
+    }
+}
+
+/// Render isosurfaces of a BT Volume (or of a volume, convolved on the fly) to a PNG.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    input: InputArgs,
+    /// Output PNG file.
+    #[arg(short, long, value_name = "OUT.png")]
+    output: PathBuf,
+    /// An isosurface: value, colour and opacity (repeat for up to 4). Default: 100 for
+    /// the bucky default, else the middle of the value range.
+    #[arg(long, value_name = "V[:#RRGGBB[:OPACITY]]", value_parser = parse_iso, allow_hyphen_values = true)]
+    iso: Vec<IsoSpec>,
+    #[command(flatten)]
+    view: ViewArgs,
+    /// Render on the GPU (wgpu: Vulkan, else GL; a software adapter such as lavapipe counts).
+    #[arg(long)]
+    gpu: bool,
+    #[command(flatten)]
+    kernel: KernelArgs,
+}
+
+/// The iso levels with their colours and opacities filled in.
+pub fn levels(specs: &[IsoSpec], default: f64) -> Res<Vec<IsoLevel>> {
+    if specs.len() > MAX_LEVELS {
+        return Err(format!(
+            "{} --iso levels given, at most {MAX_LEVELS} are supported",
+            specs.len()
+        )
+        .into());
+    }
+    let specs = if specs.is_empty() {
+        vec![IsoSpec {
+            value: default,
+            color: None,
+            opacity: None,
+        }]
+    } else {
+        specs.to_vec()
+    };
+    let top = specs
+        .iter()
+        .map(|s| s.value)
+        .fold(f64::NEG_INFINITY, f64::max);
+    Ok(specs
+        .iter()
+        .enumerate()
+        .map(|(i, s)| IsoLevel {
+            value: s.value,
+            color: s.color.unwrap_or(PALETTE[i]),
+            opacity: s
+                .opacity
+                .unwrap_or(if s.value == top { 1.0 } else { SEE_THROUGH }),
+        })
+        .collect())
+}
+
+/// Runs the subcommand.
+pub fn run(a: &Args) -> Res<()> {
+    let (bt, meta) = a.input.load_bt(&a.kernel)?;
+    let levels = levels(&a.iso, default_iso(&bt, &meta))?;
+    let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
+    let camera = a.view.camera(&bt, &isos)?;
+    let opts = a.view.options();
+    let (img, how, took) = if a.gpu {
+        render_gpu(&bt, &camera, &levels, &opts)?
+    } else {
+        let sp = spinner(format!("rendering {}x{}", camera.width, camera.height));
+        let t = Instant::now();
+        let img = render_cpu(&bt, &camera, &levels, &opts);
+        let took = t.elapsed();
+        sp.finish_and_clear();
+        let threads = rayon::current_num_threads();
+        (img?, format!("CPU, {threads} threads"), took)
+    };
+    img.write_png(&a.output)
+        .map_err(|e| format!("{}: {e}", a.output.display()))?;
+    let isos: Vec<String> = isos.iter().map(|v| v.to_string()).collect();
+    outln!(
+        "rendered {}x{} (iso {}) in {} ({how}); {:.1}% of pixels hit; wrote {}",
+        img.width,
+        img.height,
+        isos.join(", "),
+        secs(took),
+        100.0 * img.hit_count() as f64 / (img.width as f64 * img.height as f64),
+        a.output.display()
+    );
+    Ok(())
+}
+
+#[cfg(feature = "gpu")]
+fn render_gpu(
+    bt: &BtVolume,
+    camera: &Camera,
+    levels: &[IsoLevel],
+    opts: &RenderOptions,
+) -> Res<(Image, String, std::time::Duration)> {
+    use btvol::render::gpu::{GpuContext, GpuRenderer};
+    let t = Instant::now();
+    let ctx = GpuContext::new().map_err(|e| format!("--gpu: {e}"))?;
+    let mut r = GpuRenderer::new(&ctx, bt)?;
+    let setup = t.elapsed();
+    let t = Instant::now();
+    let img = r.render(camera, levels, opts)?;
+    let took = t.elapsed();
+    let how = format!(
+        "GPU {}, {} tetrahedra drawn, setup and upload {}",
+        ctx.adapter_name(),
+        r.drawn_tets(),
+        secs(setup)
+    );
+    Ok((img, how, took))
+}
+
+#[cfg(not(feature = "gpu"))]
+fn render_gpu(
+    _: &BtVolume,
+    _: &Camera,
+    _: &[IsoLevel],
+    _: &RenderOptions,
+) -> Res<(Image, String, std::time::Duration)> {
+    Err("--gpu: this btvol was built without the `gpu` feature".into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn iso_and_size_parsers() {
+        let s = parse_iso("-500:#ff0000:0.5").unwrap();
+        assert_eq!(s.value, -500.0);
+        assert_eq!(s.color, Some([1.0, 0.0, 0.0]));
+        assert_eq!(s.opacity, Some(0.5));
+        assert_eq!(parse_iso("3").unwrap().color, None);
+        assert!(parse_iso("3:#ff0000:2").is_err());
+        assert!(parse_iso("x").is_err());
+        assert!(parse_iso("1:#ffffff:1:9").is_err());
+        assert_eq!(parse_size("640x480"), Ok([640, 480]));
+        assert!(parse_size("640").is_err());
+        assert!(parse_size("0x480").is_err());
+        let l = levels(&[parse_iso("1").unwrap(), parse_iso("2").unwrap()], 0.0).unwrap();
+        assert_eq!((l[0].opacity, l[1].opacity), (SEE_THROUGH, 1.0));
+    }
+}
