@@ -4,6 +4,7 @@
 set -euo pipefail
 pkgs=(cmake g++ pkg-config libvtk9-dev xvfb xauth mesa-vulkan-drivers libvulkan1
       invesalius-examples dxsamples mricron-data) # real volumes for tests/io.rs
+pkgs+=(python3-vtk9) # tests/cli.rs reads the .vtp meshes back with VTK's reader
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -1,0 +1,721 @@
+//! The `btvol` command line, run as a built binary: convolve -> info -> render -> mesh
+//! on small volumes, checking every output, and one-line errors on bad input.
+
+#![cfg(feature = "cli")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use btvol::io::{self, WriteOptions};
+use btvol::BtVolume;
+
+const BIN: &str = env!("CARGO_BIN_EXE_btvol");
+
+/// Runs `btvol args...` with a private XDG_RUNTIME_DIR (for the Vulkan loader).
+fn btvol(args: &[&str]) -> Output {
+    let xdg = std::env::temp_dir().join(format!("btvol-cli-xdg-{}", std::process::id()));
+    std::fs::create_dir_all(&xdg).unwrap();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&xdg, std::fs::Permissions::from_mode(0o700)).unwrap();
+    }
+    Command::new(BIN)
+        .args(args)
+        .env("XDG_RUNTIME_DIR", &xdg)
+        .output()
+        .expect("run btvol")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Runs and requires success; returns stdout.
+fn ok(args: &[&str]) -> String {
+    let o = btvol(args);
+    assert!(
+        o.status.success(),
+        "btvol {args:?} failed ({}):\n{}{}",
+        o.status,
+        stdout(&o),
+        stderr(&o)
+    );
+    stdout(&o)
+}
+
+/// Runs and requires failure with exactly one `btvol: error:` line and no panic.
+fn fails(args: &[&str]) -> String {
+    let o = btvol(args);
+    let err = stderr(&o);
+    assert!(!o.status.success(), "btvol {args:?} should fail");
+    assert!(!err.contains("panicked"), "btvol {args:?} panicked:\n{err}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "btvol {args:?}: not one line:\n{err}");
+    assert!(
+        lines[0].starts_with("btvol: error: "),
+        "btvol {args:?}: {err}"
+    );
+    err
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// The synthetic Marschner-Lobb 24^3 written as NRRD.
+fn ml_nrrd(dir: &Path) -> PathBuf {
+    let p = dir.join("ml.nrrd");
+    let vol = btvol::synthetic::marschner_lobb_volume(24).unwrap();
+    io::write_volume(&p, &vol, &WriteOptions::default()).unwrap();
+    p
+}
+
+/// Fraction of pixels that differ from the background colour.
+fn coverage(rgba: &[u8], bg: [u8; 3]) -> f64 {
+    let n = rgba.len() / 4;
+    rgba.chunks(4).filter(|p| p[..3] != bg).count() as f64 / n as f64
+}
+
+/// A triangle mesh as read back from a file.
+struct ReadMesh {
+    positions: Vec<[f64; 3]>,
+    normals: Vec<[f64; 3]>,
+    triangles: Vec<[usize; 3]>,
+}
+
+/// Reads the binary little-endian PLY that `btvol mesh` writes (float x y z nx ny nz,
+/// uchar/int face lists), checking its header.
+fn read_ply(path: &Path) -> ReadMesh {
+    let b = std::fs::read(path).unwrap();
+    let end = b"end_header\n";
+    let h = b.windows(end.len()).position(|w| w == end).unwrap() + end.len();
+    let header = std::str::from_utf8(&b[..h]).unwrap();
+    assert!(header.starts_with("ply\nformat binary_little_endian 1.0\n"));
+    let count = |el: &str| -> usize {
+        header
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("element {el} ")))
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (nv, nf) = (count("vertex"), count("face"));
+    let props: Vec<&str> = header
+        .lines()
+        .filter_map(|l| l.strip_prefix("property float "))
+        .collect();
+    assert_eq!(props, ["x", "y", "z", "nx", "ny", "nz"]);
+    assert!(header.contains("property list uchar int vertex_indices"));
+    let f = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap()) as f64;
+    let mut m = ReadMesh {
+        positions: vec![],
+        normals: vec![],
+        triangles: vec![],
+    };
+    let mut at = h;
+    for _ in 0..nv {
+        m.positions.push([f(at), f(at + 4), f(at + 8)]);
+        m.normals.push([f(at + 12), f(at + 16), f(at + 20)]);
+        at += 24;
+    }
+    for _ in 0..nf {
+        assert_eq!(b[at], 3, "faces are triangles");
+        let i = |o: usize| i32::from_le_bytes(b[o..o + 4].try_into().unwrap()) as usize;
+        m.triangles.push([i(at + 1), i(at + 5), i(at + 9)]);
+        at += 13;
+    }
+    assert_eq!(at, b.len(), "PLY has trailing bytes");
+    m
+}
+
+/// Reads the OBJ that `btvol mesh` writes (v, vn, f a//a b//b c//c).
+fn read_obj(path: &Path) -> ReadMesh {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut m = ReadMesh {
+        positions: vec![],
+        normals: vec![],
+        triangles: vec![],
+    };
+    let nums = |rest: &str| -> [f64; 3] {
+        let v: Vec<f64> = rest
+            .split_whitespace()
+            .map(|t| t.parse().unwrap())
+            .collect();
+        [v[0], v[1], v[2]]
+    };
+    for line in text.lines() {
+        if let Some(r) = line.strip_prefix("v ") {
+            m.positions.push(nums(r));
+        } else if let Some(r) = line.strip_prefix("vn ") {
+            m.normals.push(nums(r));
+        } else if let Some(r) = line.strip_prefix("f ") {
+            let idx: Vec<usize> = r
+                .split_whitespace()
+                .map(|t| {
+                    let (v, n) = t.split_once("//").unwrap();
+                    assert_eq!(v, n, "vertex and normal indices agree");
+                    v.parse::<usize>().unwrap() - 1
+                })
+                .collect();
+            assert_eq!(idx.len(), 3);
+            m.triangles.push([idx[0], idx[1], idx[2]]);
+        } else {
+            assert!(line.starts_with('#') || line.is_empty(), "OBJ line {line}");
+        }
+    }
+    m
+}
+
+/// Every vertex of `m` lies on the surface `iso` of `bt` (within 1e-5 of the value
+/// range), normals are unit, indices are in range and there are enough triangles.
+fn check_on_surface(m: &ReadMesh, bt: &BtVolume, iso: f64, what: &str) {
+    let [lo, hi] = bt.value_range();
+    let tol = 1e-5 * (hi - lo) as f64;
+    assert!(
+        m.triangles.len() > 200,
+        "{what}: {} triangles",
+        m.triangles.len()
+    );
+    assert_eq!(m.positions.len(), m.normals.len());
+    let mut worst = 0.0f64;
+    for p in &m.positions {
+        worst = worst.max((bt.value(*p) - iso).abs());
+    }
+    eprintln!(
+        "{what}: {} vertices, {} triangles, worst |f - iso| = {worst:.2e} (tolerance {tol:.2e})",
+        m.positions.len(),
+        m.triangles.len()
+    );
+    assert!(worst < tol, "{what}: a vertex is {worst} off the surface");
+    for n in &m.normals {
+        let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        assert!((l - 1.0).abs() < 1e-4, "{what}: normal of length {l}");
+    }
+    for t in &m.triangles {
+        assert!(
+            t.iter().all(|&i| i < m.positions.len()),
+            "{what}: index out of range"
+        );
+    }
+}
+
+/// Reads a .vtp back with VTK's own reader (python3-vtk9) and returns its point and
+/// cell counts, or None (with a message) when VTK's Python module is not installed.
+fn vtk_counts(path: &Path) -> Option<(usize, usize)> {
+    let script = format!(
+        "import vtkmodules.vtkIOXML as x\n\
+         r = x.vtkXMLPolyDataReader()\n\
+         r.SetFileName({:?})\n\
+         r.Update()\n\
+         o = r.GetOutput()\n\
+         n = o.GetPointData().GetNormals()\n\
+         print(o.GetNumberOfPoints(), o.GetNumberOfPolys(), n.GetNumberOfTuples() if n else -1, r.GetErrorCode())\n",
+        s(path)
+    );
+    // Debian's python3-vtk9 lives in the system Python, which may not be first on PATH.
+    let python = if Path::new("/usr/bin/python3").exists() {
+        "/usr/bin/python3"
+    } else {
+        "python3"
+    };
+    let out = Command::new(python).args(["-c", &script]).output();
+    match out {
+        Ok(o) if o.status.success() => {
+            let text = stdout(&o);
+            let v: Vec<i64> = text
+                .split_whitespace()
+                .map(|t| t.parse().unwrap())
+                .collect();
+            assert_eq!(v[3], 0, "VTK reader error code; stderr: {}", stderr(&o));
+            assert_eq!(v[2], v[0], "normals per point");
+            Some((v[0] as usize, v[1] as usize))
+        }
+        Ok(o) if stderr(&o).contains("ModuleNotFoundError") => {
+            eprintln!("skipped the VTK read-back: python3-vtk9 is not installed");
+            None
+        }
+        Ok(o) => panic!("VTK could not read {}: {}", path.display(), stderr(&o)),
+        Err(e) => {
+            eprintln!("skipped the VTK read-back: no python3 ({e})");
+            None
+        }
+    }
+}
+
+#[test]
+fn convolve_info_render_mesh_on_a_nrrd_volume() {
+    let dir = tempfile::tempdir().unwrap();
+    let nrrd = ml_nrrd(dir.path());
+    let btv = dir.path().join("ml.btv");
+    let out = ok(&[
+        "convolve",
+        s(&nrrd),
+        "-o",
+        s(&btv),
+        "--kernel",
+        "bspline",
+        "--fit",
+        "interpolate",
+    ]);
+    assert!(
+        out.contains("convolved 24x24x24 samples with cubic-bspline"),
+        "{out}"
+    );
+    let (bt, meta) = io::load_btv(&btv).unwrap();
+    assert_eq!(bt.dims().cubes, [23, 23, 23]);
+    assert_eq!(meta.kernel, "cubic-bspline");
+    assert_eq!(meta.fit_mode, "interpolate");
+    assert!(meta.kernel_error.is_some());
+    assert!(meta.source.starts_with("ml.nrrd"), "{}", meta.source);
+
+    let info = ok(&["info", s(&btv)]);
+    for want in [
+        "dims: 24x24x24 samples",
+        "cubes: 23x23x23",
+        "refinement 1",
+        "precision: f32",
+        "value range: [",
+        "B per voxel",
+        "kernel: cubic-bspline (interpolate)",
+        "kernel error: max",
+        "culled: none",
+    ] {
+        assert!(info.contains(want), "info lacks '{want}':\n{info}");
+    }
+
+    let png = dir.path().join("ml.png");
+    let out = ok(&[
+        "render",
+        s(&btv),
+        "-o",
+        s(&png),
+        "--iso",
+        "0.5",
+        "--size",
+        "160x120",
+    ]);
+    assert!(
+        out.contains("rendered 160x120") && out.contains(" s ("),
+        "{out}"
+    );
+    let (w, h, rgba) = btvol::render::read_png(&png).unwrap();
+    assert_eq!((w, h), (160, 120));
+    let c = coverage(&rgba, [255, 255, 255]);
+    assert!(c > 0.08, "the surface covers only {c} of the image");
+
+    // A volume renders directly too (convolved on the fly), like its .btv.
+    let png2 = dir.path().join("ml2.png");
+    ok(&[
+        "render",
+        s(&nrrd),
+        "-o",
+        s(&png2),
+        "--iso",
+        "0.5",
+        "--size",
+        "160x120",
+        "--kernel",
+        "bspline",
+        "--fit",
+        "interpolate",
+    ]);
+    assert_eq!(btvol::render::read_png(&png2).unwrap().2, rgba);
+
+    let ply = dir.path().join("ml.ply");
+    let out = ok(&["mesh", s(&btv), "--iso", "0.5", "-o", s(&ply)]);
+    assert!(out.contains("triangles"), "{out}");
+    let m = read_ply(&ply);
+    check_on_surface(&m, &bt, 0.5, "ml.ply");
+    // The box `render` frames holds the whole surface.
+    let (lo, hi) = bt.active_bounds(&[0.5]).unwrap();
+    for p in &m.positions {
+        assert!(
+            (0..3).all(|k| lo[k] - 1e-4 <= p[k] && p[k] <= hi[k] + 1e-4),
+            "{p:?}"
+        );
+    }
+
+    let obj = dir.path().join("ml.obj");
+    ok(&[
+        "mesh",
+        s(&btv),
+        "--iso",
+        "0.5",
+        "-o",
+        s(&obj),
+        "--subdivisions",
+        "2",
+    ]);
+    let mo = read_obj(&obj);
+    check_on_surface(&mo, &bt, 0.5, "ml.obj");
+
+    let vtp = dir.path().join("ml.vtp");
+    ok(&["mesh", s(&btv), "--iso", "0.5", "-o", s(&vtp)]);
+    let text = std::fs::read_to_string(&vtp).unwrap();
+    assert!(text.starts_with("<?xml") && text.contains("<VTKFile type=\"PolyData\""));
+    if let Some((points, polys)) = vtk_counts(&vtp) {
+        assert_eq!((points, polys), (m.positions.len(), m.triangles.len()));
+    }
+}
+
+#[test]
+fn the_embedded_default_goes_through_every_subcommand() {
+    let dir = tempfile::tempdir().unwrap();
+    let btv = dir.path().join("bucky.btv");
+    let out = ok(&["convolve", "-o", s(&btv)]);
+    assert!(out.contains("64x64x64"), "{out}");
+    let (bt, meta) = io::load_btv(&btv).unwrap();
+    assert_eq!(bt.dims().cubes, [63, 63, 63]);
+    assert_eq!(meta.kernel, "catmull-rom");
+    assert!(
+        meta.source.starts_with("synthetic bucky 64^3"),
+        "{}",
+        meta.source
+    );
+
+    let info = ok(&["info"]);
+    assert!(
+        info.contains("synthetic bucky 64^3") && info.contains("dims: 64x64x64"),
+        "{info}"
+    );
+    let info = ok(&["info", s(&btv)]);
+    assert!(info.contains("dims: 64x64x64 samples"), "{info}");
+
+    // No input and no --iso: the bucky default at 100, on a dark background.
+    let png = dir.path().join("bucky.png");
+    let out = ok(&[
+        "render",
+        "-o",
+        s(&png),
+        "--size",
+        "200x150",
+        "--background",
+        "#102030",
+    ]);
+    assert!(out.contains("iso 100"), "{out}");
+    let (w, h, rgba) = btvol::render::read_png(&png).unwrap();
+    assert_eq!((w, h), (200, 150));
+    assert_eq!(&rgba[..4], &[0x10, 0x20, 0x30, 255], "corner is background");
+    let c = coverage(&rgba, [0x10, 0x20, 0x30]);
+    assert!(c > 0.05, "the molecule covers only {c} of the image");
+
+    let ply = dir.path().join("bucky.ply");
+    let out = ok(&["mesh", "-o", s(&ply)]);
+    assert!(out.contains("iso 100"), "{out}");
+    check_on_surface(&read_ply(&ply), &bt, 100.0, "bucky.ply");
+}
+
+#[test]
+fn f16_and_culled_files_render_like_the_full_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.btv");
+    let culled = dir.path().join("culled.btv");
+    let base = ["--synthetic", "ml:24", "--precision", "f16"];
+    ok(&[&["convolve", "-o", s(&full)], &base[..]].concat());
+    ok(&[
+        &["convolve", "-o", s(&culled), "--cull-window", "0.45,0.55"],
+        &base[..],
+    ]
+    .concat());
+    let info = ok(&["info", s(&culled)]);
+    assert!(info.contains("precision: f16"), "{info}");
+    let line = info.lines().find(|l| l.starts_with("culled: ")).unwrap();
+    let pct: f64 = line["culled: ".len()..]
+        .split('%')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(pct > 10.0 && pct < 100.0, "{line}");
+    assert!(line.contains("window [0.45, 0.55]"), "{line}");
+    assert!(std::fs::metadata(&culled).unwrap().len() < std::fs::metadata(&full).unwrap().len());
+    // Culling is lossless for iso levels inside the window.
+    let render = |btv: &Path, png: &str| {
+        let p = dir.path().join(png);
+        ok(&[
+            "render",
+            s(btv),
+            "-o",
+            s(&p),
+            "--iso",
+            "0.5",
+            "--size",
+            "120x90",
+            "--perspective",
+        ]);
+        btvol::render::read_png(&p).unwrap().2
+    };
+    assert_eq!(render(&full, "a.png"), render(&culled, "b.png"));
+}
+
+#[test]
+fn render_options_and_kernels() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("two.png");
+    let out = ok(&[
+        "render",
+        "--synthetic",
+        "bucky:32",
+        "-o",
+        s(&png),
+        "--size",
+        "96x64",
+        "--iso",
+        "40:#3366ff:0.35",
+        "--iso",
+        "120:#ffcc44",
+        "--view",
+        "0,0,-1",
+        "--zoom",
+        "1.5",
+        "--supersample",
+        "2",
+        "--kernel",
+        "mitchell",
+        "--b",
+        "0.2",
+        "--c",
+        "0.4",
+    ]);
+    assert!(out.contains("iso 40, 120"), "{out}");
+    let (w, h, rgba) = btvol::render::read_png(&png).unwrap();
+    assert_eq!((w, h), (96, 64));
+    assert!(coverage(&rgba, [255, 255, 255]) > 0.15);
+    // Zoomed in on the molecule, the translucent outer level is seen over the inner.
+    let centre = &rgba[4 * (32 * 96 + 48)..][..4];
+    assert!(
+        centre[2] > centre[0],
+        "centre pixel {centre:?} should be bluish"
+    );
+
+    let info = ok(&[
+        "info",
+        "--synthetic",
+        "ml",
+        "--size",
+        "12",
+        "--kernel",
+        "gaussian",
+        "--sigma",
+        "0.8",
+        "--radius",
+        "2",
+        "--method",
+        "separable",
+        "--refinement",
+        "2",
+        "--boundary",
+        "mirror",
+    ]);
+    assert!(info.contains("gaussian(sigma=0.8, radius=2)"), "{info}");
+    assert!(info.contains("cubes: 22x22x22"), "{info}");
+    assert!(info.contains("refinement 2"), "{info}");
+}
+
+#[test]
+fn raw_volumes_with_their_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("v.raw");
+    let vol = btvol::synthetic::bucky(20).unwrap();
+    io::write_volume(
+        &raw,
+        &vol,
+        &WriteOptions {
+            dtype: io::DType::I16,
+            endian: io::Endian::Big,
+            compress: false,
+        },
+    )
+    .unwrap();
+    let info = ok(&[
+        "info",
+        s(&raw),
+        "--raw-dims",
+        "20,20,20",
+        "--raw-type",
+        "i16",
+        "--raw-endian",
+        "big",
+        "--spacing",
+        "0.5,0.5,2",
+    ]);
+    assert!(
+        info.contains("20x20x20 samples, spacing [0.5, 0.5, 2.0]"),
+        "{info}"
+    );
+    assert!(
+        info.contains("world bounds: [0.0, 0.0, 0.0] .. [9.5, 9.5, 38.0]"),
+        "{info}"
+    );
+    let info = ok(&[
+        "info",
+        s(&raw),
+        "--raw-dims",
+        "20,20,20",
+        "--raw-type",
+        "i16",
+        "--raw-endian",
+        "big",
+        "--spacing",
+        "0.5,0.5,2",
+        "--crop",
+        "2,2,2,12,12,12",
+    ]);
+    assert!(
+        info.contains("10x10x10 samples, spacing [0.5, 0.5, 2.0], origin [1.0, 1.0, 4.0]"),
+        "{info}"
+    );
+    fails(&[
+        "info",
+        s(&raw),
+        "--raw-dims",
+        "20,20,20",
+        "--raw-type",
+        "i16",
+        "--raw-endian",
+        "big",
+        "--crop",
+        "0,0,0,21,20,20",
+    ]);
+    // Wrong layout: the file's size does not match.
+    fails(&[
+        "info",
+        s(&raw),
+        "--raw-dims",
+        "20,20,21",
+        "--raw-type",
+        "i16",
+    ]);
+}
+
+#[test]
+fn the_gpu_renderer_matches_the_cpu() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = |png: &Path| {
+        vec![
+            "render".to_string(),
+            "--synthetic".into(),
+            "bucky:32".into(),
+            "-o".into(),
+            s(png).into(),
+            "--size".into(),
+            "240x180".into(),
+            "--iso".into(),
+            "40:#4d99ff:0.35".into(),
+            "--iso".into(),
+            "120:#ffcc4d".into(),
+        ]
+    };
+    let gpu_png = dir.path().join("gpu.png");
+    let mut a = args(&gpu_png);
+    a.push("--gpu".into());
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let o = btvol(&a);
+    if !o.status.success() {
+        let err = stderr(&o);
+        assert!(
+            err.lines().count() == 1 && err.starts_with("btvol: error: --gpu: "),
+            "{err}"
+        );
+        if std::env::var_os("BTVOL_REQUIRE_GPU").is_some() {
+            panic!("BTVOL_REQUIRE_GPU is set but {err}");
+        }
+        eprintln!("skipped the GPU render: {err}");
+        return;
+    }
+    assert!(stdout(&o).contains("GPU"), "{}", stdout(&o));
+    let cpu_png = dir.path().join("cpu.png");
+    let a = args(&cpu_png);
+    ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    let (_, _, g) = btvol::render::read_png(&gpu_png).unwrap();
+    let (_, _, c) = btvol::render::read_png(&cpu_png).unwrap();
+    let n = c.len() / 4;
+    let mean = c
+        .iter()
+        .zip(&g)
+        .map(|(a, b)| a.abs_diff(*b) as f64)
+        .sum::<f64>()
+        / c.len() as f64;
+    let within = c
+        .chunks(4)
+        .zip(g.chunks(4))
+        .filter(|(a, b)| a.iter().zip(b.iter()).all(|(x, y)| x.abs_diff(*y) <= 2))
+        .count() as f64
+        / n as f64;
+    eprintln!(
+        "GPU vs CPU: mean diff {mean:.4}/255, {:.3}% within 2/255",
+        100.0 * within
+    );
+    assert!(mean <= 1.0, "mean difference {mean}/255");
+    assert!(
+        within >= 0.99,
+        "only {:.3}% of pixels within 2/255",
+        100.0 * within
+    );
+}
+
+#[test]
+fn bad_inputs_give_one_line_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |n: &str| dir.path().join(n);
+    let out = s(&d("out.btv")).to_string();
+    let png = s(&d("out.png")).to_string();
+    std::fs::write(d("junk.nrrd"), b"this is not a volume").unwrap();
+    std::fs::write(d("junk.btv"), b"BTVOL\0\0\0 truncated").unwrap();
+    std::fs::write(d("v.xyz"), b"?").unwrap();
+    let missing = s(&d("missing.nrrd")).to_string();
+    let junk = s(&d("junk.nrrd")).to_string();
+    let junk_btv = s(&d("junk.btv")).to_string();
+    let xyz = s(&d("v.xyz")).to_string();
+    let e = fails(&["info", &missing]);
+    assert!(e.contains("missing.nrrd"), "{e}");
+    let e = fails(&["convolve", &junk, "-o", &out]);
+    assert!(e.contains("junk.nrrd"), "{e}");
+    let e = fails(&["render", &junk_btv, "-o", &png]);
+    assert!(e.contains("junk.btv"), "{e}");
+    let e = fails(&["info", &xyz]);
+    assert!(e.contains("unknown volume file extension"), "{e}");
+    let e = fails(&["convolve", "--kernel", "foo", "-o", &out]);
+    assert!(e.contains("catmull-rom"), "lists the kernels: {e}");
+    fails(&["render", "-o", &png, "--iso", "abc"]);
+    fails(&["render", "-o", &png, "--iso", "1:#12345"]);
+    fails(&["render", "-o", &png, "--size", "0x5"]);
+    fails(&["render", "-o", &png, "--zoom", "-2"]);
+    fails(&["render", "-o", &png, "--supersample", "9", "--size", "8x8"]);
+    fails(&["render", "-o", &png, "--view", "1,0", "--size", "8x8"]);
+    fails(&[
+        "render", "-o", &png, "--iso", "1", "--iso", "2", "--iso", "3", "--iso", "4", "--iso", "5",
+    ]);
+    fails(&["convolve", "-o", &out, "--refinement", "9"]);
+    fails(&["convolve", "-o", &out, "--sigma", "2"]);
+    fails(&[
+        "convolve", "-o", &out, "--kernel", "gaussian", "--sigma", "-1",
+    ]);
+    fails(&["convolve", "-o", &out, "--cull-window", "5,1"]);
+    fails(&["convolve", "-o", &out, "--flat-threshold", "0"]);
+    fails(&["convolve", "-o", &out, "--synthetic", "ml:1"]);
+    fails(&["convolve", "-o", &out, "--synthetic", "cube"]);
+    fails(&["convolve", "-o", s(&d("no/such/dir/x.btv"))]);
+    fails(&["info", "--size", "12"]);
+    fails(&["mesh", "-o", s(&d("m.stl")), "--synthetic", "ml:8"]);
+    fails(&[
+        "mesh",
+        "-o",
+        s(&d("m.ply")),
+        "--synthetic",
+        "ml:8",
+        "--subdivisions",
+        "0",
+    ]);
+    fails(&["frobnicate"]);
+    fails(&["convolve"]);
+    // A .btv is not convolved again.
+    ok(&["convolve", "--synthetic", "ml:8", "-o", &out]);
+    let e = fails(&["convolve", &out, "-o", s(&d("again.btv"))]);
+    assert!(e.contains("already a BT Volume"), "{e}");
+}
