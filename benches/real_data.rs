@@ -88,6 +88,13 @@ fn camera(bt: &BtVolume, d: &Dataset, w: u32, h: u32) -> Camera {
     cam
 }
 
+/// `WxH` from an environment variable.
+fn env_size(var: &str) -> Option<(u32, u32)> {
+    let s = std::env::var(var).ok()?;
+    let (a, b) = s.split_once('x')?;
+    Some((a.parse().ok()?, b.parse().ok()?))
+}
+
 fn secs(d: Duration) -> f64 {
     d.as_secs_f64()
 }
@@ -103,13 +110,7 @@ fn main() {
         .skip(1)
         .filter(|a| !a.starts_with('-'))
         .collect();
-    let (w, h) = std::env::var("BTVOL_BENCH_SIZE")
-        .ok()
-        .and_then(|s| {
-            let (a, b) = s.split_once('x')?;
-            Some((a.parse().ok()?, b.parse().ok()?))
-        })
-        .unwrap_or((1600u32, 1200u32));
+    let (w, h) = env_size("BTVOL_BENCH_SIZE").unwrap_or((1600, 1200));
     let no_gpu = std::env::var_os("BTVOL_BENCH_NO_GPU").is_some();
     println!(
         "btvol real-data benchmark: Catmull-Rom (least squares, refinement 1), {w}x{h}, {} rayon threads",
@@ -204,26 +205,37 @@ fn main() {
             100.0 * img.hit_count() as f64 / (w * h) as f64
         );
         #[cfg(feature = "gpu")]
-        if let Some(ctx) = &gpu {
-            for (label, b) in &loaded[1..] {
-                let r = timed(|| btvol::render::gpu::GpuRenderer::new(ctx, b));
-                let (mut r, t_up) = match r {
-                    (Ok(r), t) => (r, t),
-                    (Err(e), _) => {
-                        println!("  render GPU ({label}): {e}");
-                        continue;
-                    }
-                };
-                let (first, t1) = timed(|| r.render(&cam, &d.levels, &opts));
-                if let Err(e) = first {
-                    println!("  render GPU ({label}): {e}");
-                    continue;
-                }
-                let (_, t2) = timed(|| r.render(&cam, &d.levels, &opts).unwrap());
-                println!(
-                    "  render GPU {w}x{h} ({label}): upload {t_up:.2} s, first frame {t1:.2} s, next frame {t2:.2} s ({} tetrahedra drawn)",
+        if let (Some(ctx), Some((label, b))) = (&gpu, loaded.last()) {
+            use btvol::render::gpu::GpuRenderer;
+            // A software adapter (lavapipe) rasterises on the CPU: a 1600x1200 frame
+            // takes minutes there, so it renders a smaller image, with the CPU beside it.
+            let software = ctx.adapter_name().contains(", Cpu)");
+            let (gw, gh) = env_size("BTVOL_BENCH_GPU_SIZE").unwrap_or(if software {
+                (400, 300)
+            } else {
+                (w, h)
+            });
+            let gcam = camera(&loaded[0].1, &d, gw, gh);
+            if (gw, gh) != (w, h) {
+                let (_, t) = timed(|| render_cpu(b, &gcam, &d.levels, &opts).unwrap());
+                println!("  render CPU {gw}x{gh}: {t:.2} s");
+            }
+            // The culled f16 file is what a GPU is given (same surfaces as f16).
+            let (r, t_up) = timed(|| GpuRenderer::new(ctx, b));
+            let frame = || -> btvol::Result<String> {
+                let mut r = r?;
+                let (first, t1) = timed(|| r.render(&gcam, &d.levels, &opts));
+                first?;
+                let (next, t2) = timed(|| r.render(&gcam, &d.levels, &opts));
+                next?;
+                Ok(format!(
+                    "upload {t_up:.2} s, first frame {t1:.2} s, next frame {t2:.2} s ({} tetrahedra drawn)",
                     r.drawn_tets()
-                );
+                ))
+            };
+            match frame() {
+                Ok(m) => println!("  render GPU {gw}x{gh} ({label}): {m}"),
+                Err(e) => println!("  render GPU ({label}): {e}"),
             }
         }
     }
