@@ -626,6 +626,12 @@ pub fn secs(d: Duration) -> String {
     format!("{:.3} s", d.as_secs_f64())
 }
 
+/// Input voxels a BT Volume covers (one voxel = `refinement^3` cubes).
+#[must_use]
+pub fn voxels(bt: &BtVolume) -> f64 {
+    bt.dims().cube_count() as f64 / bt.refinement().pow(3) as f64
+}
+
 /// A sensible iso value when none is given: 100 for the bucky default (its atoms),
 /// else the middle of the value range.
 #[must_use]

@@ -8,8 +8,8 @@ use btvol::Precision;
 use clap::ValueEnum;
 
 use crate::common::{
-    convolve_volume, dims3, mb, parse_window, secs, spinner, Input, InputArgs, KernelArgs, Res,
-    SizeArg,
+    convolve_volume, dims3, mb, parse_window, secs, spinner, voxels, Input, InputArgs, KernelArgs,
+    Res, SizeArg,
 };
 
 /// Storage precisions.
@@ -95,14 +95,13 @@ pub fn run(a: &Args) -> Res<()> {
     sp.finish_and_clear();
     saved.map_err(|e| format!("{}: {e}", a.output.display()))?;
     let size = std::fs::metadata(&a.output)?.len() as usize;
-    let voxels = bt.dims().cube_count() as f64 / bt.refinement().pow(3) as f64;
     outln!(
         "wrote {} in {}: {} cubes, {:.2} MB ({:.1} B per voxel; {:.1} B per voxel in memory)",
         a.output.display(),
         secs(t.elapsed()),
         dims3(bt.dims().cubes),
         mb(size),
-        size as f64 / voxels,
+        size as f64 / voxels(&bt),
         bt.bytes_per_voxel()
     );
     Ok(())

@@ -3,7 +3,9 @@
 use btvol::io::BtvMeta;
 use btvol::{BtVolume, Precision};
 
-use crate::common::{convolve_volume, dims3, mb, Input, InputArgs, KernelArgs, Res, SizeArg};
+use crate::common::{
+    convolve_volume, dims3, mb, voxels, Input, InputArgs, KernelArgs, Res, SizeArg,
+};
 
 /// The paper's storage: ~120 floats per voxel.
 const PAPER_BYTES_PER_VOXEL: f64 = 480.0;
@@ -59,7 +61,6 @@ fn print_bt(bt: &BtVolume, meta: &BtvMeta) {
     let d = bt.dims();
     let r = bt.refinement();
     let samples = d.cubes.map(|c| c / r + 1);
-    let voxels = d.cube_count() as f64 / (r * r * r) as f64;
     let t = bt.transform();
     outln!("dims: {} samples", dims3(samples));
     outln!(
@@ -79,7 +80,7 @@ fn print_bt(bt: &BtVolume, meta: &BtvMeta) {
         Precision::F16 => "f16",
     };
     outln!("precision: {p}");
-    let bpv = bt.memory_bytes() as f64 / voxels;
+    let bpv = bt.bytes_per_voxel();
     outln!(
         "memory: {:.2} MB, {bpv:.1} B per voxel ({:.1}x less than the paper's ~480 B = 120 floats)",
         mb(bt.memory_bytes()),
@@ -114,13 +115,11 @@ pub fn run(a: &Args) -> Res<()> {
             bytes,
         } => {
             let d = bt.dims();
-            let r = bt.refinement();
-            let voxels = d.cube_count() as f64 / (r * r * r) as f64;
             outln!(
                 "file: {} ({:.2} MB, {:.1} B per voxel)",
                 path.display(),
                 mb(bytes.len()),
-                bytes.len() as f64 / voxels
+                bytes.len() as f64 / voxels(&bt)
             );
             print_bt(&bt, &meta);
             match culling(&bytes, &bt) {
