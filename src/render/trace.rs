@@ -530,7 +530,16 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
                 }
             }
         }
-        cuts[..n].sort_unstable_by(|a, b| a.total_cmp(b));
+        // Sort the (at most 3, finite) cuts; the unused slots hold `tb`, which is larger
+        // than every cut, so a fixed network over the first three is enough.
+        let swap = |c: &mut [f64; 4], i: usize, j: usize| {
+            if c[j] < c[i] {
+                c.swap(i, j);
+            }
+        };
+        swap(&mut cuts, 0, 1);
+        swap(&mut cuts, 1, 2);
+        swap(&mut cuts, 0, 1);
         let mut start = ta;
         for &end in cuts.iter().take(n + 1) {
             if end > start {
