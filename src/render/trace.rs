@@ -48,20 +48,22 @@ struct CubeRay {
 const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
 
 impl CubeRay {
+    #[inline(always)]
     fn new(o: [f64; 3], d: [f64; 3]) -> CubeRay {
+        let dd = [d[0] - d[1], d[0] - d[2], d[1] - d[2]];
+        // All six reciprocals at once (vector divisions where the target has them).
+        let num = [d[0], d[1], d[2], dd[0], dd[1], dd[2], 1.0, 1.0];
+        let mut inv = [0.0; 8];
+        for (r, x) in inv.iter_mut().zip(num) {
+            *r = 1.0 / x;
+        }
+        let nz = |p: usize| if dd[p] != 0.0 { inv[3 + p] } else { 0.0 };
         CubeRay {
             o,
             d,
-            inv_d: d.map(|x| 1.0 / x),
-            o_ij: PAIRS.map(|(i, j)| o[i] - o[j]),
-            inv_d_ij: PAIRS.map(|(i, j)| {
-                let dd = d[i] - d[j];
-                if dd != 0.0 {
-                    1.0 / dd
-                } else {
-                    0.0
-                }
-            }),
+            inv_d: [inv[0], inv[1], inv[2]],
+            o_ij: [o[0] - o[1], o[0] - o[2], o[1] - o[2]],
+            inv_d_ij: [nz(0), nz(1), nz(2)],
         }
     }
 
@@ -95,6 +97,9 @@ struct Walk {
 impl Walk {
     #[inline(always)]
     fn new(ray: &CubeRay, t: f64, cell: f64, lo: [i64; 3], hi: [i64; 3]) -> Walk {
+        // Dividing by a power of two is exactly multiplying by its reciprocal.
+        let pow2 = (cell as usize).is_power_of_two() && cell == (cell as usize) as f64;
+        let inv_cell = 1.0 / cell;
         let p = ray.at(t);
         let mut w = Walk {
             cell: [0; 3],
@@ -105,7 +110,8 @@ impl Walk {
             hi,
         };
         for a in 0..3 {
-            let c = floor_i64(p[a] / cell).clamp(lo[a], hi[a] - 1);
+            let q = if pow2 { p[a] * inv_cell } else { p[a] / cell };
+            let c = floor_i64(q).clamp(lo[a], hi[a] - 1);
             w.cell[a] = c;
             let d = ray.d[a];
             if d > 0.0 {
@@ -404,7 +410,7 @@ fn trace_typed<T: Ordinate, C: Cull>(
                 return 0;
             }
         } else {
-            let (mut ta, mut tb) = ((0.0 - cr.o[a]) / cr.d[a], (hi - cr.o[a]) / cr.d[a]);
+            let (mut ta, mut tb) = ((0.0 - cr.o[a]) * cr.inv_d[a], (hi - cr.o[a]) * cr.inv_d[a]);
             if ta > tb {
                 std::mem::swap(&mut ta, &mut tb);
             }
@@ -573,7 +579,10 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         let lb = barycentric(self.local(cf, tb), h);
         let ord = &self.ord[base..];
         let off = &self.offsets[h];
-        let coeffs: Coeffs = std::array::from_fn(|a| ord[off[a]].to_f64());
+        let mut coeffs: Coeffs = [0.0; 20];
+        for (c, &o) in coeffs.iter_mut().zip(off) {
+            *c = ord[o].to_f64();
+        }
         let mut cubic = bezier::restrict_to_segment(&coeffs, la, lb);
         let skip_start = if let Some(v) = self.carry {
             cubic[0] = v;
@@ -629,7 +638,10 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         s: f64,
         level: usize,
     ) -> Hit {
-        let l: [f64; 4] = std::array::from_fn(|a| la[a] + s * (lb[a] - la[a]));
+        let mut l = [0.0; 4];
+        for a in 0..4 {
+            l[a] = la[a] + s * (lb[a] - la[a]);
+        }
         let (_, g) = bezier::eval_with_gradient(coeffs, h, l);
         let tr = self.bt.transform();
         let r = self.bt.refinement() as f64;
