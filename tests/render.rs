@@ -127,6 +127,47 @@ fn every_hit_lies_on_its_surface() {
 }
 
 #[test]
+fn prepared_traces_equal_plain_traces() {
+    // Per-frame preparation (cell bits, its own block size) must not change a single
+    // bit of any hit, for one or several levels and both storage precisions.
+    let vol = btvol::synthetic::marschner_lobb_volume(25).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
+    let (lo, hi) = bt.world_bounds();
+    for bt in [bt.clone(), bt.with_precision(Precision::F16).unwrap()] {
+        for isos in [vec![0.5], vec![0.3, 0.5, 0.7], vec![0.7, 0.2]] {
+            let prepared = btvol::render::PreparedTrace::new(&bt, &isos);
+            for persp in [false, true] {
+                let cam = Camera::framing(lo, hi, [0.3, 0.8, -0.5], [0.0, 0.0, 1.0], persp, 48, 40);
+                for y in 0..cam.height {
+                    for x in 0..cam.width {
+                        let ray = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
+                        let (mut a, mut b) = (vec![], vec![]);
+                        let na = btvol::render::trace(&bt, &ray, &isos, 0.0, f64::INFINITY, |h| {
+                            a.push(*h);
+                            true
+                        });
+                        let nb = prepared.trace(&ray, 0.0, f64::INFINITY, |h| {
+                            b.push(*h);
+                            true
+                        });
+                        assert_eq!(na, nb);
+                        assert_eq!(a.len(), b.len());
+                        for (p, q) in a.iter().zip(&b) {
+                            assert_eq!(p.level, q.level);
+                            assert_eq!(p.t.to_bits(), q.t.to_bits());
+                            for k in 0..3 {
+                                assert_eq!(p.gradient[k].to_bits(), q.gradient[k].to_bits());
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn nested_spheres_composite_as_expected() {
     let bt = sphere_bt();
     let radii = [7.0, 5.0, 3.0];

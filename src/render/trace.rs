@@ -4,11 +4,15 @@
 //!
 //! Watertight by construction: the value at a segment's end is carried over as the
 //! next segment's start value, so both tetrahedra at a shared face decide with the same
-//! number and a surface crossing the face is found in exactly one of them.
+//! number and a surface crossing the face is found in exactly one of them. The carry is
+//! reset only where a cube whose range excludes every level is skipped.
 //!
-//! [`trace`] tests the macrocell and cube ranges against the levels as it goes;
-//! [`PreparedTrace`] does those tests once for a whole frame (one bit per cell) and
-//! then traces any number of rays with exactly the same results.
+//! Every cell boundary distance is computed afresh from its plane (`(plane - o) / d`),
+//! never accumulated, so the segments, and hence the hits, do not depend on how empty
+//! space was skipped: [`trace`] tests the volume's macrocell and cube ranges against
+//! the levels as it goes, while [`PreparedTrace`] does those tests once for a frame (one
+//! bit per cell, with a macrocell size chosen for the levels at hand) and gives exactly
+//! the same hits.
 
 use half::f16;
 use rayon::prelude::*;
@@ -89,7 +93,14 @@ struct Walk {
     cell: [i64; 3],
     step: [i64; 3],
     t_next: [f64; 3],
-    t_delta: [f64; 3],
+    /// The plane (in cube units, an integer) each axis leaves the cell through, and
+    /// its step: the exit distances are computed afresh from them, so they do not
+    /// depend on where the walk started (a macrocell boundary is reached at exactly the
+    /// distance its cubes' walk computes).
+    plane: [f64; 3],
+    dplane: [f64; 3],
+    o: [f64; 3],
+    inv_d: [f64; 3],
     lo: [i64; 3],
     hi: [i64; 3],
 }
@@ -105,7 +116,10 @@ impl Walk {
             cell: [0; 3],
             step: [0; 3],
             t_next: [f64::INFINITY; 3],
-            t_delta: [f64::INFINITY; 3],
+            plane: [0.0; 3],
+            dplane: [0.0; 3],
+            o: ray.o,
+            inv_d: ray.inv_d,
             lo,
             hi,
         };
@@ -116,12 +130,15 @@ impl Walk {
             let d = ray.d[a];
             if d > 0.0 {
                 w.step[a] = 1;
-                w.t_next[a] = ((c + 1) as f64 * cell - ray.o[a]) * ray.inv_d[a];
-                w.t_delta[a] = cell * ray.inv_d[a];
+                w.plane[a] = (c + 1) as f64 * cell;
+                w.dplane[a] = cell;
             } else if d < 0.0 {
                 w.step[a] = -1;
-                w.t_next[a] = (c as f64 * cell - ray.o[a]) * ray.inv_d[a];
-                w.t_delta[a] = -cell * ray.inv_d[a];
+                w.plane[a] = c as f64 * cell;
+                w.dplane[a] = -cell;
+            }
+            if d != 0.0 {
+                w.t_next[a] = (w.plane[a] - ray.o[a]) * ray.inv_d[a];
             }
         }
         w
@@ -147,7 +164,8 @@ impl Walk {
         for (a, go) in [x, y, z].into_iter().enumerate() {
             if go {
                 self.cell[a] += self.step[a];
-                self.t_next[a] += self.t_delta[a];
+                self.plane[a] += self.dplane[a];
+                self.t_next[a] = (self.plane[a] - self.o[a]) * self.inv_d[a];
                 inside = self.cell[a] >= self.lo[a] && self.cell[a] < self.hi[a];
             }
         }
@@ -191,34 +209,47 @@ fn range_has_level(r: [f32; 2], isos: &[f64]) -> bool {
     isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64)
 }
 
-/// Which macrocells and cubes can hold a level; both answers must be exactly
-/// [`range_has_level`] of their range.
+/// Which macrocells (blocks of `block_size()^3` cubes, `block_dims()` of them) and
+/// which cubes can hold a level: exactly those whose range does (a block's range is
+/// the union of its cubes').
 trait Cull {
-    fn macro_active(&self, mi: usize) -> bool;
+    fn block_size(&self) -> usize;
+    fn block_dims(&self) -> [usize; 3];
+    fn block_active(&self, bi: usize) -> bool;
     fn cube_active(&self, ci: usize) -> bool;
 }
 
-/// Tests the ranges on the fly.
+/// Tests the ranges on the fly; the blocks are the volume's macrocells.
 struct RangeCull<'a> {
-    macro_ranges: &'a [[f32; 2]],
-    cube_ranges: &'a [[f32; 2]],
+    bt: &'a BtVolume,
     isos: &'a [f64],
 }
 
 impl Cull for RangeCull<'_> {
     #[inline(always)]
-    fn macro_active(&self, mi: usize) -> bool {
-        range_has_level(self.macro_ranges[mi], self.isos)
+    fn block_size(&self) -> usize {
+        self.bt.macrocell_size()
+    }
+    #[inline(always)]
+    fn block_dims(&self) -> [usize; 3] {
+        self.bt.macro_dims()
+    }
+    #[inline(always)]
+    fn block_active(&self, bi: usize) -> bool {
+        range_has_level(self.bt.macro_ranges()[bi], self.isos)
     }
     #[inline(always)]
     fn cube_active(&self, ci: usize) -> bool {
-        range_has_level(self.cube_ranges[ci], self.isos)
+        range_has_level(self.bt.cube_ranges()[ci], self.isos)
     }
 }
 
-/// The same answers, precomputed: one bit per macrocell and per cube.
+/// The same answers, precomputed: one bit per cube and per block, with a block size
+/// chosen for the levels at hand (the walk's results do not depend on it).
 struct BitCull {
-    macro_bits: Vec<u64>,
+    block: usize,
+    block_dims: [usize; 3],
+    block_bits: Vec<u64>,
     cube_bits: Vec<u64>,
 }
 
@@ -240,10 +271,82 @@ fn range_bits(ranges: &[[f32; 2]], isos: &[f64]) -> Vec<u64> {
     bits
 }
 
+/// The grid of blocks twice as wide as the cells of `active` (dims `dims`): a block is
+/// active when one of its cells is.
+fn coarsen(active: &[bool], dims: [usize; 3]) -> (Vec<bool>, [usize; 3]) {
+    let bd = dims.map(|n| n.div_ceil(2));
+    let mut out = vec![false; bd[0] * bd[1] * bd[2]];
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                if active[x + dims[0] * (y + dims[1] * z)] {
+                    out[x / 2 + bd[0] * (y / 2 + bd[1] * (z / 2))] = true;
+                }
+            }
+        }
+    }
+    (out, bd)
+}
+
+/// Relative costs of the traversal, per cube of ray length, for choosing the block
+/// size: a step from block to block, starting the cube walk in an active block, and a
+/// step from cube to cube there.
+const COST_BLOCK_STEP: f64 = 1.5;
+const COST_BLOCK_ENTRY: f64 = 4.5;
+const COST_CUBE_STEP: f64 = 1.0;
+
+impl BitCull {
+    /// With the block size (2, 4, 8 or 16 cubes) of the cheapest expected walk, or the
+    /// one given.
+    fn new(bt: &BtVolume, isos: &[f64], force: Option<usize>) -> Self {
+        let cubes = bt.dims().cubes;
+        let cube_bits = range_bits(bt.cube_ranges(), isos);
+        let n = cubes[0] * cubes[1] * cubes[2];
+        let mut level: Vec<bool> = (0..n).map(|i| bit(&cube_bits, i)).collect();
+        let mut dims = cubes;
+        let mut best: Option<(f64, usize, Vec<bool>, [usize; 3])> = None;
+        for k in 1..=4 {
+            (level, dims) = coarsen(&level, dims);
+            let size = 1usize << k;
+            let frac = level.iter().filter(|&&a| a).count() as f64 / level.len() as f64;
+            let cost = match force {
+                Some(f) if f == size => f64::NEG_INFINITY,
+                Some(_) => f64::INFINITY,
+                None => {
+                    (COST_BLOCK_STEP + frac * COST_BLOCK_ENTRY) / size as f64
+                        + frac * COST_CUBE_STEP
+                }
+            };
+            if best.as_ref().map_or(true, |b| cost < b.0) {
+                best = Some((cost, size, level.clone(), dims));
+            }
+        }
+        let (_, block, active, block_dims) = best.expect("at least one block size");
+        let mut block_bits = vec![0u64; active.len().div_ceil(64)];
+        for (i, _) in active.iter().enumerate().filter(|(_, &a)| a) {
+            block_bits[i >> 6] |= 1 << (i & 63);
+        }
+        Self {
+            block,
+            block_dims,
+            block_bits,
+            cube_bits,
+        }
+    }
+}
+
 impl Cull for BitCull {
     #[inline(always)]
-    fn macro_active(&self, mi: usize) -> bool {
-        bit(&self.macro_bits, mi)
+    fn block_size(&self) -> usize {
+        self.block
+    }
+    #[inline(always)]
+    fn block_dims(&self) -> [usize; 3] {
+        self.block_dims
+    }
+    #[inline(always)]
+    fn block_active(&self, bi: usize) -> bool {
+        bit(&self.block_bits, bi)
     }
     #[inline(always)]
     fn cube_active(&self, ci: usize) -> bool {
@@ -268,11 +371,7 @@ pub fn trace(
     t_max: f64,
     on_hit: impl FnMut(&Hit) -> bool,
 ) -> usize {
-    let cull = RangeCull {
-        macro_ranges: bt.macro_ranges(),
-        cube_ranges: bt.cube_ranges(),
-        isos,
-    };
+    let cull = RangeCull { bt, isos };
     trace_with(
         bt,
         &cull,
@@ -302,10 +401,7 @@ impl<'a> PreparedTrace<'a> {
         Self {
             bt,
             isos: isos.to_vec(),
-            cull: BitCull {
-                macro_bits: range_bits(bt.macro_ranges(), isos),
-                cube_bits: range_bits(bt.cube_ranges(), isos),
-            },
+            cull: BitCull::new(bt, isos, None),
             offsets: tet_offsets(&bt.dims()),
         }
     }
@@ -434,8 +530,8 @@ fn trace_typed<T: Ordinate, C: Cull>(
         segments: 0,
         stop: false,
     };
-    let m = bt.macrocell_size() as i64;
-    let md = bt.macro_dims();
+    let m = cull.block_size() as i64;
+    let md = cull.block_dims();
     let hi = [md[0] as i64, md[1] as i64, md[2] as i64];
     let mut mw = Walk::new(&cr, t0, m as f64, [0; 3], hi);
     let mut t = t0;
@@ -443,7 +539,7 @@ fn trace_typed<T: Ordinate, C: Cull>(
         let te = fmin(mw.exit(), t1);
         let [x, y, z] = mw.cell;
         let mi = x as usize + md[0] * (y as usize + md[1] * z as usize);
-        if cull.macro_active(mi) && te > t {
+        if cull.block_active(mi) && te > t {
             let lo = [x * m, y * m, z * m];
             let chi = [
                 ((x + 1) * m).min(cubes[0] as i64),
@@ -656,5 +752,56 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
                 g[2] * r / tr.spacing[2],
             ],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::Camera;
+    use crate::{convolve, synthetic, BtFilter, ConvolveOptions, FilterOptions, Kernel};
+
+    /// The hits do not depend on the block size the walk skips empty space with.
+    #[test]
+    fn block_size_does_not_change_hits() {
+        let vol = synthetic::bucky(20).unwrap();
+        let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+        let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
+        let (lo, hi) = bt.world_bounds();
+        let isos = [60.0, 120.0];
+        let offsets = tet_offsets(&bt.dims());
+        let culls: Vec<BitCull> = [2, 4, 8, 16]
+            .into_iter()
+            .map(|b| BitCull::new(&bt, &isos, Some(b)))
+            .collect();
+        assert_eq!(
+            culls.iter().map(|c| c.block).collect::<Vec<_>>(),
+            [2, 4, 8, 16]
+        );
+        let mut total = 0;
+        for persp in [false, true] {
+            let cam = Camera::framing(lo, hi, [0.4, 0.5, -0.75], [0.0, 0.0, 1.0], persp, 40, 30);
+            for y in 0..cam.height {
+                for x in 0..cam.width {
+                    let ray = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
+                    let mut want = vec![];
+                    trace(&bt, &ray, &isos, 0.0, f64::INFINITY, |h| {
+                        want.push((h.t.to_bits(), h.level));
+                        true
+                    });
+                    total += want.len();
+                    for cull in &culls {
+                        let mut got = vec![];
+                        let run = |h: &Hit| {
+                            got.push((h.t.to_bits(), h.level));
+                            true
+                        };
+                        trace_with(&bt, cull, &offsets, &ray, &isos, 0.0, f64::INFINITY, run);
+                        assert_eq!(got, want, "block {}", cull.block);
+                    }
+                }
+            }
+        }
+        assert!(total > 500, "{total}");
     }
 }
