@@ -7,12 +7,13 @@
 //! number and a surface crossing the face is found in exactly one of them. The carry is
 //! reset only where a cube whose range excludes every level is skipped.
 //!
-//! Every cell boundary distance is computed afresh from its plane (`(plane - o) / d`),
-//! never accumulated, so the segments, and hence the hits, do not depend on how empty
-//! space was skipped: [`trace`] tests the volume's macrocell and cube ranges against
-//! the levels as it goes, while [`PreparedTrace`] does those tests once for a frame (one
-//! bit per cell, with a macrocell size chosen for the levels at hand) and gives exactly
-//! the same hits.
+//! Every cell boundary distance is computed afresh from its plane (`(plane - o) / d`,
+//! as a product with the reciprocal), never accumulated, and a walk started mid-ray
+//! agrees with those distances about which cell it is in, so the segments, and hence
+//! the hits, do not depend on how empty space was skipped: [`trace`] tests the volume's
+//! macrocell and cube ranges against the levels as it goes, while [`PreparedTrace`]
+//! does those tests once for a frame (one bit per cell, with a macrocell size chosen
+//! for the levels at hand) and gives exactly the same hits.
 
 use half::f16;
 use rayon::prelude::*;
@@ -125,21 +126,30 @@ impl Walk {
         };
         for a in 0..3 {
             let q = if pow2 { p[a] * inv_cell } else { p[a] / cell };
-            let c = floor_i64(q).clamp(lo[a], hi[a] - 1);
-            w.cell[a] = c;
+            let mut c = floor_i64(q).clamp(lo[a], hi[a] - 1);
             let d = ray.d[a];
-            if d > 0.0 {
-                w.step[a] = 1;
-                w.plane[a] = (c + 1) as f64 * cell;
-                w.dplane[a] = cell;
-            } else if d < 0.0 {
-                w.step[a] = -1;
-                w.plane[a] = c as f64 * cell;
-                w.dplane[a] = -cell;
-            }
             if d != 0.0 {
-                w.t_next[a] = (w.plane[a] - ray.o[a]) * ray.inv_d[a];
+                let s: i64 = if d > 0.0 { 1 } else { -1 };
+                // The planes through which the ray enters and leaves cell `c`.
+                let entry = |c: i64| (c + (s < 0) as i64) as f64 * cell;
+                let exit = |c: i64| (c + (s > 0) as i64) as f64 * cell;
+                let t_at = |plane: f64| (plane - ray.o[a]) * ray.inv_d[a];
+                // Agree with the exit distances about where the ray is at `t` (the floor
+                // of a rounded point can be one cell off next to a plane), so that a walk
+                // started here visits the cells, with the same extents, of one that got
+                // here cell by cell.
+                let inside = |c: i64| c >= lo[a] && c < hi[a];
+                if t_at(entry(c)) > t && inside(c - s) {
+                    c -= s;
+                } else if t_at(exit(c)) < t && inside(c + s) {
+                    c += s;
+                }
+                w.step[a] = s;
+                w.plane[a] = exit(c);
+                w.dplane[a] = s as f64 * cell;
+                w.t_next[a] = t_at(w.plane[a]);
             }
+            w.cell[a] = c;
         }
         w
     }
@@ -779,8 +789,20 @@ mod tests {
             [2, 4, 8, 16]
         );
         let mut total = 0;
-        for persp in [false, true] {
-            let cam = Camera::framing(lo, hi, [0.4, 0.5, -0.75], [0.0, 0.0, 1.0], persp, 40, 30);
+        let views = [
+            ([0.4, 0.5, -0.75], false),
+            ([0.4, 0.5, -0.75], true),
+            ([1.0, 1.0, 1.0], false),
+            ([1.0, 1.0, 0.0], false),
+            ([0.0, 0.0, 1.0], false),
+        ];
+        for (dir, persp) in views {
+            let up = if dir[0] == 0.0 {
+                [0.0, 1.0, 0.0]
+            } else {
+                [0.0, 0.0, 1.0]
+            };
+            let cam = Camera::framing(lo, hi, dir, up, persp, 40, 30);
             for y in 0..cam.height {
                 for x in 0..cam.width {
                     let ray = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
