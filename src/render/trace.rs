@@ -86,7 +86,7 @@ impl CubeRay {
 #[inline(always)]
 fn floor_i64(x: f64) -> i64 {
     let i = x as i64;
-    i - ((i as f64) > x) as i64
+    i.saturating_sub(((i as f64) > x) as i64)
 }
 
 /// A 3D digital differential analyser over cells of size `cell` in `[lo, hi)`.
