@@ -137,7 +137,8 @@ struct Band<'a> {
 
 /// Renders the rows of one band into `px` (RGBA8) and `dp` (depth). The whole tracer is
 /// inlined here, so this compiles once per instruction set and picks the best one at
-/// run time; all of them give identical results (no fused multiply-adds are formed).
+/// run time; all of them give identical results (the same IEEE operations in the same
+/// order: Rust never fuses a multiply and an add on its own).
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
 fn render_band<'a>(job: &Band<'a>, px: &mut [u8], dp: &mut [f32]) {
     let w = job.width;
