@@ -203,14 +203,13 @@ fn fmax(a: f64, b: f64) -> f64 {
     }
 }
 
-/// True when the Bernstein cubic `b` is so far from zero that the root finder returns
-/// nothing: all coefficients of one sign and the smallest above the finder's tangency
-/// tolerance (`1e-12` of the largest), which by the convex hull property bounds the
-/// cubic away from zero on the whole segment.
+/// True when the Bernstein cubic whose smallest and largest coefficients are `lo` and
+/// `hi` is so far from zero that the root finder returns nothing: all coefficients of
+/// one sign and the smallest above the finder's tangency tolerance (`1e-12` of the
+/// largest), which by the convex hull property bounds the cubic away from zero on the
+/// whole segment.
 #[inline(always)]
-fn surely_no_root(b: &[f64; 4]) -> bool {
-    let lo = fmin(fmin(b[0], b[1]), fmin(b[2], b[3]));
-    let hi = fmax(fmax(b[0], b[1]), fmax(b[2], b[3]));
+fn surely_no_root(lo: f64, hi: f64) -> bool {
     lo > 2e-12 * hi || hi < 2e-12 * lo
 }
 
@@ -700,17 +699,21 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         // Roots of every level in this segment, in order of distance.
         let mut found: [(f64, usize); 12] = [(0.0, 0); 12];
         let mut nf = 0;
+        // Subtracting a level is monotonic, rounding included, so the extreme
+        // coefficients of `cubic - iso` are those of `cubic`, minus `iso`.
+        let c_lo = fmin(fmin(cubic[0], cubic[1]), fmin(cubic[2], cubic[3]));
+        let c_hi = fmax(fmax(cubic[0], cubic[1]), fmax(cubic[2], cubic[3]));
         for (k, &iso) in self.isos.iter().enumerate() {
+            // The common case, decided without calling the root finder (same answer).
+            if surely_no_root(c_lo - iso, c_hi - iso) {
+                continue;
+            }
             let b = [
                 cubic[0] - iso,
                 cubic[1] - iso,
                 cubic[2] - iso,
                 cubic[3] - iso,
             ];
-            // The common case, decided without calling the root finder (same answer).
-            if surely_no_root(&b) {
-                continue;
-            }
             for &s in roots::roots_from(&b, skip_start).as_slice() {
                 if nf < found.len() {
                     found[nf] = (s, k);
