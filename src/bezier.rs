@@ -169,6 +169,61 @@ pub fn restrict_to_segment(coeffs: &Coeffs, a: [f64; 4], b: [f64; 4]) -> [f64; 4
     [dot4(laa, a), dot4(laa, b), dot4(lab, b), dot4(lbb, b)]
 }
 
+#[inline(always)]
+fn refs<const N: usize>(v: &[[f64; N]; 4]) -> [&[f64; N]; 4] {
+    [&v[0], &v[1], &v[2], &v[3]]
+}
+
+/// `p0 c0 + p1 c1 + p2 c2 + p3 c3` lane by lane, summed left to right as in `reduce3`.
+#[inline(always)]
+fn lanes_dot<const N: usize>(p: &[[f64; N]; 4], c: [&[f64; N]; 4]) -> [f64; N] {
+    let mut r = [0.0; N];
+    for l in 0..N {
+        r[l] = p[0][l] * c[0][l] + p[1][l] * c[1][l] + p[2][l] * c[2][l] + p[3][l] * c[3][l];
+    }
+    r
+}
+
+/// [`restrict_to_segment`] for `N` segments at once, one per lane: `coeffs[i][l]`,
+/// `a[k][l]` and `b[k][l]` are coefficient `i` and barycentric coordinate `k` of lane
+/// `l`'s tetrahedron and segment ends; the result's `[j][l]` is Bernstein coefficient
+/// `j` of lane `l`'s cubic. Each lane is computed with exactly the operations of
+/// [`restrict_to_segment`], in the same order, so it gives the same bits; the lanes
+/// map onto vector registers.
+#[inline(always)]
+#[must_use]
+pub fn restrict_to_segments<const N: usize>(
+    coeffs: &[[f64; N]; 20],
+    a: &[[f64; N]; 4],
+    b: &[[f64; N]; 4],
+) -> [[f64; N]; 4] {
+    let mut qa = [[0.0; N]; 10];
+    let mut qb = [[0.0; N]; 10];
+    for o in 0..10 {
+        let u = QUAD_UP[o];
+        let c = [&coeffs[u[0]], &coeffs[u[1]], &coeffs[u[2]], &coeffs[u[3]]];
+        qa[o] = lanes_dot(a, c);
+        qb[o] = lanes_dot(b, c);
+    }
+    let mut laa = [[0.0; N]; 4];
+    let mut lab = [[0.0; N]; 4];
+    let mut lbb = [[0.0; N]; 4];
+    for g in 0..4 {
+        let u = LIN_UP[g];
+        let q = [&qa[u[0]], &qa[u[1]], &qa[u[2]], &qa[u[3]]];
+        laa[g] = lanes_dot(a, q);
+        lab[g] = lanes_dot(b, q);
+        lbb[g] = lanes_dot(b, [&qb[u[0]], &qb[u[1]], &qb[u[2]], &qb[u[3]]]);
+    }
+    // dot4(x, p) = x0 p0 + x1 p1 + x2 p2 + x3 p3: the same products as lanes_dot(p, x).
+    [
+        lanes_dot(a, refs(&laa)),
+        lanes_dot(b, refs(&laa)),
+        lanes_dot(b, refs(&lab)),
+        lanes_dot(b, refs(&lbb)),
+    ]
+}
+
 /// The coefficients of `F - iso`: Bernstein polynomials sum to one, so an iso level
 /// shifts every coefficient by the same amount (the paper's equations 8-10).
 #[inline]
@@ -211,4 +266,54 @@ pub fn basis(l: [f64; 4]) -> [f64; 20] {
             * l[3].powi(m[3] as i32);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lane_restriction_is_bit_identical() {
+        let mut seed = 7u64;
+        let mut rnd = move || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..2000 {
+            let mut cs = [[0.0; 20]; 2];
+            let mut pts = [[[0.0; 4]; 2]; 2];
+            for l in 0..2 {
+                for c in &mut cs[l] {
+                    *c = rnd() * 2e3 - 1e3;
+                }
+                for p in &mut pts[l] {
+                    for x in p.iter_mut() {
+                        *x = rnd();
+                    }
+                    let s: f64 = p.iter().sum();
+                    p.iter_mut().for_each(|x| *x /= s);
+                }
+            }
+            let mut lc = [[0.0; 2]; 20];
+            let (mut la, mut lb) = ([[0.0; 2]; 4], [[0.0; 2]; 4]);
+            for l in 0..2 {
+                for i in 0..20 {
+                    lc[i][l] = cs[l][i];
+                }
+                for k in 0..4 {
+                    la[k][l] = pts[l][0][k];
+                    lb[k][l] = pts[l][1][k];
+                }
+            }
+            let r = restrict_to_segments(&lc, &la, &lb);
+            for l in 0..2 {
+                let want = restrict_to_segment(&cs[l], pts[l][0], pts[l][1]);
+                for j in 0..4 {
+                    assert_eq!(r[j][l].to_bits(), want[j].to_bits());
+                }
+            }
+        }
+    }
 }

@@ -570,6 +570,15 @@ fn trace_typed<T: Ordinate, C: Cull>(
     tracer.segments
 }
 
+/// A segment's tetrahedron, barycentric ends and coefficients.
+#[derive(Clone, Copy)]
+struct Prepared {
+    h: usize,
+    la: [f64; 4],
+    lb: [f64; 4],
+    coeffs: Coeffs,
+}
+
 struct Tracer<'a, T, C> {
     bt: &'a BtVolume,
     ord: &'a [T],
@@ -651,15 +660,52 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         swap(&mut cuts, 0, 1);
         swap(&mut cuts, 1, 2);
         swap(&mut cuts, 0, 1);
+        let mut st = [ta; 4];
+        let mut en = [tb; 4];
+        let mut ns = 0;
         let mut start = ta;
         for &end in cuts.iter().take(n + 1) {
             if end > start {
-                self.segment(base, cf, start, end, on_hit);
+                st[ns] = start;
+                en[ns] = end;
+                ns += 1;
+            }
+            start = end;
+        }
+        // Two segments at a time where there are two: their restrictions share vector
+        // registers, lane by lane (same bits as one at a time).
+        let mut i = 0;
+        while i + 1 < ns {
+            let p = [
+                self.prepare(base, cf, st[i], en[i]),
+                self.prepare(base, cf, st[i + 1], en[i + 1]),
+            ];
+            let mut coeffs = [[0.0; 2]; 20];
+            let mut la = [[0.0; 2]; 4];
+            let mut lb = [[0.0; 2]; 4];
+            for l in 0..2 {
+                for (c, &v) in coeffs.iter_mut().zip(&p[l].coeffs) {
+                    c[l] = v;
+                }
+                for k in 0..4 {
+                    la[k][l] = p[l].la[k];
+                    lb[k][l] = p[l].lb[k];
+                }
+            }
+            let cubics = bezier::restrict_to_segments(&coeffs, &la, &lb);
+            for l in 0..2 {
+                let cubic = [cubics[0][l], cubics[1][l], cubics[2][l], cubics[3][l]];
+                self.solve(&p[l], cubic, st[i + l], en[i + l], on_hit);
                 if self.stop {
                     return;
                 }
             }
-            start = end;
+            i += 2;
+        }
+        if i < ns {
+            let p = self.prepare(base, cf, st[i], en[i]);
+            let cubic = bezier::restrict_to_segment(&p.coeffs, p.la, p.lb);
+            self.solve(&p, cubic, st[i], en[i], on_hit);
         }
     }
 
@@ -669,15 +715,10 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         [p[0] - cf[0], p[1] - cf[1], p[2] - cf[2]]
     }
 
+    /// The tetrahedron of the segment `[ta, tb]` of the cube at lattice index `base`
+    /// (corner `cf`), the segment's barycentric ends and the coefficients.
     #[inline(always)]
-    fn segment(
-        &mut self,
-        base: usize,
-        cf: [f64; 3],
-        ta: f64,
-        tb: f64,
-        on_hit: &mut impl FnMut(&Hit) -> bool,
-    ) {
+    fn prepare(&mut self, base: usize, cf: [f64; 3], ta: f64, tb: f64) -> Prepared {
         self.segments += 1;
         let h = kuhn_tet(self.local(cf, 0.5 * (ta + tb)));
         let la = barycentric(self.local(cf, ta), h);
@@ -688,7 +729,21 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         for (c, &o) in coeffs.iter_mut().zip(off) {
             *c = ord[o].to_f64();
         }
-        let mut cubic = bezier::restrict_to_segment(&coeffs, la, lb);
+        Prepared { h, la, lb, coeffs }
+    }
+
+    /// Roots of every level on the segment `[ta, tb]` whose cubic is `cubic` (before its
+    /// start value is replaced by the carried one), reported in order of distance.
+    #[inline(always)]
+    fn solve(
+        &mut self,
+        p: &Prepared,
+        mut cubic: [f64; 4],
+        ta: f64,
+        tb: f64,
+        on_hit: &mut impl FnMut(&Hit) -> bool,
+    ) {
+        let (h, la, lb) = (p.h, p.la, p.lb);
         let skip_start = if let Some(v) = self.carry {
             cubic[0] = v;
             true
@@ -726,7 +781,7 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         }
         found[..nf].sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         for &(s, level) in &found[..nf] {
-            let hit = self.make_hit(&coeffs, h, la, lb, ta, tb, s, level);
+            let hit = self.make_hit(&p.coeffs, h, la, lb, ta, tb, s, level);
             if !on_hit(&hit) {
                 self.stop = true;
                 return;
