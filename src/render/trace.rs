@@ -4,11 +4,16 @@
 //!
 //! Watertight by construction: the value at a segment's end is carried over as the
 //! next segment's start value, so both tetrahedra at a shared face decide with the same
-//! number and a surface crossing the face is found in exactly one of them.
+//! number and a surface crossing the face is found in exactly one of them. The carry is
+//! reset only where a cube whose range excludes every level is skipped.
 //!
-//! [`trace`] tests the macrocell and cube ranges against the levels as it goes;
-//! [`PreparedTrace`] does those tests once for a whole frame (one bit per cell) and
-//! then traces any number of rays with exactly the same results.
+//! Every cell boundary distance is computed afresh from its plane (`(plane - o) / d`,
+//! as a product with the reciprocal), never accumulated, and a walk started mid-ray
+//! agrees with those distances about which cell it is in, so the segments, and hence
+//! the hits, do not depend on how empty space was skipped: [`trace`] tests the volume's
+//! macrocell and cube ranges against the levels as it goes, while [`PreparedTrace`]
+//! does those tests once for a frame (one bit per cell, with a macrocell size chosen
+//! for the levels at hand) and gives exactly the same hits.
 
 use half::f16;
 use rayon::prelude::*;
@@ -48,20 +53,22 @@ struct CubeRay {
 const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
 
 impl CubeRay {
+    #[inline(always)]
     fn new(o: [f64; 3], d: [f64; 3]) -> CubeRay {
+        let dd = [d[0] - d[1], d[0] - d[2], d[1] - d[2]];
+        // All six reciprocals at once (vector divisions where the target has them).
+        let num = [d[0], d[1], d[2], dd[0], dd[1], dd[2], 1.0, 1.0];
+        let mut inv = [0.0; 8];
+        for (r, x) in inv.iter_mut().zip(num) {
+            *r = 1.0 / x;
+        }
+        let nz = |p: usize| if dd[p] != 0.0 { inv[3 + p] } else { 0.0 };
         CubeRay {
             o,
             d,
-            inv_d: d.map(|x| 1.0 / x),
-            o_ij: PAIRS.map(|(i, j)| o[i] - o[j]),
-            inv_d_ij: PAIRS.map(|(i, j)| {
-                let dd = d[i] - d[j];
-                if dd != 0.0 {
-                    1.0 / dd
-                } else {
-                    0.0
-                }
-            }),
+            inv_d: [inv[0], inv[1], inv[2]],
+            o_ij: [o[0] - o[1], o[0] - o[2], o[1] - o[2]],
+            inv_d_ij: [nz(0), nz(1), nz(2)],
         }
     }
 
@@ -79,7 +86,7 @@ impl CubeRay {
 #[inline(always)]
 fn floor_i64(x: f64) -> i64 {
     let i = x as i64;
-    i - ((i as f64) > x) as i64
+    i.saturating_sub(((i as f64) > x) as i64)
 }
 
 /// A 3D digital differential analyser over cells of size `cell` in `[lo, hi)`.
@@ -87,7 +94,14 @@ struct Walk {
     cell: [i64; 3],
     step: [i64; 3],
     t_next: [f64; 3],
-    t_delta: [f64; 3],
+    /// The plane (in cube units, an integer) each axis leaves the cell through, and
+    /// its step: the exit distances are computed afresh from them, so they do not
+    /// depend on where the walk started (a macrocell boundary is reached at exactly the
+    /// distance its cubes' walk computes).
+    plane: [f64; 3],
+    dplane: [f64; 3],
+    o: [f64; 3],
+    inv_d: [f64; 3],
     lo: [i64; 3],
     hi: [i64; 3],
 }
@@ -95,28 +109,47 @@ struct Walk {
 impl Walk {
     #[inline(always)]
     fn new(ray: &CubeRay, t: f64, cell: f64, lo: [i64; 3], hi: [i64; 3]) -> Walk {
+        // Dividing by a power of two is exactly multiplying by its reciprocal.
+        let pow2 = (cell as usize).is_power_of_two() && cell == (cell as usize) as f64;
+        let inv_cell = 1.0 / cell;
         let p = ray.at(t);
         let mut w = Walk {
             cell: [0; 3],
             step: [0; 3],
             t_next: [f64::INFINITY; 3],
-            t_delta: [f64::INFINITY; 3],
+            plane: [0.0; 3],
+            dplane: [0.0; 3],
+            o: ray.o,
+            inv_d: ray.inv_d,
             lo,
             hi,
         };
         for a in 0..3 {
-            let c = floor_i64(p[a] / cell).clamp(lo[a], hi[a] - 1);
-            w.cell[a] = c;
+            let q = if pow2 { p[a] * inv_cell } else { p[a] / cell };
+            let mut c = floor_i64(q).clamp(lo[a], hi[a] - 1);
             let d = ray.d[a];
-            if d > 0.0 {
-                w.step[a] = 1;
-                w.t_next[a] = ((c + 1) as f64 * cell - ray.o[a]) * ray.inv_d[a];
-                w.t_delta[a] = cell * ray.inv_d[a];
-            } else if d < 0.0 {
-                w.step[a] = -1;
-                w.t_next[a] = (c as f64 * cell - ray.o[a]) * ray.inv_d[a];
-                w.t_delta[a] = -cell * ray.inv_d[a];
+            if d != 0.0 {
+                let s: i64 = if d > 0.0 { 1 } else { -1 };
+                // The planes through which the ray enters and leaves cell `c`.
+                let entry = |c: i64| (c + (s < 0) as i64) as f64 * cell;
+                let exit = |c: i64| (c + (s > 0) as i64) as f64 * cell;
+                let t_at = |plane: f64| (plane - ray.o[a]) * ray.inv_d[a];
+                // Agree with the exit distances about where the ray is at `t` (the floor
+                // of a rounded point can be one cell off next to a plane), so that a walk
+                // started here visits the cells, with the same extents, of one that got
+                // here cell by cell.
+                let inside = |c: i64| c >= lo[a] && c < hi[a];
+                if t_at(entry(c)) > t && inside(c - s) {
+                    c -= s;
+                } else if t_at(exit(c)) < t && inside(c + s) {
+                    c += s;
+                }
+                w.step[a] = s;
+                w.plane[a] = exit(c);
+                w.dplane[a] = s as f64 * cell;
+                w.t_next[a] = t_at(w.plane[a]);
             }
+            w.cell[a] = c;
         }
         w
     }
@@ -141,7 +174,8 @@ impl Walk {
         for (a, go) in [x, y, z].into_iter().enumerate() {
             if go {
                 self.cell[a] += self.step[a];
-                self.t_next[a] += self.t_delta[a];
+                self.plane[a] += self.dplane[a];
+                self.t_next[a] = (self.plane[a] - self.o[a]) * self.inv_d[a];
                 inside = self.cell[a] >= self.lo[a] && self.cell[a] < self.hi[a];
             }
         }
@@ -169,14 +203,13 @@ fn fmax(a: f64, b: f64) -> f64 {
     }
 }
 
-/// True when the Bernstein cubic `b` is so far from zero that the root finder returns
-/// nothing: all coefficients of one sign and the smallest above the finder's tangency
-/// tolerance (`1e-12` of the largest), which by the convex hull property bounds the
-/// cubic away from zero on the whole segment.
+/// True when the Bernstein cubic whose smallest and largest coefficients are `lo` and
+/// `hi` is so far from zero that the root finder returns nothing: all coefficients of
+/// one sign and the smallest above the finder's tangency tolerance (`1e-12` of the
+/// largest), which by the convex hull property bounds the cubic away from zero on the
+/// whole segment.
 #[inline(always)]
-fn surely_no_root(b: &[f64; 4]) -> bool {
-    let lo = fmin(fmin(b[0], b[1]), fmin(b[2], b[3]));
-    let hi = fmax(fmax(b[0], b[1]), fmax(b[2], b[3]));
+fn surely_no_root(lo: f64, hi: f64) -> bool {
     lo > 2e-12 * hi || hi < 2e-12 * lo
 }
 
@@ -185,34 +218,47 @@ fn range_has_level(r: [f32; 2], isos: &[f64]) -> bool {
     isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64)
 }
 
-/// Which macrocells and cubes can hold a level; both answers must be exactly
-/// [`range_has_level`] of their range.
+/// Which macrocells (blocks of `block_size()^3` cubes, `block_dims()` of them) and
+/// which cubes can hold a level: exactly those whose range does (a block's range is
+/// the union of its cubes').
 trait Cull {
-    fn macro_active(&self, mi: usize) -> bool;
+    fn block_size(&self) -> usize;
+    fn block_dims(&self) -> [usize; 3];
+    fn block_active(&self, bi: usize) -> bool;
     fn cube_active(&self, ci: usize) -> bool;
 }
 
-/// Tests the ranges on the fly.
+/// Tests the ranges on the fly; the blocks are the volume's macrocells.
 struct RangeCull<'a> {
-    macro_ranges: &'a [[f32; 2]],
-    cube_ranges: &'a [[f32; 2]],
+    bt: &'a BtVolume,
     isos: &'a [f64],
 }
 
 impl Cull for RangeCull<'_> {
     #[inline(always)]
-    fn macro_active(&self, mi: usize) -> bool {
-        range_has_level(self.macro_ranges[mi], self.isos)
+    fn block_size(&self) -> usize {
+        self.bt.macrocell_size()
+    }
+    #[inline(always)]
+    fn block_dims(&self) -> [usize; 3] {
+        self.bt.macro_dims()
+    }
+    #[inline(always)]
+    fn block_active(&self, bi: usize) -> bool {
+        range_has_level(self.bt.macro_ranges()[bi], self.isos)
     }
     #[inline(always)]
     fn cube_active(&self, ci: usize) -> bool {
-        range_has_level(self.cube_ranges[ci], self.isos)
+        range_has_level(self.bt.cube_ranges()[ci], self.isos)
     }
 }
 
-/// The same answers, precomputed: one bit per macrocell and per cube.
+/// The same answers, precomputed: one bit per cube and per block, with a block size
+/// chosen for the levels at hand (the walk's results do not depend on it).
 struct BitCull {
-    macro_bits: Vec<u64>,
+    block: usize,
+    block_dims: [usize; 3],
+    block_bits: Vec<u64>,
     cube_bits: Vec<u64>,
 }
 
@@ -234,10 +280,82 @@ fn range_bits(ranges: &[[f32; 2]], isos: &[f64]) -> Vec<u64> {
     bits
 }
 
+/// The grid of blocks twice as wide as the cells of `active` (dims `dims`): a block is
+/// active when one of its cells is.
+fn coarsen(active: &[bool], dims: [usize; 3]) -> (Vec<bool>, [usize; 3]) {
+    let bd = dims.map(|n| n.div_ceil(2));
+    let mut out = vec![false; bd[0] * bd[1] * bd[2]];
+    for z in 0..dims[2] {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                if active[x + dims[0] * (y + dims[1] * z)] {
+                    out[x / 2 + bd[0] * (y / 2 + bd[1] * (z / 2))] = true;
+                }
+            }
+        }
+    }
+    (out, bd)
+}
+
+/// Relative costs of the traversal, per cube of ray length, for choosing the block
+/// size: a step from block to block, starting the cube walk in an active block, and a
+/// step from cube to cube there.
+const COST_BLOCK_STEP: f64 = 1.5;
+const COST_BLOCK_ENTRY: f64 = 4.5;
+const COST_CUBE_STEP: f64 = 1.0;
+
+impl BitCull {
+    /// With the block size (2, 4, 8 or 16 cubes) of the cheapest expected walk, or the
+    /// one given.
+    fn new(bt: &BtVolume, isos: &[f64], force: Option<usize>) -> Self {
+        let cubes = bt.dims().cubes;
+        let cube_bits = range_bits(bt.cube_ranges(), isos);
+        let n = cubes[0] * cubes[1] * cubes[2];
+        let mut level: Vec<bool> = (0..n).map(|i| bit(&cube_bits, i)).collect();
+        let mut dims = cubes;
+        let mut best: Option<(f64, usize, Vec<bool>, [usize; 3])> = None;
+        for k in 1..=4 {
+            (level, dims) = coarsen(&level, dims);
+            let size = 1usize << k;
+            let frac = level.iter().filter(|&&a| a).count() as f64 / level.len() as f64;
+            let cost = match force {
+                Some(f) if f == size => f64::NEG_INFINITY,
+                Some(_) => f64::INFINITY,
+                None => {
+                    (COST_BLOCK_STEP + frac * COST_BLOCK_ENTRY) / size as f64
+                        + frac * COST_CUBE_STEP
+                }
+            };
+            if best.as_ref().map_or(true, |b| cost < b.0) {
+                best = Some((cost, size, level.clone(), dims));
+            }
+        }
+        let (_, block, active, block_dims) = best.expect("at least one block size");
+        let mut block_bits = vec![0u64; active.len().div_ceil(64)];
+        for (i, _) in active.iter().enumerate().filter(|(_, &a)| a) {
+            block_bits[i >> 6] |= 1 << (i & 63);
+        }
+        Self {
+            block,
+            block_dims,
+            block_bits,
+            cube_bits,
+        }
+    }
+}
+
 impl Cull for BitCull {
     #[inline(always)]
-    fn macro_active(&self, mi: usize) -> bool {
-        bit(&self.macro_bits, mi)
+    fn block_size(&self) -> usize {
+        self.block
+    }
+    #[inline(always)]
+    fn block_dims(&self) -> [usize; 3] {
+        self.block_dims
+    }
+    #[inline(always)]
+    fn block_active(&self, bi: usize) -> bool {
+        bit(&self.block_bits, bi)
     }
     #[inline(always)]
     fn cube_active(&self, ci: usize) -> bool {
@@ -262,11 +380,7 @@ pub fn trace(
     t_max: f64,
     on_hit: impl FnMut(&Hit) -> bool,
 ) -> usize {
-    let cull = RangeCull {
-        macro_ranges: bt.macro_ranges(),
-        cube_ranges: bt.cube_ranges(),
-        isos,
-    };
+    let cull = RangeCull { bt, isos };
     trace_with(
         bt,
         &cull,
@@ -296,10 +410,7 @@ impl<'a> PreparedTrace<'a> {
         Self {
             bt,
             isos: isos.to_vec(),
-            cull: BitCull {
-                macro_bits: range_bits(bt.macro_ranges(), isos),
-                cube_bits: range_bits(bt.cube_ranges(), isos),
-            },
+            cull: BitCull::new(bt, isos, None),
             offsets: tet_offsets(&bt.dims()),
         }
     }
@@ -404,7 +515,7 @@ fn trace_typed<T: Ordinate, C: Cull>(
                 return 0;
             }
         } else {
-            let (mut ta, mut tb) = ((0.0 - cr.o[a]) / cr.d[a], (hi - cr.o[a]) / cr.d[a]);
+            let (mut ta, mut tb) = ((0.0 - cr.o[a]) * cr.inv_d[a], (hi - cr.o[a]) * cr.inv_d[a]);
             if ta > tb {
                 std::mem::swap(&mut ta, &mut tb);
             }
@@ -428,8 +539,8 @@ fn trace_typed<T: Ordinate, C: Cull>(
         segments: 0,
         stop: false,
     };
-    let m = bt.macrocell_size() as i64;
-    let md = bt.macro_dims();
+    let m = cull.block_size() as i64;
+    let md = cull.block_dims();
     let hi = [md[0] as i64, md[1] as i64, md[2] as i64];
     let mut mw = Walk::new(&cr, t0, m as f64, [0; 3], hi);
     let mut t = t0;
@@ -437,7 +548,7 @@ fn trace_typed<T: Ordinate, C: Cull>(
         let te = fmin(mw.exit(), t1);
         let [x, y, z] = mw.cell;
         let mi = x as usize + md[0] * (y as usize + md[1] * z as usize);
-        if cull.macro_active(mi) && te > t {
+        if cull.block_active(mi) && te > t {
             let lo = [x * m, y * m, z * m];
             let chi = [
                 ((x + 1) * m).min(cubes[0] as i64),
@@ -457,6 +568,15 @@ fn trace_typed<T: Ordinate, C: Cull>(
         t = fmax(t, te);
     }
     tracer.segments
+}
+
+/// A segment's tetrahedron, barycentric ends and coefficients.
+#[derive(Clone, Copy)]
+struct Prepared {
+    h: usize,
+    la: [f64; 4],
+    lb: [f64; 4],
+    coeffs: Coeffs,
 }
 
 struct Tracer<'a, T, C> {
@@ -530,16 +650,62 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
                 }
             }
         }
-        cuts[..n].sort_unstable_by(|a, b| a.total_cmp(b));
+        // Sort the (at most 3, finite) cuts; the unused slots hold `tb`, which is larger
+        // than every cut, so a fixed network over the first three is enough.
+        let swap = |c: &mut [f64; 4], i: usize, j: usize| {
+            if c[j] < c[i] {
+                c.swap(i, j);
+            }
+        };
+        swap(&mut cuts, 0, 1);
+        swap(&mut cuts, 1, 2);
+        swap(&mut cuts, 0, 1);
+        let mut st = [ta; 4];
+        let mut en = [tb; 4];
+        let mut ns = 0;
         let mut start = ta;
         for &end in cuts.iter().take(n + 1) {
             if end > start {
-                self.segment(base, cf, start, end, on_hit);
+                st[ns] = start;
+                en[ns] = end;
+                ns += 1;
+            }
+            start = end;
+        }
+        // Two segments at a time where there are two: their restrictions share vector
+        // registers, lane by lane (same bits as one at a time).
+        let mut i = 0;
+        while i + 1 < ns {
+            let p = [
+                self.prepare(base, cf, st[i], en[i]),
+                self.prepare(base, cf, st[i + 1], en[i + 1]),
+            ];
+            let mut coeffs = [[0.0; 2]; 20];
+            let mut la = [[0.0; 2]; 4];
+            let mut lb = [[0.0; 2]; 4];
+            for l in 0..2 {
+                for (c, &v) in coeffs.iter_mut().zip(&p[l].coeffs) {
+                    c[l] = v;
+                }
+                for k in 0..4 {
+                    la[k][l] = p[l].la[k];
+                    lb[k][l] = p[l].lb[k];
+                }
+            }
+            let cubics = bezier::restrict_to_segments(&coeffs, &la, &lb);
+            for l in 0..2 {
+                let cubic = [cubics[0][l], cubics[1][l], cubics[2][l], cubics[3][l]];
+                self.solve(&p[l], cubic, st[i + l], en[i + l], on_hit);
                 if self.stop {
                     return;
                 }
             }
-            start = end;
+            i += 2;
+        }
+        if i < ns {
+            let p = self.prepare(base, cf, st[i], en[i]);
+            let cubic = bezier::restrict_to_segment(&p.coeffs, p.la, p.lb);
+            self.solve(&p, cubic, st[i], en[i], on_hit);
         }
     }
 
@@ -549,23 +715,35 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         [p[0] - cf[0], p[1] - cf[1], p[2] - cf[2]]
     }
 
+    /// The tetrahedron of the segment `[ta, tb]` of the cube at lattice index `base`
+    /// (corner `cf`), the segment's barycentric ends and the coefficients.
     #[inline(always)]
-    fn segment(
-        &mut self,
-        base: usize,
-        cf: [f64; 3],
-        ta: f64,
-        tb: f64,
-        on_hit: &mut impl FnMut(&Hit) -> bool,
-    ) {
+    fn prepare(&mut self, base: usize, cf: [f64; 3], ta: f64, tb: f64) -> Prepared {
         self.segments += 1;
         let h = kuhn_tet(self.local(cf, 0.5 * (ta + tb)));
         let la = barycentric(self.local(cf, ta), h);
         let lb = barycentric(self.local(cf, tb), h);
         let ord = &self.ord[base..];
         let off = &self.offsets[h];
-        let coeffs: Coeffs = std::array::from_fn(|a| ord[off[a]].to_f64());
-        let mut cubic = bezier::restrict_to_segment(&coeffs, la, lb);
+        let mut coeffs: Coeffs = [0.0; 20];
+        for (c, &o) in coeffs.iter_mut().zip(off) {
+            *c = ord[o].to_f64();
+        }
+        Prepared { h, la, lb, coeffs }
+    }
+
+    /// Roots of every level on the segment `[ta, tb]` whose cubic is `cubic` (before its
+    /// start value is replaced by the carried one), reported in order of distance.
+    #[inline(always)]
+    fn solve(
+        &mut self,
+        p: &Prepared,
+        mut cubic: [f64; 4],
+        ta: f64,
+        tb: f64,
+        on_hit: &mut impl FnMut(&Hit) -> bool,
+    ) {
+        let (h, la, lb) = (p.h, p.la, p.lb);
         let skip_start = if let Some(v) = self.carry {
             cubic[0] = v;
             true
@@ -576,17 +754,21 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         // Roots of every level in this segment, in order of distance.
         let mut found: [(f64, usize); 12] = [(0.0, 0); 12];
         let mut nf = 0;
+        // Subtracting a level is monotonic, rounding included, so the extreme
+        // coefficients of `cubic - iso` are those of `cubic`, minus `iso`.
+        let c_lo = fmin(fmin(cubic[0], cubic[1]), fmin(cubic[2], cubic[3]));
+        let c_hi = fmax(fmax(cubic[0], cubic[1]), fmax(cubic[2], cubic[3]));
         for (k, &iso) in self.isos.iter().enumerate() {
+            // The common case, decided without calling the root finder (same answer).
+            if surely_no_root(c_lo - iso, c_hi - iso) {
+                continue;
+            }
             let b = [
                 cubic[0] - iso,
                 cubic[1] - iso,
                 cubic[2] - iso,
                 cubic[3] - iso,
             ];
-            // The common case, decided without calling the root finder (same answer).
-            if surely_no_root(&b) {
-                continue;
-            }
             for &s in roots::roots_from(&b, skip_start).as_slice() {
                 if nf < found.len() {
                     found[nf] = (s, k);
@@ -599,7 +781,7 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         }
         found[..nf].sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         for &(s, level) in &found[..nf] {
-            let hit = self.make_hit(&coeffs, h, la, lb, ta, tb, s, level);
+            let hit = self.make_hit(&p.coeffs, h, la, lb, ta, tb, s, level);
             if !on_hit(&hit) {
                 self.stop = true;
                 return;
@@ -620,7 +802,10 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         s: f64,
         level: usize,
     ) -> Hit {
-        let l: [f64; 4] = std::array::from_fn(|a| la[a] + s * (lb[a] - la[a]));
+        let mut l = [0.0; 4];
+        for a in 0..4 {
+            l[a] = la[a] + s * (lb[a] - la[a]);
+        }
         let (_, g) = bezier::eval_with_gradient(coeffs, h, l);
         let tr = self.bt.transform();
         let r = self.bt.refinement() as f64;
@@ -635,5 +820,68 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
                 g[2] * r / tr.spacing[2],
             ],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::render::Camera;
+    use crate::{convolve, synthetic, BtFilter, ConvolveOptions, FilterOptions, Kernel};
+
+    /// The hits do not depend on the block size the walk skips empty space with.
+    #[test]
+    fn block_size_does_not_change_hits() {
+        let vol = synthetic::bucky(20).unwrap();
+        let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+        let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
+        let (lo, hi) = bt.world_bounds();
+        let isos = [60.0, 120.0];
+        let offsets = tet_offsets(&bt.dims());
+        let culls: Vec<BitCull> = [2, 4, 8, 16]
+            .into_iter()
+            .map(|b| BitCull::new(&bt, &isos, Some(b)))
+            .collect();
+        assert_eq!(
+            culls.iter().map(|c| c.block).collect::<Vec<_>>(),
+            [2, 4, 8, 16]
+        );
+        let mut total = 0;
+        let views = [
+            ([0.4, 0.5, -0.75], false),
+            ([0.4, 0.5, -0.75], true),
+            ([1.0, 1.0, 1.0], false),
+            ([1.0, 1.0, 0.0], false),
+            ([0.0, 0.0, 1.0], false),
+        ];
+        for (dir, persp) in views {
+            let up = if dir[0] == 0.0 {
+                [0.0, 1.0, 0.0]
+            } else {
+                [0.0, 0.0, 1.0]
+            };
+            let cam = Camera::framing(lo, hi, dir, up, persp, 40, 30);
+            for y in 0..cam.height {
+                for x in 0..cam.width {
+                    let ray = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
+                    let mut want = vec![];
+                    trace(&bt, &ray, &isos, 0.0, f64::INFINITY, |h| {
+                        want.push((h.t.to_bits(), h.level));
+                        true
+                    });
+                    total += want.len();
+                    for cull in &culls {
+                        let mut got = vec![];
+                        let run = |h: &Hit| {
+                            got.push((h.t.to_bits(), h.level));
+                            true
+                        };
+                        trace_with(&bt, cull, &offsets, &ray, &isos, 0.0, f64::INFINITY, run);
+                        assert_eq!(got, want, "block {}", cull.block);
+                    }
+                }
+            }
+        }
+        assert!(total > 500, "{total}");
     }
 }
