@@ -481,6 +481,25 @@ const char *btv_version(void);
 const char *btv_status_name(enum btv_status status);
 
 /**
+ * Like `btv_mesh_extract`, but only the triangles inside the cubes `c` with
+ * `cube_min[a] <= c[a] < cube_max[a]` on every axis `a` (BT cube indices: voxel index
+ * times the refinement; `cube_min` and `cube_max` point to 3 values each). Each
+ * triangle lies in one cube, so boxes that tile the cubes give meshes whose triangles
+ * add up to `btv_mesh_extract`'s; a vertex on a face shared by two boxes appears in
+ * both meshes at the same position. An empty box gives an empty mesh; the whole box
+ * (`0` to `btv_bt_info.cubes`) gives `btv_mesh_extract`'s mesh, vertex for vertex.
+ *
+ * Errors: NULL_POINTER (bt, cube_min, cube_max, out); INVALID_ARGUMENT (NaN iso,
+ * subdivisions > 8, `cube_min[a] > cube_max[a]` or `cube_max[a]` > the cubes on axis a).
+ */
+enum btv_status btv_mesh_extract_box(const struct btv_bt *bt,
+                                     double iso,
+                                     uint32_t subdivisions,
+                                     const size_t *cube_min,
+                                     const size_t *cube_max,
+                                     struct btv_mesh **out_mesh);
+
+/**
  * Writes a BT Volume to `path` (a .btv file), atomically: a temporary file in the same
  * folder is written, synced and renamed, so a failure never leaves a partial file.
  *

@@ -67,6 +67,27 @@ fn fine_value(bt: &BtVolume, s: usize, p: [usize; 3]) -> f64 {
 
 /// Extracts the isosurface `iso` as a triangle mesh.
 pub fn extract_mesh(bt: &BtVolume, iso: f64, opts: &MeshOptions) -> Result<Mesh> {
+    extract_mesh_box(bt, iso, opts, [0; 3], bt.dims().cubes)
+}
+
+/// Extracts the part of the isosurface `iso` inside the cubes `lo <= c < hi` (BT cube
+/// indices per axis). Every triangle lies in one cube, so boxes that tile the volume
+/// give meshes whose triangles add up to [`extract_mesh`]'s; vertices on a shared face
+/// appear in both meshes, at the same position. With `lo = 0`, `hi = cubes` it is
+/// [`extract_mesh`], vertex for vertex.
+pub fn extract_mesh_box(
+    bt: &BtVolume,
+    iso: f64,
+    opts: &MeshOptions,
+    lo: [usize; 3],
+    hi: [usize; 3],
+) -> Result<Mesh> {
+    let cubes = bt.dims().cubes;
+    if (0..3).any(|a| lo[a] > hi[a] || hi[a] > cubes[a]) {
+        return Err(invalid(format!(
+            "cube box {lo:?}..{hi:?} is not inside the {cubes:?} cubes"
+        )));
+    }
     if !iso.is_finite() {
         return Err(invalid(format!("iso value {iso} is not finite")));
     }
@@ -74,11 +95,10 @@ pub fn extract_mesh(bt: &BtVolume, iso: f64, opts: &MeshOptions) -> Result<Mesh>
         return Err(invalid("subdivisions must be in 1..=8"));
     }
     let s = opts.subdivisions;
-    let cubes = bt.dims().cubes;
     let ranges = bt.cube_ranges();
-    // PASS 1: the cubes whose range contains the iso value.
-    let active: Vec<[usize; 3]> = (0..cubes[2])
-        .flat_map(|z| (0..cubes[1]).flat_map(move |y| (0..cubes[0]).map(move |x| [x, y, z])))
+    // PASS 1: the cubes of the box whose range contains the iso value.
+    let active: Vec<[usize; 3]> = (lo[2]..hi[2])
+        .flat_map(|z| (lo[1]..hi[1]).flat_map(move |y| (lo[0]..hi[0]).map(move |x| [x, y, z])))
         .filter(|c| {
             let r = ranges[c[0] + cubes[0] * (c[1] + cubes[1] * c[2])];
             r[0] as f64 <= iso && iso <= r[1] as f64

@@ -11,6 +11,7 @@
 //!   no-op. Callbacks may be called from several threads at once and must be thread-safe.
 #![allow(non_camel_case_types)]
 
+mod extra;
 mod files;
 mod gpu;
 mod handles;
@@ -21,6 +22,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use crate::error::Error;
 
+pub use extra::*;
 pub use files::*;
 pub use gpu::*;
 pub use handles::*;

@@ -1,0 +1,42 @@
+//! C functions for distributed use: meshes of a sub-box of cubes, so that ranks that
+//! each hold a piece of a volume (with ghost layers) produce disjoint triangle sets.
+
+use super::{arg, boundary, btv_bt, btv_mesh, btv_status, give, out, slice, FfiError};
+use crate::mesh::{extract_mesh_box, MeshOptions};
+
+/// Like `btv_mesh_extract`, but only the triangles inside the cubes `c` with
+/// `cube_min[a] <= c[a] < cube_max[a]` on every axis `a` (BT cube indices: voxel index
+/// times the refinement; `cube_min` and `cube_max` point to 3 values each). Each
+/// triangle lies in one cube, so boxes that tile the cubes give meshes whose triangles
+/// add up to `btv_mesh_extract`'s; a vertex on a face shared by two boxes appears in
+/// both meshes at the same position. An empty box gives an empty mesh; the whole box
+/// (`0` to `btv_bt_info.cubes`) gives `btv_mesh_extract`'s mesh, vertex for vertex.
+///
+/// Errors: NULL_POINTER (bt, cube_min, cube_max, out); INVALID_ARGUMENT (NaN iso,
+/// subdivisions > 8, `cube_min[a] > cube_max[a]` or `cube_max[a]` > the cubes on axis a).
+#[no_mangle]
+pub extern "C" fn btv_mesh_extract_box(
+    bt: *const btv_bt,
+    iso: f64,
+    subdivisions: u32,
+    cube_min: *const usize,
+    cube_max: *const usize,
+    out_mesh: *mut *mut btv_mesh,
+) -> btv_status {
+    boundary(|| {
+        out(out_mesh, "out_mesh")?;
+        let b = &arg(bt, "bt")?.inner;
+        let lo = slice(cube_min, 3, "cube_min")?;
+        let hi = slice(cube_max, 3, "cube_max")?;
+        let opts = MeshOptions {
+            subdivisions: if subdivisions == 0 {
+                MeshOptions::default().subdivisions
+            } else {
+                subdivisions as usize
+            },
+        };
+        let mesh = extract_mesh_box(b, iso, &opts, [lo[0], lo[1], lo[2]], [hi[0], hi[1], hi[2]])
+            .map_err(FfiError::from)?;
+        give(out_mesh, btv_mesh { inner: mesh })
+    })
+}
