@@ -200,12 +200,13 @@ fn correlate_row(acc: &mut [f32], src: &[f32], w: &[f32]) {
         acc[q..q + B].copy_from_slice(&loc);
         q += B;
     }
+    // The tail adds the taps one at a time like the blocks, so each output is the same sum
+    // in the same order wherever it falls in its row: a piece of a volume (with ghost
+    // samples) convolves bit-identically to the whole, wherever the piece starts.
     for (i, a) in acc.iter_mut().enumerate().skip(q) {
-        *a += w
-            .iter()
-            .enumerate()
-            .map(|(k, &wk)| wk * src[i + k])
-            .sum::<f32>();
+        for (k, &wk) in w.iter().enumerate() {
+            *a += wk * src[i + k];
+        }
     }
 }
 

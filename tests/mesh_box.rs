@@ -89,57 +89,60 @@ fn whole_box_is_the_mesh_and_boxes_tile_it() {
 
 #[test]
 fn pieces_with_ghost_layers_give_the_serial_surface() {
-    // Two pieces split at z = 13 (a shared sample plane), each with `ghost` extra planes.
+    // Two pieces split at sample 13 along x or z (a shared sample plane), each with as many
+    // ghost samples as the kernel's radius: bit-identical ordinates, so the same vertices.
     let n = 26;
     let full = synthetic::bucky(n).unwrap();
+    let opts = MeshOptions { subdivisions: 2 };
     for (kernel, refinement) in [(Kernel::CatmullRom, 1), (Kernel::CubicBSpline, 2)] {
         let ghost = kernel.radius();
-        let serial = extract_mesh(
-            &bt_of(&full, kernel.clone(), refinement),
-            50.0,
-            &MeshOptions { subdivisions: 2 },
-        )
-        .unwrap();
-        let split = 13;
-        let mut parts = Vec::new();
-        for (z0, z1) in [(0, split), (split, n - 1)] {
-            let (g0, g1) = (z0.saturating_sub(ghost), (z1 + ghost).min(n - 1));
-            let data: Vec<f32> = full
-                .data()
-                .slice(ndarray::s![g0..=g1, .., ..])
+        let serial = extract_mesh(&bt_of(&full, kernel.clone(), refinement), 50.0, &opts).unwrap();
+        for axis in [0, 2] {
+            let split = 13;
+            let mut parts = Vec::new();
+            for (a0, a1) in [(0, split), (split, n - 1)] {
+                let (g0, g1) = (a0.saturating_sub(ghost), (a1 + ghost).min(n - 1));
+                // ndarray axes are [z, y, x].
+                let view = full
+                    .data()
+                    .slice_axis(ndarray::Axis(2 - axis), ndarray::Slice::from(g0..=g1));
+                let data: Vec<f32> = view.iter().copied().collect();
+                let mut dims = [n; 3];
+                dims[axis] = g1 - g0 + 1;
+                let mut origin = [0.0; 3];
+                origin[axis] = g0 as f64;
+                let t = WorldTransform {
+                    origin,
+                    spacing: [1.0; 3],
+                };
+                let piece = SampledVolume::from_slice(&data, dims, t).unwrap();
+                let bt = bt_of(&piece, kernel.clone(), refinement);
+                let (mut lo, mut hi) = ([0; 3], bt.dims().cubes);
+                lo[axis] = refinement * (a0 - g0);
+                hi[axis] = refinement * (a1 - g0);
+                parts.push(extract_mesh_box(&bt, 50.0, &opts, lo, hi).unwrap());
+            }
+            let what = format!("{} split along axis {axis}", kernel.name());
+            assert_eq!(
+                parts.iter().map(|m| m.triangles.len()).sum::<usize>(),
+                serial.triangles.len(),
+                "{what}"
+            );
+            let q = |p: [f64; 3]| p.map(|x| (x * 1e6).round() as i64);
+            let serial_v: std::collections::HashSet<[i64; 3]> =
+                serial.positions.iter().map(|p| q(*p)).collect();
+            let parts_v: std::collections::HashSet<[i64; 3]> = parts
                 .iter()
-                .copied()
+                .flat_map(|m| m.positions.iter().map(|p| q(*p)))
                 .collect();
-            let t = WorldTransform {
-                origin: [0.0, 0.0, g0 as f64],
-                spacing: [1.0; 3],
-            };
-            let piece = SampledVolume::from_slice(&data, [n, n, g1 - g0 + 1], t).unwrap();
-            let bt = bt_of(&piece, kernel.clone(), refinement);
-            let cubes = bt.dims().cubes;
-            let lo = [0, 0, refinement * (z0 - g0)];
-            let hi = [cubes[0], cubes[1], refinement * (z1 - g0)];
-            parts.push(
-                extract_mesh_box(&bt, 50.0, &MeshOptions { subdivisions: 2 }, lo, hi).unwrap(),
+            assert_eq!(parts_v, serial_v, "{what}");
+            let refs: Vec<&Mesh> = parts.iter().collect();
+            assert_eq!(
+                triangle_set(&refs).len(),
+                triangle_set(&[&serial]).len(),
+                "{what}"
             );
         }
-        let refs: Vec<&Mesh> = parts.iter().collect();
-        assert_eq!(
-            parts.iter().map(|m| m.triangles.len()).sum::<usize>(),
-            serial.triangles.len(),
-            "{}",
-            kernel.name()
-        );
-        // Same vertices (the lattice convolution sums the same samples in the same
-        // order, so positions agree to rounding of the shifted coordinates).
-        let q = |p: [f64; 3]| p.map(|x| (x * 1e6).round() as i64);
-        let serial_v: std::collections::HashSet<[i64; 3]> =
-            serial.positions.iter().map(|p| q(*p)).collect();
-        let parts_v: std::collections::HashSet<[i64; 3]> = refs
-            .iter()
-            .flat_map(|m| m.positions.iter().map(|p| q(*p)))
-            .collect();
-        assert_eq!(parts_v, serial_v, "{}", kernel.name());
     }
 }
 
