@@ -5,11 +5,14 @@
 #include "vtkCellArray.h"
 #include "vtkContourValues.h"
 #include "vtkDataArray.h"
+#include "vtkDataSetAttributes.h"
 #include "vtkDoubleArray.h"
+#include "vtkExtentTranslator.h"
 #include "vtkFloatArray.h"
 #include "vtkIdTypeArray.h"
 #include "vtkImageData.h"
 #include "vtkInformation.h"
+#include "vtkInformationIntegerRequestKey.h"
 #include "vtkInformationVector.h"
 #include "vtkMatrix3x3.h"
 #include "vtkNew.h"
@@ -17,6 +20,8 @@
 #include "vtkPointData.h"
 #include "vtkPoints.h"
 #include "vtkPolyData.h"
+#include "vtkStreamingDemandDrivenPipeline.h"
+#include "vtkUnsignedCharArray.h"
 
 #include <algorithm>
 #include <array>
@@ -104,6 +109,7 @@ vtkBTIsosurface::vtkBTIsosurface()
   , Refinement(1)
   , MeshSubdivisions(2)
   , BoundaryMode(CLAMP)
+  , PrefilterGhostLevels(12)
   , ArrayComponent(0)
   , ComputeNormals(1)
   , ComputeScalars(1)
@@ -175,9 +181,125 @@ int vtkBTIsosurface::FillInputPortInformation(int, vtkInformation* info)
 }
 
 //------------------------------------------------------------------------------
+int vtkBTIsosurface::GetGhostLevelsNeeded()
+{
+  int radius = 2; // the cubic kernels
+  switch (this->KernelType)
+  {
+    case BOX:
+    case TENT:
+      radius = 1;
+      break;
+    case GAUSSIAN:
+    case LANCZOS:
+      radius = this->Radius;
+      break;
+    default:
+      break;
+  }
+  return radius + (this->KernelType == PREFILTERED_BSPLINE ? this->PrefilterGhostLevels : 0);
+}
+
+//------------------------------------------------------------------------------
+int vtkBTIsosurface::RequestUpdateExtent(
+  vtkInformation*, vtkInformationVector** inputVector, vtkInformationVector*)
+{
+  // The pipeline turns the piece request into the input's update extent grown by these
+  // ghost layers (clamped to the whole extent) and marks the added cells DUPLICATECELL.
+  // The output has no ghost cells, so downstream ghost requests add nothing here.
+  vtkInformation* inInfo = inputVector[0]->GetInformationObject(0);
+  if (inInfo)
+  {
+    inInfo->Set(
+      vtkStreamingDemandDrivenPipeline::UPDATE_NUMBER_OF_GHOST_LEVELS(), this->GetGhostLevelsNeeded());
+  }
+  return 1;
+}
+
+namespace
+{
+// The cells this piece owns, as half-open cell index ranges [lo, hi) per axis relative to
+// the input extent `e`: the cells not marked DUPLICATECELL when the input has a ghost
+// array, else (a source that ignored the piece request) the piece's own extent from
+// vtkExtentTranslator, else all cells. Returns false when the piece owns no cell.
+bool OwnedCells(vtkImageData* input, const int e[6], vtkInformation* inInfo,
+  vtkInformation* outInfo, int lo[3], int hi[3])
+{
+  const int n[3] = { e[1] - e[0], e[3] - e[2], e[5] - e[4] }; // cells per axis
+  for (int a = 0; a < 3; a++)
+  {
+    lo[a] = 0;
+    hi[a] = n[a];
+  }
+  vtkUnsignedCharArray* ghosts = input->GetCellGhostArray();
+  if (ghosts && ghosts->GetNumberOfTuples() == vtkIdType(n[0]) * n[1] * n[2])
+  {
+    int box[6] = { n[0], -1, n[1], -1, n[2], -1 };
+    const unsigned char* g = ghosts->GetPointer(0);
+    vtkIdType id = 0;
+    for (int k = 0; k < n[2]; k++)
+    {
+      for (int j = 0; j < n[1]; j++)
+      {
+        for (int i = 0; i < n[0]; i++, id++)
+        {
+          if (!(g[id] & vtkDataSetAttributes::DUPLICATECELL))
+          {
+            const int c[3] = { i, j, k };
+            for (int a = 0; a < 3; a++)
+            {
+              box[2 * a] = std::min(box[2 * a], c[a]);
+              box[2 * a + 1] = std::max(box[2 * a + 1], c[a]);
+            }
+          }
+        }
+      }
+    }
+    for (int a = 0; a < 3; a++)
+    {
+      lo[a] = box[2 * a];
+      hi[a] = box[2 * a + 1] + 1;
+    }
+    return box[1] >= box[0];
+  }
+  const int pieces = outInfo->Has(vtkStreamingDemandDrivenPipeline::UPDATE_NUMBER_OF_PIECES())
+    ? outInfo->Get(vtkStreamingDemandDrivenPipeline::UPDATE_NUMBER_OF_PIECES())
+    : 1;
+  int* whole = inInfo->Get(vtkStreamingDemandDrivenPipeline::WHOLE_EXTENT());
+  if (pieces <= 1 || !whole)
+  {
+    return true;
+  }
+  const int piece = outInfo->Get(vtkStreamingDemandDrivenPipeline::UPDATE_PIECE_NUMBER());
+  const int mode = inInfo->Has(vtkExtentTranslator::UPDATE_SPLIT_MODE())
+    ? inInfo->Get(vtkExtentTranslator::UPDATE_SPLIT_MODE())
+    : vtkExtentTranslator::BLOCK_MODE;
+  int wholeExtent[6], own[6];
+  std::copy_n(whole, 6, wholeExtent);
+  vtkNew<vtkExtentTranslator> translator;
+  if (!translator->PieceToExtentThreadSafe(piece, pieces, 0, wholeExtent, own, mode, 0))
+  {
+    return false;
+  }
+  for (int a = 0; a < 3; a++)
+  {
+    lo[a] = std::max(0, own[2 * a] - e[2 * a]);
+    hi[a] = std::min(n[a], own[2 * a + 1] - e[2 * a]);
+    if (lo[a] >= hi[a] && n[a] > 0)
+    {
+      return false;
+    }
+  }
+  return true;
+}
+} // namespace
+
+//------------------------------------------------------------------------------
 int vtkBTIsosurface::RequestData(
   vtkInformation*, vtkInformationVector** inputVector, vtkInformationVector* outputVector)
 {
+  vtkInformation* inInfo = inputVector[0]->GetInformationObject(0);
+  vtkInformation* outInfo = outputVector->GetInformationObject(0);
   vtkImageData* input = vtkImageData::GetData(inputVector[0]);
   vtkPolyData* output = vtkPolyData::GetData(outputVector);
   this->ConvolveTime = 0.0;
@@ -293,7 +415,37 @@ int vtkBTIsosurface::RequestData(
     this->ConvolveTime = Seconds(start);
   }
 
-  // PASS 2: one exact mesh per iso value.
+  // The cells this piece owns (all of them in a serial run), as BT cubes.
+  int ownLo[3], ownHi[3];
+  const bool owns = OwnedCells(input, key.Extent.data(), inInfo, outInfo, ownLo, ownHi);
+  const int* e = key.Extent.data();
+  bool whole = owns;
+  size_t cubeMin[3], cubeMax[3];
+  int* wholeExtent = inInfo->Get(vtkStreamingDemandDrivenPipeline::WHOLE_EXTENT());
+  const int halo = this->GetGhostLevelsNeeded();
+  bool shortHalo = false;
+  for (int a = 0; a < 3; a++)
+  {
+    whole = whole && ownLo[a] == 0 && ownHi[a] == e[2 * a + 1] - e[2 * a];
+    cubeMin[a] = static_cast<size_t>(this->Refinement) * static_cast<size_t>(owns ? ownLo[a] : 0);
+    cubeMax[a] = static_cast<size_t>(this->Refinement) * static_cast<size_t>(owns ? ownHi[a] : 0);
+    // Fewer ghost samples than the kernel needs on a side where the input stops inside
+    // the whole extent.
+    if (owns && wholeExtent)
+    {
+      const int below = ownLo[a], above = e[2 * a + 1] - e[2 * a] - ownHi[a];
+      shortHalo = shortHalo || (e[2 * a] > wholeExtent[2 * a] && below < halo) ||
+        (e[2 * a + 1] < wholeExtent[2 * a + 1] && above < halo);
+    }
+  }
+  if (shortHalo)
+  {
+    vtkWarningMacro(<< "the input piece has fewer than the " << halo
+                    << " ghost layers the kernel needs: the surface near the piece's "
+                       "boundary differs from the serial one");
+  }
+
+  // PASS 2: one exact mesh per iso value (of the owned cubes only).
   auto start = std::chrono::steady_clock::now();
   struct Surface
   {
@@ -308,8 +460,9 @@ int vtkBTIsosurface::RequestData(
   {
     const double iso = this->ContourValues->GetValue(static_cast<int>(c));
     btv_mesh* m = nullptr;
-    btv_status s =
-      btv_mesh_extract(this->BT, iso, static_cast<uint32_t>(this->MeshSubdivisions), &m);
+    const uint32_t sub = static_cast<uint32_t>(this->MeshSubdivisions);
+    btv_status s = whole ? btv_mesh_extract(this->BT, iso, sub, &m)
+                         : btv_mesh_extract_box(this->BT, iso, sub, cubeMin, cubeMax, &m);
     meshes.emplace_back(m, btv_mesh_free);
     Surface surf{ iso, 0, 0 };
     if (s == BTV_STATUS_OK)
@@ -413,6 +566,7 @@ void vtkBTIsosurface::PrintSelf(ostream& os, vtkIndent indent)
   os << indent << "Refinement: " << this->Refinement << "\n";
   os << indent << "MeshSubdivisions: " << this->MeshSubdivisions << "\n";
   os << indent << "BoundaryMode: " << this->BoundaryMode << "\n";
+  os << indent << "PrefilterGhostLevels: " << this->PrefilterGhostLevels << "\n";
   os << indent << "ArrayComponent: " << this->ArrayComponent << "\n";
   os << indent << "ComputeNormals: " << (this->ComputeNormals ? "On" : "Off") << "\n";
   os << indent << "ComputeScalars: " << (this->ComputeScalars ? "On" : "Off") << "\n";

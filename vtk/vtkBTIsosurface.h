@@ -19,6 +19,14 @@
  * The BT Volume of the last update is kept: changing only the iso values or the mesh
  * subdivisions re-extracts the surfaces without convolving again.
  *
+ * Distributed runs (pvbatch/pvserver with MPI, or any piece request): the filter asks
+ * its input for GetGhostLevelsNeeded() ghost layers, so each piece is convolved with the
+ * samples it would see in a serial run, and extracts only the surface inside the cells
+ * it owns (the input's cells not marked DUPLICATECELL in vtkGhostType, or else the
+ * piece's extent from vtkExtentTranslator). Pieces share boundary planes but not cells,
+ * so the union of the pieces' triangles is the serial surface, each triangle once;
+ * vertices on shared planes appear in both pieces at the same position.
+ *
  * The class depends only on VTK's core modules and the btvol C API, so the same
  * source builds against Debian's VTK 9.1 and ParaView 5.11's VTK 9.2; the export
  * macro comes from vtkBTIsosurfaceModule.h, which a VTK module build generates.
@@ -168,6 +176,24 @@ public:
   vtkGetMacro(BoundaryMode, int);
   ///@}
 
+  /**
+   * Ghost layers (samples) the convolution needs around a piece for the surface inside
+   * it to equal the serial one: the kernel's support radius (1 for BOX and TENT, 2 for
+   * the cubic kernels, Radius for GAUSSIAN and LANCZOS), plus PrefilterGhostLevels for
+   * PREFILTERED_BSPLINE, whose prefilter is a recursive (infinite) filter: truncating it
+   * PrefilterGhostLevels samples away changes the values by at most
+   * (2 - sqrt(3))^PrefilterGhostLevels of the value range (1.4e-7 at 12).
+   */
+  int GetGhostLevelsNeeded();
+
+  ///@{
+  /**
+   * Extra ghost layers for the B-spline prefilter (default 12, see GetGhostLevelsNeeded).
+   */
+  vtkSetClampMacro(PrefilterGhostLevels, int, 0, 64);
+  vtkGetMacro(PrefilterGhostLevels, int);
+  ///@}
+
   ///@{
   /**
    * Component of the input array to contour (default 0).
@@ -214,6 +240,7 @@ protected:
   vtkBTIsosurface();
   ~vtkBTIsosurface() override;
 
+  int RequestUpdateExtent(vtkInformation*, vtkInformationVector**, vtkInformationVector*) override;
   int RequestData(vtkInformation*, vtkInformationVector**, vtkInformationVector*) override;
   int FillInputPortInformation(int port, vtkInformation* info) override;
 
@@ -227,6 +254,7 @@ protected:
   int Refinement;
   int MeshSubdivisions;
   int BoundaryMode;
+  int PrefilterGhostLevels;
   int ArrayComponent;
   vtkTypeBool ComputeNormals;
   vtkTypeBool ComputeScalars;

@@ -2,7 +2,8 @@
 // origin and an extent that does not start at 0, in several scalar types: every output
 // point lies on the right sphere in world space, normals point towards lower values,
 // triangles turn counter-clockwise around them, several iso values give all their
-// surfaces, and the BT Volume is reused when only the iso values change.
+// surfaces, and the BT Volume is reused when only the iso values change. Pieces (as in
+// distributed runs) add up to the serial surface.
 #include "vtkBTIsosurface.h"
 
 #include <vtkCellArray.h>
@@ -12,6 +13,10 @@
 #include <vtkFloatArray.h>
 #include <vtkImageData.h>
 #include <vtkIntArray.h>
+#include <vtkMath.h>
+#include <vtkRTAnalyticSource.h>
+#include <vtkStaticPointLocator.h>
+#include <vtkTrivialProducer.h>
 #include <vtkNew.h>
 #include <vtkPointData.h>
 #include <vtkPolyData.h>
@@ -23,6 +28,7 @@
 #include <cmath>
 #include <cstdio>
 #include <set>
+#include <vector>
 
 static int g_failures = 0;
 #define CHECK(cond)                                                                    \
@@ -119,6 +125,49 @@ static void CheckSurfaces(vtkBTIsosurface* f, const std::set<double>& isos, doub
                  worst, badNormal, badWinding);
 }
 
+// Piece requests, as pvbatch/pvserver make them under MPI: each piece asks for ghost
+// layers, meshes only its own cells, and the pieces' triangles add up to the serial
+// surface, their vertices on serial vertices (shared-plane vertices in several pieces).
+static void CheckPieces(vtkAlgorithm* producer, int kernel, double iso, int pieces) {
+  auto run = [&](int piece, int n) {
+    auto f = vtkSmartPointer<vtkBTIsosurface>::New();
+    f->SetInputConnection(producer->GetOutputPort());
+    f->SetKernelType(kernel);
+    f->SetValue(0, iso);
+    f->UpdatePiece(piece, n, 0);
+    auto out = vtkSmartPointer<vtkPolyData>::New();
+    out->ShallowCopy(f->GetOutput());
+    return out;
+  };
+  auto serial = run(0, 1);
+  CHECK(serial->GetNumberOfPolys() > 500);
+  vtkNew<vtkStaticPointLocator> locator;
+  locator->SetDataSet(serial);
+  locator->BuildLocator();
+  std::vector<char> hit(serial->GetNumberOfPoints(), 0);
+  vtkIdType triangles = 0, points = 0;
+  double worst = 0.0;
+  for (int p = 0; p < pieces; p++) {
+    auto part = run(p, pieces);
+    triangles += part->GetNumberOfPolys();
+    points += part->GetNumberOfPoints();
+    for (vtkIdType i = 0; i < part->GetNumberOfPoints(); i++) {
+      double x[3], y[3];
+      part->GetPoint(i, x);
+      const vtkIdType j = locator->FindClosestPoint(x);
+      serial->GetPoint(j, y);
+      worst = std::max(worst, std::sqrt(vtkMath::Distance2BetweenPoints(x, y)));
+      hit[j] = 1;
+    }
+  }
+  CHECK(triangles == serial->GetNumberOfPolys());
+  CHECK(points > serial->GetNumberOfPoints());  // shared-plane vertices repeat
+  CHECK(worst < 1e-5);
+  CHECK(std::count(hit.begin(), hit.end(), 1) == serial->GetNumberOfPoints());
+  std::printf("  pieces: kernel %d, %d pieces: %lld triangles (serial %lld), farthest vertex %g\n",
+              kernel, pieces, (long long)triangles, (long long)serial->GetNumberOfPolys(), worst);
+}
+
 int main() {
   // Doubles: two iso values, then reuse of the BT Volume when only they change.
   {
@@ -180,6 +229,21 @@ int main() {
     f->Update();
     CHECK(f->GetOutput()->GetNumberOfPoints() == 0);
     f->GlobalWarningDisplayOn();
+  }
+  // Pieces. A source that produces the requested sub-extents with ghost layers (and
+  // marks them in vtkGhostType) and a whole image on every piece (the filter then finds
+  // its cells with vtkExtentTranslator). The prefiltered B-spline asks for 2 + 12 ghost
+  // layers: at 49 samples its pieces are truncated and still match.
+  {
+    CHECK(vtkNew<vtkBTIsosurface>()->GetGhostLevelsNeeded() == 14);
+    vtkNew<vtkRTAnalyticSource> rt;
+    rt->SetWholeExtent(-24, 24, -16, 16, -20, 20);
+    for (int kernel : {vtkBTIsosurface::CATMULL_ROM, vtkBTIsosurface::PREFILTERED_BSPLINE})
+      for (int pieces : {2, 3}) CheckPieces(rt, kernel, 160.0, pieces);
+    vtkNew<vtkDoubleArray> d;
+    vtkNew<vtkTrivialProducer> whole;
+    whole->SetOutput(Image(d, 1, 1.0, false));
+    CheckPieces(whole, vtkBTIsosurface::CATMULL_ROM, 2.0, 3);
   }
   std::printf("vtkBTIsosurface test: %d failed\n", g_failures);
   return g_failures == 0 ? 0 : 1;
