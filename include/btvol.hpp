@@ -297,6 +297,13 @@ class Mesh {
     check(btv_mesh_extract(bt.get(), iso, subdivisions, &m));
     return Mesh(m);
   }
+  /// The part of the isosurface in the cubes `cube_min <= c < cube_max` (per axis).
+  static Mesh extract_box(const BtVolume& bt, double iso, std::array<size_t, 3> cube_min,
+                          std::array<size_t, 3> cube_max, uint32_t subdivisions = 0) {
+    btv_mesh* m = nullptr;
+    check(btv_mesh_extract_box(bt.get(), iso, subdivisions, cube_min.data(), cube_max.data(), &m));
+    return Mesh(m);
+  }
   size_t vertex_count() const {
     size_t n = 0;
     check(btv_mesh_counts(get(), &n, nullptr));

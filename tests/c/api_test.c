@@ -642,6 +642,56 @@ static void test_mesh(void) {
   btv_mesh_free(empty);
   empty = NULL;
 
+  /* Boxes of cubes: two halves along x hold all the triangles between them. */
+  {
+    btv_bt_info info;
+    btv_mesh *half = NULL;
+    size_t lo[3] = {0, 0, 0}, hi[3], mid, hv = 0, ht = 0, total = 0, whole_v = 0, whole_t = 0;
+    EXPECT_OK(btv_bt_get_info(bt, &info));
+    memcpy(hi, info.cubes, sizeof hi);
+    EXPECT_OK(btv_mesh_extract_box(bt, iso, 2, lo, hi, &half));
+    EXPECT_OK(btv_mesh_counts(half, &whole_v, &whole_t));
+    btv_mesh_free(half);
+    half = NULL;
+    mid = info.cubes[0] / 2;
+    hi[0] = mid;
+    EXPECT_OK(btv_mesh_extract_box(bt, iso, 2, lo, hi, &half));
+    EXPECT_OK(btv_mesh_counts(half, &hv, &ht));
+    total += ht;
+    CHECK(ht > 0 && ht < whole_t && hv < whole_v);
+    btv_mesh_free(half);
+    half = NULL;
+    lo[0] = mid;
+    hi[0] = info.cubes[0];
+    EXPECT_OK(btv_mesh_extract_box(bt, iso, 2, lo, hi, &half));
+    EXPECT_OK(btv_mesh_counts(half, &hv, &ht));
+    total += ht;
+    CHECK(total == whole_t);
+    btv_mesh_free(half);
+    half = NULL;
+    lo[0] = hi[0] = mid; /* an empty box */
+    EXPECT_OK(btv_mesh_extract_box(bt, iso, 2, lo, hi, &half));
+    EXPECT_OK(btv_mesh_counts(half, &hv, &ht));
+    CHECK(hv == 0 && ht == 0);
+    btv_mesh_free(half);
+    half = NULL;
+    lo[0] = 0;
+    hi[0] = info.cubes[0] + 1;
+    EXPECT_STATUS(INVAL, btv_mesh_extract_box(bt, iso, 2, lo, hi, &half));
+    lo[0] = 3;
+    hi[0] = 2;
+    EXPECT_STATUS(INVAL, btv_mesh_extract_box(bt, iso, 2, lo, hi, &half));
+    lo[0] = 0;
+    hi[0] = info.cubes[0];
+    EXPECT_STATUS(INVAL, btv_mesh_extract_box(bt, NAN, 2, lo, hi, &half));
+    EXPECT_STATUS(INVAL, btv_mesh_extract_box(bt, iso, 9, lo, hi, &half));
+    EXPECT_STATUS(NULLP, btv_mesh_extract_box(NULL, iso, 2, lo, hi, &half));
+    EXPECT_STATUS(NULLP, btv_mesh_extract_box(bt, iso, 2, NULL, hi, &half));
+    EXPECT_STATUS(NULLP, btv_mesh_extract_box(bt, iso, 2, lo, NULL, &half));
+    EXPECT_STATUS(NULLP, btv_mesh_extract_box(bt, iso, 2, lo, hi, NULL));
+    CHECK(half == NULL);
+  }
+
   EXPECT_STATUS(NULLP, btv_mesh_extract(NULL, iso, 0, &empty));
   EXPECT_STATUS(NULLP, btv_mesh_extract(bt, iso, 0, NULL));
   EXPECT_STATUS(INVAL, btv_mesh_extract(bt, NAN, 0, &empty));
