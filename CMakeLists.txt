@@ -8,6 +8,8 @@
 #                           existing one, e.g. $CARGO_TARGET_DIR, to reuse its release build)
 #   BTVOL_WITH_VTK          build vtkBTIsosurface and the demo (default ON; skipped with a
 #                           message when VTK 9 is not found, the C/C++ tests still run)
+#   BTVOL_WITH_PARAVIEW     build the ParaView 5.11 plugin (paraview/) and its pvbatch/MPI
+#                           tests (default ON; skipped with a message when ParaView is not found)
 cmake_minimum_required(VERSION 3.18)
 project(btvol VERSION 0.1.0 LANGUAGES C CXX)
 
@@ -16,6 +18,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(BTVOL_WITH_VTK "Build the VTK filter vtkBTIsosurface and the btvol_demo program" ON)
+option(BTVOL_WITH_PARAVIEW "Build the ParaView plugin (paraview/) and its tests when ParaView is found" ON)
 set(BTVOL_CARGO_TARGET_DIR "${CMAKE_BINARY_DIR}/cargo-target" CACHE PATH
   "CARGO_TARGET_DIR for building the Rust library (reuse an existing one to avoid a rebuild)")
 
@@ -60,4 +63,11 @@ if(BTVOL_WITH_VTK)
   endif()
 else()
   message(STATUS "btvol: BTVOL_WITH_VTK=OFF: building without vtkBTIsosurface and btvol_demo")
+endif()
+
+# ParaView: a project of its own (ParaView's VTK 9.2 and Debian's VTK 9.1 cannot share one).
+if(BTVOL_WITH_PARAVIEW)
+  include(paraview/btvol-paraview.cmake)
+else()
+  message(STATUS "btvol: BTVOL_WITH_PARAVIEW=OFF: building without the ParaView plugin")
 endif()
