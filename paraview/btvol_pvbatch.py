@@ -160,6 +160,9 @@ def main(argv):
         "triangles": info.GetNumberOfCells(),
         "filter_seconds": round(seconds, 4),
     }
+    bt.UpdatePropertyInformation()  # the filter's own timings, from rank 0
+    summary["convolve_seconds_rank0"] = round(bt.GetPropertyValue("ConvolveTime"), 4)
+    summary["mesh_seconds_rank0"] = round(bt.GetPropertyValue("MeshTime"), 4)
 
     if args.output:
         mesh = servermanager.Fetch(bt)  # every rank's piece, appended on rank 0

@@ -174,6 +174,17 @@
         <Documentation>Output the iso value of each point as point scalars.</Documentation>
       </IntVectorProperty>
 
+      <DoubleVectorProperty name="ConvolveTime" command="GetConvolveTime"
+        information_only="1" number_of_elements="1" default_values="0">
+        <SimpleDoubleInformationHelper />
+        <Documentation>Seconds the last update spent building the BT Volume (rank 0).</Documentation>
+      </DoubleVectorProperty>
+      <DoubleVectorProperty name="MeshTime" command="GetMeshTime"
+        information_only="1" number_of_elements="1" default_values="0">
+        <SimpleDoubleInformationHelper />
+        <Documentation>Seconds the last update spent extracting the meshes (rank 0).</Documentation>
+      </DoubleVectorProperty>
+
       <PropertyGroup label="Kernel">
         <Property name="KernelType" />
         <Property name="Sigma" />
