@@ -27,7 +27,8 @@ if ! dpkg-query -W -f='${Status}' python3-paraview 2>/dev/null | grep -q "instal
     echo "unpacking python3-paraview $pv_version into $pv_py_dir"
     SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
     tmp="$(mktemp -d)"; chmod 755 "$tmp"
-    (cd "$tmp" && apt-get download -qq "python3-paraview=$pv_version" 2>/dev/null)
+    (cd "$tmp" && { apt-get download -qq "python3-paraview=$pv_version" 2>/dev/null ||
+      { $SUDO apt-get update -qq && apt-get download -qq "python3-paraview=$pv_version"; }; })
     $SUDO rm -rf "$pv_py_dir"
     $SUDO mkdir -p "$pv_py_dir"
     $SUDO dpkg-deb -x "$tmp"/python3-paraview_*.deb "$pv_py_dir"

@@ -40,6 +40,8 @@ if [ "$ranks" -gt 1 ]; then
   [ "$(id -u)" -eq 0 ] && mpi+=(--allow-run-as-root)
   [ "$ranks" -gt "$(nproc)" ] && mpi+=(--oversubscribe)
   # Open MPI passes the environment of mpiexec on to local ranks (PYTHONPATH, DISPLAY).
+  # Shared-memory transfers without cross-memory attach, which containers often forbid.
+  export OMPI_MCA_btl_vader_single_copy_mechanism="${OMPI_MCA_btl_vader_single_copy_mechanism:-none}"
   run=("${mpi[@]}" "${run[@]}")
 fi
 if [ "$need_x" -eq 1 ]; then
