@@ -87,7 +87,7 @@ function(btvol_pv_test name)
     set_tests_properties(${name} PROPERTIES FIXTURES_SETUP ${T_SETUP})
   endif()
   if(T_REQUIRES)
-    set_tests_properties(${name} PROPERTIES FIXTURES_REQUIRED "${T_REQUIRES}")
+    set_property(TEST ${name} PROPERTY FIXTURES_REQUIRED ${T_REQUIRES})
   endif()
   if(T_PROCESSORS)
     set_tests_properties(${name} PROPERTIES PROCESSORS ${T_PROCESSORS})
@@ -126,5 +126,5 @@ btvol_pv_test(paraview_bucky_mpi2 SETUP pv_bucky_mpi2 PROCESSORS 2
     --screenshot "${_pv_out}/bucky-mpi2.png" --summary "${_pv_out}/bucky-mpi2.json")
 btvol_pv_test(paraview_bucky_mpi2_merge REQUIRES "pv_bucky;pv_bucky_mpi2"
   COMMAND ${_pv_run} --no-x ${_pv_check} merge "${_pv_out}/bucky.vtp" "${_pv_out}/bucky-mpi2.vtp")
-btvol_pv_test(paraview_bucky_mpi2_png REQUIRES pv_bucky_mpi2
-  COMMAND ${_pv_run} --no-x ${_pv_check} image "${_pv_out}/bucky-mpi2.png")
+btvol_pv_test(paraview_bucky_mpi2_png REQUIRES "pv_bucky;pv_bucky_mpi2"
+  COMMAND ${_pv_run} --no-x ${_pv_check} image "${_pv_out}/bucky-mpi2.png" --like "${_pv_out}/bucky.png")

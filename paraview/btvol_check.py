@@ -16,9 +16,10 @@
       no cracks, no overlaps) and a symmetric vertex Hausdorff distance below --tol voxels
       (default 1e-4).
 
-  image SCREENSHOT.png
+  image SCREENSHOT.png [--like REFERENCE.png]
       The screenshot shows the surface: at least --min-fraction (default 0.02) of the
-      pixels differ from the background (the corner pixel's colour).
+      pixels differ from the background (the corner pixel's colour); with --like, it
+      looks like the reference (at most 0.5% of the pixels differ by more than 8 levels).
 """
 
 import argparse
@@ -220,19 +221,30 @@ def mode_merge(args):
     check(d < args.tol, "vertex Hausdorff distance %.3g voxel < %g" % (d, args.tol))
 
 
-def mode_image(args):
+def read_png(path):
     r = vtkPNGReader()
-    r.SetFileName(args.png)
+    r.SetFileName(path)
     r.Update()
     img = r.GetOutput()
     w, hgt, _ = img.GetDimensions()
     if w * hgt == 0:
-        sys.exit("%s: not a PNG" % args.png)
-    px = vtk_to_numpy(img.GetPointData().GetScalars())[:, :3].astype(np.int64)
+        sys.exit("%s: not a PNG" % path)
+    return vtk_to_numpy(img.GetPointData().GetScalars())[:, :3].astype(np.int64), w, hgt
+
+
+def mode_image(args):
+    px, w, hgt = read_png(args.png)
     bg = px[0]
     frac = float(np.mean(np.abs(px - bg).sum(axis=1) > 30))
     print("%s: %dx%d, background %s, %.1f%% surface pixels" % (args.png, w, hgt, list(bg), 100 * frac))
     check(frac >= args.min_fraction, "at least %.0f%% of the pixels show the surface" % (100 * args.min_fraction))
+    if args.like:
+        ref, rw, rh = read_png(args.like)
+        if (rw, rh) != (w, hgt):
+            check(False, "same size as %s" % args.like)
+        else:
+            off = float(np.mean(np.abs(px - ref).max(axis=1) > 8))
+            check(off <= 0.005, "looks like %s (%.3f%% of the pixels differ by > 8)" % (args.like, 100 * off))
 
 
 def main(argv):
@@ -261,6 +273,7 @@ def main(argv):
     i = sub.add_parser("image")
     i.add_argument("png")
     i.add_argument("--min-fraction", type=float, default=0.02)
+    i.add_argument("--like", help="a reference PNG it must look like")
     args = p.parse_args(argv)
     {"capi": mode_capi, "merge": mode_merge, "image": mode_image}[args.mode](args)
     if failures:
