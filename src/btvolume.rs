@@ -5,7 +5,7 @@ use half::f16;
 use rayon::prelude::*;
 
 use crate::bezier::{self, Coeffs};
-use crate::error::{checked_product, invalid, Error, Result, MAX_LATTICE_VALUES};
+use crate::error::{invalid, Error, Result};
 use crate::lattice::LatticeDims;
 
 /// Storage precision of the ordinates.
@@ -170,21 +170,17 @@ impl BtVolume {
         transform: WorldTransform,
         precision: Precision,
     ) -> Result<Self> {
-        if cubes.contains(&0) {
-            return Err(invalid(format!("cube counts {cubes:?} must all be >= 1")));
-        }
         if !(1..=16).contains(&refinement) {
             return Err(invalid(format!(
                 "refinement {refinement} must be in 1..=16"
             )));
         }
         transform.validate()?;
-        let dims = LatticeDims { cubes };
-        let points = dims.points();
-        let n = checked_product(&points, MAX_LATTICE_VALUES, "lattice")?;
+        let (dims, n) = LatticeDims::checked(cubes, "lattice")?;
         if ordinates.len() != n {
             return Err(invalid(format!(
-                "lattice of {points:?} needs {n} ordinates, got {}",
+                "lattice of {:?} needs {n} ordinates, got {}",
+                dims.points(),
                 ordinates.len()
             )));
         }

@@ -15,7 +15,7 @@ use ndarray::Array3;
 use rayon::prelude::*;
 
 use crate::btvolume::{BtVolume, Precision};
-use crate::error::{checked_product, invalid, Result, MAX_LATTICE_VALUES};
+use crate::error::{check_memory, invalid, Result};
 use crate::fit::values_to_ordinates;
 use crate::kernel::{BtFilter, Kernel};
 use crate::lattice::LatticeDims;
@@ -71,9 +71,14 @@ pub fn convolve_with_progress(
         )));
     }
     let r = filter.refinement();
-    let cubes = [r * (n[0] - 1), r * (n[1] - 1), r * (n[2] - 1)];
-    let dims = LatticeDims { cubes };
-    checked_product(&dims.points(), MAX_LATTICE_VALUES, "output lattice")?;
+    let cubes = n.map(|d| (d - 1).saturating_mul(r));
+    let (dims, points) = LatticeDims::checked(cubes, "output lattice")?;
+    // f32 output (and, separable, the values before the stencil), f16 copy, padded
+    // and prefiltered (f64) copies of the samples.
+    let bytes = points
+        .saturating_mul(12)
+        .saturating_add(volume.data().len().saturating_mul(16));
+    check_memory(bytes, "the convolution")?;
     let coeffs;
     let volume = if filter.kernel().needs_prefilter() {
         coeffs = prefilter_bspline(volume, opts.boundary);

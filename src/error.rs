@@ -54,3 +54,65 @@ pub(crate) fn checked_product(dims: &[usize], limit: usize, what: &str) -> Resul
     }
     Ok(n)
 }
+
+// ---- memory budget ------------------------------------------------------------------
+
+/// The memory limit set by [`set_memory_limit`]; 0 = the default.
+static MEMORY_LIMIT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// The machine's memory: the smaller of the physical RAM (`/proc/meminfo`) and the
+/// cgroup limit (`/sys/fs/cgroup/memory.max`), read once; `usize::MAX` where neither
+/// can be read.
+fn machine_memory() -> usize {
+    static M: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *M.get_or_init(|| {
+        let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
+            let line = s.lines().find(|l| l.starts_with("MemTotal:"))?;
+            let kib: usize = line.split_whitespace().nth(1)?.parse().ok()?;
+            kib.checked_mul(1024)
+        });
+        let cgroup = std::fs::read_to_string("/sys/fs/cgroup/memory.max")
+            .ok()
+            .and_then(|s| s.trim().parse::<usize>().ok());
+        match (total, cgroup) {
+            (Some(a), Some(b)) => a.min(b),
+            (Some(a), None) | (None, Some(a)) => a,
+            (None, None) => usize::MAX,
+        }
+    })
+}
+
+/// The most bytes one btvol operation may allocate: the value set by
+/// [`set_memory_limit`], or by default the machine's memory (physical RAM, or the
+/// cgroup limit when smaller). Requests estimated beyond it fail with
+/// [`Error::TooLarge`] before anything is allocated.
+#[must_use]
+pub fn memory_limit() -> usize {
+    match MEMORY_LIMIT.load(std::sync::atomic::Ordering::Relaxed) {
+        0 => machine_memory(),
+        n => n,
+    }
+}
+
+/// Sets the most bytes one operation may allocate (process-wide, thread-safe); 0
+/// restores the default (the machine's memory).
+pub fn set_memory_limit(bytes: usize) {
+    MEMORY_LIMIT.store(bytes, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// Fails with [`Error::TooLarge`] when `bytes` (computed with saturating arithmetic,
+/// so that an overflow reads as `usize::MAX`) exceed [`memory_limit`].
+pub(crate) fn check_memory(bytes: usize, what: &str) -> Result<()> {
+    let limit = memory_limit();
+    if bytes <= limit {
+        return Ok(());
+    }
+    Err(Error::TooLarge(format!(
+        "{what} needs about {} bytes, more than the memory limit of {limit} bytes",
+        if bytes == usize::MAX {
+            "2^64".to_string()
+        } else {
+            bytes.to_string()
+        }
+    )))
+}

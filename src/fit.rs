@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::bezier::basis;
 use crate::btvolume::{BtVolume, Precision, WorldTransform};
-use crate::error::{checked_product, invalid, Error, Result, MAX_LATTICE_VALUES};
+use crate::error::{check_memory, invalid, Error, Result};
 use crate::lattice::{
     classify_phase, from_barycentric, LatticeDims, PointKind, MULTI_INDICES, TET_OFFSETS,
 };
@@ -69,7 +69,18 @@ impl Default for FitOptions {
     }
 }
 
-/// Fits `g` (a function of world coordinates) on `grid` into a BT Volume.
+/// Peak bytes per lattice point of a least-squares fit: about a dozen f64 vectors
+/// (values, right-hand side, diagonal, CG state) and the f32 result.
+const LEAST_SQUARES_BYTES_PER_POINT: usize = 112;
+
+/// Peak bytes per lattice point of an interpolating fit: values, ordinates, result.
+const INTERPOLATE_BYTES_PER_POINT: usize = 24;
+
+/// Fits `g` (a function of world coordinates) on `grid` into a BT Volume. Fails with
+/// [`Error::TooLarge`] before allocating when the lattice exceeds
+/// [`MAX_LATTICE_VALUES`](crate::error::MAX_LATTICE_VALUES) or the estimated memory exceeds
+/// [`memory_limit`](crate::error::memory_limit), and with [`Error::InvalidArgument`]
+/// when `g` returns NaN or infinity.
 pub fn fit(
     g: &(dyn Fn([f64; 3]) -> f64 + Sync),
     grid: &Grid,
@@ -92,10 +103,20 @@ pub fn fit(
         return Err(invalid("quadrature_points must be in 2..=12"));
     }
     let r = opts.refinement;
-    let cubes = [grid.voxels[0] * r, grid.voxels[1] * r, grid.voxels[2] * r];
-    let dims = LatticeDims { cubes };
-    checked_product(&dims.points(), MAX_LATTICE_VALUES, "fit lattice")?;
+    let cubes = grid.voxels.map(|v| v.saturating_mul(r));
+    let (dims, points) = LatticeDims::checked(cubes, "fit lattice")?;
+    // f64 values, ordinates and the conjugate-gradient vectors per lattice point.
+    let per_point = match opts.mode {
+        FitMode::LeastSquares => LEAST_SQUARES_BYTES_PER_POINT,
+        FitMode::Interpolate => INTERPOLATE_BYTES_PER_POINT,
+    };
+    check_memory(points.saturating_mul(per_point), "the fit")?;
     let values = sample_lattice(g, &dims, r, &grid.transform);
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(invalid(format!(
+            "the function is not finite at lattice point {i}"
+        )));
+    }
     let mut ord = values_to_ordinates(&values, &dims);
     if opts.zero_boundary {
         zero_boundary(&mut ord, &dims);

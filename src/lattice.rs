@@ -11,6 +11,8 @@
 //! Every lattice point is the domain point of one value shared by all tetrahedra that
 //! touch it, so a C0 cubic BT Volume *is* a scalar array on that lattice.
 
+use crate::error::{checked_product, invalid, Error, Result, MAX_LATTICE_VALUES};
+
 /// The 6 permutations of the axes; the index is the tetrahedron id `h` of kappa.
 pub const KUHN_PERMS: [[usize; 3]; 6] = [
     [0, 1, 2],
@@ -130,6 +132,27 @@ pub struct LatticeDims {
 }
 
 impl LatticeDims {
+    /// The grid of `cubes` after checking it: every count >= 1 and the ordinate
+    /// lattice within [`MAX_LATTICE_VALUES`] points, without overflow (so that
+    /// [`points`](Self::points) and [`len`](Self::len) cannot wrap). Returns the dims
+    /// and the number of lattice points.
+    pub fn checked(cubes: [usize; 3], what: &str) -> Result<(Self, usize)> {
+        if cubes.contains(&0) {
+            return Err(invalid(format!(
+                "{what}: cube counts {cubes:?} must all be >= 1"
+            )));
+        }
+        let mut points = [0usize; 3];
+        for (p, &c) in points.iter_mut().zip(&cubes) {
+            *p = c
+                .checked_mul(3)
+                .and_then(|v| v.checked_add(1))
+                .ok_or_else(|| Error::TooLarge(format!("{what}: {cubes:?} cubes overflow")))?;
+        }
+        let n = checked_product(&points, MAX_LATTICE_VALUES, what)?;
+        Ok((Self { cubes }, n))
+    }
+
     /// Lattice points per axis: `3 * cubes + 1`.
     #[inline]
     #[must_use]

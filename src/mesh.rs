@@ -4,12 +4,13 @@
 //! of the cubic along its edge. Also: points sampled on the surface.
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
 use crate::bezier;
 use crate::btvolume::BtVolume;
-use crate::error::{invalid, Result};
+use crate::error::{check_memory, invalid, memory_limit, Error, Result};
 use crate::lattice::{barycentric, tet_vertices};
 use crate::render::camera::{cross, dot, normalize, sub};
 use crate::roots;
@@ -65,7 +66,21 @@ fn fine_value(bt: &BtVolume, s: usize, p: [usize; 3]) -> f64 {
     bezier::eval(&bt.tet_coefficients(c, h), barycentric(f, h))
 }
 
-/// Extracts the isosurface `iso` as a triangle mesh.
+/// Peak bytes per triangle while a mesh is extracted: the per-cube triangle lists
+/// (48), the indexed triangles (12) and, for about one vertex per triangle, the edge
+/// map and the positions and normals (about 100).
+const MESH_BYTES_PER_TRIANGLE: usize = 160;
+
+/// The most triangles one mesh may have: vertex indices are u32 (a mesh has at most
+/// 3 vertices per triangle), and the memory limit.
+fn max_triangles() -> usize {
+    (u32::MAX as usize / 3).min(memory_limit() / MESH_BYTES_PER_TRIANGLE)
+}
+
+/// Extracts the isosurface `iso` as a triangle mesh. Fails with [`Error::TooLarge`]
+/// (without finishing the work) once the mesh would exceed `u32::MAX / 3` triangles
+/// or, at about 160 bytes per triangle, the memory limit
+/// ([`memory_limit`](crate::error::memory_limit)).
 pub fn extract_mesh(bt: &BtVolume, iso: f64, opts: &MeshOptions) -> Result<Mesh> {
     if !iso.is_finite() {
         return Err(invalid(format!("iso value {iso} is not finite")));
@@ -89,9 +104,14 @@ pub fn extract_mesh(bt: &BtVolume, iso: f64, opts: &MeshOptions) -> Result<Mesh>
     type Edge = (u64, u64);
     let fp = [s * cubes[0] + 1, s * cubes[1] + 1, s * cubes[2] + 1];
     let key = |p: [usize; 3]| (p[0] + fp[0] * (p[1] + fp[1] * p[2])) as u64;
+    let cap = max_triangles();
+    let made = AtomicUsize::new(0);
     let per_cube: Vec<Vec<[Edge; 3]>> = active
         .par_iter()
         .map(|&c| {
+            if made.load(Ordering::Relaxed) > cap {
+                return Vec::new();
+            }
             let base = [c[0] * s, c[1] * s, c[2] * s];
             let n = s + 1;
             let mut vals = vec![0.0; n * n * n];
@@ -118,9 +138,17 @@ pub fn extract_mesh(bt: &BtVolume, iso: f64, opts: &MeshOptions) -> Result<Mesh>
                     }
                 }
             }
+            made.fetch_add(tris.len(), Ordering::Relaxed);
             tris
         })
         .collect();
+    let made = made.into_inner();
+    if made > cap {
+        return Err(Error::TooLarge(format!(
+            "the isosurface {iso} at {s} subdivisions has more than {cap} triangles \
+             (the u32 index and memory limits); use fewer subdivisions"
+        )));
+    }
     // PASS 3: one vertex per cut edge, at the exact root along the edge.
     let mut index: HashMap<Edge, u32> = HashMap::new();
     let mut edges: Vec<Edge> = Vec::new();
@@ -288,6 +316,11 @@ pub fn sample_surface(
     if mesh.triangles.is_empty() {
         return Err(invalid("the surface is empty: nothing to sample"));
     }
+    if !iso.is_finite() {
+        return Err(invalid(format!("iso value {iso} is not finite")));
+    }
+    // Picks (24 bytes), projected points (48) and the result (48) per sample.
+    check_memory(n.saturating_mul(120), "the surface samples")?;
     let mut cum = Vec::with_capacity(mesh.triangles.len());
     let mut total = 0.0;
     for t in &mesh.triangles {

@@ -7,7 +7,7 @@
 use ndarray::{Array3, ArrayView3};
 
 use crate::btvolume::WorldTransform;
-use crate::error::{checked_product, invalid, Result, MAX_LATTICE_VALUES};
+use crate::error::{check_memory, checked_product, invalid, Result, MAX_LATTICE_VALUES};
 
 /// Scalar types a sampled volume can be built from.
 pub trait Sample: Copy + Send + Sync {
@@ -84,7 +84,8 @@ impl SampledVolume {
                 "volume dims {nx}x{ny}x{nz} must all be >= 1"
             )));
         }
-        checked_product(&[nx, ny, nz], MAX_LATTICE_VALUES, "volume")?;
+        let n = checked_product(&[nx, ny, nz], MAX_LATTICE_VALUES, "volume")?;
+        check_memory(n.saturating_mul(4), "the volume")?;
         let mut bad = None;
         let data = data.map(|&v| {
             let x = v.to_f64();

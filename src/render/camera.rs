@@ -114,6 +114,11 @@ impl Camera {
         if dot(f, f) == 0.0 {
             return Err(invalid("camera eye and target coincide"));
         }
+        if !dot(f, f).is_finite() || !dot(self.up, self.up).is_finite() {
+            return Err(invalid(
+                "camera eye and target too far apart (or up too long): the view overflows",
+            ));
+        }
         let r = cross(normalize(f), normalize(self.up));
         if dot(r, r) < 1e-12 {
             return Err(invalid(

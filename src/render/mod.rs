@@ -9,7 +9,7 @@ pub mod trace;
 
 use crate::error::{invalid, Error, Result};
 pub use camera::{Camera, Projection, Ray};
-pub use cpu::render_cpu;
+pub use cpu::{render_cpu, render_cpu_into};
 pub use trace::{trace, Hit};
 
 /// One isosurface to draw.

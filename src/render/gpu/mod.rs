@@ -14,7 +14,7 @@
 use std::sync::mpsc;
 
 use crate::btvolume::{BtVolume, Ordinates};
-use crate::error::{invalid, Error, Result};
+use crate::error::{check_memory, invalid, Error, Result};
 use crate::render::camera::{dot, sub};
 use crate::render::{
     validate_levels, Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS,
@@ -44,6 +44,9 @@ pub mod shaders {
 
 /// Most depth-peeling layers per frame (translucent levels).
 pub const MAX_LAYERS: u32 = 16;
+
+/// Bytes per (supersampled) pixel of a GPU frame: targets, buffers, readback, image.
+const GPU_BYTES_PER_PIXEL: usize = 80;
 
 /// The uniforms shared by all stages (`Frame` in common.wgsl).
 #[repr(C)]
@@ -457,6 +460,21 @@ impl GpuRenderer {
                 "GPU images are limited to 16384 pixels per edge (incl. supersampling)",
             ));
         }
+        // Per pixel: 16 bytes of accumulation in one storage buffer, about 80 bytes of
+        // targets, buffers and readback in all. Checked before anything is made.
+        let n = w as usize * h as usize;
+        let limits = self.ctx.device.limits();
+        let one_buffer = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size);
+        if 16 * n as u64 > one_buffer {
+            return Err(Error::TooLarge(format!(
+                "a {w}x{h} GPU image needs {} MB in one buffer, the adapter allows {} MB",
+                (16 * n) >> 20,
+                one_buffer >> 20
+            )));
+        }
+        check_memory(n.saturating_mul(GPU_BYTES_PER_PIXEL), "the GPU image")?;
         let big = Camera {
             width: w,
             height: h,
