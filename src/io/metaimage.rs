@@ -15,7 +15,7 @@ use flate2::write::ZlibEncoder;
 use super::{
     bad, byte_count, decode_samples, encode_samples, finish_volume, inflate_bounded, io_err,
     parse_ascii_samples, parse_numbers, parse_three, read_file, sample_count, sibling, split_field,
-    unsupported, write_atomic, DType, Endian, WriteOptions,
+    unsupported, write_atomic, write_atomic_pair, DType, Endian, WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -333,11 +333,6 @@ pub fn write_metaimage(path: &Path, volume: &SampledVolume, opts: &WriteOptions)
         .unwrap_or_else(|| "data".into());
     let file = format!("{stem}.{}", if opts.compress { "zraw" } else { "raw" });
     let dpath = sibling(path, &file);
-    write_atomic(&dpath, |w: &mut dyn Write| {
-        w.write_all(&data).map_err(|e| io_err(&dpath, e))
-    })?;
     let h = header_text(volume, opts, &file, data.len());
-    write_atomic(path, |w: &mut dyn Write| {
-        w.write_all(h.as_bytes()).map_err(|e| io_err(path, e))
-    })
+    write_atomic_pair((&dpath, &data), (path, h.as_bytes()))
 }

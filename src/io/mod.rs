@@ -27,6 +27,8 @@
 //!
 //! Writers are atomic: they write a temporary file in the target's directory, fsync
 //! it and rename it over the target, so a failed write leaves an existing file intact.
+//! A detached header and its data file are both written and fsynced before either is
+//! renamed (data first), so a failed write leaves the old pair as it was.
 
 use std::fmt::Display;
 use std::fs::File;
@@ -509,10 +511,38 @@ pub(crate) fn write_atomic(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> Result<()>,
 ) -> Result<()> {
-    let dir: PathBuf = match path.parent() {
+    commit(stage(path, write)?, path)
+}
+
+/// Writes a detached header and its data file: both are written to temporary files
+/// and fsynced before either is renamed (data first, header last), so a failed write
+/// leaves the old pair as it was and a reader never sees a header that names
+/// unwritten data.
+pub(crate) fn write_atomic_pair(data: (&Path, &[u8]), header: (&Path, &[u8])) -> Result<()> {
+    let put = |(p, bytes): (&Path, &[u8])| {
+        stage(p, |w: &mut dyn Write| {
+            w.write_all(bytes).map_err(|e| io_err(p, e))
+        })
+    };
+    let d = put(data)?;
+    let h = put(header)?;
+    commit(d, data.0)?;
+    commit(h, header.0)
+}
+
+/// The directory a file is written in.
+fn parent_dir(path: &Path) -> PathBuf {
+    match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
-    };
+    }
+}
+
+/// Writes and fsyncs the temporary file for `path` (removed again when dropped).
+fn stage(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> Result<()>,
+) -> Result<tempfile::NamedTempFile> {
     let mut builder = tempfile::Builder::new();
     builder.prefix(".btvol-").suffix(".tmp");
     #[cfg(unix)]
@@ -524,15 +554,22 @@ pub(crate) fn write_atomic(
     };
     #[cfg(unix)]
     builder.permissions(perms);
-    let mut tmp = builder.tempfile_in(&dir).map_err(|e| io_err(path, e))?;
+    let mut tmp = builder
+        .tempfile_in(parent_dir(path))
+        .map_err(|e| io_err(path, e))?;
     {
         let mut w = BufWriter::new(tmp.as_file_mut());
         write(&mut w)?;
         w.flush().map_err(|e| io_err(path, e))?;
     }
     tmp.as_file().sync_all().map_err(|e| io_err(path, e))?;
+    Ok(tmp)
+}
+
+/// Renames a staged file over `path` and fsyncs the directory.
+fn commit(tmp: tempfile::NamedTempFile, path: &Path) -> Result<()> {
     tmp.persist(path).map_err(|e| io_err(path, e.error))?;
-    if let Ok(d) = File::open(&dir) {
+    if let Ok(d) = File::open(parent_dir(path)) {
         // Makes the rename durable; not every platform can fsync a directory.
         let _ = d.sync_all();
     }
@@ -609,6 +646,26 @@ mod tests {
         write_atomic(&p, |w: &mut dyn Write| Ok(w.write_all(b"new")?)).unwrap();
         assert_eq!(std::fs::read(&p).unwrap(), b"new");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn failing_pair_write_leaves_both_old_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let (d, h) = (dir.path().join("a.raw"), dir.path().join("a.nhdr"));
+        std::fs::write(&d, b"old data").unwrap();
+        std::fs::write(&h, b"old header").unwrap();
+        // The header cannot be staged (its directory is missing): the data file must
+        // not be replaced either.
+        let missing = dir.path().join("no/such/dir/a.nhdr");
+        let r = write_atomic_pair((&d, b"new data"), (&missing, b"new header"));
+        assert!(matches!(r, Err(Error::Io(_))), "{r:?}");
+        assert_eq!(std::fs::read(&d).unwrap(), b"old data");
+        assert_eq!(std::fs::read(&h).unwrap(), b"old header");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+        write_atomic_pair((&d, b"new data"), (&h, b"new header")).unwrap();
+        assert_eq!(std::fs::read(&d).unwrap(), b"new data");
+        assert_eq!(std::fs::read(&h).unwrap(), b"new header");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
     }
 
     #[test]

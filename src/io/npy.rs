@@ -117,11 +117,55 @@ where
     }
 }
 
+/// Checks the version and the header length of an `.npy` file against its size
+/// before `ndarray-npy` reads (and allocates) the header.
+fn check_preamble(name: &str, bytes: &[u8]) -> Result<()> {
+    let (major, minor) = match bytes.get(6..8) {
+        Some(v) => (v[0], v[1]),
+        None => return Err(bad(name, "truncated before the format version")),
+    };
+    let (len_bytes, header_len) = match major {
+        1 => (
+            2,
+            bytes
+                .get(8..10)
+                .map(|b| u16::from_le_bytes([b[0], b[1]]) as usize),
+        ),
+        2 | 3 => (
+            4,
+            bytes
+                .get(8..12)
+                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize),
+        ),
+        _ => {
+            return Err(bad(
+                name,
+                format!("format version {major}.{minor} is not one btvol reads (1.0, 2.0, 3.0)"),
+            ))
+        }
+    };
+    let Some(header_len) = header_len else {
+        return Err(bad(name, "truncated in the header length"));
+    };
+    let start = 8 + len_bytes;
+    if header_len > bytes.len() - start.min(bytes.len()) {
+        return Err(bad(
+            name,
+            format!(
+                "header of {header_len} bytes declared, the file has {} bytes",
+                bytes.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Decodes the bytes of an `.npy` file; `name` names it in messages.
 pub fn decode_npy(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
     if !bytes.starts_with(b"\x93NUMPY") {
         return Err(bad(name, "not a .npy file (no \\x93NUMPY magic)"));
     }
+    check_preamble(name, bytes)?;
     macro_rules! try_types {
         ($($t:ty),*) => {$(
             if let Some((v, dims)) = attempt::<$t>(name, bytes)? {

@@ -13,7 +13,7 @@ use flate2::write::GzEncoder;
 use super::{
     bad, byte_count, decode_samples, encode_samples, finish_volume, inflate_bounded, io_err,
     parse_ascii_samples, parse_numbers, read_file, sample_count, sibling, split_field, unsupported,
-    write_atomic, DType, Endian, WriteOptions,
+    write_atomic, write_atomic_pair, DType, Endian, WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -509,11 +509,6 @@ pub fn write_nrrd(path: &Path, volume: &SampledVolume, opts: &WriteOptions) -> R
         .unwrap_or_else(|| "data".into());
     let file = format!("{stem}.{}", if opts.compress { "raw.gz" } else { "raw" });
     let dpath = sibling(path, &file);
-    write_atomic(&dpath, |w: &mut dyn Write| {
-        w.write_all(&data).map_err(|e| io_err(&dpath, e))
-    })?;
     let h = header_text(volume, opts, Some(&file));
-    write_atomic(path, |w: &mut dyn Write| {
-        w.write_all(h.as_bytes()).map_err(|e| io_err(path, e))
-    })
+    write_atomic_pair((&dpath, &data), (path, h.as_bytes()))
 }
