@@ -217,32 +217,53 @@ typedef enum btv_projection {
 
 /**
  * A BT Volume: the exact C0 cubic reconstruction, ready to render and mesh.
+ *
+ * Thread-safety: immutable once created; any number of threads may render, mesh,
+ * evaluate, save or upload one BT Volume at once, with the same results as one
+ * call after another. Free it (once) only when no other thread uses it.
  */
 typedef struct btv_bt btv_bt;
 
 /**
  * A reconstruction kernel fitted as a BT Volume filter.
+ *
+ * Thread-safety: immutable once created; any number of threads may use one filter
+ * at once (a custom kernel's callback is not called after creation). Free it (once)
+ * only when no other thread uses it.
  */
 typedef struct btv_filter btv_filter;
 
 /**
- * A GPU device and queue, reusable across renderers and frames. Thread-safe.
+ * A GPU device and queue, reusable across renderers and frames.
+ *
+ * Thread-safety: any number of threads may use one context at once (to make
+ * renderers, read the adapter name). Free it (once) only when no other thread uses
+ * it; renderers made from it stay valid.
  */
 typedef struct btv_gpu_context btv_gpu_context;
 
 /**
- * A BT Volume uploaded to the GPU with its pipelines. Calls on one renderer are
- * serialised internally (safe from several threads, but not concurrent).
+ * A BT Volume uploaded to the GPU with its pipelines.
+ *
+ * Thread-safety: any number of threads may call one renderer at once; the calls are
+ * serialised internally (one frame at a time), so use one renderer per thread for
+ * parallel rendering. Free it (once) only when no other thread uses it.
  */
 typedef struct btv_gpu_renderer btv_gpu_renderer;
 
 /**
  * A triangle mesh of an exact isosurface.
+ *
+ * Thread-safety: immutable once created; any number of threads may read one mesh at
+ * once. Free it (once) only when no other thread uses it.
  */
 typedef struct btv_mesh btv_mesh;
 
 /**
  * A sampled input volume (copied from the caller's buffer).
+ *
+ * Thread-safety: immutable once created; any number of threads may use one volume
+ * at once. Free it (once) only when no other thread uses it.
  */
 typedef struct btv_volume btv_volume;
 
@@ -476,17 +497,37 @@ const char *btv_last_error_message(void);
 const char *btv_version(void);
 
 /**
- * A static name for a status, e.g. "BTV_STATUS_NULL_POINTER".
+ * Sets the most bytes one btvol call may allocate (process-wide; thread-safe, takes
+ * effect for calls that start afterwards). Calls whose estimated memory exceeds it
+ * fail with BTV_STATUS_TOO_LARGE before allocating. 0 restores the default: the
+ * machine's physical memory (or its cgroup limit when smaller).
+ *
+ * Errors: none (always OK).
  */
-const char *btv_status_name(enum btv_status status);
+enum btv_status btv_set_memory_limit(size_t bytes);
+
+/**
+ * Writes the memory limit in effect (bytes) to `bytes`.
+ *
+ * Errors: NULL_POINTER (bytes).
+ */
+enum btv_status btv_get_memory_limit(size_t *bytes);
+
+/**
+ * A static name for a status value, e.g. "BTV_STATUS_NULL_POINTER";
+ * "BTV_STATUS_UNKNOWN" for a value that is no `btv_status`. (The argument is an
+ * `int`, not the enum: any integer a caller passes is defined behaviour.)
+ */
+const char *btv_status_name(int32_t status);
 
 /**
  * Writes a BT Volume to `path` (a .btv file), atomically: a temporary file in the same
  * folder is written, synced and renamed, so a failure never leaves a partial file.
  *
- * Errors: NULL_POINTER (bt, path); INVALID_ARGUMENT (path not UTF-8, NaN or reversed
- * cull window, negative threshold, bad precision value); UNSUPPORTED (ordinates that
- * do not fit f16); IO.
+ * Errors: NULL_POINTER (bt, path); INVALID_ARGUMENT (path not UTF-8, NaN/Inf or
+ * reversed cull window, negative or NaN threshold, bad precision value); UNSUPPORTED
+ * (ordinates that do not fit f16); IO (missing folder, a folder or "" as the path, no
+ * space...). On any error an existing file at `path` is left as it was.
  *
  * # Safety
  * `path` must be a NUL-terminated string.
@@ -499,8 +540,9 @@ enum btv_status btv_bt_save(const struct btv_bt *bt,
  * Loads a .btv file into a new BT Volume.
  *
  * Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path not UTF-8); IO (missing or
- * unreadable file); FORMAT (wrong magic, unknown version, truncated or corrupt data,
- * checksum mismatch); TOO_LARGE (declared sizes beyond the file or the limits).
+ * unreadable file, a folder); FORMAT (wrong magic, unknown or future version,
+ * truncated or corrupt data, checksum mismatch, empty file); TOO_LARGE (declared sizes
+ * beyond the file or the limits). Nothing larger than the file justifies is allocated.
  *
  * # Safety
  * `path` must be a NUL-terminated string.
@@ -544,7 +586,9 @@ enum btv_status btv_gpu_renderer_new(const struct btv_gpu_context *ctx,
  * Renders on the GPU with the same arguments, checks and image as `btv_render_cpu`.
  * Changing the camera or iso levels between calls needs no re-upload.
  *
- * Errors: as `btv_render_cpu`; UNSUPPORTED.
+ * Errors: as `btv_render_cpu`; INVALID_ARGUMENT (more than 16384 pixels per edge
+ * including supersampling); TOO_LARGE (the frame's buffers exceed the adapter's
+ * buffer size, or about 80 bytes per pixel exceed the memory limit); UNSUPPORTED.
  */
 enum btv_status btv_gpu_render(const struct btv_gpu_renderer *renderer,
                                const struct btv_camera *camera,
@@ -576,8 +620,10 @@ void btv_gpu_renderer_free(struct btv_gpu_renderer *renderer);
  * (1,1,1) and (0,0,0).
  *
  * Errors: NULL_POINTER (data, out); INVALID_ARGUMENT (a zero dimension, `count` not
- * the product of the dims, NaN/Inf samples, spacing <= 0 or non-finite, bad dtype);
- * TOO_LARGE (the product overflows or exceeds 2^32 samples).
+ * the product of the dims, NaN/Inf samples, spacing <= 0 or non-finite, NaN/Inf
+ * origin, bad dtype); TOO_LARGE (the product overflows `size_t` or exceeds 2^32
+ * samples or the memory limit). The dims are checked against `count` before `data`
+ * is read.
  *
  * # Safety
  * `data` must point to `count` readable elements of `dtype`.
@@ -596,7 +642,7 @@ enum btv_status btv_volume_new(uint32_t dtype,
  * Creates one of the built-in synthetic volumes (`kind`: a `btv_synthetic` value)
  * with `n^3` samples (2..=512).
  *
- * Errors: NULL_POINTER (out); INVALID_ARGUMENT (n out of range).
+ * Errors: NULL_POINTER (out); INVALID_ARGUMENT (n out of range, bad kind).
  */
 enum btv_status btv_volume_new_synthetic(uint32_t kind, size_t n, struct btv_volume **out_volume);
 
@@ -626,7 +672,8 @@ void btv_volume_free(struct btv_volume *volume);
  * Fits a kernel into a BT Volume filter.
  *
  * Errors: NULL_POINTER (desc, out); INVALID_ARGUMENT (radius 0 or > 16, sigma <= 0,
- * NaN parameters, refinement > 4, bad enum values).
+ * NaN/Inf parameters, parameters whose kernel values overflow (e.g. sigma 1e-300),
+ * refinement > 4, bad kind or fit values). Fields the kernel does not use are ignored.
  */
 enum btv_status btv_filter_new(const struct btv_kernel_desc *desc, struct btv_filter **out_filter);
 
@@ -635,7 +682,8 @@ enum btv_status btv_filter_new(const struct btv_kernel_desc *desc, struct btv_fi
  * zero outside `[-radius, radius]^3`) into a BT Volume filter.
  *
  * Errors: NULL_POINTER (f, out); INVALID_ARGUMENT (radius 0 or > 16, refinement > 4,
- * the function returned NaN/Inf).
+ * bad fit mode, the function returned NaN/Inf or values beyond the f32 range).
+ * `f` and `user` are only used during this call.
  *
  * # Safety
  * `f` must be safe to call from several threads at once with `user`.
@@ -667,7 +715,10 @@ void btv_filter_free(struct btv_filter *filter);
  * Convolves a volume with a filter into a new BT Volume (options may be NULL).
  *
  * Errors: NULL_POINTER (volume, filter, out); INVALID_ARGUMENT (fewer than 2 samples
- * on an axis, the separable method with a custom kernel); TOO_LARGE.
+ * on an axis, the separable method with a custom kernel, bad option values);
+ * TOO_LARGE (an output lattice beyond 2^32 ordinates, or beyond the memory limit:
+ * about 12 bytes per ordinate and 16 per sample, checked before allocating);
+ * UNSUPPORTED (f16 precision with ordinates beyond the f16 range).
  */
 enum btv_status btv_convolve(const struct btv_volume *volume,
                              const struct btv_filter *filter,
@@ -680,7 +731,11 @@ enum btv_status btv_convolve(const struct btv_volume *volume,
  * defaults), with `refinement` cubes per voxel edge (0 means 1).
  *
  * Errors: NULL_POINTER (f, out); INVALID_ARGUMENT (zero dims, refinement > 16, bad
- * spacing, non-finite function values); TOO_LARGE; NO_CONVERGENCE.
+ * fit mode, bad spacing or origin, function values that are NaN/Inf or beyond f32);
+ * TOO_LARGE (a lattice of `(3 r n + 1)` points per axis beyond 2^32 points or
+ * overflowing, or beyond the memory limit: about 112 bytes per lattice point for least
+ * squares, 24 for interpolation; refused before allocating or calling `f`, so e.g.
+ * nx = ny = nz = 100000 returns at once); NO_CONVERGENCE.
  *
  * # Safety
  * `f` must be safe to call from several threads at once with `user`.
@@ -700,6 +755,7 @@ enum btv_status btv_fit_function(btv_function f,
  * Field value at a world point (3 doubles), clamped into the volume.
  *
  * Errors: NULL_POINTER (bt, point, value); INVALID_ARGUMENT (non-finite point).
+ * Finite points outside the volume, however far, are clamped into it.
  */
 enum btv_status btv_bt_value(const struct btv_bt *bt, const double *point, double *value);
 
@@ -740,8 +796,8 @@ void btv_bt_free(struct btv_bt *bt);
  * A camera looking along `view_dir` (3 doubles) with `up` (3 doubles) that frames the
  * BT Volume's bounding box; `perspective` non-zero for a perspective camera.
  *
- * Errors: NULL_POINTER (bt, view_dir, up, camera); INVALID_ARGUMENT (zero size, a
- * zero or non-finite direction, up parallel to the view).
+ * Errors: NULL_POINTER (bt, view_dir, up, camera); INVALID_ARGUMENT (zero or > 32768
+ * size, a zero or non-finite direction, up zero, non-finite or parallel to the view).
  */
 enum btv_status btv_camera_frame(const struct btv_bt *bt,
                                  const double *view_dir,
@@ -758,9 +814,12 @@ enum btv_status btv_camera_frame(const struct btv_bt *bt,
  *
  * Errors: NULL_POINTER (bt, camera, rgba, levels when n_levels > 0);
  * INVALID_ARGUMENT (camera: zero or > 32768 size, NaN/Inf, eye == target, up
- * parallel to the view, fov outside (0, 180); levels: more than 4, NaN value, colour
- * or opacity outside [0, 1]; options: supersample outside 1..=8);
- * BUFFER_TOO_SMALL (rgba_len or depth_len too small).
+ * parallel to the view or zero, bad projection value, ortho height <= 0, fov outside
+ * (0, 180); levels: more than 4, NaN/Inf value, colour or opacity outside [0, 1] or
+ * NaN; options: supersample outside 1..=8, background outside [0, 1]);
+ * BUFFER_TOO_SMALL (rgba_len or depth_len too small, checked before any work).
+ * The image is written straight into `rgba` and `depth`: nothing image-sized is
+ * allocated, so the memory limit does not apply.
  */
 enum btv_status btv_render_cpu(const struct btv_bt *bt,
                                const struct btv_camera *camera,
@@ -776,7 +835,9 @@ enum btv_status btv_render_cpu(const struct btv_bt *bt,
  * Extracts the isosurface `iso` as a triangle mesh whose vertices lie on the exact
  * surface; `subdivisions` fine cells per cube edge (0 for the default 3, max 8).
  *
- * Errors: NULL_POINTER (bt, out); INVALID_ARGUMENT (NaN iso, subdivisions > 8).
+ * Errors: NULL_POINTER (bt, out); INVALID_ARGUMENT (NaN/Inf iso, subdivisions > 8);
+ * TOO_LARGE (the mesh would have more than `UINT32_MAX / 3` triangles, or more than
+ * the memory limit allows at about 160 bytes per triangle: extraction stops early).
  */
 enum btv_status btv_mesh_extract(const struct btv_bt *bt,
                                  double iso,
@@ -811,8 +872,9 @@ enum btv_status btv_mesh_copy(const struct btv_mesh *mesh,
  * from the same BT Volume and iso) by area and projected onto the exact surface.
  * Writes 3 doubles per point to `positions` and, unless NULL, to `normals`.
  *
- * Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0);
- * BUFFER_TOO_SMALL.
+ * Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0,
+ * NaN/Inf iso); BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or about 120 bytes per
+ * point exceed the memory limit).
  */
 enum btv_status btv_mesh_sample(const struct btv_bt *bt,
                                 const struct btv_mesh *mesh,

@@ -51,6 +51,17 @@ inline void check(btv_status s) {
 /// The library version, e.g. "0.1.0".
 inline std::string version() { return btv_version(); }
 
+/// Most bytes one btvol call may allocate (process-wide); 0 restores the default (the
+/// machine's memory). Larger requests throw Error with BTV_STATUS_TOO_LARGE.
+inline void set_memory_limit(size_t bytes) { check(btv_set_memory_limit(bytes)); }
+
+/// The memory limit in effect, in bytes.
+inline size_t memory_limit() {
+  size_t n = 0;
+  check(btv_get_memory_limit(&n));
+  return n;
+}
+
 /// A kernel description with the usual defaults (B = C = 1/3, sigma 1, radius 2,
 /// interpolation fit, refinement 1).
 inline btv_kernel_desc kernel(btv_kernel_type kind, uint32_t refinement = 1,

@@ -42,9 +42,10 @@ fn c_str<'a>(p: *const c_char, name: &'static str) -> Result<&'a str, FfiError> 
 /// Writes a BT Volume to `path` (a .btv file), atomically: a temporary file in the same
 /// folder is written, synced and renamed, so a failure never leaves a partial file.
 ///
-/// Errors: NULL_POINTER (bt, path); INVALID_ARGUMENT (path not UTF-8, NaN or reversed
-/// cull window, negative threshold, bad precision value); UNSUPPORTED (ordinates that
-/// do not fit f16); IO.
+/// Errors: NULL_POINTER (bt, path); INVALID_ARGUMENT (path not UTF-8, NaN/Inf or
+/// reversed cull window, negative or NaN threshold, bad precision value); UNSUPPORTED
+/// (ordinates that do not fit f16); IO (missing folder, a folder or "" as the path, no
+/// space...). On any error an existing file at `path` is left as it was.
 ///
 /// # Safety
 /// `path` must be a NUL-terminated string.
@@ -90,8 +91,9 @@ pub unsafe extern "C" fn btv_bt_save(
 /// Loads a .btv file into a new BT Volume.
 ///
 /// Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path not UTF-8); IO (missing or
-/// unreadable file); FORMAT (wrong magic, unknown version, truncated or corrupt data,
-/// checksum mismatch); TOO_LARGE (declared sizes beyond the file or the limits).
+/// unreadable file, a folder); FORMAT (wrong magic, unknown or future version,
+/// truncated or corrupt data, checksum mismatch, empty file); TOO_LARGE (declared sizes
+/// beyond the file or the limits). Nothing larger than the file justifies is allocated.
 ///
 /// # Safety
 /// `path` must be a NUL-terminated string.

@@ -7,14 +7,21 @@ use super::{arg, boundary, btv_status, out, FfiError};
 use super::{give, slice_mut};
 use crate::ffi::handles::{btv_bt, btv_camera, btv_iso_level, btv_render_options};
 
-/// A GPU device and queue, reusable across renderers and frames. Thread-safe.
+/// A GPU device and queue, reusable across renderers and frames.
+///
+/// Thread-safety: any number of threads may use one context at once (to make
+/// renderers, read the adapter name). Free it (once) only when no other thread uses
+/// it; renderers made from it stay valid.
 pub struct btv_gpu_context {
     #[cfg(feature = "gpu")]
     inner: crate::render::gpu::GpuContext,
 }
 
-/// A BT Volume uploaded to the GPU with its pipelines. Calls on one renderer are
-/// serialised internally (safe from several threads, but not concurrent).
+/// A BT Volume uploaded to the GPU with its pipelines.
+///
+/// Thread-safety: any number of threads may call one renderer at once; the calls are
+/// serialised internally (one frame at a time), so use one renderer per thread for
+/// parallel rendering. Free it (once) only when no other thread uses it.
 pub struct btv_gpu_renderer {
     #[cfg(feature = "gpu")]
     inner: std::sync::Mutex<crate::render::gpu::GpuRenderer>,
@@ -121,7 +128,9 @@ pub extern "C" fn btv_gpu_renderer_new(
 /// Renders on the GPU with the same arguments, checks and image as `btv_render_cpu`.
 /// Changing the camera or iso levels between calls needs no re-upload.
 ///
-/// Errors: as `btv_render_cpu`; UNSUPPORTED.
+/// Errors: as `btv_render_cpu`; INVALID_ARGUMENT (more than 16384 pixels per edge
+/// including supersampling); TOO_LARGE (the frame's buffers exceed the adapter's
+/// buffer size, or about 80 bytes per pixel exceed the memory limit); UNSUPPORTED.
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
 pub extern "C" fn btv_gpu_render(

@@ -5,29 +5,43 @@ use std::ffi::c_void;
 use super::{arg, boundary, btv_status, give, out, slice, slice_mut, take, vec3_or, FfiError};
 use crate::btvolume::{BtVolume, Precision, WorldTransform};
 use crate::convolve::{convolve, ConvolveMethod, ConvolveOptions};
-use crate::error::invalid;
+use crate::error::{checked_product, invalid, MAX_LATTICE_VALUES};
 use crate::fit::{fit, FitMode, FitOptions, Grid};
 use crate::kernel::{BtFilter, FilterOptions, Kernel};
 use crate::mesh::{extract_mesh, sample_surface, Mesh, MeshOptions};
-use crate::render::{render_cpu, Camera, IsoLevel, Projection, RenderOptions, Shading};
+use crate::render::{render_cpu_into, Camera, IsoLevel, Projection, RenderOptions, Shading};
 use crate::volume::{Boundary, SampledVolume};
 
 /// A sampled input volume (copied from the caller's buffer).
+///
+/// Thread-safety: immutable once created; any number of threads may use one volume
+/// at once. Free it (once) only when no other thread uses it.
 pub struct btv_volume {
     pub(crate) inner: SampledVolume,
 }
 
 /// A reconstruction kernel fitted as a BT Volume filter.
+///
+/// Thread-safety: immutable once created; any number of threads may use one filter
+/// at once (a custom kernel's callback is not called after creation). Free it (once)
+/// only when no other thread uses it.
 pub struct btv_filter {
     pub(crate) inner: BtFilter,
 }
 
 /// A BT Volume: the exact C0 cubic reconstruction, ready to render and mesh.
+///
+/// Thread-safety: immutable once created; any number of threads may render, mesh,
+/// evaluate, save or upload one BT Volume at once, with the same results as one
+/// call after another. Free it (once) only when no other thread uses it.
 pub struct btv_bt {
     pub(crate) inner: BtVolume,
 }
 
 /// A triangle mesh of an exact isosurface.
+///
+/// Thread-safety: immutable once created; any number of threads may read one mesh at
+/// once. Free it (once) only when no other thread uses it.
 pub struct btv_mesh {
     pub(crate) inner: Mesh,
 }
@@ -351,8 +365,10 @@ fn transform_of(origin: *const f64, spacing: *const f64) -> Result<WorldTransfor
 /// (1,1,1) and (0,0,0).
 ///
 /// Errors: NULL_POINTER (data, out); INVALID_ARGUMENT (a zero dimension, `count` not
-/// the product of the dims, NaN/Inf samples, spacing <= 0 or non-finite, bad dtype);
-/// TOO_LARGE (the product overflows or exceeds 2^32 samples).
+/// the product of the dims, NaN/Inf samples, spacing <= 0 or non-finite, NaN/Inf
+/// origin, bad dtype); TOO_LARGE (the product overflows `size_t` or exceeds 2^32
+/// samples or the memory limit). The dims are checked against `count` before `data`
+/// is read.
 ///
 /// # Safety
 /// `data` must point to `count` readable elements of `dtype`.
@@ -372,7 +388,18 @@ pub unsafe extern "C" fn btv_volume_new(
         out(out_volume, "out_volume")?;
         let t = transform_of(origin, spacing)?;
         let dims = [nx, ny, nz];
-        let v = match btv_dtype::from_c(dtype, "dtype")? {
+        let dt = btv_dtype::from_c(dtype, "dtype")?;
+        if dims.contains(&0) {
+            return Err(invalid(format!("volume dims {dims:?} must all be >= 1")).into());
+        }
+        let n = checked_product(&dims, MAX_LATTICE_VALUES, "volume")?;
+        if count != n {
+            return Err(invalid(format!(
+                "volume of {dims:?} needs {n} samples, count is {count}"
+            ))
+            .into());
+        }
+        let v = match dt {
             btv_dtype::U8 => {
                 SampledVolume::from_slice(slice(data as *const u8, count, "data")?, dims, t)
             }
@@ -396,7 +423,7 @@ pub unsafe extern "C" fn btv_volume_new(
 /// Creates one of the built-in synthetic volumes (`kind`: a `btv_synthetic` value)
 /// with `n^3` samples (2..=512).
 ///
-/// Errors: NULL_POINTER (out); INVALID_ARGUMENT (n out of range).
+/// Errors: NULL_POINTER (out); INVALID_ARGUMENT (n out of range, bad kind).
 #[no_mangle]
 pub extern "C" fn btv_volume_new_synthetic(
     kind: u32,
@@ -470,7 +497,8 @@ pub extern "C" fn btv_volume_free(volume: *mut btv_volume) {
 /// Fits a kernel into a BT Volume filter.
 ///
 /// Errors: NULL_POINTER (desc, out); INVALID_ARGUMENT (radius 0 or > 16, sigma <= 0,
-/// NaN parameters, refinement > 4, bad enum values).
+/// NaN/Inf parameters, parameters whose kernel values overflow (e.g. sigma 1e-300),
+/// refinement > 4, bad kind or fit values). Fields the kernel does not use are ignored.
 #[no_mangle]
 pub extern "C" fn btv_filter_new(
     desc: *const btv_kernel_desc,
@@ -504,7 +532,8 @@ impl UserFn {
 /// zero outside `[-radius, radius]^3`) into a BT Volume filter.
 ///
 /// Errors: NULL_POINTER (f, out); INVALID_ARGUMENT (radius 0 or > 16, refinement > 4,
-/// the function returned NaN/Inf).
+/// bad fit mode, the function returned NaN/Inf or values beyond the f32 range).
+/// `f` and `user` are only used during this call.
 ///
 /// # Safety
 /// `f` must be safe to call from several threads at once with `user`.
@@ -576,7 +605,10 @@ pub extern "C" fn btv_filter_free(filter: *mut btv_filter) {
 /// Convolves a volume with a filter into a new BT Volume (options may be NULL).
 ///
 /// Errors: NULL_POINTER (volume, filter, out); INVALID_ARGUMENT (fewer than 2 samples
-/// on an axis, the separable method with a custom kernel); TOO_LARGE.
+/// on an axis, the separable method with a custom kernel, bad option values);
+/// TOO_LARGE (an output lattice beyond 2^32 ordinates, or beyond the memory limit:
+/// about 12 bytes per ordinate and 16 per sample, checked before allocating);
+/// UNSUPPORTED (f16 precision with ordinates beyond the f16 range).
 #[no_mangle]
 pub extern "C" fn btv_convolve(
     volume: *const btv_volume,
@@ -627,7 +659,11 @@ fn precision_of(p: btv_precision) -> Precision {
 /// defaults), with `refinement` cubes per voxel edge (0 means 1).
 ///
 /// Errors: NULL_POINTER (f, out); INVALID_ARGUMENT (zero dims, refinement > 16, bad
-/// spacing, non-finite function values); TOO_LARGE; NO_CONVERGENCE.
+/// fit mode, bad spacing or origin, function values that are NaN/Inf or beyond f32);
+/// TOO_LARGE (a lattice of `(3 r n + 1)` points per axis beyond 2^32 points or
+/// overflowing, or beyond the memory limit: about 112 bytes per lattice point for least
+/// squares, 24 for interpolation; refused before allocating or calling `f`, so e.g.
+/// nx = ny = nz = 100000 returns at once); NO_CONVERGENCE.
 ///
 /// # Safety
 /// `f` must be safe to call from several threads at once with `user`.
@@ -674,6 +710,7 @@ pub unsafe extern "C" fn btv_fit_function(
 /// Field value at a world point (3 doubles), clamped into the volume.
 ///
 /// Errors: NULL_POINTER (bt, point, value); INVALID_ARGUMENT (non-finite point).
+/// Finite points outside the volume, however far, are clamped into it.
 #[no_mangle]
 pub extern "C" fn btv_bt_value(
     bt: *const btv_bt,
@@ -797,8 +834,8 @@ pub(crate) fn camera_of(c: &btv_camera) -> Result<Camera, FfiError> {
 /// A camera looking along `view_dir` (3 doubles) with `up` (3 doubles) that frames the
 /// BT Volume's bounding box; `perspective` non-zero for a perspective camera.
 ///
-/// Errors: NULL_POINTER (bt, view_dir, up, camera); INVALID_ARGUMENT (zero size, a
-/// zero or non-finite direction, up parallel to the view).
+/// Errors: NULL_POINTER (bt, view_dir, up, camera); INVALID_ARGUMENT (zero or > 32768
+/// size, a zero or non-finite direction, up zero, non-finite or parallel to the view).
 #[no_mangle]
 pub extern "C" fn btv_camera_frame(
     bt: *const btv_bt,
@@ -848,6 +885,13 @@ pub extern "C" fn btv_camera_frame(
 }
 
 pub(crate) fn levels_of(levels: *const btv_iso_level, n: usize) -> Result<Vec<IsoLevel>, FfiError> {
+    if n > crate::render::MAX_LEVELS {
+        return Err(invalid(format!(
+            "{n} iso levels given, at most {} are supported",
+            crate::render::MAX_LEVELS
+        ))
+        .into());
+    }
     let l = if n == 0 {
         &[][..]
     } else {
@@ -880,9 +924,12 @@ pub(crate) fn render_options_of(o: *const btv_render_options) -> Result<RenderOp
 ///
 /// Errors: NULL_POINTER (bt, camera, rgba, levels when n_levels > 0);
 /// INVALID_ARGUMENT (camera: zero or > 32768 size, NaN/Inf, eye == target, up
-/// parallel to the view, fov outside (0, 180); levels: more than 4, NaN value, colour
-/// or opacity outside [0, 1]; options: supersample outside 1..=8);
-/// BUFFER_TOO_SMALL (rgba_len or depth_len too small).
+/// parallel to the view or zero, bad projection value, ortho height <= 0, fov outside
+/// (0, 180); levels: more than 4, NaN/Inf value, colour or opacity outside [0, 1] or
+/// NaN; options: supersample outside 1..=8, background outside [0, 1]);
+/// BUFFER_TOO_SMALL (rgba_len or depth_len too small, checked before any work).
+/// The image is written straight into `rgba` and `depth`: nothing image-sized is
+/// allocated, so the memory limit does not apply.
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
 pub extern "C" fn btv_render_cpu(
@@ -909,11 +956,8 @@ pub extern "C" fn btv_render_cpu(
         } else {
             Some(slice_mut(depth, depth_len, n, "depth")?)
         };
-        let img = render_cpu(b, &cam, &lv, &opts)?;
-        dst.copy_from_slice(&img.rgba);
-        if let Some(d) = ddst {
-            d.copy_from_slice(&img.depth);
-        }
+        // Straight into the caller's buffers: no image-sized allocation here.
+        render_cpu_into(b, &cam, &lv, &opts, dst, ddst)?;
         Ok(())
     })
 }
@@ -923,7 +967,9 @@ pub extern "C" fn btv_render_cpu(
 /// Extracts the isosurface `iso` as a triangle mesh whose vertices lie on the exact
 /// surface; `subdivisions` fine cells per cube edge (0 for the default 3, max 8).
 ///
-/// Errors: NULL_POINTER (bt, out); INVALID_ARGUMENT (NaN iso, subdivisions > 8).
+/// Errors: NULL_POINTER (bt, out); INVALID_ARGUMENT (NaN/Inf iso, subdivisions > 8);
+/// TOO_LARGE (the mesh would have more than `UINT32_MAX / 3` triangles, or more than
+/// the memory limit allows at about 160 bytes per triangle: extraction stops early).
 #[no_mangle]
 pub extern "C" fn btv_mesh_extract(
     bt: *const btv_bt,
@@ -1020,8 +1066,9 @@ pub extern "C" fn btv_mesh_copy(
 /// from the same BT Volume and iso) by area and projected onto the exact surface.
 /// Writes 3 doubles per point to `positions` and, unless NULL, to `normals`.
 ///
-/// Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0);
-/// BUFFER_TOO_SMALL.
+/// Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0,
+/// NaN/Inf iso); BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or about 120 bytes per
+/// point exceed the memory limit).
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
 pub extern "C" fn btv_mesh_sample(

@@ -6,9 +6,16 @@
 //!   human-readable message on the calling thread.
 //! * NULL pointers, zero or overflowing sizes, NaN/Inf and buffers shorter than needed
 //!   are reported as statuses, never undefined behaviour; panics are caught here.
+//! * Everywhere: a pointer misaligned for its type is INVALID_ARGUMENT; a length whose
+//!   byte size exceeds the address space (e.g. `SIZE_MAX` doubles) is TOO_LARGE, and
+//!   is refused before the memory is touched; enum values arrive as integers and any
+//!   value that is not a listed one is INVALID_ARGUMENT.
 //! * Handles (`btv_volume`, `btv_filter`, `btv_bt`, `btv_mesh`) are immutable once
 //!   created: one handle may be used from several threads at once. `*_free(NULL)` is a
 //!   no-op. Callbacks may be called from several threads at once and must be thread-safe.
+//! * Sizes are checked before anything is allocated: products that overflow `size_t`,
+//!   exceed 2^32 values, or whose estimated memory exceeds the limit of
+//!   [`btv_set_memory_limit`] (default: the machine's memory) give TOO_LARGE.
 #![allow(non_camel_case_types)]
 
 mod files;
@@ -138,21 +145,49 @@ pub extern "C" fn btv_version() -> *const c_char {
     concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr().cast()
 }
 
-/// A static name for a status, e.g. "BTV_STATUS_NULL_POINTER".
+/// Sets the most bytes one btvol call may allocate (process-wide; thread-safe, takes
+/// effect for calls that start afterwards). Calls whose estimated memory exceeds it
+/// fail with BTV_STATUS_TOO_LARGE before allocating. 0 restores the default: the
+/// machine's physical memory (or its cgroup limit when smaller).
+///
+/// Errors: none (always OK).
 #[no_mangle]
-pub extern "C" fn btv_status_name(status: btv_status) -> *const c_char {
+pub extern "C" fn btv_set_memory_limit(bytes: usize) -> btv_status {
+    boundary(|| {
+        crate::error::set_memory_limit(bytes);
+        Ok(())
+    })
+}
+
+/// Writes the memory limit in effect (bytes) to `bytes`.
+///
+/// Errors: NULL_POINTER (bytes).
+#[no_mangle]
+pub extern "C" fn btv_get_memory_limit(bytes: *mut usize) -> btv_status {
+    boundary(|| {
+        *out(bytes, "bytes")? = crate::error::memory_limit();
+        Ok(())
+    })
+}
+
+/// A static name for a status value, e.g. "BTV_STATUS_NULL_POINTER";
+/// "BTV_STATUS_UNKNOWN" for a value that is no `btv_status`. (The argument is an
+/// `int`, not the enum: any integer a caller passes is defined behaviour.)
+#[no_mangle]
+pub extern "C" fn btv_status_name(status: i32) -> *const c_char {
     let s: &'static str = match status {
-        btv_status::Ok => "BTV_STATUS_OK\0",
-        btv_status::NullPointer => "BTV_STATUS_NULL_POINTER\0",
-        btv_status::InvalidArgument => "BTV_STATUS_INVALID_ARGUMENT\0",
-        btv_status::TooLarge => "BTV_STATUS_TOO_LARGE\0",
-        btv_status::BufferTooSmall => "BTV_STATUS_BUFFER_TOO_SMALL\0",
-        btv_status::Io => "BTV_STATUS_IO\0",
-        btv_status::Format => "BTV_STATUS_FORMAT\0",
-        btv_status::Unsupported => "BTV_STATUS_UNSUPPORTED\0",
-        btv_status::NoConvergence => "BTV_STATUS_NO_CONVERGENCE\0",
-        btv_status::NoAdapter => "BTV_STATUS_NO_ADAPTER\0",
-        btv_status::Internal => "BTV_STATUS_INTERNAL\0",
+        0 => "BTV_STATUS_OK\0",
+        1 => "BTV_STATUS_NULL_POINTER\0",
+        2 => "BTV_STATUS_INVALID_ARGUMENT\0",
+        3 => "BTV_STATUS_TOO_LARGE\0",
+        4 => "BTV_STATUS_BUFFER_TOO_SMALL\0",
+        5 => "BTV_STATUS_IO\0",
+        6 => "BTV_STATUS_FORMAT\0",
+        7 => "BTV_STATUS_UNSUPPORTED\0",
+        8 => "BTV_STATUS_NO_CONVERGENCE\0",
+        9 => "BTV_STATUS_NO_ADAPTER\0",
+        10 => "BTV_STATUS_INTERNAL\0",
+        _ => "BTV_STATUS_UNKNOWN\0",
     };
     s.as_ptr().cast()
 }
@@ -264,5 +299,122 @@ pub(crate) fn take<T>(p: *mut T) {
     if !p.is_null() {
         // SAFETY: the pointer came from Box::into_raw in `give` and is freed once.
         drop(unsafe { Box::from_raw(p) });
+    }
+}
+
+/// The pointer helpers on their own: what `cargo +nightly miri test --lib
+/// --no-default-features ffi::tests` checks for undefined behaviour.
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn message() -> String {
+        // SAFETY: btv_last_error_message returns a valid NUL-terminated string.
+        unsafe { std::ffi::CStr::from_ptr(btv_last_error_message()) }
+            .to_string_lossy()
+            .into_owned()
+    }
+
+    #[test]
+    fn null_and_misaligned_pointers_are_errors() {
+        let x = 7u64;
+        assert_eq!(*arg(&x as *const u64, "x").ok().unwrap(), 7);
+        assert!(matches!(
+            arg(std::ptr::null::<u64>(), "x"),
+            Err(FfiError::Null("x"))
+        ));
+        let buf = [0u64; 4];
+        let odd = (buf.as_ptr() as *const u8).wrapping_add(1) as *const u64;
+        assert!(matches!(
+            arg(odd, "x"),
+            Err(FfiError::Status(btv_status::InvalidArgument, _))
+        ));
+        assert!(slice(odd, 2, "s").is_err());
+        let mut y = 1u32;
+        *out(&mut y as *mut u32, "y").ok().unwrap() = 5;
+        assert_eq!(y, 5);
+        assert!(out(std::ptr::null_mut::<u32>(), "y").is_err());
+    }
+
+    #[test]
+    fn slices_check_lengths_before_they_are_made() {
+        let v = [1.0f64, 2.0, 3.0];
+        assert_eq!(slice(v.as_ptr(), 3, "v").ok().unwrap(), &v);
+        assert!(slice(std::ptr::null::<f64>(), 0, "v").is_err());
+        // Lengths beyond the address space: refused without making the slice.
+        assert!(matches!(
+            slice(v.as_ptr(), usize::MAX, "v"),
+            Err(FfiError::Lib(Error::TooLarge(_)))
+        ));
+        assert!(matches!(
+            slice(v.as_ptr(), usize::MAX / 8 + 1, "v"),
+            Err(FfiError::Lib(Error::TooLarge(_)))
+        ));
+        let mut w = [0u32; 4];
+        assert!(matches!(
+            slice_mut(w.as_mut_ptr(), 4, 5, "w"),
+            Err(FfiError::Buffer(_))
+        ));
+        // A longer buffer gives a slice of the needed length only.
+        let s = slice_mut(w.as_mut_ptr(), 4, 2, "w").ok().unwrap();
+        s.copy_from_slice(&[8, 9]);
+        assert_eq!(w, [8, 9, 0, 0]);
+        assert_eq!(
+            vec3_or(std::ptr::null(), [1.0; 3], "d").ok(),
+            Some([1.0; 3])
+        );
+        assert_eq!(vec3_or(v.as_ptr(), [0.0; 3], "d").ok(), Some(v));
+    }
+
+    #[test]
+    fn handles_are_given_and_taken_once() {
+        let mut h: *mut Vec<u8> = std::ptr::null_mut();
+        assert!(give(&mut h as *mut *mut Vec<u8>, vec![1, 2, 3]).is_ok());
+        assert!(!h.is_null());
+        // SAFETY: `h` was just made by `give`.
+        assert_eq!(unsafe { &*h }.len(), 3);
+        take(h);
+        take(std::ptr::null_mut::<Vec<u8>>());
+        assert!(give(std::ptr::null_mut::<*mut u8>(), 1u8).is_err());
+    }
+
+    #[test]
+    fn the_boundary_catches_panics_and_keeps_messages_per_thread() {
+        let s = boundary(|| panic!("boom"));
+        assert_eq!(s, btv_status::Internal);
+        assert!(message().contains("boom"), "{}", message());
+        std::thread::spawn(|| {
+            assert_eq!(message(), "");
+            assert_eq!(boundary(|| Ok(())), btv_status::Ok);
+        })
+        .join()
+        .unwrap();
+        assert!(message().contains("boom"));
+        assert_eq!(
+            boundary(|| Err(FfiError::Null("p"))),
+            btv_status::NullPointer
+        );
+        assert_eq!(message(), "p is NULL");
+        assert_eq!(boundary(|| Ok(())), btv_status::Ok);
+        assert_eq!(message(), "");
+        // A message with a NUL inside is kept (the NUL replaced).
+        let s = boundary(|| Err(FfiError::Status(btv_status::Format, "a\0b".into())));
+        assert_eq!(s, btv_status::Format);
+        assert_eq!(message(), "a b");
+    }
+
+    #[test]
+    fn status_names_cover_any_integer() {
+        let name = |s: i32| {
+            // SAFETY: btv_status_name returns a static NUL-terminated string.
+            unsafe { std::ffi::CStr::from_ptr(btv_status_name(s)) }
+                .to_str()
+                .unwrap()
+        };
+        assert_eq!(name(btv_status::Ok as i32), "BTV_STATUS_OK");
+        assert_eq!(name(btv_status::Internal as i32), "BTV_STATUS_INTERNAL");
+        for s in [-1, 11, i32::MAX, i32::MIN] {
+            assert_eq!(name(s), "BTV_STATUS_UNKNOWN");
+        }
     }
 }

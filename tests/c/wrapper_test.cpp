@@ -76,6 +76,12 @@ int main() {
 
     auto mesh = btvol::Mesh::extract(bt, 3.0);
     CHECK(mesh.triangle_count() > 100);
+    // A lowered memory limit refuses the same mesh; 0 restores the default.
+    btvol::set_memory_limit(4096);
+    CHECK(btvol::memory_limit() == 4096);
+    CHECK_THROWS(BTV_STATUS_TOO_LARGE, btvol::Mesh::extract(bt, 3.0));
+    btvol::set_memory_limit(0);
+    CHECK(btvol::memory_limit() > 4096);
     CHECK(mesh.positions().size() == 3 * mesh.vertex_count());
     CHECK(mesh.normals().size() == 3 * mesh.vertex_count());
     CHECK(mesh.triangles().size() == 3 * mesh.triangle_count());
