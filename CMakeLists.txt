@@ -8,6 +8,11 @@
 #                           existing one, e.g. $CARGO_TARGET_DIR, to reuse its release build)
 #   BTVOL_WITH_VTK          build vtkBTIsosurface and the demo (default ON; skipped with a
 #                           message when VTK 9 is not found, the C/C++ tests still run)
+#   BTVOL_SANITIZE          build the C/C++ API tests with AddressSanitizer and
+#                           UndefinedBehaviorSanitizer, label them `sanitize` (default OFF;
+#                           the Rust library is built normally). Use with -DBTVOL_WITH_VTK=OFF:
+#   cmake -S . -B build-asan -DBTVOL_SANITIZE=ON -DBTVOL_WITH_VTK=OFF && cmake --build build-asan
+#   ctest --test-dir build-asan -L sanitize
 cmake_minimum_required(VERSION 3.18)
 project(btvol VERSION 0.1.0 LANGUAGES C CXX)
 
@@ -16,6 +21,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(BTVOL_WITH_VTK "Build the VTK filter vtkBTIsosurface and the btvol_demo program" ON)
+option(BTVOL_SANITIZE "Build the C/C++ API tests with ASan and UBSan (label sanitize)" OFF)
 set(BTVOL_CARGO_TARGET_DIR "${CMAKE_BINARY_DIR}/cargo-target" CACHE PATH
   "CARGO_TARGET_DIR for building the Rust library (reuse an existing one to avoid a rebuild)")
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every btvol test: formatting, clippy, the header check, cargo tests, then the
-# CMake build (C/C++ API tests, vtkBTIsosurface, btvol_demo) and ctest under a private Xvfb.
+# CMake build (C/C++ API tests, vtkBTIsosurface, btvol_demo) and ctest under a private Xvfb,
+# then the C/C++ API tests under ASan + UBSan (build-sanitize/, ctest -L sanitize).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -15,3 +16,9 @@ cmake -S . -B build -DCMAKE_BUILD_TYPE=Release \
   -DBTVOL_CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 cmake --build build -j "$(nproc)"
 bash scripts/with-xvfb.sh ctest --test-dir build --output-on-failure
+# The C/C++ API tests again (hostile input, threads, C99 API, C++ wrapper) built with
+# AddressSanitizer + UndefinedBehaviorSanitizer; the same release cdylib, no VTK.
+cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBTVOL_SANITIZE=ON \
+  -DBTVOL_WITH_VTK=OFF -DBTVOL_CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
+cmake --build build-sanitize -j "$(nproc)"
+ctest --test-dir build-sanitize -L sanitize --output-on-failure
