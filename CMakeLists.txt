@@ -10,6 +10,11 @@
 #                           message when VTK 9 is not found, the C/C++ tests still run)
 #   BTVOL_WITH_PARAVIEW     build the ParaView 5.11 plugin (paraview/) and its pvbatch/MPI
 #                           tests (default ON; skipped with a message when ParaView is not found)
+#   BTVOL_SANITIZE          build the C/C++ API tests with AddressSanitizer and
+#                           UndefinedBehaviorSanitizer, label them `sanitize` (default OFF;
+#                           the Rust library is built normally). Use with -DBTVOL_WITH_VTK=OFF:
+#   cmake -S . -B build-asan -DBTVOL_SANITIZE=ON -DBTVOL_WITH_VTK=OFF && cmake --build build-asan
+#   ctest --test-dir build-asan -L sanitize
 cmake_minimum_required(VERSION 3.18)
 project(btvol VERSION 0.1.0 LANGUAGES C CXX)
 
@@ -19,6 +24,7 @@ endif()
 
 option(BTVOL_WITH_VTK "Build the VTK filter vtkBTIsosurface and the btvol_demo program" ON)
 option(BTVOL_WITH_PARAVIEW "Build the ParaView plugin (paraview/) and its tests when ParaView is found" ON)
+option(BTVOL_SANITIZE "Build the C/C++ API tests with ASan and UBSan (label sanitize)" OFF)
 set(BTVOL_CARGO_TARGET_DIR "${CMAKE_BINARY_DIR}/cargo-target" CACHE PATH
   "CARGO_TARGET_DIR for building the Rust library (reuse an existing one to avoid a rebuild)")
 set(BTVOL_CARGO_PROFILE "release" CACHE STRING

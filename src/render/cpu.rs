@@ -4,7 +4,7 @@
 use rayon::prelude::*;
 
 use crate::btvolume::BtVolume;
-use crate::error::Result;
+use crate::error::{check_memory, invalid, Result};
 use crate::render::camera::RayGenerator;
 use crate::render::trace::{Hit, PreparedTrace};
 use crate::render::{shade, trace, validate_levels, Camera, Image, IsoLevel, Ray, RenderOptions};
@@ -87,7 +87,9 @@ impl Composite {
     }
 }
 
-/// Renders the isosurfaces of `levels` as seen by `camera`.
+/// Renders the isosurfaces of `levels` as seen by `camera`. Fails with
+/// [`Error::TooLarge`](crate::Error::TooLarge) when the image (8 bytes per pixel) exceeds
+/// [`memory_limit`](crate::error::memory_limit).
 pub fn render_cpu(
     bt: &BtVolume,
     camera: &Camera,
@@ -95,34 +97,61 @@ pub fn render_cpu(
     opts: &RenderOptions,
 ) -> Result<Image> {
     camera.validate()?;
-    validate_levels(levels)?;
-    opts.validate()?;
-    let (w, h) = (camera.width as usize, camera.height as usize);
-    let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
-    let mut rgba = vec![0u8; 4 * w * h];
-    let mut depth = vec![f32::INFINITY; w * h];
-    let rays = camera.rays();
-    let prepared = PreparedTrace::new(bt, &isos);
-    rgba.par_chunks_mut(4 * w * BAND_ROWS)
-        .zip(depth.par_chunks_mut(w * BAND_ROWS))
-        .enumerate()
-        .for_each(|(band, (px, dp))| {
-            let job = Band {
-                prepared: &prepared,
-                rays: &rays,
-                levels,
-                opts,
-                width: w,
-                y0: band * BAND_ROWS,
-            };
-            render_band(&job, px, dp);
-        });
+    let n = camera.width as usize * camera.height as usize;
+    check_memory(n.saturating_mul(8), "the image")?;
+    let mut rgba = vec![0u8; 4 * n];
+    let mut depth = vec![f32::INFINITY; n];
+    render_cpu_into(bt, camera, levels, opts, &mut rgba, Some(&mut depth))?;
     Ok(Image {
         width: camera.width,
         height: camera.height,
         rgba,
         depth,
     })
+}
+
+/// [`render_cpu`] into caller buffers, allocating nothing per pixel: `rgba` holds
+/// `4 * width * height` bytes (top row first), `depth`, when given, `width * height`
+/// distances (+infinity where a ray hits nothing). Longer buffers are written only
+/// at their start; shorter ones are an [`Error::InvalidArgument`](crate::Error::InvalidArgument).
+pub fn render_cpu_into(
+    bt: &BtVolume,
+    camera: &Camera,
+    levels: &[IsoLevel],
+    opts: &RenderOptions,
+    rgba: &mut [u8],
+    depth: Option<&mut [f32]>,
+) -> Result<()> {
+    camera.validate()?;
+    validate_levels(levels)?;
+    opts.validate()?;
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    if rgba.len() < 4 * w * h || depth.as_ref().is_some_and(|d| d.len() < w * h) {
+        return Err(invalid(format!(
+            "image buffers are too short for {w}x{h} pixels"
+        )));
+    }
+    let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
+    let rays = camera.rays();
+    let prepared = PreparedTrace::new(bt, &isos);
+    let job = |band: usize| Band {
+        prepared: &prepared,
+        rays: &rays,
+        levels,
+        opts,
+        width: w,
+        y0: band * BAND_ROWS,
+    };
+    let bands = rgba[..4 * w * h]
+        .par_chunks_mut(4 * w * BAND_ROWS)
+        .enumerate();
+    match depth {
+        Some(d) => bands
+            .zip(d[..w * h].par_chunks_mut(w * BAND_ROWS))
+            .for_each(|((b, px), dp)| render_band(&job(b), px, Some(dp))),
+        None => bands.for_each(|(b, px)| render_band(&job(b), px, None)),
+    }
+    Ok(())
 }
 
 /// What one parallel job needs to render its band of rows.
@@ -135,16 +164,16 @@ struct Band<'a> {
     y0: usize,
 }
 
-/// Renders the rows of one band into `px` (RGBA8) and `dp` (depth). The whole tracer is
-/// inlined here, so this compiles once per instruction set and picks the best one at
-/// run time; all of them give identical results (the same IEEE operations in the same
-/// order: Rust never fuses a multiply and an add on its own).
+/// Renders the rows of one band into `px` (RGBA8) and, when given, `dp` (depth). The
+/// whole tracer is inlined here, so this compiles once per instruction set and picks the
+/// best one at run time; all of them give identical results (the same IEEE operations in
+/// the same order: Rust never fuses a multiply and an add on its own).
 #[multiversion::multiversion(targets("x86_64+avx2+fma"))]
-fn render_band<'a>(job: &Band<'a>, px: &mut [u8], dp: &mut [f32]) {
+fn render_band<'a>(job: &Band<'a>, px: &mut [u8], mut dp: Option<&mut [f32]>) {
     let w = job.width;
     let ss = job.opts.supersample as usize;
     let bg = job.opts.background;
-    let rows = dp.len() / w;
+    let rows = px.len() / (4 * w);
     // Tiles of TILE_COLS x BAND_ROWS pixels: neighbouring rays read the same cubes, so
     // they run one after another while those cubes are in cache.
     for x0 in (0..w).step_by(TILE_COLS) {
@@ -173,7 +202,9 @@ fn render_band<'a>(job: &Band<'a>, px: &mut [u8], dp: &mut [f32]) {
                 for k in 0..4 {
                     px[4 * i + k] = (col[k] / n * 255.0).round().clamp(0.0, 255.0) as u8;
                 }
-                dp[i] = best as f32;
+                if let Some(d) = dp.as_deref_mut() {
+                    d[i] = best as f32;
+                }
             }
         }
     }
