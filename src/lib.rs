@@ -32,5 +32,7 @@ pub mod mesh;
 pub mod render;
 pub mod roots;
 pub mod synthetic;
+#[cfg(feature = "viewer")]
+pub mod viewer;
 
 pub use render::{render_cpu, Camera, Image, IsoLevel, Projection, RenderOptions};

@@ -1,0 +1,657 @@
+//! The interactive viewer (feature `viewer`): a winit window with an egui side panel
+//! showing the exact BT isosurface.
+//!
+//! One mechanism for both renderers: every frame of the surface is an [`Image`], made by
+//! the wgpu renderer ([`GpuRenderer`]) or, where that is unavailable (or with
+//! [`ViewerOptions::force_cpu`]), by [`render_cpu`], on a worker thread; the image is
+//! uploaded as an egui texture and drawn 1:1 in the central panel. While the view moves,
+//! a renderer whose full frames are slow (always the CPU one) draws at a quarter of the
+//! resolution, and at full resolution once the view is still.
+//!
+//! The window redraws only when something changes (`ControlFlow::Wait`; input, egui's
+//! repaint requests and finished background work wake it). After each new image it
+//! prints one `frame` line on stdout (see [`FrameInfo::line`]) with the camera, the iso
+//! levels and the figures, so that scripts and tests can reproduce the image with
+//! [`render_cpu`].
+//!
+//! Controls: left drag orbits, right or middle drag pans, the wheel zooms; keys `R`
+//! reset the view, `P` toggles orthographic / perspective, `S` writes the current image
+//! as PNG (and prints its path), `+` / `=` and `-` move the selected iso level by 1% of
+//! the value range (10% with Shift), `1`..`4` select a level, `Q` / `Escape` quit.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::btvolume::BtVolume;
+use crate::convolve::{convolve_with_progress, ConvolveOptions};
+use crate::error::{Error, Result};
+use crate::kernel::{BtFilter, FilterOptions, Kernel};
+use crate::render::gpu::{GpuContext, GpuRenderer};
+use crate::render::{render_cpu, Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS};
+use crate::volume::SampledVolume;
+
+mod app;
+pub mod view;
+
+pub use view::ViewState;
+
+/// Edge of the embedded default volume (the synthetic C60 "bucky" density).
+pub const DEFAULT_EDGE: usize = 64;
+
+/// Iso value of the embedded default.
+pub const DEFAULT_ISO: f64 = 50.0;
+
+/// What the viewer shows.
+#[derive(Clone, Debug, Default)]
+pub enum ViewerSource {
+    /// The embedded synthetic C60 density, 64^3, convolved with the chosen kernel.
+    #[default]
+    Default,
+    /// A volume file ([`crate::io::read_volume`]) or a `.btv` file ([`crate::io::load_btv`]).
+    File(PathBuf),
+    /// A sampled volume already in memory, with a name for the title.
+    Volume(Arc<SampledVolume>, String),
+    /// A BT Volume already in memory (no re-convolution), with a name for the title.
+    Bt(Arc<BtVolume>, String),
+}
+
+impl ViewerSource {
+    /// A short name for the title and messages.
+    #[must_use]
+    pub fn name(&self) -> String {
+        match self {
+            ViewerSource::Default => format!("synthetic bucky {DEFAULT_EDGE}^3"),
+            ViewerSource::File(p) => p.display().to_string(),
+            ViewerSource::Volume(_, n) | ViewerSource::Bt(_, n) => n.clone(),
+        }
+    }
+}
+
+/// The reconstruction kernels offered in the side panel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum KernelChoice {
+    /// Catmull-Rom (interpolating cubic), the default.
+    #[default]
+    CatmullRom,
+    /// Uniform cubic B-spline (smooths).
+    CubicBSpline,
+    /// Cubic B-spline after the interpolating prefilter.
+    PrefilteredBSpline,
+    /// Mitchell-Netravali, B = C = 1/3.
+    MitchellNetravali,
+    /// Gaussian, sigma 1 voxel, radius 3.
+    Gaussian,
+    /// Trilinear (tent).
+    Tent,
+}
+
+impl KernelChoice {
+    /// Every choice, in the order of the side panel.
+    pub const ALL: [KernelChoice; 6] = [
+        KernelChoice::CatmullRom,
+        KernelChoice::CubicBSpline,
+        KernelChoice::PrefilteredBSpline,
+        KernelChoice::MitchellNetravali,
+        KernelChoice::Gaussian,
+        KernelChoice::Tent,
+    ];
+
+    /// The kernel.
+    #[must_use]
+    pub fn kernel(self) -> Kernel {
+        match self {
+            KernelChoice::CatmullRom => Kernel::CatmullRom,
+            KernelChoice::CubicBSpline => Kernel::CubicBSpline,
+            KernelChoice::PrefilteredBSpline => Kernel::PrefilteredBSpline,
+            KernelChoice::MitchellNetravali => Kernel::MitchellNetravali {
+                b: 1.0 / 3.0,
+                c: 1.0 / 3.0,
+            },
+            KernelChoice::Gaussian => Kernel::Gaussian {
+                sigma: 1.0,
+                radius: 3,
+            },
+            KernelChoice::Tent => Kernel::Tent,
+        }
+    }
+
+    /// The label of the side panel.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            KernelChoice::CatmullRom => "Catmull-Rom",
+            KernelChoice::CubicBSpline => "cubic B-spline",
+            KernelChoice::PrefilteredBSpline => "prefiltered B-spline",
+            KernelChoice::MitchellNetravali => "Mitchell-Netravali 1/3",
+            KernelChoice::Gaussian => "Gaussian sigma 1",
+            KernelChoice::Tent => "trilinear (tent)",
+        }
+    }
+}
+
+/// Options of [`run`] and [`render_headless`].
+#[derive(Clone, Debug)]
+pub struct ViewerOptions {
+    /// Size of the surface view in pixels (the window adds the side panel to its width).
+    pub size: [u32; 2],
+    /// Use the CPU renderer even where the GPU one works.
+    pub force_cpu: bool,
+    /// First iso level; None: [`DEFAULT_ISO`] for the embedded default, else 40% up the value range.
+    pub iso: Option<f64>,
+    /// Reconstruction kernel of sampled volumes.
+    pub kernel: KernelChoice,
+    /// Start with a perspective camera (else orthographic).
+    pub perspective: bool,
+    /// Print a `frame` line on stdout after each new image.
+    pub print_frames: bool,
+    /// Folder of the `S` screenshots.
+    pub screenshot_dir: PathBuf,
+}
+
+impl Default for ViewerOptions {
+    fn default() -> Self {
+        Self {
+            size: [640, 480],
+            force_cpu: false,
+            iso: None,
+            kernel: KernelChoice::default(),
+            perspective: false,
+            print_frames: true,
+            screenshot_dir: PathBuf::from("."),
+        }
+    }
+}
+
+/// Background colour of the surface view.
+pub const BACKGROUND: [f32; 4] = [0.11, 0.12, 0.14, 1.0];
+
+/// Default colours of iso levels 1..=4.
+pub const LEVEL_COLORS: [[f32; 3]; MAX_LEVELS] = [
+    [0.92, 0.72, 0.35],
+    [0.35, 0.62, 0.95],
+    [0.45, 0.85, 0.45],
+    [0.9, 0.35, 0.4],
+];
+
+/// The render options of the viewer (the CPU renderer's defaults on [`BACKGROUND`]).
+#[must_use]
+pub fn render_options() -> RenderOptions {
+    RenderOptions {
+        background: BACKGROUND,
+        ..RenderOptions::default()
+    }
+}
+
+/// What was loaded: the BT Volume, and the samples when it can be re-convolved.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    /// The BT Volume shown.
+    pub bt: Arc<BtVolume>,
+    /// The samples (None for a `.btv` or a BT Volume source).
+    pub volume: Option<Arc<SampledVolume>>,
+    /// The kernel's name (from the file for `.btv`).
+    pub kernel: String,
+    /// Milliseconds spent reading and convolving.
+    pub ms: f64,
+}
+
+/// Reads the source's samples, or its BT Volume (with the kernel name of a `.btv` file).
+pub fn read_source(
+    source: &ViewerSource,
+) -> Result<(Option<Arc<SampledVolume>>, Option<(Arc<BtVolume>, String)>)> {
+    Ok(match source {
+        ViewerSource::Default => (Some(Arc::new(crate::synthetic::bucky(DEFAULT_EDGE)?)), None),
+        ViewerSource::File(p) if is_btv(p) => {
+            let (bt, meta) = crate::io::load_btv(p)?;
+            let k = if meta.kernel.is_empty() {
+                "from file".to_string()
+            } else {
+                meta.kernel
+            };
+            (None, Some((Arc::new(bt), k)))
+        }
+        ViewerSource::File(p) => (
+            Some(Arc::new(crate::io::read_volume(
+                p,
+                &crate::io::ReadOptions::default(),
+            )?)),
+            None,
+        ),
+        ViewerSource::Volume(v, _) => (Some(v.clone()), None),
+        ViewerSource::Bt(bt, _) => (None, Some((bt.clone(), "given".to_string()))),
+    })
+}
+
+fn is_btv(p: &Path) -> bool {
+    p.extension()
+        .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("btv"))
+}
+
+/// Convolves `volume` with `kernel` (default filter options), reporting progress in [0, 1].
+pub fn convolve_volume(
+    volume: &SampledVolume,
+    kernel: KernelChoice,
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<BtVolume> {
+    let filter = BtFilter::new(kernel.kernel(), FilterOptions::default())?;
+    convolve_with_progress(volume, &filter, &ConvolveOptions::default(), progress)
+}
+
+/// Reads and convolves the source (what the viewer does on a background thread).
+pub fn load(
+    source: &ViewerSource,
+    kernel: KernelChoice,
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<Loaded> {
+    let t0 = Instant::now();
+    let (volume, bt) = read_source(source)?;
+    let (bt, kernel_name) = match (bt, &volume) {
+        (Some((bt, k)), _) => (bt, k),
+        (None, Some(v)) => (
+            Arc::new(convolve_volume(v, kernel, progress)?),
+            kernel.kernel().name(),
+        ),
+        (None, None) => unreachable!("read_source gives samples or a BT Volume"),
+    };
+    Ok(Loaded {
+        bt,
+        volume,
+        kernel: kernel_name,
+        ms: t0.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
+/// The first iso level of a source: `iso`, else [`DEFAULT_ISO`] for the embedded
+/// default, else 40% up the BT Volume's value range.
+#[must_use]
+pub fn first_iso(source: &ViewerSource, bt: &BtVolume, iso: Option<f64>) -> f64 {
+    iso.unwrap_or_else(|| match source {
+        ViewerSource::Default => DEFAULT_ISO,
+        _ => {
+            let [lo, hi] = bt.value_range();
+            lo as f64 + 0.4 * (hi as f64 - lo as f64)
+        }
+    })
+}
+
+/// The iso levels the viewer starts with.
+#[must_use]
+pub fn first_levels(iso: f64) -> Vec<IsoLevel> {
+    vec![IsoLevel::opaque(iso, LEVEL_COLORS[0])]
+}
+
+/// Which renderer made an image.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RenderPath {
+    /// The wgpu renderer.
+    Gpu,
+    /// The CPU ray tracer.
+    Cpu,
+}
+
+impl RenderPath {
+    /// `gpu` or `cpu`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            RenderPath::Gpu => "gpu",
+            RenderPath::Cpu => "cpu",
+        }
+    }
+}
+
+/// The renderer of a worker: the wgpu one, or the CPU one.
+pub enum Renderer {
+    /// The wgpu renderer with its BT Volume uploaded.
+    Gpu(Box<GpuRenderer>),
+    /// The CPU renderer, with the last iso values and their active tetrahedra.
+    Cpu(Option<(Vec<f64>, usize)>),
+}
+
+impl Renderer {
+    /// The GPU renderer on `ctx` when given and it works for `bt`, else the CPU one
+    /// (the reason printed on stderr).
+    #[must_use]
+    pub fn new(ctx: Option<&GpuContext>, bt: &BtVolume) -> Self {
+        if let Some(ctx) = ctx {
+            match GpuRenderer::new(ctx, bt) {
+                Ok(r) => return Renderer::Gpu(Box::new(r)),
+                Err(e) => {
+                    eprintln!("btvol-view: GPU renderer unavailable ({e}); using the CPU renderer")
+                }
+            }
+        }
+        Renderer::Cpu(None)
+    }
+
+    /// Which path this is.
+    #[must_use]
+    pub fn path(&self) -> RenderPath {
+        match self {
+            Renderer::Gpu(_) => RenderPath::Gpu,
+            Renderer::Cpu(_) => RenderPath::Cpu,
+        }
+    }
+
+    /// Renders; a failing GPU render switches to the CPU renderer for good. Returns the
+    /// image and the number of tetrahedra drawn (GPU) or active (CPU).
+    pub fn render(
+        &mut self,
+        bt: &BtVolume,
+        camera: &Camera,
+        levels: &[IsoLevel],
+    ) -> Result<(Image, usize)> {
+        let opts = render_options();
+        if let Renderer::Gpu(r) = self {
+            match r.render(camera, levels, &opts) {
+                Ok(img) => return Ok((img, r.drawn_tets() as usize)),
+                Err(e @ Error::InvalidArgument(_)) => return Err(e),
+                Err(e) => {
+                    eprintln!("btvol-view: GPU render failed ({e}); using the CPU renderer");
+                    *self = Renderer::Cpu(None);
+                }
+            }
+        }
+        let Renderer::Cpu(cache) = self else {
+            unreachable!("GPU handled above")
+        };
+        let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
+        let tets = match cache {
+            Some((v, n)) if *v == isos => *n,
+            _ => {
+                let n = bt.count_active_tets(&isos);
+                *cache = Some((isos, n));
+                n
+            }
+        };
+        Ok((render_cpu(bt, camera, levels, &opts)?, tets))
+    }
+}
+
+/// One image shown by the viewer, with what is needed to reproduce it.
+#[derive(Clone, Debug)]
+pub struct FrameInfo {
+    /// Frame counter (1 = the first image).
+    pub frame: u64,
+    /// Full resolution, or the coarse image drawn while moving.
+    pub full: bool,
+    /// Which renderer.
+    pub path: RenderPath,
+    /// Where the image sits in the window: x, y, width, height in physical pixels
+    /// (width and height are those of the full-resolution camera).
+    pub rect: [u32; 4],
+    /// The camera at full resolution.
+    pub camera: Camera,
+    /// The iso levels.
+    pub levels: Vec<IsoLevel>,
+    /// Milliseconds the render took.
+    pub render_ms: f64,
+    /// Milliseconds from the input that asked for this image to its presentation (0 when none).
+    pub latency_ms: f64,
+    /// Tetrahedra drawn (GPU) or active (CPU).
+    pub tets: usize,
+    /// Tetrahedra in the volume.
+    pub total_tets: usize,
+}
+
+impl FrameInfo {
+    /// Fraction of tetrahedra culled.
+    #[must_use]
+    pub fn culled(&self) -> f64 {
+        1.0 - self.tets as f64 / self.total_tets.max(1) as f64
+    }
+
+    /// The `frame` line printed on stdout: `key=value` fields separated by spaces, numbers
+    /// in Rust's shortest round-trip form, vectors comma-separated, levels
+    /// `value/r/g/b/opacity` separated by `;`, projection `orthographic:HEIGHT` or
+    /// `perspective:FOV_Y_DEGREES`. Parsed back by [`FrameInfo::parse_camera`] and
+    /// [`FrameInfo::parse_levels`].
+    #[must_use]
+    pub fn line(&self) -> String {
+        let v = |a: [f64; 3]| format!("{},{},{}", a[0], a[1], a[2]);
+        let c = &self.camera;
+        let proj = match c.projection {
+            Projection::Orthographic { height } => format!("orthographic:{height}"),
+            Projection::Perspective { fov_y_degrees } => format!("perspective:{fov_y_degrees}"),
+        };
+        let levels: Vec<String> = self
+            .levels
+            .iter()
+            .map(|l| {
+                format!(
+                    "{}/{}/{}/{}/{}",
+                    l.value, l.color[0], l.color[1], l.color[2], l.opacity
+                )
+            })
+            .collect();
+        let b = BACKGROUND;
+        format!(
+            "frame={} res={} path={} rect={},{},{},{} size={}x{} eye={} target={} up={} \
+             projection={proj} levels={} background={},{},{},{} render_ms={:.2} latency_ms={:.2} \
+             tets={} total_tets={} culled={:.4}",
+            self.frame,
+            if self.full { "full" } else { "coarse" },
+            self.path.name(),
+            self.rect[0],
+            self.rect[1],
+            self.rect[2],
+            self.rect[3],
+            c.width,
+            c.height,
+            v(c.eye),
+            v(c.target),
+            v(c.up),
+            levels.join(";"),
+            b[0],
+            b[1],
+            b[2],
+            b[3],
+            self.render_ms,
+            self.latency_ms,
+            self.tets,
+            self.total_tets,
+            self.culled()
+        )
+    }
+
+    /// The value of `key` in a `frame` line.
+    #[must_use]
+    pub fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
+        line.split(' ')
+            .find_map(|kv| kv.strip_prefix(key)?.strip_prefix('='))
+    }
+
+    /// The full-resolution camera of a `frame` line.
+    #[must_use]
+    pub fn parse_camera(line: &str) -> Option<Camera> {
+        let vec3 = |k: &str| -> Option<[f64; 3]> {
+            let p: Vec<f64> = Self::field(line, k)?
+                .split(',')
+                .map(|s| s.parse().ok())
+                .collect::<Option<_>>()?;
+            p.try_into().ok()
+        };
+        let (w, h) = Self::field(line, "size")?.split_once('x')?;
+        let (kind, val) = Self::field(line, "projection")?.split_once(':')?;
+        let val: f64 = val.parse().ok()?;
+        let projection = match kind {
+            "orthographic" => Projection::Orthographic { height: val },
+            "perspective" => Projection::Perspective { fov_y_degrees: val },
+            _ => return None,
+        };
+        Some(Camera {
+            eye: vec3("eye")?,
+            target: vec3("target")?,
+            up: vec3("up")?,
+            projection,
+            width: w.parse().ok()?,
+            height: h.parse().ok()?,
+        })
+    }
+
+    /// The iso levels of a `frame` line.
+    #[must_use]
+    pub fn parse_levels(line: &str) -> Option<Vec<IsoLevel>> {
+        Self::field(line, "levels")?
+            .split(';')
+            .filter(|s| !s.is_empty())
+            .map(|l| {
+                let p: Vec<f64> = l
+                    .split('/')
+                    .map(|s| s.parse().ok())
+                    .collect::<Option<_>>()?;
+                (p.len() == 5).then(|| IsoLevel {
+                    value: p[0],
+                    color: [p[1] as f32, p[2] as f32, p[3] as f32],
+                    opacity: p[4] as f32,
+                })
+            })
+            .collect()
+    }
+}
+
+/// Renders the viewer's first image without a display: the same source, kernel, iso,
+/// camera (at [`ViewerOptions::size`]) and renderer choice as [`run`]'s first frame
+/// (the GPU renderer on the first adapter, else the CPU one). Prints its `frame` line
+/// when [`ViewerOptions::print_frames`] is set.
+pub fn render_headless(source: ViewerSource, opts: ViewerOptions) -> Result<Image> {
+    let loaded = load(&source, opts.kernel, &|_| {})?;
+    let bt = &loaded.bt;
+    let ctx = if opts.force_cpu {
+        None
+    } else {
+        match GpuContext::new() {
+            Ok(c) => Some(c),
+            Err(e) => {
+                eprintln!("btvol-view: {e}; using the CPU renderer");
+                None
+            }
+        }
+    };
+    let mut renderer = Renderer::new(ctx.as_ref(), bt);
+    let view = ViewState::new(bt, opts.size, opts.perspective);
+    let levels = first_levels(first_iso(&source, bt, opts.iso));
+    let t0 = Instant::now();
+    let (img, tets) = renderer.render(bt, &view.camera, &levels)?;
+    let info = FrameInfo {
+        frame: 1,
+        full: true,
+        path: renderer.path(),
+        rect: [0, 0, opts.size[0], opts.size[1]],
+        camera: view.camera,
+        levels,
+        render_ms: t0.elapsed().as_secs_f64() * 1e3,
+        latency_ms: 0.0,
+        tets,
+        total_tets: 6 * bt.dims().cube_count(),
+    };
+    if opts.print_frames {
+        println!("{}", info.line());
+    }
+    Ok(img)
+}
+
+/// Opens the viewer window and runs until it is closed (`Q`, `Escape` or the window's
+/// close button). Needs a display (X11, or Wayland through XWayland) and a wgpu adapter
+/// that can present to it (Vulkan or GL; Mesa's lavapipe and llvmpipe count); the surface
+/// itself falls back to the CPU renderer where the wgpu renderer is unavailable.
+pub fn run(source: ViewerSource, opts: ViewerOptions) -> Result<()> {
+    app::run(source, opts)
+}
+
+/// Timings of the render paths on the embedded default without a window (the figures
+/// of the README): frames while orbiting and the time from an iso change to its image.
+pub fn bench(opts: &ViewerOptions, frames: usize) -> Result<Vec<String>> {
+    let loaded = load(&ViewerSource::Default, opts.kernel, &|_| {})?;
+    let bt = &loaded.bt;
+    let mut out = vec![format!(
+        "embedded default: bucky {DEFAULT_EDGE}^3, {} convolution {:.0} ms, view {}x{}",
+        loaded.kernel, loaded.ms, opts.size[0], opts.size[1]
+    )];
+    let mut paths: Vec<(String, Renderer)> = Vec::new();
+    if !opts.force_cpu {
+        match GpuContext::new() {
+            Ok(ctx) => {
+                let name = ctx.adapter_name();
+                paths.push((format!("gpu {name}"), Renderer::new(Some(&ctx), bt)));
+            }
+            Err(e) => out.push(format!("gpu: {e}")),
+        }
+    }
+    paths.push(("cpu".into(), Renderer::Cpu(None)));
+    for (name, mut r) in paths {
+        for coarse in [false, true] {
+            if r.path() == RenderPath::Gpu && coarse {
+                continue;
+            }
+            let mut view = ViewState::new(bt, opts.size, opts.perspective);
+            let mut levels = first_levels(DEFAULT_ISO);
+            let scale = if coarse { view::COARSE } else { 1 };
+            // Warm-up (pipelines, culling), then orbit.
+            r.render(bt, &view::scaled(&view.camera, scale), &levels)?;
+            let t0 = Instant::now();
+            for _ in 0..frames {
+                view.orbit_pixels(12.0, 4.0);
+                r.render(bt, &view::scaled(&view.camera, scale), &levels)?;
+            }
+            let orbit = t0.elapsed().as_secs_f64() * 1e3 / frames as f64;
+            let t0 = Instant::now();
+            let steps = frames.max(2);
+            for i in 0..steps {
+                levels[0].value = DEFAULT_ISO + if i % 2 == 0 { 2.55 } else { -2.55 };
+                r.render(bt, &view::scaled(&view.camera, scale), &levels)?;
+            }
+            let iso = t0.elapsed().as_secs_f64() * 1e3 / steps as f64;
+            let res = if coarse { "1/4 res" } else { "full res" };
+            out.push(format!(
+                "{name} {res}: {orbit:.1} ms per frame while orbiting, {iso:.1} ms from iso change to image"
+            ));
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_lines_round_trip() {
+        let bt = crate::fit::fit(
+            &|p| p[0] + p[1] * p[2],
+            &crate::fit::Grid {
+                transform: crate::WorldTransform::default(),
+                voxels: [4, 4, 4],
+            },
+            &crate::fit::FitOptions::default(),
+        )
+        .unwrap();
+        for persp in [false, true] {
+            let view = ViewState::new(&bt, [321, 123], persp);
+            let mut levels = first_levels(1.25);
+            levels.push(IsoLevel {
+                value: -0.1,
+                color: [0.1, 0.2, 0.3],
+                opacity: 0.4,
+            });
+            let info = FrameInfo {
+                frame: 3,
+                full: true,
+                path: RenderPath::Cpu,
+                rect: [1, 2, 321, 123],
+                camera: view.camera.orbit(0.3, -0.2),
+                levels: levels.clone(),
+                render_ms: 1.0,
+                latency_ms: 2.0,
+                tets: 10,
+                total_tets: 100,
+            };
+            let line = info.line();
+            assert_eq!(FrameInfo::parse_camera(&line), Some(info.camera));
+            assert_eq!(FrameInfo::parse_levels(&line), Some(levels));
+            assert_eq!(FrameInfo::field(&line, "culled"), Some("0.9000"));
+            assert_eq!(FrameInfo::field(&line, "rect"), Some("1,2,321,123"));
+        }
+    }
+}
