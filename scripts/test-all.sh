@@ -6,10 +6,12 @@ cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"; chmod 700 "$XDG_RUNTIME_DIR"
 cargo fmt --all -- --check
-cargo clippy --all-targets --quiet -- -D warnings
+cargo clippy --all-targets --features viewer --quiet -- -D warnings
 # GPU tests must run in CI (Mesa lavapipe is installed above); no adapter is a failure.
 export BTVOL_REQUIRE_GPU=1
-cargo test --quiet
+# --features viewer adds the viewer (src/viewer/, btvol-view) and tests/viewer.rs, which
+# starts its own Xvfb and drives the window with xdotool.
+cargo test --features viewer --quiet
 # The release cdylib shares cargo's target dir (CARGO_TARGET_DIR or ./target).
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release \
   -DBTVOL_CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"

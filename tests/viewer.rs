@@ -1,0 +1,636 @@
+//! The viewer binary, end to end: `btvol-view` under a private Xvfb (lavapipe or GL for
+//! the window), driven by xdotool, its window captured with xwd, the captures compared
+//! with `render_cpu` for the camera and levels the viewer prints after each image.
+//! Skipped, with a message, only when Xvfb, xdotool or xwd are missing
+//! (`scripts/install-deps.sh` installs them).
+//!
+//! Tolerance of a capture against `render_cpu` (the image travels as an sRGB egui
+//! texture, drawn 1:1 with nearest filtering, then read back through X):
+//! mean |difference| <= [`MEAN_TOL`] per RGB channel over the view, and at least
+//! [`WITHIN_FRAC`] of the pixels within [`PIXEL_TOL`] on every channel. The headless
+//! image (no texture, no X) gets the GPU parity bound of tests/gpu.rs, mean <= 1/255.
+//! Each comparison is checked to be discriminating: the image of a wrong camera (the
+//! opposite rotation) or of the previous iso value must fail the same bound by far.
+
+#![cfg(feature = "viewer")]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{self, Receiver};
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use btvol::render::{read_png, render_cpu, Camera, Image, IsoLevel};
+use btvol::viewer::{self, FrameInfo, KernelChoice, ViewState, ViewerSource};
+use btvol::BtVolume;
+
+/// Mean |difference| per RGB channel of a capture, in 1/255.
+const MEAN_TOL: f64 = 1.5;
+/// Per-pixel tolerance of a capture, in 1/255.
+const PIXEL_TOL: u8 = 6;
+/// Fraction of the pixels of a capture that must be within PIXEL_TOL.
+const WITHIN_FRAC: f64 = 0.99;
+/// The size of the surface view in the tests.
+const SIZE: [u32; 2] = [400, 300];
+
+const BIN: &str = env!("CARGO_BIN_EXE_btvol-view");
+
+/// One display test at a time: they share 2 cores with lavapipe.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The embedded default, as the viewer convolves it.
+fn default_bt() -> &'static BtVolume {
+    static BT: OnceLock<BtVolume> = OnceLock::new();
+    BT.get_or_init(|| {
+        let l = viewer::load(&ViewerSource::Default, KernelChoice::CatmullRom, &|_| {}).unwrap();
+        (*l.bt).clone()
+    })
+}
+
+fn have(tool: &str) -> bool {
+    std::env::var_os("PATH")
+        .is_some_and(|p| std::env::split_paths(&p).any(|d| d.join(tool).is_file()))
+}
+
+fn tools_or_skip() -> bool {
+    let missing: Vec<&str> = ["Xvfb", "xdotool", "xwd"]
+        .into_iter()
+        .filter(|t| !have(t))
+        .collect();
+    if missing.is_empty() {
+        return true;
+    }
+    eprintln!(
+        "skipped: {} not installed (apt-get install xvfb xdotool x11-apps, or bash scripts/install-deps.sh)",
+        missing.join(", ")
+    );
+    false
+}
+
+fn runtime_dir() -> PathBuf {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let d = tempfile::tempdir().unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(d.path(), std::fs::Permissions::from_mode(0o700)).unwrap();
+        d
+    })
+    .path()
+    .to_path_buf()
+}
+
+/// A private X server on a free display number, stopped on drop.
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Xvfb {
+    fn start() -> Xvfb {
+        let base = 40 + std::process::id() % 200;
+        for n in base..base + 100 {
+            if Path::new(&format!("/tmp/.X{n}-lock")).exists()
+                || Path::new(&format!("/tmp/.X11-unix/X{n}")).exists()
+            {
+                continue;
+            }
+            let mut child = Command::new("Xvfb")
+                .args([
+                    &format!(":{n}"),
+                    "-screen",
+                    "0",
+                    "1280x1024x24",
+                    "-nolisten",
+                    "tcp",
+                ])
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .expect("start Xvfb");
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(10) {
+                if let Ok(Some(_)) = child.try_wait() {
+                    break; // display taken meanwhile: next number
+                }
+                if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
+                    return Xvfb {
+                        child,
+                        display: format!(":{n}"),
+                    };
+                }
+                std::thread::sleep(Duration::from_millis(50));
+            }
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        panic!("no free X display found for Xvfb");
+    }
+
+    fn cmd(&self, program: &str) -> Command {
+        let mut c = Command::new(program);
+        c.env("DISPLAY", &self.display);
+        c
+    }
+
+    fn xdotool(&self, args: &[&str]) -> String {
+        let out = self
+            .cmd("xdotool")
+            .args(args)
+            .output()
+            .expect("run xdotool");
+        assert!(
+            out.status.success(),
+            "xdotool {args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).trim().to_string()
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A running btvol-view with its stdout lines.
+struct Viewer {
+    child: Child,
+    lines: Receiver<String>,
+    window: String,
+    last_frame: u64,
+}
+
+impl Viewer {
+    fn start(x: &Xvfb, args: &[&str]) -> Viewer {
+        let size = format!("{}x{}", SIZE[0], SIZE[1]);
+        let mut child = x
+            .cmd(BIN)
+            .args(["--size", &size])
+            .args(args)
+            .env("WINIT_X11_SCALE_FACTOR", "1")
+            .env("XDG_RUNTIME_DIR", runtime_dir())
+            .env_remove("WAYLAND_DISPLAY")
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("start btvol-view");
+        let out = child.stdout.take().unwrap();
+        let (tx, lines) = mpsc::channel();
+        std::thread::spawn(move || {
+            for l in BufReader::new(out).lines().map_while(|l| l.ok()) {
+                println!("viewer: {l}");
+                if tx.send(l).is_err() {
+                    break;
+                }
+            }
+        });
+        let t0 = Instant::now();
+        let window = loop {
+            let out = x
+                .cmd("xdotool")
+                .args(["search", "--name", "btvol-view"])
+                .output()
+                .expect("run xdotool");
+            let s = String::from_utf8_lossy(&out.stdout);
+            if let Some(w) = s.lines().next() {
+                break w.trim().to_string();
+            }
+            if let Ok(Some(st)) = child.try_wait() {
+                panic!("btvol-view exited before showing a window: {st}");
+            }
+            assert!(t0.elapsed() < Duration::from_secs(60), "no viewer window");
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        Viewer {
+            child,
+            lines,
+            window,
+            last_frame: 0,
+        }
+    }
+
+    /// The next full-resolution `frame` line after the last one seen; also returns
+    /// whether coarse frames came before it.
+    fn next_full_frame(&mut self) -> (String, bool) {
+        let deadline = Instant::now() + Duration::from_secs(120);
+        let mut coarse = false;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let line = self
+                .lines
+                .recv_timeout(left)
+                .unwrap_or_else(|_| panic!("no new full frame within 120 s"));
+            let Some(n) = FrameInfo::field(&line, "frame").and_then(|v| v.parse::<u64>().ok())
+            else {
+                continue;
+            };
+            if n <= self.last_frame {
+                continue;
+            }
+            self.last_frame = n;
+            if FrameInfo::field(&line, "res") == Some("full") {
+                return (line, coarse);
+            }
+            coarse = true;
+        }
+    }
+
+    /// Waits until the viewer has been idle (no new line) for `quiet`, returns the last
+    /// full frame line seen, if any.
+    fn settle(&mut self, quiet: Duration) -> Option<String> {
+        let mut last = None;
+        while let Ok(line) = self.lines.recv_timeout(quiet) {
+            if let Some(n) = FrameInfo::field(&line, "frame").and_then(|v| v.parse::<u64>().ok()) {
+                self.last_frame = self.last_frame.max(n);
+                if FrameInfo::field(&line, "res") == Some("full") {
+                    last = Some(line);
+                }
+            }
+        }
+        last
+    }
+
+    fn focus(&self, x: &Xvfb) {
+        x.xdotool(&["windowfocus", "--sync", &self.window]);
+    }
+
+    fn key(&self, x: &Xvfb, key: &str) {
+        self.focus(x);
+        x.xdotool(&["key", key]);
+    }
+
+    /// A left-button drag from `(x0, y0)` by `(dx, dy)` pixels of the window, in steps.
+    fn drag(&self, x: &Xvfb, from: [i32; 2], by: [i32; 2], button: &str) {
+        self.focus(x);
+        let mv = |p: [i32; 2]| {
+            x.xdotool(&[
+                "mousemove",
+                "--window",
+                &self.window,
+                &p[0].to_string(),
+                &p[1].to_string(),
+            ]);
+        };
+        mv(from);
+        std::thread::sleep(Duration::from_millis(100));
+        x.xdotool(&["mousedown", button]);
+        let steps = 12;
+        for i in 1..=steps {
+            std::thread::sleep(Duration::from_millis(40));
+            mv([from[0] + by[0] * i / steps, from[1] + by[1] * i / steps]);
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        x.xdotool(&["mouseup", button]);
+    }
+
+    fn wait_exit(mut self) -> std::process::ExitStatus {
+        let t0 = Instant::now();
+        loop {
+            if let Some(st) = self.child.try_wait().unwrap() {
+                return st;
+            }
+            if t0.elapsed() > Duration::from_secs(20) {
+                let _ = self.child.kill();
+                panic!("btvol-view did not exit on the quit key");
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+}
+
+impl Drop for Viewer {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// The window's pixels as RGB rows (`xwd`, ZPixmap of 24 or 32 bits per pixel).
+fn capture(x: &Xvfb, window: &str) -> (u32, u32, Vec<[u8; 3]>) {
+    let out = x
+        .cmd("xwd")
+        .args(["-silent", "-id", window])
+        .output()
+        .expect("run xwd");
+    assert!(
+        out.status.success(),
+        "xwd: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    parse_xwd(&out.stdout)
+}
+
+fn parse_xwd(b: &[u8]) -> (u32, u32, Vec<[u8; 3]>) {
+    let be = |i: usize| u32::from_be_bytes(b[4 * i..4 * i + 4].try_into().unwrap());
+    let (header, format, w, h) = (be(0) as usize, be(2), be(4), be(5));
+    let (lsb_first, bpp, bpl) = (be(7) == 0, be(11) as usize, be(12) as usize);
+    let masks = [be(14), be(15), be(16)];
+    let ncolors = be(19) as usize;
+    assert_eq!(format, 2, "xwd: ZPixmap expected");
+    assert!(bpp == 24 || bpp == 32, "xwd: {bpp} bits per pixel");
+    let data = &b[header + 12 * ncolors..];
+    let mut px = Vec::with_capacity((w * h) as usize);
+    for y in 0..h as usize {
+        for xx in 0..w as usize {
+            let o = y * bpl + xx * bpp / 8;
+            let bytes = &data[o..o + bpp / 8];
+            let mut v = 0u32;
+            for (i, &byte) in bytes.iter().enumerate() {
+                let shift = if lsb_first {
+                    8 * i
+                } else {
+                    8 * (bytes.len() - 1 - i)
+                };
+                v |= (byte as u32) << shift;
+            }
+            px.push(masks.map(|m| ((v & m) >> m.trailing_zeros()) as u8));
+        }
+    }
+    (w, h, px)
+}
+
+/// The view's rectangle `rect=x,y,w,h` of a frame line, cut out of a capture.
+fn view_region(cap: &(u32, u32, Vec<[u8; 3]>), line: &str) -> Vec<[u8; 3]> {
+    let r: Vec<u32> = FrameInfo::field(line, "rect")
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let (w, h, px) = cap;
+    assert!(
+        r[0] + r[2] <= *w && r[1] + r[3] <= *h,
+        "rect {r:?} outside {w}x{h}"
+    );
+    let mut out = Vec::new();
+    for y in r[1]..r[1] + r[3] {
+        for x in r[0]..r[0] + r[2] {
+            out.push(px[(y * w + x) as usize]);
+        }
+    }
+    out
+}
+
+struct Diff {
+    mean: f64,
+    within: f64,
+    coverage: f64,
+}
+
+/// Mean |difference| (1/255, RGB), fraction within PIXEL_TOL, and agreement on which
+/// pixels show the surface (the CPU image's depth) versus the background.
+fn diff(shot: &[[u8; 3]], cpu: &Image) -> Diff {
+    assert_eq!(shot.len(), cpu.depth.len());
+    let bg = viewer::BACKGROUND.map(|c| (c * 255.0).round() as u8);
+    let (mut sum, mut within, mut agree) = (0u64, 0usize, 0usize);
+    for (i, s) in shot.iter().enumerate() {
+        let c = &cpu.rgba[4 * i..4 * i + 3];
+        let d: Vec<u8> = (0..3).map(|k| s[k].abs_diff(c[k])).collect();
+        sum += d.iter().map(|&v| v as u64).sum::<u64>();
+        within += usize::from(d.iter().all(|&v| v <= PIXEL_TOL));
+        let shows = (0..3).any(|k| s[k].abs_diff(bg[k]) > 3);
+        agree += usize::from(shows == cpu.depth[i].is_finite());
+    }
+    let n = shot.len() as f64;
+    Diff {
+        mean: sum as f64 / (3.0 * n),
+        within: within as f64 / n,
+        coverage: agree as f64 / n,
+    }
+}
+
+fn passes(d: &Diff) -> bool {
+    d.mean <= MEAN_TOL && d.within >= WITHIN_FRAC
+}
+
+fn cpu_image(camera: &Camera, levels: &[IsoLevel]) -> Image {
+    render_cpu(default_bt(), camera, levels, &viewer::render_options()).unwrap()
+}
+
+/// Compares the view in the window with render_cpu of the frame line's camera and
+/// levels, retrying a few times while the presentation may lag behind the line.
+fn assert_window_matches(x: &Xvfb, v: &Viewer, line: &str, what: &str) -> Vec<[u8; 3]> {
+    let cam = FrameInfo::parse_camera(line).unwrap();
+    let levels = FrameInfo::parse_levels(line).unwrap();
+    let cpu = cpu_image(&cam, &levels);
+    assert!(
+        cpu.hit_count() > cpu.depth.len() / 20,
+        "{what}: surface too small"
+    );
+    let mut last = None;
+    for _ in 0..10 {
+        let shot = view_region(&capture(x, &v.window), line);
+        let d = diff(&shot, &cpu);
+        eprintln!(
+            "{what}: mean diff {:.3}/255, {:.2}% within {PIXEL_TOL}/255, surface/background agree on {:.2}%",
+            d.mean,
+            100.0 * d.within,
+            100.0 * d.coverage
+        );
+        if passes(&d) && d.coverage >= 0.99 {
+            return shot;
+        }
+        last = Some(d);
+        std::thread::sleep(Duration::from_millis(300));
+    }
+    let d = last.unwrap();
+    panic!(
+        "{what}: the window does not show render_cpu's image: mean {:.3}/255 (<= {MEAN_TOL}), \
+         {:.2}% within {PIXEL_TOL}/255 (>= {}%), coverage {:.2}%",
+        d.mean,
+        100.0 * d.within,
+        100.0 * WITHIN_FRAC,
+        100.0 * d.coverage
+    );
+}
+
+fn iso_of(line: &str) -> f64 {
+    FrameInfo::parse_levels(line).unwrap()[0].value
+}
+
+#[test]
+fn viewer_shows_the_default_surface_rotates_moves_the_iso_and_quits() {
+    if !tools_or_skip() {
+        return;
+    }
+    let _g = serial();
+    let x = Xvfb::start();
+    let mut v = Viewer::start(&x, &[]);
+
+    // 1. The first image: the embedded default at iso 50, the initial camera.
+    let (first, _) = v.next_full_frame();
+    let first_cam = FrameInfo::parse_camera(&first).unwrap();
+    assert_eq!(
+        first_cam,
+        ViewState::new(default_bt(), SIZE, false).camera,
+        "the first frame's camera is the initial view of a {SIZE:?} view"
+    );
+    assert_eq!(iso_of(&first), viewer::DEFAULT_ISO);
+    eprintln!("path {}", FrameInfo::field(&first, "path").unwrap());
+    assert_window_matches(&x, &v, &first, "first frame");
+    v.settle(Duration::from_millis(500));
+
+    // 2. A left drag to the right orbits about the up axis; the window shows that camera.
+    v.drag(&x, [270 + 100, 150], [120, 0], "1");
+    let (rot, _) = v.next_full_frame();
+    let rot = v.settle(Duration::from_millis(800)).unwrap_or(rot);
+    let cam = FrameInfo::parse_camera(&rot).unwrap();
+    let d = |a: [f64; 3], b: [f64; 3]| ((0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>()).sqrt();
+    let r0 = d(first_cam.eye, first_cam.target);
+    assert!(
+        (d(cam.eye, cam.target) - r0).abs() < 1e-6 * r0,
+        "orbit keeps the distance"
+    );
+    assert!(
+        d(cam.basis().1, first_cam.basis().1) < 1e-9,
+        "a horizontal drag turns about the camera's up axis"
+    );
+    let (right, _, _) = first_cam.basis();
+    let moved: f64 = (0..3)
+        .map(|k| (cam.eye[k] - first_cam.eye[k]) * right[k])
+        .sum();
+    assert!(
+        moved < -0.05 * r0,
+        "dragging right moves the eye left (moved {moved})"
+    );
+    let shot = assert_window_matches(&x, &v, &rot, "after the drag");
+    // Discrimination: the opposite rotation does not pass.
+    let yaw = (moved / r0).clamp(-1.0, 1.0).asin();
+    let wrong = first_cam.orbit(-yaw, 0.0);
+    let dw = diff(
+        &shot,
+        &cpu_image(&wrong, &FrameInfo::parse_levels(&rot).unwrap()),
+    );
+    eprintln!("opposite rotation: mean diff {:.3}/255", dw.mean);
+    assert!(dw.mean > 4.0 * MEAN_TOL && !passes(&dw));
+
+    // 3. '=' five times raises the selected iso level by 5% of the value range.
+    for _ in 0..5 {
+        v.key(&x, "equal");
+        std::thread::sleep(Duration::from_millis(60));
+    }
+    let (_, _) = v.next_full_frame();
+    let after = v
+        .settle(Duration::from_millis(800))
+        .expect("a frame after the iso change");
+    let [lo, hi] = default_bt().value_range();
+    let want = viewer::DEFAULT_ISO + 0.05 * (hi as f64 - lo as f64);
+    assert!(
+        (iso_of(&after) - want).abs() < 1e-6 * want,
+        "iso {} after 5 x '=', want {want}",
+        iso_of(&after)
+    );
+    assert_eq!(FrameInfo::parse_camera(&after), Some(cam));
+    let shot = assert_window_matches(&x, &v, &after, "after the iso change");
+    let dw = diff(
+        &shot,
+        &cpu_image(&cam, &FrameInfo::parse_levels(&rot).unwrap()),
+    );
+    eprintln!("previous iso: mean diff {:.3}/255", dw.mean);
+    assert!(dw.mean > 2.0 * MEAN_TOL && !passes(&dw));
+    // '-' moves it back.
+    v.key(&x, "minus");
+    let (back, _) = v.next_full_frame();
+    assert!((iso_of(&back) - (want - 0.01 * (hi - lo) as f64)).abs() < 1e-6 * want);
+
+    // 4. Q quits with status 0.
+    v.settle(Duration::from_millis(300));
+    v.key(&x, "q");
+    let st = v.wait_exit();
+    assert!(st.success(), "btvol-view exited with {st}");
+}
+
+#[test]
+fn cpu_fallback_is_progressive_and_exact_when_still() {
+    if !tools_or_skip() {
+        return;
+    }
+    let _g = serial();
+    let x = Xvfb::start();
+    let mut v = Viewer::start(&x, &["--cpu"]);
+    let (first, _) = v.next_full_frame();
+    assert_eq!(FrameInfo::field(&first, "path"), Some("cpu"));
+    assert_window_matches(&x, &v, &first, "cpu first frame");
+    v.settle(Duration::from_millis(500));
+    v.drag(&x, [270 + 200, 100], [-40, 60], "1");
+    let (line, coarse) = v.next_full_frame();
+    assert!(coarse, "coarse frames while dragging on the CPU path");
+    let line = v.settle(Duration::from_millis(800)).unwrap_or(line);
+    assert_ne!(
+        FrameInfo::parse_camera(&line),
+        FrameInfo::parse_camera(&first)
+    );
+    assert_window_matches(&x, &v, &line, "cpu after the drag");
+    // Tets figure: the active tetrahedra of the level.
+    let tets: usize = FrameInfo::field(&line, "tets").unwrap().parse().unwrap();
+    assert_eq!(tets, default_bt().count_active_tets(&[iso_of(&line)]));
+    // S writes the image as PNG and prints the path.
+    v.key(&x, "s");
+    let t0 = Instant::now();
+    let path = loop {
+        let l = v
+            .lines
+            .recv_timeout(Duration::from_secs(30))
+            .expect("screenshot line");
+        if let Some(p) = l.strip_prefix("screenshot: ") {
+            break PathBuf::from(p);
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30));
+    };
+    let (w, h, rgba) = read_png(&path).unwrap();
+    let cam = FrameInfo::parse_camera(&line).unwrap();
+    let cpu = cpu_image(&cam, &FrameInfo::parse_levels(&line).unwrap());
+    assert_eq!((w, h), (cpu.width, cpu.height));
+    assert_eq!(rgba, cpu.rgba, "the CPU path's PNG is render_cpu's image");
+    std::fs::remove_file(&path).unwrap();
+    v.key(&x, "Escape");
+    let st = v.wait_exit();
+    assert!(st.success(), "btvol-view exited with {st}");
+}
+
+#[test]
+fn headless_renders_the_first_frame_without_a_display() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("first.png");
+    let size = format!("{}x{}", SIZE[0], SIZE[1]);
+    let res = Command::new(BIN)
+        .args(["--headless", out.to_str().unwrap(), "--size", &size])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env("XDG_RUNTIME_DIR", runtime_dir())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    eprintln!("{stdout}{}", String::from_utf8_lossy(&res.stderr));
+    assert!(res.status.success());
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("frame="))
+        .expect("a frame line");
+    let cam = FrameInfo::parse_camera(line).unwrap();
+    assert_eq!(cam, ViewState::new(default_bt(), SIZE, false).camera);
+    let levels = FrameInfo::parse_levels(line).unwrap();
+    assert_eq!(levels, viewer::first_levels(viewer::DEFAULT_ISO));
+    let (w, h, rgba) = read_png(&out).unwrap();
+    assert_eq!([w, h], SIZE);
+    let cpu = cpu_image(&cam, &levels);
+    let mean = rgba
+        .iter()
+        .zip(&cpu.rgba)
+        .map(|(a, b)| a.abs_diff(*b) as f64)
+        .sum::<f64>()
+        / rgba.len() as f64;
+    eprintln!(
+        "headless ({}): mean diff {mean:.4}/255",
+        FrameInfo::field(line, "path").unwrap()
+    );
+    assert!(mean <= 1.0, "headless image vs render_cpu: mean {mean}/255");
+    assert!(cpu.hit_count() > cpu.depth.len() / 20);
+}
