@@ -92,6 +92,14 @@ struct Xvfb {
 
 impl Xvfb {
     fn start() -> Xvfb {
+        let ready = |display: &str| {
+            Command::new("xdotool")
+                .arg("getdisplaygeometry")
+                .env("DISPLAY", display)
+                .stderr(Stdio::null())
+                .output()
+                .is_ok_and(|o| o.status.success())
+        };
         let base = 40 + std::process::id() % 200;
         for n in base..base + 100 {
             if Path::new(&format!("/tmp/.X{n}-lock")).exists()
@@ -99,14 +107,17 @@ impl Xvfb {
             {
                 continue;
             }
+            let display = format!(":{n}");
             let mut child = Command::new("Xvfb")
+                // -noreset: no server reset when the readiness probe, its only client, leaves.
                 .args([
-                    &format!(":{n}"),
+                    &display,
                     "-screen",
                     "0",
                     "1280x1024x24",
                     "-nolisten",
                     "tcp",
+                    "-noreset",
                 ])
                 .stdout(Stdio::null())
                 .stderr(Stdio::null())
@@ -117,16 +128,13 @@ impl Xvfb {
                 if let Ok(Some(_)) = child.try_wait() {
                     break; // display taken meanwhile: next number
                 }
-                if Path::new(&format!("/tmp/.X11-unix/X{n}")).exists() {
-                    return Xvfb {
-                        child,
-                        display: format!(":{n}"),
-                    };
+                // Ready when a client gets an answer.
+                if ready(&display) {
+                    return Xvfb { child, display };
                 }
                 std::thread::sleep(Duration::from_millis(50));
             }
-            let _ = child.kill();
-            let _ = child.wait();
+            stop(&mut child);
         }
         panic!("no free X display found for Xvfb");
     }
@@ -152,10 +160,23 @@ impl Xvfb {
     }
 }
 
+/// SIGTERM (Xvfb then removes its lock file and socket), SIGKILL after 5 s.
+fn stop(child: &mut Child) {
+    let _ = Command::new("kill").arg(child.id().to_string()).status();
+    let t0 = Instant::now();
+    while t0.elapsed() < Duration::from_secs(5) {
+        if let Ok(Some(_)) = child.try_wait() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
 impl Drop for Xvfb {
     fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
+        stop(&mut self.child);
     }
 }
 
@@ -238,6 +259,26 @@ impl Viewer {
                 return (line, coarse);
             }
             coarse = true;
+        }
+    }
+
+    /// The first full-resolution frame line that satisfies `want` (within 120 s).
+    fn wait_full_frame(&mut self, what: &str, want: impl Fn(&str) -> bool) -> String {
+        let deadline = Instant::now() + Duration::from_secs(120);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let line = self
+                .lines
+                .recv_timeout(left)
+                .unwrap_or_else(|_| panic!("no frame with {what} within 120 s"));
+            let Some(n) = FrameInfo::field(&line, "frame").and_then(|v| v.parse::<u64>().ok())
+            else {
+                continue;
+            };
+            self.last_frame = self.last_frame.max(n);
+            if FrameInfo::field(&line, "res") == Some("full") && want(&line) {
+                return line;
+            }
         }
     }
 
@@ -410,6 +451,13 @@ fn passes(d: &Diff) -> bool {
     d.mean <= MEAN_TOL && d.within >= WITHIN_FRAC
 }
 
+/// A wrong image misses the bound by far: more than 5x the pixels out of tolerance,
+/// or a mean difference over 2x the bound (the surface covers a small part of the view,
+/// so the mean alone is diluted by the background).
+fn fails_by_far(d: &Diff) -> bool {
+    1.0 - d.within > 5.0 * (1.0 - WITHIN_FRAC) || d.mean > 2.0 * MEAN_TOL
+}
+
 fn cpu_image(camera: &Camera, levels: &[IsoLevel]) -> Image {
     render_cpu(default_bt(), camera, levels, &viewer::render_options()).unwrap()
 }
@@ -451,6 +499,18 @@ fn assert_window_matches(x: &Xvfb, v: &Viewer, line: &str, what: &str) -> Vec<[u
     );
 }
 
+/// With BTVOL_REQUIRE_GPU set (CI, lavapipe installed) the wgpu renderer must draw.
+fn require_gpu_path(line: &str) {
+    let path = FrameInfo::field(line, "path").unwrap();
+    eprintln!("render path: {path}");
+    if std::env::var_os("BTVOL_REQUIRE_GPU").is_some() {
+        assert_eq!(
+            path, "gpu",
+            "BTVOL_REQUIRE_GPU is set but the viewer used the CPU renderer"
+        );
+    }
+}
+
 fn iso_of(line: &str) -> f64 {
     FrameInfo::parse_levels(line).unwrap()[0].value
 }
@@ -473,72 +533,70 @@ fn viewer_shows_the_default_surface_rotates_moves_the_iso_and_quits() {
         "the first frame's camera is the initial view of a {SIZE:?} view"
     );
     assert_eq!(iso_of(&first), viewer::DEFAULT_ISO);
-    eprintln!("path {}", FrameInfo::field(&first, "path").unwrap());
+    require_gpu_path(&first);
     assert_window_matches(&x, &v, &first, "first frame");
     v.settle(Duration::from_millis(500));
 
-    // 2. A left drag to the right orbits about the up axis; the window shows that camera.
-    v.drag(&x, [270 + 100, 150], [120, 0], "1");
-    let (rot, _) = v.next_full_frame();
-    let rot = v.settle(Duration::from_millis(800)).unwrap_or(rot);
+    // 2. A left drag of 120 pixels to the right orbits 120 x 0.5 degrees about the
+    //    camera's up axis, the eye going left; the window shows that camera.
+    let drag = 120;
+    v.drag(&x, [270 + 100, 150], [drag, 0], "1");
+    let expected = first_cam.orbit(-(drag as f64) * viewer::view::ORBIT_PER_PIXEL, 0.0);
+    let close = |a: [f64; 3], b: [f64; 3]| (0..3).all(|k| (a[k] - b[k]).abs() < 1e-6 * 200.0);
+    let rot = v.wait_full_frame("the camera of the whole drag", |l| {
+        let c = FrameInfo::parse_camera(l).unwrap();
+        close(c.eye, expected.eye) && close(c.up, expected.up)
+    });
     let cam = FrameInfo::parse_camera(&rot).unwrap();
-    let d = |a: [f64; 3], b: [f64; 3]| ((0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>()).sqrt();
-    let r0 = d(first_cam.eye, first_cam.target);
-    assert!(
-        (d(cam.eye, cam.target) - r0).abs() < 1e-6 * r0,
-        "orbit keeps the distance"
-    );
-    assert!(
-        d(cam.basis().1, first_cam.basis().1) < 1e-9,
-        "a horizontal drag turns about the camera's up axis"
-    );
     let (right, _, _) = first_cam.basis();
     let moved: f64 = (0..3)
         .map(|k| (cam.eye[k] - first_cam.eye[k]) * right[k])
         .sum();
     assert!(
-        moved < -0.05 * r0,
+        moved < 0.0,
         "dragging right moves the eye left (moved {moved})"
     );
     let shot = assert_window_matches(&x, &v, &rot, "after the drag");
     // Discrimination: the opposite rotation does not pass.
-    let yaw = (moved / r0).clamp(-1.0, 1.0).asin();
-    let wrong = first_cam.orbit(-yaw, 0.0);
+    let wrong = first_cam.orbit(drag as f64 * viewer::view::ORBIT_PER_PIXEL, 0.0);
     let dw = diff(
         &shot,
         &cpu_image(&wrong, &FrameInfo::parse_levels(&rot).unwrap()),
     );
-    eprintln!("opposite rotation: mean diff {:.3}/255", dw.mean);
-    assert!(dw.mean > 4.0 * MEAN_TOL && !passes(&dw));
-
-    // 3. '=' five times raises the selected iso level by 5% of the value range.
-    for _ in 0..5 {
-        v.key(&x, "equal");
-        std::thread::sleep(Duration::from_millis(60));
-    }
-    let (_, _) = v.next_full_frame();
-    let after = v
-        .settle(Duration::from_millis(800))
-        .expect("a frame after the iso change");
-    let [lo, hi] = default_bt().value_range();
-    let want = viewer::DEFAULT_ISO + 0.05 * (hi as f64 - lo as f64);
-    assert!(
-        (iso_of(&after) - want).abs() < 1e-6 * want,
-        "iso {} after 5 x '=', want {want}",
-        iso_of(&after)
+    eprintln!(
+        "opposite rotation: mean diff {:.3}/255, {:.2}% within",
+        dw.mean,
+        100.0 * dw.within
     );
+    assert!(fails_by_far(&dw), "the opposite rotation would pass");
+
+    // 3. Page Up and '=' twice raise the selected iso level by 10% + 2 x 1% of the range.
+    v.key(&x, "Prior");
+    for _ in 0..2 {
+        std::thread::sleep(Duration::from_millis(60));
+        v.key(&x, "equal");
+    }
+    let [lo, hi] = default_bt().value_range();
+    let step = 0.01 * (hi as f64 - lo as f64);
+    let want = viewer::DEFAULT_ISO + 12.0 * step;
+    let after = v.wait_full_frame("iso +12%", |l| (iso_of(l) - want).abs() < 1e-6 * want);
     assert_eq!(FrameInfo::parse_camera(&after), Some(cam));
     let shot = assert_window_matches(&x, &v, &after, "after the iso change");
     let dw = diff(
         &shot,
         &cpu_image(&cam, &FrameInfo::parse_levels(&rot).unwrap()),
     );
-    eprintln!("previous iso: mean diff {:.3}/255", dw.mean);
-    assert!(dw.mean > 2.0 * MEAN_TOL && !passes(&dw));
-    // '-' moves it back.
+    eprintln!(
+        "previous iso: mean diff {:.3}/255, {:.2}% within",
+        dw.mean,
+        100.0 * dw.within
+    );
+    assert!(fails_by_far(&dw), "the previous iso would pass");
+    // '-' moves it back by one step.
     v.key(&x, "minus");
-    let (back, _) = v.next_full_frame();
-    assert!((iso_of(&back) - (want - 0.01 * (hi - lo) as f64)).abs() < 1e-6 * want);
+    v.wait_full_frame("iso -1%", |l| {
+        (iso_of(l) - (want - step)).abs() < 1e-6 * want
+    });
 
     // 4. Q quits with status 0.
     v.settle(Duration::from_millis(300));
@@ -554,7 +612,11 @@ fn cpu_fallback_is_progressive_and_exact_when_still() {
     }
     let _g = serial();
     let x = Xvfb::start();
-    let mut v = Viewer::start(&x, &["--cpu"]);
+    let shots = tempfile::tempdir().unwrap();
+    let mut v = Viewer::start(
+        &x,
+        &["--cpu", "--screenshot-dir", shots.path().to_str().unwrap()],
+    );
     let (first, _) = v.next_full_frame();
     assert_eq!(FrameInfo::field(&first, "path"), Some("cpu"));
     assert_window_matches(&x, &v, &first, "cpu first frame");
@@ -562,7 +624,7 @@ fn cpu_fallback_is_progressive_and_exact_when_still() {
     v.drag(&x, [270 + 200, 100], [-40, 60], "1");
     let (line, coarse) = v.next_full_frame();
     assert!(coarse, "coarse frames while dragging on the CPU path");
-    let line = v.settle(Duration::from_millis(800)).unwrap_or(line);
+    let line = v.settle(Duration::from_millis(2000)).unwrap_or(line);
     assert_ne!(
         FrameInfo::parse_camera(&line),
         FrameInfo::parse_camera(&first)
@@ -589,7 +651,6 @@ fn cpu_fallback_is_progressive_and_exact_when_still() {
     let cpu = cpu_image(&cam, &FrameInfo::parse_levels(&line).unwrap());
     assert_eq!((w, h), (cpu.width, cpu.height));
     assert_eq!(rgba, cpu.rgba, "the CPU path's PNG is render_cpu's image");
-    std::fs::remove_file(&path).unwrap();
     v.key(&x, "Escape");
     let st = v.wait_exit();
     assert!(st.success(), "btvol-view exited with {st}");
@@ -618,6 +679,7 @@ fn headless_renders_the_first_frame_without_a_display() {
     assert_eq!(cam, ViewState::new(default_bt(), SIZE, false).camera);
     let levels = FrameInfo::parse_levels(line).unwrap();
     assert_eq!(levels, viewer::first_levels(viewer::DEFAULT_ISO));
+    require_gpu_path(line);
     let (w, h, rgba) = read_png(&out).unwrap();
     assert_eq!([w, h], SIZE);
     let cpu = cpu_image(&cam, &levels);

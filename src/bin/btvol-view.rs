@@ -27,8 +27,8 @@ FILE: a volume (.nrrd .nhdr .mha .mhd .nii .nii.gz .npy .npz .dx .inv3) or a .bt
 
 controls: left drag orbit, right/middle drag pan, wheel zoom, R reset view,
           P orthographic/perspective, S save PNG (path printed), +/= and - move the
-          selected iso level by 1% of the range (Shift: 10%), 1-4 select a level,
-          Q/Escape quit";
+          selected iso level by 1% of the range (Page Up/Down: 10%), 1-4 select a
+          level, Q/Escape quit";
 
 struct Args {
     source: ViewerSource,

@@ -86,10 +86,10 @@ struct Done {
 }
 
 /// The render worker: renders the jobs it is sent, newest first, wakes the loop after each.
-fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> (Sender<Job>, Receiver<Done>) {
+fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> Worker {
     let (job_tx, job_rx) = mpsc::channel::<Job>();
     let (done_tx, done_rx) = mpsc::channel();
-    std::thread::Builder::new()
+    let thread = std::thread::Builder::new()
         .name("btvol-view render".into())
         .spawn(move || {
             let mut current: Option<(u64, Renderer)> = None;
@@ -127,7 +127,29 @@ fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> (Sender<Job>, Receiv
             }
         })
         .expect("spawn the render thread");
-    (job_tx, done_rx)
+    Worker {
+        jobs: Some(job_tx),
+        done: done_rx,
+        thread: Some(thread),
+    }
+}
+
+/// The render thread and its channels.
+struct Worker {
+    jobs: Option<Sender<Job>>,
+    done: Receiver<Done>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Drop for Worker {
+    /// Stops the thread (after the job it is on) and waits for it, so that no GPU work
+    /// outlives the window and the display connection.
+    fn drop(&mut self) {
+        self.jobs = None;
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 /// Reads and convolves on a thread, with progress in `progress` (f64 bits).
@@ -198,7 +220,7 @@ struct App {
 
     // Rendering.
     adapter: String,
-    worker: Option<(Sender<Job>, Receiver<Done>)>,
+    worker: Option<Worker>,
     in_flight: bool,
     shown: Option<Shown>,
     texture: Option<egui::TextureHandle>,
@@ -209,6 +231,8 @@ struct App {
     wanted_since: Instant,
     last_change: Instant,
     view_rect: [u32; 4],
+    /// The button held since a press in the view, and the pointer's last position.
+    drag: Option<(egui::PointerButton, egui::Pos2)>,
     frame: u64,
     to_print: Option<(FrameInfo, Instant)>,
     figures: Option<FrameInfo>,
@@ -261,6 +285,7 @@ impl App {
             wanted_since: Instant::now(),
             last_change: Instant::now(),
             view_rect: [0; 4],
+            drag: None,
             frame: 0,
             to_print: None,
             figures: None,
@@ -437,8 +462,8 @@ impl App {
             }
         }
         let mut done = Vec::new();
-        if let Some((_, rx)) = &self.worker {
-            while let Ok(d) = rx.try_recv() {
+        if let Some(w) = &self.worker {
+            while let Ok(d) = w.done.try_recv() {
                 done.push(d);
             }
         }
@@ -552,7 +577,7 @@ impl App {
             bt: l.bt.clone(),
             since: self.wanted_since,
         };
-        if let Some((tx, _)) = &self.worker {
+        if let Some(tx) = self.worker.as_ref().and_then(|w| w.jobs.as_ref()) {
             if tx.send(job).is_ok() {
                 self.in_flight = true;
             }
@@ -600,32 +625,62 @@ impl App {
                 ui.scope_id().with("surface"),
                 egui::Sense::click_and_drag(),
             );
+            let events = ui.input(|i| i.events.clone());
             if let Some(view) = &mut self.view {
                 view.resize(size);
-                let d = resp.drag_delta() * ppp;
-                if resp.dragged_by(egui::PointerButton::Primary) {
-                    view.orbit_pixels(d.x as f64, d.y as f64);
-                    moving = true;
-                } else if resp.dragged_by(egui::PointerButton::Secondary)
-                    || resp.dragged_by(egui::PointerButton::Middle)
-                {
-                    view.pan_pixels(d.x as f64, d.y as f64);
-                    moving = true;
+                // Drags from the pointer events in order, not from per-frame deltas: when
+                // a frame is late (a software GPU busy rendering), a whole drag may arrive
+                // in one batch, press to release, and must still count in full.
+                for e in &events {
+                    match *e {
+                        egui::Event::PointerButton {
+                            pos,
+                            button,
+                            pressed: true,
+                            ..
+                        } if rect.contains(pos) && self.drag.is_none() => {
+                            self.drag = Some((button, pos));
+                        }
+                        egui::Event::PointerMoved(pos)
+                        | egui::Event::PointerButton {
+                            pos,
+                            pressed: false,
+                            ..
+                        } => {
+                            if let Some((button, last)) = self.drag {
+                                let d = (pos - last) * ppp;
+                                let (dx, dy) = (d.x as f64, d.y as f64);
+                                match button {
+                                    egui::PointerButton::Primary => view.orbit_pixels(dx, dy),
+                                    egui::PointerButton::Secondary
+                                    | egui::PointerButton::Middle => view.pan_pixels(dx, dy),
+                                    _ => {}
+                                }
+                                self.drag = Some((button, pos));
+                            }
+                            if let egui::Event::PointerButton { button, .. } = *e {
+                                if self.drag.is_some_and(|(b, _)| b == button) {
+                                    self.drag = None;
+                                }
+                            }
+                        }
+                        egui::Event::PointerGone => self.drag = None,
+                        _ => {}
+                    }
                 }
+                moving |= self.drag.is_some();
                 if resp.hovered() {
-                    let lines: f32 = ui.input(|i| {
-                        i.events
-                            .iter()
-                            .map(|e| match e {
-                                egui::Event::MouseWheel { unit, delta, .. } => match unit {
-                                    egui::MouseWheelUnit::Line => delta.y,
-                                    egui::MouseWheelUnit::Point => delta.y / 40.0,
-                                    egui::MouseWheelUnit::Page => delta.y * 10.0,
-                                },
-                                _ => 0.0,
-                            })
-                            .sum()
-                    });
+                    let lines: f32 = events
+                        .iter()
+                        .map(|e| match e {
+                            egui::Event::MouseWheel { unit, delta, .. } => match unit {
+                                egui::MouseWheelUnit::Line => delta.y,
+                                egui::MouseWheelUnit::Point => delta.y / 40.0,
+                                egui::MouseWheelUnit::Page => delta.y * 10.0,
+                            },
+                            _ => 0.0,
+                        })
+                        .sum();
                     if lines != 0.0 {
                         view.zoom_lines(lines as f64);
                     }
@@ -683,23 +738,17 @@ impl App {
             return;
         }
         use egui::Key as K;
-        let (pressed, shift) = ui.input(|i| {
-            let keys = [
-                K::Q,
-                K::Escape,
-                K::R,
-                K::P,
-                K::S,
-                K::Plus,
-                K::Equals,
-                K::Minus,
-                K::Num1,
-                K::Num2,
-                K::Num3,
-                K::Num4,
-            ];
-            let p: Vec<K> = keys.into_iter().filter(|&k| i.key_pressed(k)).collect();
-            (p, i.modifiers.shift)
+        // Every press in order (several may come in one late frame; key repeats count).
+        let pressed: Vec<K> = ui.input(|i| {
+            i.events
+                .iter()
+                .filter_map(|e| match *e {
+                    egui::Event::Key {
+                        key, pressed: true, ..
+                    } => Some(key),
+                    _ => None,
+                })
+                .collect()
         });
         let range = self.value_range();
         for k in pressed {
@@ -716,9 +765,15 @@ impl App {
                     }
                 }
                 K::S => self.screenshot = true,
-                K::Plus | K::Equals | K::Minus => {
-                    let step = (range[1] - range[0]) * if shift { 0.1 } else { 0.01 };
-                    let sign = if k == K::Minus { -1.0 } else { 1.0 };
+                K::Plus | K::Equals | K::Minus | K::PageUp | K::PageDown => {
+                    // 1% of the value range, 10% with Page Up / Page Down.
+                    let big = matches!(k, K::PageUp | K::PageDown);
+                    let step = (range[1] - range[0]) * if big { 0.1 } else { 0.01 };
+                    let sign = if matches!(k, K::Minus | K::PageDown) {
+                        -1.0
+                    } else {
+                        1.0
+                    };
                     if let Some(l) = self.levels.get_mut(self.selected) {
                         l.value = (l.value + sign * step).clamp(range[0], range[1]);
                     }
@@ -799,7 +854,7 @@ impl App {
 
         // Iso levels.
         let range = self.value_range();
-        ui.label("iso levels (+/- move the selected one, 1-4 select)");
+        ui.label("iso levels (+/- and PgUp/PgDn move the selected one, 1-4 select)");
         let mut remove = None;
         let n = self.levels.len();
         for (i, l) in self.levels.iter_mut().enumerate() {
@@ -978,6 +1033,14 @@ impl App {
 }
 
 impl ApplicationHandler<Wake> for App {
+    /// Tears down in order while the display connection is still open: the render
+    /// thread, then the surface and the window (the event loop closes the connection).
+    fn exiting(&mut self, _event_loop: &ActiveEventLoop) {
+        self.worker = None;
+        self.texture = None;
+        self.gfx = None;
+    }
+
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
         if self.gfx.is_none() {
             if let Err(e) = self.init_graphics(event_loop) {

@@ -17,7 +17,8 @@
 //! Controls: left drag orbits, right or middle drag pans, the wheel zooms; keys `R`
 //! reset the view, `P` toggles orthographic / perspective, `S` writes the current image
 //! as PNG (and prints its path), `+` / `=` and `-` move the selected iso level by 1% of
-//! the value range (10% with Shift), `1`..`4` select a level, `Q` / `Escape` quit.
+//! the value range (`Page Up` / `Page Down`: 10%), `1`..`4` select a level, `Q` /
+//! `Escape` quit.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
