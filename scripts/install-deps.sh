@@ -3,6 +3,7 @@
 # Safe to run again: it only installs what is missing.
 set -euo pipefail
 pkgs=(cmake g++ pkg-config libvtk9-dev xvfb xauth mesa-vulkan-drivers libvulkan1
+      libgl1-mesa-dri libegl1 # wgpu's GL backend (llvmpipe), tests/viewer.rs
       xdotool x11-apps imagemagick # tests/viewer.rs: drive the viewer window, capture it
       invesalius-examples dxsamples mricron-data) # real volumes for tests/io.rs
 missing=()

@@ -190,9 +190,14 @@ struct Viewer {
 
 impl Viewer {
     fn start(x: &Xvfb, args: &[&str]) -> Viewer {
+        Self::start_with_env(x, args, &[])
+    }
+
+    fn start_with_env(x: &Xvfb, args: &[&str], env: &[(&str, &str)]) -> Viewer {
         let size = format!("{}x{}", SIZE[0], SIZE[1]);
         let mut child = x
             .cmd(BIN)
+            .envs(env.iter().copied())
             .args(["--size", &size])
             .args(args)
             .env("WINIT_X11_SCALE_FACTOR", "1")
@@ -652,6 +657,25 @@ fn cpu_fallback_is_progressive_and_exact_when_still() {
     assert_eq!((w, h), (cpu.width, cpu.height));
     assert_eq!(rgba, cpu.rgba, "the CPU path's PNG is render_cpu's image");
     v.key(&x, "Escape");
+    let st = v.wait_exit();
+    assert!(st.success(), "btvol-view exited with {st}");
+}
+
+#[test]
+fn gl_window_falls_back_to_the_cpu_renderer() {
+    // wgpu's GL backend (Mesa llvmpipe) presents the window but cannot run the BT
+    // renderer (no float render targets): the viewer must notice and use the CPU one.
+    if !tools_or_skip() {
+        return;
+    }
+    let _g = serial();
+    let x = Xvfb::start();
+    let mut v = Viewer::start_with_env(&x, &[], &[("WGPU_BACKEND", "gl")]);
+    let (first, _) = v.next_full_frame();
+    assert_eq!(FrameInfo::field(&first, "path"), Some("cpu"));
+    assert_window_matches(&x, &v, &first, "GL window, CPU fallback");
+    v.settle(Duration::from_millis(300));
+    v.key(&x, "q");
     let st = v.wait_exit();
     assert!(st.success(), "btvol-view exited with {st}");
 }

@@ -1009,7 +1009,9 @@ impl App {
                 // From the input that asked for this image to its presentation.
                 info.latency_ms = since.elapsed().as_secs_f64() * 1e3;
                 if let Some(f) = &mut self.figures {
+                    // Known only now: one more redraw shows it in the panel.
                     f.latency_ms = info.latency_ms;
+                    gfx.window.request_redraw();
                 }
                 if self.opts.print_frames {
                     println!("{}", info.line());

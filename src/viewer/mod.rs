@@ -312,15 +312,18 @@ pub enum Renderer {
 
 impl Renderer {
     /// The GPU renderer on `ctx` when given and it works for `bt`, else the CPU one
-    /// (the reason printed on stderr).
+    /// (the reason printed on stderr). A GPU renderer that the adapter cannot run (a GL
+    /// adapter without float render targets, say) is detected by an error scope around
+    /// its creation, and by a panic guard where wgpu panics instead.
     #[must_use]
     pub fn new(ctx: Option<&GpuContext>, bt: &BtVolume) -> Self {
         if let Some(ctx) = ctx {
-            match GpuRenderer::new(ctx, bt) {
+            match guarded(ctx, || GpuRenderer::new(ctx, bt)) {
                 Ok(r) => return Renderer::Gpu(Box::new(r)),
-                Err(e) => {
-                    eprintln!("btvol-view: GPU renderer unavailable ({e}); using the CPU renderer")
-                }
+                Err(e) => eprintln!(
+                    "btvol-view: GPU renderer unavailable on {} ({e}); using the CPU renderer",
+                    ctx.adapter_name()
+                ),
             }
         }
         Renderer::Cpu(None)
@@ -345,7 +348,8 @@ impl Renderer {
     ) -> Result<(Image, usize)> {
         let opts = render_options();
         if let Renderer::Gpu(r) = self {
-            match r.render(camera, levels, &opts) {
+            let ctx = r.context().clone();
+            match guarded(&ctx, || r.render(camera, levels, &opts)) {
                 Ok(img) => return Ok((img, r.drawn_tets() as usize)),
                 Err(e @ Error::InvalidArgument(_)) => return Err(e),
                 Err(e) => {
@@ -367,6 +371,28 @@ impl Renderer {
             }
         };
         Ok((render_cpu(bt, camera, levels, &opts)?, tets))
+    }
+}
+
+/// Runs `f` inside a validation error scope of `ctx`'s device and a panic guard: a
+/// captured validation error or a panic becomes an error.
+fn guarded<T>(ctx: &GpuContext, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    let scope = ctx.device().push_error_scope(wgpu::ErrorFilter::Validation);
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    let captured = pollster::block_on(scope.pop());
+    match (r, captured) {
+        (Ok(Ok(v)), None) => Ok(v),
+        (Ok(Err(e)), _) => Err(e),
+        (Ok(Ok(_)), Some(e)) => {
+            // wgpu's message spans lines ("Validation Error / Caused by: ..."): one line.
+            let msg = e
+                .to_string()
+                .split_whitespace()
+                .collect::<Vec<_>>()
+                .join(" ");
+            Err(Error::Unsupported(format!("wgpu: {msg}")))
+        }
+        (Err(_), _) => Err(Error::Unsupported("the GPU renderer panicked".into())),
     }
 }
 
