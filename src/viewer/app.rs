@@ -351,6 +351,12 @@ impl App {
             RenderPath::Cpu
         });
         eprintln!("btvol-view: window on {}", self.adapter);
+        if bt_ctx.is_some() && adapter.get_info().device_type == wgpu::DeviceType::Cpu {
+            eprintln!(
+                "btvol-view: {} is a software adapter: the CPU renderer (--cpu) is usually faster",
+                self.adapter
+            );
+        }
         self.worker = Some(spawn_renderer(bt_ctx, self.waker.clone()));
 
         let caps = surface.get_capabilities(&adapter);

@@ -197,12 +197,21 @@ pub struct Loaded {
     pub ms: f64,
 }
 
+/// What a source holds: samples to convolve, or a BT Volume with its kernel's name.
+#[derive(Clone, Debug)]
+pub enum SourceData {
+    /// Samples (re-convolvable with any kernel).
+    Samples(Arc<SampledVolume>),
+    /// A BT Volume (from a `.btv` file: the kernel recorded there).
+    Bt(Arc<BtVolume>, String),
+}
+
 /// Reads the source's samples, or its BT Volume (with the kernel name of a `.btv` file).
-pub fn read_source(
-    source: &ViewerSource,
-) -> Result<(Option<Arc<SampledVolume>>, Option<(Arc<BtVolume>, String)>)> {
+pub fn read_source(source: &ViewerSource) -> Result<SourceData> {
     Ok(match source {
-        ViewerSource::Default => (Some(Arc::new(crate::synthetic::bucky(DEFAULT_EDGE)?)), None),
+        ViewerSource::Default => {
+            SourceData::Samples(Arc::new(crate::synthetic::bucky(DEFAULT_EDGE)?))
+        }
         ViewerSource::File(p) if is_btv(p) => {
             let (bt, meta) = crate::io::load_btv(p)?;
             let k = if meta.kernel.is_empty() {
@@ -210,17 +219,14 @@ pub fn read_source(
             } else {
                 meta.kernel
             };
-            (None, Some((Arc::new(bt), k)))
+            SourceData::Bt(Arc::new(bt), k)
         }
-        ViewerSource::File(p) => (
-            Some(Arc::new(crate::io::read_volume(
-                p,
-                &crate::io::ReadOptions::default(),
-            )?)),
-            None,
-        ),
-        ViewerSource::Volume(v, _) => (Some(v.clone()), None),
-        ViewerSource::Bt(bt, _) => (None, Some((bt.clone(), "given".to_string()))),
+        ViewerSource::File(p) => SourceData::Samples(Arc::new(crate::io::read_volume(
+            p,
+            &crate::io::ReadOptions::default(),
+        )?)),
+        ViewerSource::Volume(v, _) => SourceData::Samples(v.clone()),
+        ViewerSource::Bt(bt, _) => SourceData::Bt(bt.clone(), "given".to_string()),
     })
 }
 
@@ -246,14 +252,13 @@ pub fn load(
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<Loaded> {
     let t0 = Instant::now();
-    let (volume, bt) = read_source(source)?;
-    let (bt, kernel_name) = match (bt, &volume) {
-        (Some((bt, k)), _) => (bt, k),
-        (None, Some(v)) => (
-            Arc::new(convolve_volume(v, kernel, progress)?),
+    let (bt, volume, kernel_name) = match read_source(source)? {
+        SourceData::Bt(bt, k) => (bt, None, k),
+        SourceData::Samples(v) => (
+            Arc::new(convolve_volume(&v, kernel, progress)?),
+            Some(v),
             kernel.kernel().name(),
         ),
-        (None, None) => unreachable!("read_source gives samples or a BT Volume"),
     };
     Ok(Loaded {
         bt,
