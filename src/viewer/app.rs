@@ -840,7 +840,7 @@ impl App {
                         .map_or(String::new(), |l| l.kernel.clone())
                 })
                 .show_ui(ui, |ui| {
-                    for k in KernelChoice::ALL {
+                    for k in KernelChoice::all() {
                         ui.selectable_value(&mut choice, k, k.label());
                     }
                 });

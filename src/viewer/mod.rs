@@ -88,15 +88,19 @@ pub enum KernelChoice {
 }
 
 impl KernelChoice {
-    /// Every choice, in the order of the side panel.
-    pub const ALL: [KernelChoice; 6] = [
-        KernelChoice::CatmullRom,
-        KernelChoice::CubicBSpline,
-        KernelChoice::PrefilteredBSpline,
-        KernelChoice::MitchellNetravali,
-        KernelChoice::Gaussian,
-        KernelChoice::Tent,
-    ];
+    /// Every choice, in the order of the side panel. (A function, not an associated
+    /// constant: cbindgen would export the type into the C header for one.)
+    #[must_use]
+    pub fn all() -> [KernelChoice; 6] {
+        [
+            KernelChoice::CatmullRom,
+            KernelChoice::CubicBSpline,
+            KernelChoice::PrefilteredBSpline,
+            KernelChoice::MitchellNetravali,
+            KernelChoice::Gaussian,
+            KernelChoice::Tent,
+        ]
+    }
 
     /// The kernel.
     #[must_use]
