@@ -8,7 +8,7 @@ use crate::render::{Camera, Projection};
 /// Radians of orbit per pixel of drag (0.5 degree).
 pub const ORBIT_PER_PIXEL: f64 = 0.5 * std::f64::consts::PI / 180.0;
 
-/// Zoom factor per wheel line (egui reports about 50 points per line... see [`ViewState::zoom_lines`]).
+/// Zoom factor per scroll line (see [`ViewState::zoom_lines`]).
 pub const ZOOM_PER_LINE: f64 = 1.1;
 
 /// Resolution divisor of the coarse images drawn while the view moves.
