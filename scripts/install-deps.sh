@@ -3,6 +3,8 @@
 # Safe to run again: it only installs what is missing.
 set -euo pipefail
 pkgs=(cmake g++ pkg-config libvtk9-dev xvfb xauth mesa-vulkan-drivers libvulkan1
+      libgl1-mesa-dri libegl1 # wgpu's GL backend (llvmpipe), tests/viewer.rs
+      xdotool x11-apps imagemagick # tests/viewer.rs: drive the viewer window, capture it
       invesalius-examples dxsamples mricron-data) # real volumes for tests/io.rs
 pkgs+=(python3-vtk9) # tests/cli.rs reads the .vtp meshes back with VTK's reader
 # ParaView 5.11 (the plugin in paraview/, pvbatch, mpiexec) and numpy for its test scripts.
