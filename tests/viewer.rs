@@ -1,4 +1,4 @@
-//! The viewer binary, end to end: `btvol-view` under a private Xvfb (lavapipe or GL for
+//! The viewer, end to end: `btvol view` under a private Xvfb (lavapipe or GL for
 //! the window), driven by xdotool, its window captured with xwd, the captures compared
 //! with `render_cpu` for the camera and levels the viewer prints after each image.
 //! Skipped, with a message, only when Xvfb, xdotool or xwd are missing
@@ -34,7 +34,7 @@ const WITHIN_FRAC: f64 = 0.99;
 /// The size of the surface view in the tests.
 const SIZE: [u32; 2] = [400, 300];
 
-const BIN: &str = env!("CARGO_BIN_EXE_btvol-view");
+const BIN: &str = env!("CARGO_BIN_EXE_btvol");
 
 /// One display test at a time: they share 2 cores with lavapipe.
 static SERIAL: Mutex<()> = Mutex::new(());
@@ -180,7 +180,7 @@ impl Drop for Xvfb {
     }
 }
 
-/// A running btvol-view with its stdout lines.
+/// A running `btvol view` with its stdout lines.
 struct Viewer {
     child: Child,
     lines: Receiver<String>,
@@ -198,14 +198,14 @@ impl Viewer {
         let mut child = x
             .cmd(BIN)
             .envs(env.iter().copied())
-            .args(["--size", &size])
+            .args(["view", "--size", &size])
             .args(args)
             .env("WINIT_X11_SCALE_FACTOR", "1")
             .env("XDG_RUNTIME_DIR", runtime_dir())
             .env_remove("WAYLAND_DISPLAY")
             .stdout(Stdio::piped())
             .spawn()
-            .expect("start btvol-view");
+            .expect("start btvol view");
         let out = child.stdout.take().unwrap();
         let (tx, lines) = mpsc::channel();
         std::thread::spawn(move || {
@@ -220,7 +220,7 @@ impl Viewer {
         let window = loop {
             let out = x
                 .cmd("xdotool")
-                .args(["search", "--name", "btvol-view"])
+                .args(["search", "--name", "btvol view"])
                 .output()
                 .expect("run xdotool");
             let s = String::from_utf8_lossy(&out.stdout);
@@ -228,7 +228,7 @@ impl Viewer {
                 break w.trim().to_string();
             }
             if let Ok(Some(st)) = child.try_wait() {
-                panic!("btvol-view exited before showing a window: {st}");
+                panic!("btvol view exited before showing a window: {st}");
             }
             assert!(t0.elapsed() < Duration::from_secs(60), "no viewer window");
             std::thread::sleep(Duration::from_millis(100));
@@ -343,7 +343,7 @@ impl Viewer {
             }
             if t0.elapsed() > Duration::from_secs(20) {
                 let _ = self.child.kill();
-                panic!("btvol-view did not exit on the quit key");
+                panic!("btvol view did not exit on the quit key");
             }
             std::thread::sleep(Duration::from_millis(50));
         }
@@ -527,7 +527,7 @@ fn viewer_shows_the_default_surface_rotates_moves_the_iso_and_quits() {
     }
     let _g = serial();
     let x = Xvfb::start();
-    let mut v = Viewer::start(&x, &[]);
+    let mut v = Viewer::start(&x, &["--renderer", "gpu"]);
 
     // 1. The first image: the embedded default at iso 50, the initial camera.
     let (first, _) = v.next_full_frame();
@@ -607,7 +607,7 @@ fn viewer_shows_the_default_surface_rotates_moves_the_iso_and_quits() {
     v.settle(Duration::from_millis(300));
     v.key(&x, "q");
     let st = v.wait_exit();
-    assert!(st.success(), "btvol-view exited with {st}");
+    assert!(st.success(), "btvol view exited with {st}");
 }
 
 #[test]
@@ -620,7 +620,12 @@ fn cpu_fallback_is_progressive_and_exact_when_still() {
     let shots = tempfile::tempdir().unwrap();
     let mut v = Viewer::start(
         &x,
-        &["--cpu", "--screenshot-dir", shots.path().to_str().unwrap()],
+        &[
+            "--renderer",
+            "cpu",
+            "--screenshot-dir",
+            shots.path().to_str().unwrap(),
+        ],
     );
     let (first, _) = v.next_full_frame();
     assert_eq!(FrameInfo::field(&first, "path"), Some("cpu"));
@@ -658,7 +663,7 @@ fn cpu_fallback_is_progressive_and_exact_when_still() {
     assert_eq!(rgba, cpu.rgba, "the CPU path's PNG is render_cpu's image");
     v.key(&x, "Escape");
     let st = v.wait_exit();
-    assert!(st.success(), "btvol-view exited with {st}");
+    assert!(st.success(), "btvol view exited with {st}");
 }
 
 #[test]
@@ -670,14 +675,14 @@ fn gl_window_falls_back_to_the_cpu_renderer() {
     }
     let _g = serial();
     let x = Xvfb::start();
-    let mut v = Viewer::start_with_env(&x, &[], &[("WGPU_BACKEND", "gl")]);
+    let mut v = Viewer::start_with_env(&x, &["--renderer", "gpu"], &[("WGPU_BACKEND", "gl")]);
     let (first, _) = v.next_full_frame();
     assert_eq!(FrameInfo::field(&first, "path"), Some("cpu"));
     assert_window_matches(&x, &v, &first, "GL window, CPU fallback");
     v.settle(Duration::from_millis(300));
     v.key(&x, "q");
     let st = v.wait_exit();
-    assert!(st.success(), "btvol-view exited with {st}");
+    assert!(st.success(), "btvol view exited with {st}");
 }
 
 #[test]
@@ -686,7 +691,14 @@ fn headless_renders_the_first_frame_without_a_display() {
     let out = dir.path().join("first.png");
     let size = format!("{}x{}", SIZE[0], SIZE[1]);
     let res = Command::new(BIN)
-        .args(["--headless", out.to_str().unwrap(), "--size", &size])
+        .args([
+            "view",
+            "--renderer",
+            "gpu",
+            "--headless",
+            out.to_str().unwrap(),
+        ])
+        .args(["--size", &size])
         .env_remove("DISPLAY")
         .env_remove("WAYLAND_DISPLAY")
         .env("XDG_RUNTIME_DIR", runtime_dir())
@@ -719,4 +731,67 @@ fn headless_renders_the_first_frame_without_a_display() {
     );
     assert!(mean <= 1.0, "headless image vs render_cpu: mean {mean}/255");
     assert!(cpu.hit_count() > cpu.depth.len() / 20);
+}
+
+#[test]
+fn auto_renderer_draws_a_synthetic_input_on_the_cpu_where_the_adapter_is_software() {
+    // `btvol view`'s input options (here --synthetic) and the default renderer choice:
+    // on lavapipe (CI) the CPU ray tracer draws, and the viewer says why.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ml.png");
+    let res = Command::new(BIN)
+        .args([
+            "view",
+            "--synthetic",
+            "ml:24",
+            "--iso",
+            "0.5",
+            "--size",
+            "160x120",
+        ])
+        .args(["--headless", out.to_str().unwrap()])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env("XDG_RUNTIME_DIR", runtime_dir())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    eprintln!("{stdout}{stderr}");
+    assert!(res.status.success());
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("frame="))
+        .expect("a frame line");
+    assert_eq!(FrameInfo::field(line, "path"), Some("cpu"));
+    if std::env::var_os("BTVOL_REQUIRE_GPU").is_some() {
+        assert!(stderr.contains("software adapter"), "{stderr}");
+    }
+    let levels = FrameInfo::parse_levels(line).unwrap();
+    assert_eq!(levels.len(), 1);
+    assert_eq!(levels[0].value, 0.5);
+    // The same image as render_cpu of the same input, camera and level.
+    let vol = btvol::synthetic::marschner_lobb_volume(24).unwrap();
+    let bt = viewer::convolve_volume(&vol, KernelChoice::CatmullRom, &|_| {}).unwrap();
+    let cam = FrameInfo::parse_camera(line).unwrap();
+    let cpu = render_cpu(&bt, &cam, &levels, &viewer::render_options()).unwrap();
+    assert!(cpu.hit_count() > cpu.depth.len() / 20);
+    let (w, h, rgba) = read_png(&out).unwrap();
+    assert_eq!((w, h), (160, 120));
+    assert_eq!(rgba, cpu.rgba, "the CPU path's PNG is render_cpu's image");
+}
+
+#[test]
+fn view_rejects_bad_arguments_in_one_line() {
+    for args in [
+        &["view", "--size", "0x10", "--headless", "x.png"][..],
+        &["view", "--kernel", "nope"][..],
+        &["view", "/nonexistent/volume.nrrd", "--headless", "x.png"][..],
+    ] {
+        let res = Command::new(BIN).args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&res.stderr);
+        assert!(!res.status.success(), "{args:?} succeeded");
+        let first = err.lines().next().unwrap_or("");
+        assert!(first.starts_with("btvol: error: "), "{args:?}: {err}");
+    }
 }

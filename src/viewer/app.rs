@@ -16,7 +16,7 @@ use winit::window::{Window, WindowId};
 use super::view::{self, ViewState};
 use super::{
     first_iso, first_levels, load, FrameInfo, KernelChoice, Loaded, RenderPath, Renderer,
-    ViewerOptions, ViewerSource, BACKGROUND, LEVEL_COLORS,
+    RendererChoice, ViewerOptions, ViewerSource, BACKGROUND, LEVEL_COLORS,
 };
 use crate::btvolume::BtVolume;
 use crate::error::{Error, Result};
@@ -299,7 +299,7 @@ impl App {
     fn init_graphics(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
         let [w, h] = self.opts.size;
         let attrs = Window::default_attributes()
-            .with_title(format!("btvol-view - {}", self.source.name()))
+            .with_title(format!("btvol view - {}", self.source.name()))
             .with_inner_size(PhysicalSize::new(w + PANEL_WIDTH as u32, h));
         let window = Arc::new(
             event_loop
@@ -334,29 +334,23 @@ impl App {
         self.adapter = ctx.adapter_name();
         let needs =
             wgpu::DownlevelFlags::COMPUTE_SHADERS | wgpu::DownlevelFlags::INDIRECT_EXECUTION;
-        let bt_ctx = if self.opts.force_cpu {
+        eprintln!("btvol view: window on {}", self.adapter);
+        let bt_ctx = if self.opts.renderer == RendererChoice::Cpu {
             None
         } else if !adapter.get_downlevel_capabilities().flags.contains(needs) {
             eprintln!(
-                "btvol-view: {} has no compute shaders or indirect draws; using the CPU renderer",
+                "btvol view: {} has no compute shaders or indirect draws; using the CPU renderer",
                 self.adapter
             );
             None
         } else {
-            Some(ctx.clone())
+            Some(ctx.clone()).filter(|c| self.opts.renderer.wants_gpu(c))
         };
         self.path = Some(if bt_ctx.is_some() {
             RenderPath::Gpu
         } else {
             RenderPath::Cpu
         });
-        eprintln!("btvol-view: window on {}", self.adapter);
-        if bt_ctx.is_some() && adapter.get_info().device_type == wgpu::DeviceType::Cpu {
-            eprintln!(
-                "btvol-view: {} is a software adapter: the CPU renderer (--cpu) is usually faster",
-                self.adapter
-            );
-        }
         self.worker = Some(spawn_renderer(bt_ctx, self.waker.clone()));
 
         let caps = surface.get_capabilities(&adapter);
@@ -436,7 +430,7 @@ impl App {
                         self.levels = first_levels(first_iso(&self.source, &bt, self.opts.iso));
                     }
                     eprintln!(
-                        "btvol-view: {} loaded, {:?} voxels, kernel {}, {:.0} ms",
+                        "btvol view: {} loaded, {:?} voxels, kernel {}, {:.0} ms",
                         self.source.name(),
                         bt.extent_voxels(),
                         l.kernel,
@@ -556,7 +550,7 @@ impl App {
                 self.status = format!("saved {}", path.display());
             }
             Err(e) => {
-                eprintln!("btvol-view: screenshot failed: {e}");
+                eprintln!("btvol view: screenshot failed: {e}");
                 self.status = format!("screenshot failed: {e}");
             }
         }
@@ -812,7 +806,7 @@ impl App {
     }
 
     fn side_panel(&mut self, ui: &mut egui::Ui) {
-        ui.heading("btvol-view");
+        ui.heading("btvol view");
         ui.label(self.source.name());
         if let Some(l) = &self.loaded {
             let d = l.bt.dims().cubes;

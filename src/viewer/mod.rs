@@ -2,8 +2,9 @@
 //! showing the exact BT isosurface.
 //!
 //! One mechanism for both renderers: every frame of the surface is an [`Image`], made by
-//! the wgpu renderer ([`GpuRenderer`]) or, where that is unavailable (or with
-//! [`ViewerOptions::force_cpu`]), by [`render_cpu`], on a worker thread; the image is
+//! the wgpu renderer ([`GpuRenderer`]) or by [`render_cpu`] (see [`RendererChoice`]: by
+//! default the CPU one on software adapters and wherever the wgpu one cannot run), on a
+//! worker thread; the image is
 //! uploaded as an egui texture and drawn 1:1 in the central panel. While the view moves,
 //! a renderer whose full frames are slow (always the CPU one) draws at a quarter of the
 //! resolution, and at full resolution once the view is still.
@@ -135,13 +136,47 @@ impl KernelChoice {
     }
 }
 
+/// Which renderer draws the surface.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RendererChoice {
+    /// The wgpu renderer on a hardware GPU; the CPU ray tracer on a software adapter
+    /// (lavapipe runs the per-tetrahedron shaders on the CPU cores, about 50x slower
+    /// than the ray tracer there) and where the wgpu renderer cannot run.
+    #[default]
+    Auto,
+    /// The wgpu renderer on any adapter, software ones included (still the CPU ray
+    /// tracer where the wgpu renderer cannot run).
+    Gpu,
+    /// The CPU ray tracer.
+    Cpu,
+}
+
+impl RendererChoice {
+    /// Whether to use the wgpu renderer on `ctx`; prints the reason when not.
+    #[must_use]
+    pub fn wants_gpu(self, ctx: &GpuContext) -> bool {
+        match self {
+            RendererChoice::Cpu => false,
+            RendererChoice::Gpu => true,
+            RendererChoice::Auto if ctx.is_software() => {
+                eprintln!(
+                    "btvol view: {} is a software adapter: using the CPU renderer (faster there; --renderer gpu to use it anyway)",
+                    ctx.adapter_name()
+                );
+                false
+            }
+            RendererChoice::Auto => true,
+        }
+    }
+}
+
 /// Options of [`run`] and [`render_headless`].
 #[derive(Clone, Debug)]
 pub struct ViewerOptions {
     /// Size of the surface view in pixels (the window adds the side panel to its width).
     pub size: [u32; 2],
-    /// Use the CPU renderer even where the GPU one works.
-    pub force_cpu: bool,
+    /// Which renderer draws the surface.
+    pub renderer: RendererChoice,
     /// First iso level; None: [`DEFAULT_ISO`] for the embedded default, else 40% up the value range.
     pub iso: Option<f64>,
     /// Reconstruction kernel of sampled volumes.
@@ -158,7 +193,7 @@ impl Default for ViewerOptions {
     fn default() -> Self {
         Self {
             size: [640, 480],
-            force_cpu: false,
+            renderer: RendererChoice::Auto,
             iso: None,
             kernel: KernelChoice::default(),
             perspective: false,
@@ -330,7 +365,7 @@ impl Renderer {
             match guarded(ctx, || GpuRenderer::new(ctx, bt)) {
                 Ok(r) => return Renderer::Gpu(Box::new(r)),
                 Err(e) => eprintln!(
-                    "btvol-view: GPU renderer unavailable on {} ({e}); using the CPU renderer",
+                    "btvol view: GPU renderer unavailable on {} ({e}); using the CPU renderer",
                     ctx.adapter_name()
                 ),
             }
@@ -362,7 +397,7 @@ impl Renderer {
                 Ok(img) => return Ok((img, r.drawn_tets() as usize)),
                 Err(e @ Error::InvalidArgument(_)) => return Err(e),
                 Err(e) => {
-                    eprintln!("btvol-view: GPU render failed ({e}); using the CPU renderer");
+                    eprintln!("btvol view: GPU render failed ({e}); using the CPU renderer");
                     *self = Renderer::Cpu(None);
                 }
             }
@@ -549,18 +584,18 @@ impl FrameInfo {
 
 /// Renders the viewer's first image without a display: the same source, kernel, iso,
 /// camera (at [`ViewerOptions::size`]) and renderer choice as [`run`]'s first frame
-/// (the GPU renderer on the first adapter, else the CPU one). Prints its `frame` line
+/// (on the first adapter wgpu finds, following [`ViewerOptions::renderer`]). Prints its `frame` line
 /// when [`ViewerOptions::print_frames`] is set.
 pub fn render_headless(source: ViewerSource, opts: ViewerOptions) -> Result<Image> {
     let loaded = load(&source, opts.kernel, &|_| {})?;
     let bt = &loaded.bt;
-    let ctx = if opts.force_cpu {
+    let ctx = if opts.renderer == RendererChoice::Cpu {
         None
     } else {
         match GpuContext::new() {
-            Ok(c) => Some(c),
+            Ok(c) => Some(c).filter(|c| opts.renderer.wants_gpu(c)),
             Err(e) => {
-                eprintln!("btvol-view: {e}; using the CPU renderer");
+                eprintln!("btvol view: {e}; using the CPU renderer");
                 None
             }
         }
@@ -606,7 +641,7 @@ pub fn bench(opts: &ViewerOptions, frames: usize) -> Result<Vec<String>> {
         loaded.kernel, loaded.ms, opts.size[0], opts.size[1]
     )];
     let mut paths: Vec<(String, Renderer)> = Vec::new();
-    if !opts.force_cpu {
+    if opts.renderer != RendererChoice::Cpu {
         match GpuContext::new() {
             Ok(ctx) => {
                 let name = ctx.adapter_name();

@@ -1,6 +1,6 @@
 //! `btvol`: the command line of btvol. Subcommands `convolve` (volume -> .btv),
-//! `render` (isosurfaces -> PNG, CPU or GPU), `mesh` (exact surface -> PLY/OBJ/VTP)
-//! and `info`. Without an input each uses the embedded synthetic bucky 64^3.
+//! `render` (isosurfaces -> PNG, CPU or GPU), `mesh` (exact surface -> PLY/OBJ/VTP),
+//! `info` and `view` (the interactive viewer, feature `viewer`). Without an input each uses the embedded synthetic bucky 64^3.
 //!
 //! Errors are one line on stderr, `btvol: error: ...`, with exit status 1 (2 for bad
 //! command-line syntax); progress bars go to stderr when it is a terminal.
@@ -19,6 +19,7 @@ mod info;
 mod mesh;
 mod meshio;
 mod render;
+mod view;
 
 use std::process::ExitCode;
 
@@ -39,6 +40,7 @@ enum Cmd {
     Render(render::Args),
     Mesh(mesh::Args),
     Info(info::Args),
+    View(view::Args),
 }
 
 /// Joins an error's lines into one: clap's usage and tip lines are dropped, its
@@ -82,6 +84,7 @@ fn main() -> ExitCode {
         Cmd::Render(a) => render::run(a),
         Cmd::Mesh(a) => mesh::run(a),
         Cmd::Info(a) => info::run(a),
+        Cmd::View(a) => view::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

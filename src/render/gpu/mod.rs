@@ -121,6 +121,13 @@ impl GpuContext {
         format!("{} ({:?}, {:?})", i.name, i.backend, i.device_type)
     }
 
+    /// True for a software adapter (Mesa lavapipe or llvmpipe, SwiftShader), whose
+    /// "GPU" work runs on the CPU cores.
+    #[must_use]
+    pub fn is_software(&self) -> bool {
+        self.adapter_info.device_type == wgpu::DeviceType::Cpu
+    }
+
     /// The wgpu device.
     #[must_use]
     pub fn device(&self) -> &wgpu::Device {

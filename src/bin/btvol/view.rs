@@ -1,0 +1,142 @@
+//! `btvol view`: the interactive viewer (feature `viewer`; src/viewer/ in the library).
+
+use std::path::PathBuf;
+
+use clap::ValueEnum;
+
+use crate::common::{parse_finite, InputArgs, Res};
+use crate::render::parse_size;
+
+/// Open a window on the exact isosurface: orbit, pan, zoom, iso sliders.
+///
+/// Controls: left drag orbit, right/middle drag pan, wheel zoom, R reset view,
+/// P orthographic/perspective, S save PNG (path printed), + / = and - move the selected
+/// iso level by 1% of the range (Page Up / Page Down: 10%), 1-4 select a level,
+/// Q / Escape quit.
+#[derive(clap::Args, Debug)]
+#[cfg_attr(not(feature = "viewer"), allow(dead_code))]
+pub struct Args {
+    #[command(flatten)]
+    input: InputArgs,
+    /// Size of the surface view in pixels (the window adds the side panel).
+    #[arg(long, value_name = "WxH", default_value = "640x480", value_parser = parse_size)]
+    size: [u32; 2],
+    /// First iso level. Default: 50 for the embedded default, else 40% up the value range.
+    #[arg(long, value_parser = parse_finite, allow_hyphen_values = true)]
+    iso: Option<f64>,
+    /// Reconstruction kernel of a sampled volume (changeable in the side panel).
+    #[arg(long, value_enum, default_value = "catmull-rom")]
+    kernel: ViewKernel,
+    /// Which renderer draws the surface: auto = the GPU one on a hardware adapter, the
+    /// CPU ray tracer on a software one (lavapipe, llvmpipe) or where wgpu cannot run.
+    #[arg(long, value_enum, default_value = "auto")]
+    renderer: RendererName,
+    /// Start with a perspective camera (P toggles).
+    #[arg(long)]
+    perspective: bool,
+    /// Folder of the S screenshots (btvol-view-NNN.png).
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    screenshot_dir: PathBuf,
+    /// Do not print a `frame` line (camera, levels, timings) after each new image.
+    #[arg(long)]
+    quiet: bool,
+    /// Render the first frame to this PNG without opening a window (no display needed).
+    #[arg(long, value_name = "OUT.png", conflicts_with = "bench")]
+    headless: Option<PathBuf>,
+    /// Time the render paths on the embedded default over FRAMES frames (no window).
+    #[arg(long, value_name = "FRAMES", num_args = 0..=1, default_missing_value = "20")]
+    bench: Option<usize>,
+}
+
+/// The kernels the viewer's side panel offers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+#[cfg_attr(not(feature = "viewer"), allow(dead_code))]
+enum ViewKernel {
+    /// Catmull-Rom spline (interpolating cubic).
+    CatmullRom,
+    /// Uniform cubic B-spline.
+    Bspline,
+    /// Cubic B-spline after the interpolating prefilter.
+    PrefilteredBspline,
+    /// Mitchell-Netravali B = C = 1/3.
+    Mitchell,
+    /// Gaussian, sigma 1, radius 3.
+    Gaussian,
+    /// Trilinear.
+    Tent,
+}
+
+/// Renderer choices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+#[cfg_attr(not(feature = "viewer"), allow(dead_code))]
+enum RendererName {
+    /// GPU on hardware adapters, CPU on software ones.
+    Auto,
+    /// The wgpu renderer on any adapter (CPU only where it cannot run).
+    Gpu,
+    /// The CPU ray tracer.
+    Cpu,
+}
+
+#[cfg(feature = "viewer")]
+pub fn run(a: &Args) -> Res<()> {
+    use std::sync::Arc;
+
+    use btvol::viewer::{self, KernelChoice, RendererChoice, ViewerOptions, ViewerSource};
+
+    use crate::common::Input;
+
+    let opts = ViewerOptions {
+        size: a.size,
+        renderer: match a.renderer {
+            RendererName::Auto => RendererChoice::Auto,
+            RendererName::Gpu => RendererChoice::Gpu,
+            RendererName::Cpu => RendererChoice::Cpu,
+        },
+        iso: a.iso,
+        kernel: match a.kernel {
+            ViewKernel::CatmullRom => KernelChoice::CatmullRom,
+            ViewKernel::Bspline => KernelChoice::CubicBSpline,
+            ViewKernel::PrefilteredBspline => KernelChoice::PrefilteredBSpline,
+            ViewKernel::Mitchell => KernelChoice::MitchellNetravali,
+            ViewKernel::Gaussian => KernelChoice::Gaussian,
+            ViewKernel::Tent => KernelChoice::Tent,
+        },
+        perspective: a.perspective,
+        print_frames: !a.quiet,
+        screenshot_dir: a.screenshot_dir.clone(),
+    };
+    if let Some(frames) = a.bench {
+        for line in viewer::bench(&opts, frames.max(1))? {
+            outln!("{line}");
+        }
+        return Ok(());
+    }
+    let i = &a.input;
+    let plain = i.synthetic.is_none() && i.raw_dims.is_none();
+    let plain = plain && i.spacing.is_none() && i.crop.is_none();
+    let source = match &i.input {
+        None if plain => ViewerSource::Default,
+        Some(path) if plain => ViewerSource::File(path.clone()),
+        _ => match i.load()? {
+            Input::Bt { bt, path, .. } => {
+                ViewerSource::Bt(Arc::new(bt), path.display().to_string())
+            }
+            Input::Volume(vol, name) => ViewerSource::Volume(Arc::new(vol), name),
+        },
+    };
+    match &a.headless {
+        Some(out) => {
+            let img = viewer::render_headless(source, opts)?;
+            img.write_png(out)?;
+            outln!("wrote {}", out.display());
+            Ok(())
+        }
+        None => Ok(viewer::run(source, opts)?),
+    }
+}
+
+#[cfg(not(feature = "viewer"))]
+pub fn run(_: &Args) -> Res<()> {
+    Err("this btvol was built without the viewer: build it with `cargo install --path . --features viewer`".into())
+}
