@@ -33,6 +33,14 @@ set_tests_properties(demo_perspective PROPERTIES LABELS "demo" FIXTURES_SETUP de
 add_test(NAME demo_perspective_png_halves COMMAND btvol_png_check "${OUT}/demo_perspective.png")
 set_tests_properties(demo_perspective_png_halves PROPERTIES LABELS "demo"
   FIXTURES_REQUIRED demo_png_persp)
+# The BT half on the GPU (lavapipe in CI, where BTVOL_REQUIRE_GPU=1 makes a missing
+# adapter an error): --check also requires the GPU image within the CPU parity bound.
+add_test(NAME demo_gpu
+  COMMAND ${WITH_X} $<TARGET_FILE:btvol_demo> --field sphere --gpu --check --size 400x300
+    --samples 1000 --output "${OUT}/demo_gpu.png")
+set_tests_properties(demo_gpu PROPERTIES LABELS "demo;gpu" FIXTURES_SETUP demo_png_gpu TIMEOUT 300)
+add_test(NAME demo_gpu_png_halves COMMAND btvol_png_check "${OUT}/demo_gpu.png")
+set_tests_properties(demo_gpu_png_halves PROPERTIES LABELS "demo;gpu" FIXTURES_REQUIRED demo_png_gpu)
 
 # Every reader: write a small torus in each format, read it back and check the surfaces
 # against the analytic torus (a wrong spacing or origin fails --check).

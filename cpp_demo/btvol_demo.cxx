@@ -99,7 +99,12 @@ used: the synthetic C60 "bucky" density, 64^3, iso 50 (atoms and bonds; 100: ato
   --perspective       perspective camera (default orthographic)
   --samples N         surface points sampled per mesh for the deviation (default 20000)
   --no-render         skip rendering (no X display needed)
-  --check             exit 1 unless BT mean deviation <= 0.25 MC's and BT max < MC max
+  --gpu               render the BT half with the wgpu renderer (btv_gpu_render; Mesa
+                      lavapipe counts as an adapter) and report its difference from
+                      the CPU image; without an adapter: a message, then the CPU
+  --check             exit 1 unless BT mean deviation <= 0.25 MC's and BT max < MC max;
+                      with --gpu also unless the GPU image is within the CPU parity
+                      bound (mean <= 1/255 per channel, >= 99.5% of pixels within 2/255)
   --save-volume FILE  also write the volume (.vti .mhd .mha .nii .nii.gz .vtk .nrrd .raw)
 )";
 
@@ -114,7 +119,7 @@ struct Options {
   std::array<int, 3> dims{0, 0, 0};
   std::array<double, 3> spacing{1, 1, 1}, origin{0, 0, 0};
   std::array<double, 3> view{-1.0, -0.65, -0.5};
-  bool haveIso = false, render = true, check = false, perspective = false;
+  bool haveIso = false, render = true, check = false, perspective = false, gpu = false;
   double iso = 0, sigma = 1.0;
   int radius = 2, refinement = 1, subdivisions = 1, n = 0, width = 800, height = 600;
   size_t samples = 20000;
@@ -196,6 +201,8 @@ Options Parse(int argc, char** argv) {
       o.render = false;
     } else if (a == "--check") {
       o.check = true;
+    } else if (a == "--gpu") {
+      o.gpu = true;
     } else if (a == "--save-volume") {
       o.saveVolume = next();
     } else if (!a.empty() && a[0] == '-') {
@@ -213,6 +220,36 @@ Options Parse(int argc, char** argv) {
 void Check(btv_status s, const char* what) {
   if (s != BTV_STATUS_OK)
     throw std::runtime_error(std::string(what) + ": " + btv_status_name(s) + ": " + btv_last_error_message());
+}
+
+// The BT half rendered on the GPU: the context, the uploaded volume and the frame.
+// Returns false (after a message) where no adapter exists and BTVOL_REQUIRE_GPU is unset.
+struct GpuFrame {
+  std::string adapter;
+  double ms = 0;
+  uint32_t drawnTets = 0;
+};
+bool RenderGpu(const btv_bt* btv, const btv_camera& cam, const btv_iso_level& level, const btv_render_options& ro,
+               std::vector<uint8_t>& rgba, GpuFrame& out) {
+  btv_gpu_context* ctx = nullptr;
+  btv_status s = btv_gpu_context_new(&ctx);
+  if (s == BTV_STATUS_NO_ADAPTER && !std::getenv("BTVOL_REQUIRE_GPU")) {
+    std::printf("--gpu: no GPU adapter (%s); the BT half is rendered on the CPU\n", btv_last_error_message());
+    return false;
+  }
+  Check(s, "btv_gpu_context_new");
+  std::unique_ptr<btv_gpu_context, decltype(&btv_gpu_context_free)> ctxOwner(ctx, btv_gpu_context_free);
+  char name[256];
+  Check(btv_gpu_context_adapter_name(ctx, name, sizeof name), "btv_gpu_context_adapter_name");
+  out.adapter = name;
+  btv_gpu_renderer* r = nullptr;
+  Check(btv_gpu_renderer_new(ctx, btv, &r), "btv_gpu_renderer_new");
+  std::unique_ptr<btv_gpu_renderer, decltype(&btv_gpu_renderer_free)> rOwner(r, btv_gpu_renderer_free);
+  const auto t0 = Clock::now();
+  Check(btv_gpu_render(r, &cam, &level, 1, &ro, rgba.data(), rgba.size(), nullptr, 0), "btv_gpu_render");
+  out.ms = Ms(t0);
+  Check(btv_gpu_renderer_drawn_tets(r, &out.drawnTets), "btv_gpu_renderer_drawn_tets");
+  return true;
 }
 
 int KernelType(const std::string& k) {
@@ -657,6 +694,8 @@ int Run(const Options& o) {
 
   // ---- the side-by-side image
   double msRender = 0, msVtkRender = 0;
+  bool gpuOk = true;  // the GPU image is within the parity bound (or was not made)
+  std::string renderedOn = "CPU";
   if (o.render) {
     if (!std::getenv("DISPLAY"))
       throw std::runtime_error(
@@ -690,20 +729,55 @@ int Run(const Options& o) {
     t0 = Clock::now();
     Check(btv_render_cpu(btv, &cam, &level, 1, &ro, rgba.data(), rgba.size(), nullptr, 0), "btv_render_cpu");
     msRender = Ms(t0);
-    msVtkRender = RenderSideBySide(mc->GetOutput(), rgba, cam, "btvol exact isosurface (" + kernelName + ")",
-                                   o.output);
+    std::string label = "btvol exact isosurface";
+    if (o.gpu) {
+      std::vector<uint8_t> gpu(rgba.size());
+      GpuFrame g;
+      if (RenderGpu(btv, cam, level, ro, gpu, g)) {
+        size_t within = 0;
+        double sum = 0;
+        for (size_t i = 0; i < gpu.size(); i += 4) {
+          int worst = 0;
+          for (int k = 0; k < 3; k++) {
+            const int d = std::abs(int(gpu[i + k]) - int(rgba[i + k]));
+            sum += d;
+            worst = std::max(worst, d);
+          }
+          within += worst <= 2;
+        }
+        const double mean = sum / (3.0 * double(gpu.size() / 4));
+        const double frac = double(within) / double(gpu.size() / 4);
+        gpuOk = mean <= 1.0 && frac >= 0.995;
+        std::printf("GPU (%s): %.1f ms, %u tetrahedra drawn; vs CPU (%.1f ms): mean diff %.4f/255, %.3f%% of pixels "
+                    "within 2/255: %s\n",
+                    g.adapter.c_str(), g.ms, g.drawnTets, msRender, mean, 100 * frac,
+                    gpuOk ? "within the parity bound" : "OUTSIDE the parity bound");
+        rgba.swap(gpu);
+        msRender = g.ms;
+        renderedOn = "GPU";
+        label += " on the GPU";
+      }
+    }
+    label += " (" + kernelName + ")";
+    msVtkRender = RenderSideBySide(mc->GetOutput(), rgba, cam, label, o.output);
     std::printf("image: %s (%dx%d: MC left, BT right)\n", o.output.c_str(), 2 * o.width, o.height);
   }
 
   std::printf("timings (ms): MC %.1f, FlyingEdges %.1f, BT convolve %.1f, BT mesh %.1f", msMC, msFE,
               1000 * bt->GetConvolveTime(), 1000 * bt->GetMeshTime());
-  if (o.render) std::printf(", BT render %.1f (%dx%d, CPU), VTK render %.1f", msRender, o.width, o.height, msVtkRender);
+  if (o.render)
+    std::printf(", BT render %.1f (%dx%d, %s), VTK render %.1f", msRender, o.width, o.height, renderedOn.c_str(),
+                msVtkRender);
   std::printf("\n");
 
   // ---- deviation from the true surface
   if (!field) {
     if (o.check) throw std::runtime_error("--check needs --field");
     return 0;
+  }
+  if (o.check && !gpuOk) {
+    std::printf("the GPU image is outside the CPU parity bound\n");
+    return 1;
   }
   double h[3];
   image->GetSpacing(h);
