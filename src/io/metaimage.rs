@@ -14,8 +14,9 @@ use flate2::write::ZlibEncoder;
 
 use super::{
     bad, byte_count, decode_samples, encode_samples, finish_volume, inflate_bounded, io_err,
-    parse_ascii_samples, parse_numbers, parse_three, read_file, sample_count, sibling, split_field,
-    unsupported, write_atomic, write_atomic_pair, DType, Endian, WriteOptions,
+    parse_ascii_samples, parse_numbers, parse_three, raw_samples, read_detached, read_file,
+    sample_count, sibling, split_field, unsupported, write_atomic, write_atomic_pair, DType,
+    Endian, WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -215,21 +216,9 @@ pub fn decode_metaimage(
             None => return Err(bad(name, "no data after 'ElementDataFile = LOCAL'")),
         }
     } else {
-        if data_file.starts_with("LIST") || data_file.contains('%') || data_file.contains(' ') {
-            return Err(unsupported(
-                name,
-                format!("ElementDataFile form '{data_file}' is not supported"),
-            ));
-        }
-        let Some(hp) = header_path else {
-            return Err(bad(
-                name,
-                format!("names data file '{data_file}' but no directory is known"),
-            ));
-        };
-        let p = sibling(hp, &data_file);
-        external = read_file(&p)?;
-        (&external, p.display().to_string())
+        let (bytes, dname) = read_detached(name, header_path, &data_file)?;
+        external = bytes;
+        (&external, dname)
     };
     let dn = dname.as_str();
     let values = if !binary {
@@ -256,26 +245,7 @@ pub fn decode_metaimage(
         let raw = inflate_bounded(dn, ZlibDecoder::new(data), data.len(), need_bytes)?;
         decode_samples(&raw, n, dtype, endian)
     } else {
-        let start = if header_size == -1 {
-            data.len().checked_sub(need_bytes)
-        } else {
-            usize::try_from(header_size)
-                .ok()
-                .filter(|&s| s.checked_add(need_bytes).is_some_and(|e| e <= data.len()))
-        };
-        let Some(start) = start else {
-            return Err(bad(
-                dn,
-                format!(
-                    "{dims:?} {} samples need {need_bytes} data bytes (after {} header bytes), \
-                     only {} are there",
-                    dtype.name(),
-                    header_size.max(0),
-                    data.len()
-                ),
-            ));
-        };
-        decode_samples(&data[start..], n, dtype, endian)
+        raw_samples(dn, data, header_size, dims, dtype, endian)?
     };
     finish_volume(name, values, dims, spacing, origin)
 }

@@ -627,6 +627,63 @@ pub(crate) fn sibling(header: &Path, file: &str) -> PathBuf {
     }
 }
 
+/// Reads the data file `file` named by the detached header `header_path` of `name`
+/// (relative to its directory); returns the bytes and the data file's name. Lists of
+/// files and numbered file patterns are not supported.
+pub(crate) fn read_detached(
+    name: &str,
+    header_path: Option<&Path>,
+    file: &str,
+) -> Result<(Vec<u8>, String)> {
+    if file.starts_with("LIST") || file.contains('%') || file.split_whitespace().count() > 1 {
+        return Err(unsupported(
+            name,
+            format!("data file form '{file}' is not supported"),
+        ));
+    }
+    let Some(hp) = header_path else {
+        return Err(bad(
+            name,
+            format!("names data file '{file}' but no directory is known"),
+        ));
+    };
+    let p = sibling(hp, file);
+    Ok((read_file(&p)?, p.display().to_string()))
+}
+
+/// The `n` raw samples of `dtype` in `data` after skipping `skip` bytes (-1: the samples
+/// end the data, as NRRD's `byte skip` and MetaImage's `HeaderSize` say).
+pub(crate) fn raw_samples(
+    name: &str,
+    data: &[u8],
+    skip: i64,
+    dims: [usize; 3],
+    dtype: DType,
+    endian: Endian,
+) -> Result<Vec<f32>> {
+    let n = sample_count(name, dims)?;
+    let need = byte_count(name, n, dtype)?;
+    let start = if skip == -1 {
+        data.len().checked_sub(need)
+    } else {
+        usize::try_from(skip)
+            .ok()
+            .filter(|&s| s.checked_add(need).is_some_and(|e| e <= data.len()))
+    };
+    let Some(start) = start else {
+        return Err(bad(
+            name,
+            format!(
+                "{dims:?} {} samples need {need} data bytes (after skipping {}), only {} are there",
+                dtype.name(),
+                skip.max(0),
+                data.len()
+            ),
+        ));
+    };
+    Ok(decode_samples(&data[start..], n, dtype, endian))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

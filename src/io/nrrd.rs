@@ -12,8 +12,9 @@ use flate2::write::GzEncoder;
 
 use super::{
     bad, byte_count, decode_samples, encode_samples, finish_volume, inflate_bounded, io_err,
-    parse_ascii_samples, parse_numbers, read_file, sample_count, sibling, split_field, unsupported,
-    write_atomic, write_atomic_pair, DType, Endian, WriteOptions,
+    parse_ascii_samples, parse_numbers, raw_samples, read_detached, read_file, sample_count,
+    sibling, split_field, unsupported, write_atomic, write_atomic_pair, DType, Endian,
+    WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -358,21 +359,9 @@ pub fn decode_nrrd(name: &str, bytes: &[u8], header_path: Option<&Path>) -> Resu
     let external;
     let (data, dname): (&[u8], String) = match &h.data_file {
         Some(f) => {
-            if f.starts_with("LIST") || f.contains('%') || f.split_whitespace().count() > 1 {
-                return Err(unsupported(
-                    name,
-                    format!("data file form '{f}' is not supported"),
-                ));
-            }
-            let Some(hp) = header_path else {
-                return Err(bad(
-                    name,
-                    format!("names data file '{f}' but no directory is known"),
-                ));
-            };
-            let p = sibling(hp, f);
-            external = read_file(&p)?;
-            (&external, p.display().to_string())
+            let (bytes, dname) = read_detached(name, header_path, f)?;
+            external = bytes;
+            (&external, dname)
         }
         None => match h.data_start {
             Some(s) => (&bytes[s..], name.to_string()),
@@ -405,29 +394,7 @@ pub fn decode_nrrd(name: &str, bytes: &[u8], header_path: Option<&Path>) -> Resu
         }
     };
     let values = match h.encoding {
-        Encoding::Raw => {
-            let start = if h.byte_skip == -1 {
-                data.len().checked_sub(need)
-            } else {
-                usize::try_from(h.byte_skip)
-                    .ok()
-                    .filter(|&s| s.checked_add(need).is_some_and(|e| e <= data.len()))
-            };
-            let Some(start) = start else {
-                return Err(bad(
-                    dn,
-                    format!(
-                        "{:?} {} samples need {need} data bytes (after skipping {}), only {} \
-                         are there",
-                        h.dims,
-                        h.dtype.name(),
-                        h.byte_skip.max(0),
-                        data.len()
-                    ),
-                ));
-            };
-            decode_samples(&data[start..], n, h.dtype, endian)
-        }
+        Encoding::Raw => raw_samples(dn, data, h.byte_skip, h.dims, h.dtype, endian)?,
         Encoding::Gzip => {
             if h.byte_skip < 0 {
                 return Err(bad(name, "'byte skip: -1' is only valid with raw encoding"));
