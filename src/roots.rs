@@ -104,7 +104,7 @@ const MAX_DEPTH: u32 = 50;
 #[must_use]
 pub fn roots(b: &Cubic) -> Roots {
     let mut out = Roots::default();
-    find(b, false, &mut out);
+    find(b, false, false, &mut out);
     out
 }
 
@@ -113,7 +113,7 @@ pub fn roots(b: &Cubic) -> Roots {
 #[must_use]
 pub fn first_root(b: &Cubic, skip_start: bool) -> Option<f64> {
     let mut out = Roots::default();
-    find_first(b, skip_start, &mut out);
+    find(b, skip_start, true, &mut out);
     out.as_slice().first().copied()
 }
 
@@ -121,7 +121,7 @@ pub fn first_root(b: &Cubic, skip_start: bool) -> Option<f64> {
 #[must_use]
 pub fn roots_from(b: &Cubic, skip_start: bool) -> Roots {
     let mut out = Roots::default();
-    find(b, skip_start, &mut out);
+    find(b, skip_start, false, &mut out);
     out
 }
 
@@ -157,7 +157,9 @@ fn touches(b: &Cubic, lo: f64, hi: f64, tol: f64, out: &mut Roots) {
     }
 }
 
-fn find(b: &Cubic, skip_start: bool, out: &mut Roots) {
+/// The roots of `b` in [0, 1] (`skip_start`: not at 0), in order; with `first_only`
+/// the search stops after the first.
+fn find(b: &Cubic, skip_start: bool, first_only: bool, out: &mut Roots) {
     if one_sign(b) {
         touches(b, 0.0, 1.0, touch_tol(b), out);
         return;
@@ -169,28 +171,12 @@ fn find(b: &Cubic, skip_start: bool, out: &mut Roots) {
     }
     if b[0] == 0.0 && !skip_start {
         out.push(0.0);
+        if first_only {
+            return;
+        }
     }
-    isolate(b, 0.0, 1.0, 0, touch_tol(b), out, false);
-    if b[3] == 0.0 {
-        out.push(1.0);
-    }
-}
-
-fn find_first(b: &Cubic, skip_start: bool, out: &mut Roots) {
-    if one_sign(b) {
-        touches(b, 0.0, 1.0, touch_tol(b), out);
-        return;
-    }
-    if b.iter().all(|&v| v == 0.0) {
-        out.push(if skip_start { f64::MIN_POSITIVE } else { 0.0 });
-        return;
-    }
-    if b[0] == 0.0 && !skip_start {
-        out.push(0.0);
-        return;
-    }
-    isolate(b, 0.0, 1.0, 0, touch_tol(b), out, true);
-    if out.is_empty() && b[3] == 0.0 {
+    isolate(b, 0.0, 1.0, 0, touch_tol(b), out, first_only);
+    if b[3] == 0.0 && (!first_only || out.is_empty()) {
         out.push(1.0);
     }
 }

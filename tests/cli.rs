@@ -532,7 +532,7 @@ fn raw_volumes_with_their_layout() {
         },
     )
     .unwrap();
-    let info = ok(&[
+    let raw_info = [
         "info",
         s(&raw),
         "--raw-dims",
@@ -543,7 +543,8 @@ fn raw_volumes_with_their_layout() {
         "big",
         "--spacing",
         "0.5,0.5,2",
-    ]);
+    ];
+    let info = ok(&raw_info);
     assert!(
         info.contains("20x20x20 samples, spacing [0.5, 0.5, 2.0]"),
         "{info}"
@@ -552,20 +553,7 @@ fn raw_volumes_with_their_layout() {
         info.contains("world bounds: [0.0, 0.0, 0.0] .. [9.5, 9.5, 38.0]"),
         "{info}"
     );
-    let info = ok(&[
-        "info",
-        s(&raw),
-        "--raw-dims",
-        "20,20,20",
-        "--raw-type",
-        "i16",
-        "--raw-endian",
-        "big",
-        "--spacing",
-        "0.5,0.5,2",
-        "--crop",
-        "2,2,2,12,12,12",
-    ]);
+    let info = ok(&[&raw_info[..], &["--crop", "2,2,2,12,12,12"]].concat());
     assert!(
         info.contains("10x10x10 samples, spacing [0.5, 0.5, 2.0], origin [1.0, 1.0, 4.0]"),
         "{info}"

@@ -301,16 +301,19 @@ fn raw_round_trip_every_dtype_endian_and_header_skip() {
     assert!(matches!(read(&p), Err(Error::InvalidArgument(_))));
 }
 
-#[test]
-fn nrrd_writer_round_trips() {
+/// Writes `vol` in four layouts (type, endianness, compression) to the files `names`
+/// (attached and detached headers), then every type to `every_dtype`; each must read back
+/// as written. `detached` are the data files the detached headers must have written.
+fn header_writer_round_trips(names: [&str; 4], every_dtype: &str, detached: [&str; 2]) {
     let dir = tempfile::tempdir().unwrap();
     let vol = test_volume([6, 5, 4], 1);
-    for (file, dtype, endian, compress) in [
-        ("a.nrrd", DType::F32, Endian::Little, false),
-        ("b.nrrd", DType::I16, Endian::Big, true),
-        ("c.nhdr", DType::F64, Endian::Big, false),
-        ("d.nhdr", DType::I32, Endian::Little, true),
-    ] {
+    let layouts = [
+        (DType::F32, Endian::Little, false),
+        (DType::I16, Endian::Big, true),
+        (DType::F64, Endian::Big, false),
+        (DType::I32, Endian::Little, true),
+    ];
+    for (file, (dtype, endian, compress)) in names.into_iter().zip(layouts) {
         let p = dir.path().join(file);
         let opts = WriteOptions {
             dtype,
@@ -320,10 +323,11 @@ fn nrrd_writer_round_trips() {
         write_volume(&p, &vol, &opts).unwrap();
         same_volume(&vol, &read(&p).unwrap());
     }
-    assert!(dir.path().join("c.raw").exists());
-    assert!(dir.path().join("d.raw.gz").exists());
+    for d in detached {
+        assert!(dir.path().join(d).exists(), "{d} was not written");
+    }
     for dt in DTYPES {
-        let p = dir.path().join("e.nrrd");
+        let p = dir.path().join(every_dtype);
         let small = small_positive_volume();
         write_volume(
             &p,
@@ -339,40 +343,21 @@ fn nrrd_writer_round_trips() {
 }
 
 #[test]
+fn nrrd_writer_round_trips() {
+    header_writer_round_trips(
+        ["a.nrrd", "b.nrrd", "c.nhdr", "d.nhdr"],
+        "e.nrrd",
+        ["c.raw", "d.raw.gz"],
+    );
+}
+
+#[test]
 fn metaimage_writer_round_trips() {
-    let dir = tempfile::tempdir().unwrap();
-    let vol = test_volume([3, 7, 5], 2);
-    for (file, dtype, endian, compress) in [
-        ("a.mha", DType::F32, Endian::Little, false),
-        ("b.mha", DType::I16, Endian::Big, true),
-        ("c.mhd", DType::F64, Endian::Big, false),
-        ("d.mhd", DType::I32, Endian::Little, true),
-    ] {
-        let p = dir.path().join(file);
-        let opts = WriteOptions {
-            dtype,
-            endian,
-            compress,
-        };
-        write_volume(&p, &vol, &opts).unwrap();
-        same_volume(&vol, &read(&p).unwrap());
-    }
-    assert!(dir.path().join("c.raw").exists());
-    assert!(dir.path().join("d.zraw").exists());
-    for dt in DTYPES {
-        let p = dir.path().join("e.mha");
-        let small = small_positive_volume();
-        write_volume(
-            &p,
-            &small,
-            &WriteOptions {
-                dtype: dt,
-                ..WriteOptions::default()
-            },
-        )
-        .unwrap();
-        same_volume(&small, &read(&p).unwrap());
-    }
+    header_writer_round_trips(
+        ["a.mha", "b.mha", "c.mhd", "d.mhd"],
+        "e.mha",
+        ["c.raw", "d.zraw"],
+    );
 }
 
 #[test]

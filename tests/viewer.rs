@@ -463,6 +463,21 @@ fn fails_by_far(d: &Diff) -> bool {
     1.0 - d.within > 5.0 * (1.0 - WITHIN_FRAC) || d.mean > 2.0 * MEAN_TOL
 }
 
+/// Discrimination: `render_cpu`'s image for `camera` and the levels of `line` (a wrong
+/// camera or wrong levels) must fail the capture bound by far.
+fn assert_wrong_image_fails(shot: &[[u8; 3]], camera: &Camera, line: &str, what: &str) {
+    let d = diff(
+        shot,
+        &cpu_image(camera, &FrameInfo::parse_levels(line).unwrap()),
+    );
+    eprintln!(
+        "{what}: mean diff {:.3}/255, {:.2}% within",
+        d.mean,
+        100.0 * d.within
+    );
+    assert!(fails_by_far(&d), "{what} would pass");
+}
+
 fn cpu_image(camera: &Camera, levels: &[IsoLevel]) -> Image {
     render_cpu(default_bt(), camera, levels, &viewer::render_options()).unwrap()
 }
@@ -564,16 +579,7 @@ fn viewer_shows_the_default_surface_rotates_moves_the_iso_and_quits() {
     let shot = assert_window_matches(&x, &v, &rot, "after the drag");
     // Discrimination: the opposite rotation does not pass.
     let wrong = first_cam.orbit(drag as f64 * viewer::view::ORBIT_PER_PIXEL, 0.0);
-    let dw = diff(
-        &shot,
-        &cpu_image(&wrong, &FrameInfo::parse_levels(&rot).unwrap()),
-    );
-    eprintln!(
-        "opposite rotation: mean diff {:.3}/255, {:.2}% within",
-        dw.mean,
-        100.0 * dw.within
-    );
-    assert!(fails_by_far(&dw), "the opposite rotation would pass");
+    assert_wrong_image_fails(&shot, &wrong, &rot, "the opposite rotation");
 
     // 3. Page Up and '=' twice raise the selected iso level by 10% + 2 x 1% of the range.
     v.key(&x, "Prior");
@@ -587,16 +593,7 @@ fn viewer_shows_the_default_surface_rotates_moves_the_iso_and_quits() {
     let after = v.wait_full_frame("iso +12%", |l| (iso_of(l) - want).abs() < 1e-6 * want);
     assert_eq!(FrameInfo::parse_camera(&after), Some(cam));
     let shot = assert_window_matches(&x, &v, &after, "after the iso change");
-    let dw = diff(
-        &shot,
-        &cpu_image(&cam, &FrameInfo::parse_levels(&rot).unwrap()),
-    );
-    eprintln!(
-        "previous iso: mean diff {:.3}/255, {:.2}% within",
-        dw.mean,
-        100.0 * dw.within
-    );
-    assert!(fails_by_far(&dw), "the previous iso would pass");
+    assert_wrong_image_fails(&shot, &cam, &rot, "the previous iso");
     // '-' moves it back by one step.
     v.key(&x, "minus");
     v.wait_full_frame("iso -1%", |l| {
