@@ -738,6 +738,30 @@ static void meshes(void) {
   CASE(btv_mesh_extract, BIG, btv_mesh_extract(g_bt, ISO, 8, &o_mesh));
   btv_set_memory_limit(0);
 
+  {
+    btv_bt_info info;
+    must(btv_bt_get_info(g_bt, &info), "info");
+    const size_t *all = info.cubes, zero[3] = {0, 0, 0}, one[3] = {1, 1, 1};
+    const size_t past[3] = {info.cubes[0] + 1, info.cubes[1], info.cubes[2]};
+    const size_t huge[3] = {SIZE_MAX, SIZE_MAX, SIZE_MAX};
+    CASE(btv_mesh_extract_box, NULLP, btv_mesh_extract_box(NULL, ISO, 0, zero, all, &o_mesh));
+    CASE(btv_mesh_extract_box, NULLP, btv_mesh_extract_box(g_bt, ISO, 0, NULL, all, &o_mesh));
+    CASE(btv_mesh_extract_box, NULLP, btv_mesh_extract_box(g_bt, ISO, 0, zero, NULL, &o_mesh));
+    CASE(btv_mesh_extract_box, NULLP, btv_mesh_extract_box(g_bt, ISO, 0, zero, all, NULL));
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, NAN, 0, zero, all, &o_mesh));
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, INFINITY, 0, zero, all, &o_mesh));
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 9, zero, all, &o_mesh));
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, one, zero, &o_mesh)); /* min > max */
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, zero, past, &o_mesh));
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, zero, huge, &o_mesh));
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, huge, huge, &o_mesh));
+    CASE(btv_mesh_extract_box, OK, btv_mesh_extract_box(g_bt, ISO, 0, one, one, &o_mesh)); /* empty box */
+    CASE(btv_mesh_extract_box, OK, btv_mesh_extract_box(g_bt, ISO, 8, zero, all, &o_mesh));
+    btv_set_memory_limit(16 << 10);
+    CASE(btv_mesh_extract_box, BIG, btv_mesh_extract_box(g_bt, ISO, 8, zero, all, &o_mesh));
+    btv_set_memory_limit(0);
+  }
+
   CASE(btv_mesh_counts, NULLP, btv_mesh_counts(NULL, (size_t *)BUF, (size_t *)BUF2));
   CASE(btv_mesh_counts, OK, btv_mesh_counts(g_mesh, NULL, NULL));
 
