@@ -326,7 +326,7 @@ impl BitCull {
                         + frac * COST_CUBE_STEP
                 }
             };
-            if best.as_ref().map_or(true, |b| cost < b.0) {
+            if best.as_ref().is_none_or(|b| cost < b.0) {
                 best = Some((cost, size, level.clone(), dims));
             }
         }
