@@ -592,10 +592,12 @@ enum btv_status btv_gpu_context_adapter_name(const struct btv_gpu_context *ctx,
 void btv_gpu_context_free(struct btv_gpu_context *ctx);
 
 /**
- * Uploads a BT Volume for GPU rendering.
+ * Uploads a BT Volume for GPU rendering. A volume larger than the adapter's storage
+ * buffer limit is cut along z into slabs of whole cube layers, one buffer each.
  *
- * Errors: NULL_POINTER (ctx, bt, out); TOO_LARGE (beyond the adapter's buffer
- * limits; try f16); UNSUPPORTED.
+ * Errors: NULL_POINTER (ctx, bt, out); TOO_LARGE (one layer of cubes exceeds the
+ * adapter's buffer limits, or the GPU runs out of memory; the message gives the sizes
+ * and what would help); UNSUPPORTED.
  */
 enum btv_status btv_gpu_renderer_new(const struct btv_gpu_context *ctx,
                                      const struct btv_bt *bt,

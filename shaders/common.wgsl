@@ -30,6 +30,16 @@ struct Frame {
     view_proj: mat4x4<f32>,
 }
 
+// One slab of the volume: a run of whole cube layers along z with its own ordinate
+// buffer (lattice planes 3 first ..= 3 (first + layers), indexed from plane 3 first)
+// and survivor list; tetrahedron ids count from the slab's first cube.
+struct Slab {
+    first: u32,
+    layers: u32,
+    tets: u32,
+    pad: u32,
+}
+
 // Accumulated opacity at which a pixel stops (the CPU renderer's OPAQUE).
 const OPAQUE: f32 = 0.9999;
 // "No surface" distance.

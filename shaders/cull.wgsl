@@ -1,13 +1,14 @@
-// Culling pass: one invocation per tetrahedron. A tetrahedron survives when the range
-// of its 20 coefficients (the convex hull bound of its values) contains an iso level;
-// survivors are compacted into `survivors` and counted straight into the
-// instance_count of the indirect draw.
+// Culling pass: one invocation per tetrahedron of a slab (one dispatch per slab). A
+// tetrahedron survives when the range of its 20 coefficients (the convex hull bound of
+// its values) contains an iso level; survivors are compacted into the slab's
+// `survivors` and counted straight into the instance_count of its indirect draw.
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(0) @binding(1) var<storage, read> ordinates: array<u32>;
 @group(0) @binding(2) var<storage, read_write> survivors: array<u32>;
 // vertex_count, instance_count, first_vertex, first_instance
 @group(0) @binding(3) var<storage, read_write> draw_args: array<atomic<u32>, 4>;
+@group(0) @binding(4) var<uniform> slab: Slab;
 
 fn ordinate(i: u32) -> f32 {
     if (frame.spacing.w > 0.5) {
@@ -20,8 +21,9 @@ fn ordinate(i: u32) -> f32 {
 @compute @workgroup_size(256)
 fn cull(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
     let id = gid.x + gid.y * nwg.x * 256u;
-    if (id >= frame.points.w) { return; }
+    if (id >= slab.tets) { return; }
     let h = id % 6u;
+    // Cube and lattice coordinates relative to the slab.
     let c = cube_of(id / 6u, frame.cubes.xyz);
     let base = 3u * c;
     var lo = 3.0e38;

@@ -1,5 +1,5 @@
 // Render pass: each surviving tetrahedron is drawn as its 4 outward faces (12
-// vertices). The fragment shader forms the exact cubic along the pixel's ray inside
+// vertices), one indirect draw per slab. The fragment shader forms the exact cubic along the pixel's ray inside
 // the tetrahedron, finds its roots for every iso level, keeps the nearest one beyond
 // the previous depth-peeling layer, shades it and writes its depth.
 
@@ -10,6 +10,7 @@
 @group(0) @binding(3) var prev_t: texture_2d<f32>;
 // Accumulated colour and opacity per pixel (opaque pixels stop early).
 @group(0) @binding(4) var<storage, read> accum: array<vec4<f32>>;
+@group(0) @binding(5) var<uniform> slab: Slab;
 
 fn ordinate(i: u32) -> f32 {
     if (frame.spacing.w > 0.5) {
@@ -33,7 +34,7 @@ fn to_world(p: vec3<f32>) -> vec3<f32> {
 fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> VsOut {
     let id = survivors[ii];
     let h = id % 6u;
-    let c = vec3<f32>(cube_of(id / 6u, frame.cubes.xyz));
+    let c = vec3<f32>(cube_of(id / 6u, frame.cubes.xyz) + vec3<u32>(0u, 0u, slab.first));
     // Face `f` is opposite vertex `f`; order its corners so the face points outward.
     let face = vi / 3u;
     var corner = array<u32, 3>(0u, 0u, 0u);
@@ -73,8 +74,9 @@ fn fs_main(in: VsOut) -> FsOut {
     var rd: vec3<f32>;
     camera_ray(frame, in.pos.xy, &ro, &rd);
     let h = in.tet % 6u;
+    // The cube relative to the slab (for the slab's ordinates) and in the volume.
     let cu = cube_of(in.tet / 6u, frame.cubes.xyz);
-    let c = vec3<f32>(cu);
+    let c = vec3<f32>(cu + vec3<u32>(0u, 0u, slab.first));
     let r = frame.proj.w;
     // Work relative to the point of the ray nearest the cube's centre, so the f32
     // arithmetic sees small numbers: t = t_c + s, f(s) = o + s d in local coordinates.

@@ -5,7 +5,7 @@
 
 mod common;
 
-use btvol::render::gpu::{shaders, twin, GpuContext, GpuRenderer};
+use btvol::render::gpu::{shaders, twin, GpuContext, GpuRenderer, GpuRendererOptions};
 use btvol::render::{render_cpu, Camera, Image, IsoLevel, RenderOptions};
 use btvol::*;
 
@@ -300,5 +300,89 @@ fn gpu_culling_draws_exactly_the_active_tetrahedra() {
             let want = bt.count_active_tets(&isos);
             assert_eq!(r.drawn_tets() as usize, want, "{precision:?} isos {isos:?}");
         }
+    }
+}
+
+/// Bytes of the ordinate buffer of a slab of `layers` cube layers (as the renderer packs it).
+fn slab_bytes(bt: &BtVolume, layers: usize) -> u64 {
+    let [px, py, _] = bt.dims().points();
+    let values = ((3 * layers + 1) * px * py) as u64;
+    match bt.ordinates() {
+        Ordinates::F32(_) => 4 * values,
+        Ordinates::F16(_) => 4 * values.div_ceil(2),
+    }
+}
+
+#[test]
+fn gpu_volume_split_into_slabs_renders_like_one_slab_and_the_cpu() {
+    let Some(ctx) = gpu() else { return };
+    let bt = convolved(btvol::synthetic::bucky(32).unwrap(), Kernel::CatmullRom);
+    let levels = vec![
+        IsoLevel {
+            value: 40.0,
+            color: [0.3, 0.6, 1.0],
+            opacity: 0.35,
+        },
+        IsoLevel::opaque(120.0, [1.0, 0.8, 0.3]),
+    ];
+    let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
+    let (lo, hi) = bt.world_bounds();
+    let cam = Camera::framing(lo, hi, [0.3, -0.45, -1.0], [0.0, 1.0, 0.0], true, 200, 160);
+    let opts = RenderOptions::default();
+    let cz = bt.dims().cubes[2];
+    for precision in [Precision::F32, Precision::F16] {
+        let bt = bt.with_precision(precision).unwrap();
+        let cpu = render_cpu(&bt, &cam, &levels, &opts).unwrap();
+        let mut whole = GpuRenderer::new(&ctx, &bt).unwrap();
+        assert_eq!(whole.slab_count(), 1);
+        let one = whole.render(&cam, &levels, &opts).unwrap();
+        assert_eq!(whole.drawn_tets() as usize, bt.count_active_tets(&isos));
+        // One layer per slab, then 4 layers per slab (the last one shorter).
+        for (layers, slabs) in [(1, cz), (4, cz.div_ceil(4))] {
+            let max_slab_bytes = slab_bytes(&bt, layers);
+            let mut r =
+                GpuRenderer::with_options(&ctx, &bt, &GpuRendererOptions { max_slab_bytes })
+                    .unwrap();
+            assert_eq!(r.slab_count(), slabs, "{precision:?} {layers} layers");
+            let img = r.render(&cam, &levels, &opts).unwrap();
+            let name = format!("{precision:?}, {slabs} slabs");
+            assert_eq!(r.drawn_tets(), whole.drawn_tets(), "{name}");
+            let differ = one
+                .rgba
+                .chunks(4)
+                .zip(img.rgba.chunks(4))
+                .zip(one.depth.iter().zip(&img.depth))
+                .filter(|((a, b), (da, db))| a != b || da.to_bits() != db.to_bits())
+                .count();
+            eprintln!("{name}: {differ} pixels differ from the one-slab image");
+            // Bit-identical here; only the order of equal-depth fragments may differ.
+            assert!(
+                differ * 1000 <= one.rgba.len() / 4,
+                "{name}: {differ} pixels differ"
+            );
+            let cos_at = |i: usize| {
+                let w = cam.width as usize;
+                let ray = cam.ray((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+                let (_, g) = bt.value_gradient(ray.at(cpu.depth[i] as f64));
+                let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                (g[0] * ray.dir[0] + g[1] * ray.dir[1] + g[2] * ray.dir[2]) / gn.max(1e-300)
+            };
+            assert_parity(&format!("{name} vs one slab"), &one, &img, &cos_at);
+            assert_parity(&format!("{name} vs CPU"), &cpu, &img, &cos_at);
+        }
+        // Less than one layer per buffer: a clear error, f16 suggested only for f32.
+        let max_slab_bytes = slab_bytes(&bt, 1) - 4;
+        let err = GpuRenderer::with_options(&ctx, &bt, &GpuRendererOptions { max_slab_bytes })
+            .err()
+            .expect("one layer does not fit");
+        let msg = err.to_string();
+        eprintln!("{precision:?}: {msg}");
+        assert!(matches!(err, Error::TooLarge(_)), "{msg}");
+        assert!(msg.contains("max_slab_bytes"), "{msg}");
+        assert_eq!(
+            msg.contains("f16 (half"),
+            precision == Precision::F32,
+            "{msg}"
+        );
     }
 }

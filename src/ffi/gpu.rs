@@ -96,10 +96,12 @@ pub extern "C" fn btv_gpu_context_free(ctx: *mut btv_gpu_context) {
     super::take(ctx)
 }
 
-/// Uploads a BT Volume for GPU rendering.
+/// Uploads a BT Volume for GPU rendering. A volume larger than the adapter's storage
+/// buffer limit is cut along z into slabs of whole cube layers, one buffer each.
 ///
-/// Errors: NULL_POINTER (ctx, bt, out); TOO_LARGE (beyond the adapter's buffer
-/// limits; try f16); UNSUPPORTED.
+/// Errors: NULL_POINTER (ctx, bt, out); TOO_LARGE (one layer of cubes exceeds the
+/// adapter's buffer limits, or the GPU runs out of memory; the message gives the sizes
+/// and what would help); UNSUPPORTED.
 #[no_mangle]
 pub extern "C" fn btv_gpu_renderer_new(
     ctx: *const btv_gpu_context,

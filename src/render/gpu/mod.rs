@@ -10,11 +10,19 @@
 //!    peeling: each pass finds the nearest surface beyond the previous layer.
 //! 3. `composite.wgsl` (compute): front-to-back accumulation of each layer and the
 //!    final RGBA8 resolve, the same arithmetic as the CPU renderer.
+//!
+//! The volume is uploaded in *slabs*: runs of whole cube layers along z, each with its
+//! own ordinate buffer (the lattice planes `3 * first ..= 3 * (first + layers)`, one
+//! plane shared with the next slab, so a tetrahedron's 20 reads never leave its slab)
+//! and its own survivor list and indirect draw. Stages 1 and 2 run once per slab with
+//! that slab's buffers bound, so no buffer exceeds the adapter's storage binding size
+//! and the shaders bind as many buffers as for one slab. A small volume is one slab.
 
 use std::sync::mpsc;
 
 use crate::btvolume::{BtVolume, Ordinates};
 use crate::error::{check_memory, invalid, Error, Result};
+use crate::lattice::LatticeDims;
 use crate::render::camera::{dot, sub};
 use crate::render::{
     validate_levels, Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS,
@@ -70,6 +78,142 @@ pub struct FrameUniforms {
 }
 
 const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 17 * 16 + 64);
+
+/// The uniforms of one slab (`Slab` in common.wgsl).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+struct SlabUniforms {
+    /// First cube layer (z) of the slab.
+    first: u32,
+    /// Cube layers in the slab.
+    layers: u32,
+    /// Tetrahedra in the slab (6 per cube).
+    tets: u32,
+    pad: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<SlabUniforms>() == 16);
+
+/// Storage buffers per shader stage the pipelines bind at most (the compositing pass).
+const STORAGE_BUFFERS_PER_STAGE: u32 = 4;
+
+/// Options of a [`GpuRenderer`], fixed when it is made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GpuRendererOptions {
+    /// Most bytes in one GPU buffer of the volume (a slab's ordinates or its survivor
+    /// list). The adapter's `max_storage_buffer_binding_size` and `max_buffer_size`
+    /// cap it further; a smaller value cuts the volume into more slabs (this is how the
+    /// tests exercise the split on small volumes). Default: no cap of its own.
+    pub max_slab_bytes: u64,
+}
+
+impl Default for GpuRendererOptions {
+    fn default() -> Self {
+        Self {
+            max_slab_bytes: u64::MAX,
+        }
+    }
+}
+
+/// Bytes of the ordinate buffer of a slab of `layers` cube layers (whole lattice planes
+/// `3 * layers + 1`, f16 packed in pairs into u32 words).
+fn slab_ordinate_bytes(dims: LatticeDims, f16: bool, layers: usize) -> u64 {
+    let [px, py, _] = dims.points();
+    let values = (3 * layers as u64 + 1) * px as u64 * py as u64;
+    if f16 {
+        values.div_ceil(2) * 4
+    } else {
+        values * 4
+    }
+}
+
+/// Bytes of the survivor list of a slab of `layers` cube layers (one u32 per tetrahedron).
+fn slab_survivor_bytes(dims: LatticeDims, layers: usize) -> u64 {
+    24 * dims.cubes[0] as u64 * dims.cubes[1] as u64 * layers as u64
+}
+
+/// Cuts the cube layers `0..cubes[2]` into as few slabs as fit `limit` bytes per buffer,
+/// of equal size but the last: `(first layer, layers)` each. None when one layer does
+/// not fit.
+fn plan_slabs(dims: LatticeDims, f16: bool, limit: u64) -> Option<Vec<(usize, usize)>> {
+    let [cx, cy, cz] = dims.cubes;
+    let [px, py, _] = dims.points();
+    let by_survivors = limit / (24 * cx as u64 * cy as u64);
+    let values = if f16 { limit / 4 * 2 } else { limit / 4 };
+    let planes = values / (px as u64 * py as u64);
+    let by_ordinates = planes.saturating_sub(1) / 3;
+    let most = by_survivors.min(by_ordinates).min(cz as u64) as usize;
+    if most == 0 {
+        return None;
+    }
+    debug_assert!(slab_ordinate_bytes(dims, f16, most) <= limit);
+    debug_assert!(slab_survivor_bytes(dims, most) <= limit);
+    let per = cz.div_ceil(cz.div_ceil(most));
+    Some(
+        (0..cz)
+            .step_by(per)
+            .map(|first| (first, per.min(cz - first)))
+            .collect(),
+    )
+}
+
+/// Bytes for messages: "12.3 MB", or "4096 bytes" under a MB.
+fn fmt_bytes(b: u64) -> String {
+    if b < 1 << 20 {
+        format!("{b} bytes")
+    } else {
+        format!("{:.1} MB", b as f64 / (1u64 << 20) as f64)
+    }
+}
+
+/// The error when one layer of cubes does not fit one buffer: the sizes, the limits
+/// and what would help (f16 only where the volume is f32 and f16 would fit).
+fn too_large_error(
+    dims: LatticeDims,
+    f16: bool,
+    limit: u64,
+    limits: &wgpu::Limits,
+    max_slab_bytes: u64,
+) -> Error {
+    let [px, py, _] = dims.points();
+    let mut options = Vec::new();
+    if !f16 && plan_slabs(dims, true, limit).is_some() {
+        options.push("store the ordinates as f16 (half the size)");
+    }
+    options.push("crop or downsample the volume in x and y (it is split along z only)");
+    options.push("use an adapter with larger buffer limits");
+    Error::TooLarge(format!(
+        "one layer of cubes of the {}x{}x{}-cube BT Volume needs {} of ordinates ({px}x{py} lattice points x 4 planes, {}) and {} of tetrahedron list, but one GPU buffer may hold {} (adapter: max_storage_buffer_binding_size {}, max_buffer_size {}{}); options: {}",
+        dims.cubes[0],
+        dims.cubes[1],
+        dims.cubes[2],
+        fmt_bytes(slab_ordinate_bytes(dims, f16, 1)),
+        if f16 { "f16" } else { "f32" },
+        fmt_bytes(slab_survivor_bytes(dims, 1)),
+        fmt_bytes(limit),
+        fmt_bytes(limits.max_storage_buffer_binding_size),
+        fmt_bytes(limits.max_buffer_size),
+        if max_slab_bytes < u64::MAX {
+            format!(", max_slab_bytes {}", fmt_bytes(max_slab_bytes))
+        } else {
+            String::new()
+        },
+        options.join(", ")
+    ))
+}
+
+/// A slab of the volume on the GPU: its cube layers, ordinates, survivors and draw.
+struct Slab {
+    uniforms: wgpu::Buffer,
+    ordinates: wgpu::Buffer,
+    survivors: wgpu::Buffer,
+    /// The indirect draw: vertex_count 12, instance_count = survivors (by culling).
+    draw_args: wgpu::Buffer,
+    cull_bind_group: wgpu::BindGroup,
+    tets: u32,
+    /// Survivors of the last culling (slabs without any are not drawn).
+    drawn: u32,
+}
 
 /// A wgpu device and queue, shared by renderers and reused across frames.
 #[derive(Clone, Debug)]
@@ -208,6 +352,7 @@ impl Pipelines {
                 layout_entry(1, S::COMPUTE, storage(true)),
                 layout_entry(2, S::COMPUTE, storage(false)),
                 layout_entry(3, S::COMPUTE, storage(false)),
+                layout_entry(4, S::COMPUTE, uniform()),
             ],
         );
         let tet_layout = bgl(
@@ -218,6 +363,7 @@ impl Pipelines {
                 layout_entry(2, S::VERTEX, storage(true)),
                 layout_entry(3, S::FRAGMENT, texture()),
                 layout_entry(4, S::FRAGMENT, storage(true)),
+                layout_entry(5, S::VERTEX | S::FRAGMENT, uniform()),
             ],
         );
         let composite_layout = bgl(
@@ -317,9 +463,8 @@ pub struct GpuRenderer {
     ctx: GpuContext,
     pipes: Pipelines,
     frame: wgpu::Buffer,
-    ordinates: wgpu::Buffer,
-    survivors: wgpu::Buffer,
-    draw_args: wgpu::Buffer,
+    slabs: Vec<Slab>,
+    /// The slabs' draw arguments, 16 bytes each, read back after culling.
     args_readback: wgpu::Buffer,
     base: FrameUniforms,
     bounds: ([f64; 3], [f64; 3]),
@@ -329,65 +474,77 @@ pub struct GpuRenderer {
 }
 
 impl GpuRenderer {
-    /// Uploads `bt` (its ordinates in their storage precision, f32 or f16).
+    /// Uploads `bt` (its ordinates in their storage precision, f32 or f16) with the
+    /// default options.
     pub fn new(ctx: &GpuContext, bt: &BtVolume) -> Result<Self> {
+        Self::with_options(ctx, bt, &GpuRendererOptions::default())
+    }
+
+    /// Uploads `bt` in as few slabs as the adapter's buffer limits and
+    /// `opts.max_slab_bytes` allow. [`Error::TooLarge`] when one layer of cubes does not
+    /// fit one buffer, or the GPU runs out of memory.
+    pub fn with_options(
+        ctx: &GpuContext,
+        bt: &BtVolume,
+        opts: &GpuRendererOptions,
+    ) -> Result<Self> {
         let device = &ctx.device;
+        let limits = device.limits();
+        if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_PER_STAGE {
+            return Err(Error::Unsupported(format!(
+                "the GPU renderer binds {STORAGE_BUFFERS_PER_STAGE} storage buffers per shader stage, the adapter allows {}",
+                limits.max_storage_buffers_per_shader_stage
+            )));
+        }
         let dims = bt.dims();
         let tets = dims
             .cube_count()
             .checked_mul(6)
             .filter(|&n| n <= u32::MAX as usize)
             .ok_or_else(|| Error::TooLarge("too many tetrahedra for the GPU renderer".into()))?;
-        let (words, f16) = match bt.ordinates() {
-            Ordinates::F32(v) => (v.iter().map(|x| x.to_bits()).collect::<Vec<u32>>(), false),
-            Ordinates::F16(v) => (
-                v.chunks(2)
-                    .map(|p| {
-                        p[0].to_bits() as u32 | (p.get(1).map_or(0, |x| x.to_bits()) as u32) << 16
-                    })
-                    .collect(),
-                true,
-            ),
-        };
-        let limit = device.limits().max_storage_buffer_binding_size as usize;
-        if words.len() * 4 > limit || tets * 4 > limit {
-            return Err(Error::TooLarge(format!(
-                "the BT Volume needs {} MB of GPU storage in one buffer, the adapter allows {} MB (try f16)",
-                (words.len() * 4).max(tets * 4) >> 20,
-                limit >> 20
-            )));
-        }
-        use wgpu::util::DeviceExt;
-        let ordinates = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("ordinates"),
-            contents: bytemuck::cast_slice(&words),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let survivors = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("survivors"),
-            size: (tets.max(1) * 4) as u64,
-            usage: wgpu::BufferUsages::STORAGE,
-            mapped_at_creation: false,
-        });
-        let draw_args = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("draw args"),
-            size: 16,
-            usage: wgpu::BufferUsages::STORAGE
-                | wgpu::BufferUsages::INDIRECT
-                | wgpu::BufferUsages::COPY_DST
-                | wgpu::BufferUsages::COPY_SRC,
-            mapped_at_creation: false,
-        });
-        let args_readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("draw args readback"),
-            size: 16,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let f16 = matches!(bt.ordinates(), Ordinates::F16(_));
+        // PASS 0: cut the volume into slabs that fit the adapter's buffers.
+        let limit = limits
+            .max_storage_buffer_binding_size
+            .min(limits.max_buffer_size)
+            .min(opts.max_slab_bytes)
+            & !3;
+        let plan = plan_slabs(dims, f16, limit)
+            .ok_or_else(|| too_large_error(dims, f16, limit, &limits, opts.max_slab_bytes))?;
         let frame = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("frame"),
             size: std::mem::size_of::<FrameUniforms>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let pipes = Pipelines::new(device);
+        // PASS 1: upload each slab, out-of-memory errors caught by an error scope.
+        let scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let slabs = Self::upload(ctx, bt, &plan, &pipes, &frame);
+        let oom = pollster::block_on(scope.pop());
+        let slabs = match (slabs, oom) {
+            (Some(slabs), None) => slabs,
+            _ => {
+                let total: u64 = plan
+                    .iter()
+                    .map(|&(_, n)| slab_ordinate_bytes(dims, f16, n) + slab_survivor_bytes(dims, n))
+                    .sum();
+                return Err(Error::TooLarge(format!(
+                    "the GPU ran out of memory for the BT Volume ({} in {} slabs{})",
+                    fmt_bytes(total),
+                    plan.len(),
+                    if f16 {
+                        ""
+                    } else {
+                        "; f16 ordinates need about half"
+                    }
+                )));
+            }
+        };
+        let args_readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("draw args readback"),
+            size: 16 * slabs.len() as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
         let t = bt.transform();
@@ -416,12 +573,10 @@ impl GpuRenderer {
             ..Default::default()
         };
         Ok(Self {
-            pipes: Pipelines::new(device),
+            pipes,
             ctx: ctx.clone(),
             frame,
-            ordinates,
-            survivors,
-            draw_args,
+            slabs,
             args_readback,
             base,
             bounds: bt.world_bounds(),
@@ -429,6 +584,105 @@ impl GpuRenderer {
             drawn: 0,
             targets: None,
         })
+    }
+
+    /// Makes the slabs of `plan` (first cube layer, layers) and uploads their ordinates.
+    /// None when a buffer could not be mapped (out of memory).
+    fn upload(
+        ctx: &GpuContext,
+        bt: &BtVolume,
+        plan: &[(usize, usize)],
+        pipes: &Pipelines,
+        frame: &wgpu::Buffer,
+    ) -> Option<Vec<Slab>> {
+        use wgpu::BufferUsages as B;
+        let device = &ctx.device;
+        let dims = bt.dims();
+        let [px, py, _] = dims.points();
+        let plane = px * py;
+        let mut slabs = Vec::with_capacity(plan.len());
+        for &(first, layers) in plan {
+            let tets = 6 * dims.cubes[0] * dims.cubes[1] * layers;
+            // Lattice planes 3 * first ..= 3 * (first + layers).
+            let range = 3 * first * plane..(3 * (first + layers) + 1) * plane;
+            let words: Vec<u32> = match bt.ordinates() {
+                Ordinates::F32(v) => v[range].iter().map(|x| x.to_bits()).collect(),
+                Ordinates::F16(v) => v[range]
+                    .chunks(2)
+                    .map(|p| {
+                        p[0].to_bits() as u32 | (p.get(1).map_or(0, |x| x.to_bits()) as u32) << 16
+                    })
+                    .collect(),
+            };
+            let ordinates = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("ordinates"),
+                size: 4 * words.len() as u64,
+                usage: B::STORAGE,
+                mapped_at_creation: true,
+            });
+            ordinates
+                .get_mapped_range_mut(..)
+                .ok()?
+                .copy_from_slice(bytemuck::cast_slice(&words));
+            ordinates.unmap();
+            drop(words);
+            let buffer = |label, size, usage| {
+                device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size,
+                    usage,
+                    mapped_at_creation: false,
+                })
+            };
+            let survivors = buffer("survivors", 4 * tets as u64, B::STORAGE);
+            let draw_args = buffer(
+                "draw args",
+                16,
+                B::STORAGE | B::INDIRECT | B::COPY_DST | B::COPY_SRC,
+            );
+            let uniforms = buffer(
+                "slab",
+                std::mem::size_of::<SlabUniforms>() as u64,
+                B::UNIFORM | B::COPY_DST,
+            );
+            ctx.queue.write_buffer(
+                &uniforms,
+                0,
+                bytemuck::bytes_of(&SlabUniforms {
+                    first: first as u32,
+                    layers: layers as u32,
+                    tets: tets as u32,
+                    pad: 0,
+                }),
+            );
+            let cull_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("cull"),
+                layout: &pipes.cull_layout,
+                entries: &[
+                    entry(0, frame),
+                    entry(1, &ordinates),
+                    entry(2, &survivors),
+                    entry(3, &draw_args),
+                    entry(4, &uniforms),
+                ],
+            });
+            slabs.push(Slab {
+                uniforms,
+                ordinates,
+                survivors,
+                draw_args,
+                cull_bind_group,
+                tets: tets as u32,
+                drawn: 0,
+            });
+        }
+        Some(slabs)
+    }
+
+    /// How many slabs the volume was cut into (1 unless it exceeds a buffer limit).
+    #[must_use]
+    pub fn slab_count(&self) -> usize {
+        self.slabs.len()
     }
 
     /// Tetrahedra drawn in the last frame (the culling pass's survivors).
@@ -589,37 +843,33 @@ impl GpuRenderer {
 
     fn cull(&mut self) -> Result<()> {
         let d = &self.ctx.device;
-        self.ctx
-            .queue
-            .write_buffer(&self.draw_args, 0, bytemuck::cast_slice(&[12u32, 0, 0, 0]));
-        let bg = d.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("cull"),
-            layout: &self.pipes.cull_layout,
-            entries: &[
-                entry(0, &self.frame),
-                entry(1, &self.ordinates),
-                entry(2, &self.survivors),
-                entry(3, &self.draw_args),
-            ],
-        });
-        let tets = self.base.points[3];
-        let groups = tets.div_ceil(256);
-        let (gx, gy) = if groups <= 65535 {
-            (groups.max(1), 1)
-        } else {
-            (65535, groups.div_ceil(65535))
-        };
         let mut enc = d.create_command_encoder(&Default::default());
-        {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            pass.set_pipeline(&self.pipes.cull);
-            pass.set_bind_group(0, &bg, &[]);
-            pass.dispatch_workgroups(gx, gy, 1);
+        for (i, slab) in self.slabs.iter().enumerate() {
+            self.ctx.queue.write_buffer(
+                &slab.draw_args,
+                0,
+                bytemuck::cast_slice(&[12u32, 0, 0, 0]),
+            );
+            let groups = slab.tets.div_ceil(256);
+            let (gx, gy) = if groups <= 65535 {
+                (groups.max(1), 1)
+            } else {
+                (65535, groups.div_ceil(65535))
+            };
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                pass.set_pipeline(&self.pipes.cull);
+                pass.set_bind_group(0, &slab.cull_bind_group, &[]);
+                pass.dispatch_workgroups(gx, gy, 1);
+            }
+            enc.copy_buffer_to_buffer(&slab.draw_args, 0, &self.args_readback, 16 * i as u64, 16);
         }
-        enc.copy_buffer_to_buffer(&self.draw_args, 0, &self.args_readback, 0, 16);
         self.ctx.queue.submit([enc.finish()]);
         let args: Vec<u32> = read_buffer(&self.ctx, &self.args_readback)?;
-        self.drawn = args[1];
+        for (slab, a) in self.slabs.iter_mut().zip(args.chunks(4)) {
+            slab.drawn = a[1];
+        }
+        self.drawn = self.slabs.iter().map(|s| s.drawn).sum();
         Ok(())
     }
 
@@ -689,22 +939,29 @@ impl GpuRenderer {
         let (w, h) = (tg.width, tg.height);
         let n = (w as usize) * (h as usize);
         q.write_buffer(&tg.depth_out, 0, bytemuck::cast_slice(&vec![3.0e38f32; n]));
-        let tet_bg = |prev: &wgpu::TextureView| {
+        let tet_bg = |slab: &Slab, prev: &wgpu::TextureView| {
             d.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("tet"),
                 layout: &self.pipes.tet_layout,
                 entries: &[
                     entry(0, &self.frame),
-                    entry(1, &self.ordinates),
-                    entry(2, &self.survivors),
+                    entry(1, &slab.ordinates),
+                    entry(2, &slab.survivors),
                     wgpu::BindGroupEntry {
                         binding: 3,
                         resource: wgpu::BindingResource::TextureView(prev),
                     },
                     entry(4, &tg.accum),
+                    entry(5, &slab.uniforms),
                 ],
             })
         };
+        // Per slab, the bind groups reading t[0] and t[1] as the previous layer.
+        let drawn: Vec<&Slab> = self.slabs.iter().filter(|s| s.drawn > 0).collect();
+        let tet_bgs: Vec<[wgpu::BindGroup; 2]> = drawn
+            .iter()
+            .map(|slab| [tet_bg(slab, &tg.t[0]), tet_bg(slab, &tg.t[1])])
+            .collect();
         let comp_bg = |layer: &wgpu::TextureView| {
             d.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("composite"),
@@ -737,7 +994,6 @@ impl GpuRenderer {
         let mut cur = 1;
         for _layer in 0..max_layers {
             let prev = 1 - cur;
-            let tbg = tet_bg(&tg.t[prev]);
             let cbg = comp_bg(&tg.t[cur]);
             let mut enc = d.create_command_encoder(&Default::default());
             enc.clear_buffer(&tg.counters, 0, None);
@@ -759,8 +1015,10 @@ impl GpuRenderer {
                     ..Default::default()
                 });
                 pass.set_pipeline(&self.pipes.tet);
-                pass.set_bind_group(0, &tbg, &[]);
-                pass.draw_indirect(&self.draw_args, 0);
+                for (slab, bgs) in drawn.iter().zip(&tet_bgs) {
+                    pass.set_bind_group(0, &bgs[prev], &[]);
+                    pass.draw_indirect(&slab.draw_args, 0);
+                }
             }
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
