@@ -2,22 +2,106 @@
 //!
 //! `cargo bench --bench gpu` (BTVOL_BENCH_SIZE=WxH to change 1600x1200). On Mesa
 //! lavapipe the "GPU" is the CPU too; scripts/gpu-fps.sh runs this on a real GPU.
+//!
+//! Then, where `invesalius-examples` is installed, the CT head (Cranium.inv3,
+//! 256x256x108, Catmull-Rom, iso 300) at BTVOL_BENCH_CT_SIZE (default 400x300), f32
+//! and f16: 720 MB of f32 ordinates, several slabs where storage buffers are smaller
+//! (128 MB on lavapipe).
 
 use std::time::Instant;
 
 use btvol::render::gpu::{GpuContext, GpuRenderer};
-use btvol::render::{render_cpu, Camera, IsoLevel, RenderOptions};
+use btvol::render::{render_cpu, Camera, Image, IsoLevel, RenderOptions};
 use btvol::*;
 
+const CT_HEAD: &str = "/usr/share/doc/invesalius-examples/examples/Cranium.inv3";
+
+fn size_from_env(var: &str) -> Option<(u32, u32)> {
+    let s = std::env::var(var).ok()?;
+    let (a, b) = s.split_once('x')?;
+    Some((a.parse().ok()?, b.parse().ok()?))
+}
+
+fn secs<T>(f: impl FnOnce() -> T) -> (T, f64) {
+    let t = Instant::now();
+    let v = f();
+    (v, t.elapsed().as_secs_f64())
+}
+
+/// Mean |difference| per channel (of 255) and the share of pixels within 2/255.
+fn compare(a: &Image, b: &Image) -> (f64, f64) {
+    let n = a.rgba.len() / 4;
+    let mean = a
+        .rgba
+        .iter()
+        .zip(&b.rgba)
+        .map(|(x, y)| x.abs_diff(*y) as f64)
+        .sum::<f64>()
+        / (4 * n) as f64;
+    let within = a
+        .rgba
+        .chunks(4)
+        .zip(b.rgba.chunks(4))
+        .filter(|(p, q)| p.iter().zip(q.iter()).all(|(x, y)| x.abs_diff(*y) <= 2))
+        .count();
+    (mean, within as f64 / n as f64)
+}
+
+/// The CT head on the GPU and the CPU at the same camera.
+fn ct_head(ctx: &GpuContext, filter: &BtFilter) {
+    if !std::path::Path::new(CT_HEAD).exists() {
+        println!("CT head: skipped ({CT_HEAD} missing: install invesalius-examples)");
+        return;
+    }
+    let (w, h) = size_from_env("BTVOL_BENCH_CT_SIZE").unwrap_or((400, 300));
+    let (bt, t_conv) = secs(|| {
+        let vol = io::read_volume(CT_HEAD, &io::ReadOptions::default()).unwrap();
+        convolve(&vol, filter, &ConvolveOptions::default()).unwrap()
+    });
+    let levels = vec![IsoLevel::opaque(300.0, [0.96, 0.94, 0.89])];
+    let (lo, hi) = bt
+        .active_bounds(&[300.0])
+        .unwrap_or_else(|| bt.world_bounds());
+    let mut cam = Camera::framing(lo, hi, [0.6, -1.0, -0.3], [0.0, 0.0, 1.0], false, w, h);
+    if let btvol::Projection::Orthographic { height } = &mut cam.projection {
+        *height /= 1.1;
+    }
+    let opts = RenderOptions::default();
+    println!(
+        "CT head {:?} cubes, {} M tetrahedra, read + convolve {t_conv:.1} s; {w}x{h}, iso 300",
+        bt.dims().cubes,
+        bt.dims().cube_count() * 6 / 1_000_000
+    );
+    let (cpu, t_cpu) = secs(|| render_cpu(&bt, &cam, &levels, &opts).unwrap());
+    let (_, t_cpu2) = secs(|| render_cpu(&bt, &cam, &levels, &opts).unwrap());
+    println!(
+        "  CPU render_cpu: {t_cpu:.2} s, again {t_cpu2:.2} s ({} active tetrahedra)",
+        bt.count_active_tets(&[300.0])
+    );
+    for precision in [Precision::F32, Precision::F16] {
+        let b = bt.with_precision(precision).unwrap();
+        let (r, t_up) = secs(|| GpuRenderer::new(ctx, &b));
+        let mut r = match r {
+            Ok(r) => r,
+            Err(e) => {
+                println!("  GPU {precision:?}: {e}");
+                continue;
+            }
+        };
+        let (first, t1) = secs(|| r.render(&cam, &levels, &opts).unwrap());
+        let (_, t2) = secs(|| r.render(&cam, &levels, &opts).unwrap());
+        let (mean, within) = compare(&cpu, &first);
+        println!(
+            "  GPU {precision:?}: {} slabs, upload {t_up:.2} s, first frame (culling + draw) {t1:.2} s, next frame {t2:.2} s, {} tetrahedra drawn; vs CPU: mean diff {mean:.3}/255, {:.2}% of pixels within 2/255",
+            r.slab_count(),
+            r.drawn_tets(),
+            100.0 * within
+        );
+    }
+}
+
 fn main() {
-    let (w, h) = std::env::var("BTVOL_BENCH_SIZE")
-        .ok()
-        .and_then(|s| {
-            s.split_once('x')
-                .map(|(a, b)| (a.parse().ok(), b.parse().ok()))
-        })
-        .and_then(|(a, b)| Some((a?, b?)))
-        .unwrap_or((1600u32, 1200u32));
+    let (w, h) = size_from_env("BTVOL_BENCH_SIZE").unwrap_or((1600, 1200));
     let ctx = match GpuContext::new() {
         Ok(c) => c,
         Err(e) => {
@@ -87,4 +171,5 @@ fn main() {
         let g = time(&mut || drop(gpu.render(&cam, &changed, &opts).unwrap()));
         println!("{name:20} iso change -> new image: GPU {g:7.1} ms (incl. culling); upload of the BT Volume {:.0} ms", upload * 1e3);
     }
+    ct_head(&ctx, &filter);
 }
