@@ -1,6 +1,7 @@
 //! GPU frame times next to the CPU renderer on the same scenes, printed side by side.
 //!
-//! `cargo bench --bench gpu` (BTVOL_BENCH_SIZE=WxH to change 1600x1200). On Mesa
+//! `cargo bench --bench gpu` (BTVOL_BENCH_SIZE=WxH to change 1600x1200,
+//! BTVOL_BENCH_RUNS=N for the GPU frames averaged, default 3). On Mesa
 //! lavapipe the "GPU" is the CPU too; scripts/gpu-fps.sh runs this on a real GPU.
 //!
 //! Then, where `invesalius-examples` is installed, the CT head (Cranium.inv3,
@@ -8,25 +9,15 @@
 //! and f16: 720 MB of f32 ordinates, several slabs where storage buffers are smaller
 //! (128 MB on lavapipe).
 
-use std::time::Instant;
+mod common;
 
 use btvol::render::gpu::{GpuContext, GpuRenderer};
 use btvol::render::{render_cpu, Camera, Image, IsoLevel, RenderOptions};
 use btvol::*;
 
+use common::{runs, scenes, secs, size_from_env};
+
 const CT_HEAD: &str = "/usr/share/doc/invesalius-examples/examples/Cranium.inv3";
-
-fn size_from_env(var: &str) -> Option<(u32, u32)> {
-    let s = std::env::var(var).ok()?;
-    let (a, b) = s.split_once('x')?;
-    Some((a.parse().ok()?, b.parse().ok()?))
-}
-
-fn secs<T>(f: impl FnOnce() -> T) -> (T, f64) {
-    let t = Instant::now();
-    let v = f();
-    (v, t.elapsed().as_secs_f64())
-}
 
 /// Mean |difference| per channel (of 255) and the share of pixels within 2/255.
 fn compare(a: &Image, b: &Image) -> (f64, f64) {
@@ -115,61 +106,34 @@ fn main() {
         rayon::current_num_threads()
     );
     let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
-    let scenes = [
-        (
-            "bucky 64^3",
-            synthetic::bucky(64).unwrap(),
-            [60.0, 120.0, 180.0],
-        ),
-        (
-            "marschner-lobb 64^3",
-            synthetic::marschner_lobb_volume(64).unwrap(),
-            [0.3, 0.5, 0.7],
-        ),
-    ];
-    let colors = [[0.9, 0.5, 0.3], [0.3, 0.8, 0.4], [0.3, 0.5, 0.9]];
-    for (name, vol, isos) in scenes {
-        let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
-        let (lo, hi) = bt.world_bounds();
-        let mut cam = Camera::framing(lo, hi, [0.4, 0.5, -0.75], [0.0, 0.0, 1.0], false, w, h);
-        if let btvol::Projection::Orthographic { height } = &mut cam.projection {
-            *height *= 0.75;
-        }
-        let one = vec![IsoLevel::opaque(isos[1], colors[0])];
-        let three: Vec<IsoLevel> = (0..3)
-            .map(|i| IsoLevel {
-                value: isos[i],
-                color: colors[i],
-                opacity: [0.3, 0.5, 1.0][i],
-            })
-            .collect();
-        let opts = RenderOptions::default();
-        let t = Instant::now();
-        let mut gpu = GpuRenderer::new(&ctx, &bt).unwrap();
-        let upload = t.elapsed().as_secs_f64();
-        let time = |f: &mut dyn FnMut()| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64() * 1e3
-        };
-        for (label, levels) in [("1 level", &one), ("3 levels", &three)] {
-            gpu.render(&cam, levels, &opts).unwrap(); // culling + warm-up
-            let g = (0..3)
-                .map(|_| time(&mut || drop(gpu.render(&cam, levels, &opts).unwrap())))
+    let opts = RenderOptions::default();
+    let runs = runs(3);
+    let ms = |f: &mut dyn FnMut()| secs(f).1 * 1e3;
+    for s in scenes(w, h) {
+        let (gpu, upload) = secs(|| GpuRenderer::new(&ctx, &s.bt).unwrap());
+        let mut gpu = gpu;
+        for (label, levels) in [("1 level", &s.one), ("3 levels", &s.three)] {
+            gpu.render(&s.camera, levels, &opts).unwrap(); // culling + warm-up
+            let g = (0..runs)
+                .map(|_| ms(&mut || drop(gpu.render(&s.camera, levels, &opts).unwrap())))
                 .sum::<f64>()
-                / 3.0;
-            let c = time(&mut || drop(render_cpu(&bt, &cam, levels, &opts).unwrap()));
+                / runs as f64;
+            let c = ms(&mut || drop(render_cpu(&s.bt, &s.camera, levels, &opts).unwrap()));
             println!(
-                "{name:20} {label:8}: GPU {g:7.1} ms ({:5.2} fps, {} tets drawn)   CPU {c:7.1} ms ({:5.2} fps)",
+                "{:20} {label:8}: GPU {g:7.1} ms ({:5.2} fps, {} tets drawn)   CPU {c:7.1} ms ({:5.2} fps)",
+                s.name,
                 1e3 / g,
                 gpu.drawn_tets(),
                 1e3 / c
             );
         }
         // Changing the iso level: the culling pass runs again, then the frame.
-        let changed = vec![IsoLevel::opaque(isos[0], colors[0])];
-        let g = time(&mut || drop(gpu.render(&cam, &changed, &opts).unwrap()));
-        println!("{name:20} iso change -> new image: GPU {g:7.1} ms (incl. culling); upload of the BT Volume {:.0} ms", upload * 1e3);
+        let g = ms(&mut || drop(gpu.render(&s.camera, &s.changed, &opts).unwrap()));
+        println!(
+            "{:20} iso change -> new image: GPU {g:7.1} ms (incl. culling); upload of the BT Volume {:.0} ms",
+            s.name,
+            upload * 1e3
+        );
     }
     ct_head(&ctx, &filter);
 }

@@ -5,7 +5,7 @@
 use super::{arg, boundary, btv_status, out, FfiError};
 #[cfg(feature = "gpu")]
 use super::{give, slice_mut};
-use crate::ffi::handles::{btv_bt, btv_camera, btv_iso_level, btv_render_options};
+use crate::ffi::handles::{btv_bt, btv_camera, btv_iso_level, btv_render_options, FrameArgs};
 
 /// A GPU device and queue, reusable across renderers and frames.
 ///
@@ -148,32 +148,21 @@ pub extern "C" fn btv_gpu_render(
 ) -> btv_status {
     boundary(|| {
         let _r = arg(renderer, "renderer")?;
-        let cam = super::handles::camera_of(arg(camera, "camera")?)?;
-        cam.validate()?;
-        let lv = super::handles::levels_of(levels, n_levels)?;
-        let opts = super::handles::render_options_of(options)?;
+        let _f = FrameArgs::new(
+            camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len,
+        )?;
         #[cfg(feature = "gpu")]
         {
-            let n = cam.width as usize * cam.height as usize;
-            let dst = slice_mut(rgba, rgba_len, 4 * n, "rgba")?;
-            let ddst = if depth.is_null() {
-                None
-            } else {
-                Some(slice_mut(depth, depth_len, n, "depth")?)
-            };
             let mut guard = _r.inner.lock().unwrap_or_else(|p| p.into_inner());
-            let img = guard.render(&cam, &lv, &opts)?;
-            dst.copy_from_slice(&img.rgba);
-            if let Some(d) = ddst {
+            let img = guard.render(&_f.camera, &_f.levels, &_f.options)?;
+            _f.rgba.copy_from_slice(&img.rgba);
+            if let Some(d) = _f.depth {
                 d.copy_from_slice(&img.depth);
             }
             Ok(())
         }
         #[cfg(not(feature = "gpu"))]
-        {
-            let _ = (rgba, rgba_len, depth, depth_len, lv, opts);
-            Err(no_gpu())
-        }
+        Err(no_gpu())
     })
 }
 

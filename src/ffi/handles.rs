@@ -918,6 +918,51 @@ pub(crate) fn render_options_of(o: *const btv_render_options) -> Result<RenderOp
     })
 }
 
+/// The checked arguments of a frame (`btv_render_cpu`, `btv_gpu_render`): the camera,
+/// levels and options, and the caller's image buffers as slices of the frame's size.
+pub(crate) struct FrameArgs<'a> {
+    pub camera: Camera,
+    pub levels: Vec<IsoLevel>,
+    pub options: RenderOptions,
+    pub rgba: &'a mut [u8],
+    pub depth: Option<&'a mut [f32]>,
+}
+
+impl FrameArgs<'_> {
+    /// Checks every argument before any work (NULL_POINTER, INVALID_ARGUMENT,
+    /// BUFFER_TOO_SMALL as `btv_render_cpu` documents).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn new(
+        camera: *const btv_camera,
+        levels: *const btv_iso_level,
+        n_levels: usize,
+        options: *const btv_render_options,
+        rgba: *mut u8,
+        rgba_len: usize,
+        depth: *mut f32,
+        depth_len: usize,
+    ) -> Result<Self, FfiError> {
+        let camera = camera_of(arg(camera, "camera")?)?;
+        camera.validate()?;
+        let levels = levels_of(levels, n_levels)?;
+        let options = render_options_of(options)?;
+        let n = camera.width as usize * camera.height as usize;
+        let rgba = slice_mut(rgba, rgba_len, 4 * n, "rgba")?;
+        let depth = if depth.is_null() {
+            None
+        } else {
+            Some(slice_mut(depth, depth_len, n, "depth")?)
+        };
+        Ok(Self {
+            camera,
+            levels,
+            options,
+            rgba,
+            depth,
+        })
+    }
+}
+
 /// Renders the iso levels with the CPU ray tracer into `rgba` (`4 * width * height`
 /// bytes, top row first) and, unless NULL, `depth` (`width * height` floats: distance
 /// along each ray to the first surface, +infinity where none).
@@ -945,19 +990,11 @@ pub extern "C" fn btv_render_cpu(
 ) -> btv_status {
     boundary(|| {
         let b = &arg(bt, "bt")?.inner;
-        let cam = camera_of(arg(camera, "camera")?)?;
-        cam.validate()?;
-        let lv = levels_of(levels, n_levels)?;
-        let opts = render_options_of(options)?;
-        let n = cam.width as usize * cam.height as usize;
-        let dst = slice_mut(rgba, rgba_len, 4 * n, "rgba")?;
-        let ddst = if depth.is_null() {
-            None
-        } else {
-            Some(slice_mut(depth, depth_len, n, "depth")?)
-        };
+        let f = FrameArgs::new(
+            camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len,
+        )?;
         // Straight into the caller's buffers: no image-sized allocation here.
-        render_cpu_into(b, &cam, &lv, &opts, dst, ddst)?;
+        render_cpu_into(b, &f.camera, &f.levels, &f.options, f.rgba, f.depth)?;
         Ok(())
     })
 }
