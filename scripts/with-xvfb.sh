@@ -12,7 +12,9 @@ if ! command -v Xvfb >/dev/null; then
   exit 1
 fi
 dfile="$(mktemp)"
-Xvfb -displayfd 3 -screen 0 1920x1080x24 -nolisten tcp 3>"$dfile" >/dev/null 2>&1 &
+# -noreset: by default Xvfb resets when its last client leaves, and a client connecting
+# during the reset fails ("bad X server connection"): pvbatch ranks connect and leave in turn.
+Xvfb -displayfd 3 -screen 0 1920x1080x24 -nolisten tcp -noreset 3>"$dfile" >/dev/null 2>&1 &
 xpid=$!
 cleanup() {
   kill "$xpid" 2>/dev/null || true
