@@ -627,6 +627,26 @@ pub(crate) fn sibling(header: &Path, file: &str) -> PathBuf {
     }
 }
 
+/// True when `path` names a `.btv` file: by its extension, else (for a name no volume
+/// format claims) by its magic bytes.
+#[must_use]
+pub fn is_btv_file(path: &Path) -> bool {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if ext.as_deref() == Some("btv") {
+        return true;
+    }
+    if Format::from_path(path).is_some() {
+        return false;
+    }
+    let mut magic = [0u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
+        .is_ok()
+        && magic == btv::MAGIC
+}
+
 /// Reads the data file `file` named by the detached header `header_path` of `name`
 /// (relative to its directory); returns the bytes and the data file's name. Lists of
 /// files and numbered file patterns are not supported.
@@ -687,6 +707,32 @@ pub(crate) fn raw_samples(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn btv_files_are_recognised_by_extension_or_magic() {
+        let dir = tempfile::tempdir().unwrap();
+        let bt = crate::fit::fit(
+            &|p| p[0],
+            &crate::fit::Grid {
+                transform: crate::WorldTransform::default(),
+                voxels: [2, 2, 2],
+            },
+            &crate::fit::FitOptions::default(),
+        )
+        .unwrap();
+        let no_ext = dir.path().join("volume");
+        save_btv(&no_ext, &bt, &BtvMeta::default(), &SaveOptions::default()).unwrap();
+        assert!(is_btv_file(&no_ext));
+        assert!(is_btv_file(&dir.path().join("missing.BTV")));
+        let other = dir.path().join("other");
+        std::fs::write(&other, b"NRRD0004\n").unwrap();
+        assert!(!is_btv_file(&other));
+        // A name a volume format claims is that format, whatever its bytes.
+        let nrrd = dir.path().join("v.nrrd");
+        std::fs::copy(&no_ext, &nrrd).unwrap();
+        assert!(!is_btv_file(&nrrd));
+        assert!(!is_btv_file(&dir.path().join("missing")));
+    }
 
     #[test]
     fn failing_atomic_write_leaves_the_old_file() {

@@ -21,7 +21,7 @@
 //! the value range (`Page Up` / `Page Down`: 10%), `1`..`4` select a level, `Q` /
 //! `Escape` quit.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -251,7 +251,7 @@ pub fn read_source(source: &ViewerSource) -> Result<SourceData> {
         ViewerSource::Default => {
             SourceData::Samples(Arc::new(crate::synthetic::bucky(DEFAULT_EDGE)?))
         }
-        ViewerSource::File(p) if is_btv(p) => {
+        ViewerSource::File(p) if crate::io::is_btv_file(p) => {
             let (bt, meta) = crate::io::load_btv(p)?;
             let k = if meta.kernel.is_empty() {
                 "from file".to_string()
@@ -267,11 +267,6 @@ pub fn read_source(source: &ViewerSource) -> Result<SourceData> {
         ViewerSource::Volume(v, _) => SourceData::Samples(v.clone()),
         ViewerSource::Bt(bt, _) => SourceData::Bt(bt.clone(), "given".to_string()),
     })
-}
-
-fn is_btv(p: &Path) -> bool {
-    p.extension()
-        .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("btv"))
 }
 
 /// Convolves `volume` with `kernel` (default filter options), reporting progress in [0, 1].

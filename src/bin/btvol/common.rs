@@ -1,7 +1,7 @@
 //! What every subcommand shares: the input (a file or an embedded synthetic volume),
 //! the kernel options, value parsers, progress bars and number formatting.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use btvol::io::{self, BtvMeta, DType, Endian, RawSpec, ReadOptions};
@@ -317,24 +317,6 @@ pub enum Input {
     Volume(SampledVolume, String),
 }
 
-/// True when `path` names a .btv file: by extension, else by its magic bytes.
-fn is_btv(path: &Path) -> bool {
-    let ext = path
-        .extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase());
-    if ext.as_deref() == Some("btv") {
-        return true;
-    }
-    if io::Format::from_path(path).is_some() {
-        return false;
-    }
-    let mut magic = [0u8; 8];
-    std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
-        .is_ok()
-        && magic == io::btv::MAGIC
-}
-
 impl InputArgs {
     /// Loads the input: the file, the synthetic volume asked for, or the default.
     pub fn load(&self) -> Res<Input> {
@@ -354,7 +336,7 @@ impl InputArgs {
         if !path.exists() {
             return Err(format!("{}: no such file", path.display()).into());
         }
-        if self.raw_dims.is_none() && is_btv(path) {
+        if self.raw_dims.is_none() && io::is_btv_file(path) {
             if self.spacing.is_some() || self.crop.is_some() {
                 return Err("--spacing and --crop apply to sampled volumes, not .btv files".into());
             }
