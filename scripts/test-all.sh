@@ -22,6 +22,6 @@ bash scripts/with-xvfb.sh ctest --test-dir build --output-on-failure
 # The C/C++ API tests again (hostile input, threads, C99 API, C++ wrapper) built with
 # AddressSanitizer + UndefinedBehaviorSanitizer; the same release cdylib, no VTK.
 cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBTVOL_SANITIZE=ON -DBTVOL_CARGO_PROFILE=test \
-  -DBTVOL_WITH_VTK=OFF -DBTVOL_CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
+  -DBTVOL_WITH_VTK=OFF -DBTVOL_WITH_PARAVIEW=OFF -DBTVOL_CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 cmake --build build-sanitize -j "$(nproc)"
 ctest --test-dir build-sanitize -L sanitize --output-on-failure
