@@ -214,6 +214,7 @@ Options Parse(int argc, char** argv) {
     }
   }
   if (o.width < 16 || o.height < 16) throw std::runtime_error("--size must be at least 16x16");
+  if (o.gpu && !o.render) throw std::runtime_error("--gpu renders the BT half: it cannot go with --no-render");
   return o;
 }
 
@@ -223,7 +224,8 @@ void Check(btv_status s, const char* what) {
 }
 
 // The BT half rendered on the GPU: the context, the uploaded volume and the frame.
-// Returns false (after a message) where no adapter exists and BTVOL_REQUIRE_GPU is unset.
+// Returns false (after a message) where no adapter exists (or the library has no GPU
+// support) and BTVOL_REQUIRE_GPU is unset.
 struct GpuFrame {
   std::string adapter;
   double ms = 0;
@@ -233,7 +235,7 @@ bool RenderGpu(const btv_bt* btv, const btv_camera& cam, const btv_iso_level& le
                std::vector<uint8_t>& rgba, GpuFrame& out) {
   btv_gpu_context* ctx = nullptr;
   btv_status s = btv_gpu_context_new(&ctx);
-  if (s == BTV_STATUS_NO_ADAPTER && !std::getenv("BTVOL_REQUIRE_GPU")) {
+  if ((s == BTV_STATUS_NO_ADAPTER || s == BTV_STATUS_UNSUPPORTED) && !std::getenv("BTVOL_REQUIRE_GPU")) {
     std::printf("--gpu: no GPU adapter (%s); the BT half is rendered on the CPU\n", btv_last_error_message());
     return false;
   }

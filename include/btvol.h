@@ -529,8 +529,10 @@ const char *btv_status_name(int32_t status);
  * both meshes at the same position. An empty box gives an empty mesh; the whole box
  * (`0` to `btv_bt_info.cubes`) gives `btv_mesh_extract`'s mesh, vertex for vertex.
  *
- * Errors: NULL_POINTER (bt, cube_min, cube_max, out); INVALID_ARGUMENT (NaN iso,
- * subdivisions > 8, `cube_min[a] > cube_max[a]` or `cube_max[a]` > the cubes on axis a).
+ * Errors: NULL_POINTER (bt, cube_min, cube_max, out); INVALID_ARGUMENT (NaN/Inf iso,
+ * subdivisions > 8, `cube_min[a] > cube_max[a]` or `cube_max[a]` > the cubes on axis a);
+ * TOO_LARGE (as `btv_mesh_extract`: too many triangles for `UINT32_MAX / 3` or the
+ * memory limit; extraction stops early).
  */
 enum btv_status btv_mesh_extract_box(const struct btv_bt *bt,
                                      double iso,

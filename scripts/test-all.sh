@@ -10,17 +10,17 @@ cargo fmt --all -- --check
 cargo clippy --all-targets --features viewer --quiet -- -D warnings
 # GPU tests must run in CI (Mesa lavapipe is installed above); no adapter is a failure.
 export BTVOL_REQUIRE_GPU=1
-# --features viewer adds the viewer (src/viewer/, btvol-view) and tests/viewer.rs, which
+# --features viewer adds the viewer (src/viewer/, `btvol view`) and tests/viewer.rs, which
 # starts its own Xvfb and drives the window with xdotool.
 cargo test --features viewer --quiet
-# The release cdylib shares cargo's target dir (CARGO_TARGET_DIR or ./target).
+# The cdylib shares cargo's target dir (CARGO_TARGET_DIR or ./target).
 # The `test` profile (opt-level 3, like release) reuses the dependencies cargo test built.
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DBTVOL_CARGO_PROFILE=test \
   -DBTVOL_CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 cmake --build build -j "$(nproc)"
 bash scripts/with-xvfb.sh ctest --test-dir build --output-on-failure
 # The C/C++ API tests again (hostile input, threads, C99 API, C++ wrapper) built with
-# AddressSanitizer + UndefinedBehaviorSanitizer; the same release cdylib, no VTK.
+# AddressSanitizer + UndefinedBehaviorSanitizer; the same cdylib, no VTK.
 cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBTVOL_SANITIZE=ON -DBTVOL_CARGO_PROFILE=test \
   -DBTVOL_WITH_VTK=OFF -DBTVOL_WITH_PARAVIEW=OFF -DBTVOL_CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$PWD/target}"
 cmake --build build-sanitize -j "$(nproc)"

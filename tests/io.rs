@@ -304,9 +304,13 @@ fn raw_round_trip_every_dtype_endian_and_header_skip() {
 /// Writes `vol` in four layouts (type, endianness, compression) to the files `names`
 /// (attached and detached headers), then every type to `every_dtype`; each must read back
 /// as written. `detached` are the data files the detached headers must have written.
-fn header_writer_round_trips(names: [&str; 4], every_dtype: &str, detached: [&str; 2]) {
+fn header_writer_round_trips(
+    vol: &SampledVolume,
+    names: [&str; 4],
+    every_dtype: &str,
+    detached: [&str; 2],
+) {
     let dir = tempfile::tempdir().unwrap();
-    let vol = test_volume([6, 5, 4], 1);
     let layouts = [
         (DType::F32, Endian::Little, false),
         (DType::I16, Endian::Big, true),
@@ -320,8 +324,8 @@ fn header_writer_round_trips(names: [&str; 4], every_dtype: &str, detached: [&st
             endian,
             compress,
         };
-        write_volume(&p, &vol, &opts).unwrap();
-        same_volume(&vol, &read(&p).unwrap());
+        write_volume(&p, vol, &opts).unwrap();
+        same_volume(vol, &read(&p).unwrap());
     }
     for d in detached {
         assert!(dir.path().join(d).exists(), "{d} was not written");
@@ -345,6 +349,7 @@ fn header_writer_round_trips(names: [&str; 4], every_dtype: &str, detached: [&st
 #[test]
 fn nrrd_writer_round_trips() {
     header_writer_round_trips(
+        &test_volume([6, 5, 4], 1),
         ["a.nrrd", "b.nrrd", "c.nhdr", "d.nhdr"],
         "e.nrrd",
         ["c.raw", "d.raw.gz"],
@@ -354,6 +359,7 @@ fn nrrd_writer_round_trips() {
 #[test]
 fn metaimage_writer_round_trips() {
     header_writer_round_trips(
+        &test_volume([3, 7, 5], 2),
         ["a.mha", "b.mha", "c.mhd", "d.mhd"],
         "e.mha",
         ["c.raw", "d.zraw"],
@@ -1492,4 +1498,67 @@ fn real_volume_round_trips_through_nrrd_and_btv() {
     assert_eq!(m, m2);
     let (kept, culled) = check_culled(&bt, &back, w);
     assert!(culled > kept, "kept {kept} culled {culled}");
+}
+
+#[test]
+fn detached_data_file_names_and_skips() {
+    let dir = tempfile::tempdir().unwrap();
+    let samples: Vec<u8> = (0..8).flat_map(|i| (i as f32).to_le_bytes()).collect();
+    // A data file whose name merely starts with LIST is an ordinary file.
+    std::fs::write(dir.path().join("LISTS.raw"), &samples).unwrap();
+    let nrrd = |data_file: &str, skip: &str| {
+        let p = dir.path().join("v.nhdr");
+        std::fs::write(
+            &p,
+            format!(
+                "NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\
+                 endian: little\n{skip}data file: {data_file}\n"
+            ),
+        )
+        .unwrap();
+        read(&p)
+    };
+    let v = nrrd("LISTS.raw", "").unwrap();
+    assert_eq!(v.data()[[1, 1, 1]], 7.0);
+    assert_eq!(
+        nrrd("LISTS.raw", "byte skip: -1\n").unwrap().data()[[1, 1, 1]],
+        7.0
+    );
+    for (file, want_unsupported) in [("LIST", true), ("v%03d.raw 1 10 1", true), ("", false)] {
+        match nrrd(file, "") {
+            Err(Error::Unsupported(m)) if want_unsupported => {
+                assert!(m.contains("data file"), "{m}")
+            }
+            Err(Error::Format(m)) if !want_unsupported => {
+                assert!(m.contains("names no file"), "{m}")
+            }
+            other => panic!("data file '{file}': {other:?}"),
+        }
+    }
+    match nrrd("LISTS.raw", "byte skip: 4\n") {
+        Err(Error::Format(m)) => assert!(m.contains("byte skip 4"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    // MetaImage names its field in the same errors.
+    let mhd = |data_file: &str, header_size: i64| {
+        let p = dir.path().join("v.mhd");
+        std::fs::write(
+            &p,
+            format!(
+                "ObjectType = Image\nNDims = 3\nDimSize = 2 2 2\nElementType = MET_FLOAT\n\
+                 HeaderSize = {header_size}\nElementDataFile = {data_file}\n"
+            ),
+        )
+        .unwrap();
+        read(&p)
+    };
+    assert_eq!(mhd("LISTS.raw", 0).unwrap().data()[[0, 0, 1]], 1.0);
+    match mhd("slice%03d.raw 1 2 1", 0) {
+        Err(Error::Unsupported(m)) => assert!(m.contains("ElementDataFile"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    match mhd("LISTS.raw", 8) {
+        Err(Error::Format(m)) => assert!(m.contains("HeaderSize 8"), "{m}"),
+        other => panic!("{other:?}"),
+    }
 }

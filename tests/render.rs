@@ -484,3 +484,31 @@ fn golden_images() {
         "{failures:#?}\n(regenerate with BTVOL_UPDATE_GOLDEN=1 cargo test --test render golden)"
     );
 }
+
+#[test]
+fn rendering_into_caller_buffers_equals_render_cpu() {
+    let bt = sphere_bt();
+    let levels = [IsoLevel::opaque(53.29, [0.8, 0.7, 0.6])];
+    let opts = RenderOptions::default();
+    for cam in cameras(96) {
+        let img = render_cpu(&bt, &cam, &levels, &opts).unwrap();
+        assert!(img.hit_count() > 0);
+        let n = (cam.width * cam.height) as usize;
+        // Longer buffers: only their start is written.
+        let mut rgba = vec![7u8; 4 * n + 5];
+        btvol::render::render_cpu_into(&bt, &cam, &levels, &opts, &mut rgba, None).unwrap();
+        assert_eq!(&rgba[..4 * n], &img.rgba[..]);
+        assert_eq!(&rgba[4 * n..], &[7u8; 5]);
+        let mut depth = vec![0f32; n];
+        btvol::render::render_cpu_into(&bt, &cam, &levels, &opts, &mut rgba, Some(&mut depth))
+            .unwrap();
+        assert_eq!(depth, img.depth);
+        // Short buffers are an error, before any pixel is written.
+        let mut short = vec![0u8; 4 * n - 1];
+        assert!(matches!(
+            btvol::render::render_cpu_into(&bt, &cam, &levels, &opts, &mut short, None),
+            Err(Error::InvalidArgument(_))
+        ));
+        assert!(short.iter().all(|&b| b == 0));
+    }
+}

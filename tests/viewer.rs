@@ -733,7 +733,9 @@ fn headless_renders_the_first_frame_without_a_display() {
 #[test]
 fn auto_renderer_draws_a_synthetic_input_on_the_cpu_where_the_adapter_is_software() {
     // `btvol view`'s input options (here --synthetic) and the default renderer choice:
-    // on lavapipe (CI) the CPU ray tracer draws, and the viewer says why.
+    // on a software adapter (lavapipe in CI) or none the CPU ray tracer draws, and the
+    // viewer says why; on a hardware GPU the wgpu renderer does.
+    let hardware = btvol::render::gpu::GpuContext::new().is_ok_and(|c| !c.is_software());
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("ml.png");
     let res = Command::new(BIN)
@@ -760,8 +762,9 @@ fn auto_renderer_draws_a_synthetic_input_on_the_cpu_where_the_adapter_is_softwar
         .lines()
         .find(|l| l.starts_with("frame="))
         .expect("a frame line");
-    assert_eq!(FrameInfo::field(line, "path"), Some("cpu"));
-    if std::env::var_os("BTVOL_REQUIRE_GPU").is_some() {
+    let path = if hardware { "gpu" } else { "cpu" };
+    assert_eq!(FrameInfo::field(line, "path"), Some(path));
+    if std::env::var_os("BTVOL_REQUIRE_GPU").is_some() && !hardware {
         assert!(stderr.contains("software adapter"), "{stderr}");
     }
     let levels = FrameInfo::parse_levels(line).unwrap();
@@ -775,7 +778,17 @@ fn auto_renderer_draws_a_synthetic_input_on_the_cpu_where_the_adapter_is_softwar
     assert!(cpu.hit_count() > cpu.depth.len() / 20);
     let (w, h, rgba) = read_png(&out).unwrap();
     assert_eq!((w, h), (160, 120));
-    assert_eq!(rgba, cpu.rgba, "the CPU path's PNG is render_cpu's image");
+    if hardware {
+        let mean = rgba
+            .iter()
+            .zip(&cpu.rgba)
+            .map(|(a, b)| a.abs_diff(*b) as f64)
+            .sum::<f64>()
+            / rgba.len() as f64;
+        assert!(mean <= 1.0, "GPU image vs render_cpu: mean {mean}/255");
+    } else {
+        assert_eq!(rgba, cpu.rgba, "the CPU path's PNG is render_cpu's image");
+    }
 }
 
 #[test]

@@ -5,7 +5,9 @@
 use super::{arg, boundary, btv_status, out, FfiError};
 #[cfg(feature = "gpu")]
 use super::{give, slice_mut};
-use crate::ffi::handles::{btv_bt, btv_camera, btv_iso_level, btv_render_options, FrameArgs};
+#[cfg(feature = "gpu")]
+use crate::ffi::handles::FrameArgs;
+use crate::ffi::handles::{btv_bt, btv_camera, btv_iso_level, btv_render_options};
 
 /// A GPU device and queue, reusable across renderers and frames.
 ///
@@ -147,22 +149,26 @@ pub extern "C" fn btv_gpu_render(
     depth_len: usize,
 ) -> btv_status {
     boundary(|| {
-        let _r = arg(renderer, "renderer")?;
-        let _f = FrameArgs::new(
-            camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len,
-        )?;
+        #[cfg(not(feature = "gpu"))]
+        {
+            let _ = (renderer, camera, levels, n_levels, options);
+            let _ = (rgba, rgba_len, depth, depth_len);
+            Err(no_gpu())
+        }
         #[cfg(feature = "gpu")]
         {
-            let mut guard = _r.inner.lock().unwrap_or_else(|p| p.into_inner());
-            let img = guard.render(&_f.camera, &_f.levels, &_f.options)?;
-            _f.rgba.copy_from_slice(&img.rgba);
-            if let Some(d) = _f.depth {
+            let r = arg(renderer, "renderer")?;
+            let f = FrameArgs::new(
+                camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len,
+            )?;
+            let mut guard = r.inner.lock().unwrap_or_else(|p| p.into_inner());
+            let img = guard.render(&f.camera, &f.levels, &f.options)?;
+            f.rgba.copy_from_slice(&img.rgba);
+            if let Some(d) = f.depth {
                 d.copy_from_slice(&img.depth);
             }
             Ok(())
         }
-        #[cfg(not(feature = "gpu"))]
-        Err(no_gpu())
     })
 }
 

@@ -945,7 +945,9 @@ impl FrameArgs<'_> {
         let camera = camera_of(arg(camera, "camera")?)?;
         camera.validate()?;
         let levels = levels_of(levels, n_levels)?;
+        crate::render::validate_levels(&levels)?;
         let options = render_options_of(options)?;
+        options.validate()?;
         let n = camera.width as usize * camera.height as usize;
         let rgba = slice_mut(rgba, rgba_len, 4 * n, "rgba")?;
         let depth = if depth.is_null() {

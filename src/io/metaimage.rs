@@ -216,7 +216,7 @@ pub fn decode_metaimage(
             None => return Err(bad(name, "no data after 'ElementDataFile = LOCAL'")),
         }
     } else {
-        let (bytes, dname) = read_detached(name, header_path, &data_file)?;
+        let (bytes, dname) = read_detached(name, header_path, "ElementDataFile", &data_file)?;
         external = bytes;
         (&external, dname)
     };
@@ -245,7 +245,7 @@ pub fn decode_metaimage(
         let raw = inflate_bounded(dn, ZlibDecoder::new(data), data.len(), need_bytes)?;
         decode_samples(&raw, n, dtype, endian)
     } else {
-        raw_samples(dn, data, header_size, dims, dtype, endian)?
+        raw_samples(dn, data, ("HeaderSize", header_size), dims, dtype, endian)?
     };
     finish_volume(name, values, dims, spacing, origin)
 }

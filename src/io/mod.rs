@@ -647,18 +647,23 @@ pub fn is_btv_file(path: &Path) -> bool {
         && magic == btv::MAGIC
 }
 
-/// Reads the data file `file` named by the detached header `header_path` of `name`
-/// (relative to its directory); returns the bytes and the data file's name. Lists of
-/// files and numbered file patterns are not supported.
+/// Reads the data file `file` named by the header field `field` of the detached header
+/// `header_path` of `name` (relative to its directory); returns the bytes and the data
+/// file's name. Lists of files (`LIST`) and numbered file patterns (`name%03d.raw 1 10 1`)
+/// are not supported.
 pub(crate) fn read_detached(
     name: &str,
     header_path: Option<&Path>,
+    field: &str,
     file: &str,
 ) -> Result<(Vec<u8>, String)> {
-    if file.starts_with("LIST") || file.contains('%') || file.split_whitespace().count() > 1 {
+    if file.is_empty() {
+        return Err(bad(name, format!("field '{field}' names no file")));
+    }
+    if file == "LIST" || file.starts_with("LIST ") || file.split_whitespace().count() > 1 {
         return Err(unsupported(
             name,
-            format!("data file form '{file}' is not supported"),
+            format!("{field} form '{file}' is not supported"),
         ));
     }
     let Some(hp) = header_path else {
@@ -671,12 +676,13 @@ pub(crate) fn read_detached(
     Ok((read_file(&p)?, p.display().to_string()))
 }
 
-/// The `n` raw samples of `dtype` in `data` after skipping `skip` bytes (-1: the samples
-/// end the data, as NRRD's `byte skip` and MetaImage's `HeaderSize` say).
+/// The raw samples of `dims` and `dtype` in `data` after skipping `skip` bytes, the value
+/// of the header field `field` (-1: the samples end the data, as NRRD's `byte skip` and
+/// MetaImage's `HeaderSize` say).
 pub(crate) fn raw_samples(
     name: &str,
     data: &[u8],
-    skip: i64,
+    (field, skip): (&str, i64),
     dims: [usize; 3],
     dtype: DType,
     endian: Endian,
@@ -694,9 +700,8 @@ pub(crate) fn raw_samples(
         return Err(bad(
             name,
             format!(
-                "{dims:?} {} samples need {need} data bytes (after skipping {}), only {} are there",
+                "{dims:?} {} samples need {need} data bytes ({field} {skip}), only {} are there",
                 dtype.name(),
-                skip.max(0),
                 data.len()
             ),
         ));

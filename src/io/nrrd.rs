@@ -359,7 +359,7 @@ pub fn decode_nrrd(name: &str, bytes: &[u8], header_path: Option<&Path>) -> Resu
     let external;
     let (data, dname): (&[u8], String) = match &h.data_file {
         Some(f) => {
-            let (bytes, dname) = read_detached(name, header_path, f)?;
+            let (bytes, dname) = read_detached(name, header_path, "data file", f)?;
             external = bytes;
             (&external, dname)
         }
@@ -394,7 +394,14 @@ pub fn decode_nrrd(name: &str, bytes: &[u8], header_path: Option<&Path>) -> Resu
         }
     };
     let values = match h.encoding {
-        Encoding::Raw => raw_samples(dn, data, h.byte_skip, h.dims, h.dtype, endian)?,
+        Encoding::Raw => raw_samples(
+            dn,
+            data,
+            ("byte skip", h.byte_skip),
+            h.dims,
+            h.dtype,
+            endian,
+        )?,
         Encoding::Gzip => {
             if h.byte_skip < 0 {
                 return Err(bad(name, "'byte skip: -1' is only valid with raw encoding"));

@@ -97,6 +97,8 @@ pub fn render_cpu(
     opts: &RenderOptions,
 ) -> Result<Image> {
     camera.validate()?;
+    validate_levels(levels)?;
+    opts.validate()?;
     let n = camera.width as usize * camera.height as usize;
     check_memory(n.saturating_mul(8), "the image")?;
     let mut rgba = vec![0u8; 4 * n];

@@ -90,7 +90,7 @@ fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> Worker {
     let (job_tx, job_rx) = mpsc::channel::<Job>();
     let (done_tx, done_rx) = mpsc::channel();
     let thread = std::thread::Builder::new()
-        .name("btvol-view render".into())
+        .name("btvol view render".into())
         .spawn(move || {
             let mut current: Option<(u64, Renderer)> = None;
             while let Ok(mut job) = job_rx.recv() {
@@ -162,7 +162,7 @@ fn spawn_load(
     let (tx, rx) = mpsc::channel();
     progress.store(0f64.to_bits(), Ordering::Relaxed);
     std::thread::Builder::new()
-        .name("btvol-view convolve".into())
+        .name("btvol view convolve".into())
         .spawn(move || {
             let last = Mutex::new(Instant::now());
             let report = |f: f64| {

@@ -140,7 +140,7 @@ impl KernelChoice {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum RendererChoice {
     /// The wgpu renderer on a hardware GPU; the CPU ray tracer on a software adapter
-    /// (lavapipe runs the per-tetrahedron shaders on the CPU cores, about 50x slower
+    /// (lavapipe runs the per-tetrahedron shaders on the CPU cores, 20-280x slower
     /// than the ray tracer there) and where the wgpu renderer cannot run.
     #[default]
     Auto,

@@ -742,7 +742,9 @@ static void meshes(void) {
     btv_bt_info info;
     must(btv_bt_get_info(g_bt, &info), "info");
     const size_t *all = info.cubes, zero[3] = {0, 0, 0}, one[3] = {1, 1, 1};
-    const size_t past[3] = {info.cubes[0] + 1, info.cubes[1], info.cubes[2]};
+    const size_t past_x[3] = {info.cubes[0] + 1, info.cubes[1], info.cubes[2]};
+    const size_t past_y[3] = {info.cubes[0], info.cubes[1] + 1, info.cubes[2]};
+    const size_t past_z[3] = {info.cubes[0], info.cubes[1], info.cubes[2] + 1};
     const size_t huge[3] = {SIZE_MAX, SIZE_MAX, SIZE_MAX};
     CASE(btv_mesh_extract_box, NULLP, btv_mesh_extract_box(NULL, ISO, 0, zero, all, &o_mesh));
     CASE(btv_mesh_extract_box, NULLP, btv_mesh_extract_box(g_bt, ISO, 0, NULL, all, &o_mesh));
@@ -752,10 +754,13 @@ static void meshes(void) {
     CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, INFINITY, 0, zero, all, &o_mesh));
     CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 9, zero, all, &o_mesh));
     CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, one, zero, &o_mesh)); /* min > max */
-    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, zero, past, &o_mesh));
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, zero, past_x, &o_mesh));
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, zero, past_y, &o_mesh));
+    CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, zero, past_z, &o_mesh));
     CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, zero, huge, &o_mesh));
     CASE(btv_mesh_extract_box, INVAL, btv_mesh_extract_box(g_bt, ISO, 0, huge, huge, &o_mesh));
     CASE(btv_mesh_extract_box, OK, btv_mesh_extract_box(g_bt, ISO, 0, one, one, &o_mesh)); /* empty box */
+    CASE(btv_mesh_extract_box, OK, btv_mesh_extract_box(g_bt, ISO, 0, all, all, &o_mesh)); /* empty, far corner */
     CASE(btv_mesh_extract_box, OK, btv_mesh_extract_box(g_bt, ISO, 8, zero, all, &o_mesh));
     btv_set_memory_limit(16 << 10);
     CASE(btv_mesh_extract_box, BIG, btv_mesh_extract_box(g_bt, ISO, 8, zero, all, &o_mesh));

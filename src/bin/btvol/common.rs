@@ -324,7 +324,10 @@ impl InputArgs {
             let (which, n) = self.synthetic.unwrap_or((Synthetic::Bucky, None));
             let n = n.unwrap_or(DEFAULT_SIZE);
             if !(2..=MAX_SYNTHETIC).contains(&n) {
-                return Err(format!("--size {n} must be in 2..={MAX_SYNTHETIC}").into());
+                return Err(format!(
+                    "a synthetic volume of {n} samples per edge: must be in 2..={MAX_SYNTHETIC}"
+                )
+                .into());
             }
             let (vol, name) = match which {
                 Synthetic::Bucky => (btvol::synthetic::bucky(n)?, "bucky"),

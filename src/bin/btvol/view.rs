@@ -43,9 +43,12 @@ pub struct Args {
     /// Render the first frame to this PNG without opening a window (no display needed).
     #[arg(long, value_name = "OUT.png", conflicts_with = "bench")]
     headless: Option<PathBuf>,
-    /// Time the render paths on the embedded default over FRAMES frames (no window).
-    #[arg(long, value_name = "FRAMES", num_args = 0..=1, default_missing_value = "20")]
-    bench: Option<usize>,
+    /// Time the render paths on the embedded default over FRAMES frames (no window; the
+    /// input options and --iso do not apply).
+    #[arg(long, value_name = "FRAMES", num_args = 0..=1, default_missing_value = "20",
+          value_parser = clap::value_parser!(u64).range(1..=100_000),
+          conflicts_with_all = ["input", "synthetic", "raw_dims", "spacing", "crop", "iso"])]
+    bench: Option<u64>,
 }
 
 /// The kernels the viewer's side panel offers.
@@ -84,7 +87,7 @@ pub fn run(a: &Args) -> Res<()> {
 
     use btvol::viewer::{self, KernelChoice, RendererChoice, ViewerOptions, ViewerSource};
 
-    use crate::common::Input;
+    use crate::common::{Input, Synthetic, DEFAULT_SIZE};
 
     let opts = ViewerOptions {
         size: a.size,
@@ -107,17 +110,21 @@ pub fn run(a: &Args) -> Res<()> {
         screenshot_dir: a.screenshot_dir.clone(),
     };
     if let Some(frames) = a.bench {
-        for line in viewer::bench(&opts, frames.max(1))? {
+        for line in viewer::bench(&opts, frames as usize)? {
             outln!("{line}");
         }
         return Ok(());
     }
     let i = &a.input;
-    let plain = i.synthetic.is_none() && i.raw_dims.is_none();
-    let plain = plain && i.spacing.is_none() && i.crop.is_none();
+    // `--synthetic bucky` (64^3) is the embedded default, with its iso level.
+    let default_bucky = matches!(
+        i.synthetic,
+        None | Some((Synthetic::Bucky, None)) | Some((Synthetic::Bucky, Some(DEFAULT_SIZE)))
+    );
+    let plain = i.raw_dims.is_none() && i.spacing.is_none() && i.crop.is_none();
     let source = match &i.input {
-        None if plain => ViewerSource::Default,
-        Some(path) if plain => ViewerSource::File(path.clone()),
+        None if plain && default_bucky => ViewerSource::Default,
+        Some(path) if plain && i.synthetic.is_none() => ViewerSource::File(path.clone()),
         _ => match i.load()? {
             Input::Bt { bt, path, .. } => {
                 ViewerSource::Bt(Arc::new(bt), path.display().to_string())
