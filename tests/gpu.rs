@@ -8,6 +8,7 @@ mod common;
 use btvol::render::gpu::{shaders, twin, GpuContext, GpuRenderer, GpuRendererOptions};
 use btvol::render::{render_cpu, Camera, Image, IsoLevel, RenderOptions};
 use btvol::*;
+use common::*;
 
 #[test]
 fn every_wgsl_stage_validates_with_naga() {
@@ -69,21 +70,6 @@ fn gpu() -> Option<GpuContext> {
             None
         }
     }
-}
-
-const CENTER: [f64; 3] = [10.3, 9.7, 10.1];
-
-fn sphere_bt() -> BtVolume {
-    let g = |p: [f64; 3]| (0..3).map(|k| (p[k] - CENTER[k]).powi(2)).sum::<f64>();
-    fit(
-        &g,
-        &Grid {
-            transform: WorldTransform::default(),
-            voxels: [20, 20, 20],
-        },
-        &FitOptions::default(),
-    )
-    .unwrap()
 }
 
 fn convolved(vol: SampledVolume, k: Kernel) -> BtVolume {
@@ -156,23 +142,7 @@ fn gpu_matches_cpu_on_spheres_and_synthetic_volumes() {
         btvol::synthetic::marschner_lobb_volume(41).unwrap(),
         Kernel::CubicBSpline,
     );
-    let nested = vec![
-        IsoLevel {
-            value: 49.0,
-            color: [0.9, 0.2, 0.2],
-            opacity: 0.3,
-        },
-        IsoLevel {
-            value: 25.0,
-            color: [0.2, 0.9, 0.2],
-            opacity: 0.5,
-        },
-        IsoLevel {
-            value: 9.0,
-            color: [0.2, 0.3, 0.9],
-            opacity: 1.0,
-        },
-    ];
+    let nested = nested_sphere_levels();
     let scenes: Vec<(&str, &BtVolume, Vec<IsoLevel>, bool)> = vec![
         (
             "sphere ortho",
@@ -249,13 +219,7 @@ fn gpu_sphere_at_1024_has_no_holes() {
                 &RenderOptions::default(),
             )
             .unwrap();
-        let hit = |x: f64, y: f64| {
-            let ray = cam.ray(x, y);
-            let oc: [f64; 3] = std::array::from_fn(|k| ray.origin[k] - CENTER[k]);
-            let b: f64 = (0..3).map(|k| oc[k] * ray.dir[k]).sum();
-            let c: f64 = (0..3).map(|k| oc[k] * oc[k]).sum::<f64>() - r * r;
-            b * b - c >= 0.0
-        };
+        let hit = |x: f64, y: f64| sphere_hit(&cam.ray(x, y), r).is_some();
         let (mut holes, mut outside, mut inside) = (0, 0, 0);
         for y in 0..cam.height {
             for x in 0..cam.width {

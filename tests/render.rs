@@ -3,36 +3,9 @@
 mod common;
 
 use btvol::mesh::{extract_mesh, sample_surface, MeshOptions};
-use btvol::render::{render_cpu, shade, Camera, IsoLevel, Projection, Ray, RenderOptions};
+use btvol::render::{render_cpu, shade, Camera, IsoLevel, Projection, RenderOptions};
 use btvol::*;
-
-const CENTER: [f64; 3] = [10.3, 9.7, 10.1];
-
-fn sphere_field(p: [f64; 3]) -> f64 {
-    (0..3).map(|k| (p[k] - CENTER[k]).powi(2)).sum()
-}
-
-/// |p - c|^2 fitted by least squares on a 20^3 box: exact, since it is quadratic.
-fn sphere_bt() -> BtVolume {
-    let grid = Grid {
-        transform: WorldTransform::default(),
-        voxels: [20, 20, 20],
-    };
-    fit(&sphere_field, &grid, &FitOptions::default()).unwrap()
-}
-
-/// Distance along `ray` to the sphere of radius `r` around CENTER (first hit in front).
-fn sphere_hit(ray: &Ray, r: f64) -> Option<(f64, f64)> {
-    let oc: [f64; 3] = std::array::from_fn(|k| ray.origin[k] - CENTER[k]);
-    let b: f64 = (0..3).map(|k| oc[k] * ray.dir[k]).sum();
-    let c: f64 = (0..3).map(|k| oc[k] * oc[k]).sum::<f64>() - r * r;
-    let disc = b * b - c;
-    if disc < 0.0 {
-        return None;
-    }
-    let s = disc.sqrt();
-    Some((-b - s, -b + s))
-}
+use common::*;
 
 fn cameras(size: u32) -> Vec<Camera> {
     let bt = sphere_bt();
@@ -171,23 +144,7 @@ fn prepared_traces_equal_plain_traces() {
 fn nested_spheres_composite_as_expected() {
     let bt = sphere_bt();
     let radii = [7.0, 5.0, 3.0];
-    let levels = [
-        IsoLevel {
-            value: 49.0,
-            color: [0.9, 0.2, 0.2],
-            opacity: 0.3,
-        },
-        IsoLevel {
-            value: 25.0,
-            color: [0.2, 0.9, 0.2],
-            opacity: 0.5,
-        },
-        IsoLevel {
-            value: 9.0,
-            color: [0.2, 0.3, 0.9],
-            opacity: 1.0,
-        },
-    ];
+    let levels = nested_sphere_levels();
     let opts = RenderOptions {
         background: [0.1, 0.1, 0.1, 1.0],
         ..Default::default()

@@ -1,7 +1,60 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use btvol::{Boundary, Kernel, SampledVolume, WorldTransform};
+use btvol::fit::{fit, FitOptions, Grid};
+use btvol::render::{IsoLevel, Ray};
+use btvol::{Boundary, BtVolume, Kernel, SampledVolume, WorldTransform};
+
+/// Centre of the test spheres (off the lattice on purpose).
+pub const CENTER: [f64; 3] = [10.3, 9.7, 10.1];
+
+/// |p - CENTER|^2, whose level r^2 is the sphere of radius r.
+pub fn sphere_field(p: [f64; 3]) -> f64 {
+    (0..3).map(|k| (p[k] - CENTER[k]).powi(2)).sum()
+}
+
+/// `sphere_field` fitted by least squares on a 20^3 box: exact, since it is quadratic.
+pub fn sphere_bt() -> BtVolume {
+    let grid = Grid {
+        transform: WorldTransform::default(),
+        voxels: [20, 20, 20],
+    };
+    fit(&sphere_field, &grid, &FitOptions::default()).unwrap()
+}
+
+/// Distances along `ray` to the sphere of radius `r` around CENTER (entry, exit).
+pub fn sphere_hit(ray: &Ray, r: f64) -> Option<(f64, f64)> {
+    let oc: [f64; 3] = std::array::from_fn(|k| ray.origin[k] - CENTER[k]);
+    let b: f64 = (0..3).map(|k| oc[k] * ray.dir[k]).sum();
+    let c: f64 = (0..3).map(|k| oc[k] * oc[k]).sum::<f64>() - r * r;
+    let disc = b * b - c;
+    if disc < 0.0 {
+        return None;
+    }
+    let s = disc.sqrt();
+    Some((-b - s, -b + s))
+}
+
+/// Nested spheres of radii 7, 5, 3 of `sphere_bt`: translucent red and green, opaque blue.
+pub fn nested_sphere_levels() -> Vec<IsoLevel> {
+    vec![
+        IsoLevel {
+            value: 49.0,
+            color: [0.9, 0.2, 0.2],
+            opacity: 0.3,
+        },
+        IsoLevel {
+            value: 25.0,
+            color: [0.2, 0.9, 0.2],
+            opacity: 0.5,
+        },
+        IsoLevel {
+            value: 9.0,
+            color: [0.2, 0.3, 0.9],
+            opacity: 1.0,
+        },
+    ]
+}
 
 /// SplitMix64: a small deterministic generator for test data.
 pub struct Rng(pub u64);
