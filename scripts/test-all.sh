@@ -5,6 +5,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
+# Incremental caches only help edit-compile loops; off, they save several GB of disk.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"; chmod 700 "$XDG_RUNTIME_DIR"
 cargo fmt --all -- --check
 cargo clippy --all-targets --features viewer --quiet -- -D warnings
