@@ -1,7 +1,8 @@
 //! GPU frame times next to the CPU renderer on the same scenes, printed side by side.
 //!
 //! `cargo bench --bench gpu` (BTVOL_BENCH_SIZE=WxH to change 1600x1200,
-//! BTVOL_BENCH_RUNS=N for the GPU frames averaged, default 3). On Mesa
+//! BTVOL_BENCH_RUNS=N for the GPU frames averaged, default 3; BTVOL_BENCH_LEVELS=1 to
+//! skip the 3-level figures, which take minutes on a software adapter). On Mesa
 //! lavapipe the "GPU" is the CPU too; scripts/gpu-fps.sh runs this on a real GPU.
 //!
 //! Then, where `invesalius-examples` is installed, the CT head (Cranium.inv3,
@@ -108,11 +109,13 @@ fn main() {
     let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
     let opts = RenderOptions::default();
     let runs = runs(3);
+    let one_level_only = std::env::var("BTVOL_BENCH_LEVELS").is_ok_and(|v| v.trim() == "1");
     let ms = |f: &mut dyn FnMut()| secs(f).1 * 1e3;
     for s in scenes(w, h) {
         let (gpu, upload) = secs(|| GpuRenderer::new(&ctx, &s.bt).unwrap());
         let mut gpu = gpu;
-        for (label, levels) in [("1 level", &s.one), ("3 levels", &s.three)] {
+        let level_sets = [("1 level", &s.one), ("3 levels", &s.three)];
+        for (label, levels) in &level_sets[..if one_level_only { 1 } else { 2 }] {
             gpu.render(&s.camera, levels, &opts).unwrap(); // culling + warm-up
             let g = (0..runs)
                 .map(|_| ms(&mut || drop(gpu.render(&s.camera, levels, &opts).unwrap())))

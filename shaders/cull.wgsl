@@ -1,5 +1,7 @@
-// Culling pass: one invocation per tetrahedron of a slab (one dispatch per slab). A
-// tetrahedron survives when the range of its 20 coefficients (the convex hull bound of
+// Culling pass: one invocation per cube of a slab (one dispatch per slab). A cube whose
+// min/max (the range of its 64 ordinates, precomputed in `cube_ranges`) holds no iso
+// level is dropped after one read; that is most cubes. In the others each of the 6
+// tetrahedra survives when the range of its 20 coefficients (the convex hull bound of
 // its values) contains an iso level; survivors are compacted into the slab's
 // `survivors` and counted straight into the instance_count of its indirect draw.
 
@@ -9,6 +11,8 @@
 // vertex_count, instance_count, first_vertex, first_instance
 @group(0) @binding(3) var<storage, read_write> draw_args: array<atomic<u32>, 4>;
 @group(0) @binding(4) var<uniform> slab: Slab;
+// Min and max ordinate of each cube of the slab (x fastest).
+@group(0) @binding(5) var<storage, read> cube_ranges: array<vec2<f32>>;
 
 fn ordinate(i: u32) -> f32 {
     if (frame.spacing.w > 0.5) {
@@ -18,29 +22,36 @@ fn ordinate(i: u32) -> f32 {
     return bitcast<f32>(ordinates[i]);
 }
 
-@compute @workgroup_size(256)
-fn cull(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
-    let id = gid.x + gid.y * nwg.x * 256u;
-    if (id >= slab.tets) { return; }
-    let h = id % 6u;
-    // Cube and lattice coordinates relative to the slab.
-    let c = cube_of(id / 6u, frame.cubes.xyz);
-    let base = 3u * c;
-    var lo = 3.0e38;
-    var hi = -3.0e38;
-    for (var a = 0u; a < 20u; a++) {
-        let o = base + tet_offset(h, a);
-        let v = ordinate(o.x + frame.points.x * (o.y + frame.points.y * o.z));
-        lo = min(lo, v);
-        hi = max(hi, v);
-    }
+// Whether [lo, hi] contains one of the frame's iso levels.
+fn holds_level(lo: f32, hi: f32) -> bool {
     var keep = false;
     for (var k = 0u; k < frame.cubes.w; k++) {
         let t = frame.iso[k];
         keep = keep || (lo <= t && t <= hi);
     }
-    if (keep) {
-        let slot = atomicAdd(&draw_args[1], 1u);
-        survivors[slot] = id;
+    return keep;
+}
+
+@compute @workgroup_size(256)
+fn cull(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>) {
+    let ci = gid.x + gid.y * nwg.x * 256u;
+    if (ci >= slab.tets / 6u) { return; }
+    let range = cube_ranges[ci];
+    if (!holds_level(range.x, range.y)) { return; }
+    // Cube and lattice coordinates relative to the slab.
+    let base = 3u * cube_of(ci, frame.cubes.xyz);
+    for (var h = 0u; h < 6u; h++) {
+        var lo = 3.0e38;
+        var hi = -3.0e38;
+        for (var a = 0u; a < 20u; a++) {
+            let o = base + tet_offset(h, a);
+            let v = ordinate(o.x + frame.points.x * (o.y + frame.points.y * o.z));
+            lo = min(lo, v);
+            hi = max(hi, v);
+        }
+        if (holds_level(lo, hi)) {
+            let slot = atomicAdd(&draw_args[1], 1u);
+            survivors[slot] = 6u * ci + h;
+        }
     }
 }

@@ -36,6 +36,10 @@ pub fn c60_atoms() -> Vec<[f64; 3]> {
 /// Circumradius of [`c60_atoms`].
 pub const C60_RADIUS: f64 = 4.956_037_874_883_693;
 
+/// The iso value that shows the [`bucky`] molecule's atoms and bonds (100 shows the
+/// atoms alone); the default of the CLI, the viewer and the demo on the embedded volume.
+pub const BUCKY_ISO: f64 = 50.0;
+
 /// A C60 electron-density-like volume of `n^3` samples (values 0..~255): a Gaussian
 /// blob per atom and a fainter one per bond, the molecule filling ~80% of the box.
 pub fn bucky(n: usize) -> Result<SampledVolume> {

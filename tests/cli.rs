@@ -386,7 +386,7 @@ fn the_embedded_default_goes_through_every_subcommand() {
     let info = ok(&["info", s(&btv)]);
     assert!(info.contains("dims: 64x64x64 samples"), "{info}");
 
-    // No input and no --iso: the bucky default at 100, on a dark background.
+    // No input and no --iso: the bucky default at BUCKY_ISO (50), on a dark background.
     let png = dir.path().join("bucky.png");
     let out = ok(&[
         "render",
@@ -397,7 +397,7 @@ fn the_embedded_default_goes_through_every_subcommand() {
         "--background",
         "#102030",
     ]);
-    assert!(out.contains("iso 100"), "{out}");
+    assert!(out.contains("iso 50"), "{out}");
     let (w, h, rgba) = btvol::render::read_png(&png).unwrap();
     assert_eq!((w, h), (200, 150));
     assert_eq!(&rgba[..4], &[0x10, 0x20, 0x30, 255], "corner is background");
@@ -406,8 +406,13 @@ fn the_embedded_default_goes_through_every_subcommand() {
 
     let ply = dir.path().join("bucky.ply");
     let out = ok(&["mesh", "-o", s(&ply)]);
-    assert!(out.contains("iso 100"), "{out}");
-    check_on_surface(&read_ply(&ply), &bt, 100.0, "bucky.ply");
+    assert!(out.contains("iso 50"), "{out}");
+    check_on_surface(
+        &read_ply(&ply),
+        &bt,
+        btvol::synthetic::BUCKY_ISO,
+        "bucky.ply",
+    );
 }
 
 #[test]

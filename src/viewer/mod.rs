@@ -42,7 +42,7 @@ pub use view::ViewState;
 pub const DEFAULT_EDGE: usize = 64;
 
 /// Iso value of the embedded default.
-pub const DEFAULT_ISO: f64 = 50.0;
+pub const DEFAULT_ISO: f64 = crate::synthetic::BUCKY_ISO;
 
 /// What the viewer shows.
 #[derive(Clone, Debug, Default)]

@@ -617,13 +617,13 @@ pub fn voxels(bt: &BtVolume) -> f64 {
     bt.dims().cube_count() as f64 / bt.refinement().pow(3) as f64
 }
 
-/// A sensible iso value when none is given: 100 for the bucky default (its atoms),
-/// else the middle of the value range.
+/// A sensible iso value when none is given: [`btvol::synthetic::BUCKY_ISO`] (50) for the
+/// bucky, else the middle of the value range.
 #[must_use]
 pub fn default_iso(bt: &BtVolume, meta: &BtvMeta) -> f64 {
     let [lo, hi] = bt.value_range();
     if meta.source.starts_with("synthetic bucky") {
-        100.0
+        btvol::synthetic::BUCKY_ISO
     } else {
         0.5 * (lo as f64 + hi as f64)
     }

@@ -17,7 +17,7 @@ pub struct Args {
     input: InputArgs,
     #[command(flatten)]
     size: SizeArg,
-    /// Iso value. Default: 100 for the bucky default, else the middle of the value range.
+    /// Iso value. Default: 50 for the bucky default, else the middle of the value range.
     #[arg(long, value_parser = parse_finite, allow_hyphen_values = true)]
     iso: Option<f64>,
     /// Output mesh: .ply (binary), .obj or .vtp (VTK XML PolyData).

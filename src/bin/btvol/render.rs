@@ -144,7 +144,7 @@ pub struct Args {
     /// Output PNG file.
     #[arg(short, long, value_name = "OUT.png")]
     output: PathBuf,
-    /// An isosurface: value, colour and opacity (repeat for up to 4). Default: 100 for
+    /// An isosurface: value, colour and opacity (repeat for up to 4). Default: 50 for
     /// the bucky default, else the middle of the value range.
     #[arg(long, value_name = "V[:#RRGGBB[:OPACITY]]", value_parser = parse_iso, allow_hyphen_values = true)]
     iso: Vec<IsoSpec>,

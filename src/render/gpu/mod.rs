@@ -3,7 +3,9 @@
 //! Stages, one WGSL file each (plus `shaders/common.wgsl`):
 //! 1. `cull.wgsl` (compute): keep the tetrahedra whose coefficient range contains an
 //!    iso level, compacted into an instance list whose length lands directly in the
-//!    indirect draw's instance count. Re-run only when the iso levels change.
+//!    indirect draw's instance count. One invocation per cube: the cube's precomputed
+//!    min/max ([`BtVolume::cube_ranges`]) drops most cubes with one read before any
+//!    tetrahedron's coefficients are read. Re-run only when the iso levels change.
 //! 2. `tet.wgsl` (render): rasterise each survivor's 4 outward faces; the fragment
 //!    shader solves the exact cubic along the pixel ray inside the tetrahedron, writes
 //!    frag_depth and the shaded colour. Translucent levels are composited by depth
@@ -130,6 +132,12 @@ fn slab_ordinate_bytes(dims: LatticeDims, f16: bool, layers: usize) -> u64 {
 /// Bytes of the survivor list of a slab of `layers` cube layers (one u32 per tetrahedron).
 fn slab_survivor_bytes(dims: LatticeDims, layers: usize) -> u64 {
     24 * dims.cubes[0] as u64 * dims.cubes[1] as u64 * layers as u64
+}
+
+/// Bytes of the cube ranges of a slab of `layers` cube layers (min and max f32 per cube:
+/// a third of its survivor list, so the survivor limit bounds it too).
+fn slab_cube_range_bytes(dims: LatticeDims, layers: usize) -> u64 {
+    slab_survivor_bytes(dims, layers) / 3
 }
 
 /// Cuts the cube layers `0..cubes[2]` into as few slabs as fit `limit` bytes per buffer,
@@ -360,6 +368,7 @@ impl Pipelines {
                 layout_entry(2, S::COMPUTE, storage(false)),
                 layout_entry(3, S::COMPUTE, storage(false)),
                 layout_entry(4, S::COMPUTE, uniform()),
+                layout_entry(5, S::COMPUTE, storage(true)),
             ],
         );
         let tet_layout = bgl(
@@ -534,7 +543,11 @@ impl GpuRenderer {
             _ => {
                 let total: u64 = plan
                     .iter()
-                    .map(|&(_, n)| slab_ordinate_bytes(dims, f16, n) + slab_survivor_bytes(dims, n))
+                    .map(|&(_, n)| {
+                        slab_ordinate_bytes(dims, f16, n)
+                            + slab_survivor_bytes(dims, n)
+                            + slab_cube_range_bytes(dims, n)
+                    })
                     .sum();
                 return Err(Error::TooLarge(format!(
                     "the GPU ran out of memory for the BT Volume ({} in {} slabs{})",
@@ -621,18 +634,26 @@ impl GpuRenderer {
                     })
                     .collect(),
             };
-            let ordinates = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("ordinates"),
-                size: 4 * words.len() as u64,
-                usage: B::STORAGE,
-                mapped_at_creation: true,
-            });
-            ordinates
-                .get_mapped_range_mut(..)
-                .ok()?
-                .copy_from_slice(bytemuck::cast_slice(&words));
-            ordinates.unmap();
+            let filled = |label, bytes: &[u8]| -> Option<wgpu::Buffer> {
+                let buf = device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: bytes.len() as u64,
+                    usage: B::STORAGE,
+                    mapped_at_creation: true,
+                });
+                buf.get_mapped_range_mut(..).ok()?.copy_from_slice(bytes);
+                buf.unmap();
+                Some(buf)
+            };
+            let ordinates = filled("ordinates", bytemuck::cast_slice(&words))?;
             drop(words);
+            let slab_cubes = dims.cubes[0] * dims.cubes[1];
+            let cube_ranges = filled(
+                "cube ranges",
+                bytemuck::cast_slice(
+                    &bt.cube_ranges()[first * slab_cubes..(first + layers) * slab_cubes],
+                ),
+            )?;
             let buffer = |label, size, usage| {
                 device.create_buffer(&wgpu::BufferDescriptor {
                     label: Some(label),
@@ -671,6 +692,7 @@ impl GpuRenderer {
                     entry(2, &survivors),
                     entry(3, &draw_args),
                     entry(4, &uniforms),
+                    entry(5, &cube_ranges),
                 ],
             });
             slabs.push(Slab {
@@ -857,7 +879,8 @@ impl GpuRenderer {
                 0,
                 bytemuck::cast_slice(&[12u32, 0, 0, 0]),
             );
-            let groups = slab.tets.div_ceil(256);
+            // One invocation per cube.
+            let groups = (slab.tets / 6).div_ceil(256);
             let (gx, gy) = if groups <= 65535 {
                 (groups.max(1), 1)
             } else {
