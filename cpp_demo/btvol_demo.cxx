@@ -102,9 +102,10 @@ used: the synthetic C60 "bucky" density, 64^3, iso 50 (atoms and bonds; 100: ato
   --gpu               render the BT half with the wgpu renderer (btv_gpu_render; Mesa
                       lavapipe counts as an adapter) and report its difference from
                       the CPU image; without an adapter: a message, then the CPU
-  --check             exit 1 unless BT mean deviation <= 0.25 MC's and BT max < MC max;
+  --check             exit 1 unless BT mean deviation <= R times MC's and BT max < MC max;
                       with --gpu also unless the GPU image is within the CPU parity
                       bound (mean <= 1/255 per channel, >= 99.5% of pixels within 2/255)
+  --check-mean-ratio R  the R of --check, 0 < R <= 1 (default 0.25)
   --save-volume FILE  also write the volume (.vti .mhd .mha .nii .nii.gz .vtk .nrrd .raw)
 )";
 
@@ -120,7 +121,7 @@ struct Options {
   std::array<double, 3> spacing{1, 1, 1}, origin{0, 0, 0};
   std::array<double, 3> view{-1.0, -0.65, -0.5};
   bool haveIso = false, render = true, check = false, perspective = false, gpu = false;
-  double iso = 0, sigma = 1.0;
+  double iso = 0, sigma = 1.0, checkMeanRatio = 0.25;
   int radius = 2, refinement = 1, subdivisions = 1, n = 0, width = 800, height = 600;
   size_t samples = 20000;
 };
@@ -201,6 +202,10 @@ Options Parse(int argc, char** argv) {
       o.render = false;
     } else if (a == "--check") {
       o.check = true;
+    } else if (a == "--check-mean-ratio") {
+      o.checkMeanRatio = std::stod(next());
+      if (!(o.checkMeanRatio > 0 && o.checkMeanRatio <= 1))
+        throw std::runtime_error("--check-mean-ratio must be in (0, 1]");
     } else if (a == "--gpu") {
       o.gpu = true;
     } else if (a == "--save-volume") {
@@ -804,9 +809,9 @@ int Run(const Options& o) {
   // For information: the flat triangles of the BT mesh (what a mesh renderer shows).
   auto flat = SampleTriangles(btMesh, o.samples, 1);
   row("BT mesh flat", Measure(*field, flat));
-  const bool ok = dBT.mean <= 0.25 * dMC.mean && dBT.max < dMC.max;
-  std::printf("  BT/MC: mean %.3f, max %.3f; required mean <= 0.25 and max < 1: %s\n", dBT.mean / dMC.mean,
-              dBT.max / dMC.max, ok ? "met" : "NOT met");
+  const bool ok = dBT.mean <= o.checkMeanRatio * dMC.mean && dBT.max < dMC.max;
+  std::printf("  BT/MC: mean %.3f, max %.3f; required mean <= %g and max < 1: %s\n", dBT.mean / dMC.mean,
+              dBT.max / dMC.max, o.checkMeanRatio, ok ? "met" : "NOT met");
   return (o.check && !ok) ? 1 : 0;
 }
 
