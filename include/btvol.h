@@ -582,7 +582,8 @@ enum btv_status btv_gpu_context_new(struct btv_gpu_context **out_ctx);
 /**
  * Writes the adapter's name (NUL-terminated, truncated to fit) into `buf` of `len` bytes.
  *
- * Errors: NULL_POINTER (ctx, buf); BUFFER_TOO_SMALL (len == 0).
+ * Errors: NULL_POINTER (ctx, buf); BUFFER_TOO_SMALL (len == 0); UNSUPPORTED (built
+ * without GPU support).
  */
 enum btv_status btv_gpu_context_adapter_name(const struct btv_gpu_context *ctx,
                                              char *buf,
@@ -803,7 +804,7 @@ enum btv_status btv_bt_get_info(const struct btv_bt *bt, struct btv_bt_info *inf
  * Number of tetrahedra whose coefficient range contains at least one of the
  * `n_isos` iso values (what a culling pass keeps).
  *
- * Errors: NULL_POINTER (bt, isos when n_isos > 0, count); INVALID_ARGUMENT (NaN iso).
+ * Errors: NULL_POINTER (bt, isos when n_isos > 0, count); INVALID_ARGUMENT (NaN or Inf iso).
  */
 enum btv_status btv_bt_count_active_tets(const struct btv_bt *bt,
                                          const double *isos,

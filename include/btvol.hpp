@@ -77,6 +77,13 @@ inline btv_kernel_desc kernel(btv_kernel_type kind, uint32_t refinement = 1,
   return d;
 }
 
+/// An RGBA8 image (top row first) and its depths.
+struct Image {
+  uint32_t width = 0, height = 0;
+  std::vector<uint8_t> rgba;
+  std::vector<float> depth;
+};
+
 namespace detail {
 template <class T, void (*Free)(T*)>
 struct Deleter {
@@ -91,6 +98,20 @@ template <> constexpr btv_dtype dtype_of<uint16_t>() { return BTV_DTYPE_U16; }
 template <> constexpr btv_dtype dtype_of<int16_t>() { return BTV_DTYPE_I16; }
 template <> constexpr btv_dtype dtype_of<float>() { return BTV_DTYPE_F32; }
 template <> constexpr btv_dtype dtype_of<double>() { return BTV_DTYPE_F64; }
+
+// An image of the camera's size; `render(rgba, rgba_len, depth, depth_len)` fills it.
+template <class Render>
+Image render_image(const btv_camera& camera, bool with_depth, Render render) {
+  Image img;
+  img.width = camera.width;
+  img.height = camera.height;
+  const size_t n = size_t(camera.width) * camera.height;
+  img.rgba.resize(4 * n);
+  if (with_depth) img.depth.resize(n);
+  check(render(img.rgba.data(), img.rgba.size(), with_depth ? img.depth.data() : nullptr,
+               img.depth.size()));
+  return img;
+}
 
 // Calls a C++ callable from the C callback; exceptions must not cross into Rust, so
 // one becomes NaN, which btvol reports as INVALID_ARGUMENT.
@@ -211,13 +232,6 @@ inline btv_iso_level iso_level(double value, std::array<float, 3> color = {0.9f,
   return {value, {color[0], color[1], color[2]}, opacity};
 }
 
-/// An RGBA8 image (top row first) and its depths.
-struct Image {
-  uint32_t width = 0, height = 0;
-  std::vector<uint8_t> rgba;
-  std::vector<float> depth;
-};
-
 /// A BT Volume: the exact C0 cubic reconstruction.
 class BtVolume {
  public:
@@ -281,22 +295,81 @@ class BtVolume {
   /// Renders with the CPU ray tracer; `options` NULL for the defaults.
   Image render_cpu(const btv_camera& camera, const std::vector<btv_iso_level>& levels,
                    const btv_render_options* options = nullptr, bool with_depth = false) const {
-    Image img;
-    img.width = camera.width;
-    img.height = camera.height;
-    const size_t n = size_t(camera.width) * camera.height;
-    img.rgba.resize(4 * n);
-    if (with_depth) img.depth.resize(n);
-    check(btv_render_cpu(get(), &camera, levels.data(), levels.size(), options, img.rgba.data(),
-                         img.rgba.size(), with_depth ? img.depth.data() : nullptr,
-                         img.depth.size()));
-    return img;
+    return detail::render_image(camera, with_depth, [&](uint8_t* rgba, size_t rgba_len,
+                                                        float* depth, size_t depth_len) {
+      return btv_render_cpu(get(), &camera, levels.data(), levels.size(), options, rgba, rgba_len,
+                            depth, depth_len);
+    });
+  }
+  /// Writes a .btv file atomically; `options` NULL to write it as it is.
+  void save(const std::string& path, const btv_save_options* options = nullptr) const {
+    check(btv_bt_save(get(), path.c_str(), options));
+  }
+  /// Loads a .btv file.
+  static BtVolume load(const std::string& path) {
+    btv_bt* b = nullptr;
+    check(btv_bt_load(path.c_str(), &b));
+    return BtVolume(b);
   }
   const btv_bt* get() const noexcept { return p_.get(); }
   explicit BtVolume(btv_bt* owned) noexcept : p_(owned) {}
 
  private:
   detail::Owned<btv_bt, btv_bt_free> p_;
+};
+
+/// A GPU adapter and device, shared by renderers and reused across frames.
+class GpuContext {
+ public:
+  /// Opens the first adapter (Vulkan, else GL; software ones such as lavapipe count).
+  /// Throws Error with BTV_STATUS_NO_ADAPTER where there is none, and with
+  /// BTV_STATUS_UNSUPPORTED in a library built without GPU support.
+  GpuContext() {
+    btv_gpu_context* c = nullptr;
+    check(btv_gpu_context_new(&c));
+    p_.reset(c);
+  }
+  /// The adapter's name, e.g. "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu)".
+  std::string adapter_name() const {
+    std::array<char, 256> buf{};
+    check(btv_gpu_context_adapter_name(get(), buf.data(), buf.size()));
+    return buf.data();
+  }
+  const btv_gpu_context* get() const noexcept { return p_.get(); }
+  explicit GpuContext(btv_gpu_context* owned) noexcept : p_(owned) {}
+
+ private:
+  detail::Owned<btv_gpu_context, btv_gpu_context_free> p_;
+};
+
+/// A BT Volume uploaded to the GPU: changing the camera or iso levels needs no re-upload.
+class GpuRenderer {
+ public:
+  GpuRenderer(const GpuContext& context, const BtVolume& bt) {
+    btv_gpu_renderer* r = nullptr;
+    check(btv_gpu_renderer_new(context.get(), bt.get(), &r));
+    p_.reset(r);
+  }
+  /// Renders like BtVolume::render_cpu: same arguments, checks and image.
+  Image render(const btv_camera& camera, const std::vector<btv_iso_level>& levels,
+               const btv_render_options* options = nullptr, bool with_depth = false) const {
+    return detail::render_image(camera, with_depth, [&](uint8_t* rgba, size_t rgba_len,
+                                                        float* depth, size_t depth_len) {
+      return btv_gpu_render(get(), &camera, levels.data(), levels.size(), options, rgba, rgba_len,
+                            depth, depth_len);
+    });
+  }
+  /// Tetrahedra the last frame drew (those whose range holds an iso level).
+  uint32_t drawn_tets() const {
+    uint32_t n = 0;
+    check(btv_gpu_renderer_drawn_tets(get(), &n));
+    return n;
+  }
+  const btv_gpu_renderer* get() const noexcept { return p_.get(); }
+  explicit GpuRenderer(btv_gpu_renderer* owned) noexcept : p_(owned) {}
+
+ private:
+  detail::Owned<btv_gpu_renderer, btv_gpu_renderer_free> p_;
 };
 
 /// A triangle mesh of an exact isosurface.

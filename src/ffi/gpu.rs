@@ -62,7 +62,8 @@ pub extern "C" fn btv_gpu_context_new(out_ctx: *mut *mut btv_gpu_context) -> btv
 
 /// Writes the adapter's name (NUL-terminated, truncated to fit) into `buf` of `len` bytes.
 ///
-/// Errors: NULL_POINTER (ctx, buf); BUFFER_TOO_SMALL (len == 0).
+/// Errors: NULL_POINTER (ctx, buf); BUFFER_TOO_SMALL (len == 0); UNSUPPORTED (built
+/// without GPU support).
 #[no_mangle]
 pub extern "C" fn btv_gpu_context_adapter_name(
     ctx: *const btv_gpu_context,

@@ -2,7 +2,10 @@
 
 use std::ffi::c_void;
 
-use super::{arg, boundary, btv_status, give, out, slice, slice_mut, take, vec3_or, FfiError};
+use super::{
+    arg, boundary, btv_status, check_optional_out, give, out, slice, slice_mut, take, vec3_or,
+    FfiError,
+};
 use crate::btvolume::{BtVolume, Precision, WorldTransform};
 use crate::convolve::{convolve, ConvolveMethod, ConvolveOptions};
 use crate::error::{checked_product, invalid, MAX_LATTICE_VALUES};
@@ -455,6 +458,8 @@ pub extern "C" fn btv_volume_info(
 ) -> btv_status {
     boundary(|| {
         let v = &arg(volume, "volume")?.inner;
+        check_optional_out(dims, "dims")?;
+        check_optional_out(range, "range")?;
         if !dims.is_null() {
             slice_mut(dims, 3, 3, "dims")?.copy_from_slice(&v.dims());
         }
@@ -585,9 +590,17 @@ pub extern "C" fn btv_filter_error(
 ) -> btv_status {
     boundary(|| {
         let e = arg(filter, "filter")?.inner.error();
-        for (p, v) in [(max_abs, e.max_abs), (rms, e.rms), (peak, e.peak)] {
+        let outputs = [
+            (max_abs, e.max_abs, "max_abs"),
+            (rms, e.rms, "rms"),
+            (peak, e.peak, "peak"),
+        ];
+        for &(p, _, name) in &outputs {
+            check_optional_out(p, name)?;
+        }
+        for (p, v, name) in outputs {
             if !p.is_null() {
-                *out(p, "output")? = v;
+                *out(p, name)? = v;
             }
         }
         Ok(())
@@ -781,7 +794,7 @@ pub extern "C" fn btv_bt_get_info(bt: *const btv_bt, info: *mut btv_bt_info) -> 
 /// Number of tetrahedra whose coefficient range contains at least one of the
 /// `n_isos` iso values (what a culling pass keeps).
 ///
-/// Errors: NULL_POINTER (bt, isos when n_isos > 0, count); INVALID_ARGUMENT (NaN iso).
+/// Errors: NULL_POINTER (bt, isos when n_isos > 0, count); INVALID_ARGUMENT (NaN or Inf iso).
 #[no_mangle]
 pub extern "C" fn btv_bt_count_active_tets(
     bt: *const btv_bt,
@@ -1046,6 +1059,8 @@ pub extern "C" fn btv_mesh_counts(
 ) -> btv_status {
     boundary(|| {
         let m = &arg(mesh, "mesh")?.inner;
+        check_optional_out(n_vertices, "n_vertices")?;
+        check_optional_out(n_triangles, "n_triangles")?;
         if !n_vertices.is_null() {
             *out(n_vertices, "n_vertices")? = m.positions.len();
         }

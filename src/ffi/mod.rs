@@ -226,6 +226,19 @@ pub(crate) fn out<'a, T>(p: *mut T, name: &'static str) -> Result<&'a mut T, Ffi
     Ok(unsafe { &mut *p })
 }
 
+/// Checks an optional out-pointer (NULL allowed) without making a reference, so a call
+/// with several optional outputs can check them all before it writes any.
+pub(crate) fn check_optional_out<T>(p: *mut T, name: &'static str) -> FfiResult {
+    if p.is_null() || p.is_aligned() {
+        Ok(())
+    } else {
+        Err(FfiError::Status(
+            btv_status::InvalidArgument,
+            format!("{name} is misaligned"),
+        ))
+    }
+}
+
 fn check_slice<T>(p: *const T, len: usize, name: &'static str) -> FfiResult {
     if p.is_null() {
         return Err(FfiError::Null(name));

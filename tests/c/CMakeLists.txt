@@ -42,7 +42,7 @@ function(add_btvol_test name target source lang labels uses_gpu)
 endfunction()
 
 add_btvol_test(c_api btvol_api_test api_test.c C "c" OFF)
-add_btvol_test(cpp_wrapper btvol_wrapper_test wrapper_test.cpp CXX "c;cpp" OFF)
+add_btvol_test(cpp_wrapper btvol_wrapper_test wrapper_test.cpp CXX "c;cpp" ON)
 add_btvol_test(hostile btvol_hostile_test hostile_test.c C "c;hostile" ON
   "${PROJECT_SOURCE_DIR}/include/btvol.h")
 add_btvol_test(threads btvol_thread_test thread_test.c C "c;threads" ON)

@@ -1,7 +1,10 @@
-// The C++ wrapper btvol.hpp: RAII handles (move-only), methods over the whole pipeline,
-// and btvol::Error (status + message) on failure.
+// The C++ wrapper btvol.hpp: RAII handles (move-only), methods over the whole pipeline
+// (.btv files and the GPU renderer included), and btvol::Error (status + message) on
+// failure. BTVOL_TEST_NO_GPU=1 leaves the GPU out; without an adapter the GPU part is
+// skipped with a message, unless BTVOL_REQUIRE_GPU is set.
 #include "btvol.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -39,6 +42,48 @@ static_assert(!std::is_copy_assignable_v<btvol::BtVolume>);
 static_assert(std::is_nothrow_move_constructible_v<btvol::Filter>);
 static_assert(std::is_nothrow_move_assignable_v<btvol::Mesh>);
 static_assert(std::is_base_of_v<std::runtime_error, btvol::Error>);
+static_assert(!std::is_copy_constructible_v<btvol::GpuRenderer>);
+static_assert(std::is_nothrow_move_constructible_v<btvol::GpuContext>);
+
+// The GPU renderer against the CPU image of the same frame: the parity bound of the GPU
+// tests (mean <= 1/255 per channel, depth within 1e-3 voxel where both hit) and the
+// drawn tetrahedra equal to the CPU count.
+static void check_gpu(const btvol::BtVolume& bt, const btv_camera& cam,
+                      const std::vector<btv_iso_level>& levels, const btvol::Image& cpu,
+                      double voxel) {
+  if (std::getenv("BTVOL_TEST_NO_GPU")) {
+    std::printf("GPU: skipped (BTVOL_TEST_NO_GPU is set)\n");
+    return;
+  }
+  try {
+    btvol::GpuContext ctx;
+    btvol::GpuRenderer gpu(ctx, bt);
+    auto img = gpu.render(cam, levels, nullptr, true);
+    CHECK(img.rgba.size() == cpu.rgba.size() && img.depth.size() == cpu.depth.size());
+    double diff = 0, worst_depth = 0;
+    for (size_t i = 0; i < img.rgba.size(); i++)
+      diff += std::abs(int(img.rgba[i]) - int(cpu.rgba[i]));
+    for (size_t i = 0; i < img.depth.size(); i++)
+      if (std::isfinite(img.depth[i]) && std::isfinite(cpu.depth[i]))
+        worst_depth = std::max(worst_depth, double(std::fabs(img.depth[i] - cpu.depth[i])));
+    const double mean = diff / double(img.rgba.size());
+    CHECK(mean <= 1.0);
+    CHECK(worst_depth <= 1e-3 * voxel);
+    std::vector<double> isos;
+    for (const auto& l : levels) isos.push_back(l.value);
+    CHECK(gpu.drawn_tets() == bt.count_active_tets(isos));
+    std::printf("GPU %s: mean diff %.4f/255, worst depth %.2e, %u tets drawn\n",
+                ctx.adapter_name().c_str(), mean, worst_depth, gpu.drawn_tets());
+  } catch (const btvol::Error& e) {
+    const bool absent = e.status() == BTV_STATUS_NO_ADAPTER || e.status() == BTV_STATUS_UNSUPPORTED;
+    if (absent && !std::getenv("BTVOL_REQUIRE_GPU")) {
+      std::printf("GPU: skipped (%s)\n", e.what());
+    } else {
+      std::fprintf(stderr, "GPU: %s\n", e.what());
+      g_failures++;
+    }
+  }
+}
 
 int main() {
   try {
@@ -69,10 +114,22 @@ int main() {
     CHECK(bt.count_active_tets({3.0}) > 0);
 
     auto cam = bt.camera_frame({-1, -1, -1}, {0, 0, 1}, false, 80, 60);
-    auto img = bt.render_cpu(cam, {btvol::iso_level(3.0, {0.2f, 0.5f, 0.9f})}, nullptr, true);
+    const std::vector<btv_iso_level> levels{btvol::iso_level(3.0, {0.2f, 0.5f, 0.9f})};
+    auto img = bt.render_cpu(cam, levels, nullptr, true);
     size_t hits = 0;
     for (float d : img.depth) hits += std::isfinite(d) ? 1 : 0;
     CHECK(hits > 100 && img.rgba.size() == 4 * 80 * 60);
+    check_gpu(bt, cam, levels, img, 0.5);
+
+    // A .btv round trip gives the same field; a missing file throws IO.
+    const std::string path = "btvol_wrapper_test.btv";
+    bt.save(path);
+    auto loaded = btvol::BtVolume::load(path);
+    std::remove(path.c_str());
+    CHECK(loaded.info().refinement == 2);
+    CHECK(loaded.value({0.0, 0.0, 1.5}) == v);
+    CHECK_THROWS(BTV_STATUS_IO, btvol::BtVolume::load("no/such/folder/x.btv"));
+    CHECK_THROWS(BTV_STATUS_IO, bt.save("no/such/folder/x.btv"));
 
     auto mesh = btvol::Mesh::extract(bt, 3.0);
     CHECK(mesh.triangle_count() > 100);
