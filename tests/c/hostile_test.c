@@ -358,6 +358,8 @@ static void volumes(void) {
   CASE(btv_volume_info, NULLP, btv_volume_info(NULL, (size_t *)BUF, BUF2));
   CASE(btv_volume_info, OK, btv_volume_info(g_vol, NULL, NULL));
   CASE(btv_volume_info, INVAL, btv_volume_info(g_vol, (size_t *)((char *)BUF + 1), NULL));
+  /* A good first output and a misaligned second: nothing is written. */
+  CASE(btv_volume_info, INVAL, btv_volume_info(g_vol, (size_t *)BUF, (double *)((char *)BUF2 + 1)));
 
   CASE(btv_volume_copy_samples, NULLP, btv_volume_copy_samples(NULL, BUF, NV));
   CASE(btv_volume_copy_samples, NULLP, btv_volume_copy_samples(g_vol, NULL, NV));
@@ -427,6 +429,7 @@ static void filters(void) {
   CASE(btv_filter_error, NULLP, btv_filter_error(NULL, g_buf, g_buf + 1, g_buf + 2));
   CASE(btv_filter_error, OK, btv_filter_error(g_tent, NULL, NULL, NULL));
   CASE(btv_filter_error, INVAL, btv_filter_error(g_tent, (double *)((char *)BUF + 4), NULL, NULL));
+  CASE(btv_filter_error, INVAL, btv_filter_error(g_tent, g_buf, NULL, (double *)((char *)BUF2 + 4)));
 
   btv_filter_free(NULL);
   CASE_TRUE(btv_filter_free, 1);
@@ -769,6 +772,7 @@ static void meshes(void) {
 
   CASE(btv_mesh_counts, NULLP, btv_mesh_counts(NULL, (size_t *)BUF, (size_t *)BUF2));
   CASE(btv_mesh_counts, OK, btv_mesh_counts(g_mesh, NULL, NULL));
+  CASE(btv_mesh_counts, INVAL, btv_mesh_counts(g_mesh, (size_t *)BUF, (size_t *)((char *)BUF2 + 1)));
 
   CASE(btv_mesh_copy, NULLP, btv_mesh_copy(NULL, g_buf, nv, NULL, 0, NULL, 0));
   CASE(btv_mesh_copy, NULLP, btv_mesh_copy(g_mesh, NULL, nv, NULL, 0, NULL, 0));
