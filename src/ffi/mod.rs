@@ -196,16 +196,18 @@ pub extern "C" fn btv_status_name(status: i32) -> *const c_char {
 
 // ---- pointer helpers: the only places that turn raw pointers into references -----
 
+/// The error for a caller pointer that is not aligned for its type.
+fn misaligned(name: &str) -> FfiError {
+    FfiError::Status(btv_status::InvalidArgument, format!("{name} is misaligned"))
+}
+
 /// A shared reference from a caller pointer.
 pub(crate) fn arg<'a, T>(p: *const T, name: &'static str) -> Result<&'a T, FfiError> {
     if p.is_null() {
         return Err(FfiError::Null(name));
     }
     if !p.is_aligned() {
-        return Err(FfiError::Status(
-            btv_status::InvalidArgument,
-            format!("{name} is misaligned"),
-        ));
+        return Err(misaligned(name));
     }
     // SAFETY: non-NULL and aligned; the caller promises it points to a live T.
     Ok(unsafe { &*p })
@@ -217,10 +219,7 @@ pub(crate) fn out<'a, T>(p: *mut T, name: &'static str) -> Result<&'a mut T, Ffi
         return Err(FfiError::Null(name));
     }
     if !p.is_aligned() {
-        return Err(FfiError::Status(
-            btv_status::InvalidArgument,
-            format!("{name} is misaligned"),
-        ));
+        return Err(misaligned(name));
     }
     // SAFETY: non-NULL and aligned; the caller promises it points to writable memory.
     Ok(unsafe { &mut *p })
@@ -232,10 +231,7 @@ pub(crate) fn check_optional_out<T>(p: *mut T, name: &'static str) -> FfiResult 
     if p.is_null() || p.is_aligned() {
         Ok(())
     } else {
-        Err(FfiError::Status(
-            btv_status::InvalidArgument,
-            format!("{name} is misaligned"),
-        ))
+        Err(misaligned(name))
     }
 }
 
@@ -244,10 +240,7 @@ fn check_slice<T>(p: *const T, len: usize, name: &'static str) -> FfiResult {
         return Err(FfiError::Null(name));
     }
     if !p.is_aligned() {
-        return Err(FfiError::Status(
-            btv_status::InvalidArgument,
-            format!("{name} is misaligned"),
-        ));
+        return Err(misaligned(name));
     }
     if len
         .checked_mul(std::mem::size_of::<T>())
