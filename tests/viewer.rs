@@ -335,6 +335,13 @@ impl Viewer {
         x.xdotool(&["mouseup", button]);
     }
 
+    /// Presses `key` and requires the viewer to exit with status 0.
+    fn quit_with(self, x: &Xvfb, key: &str) {
+        self.key(x, key);
+        let st = self.wait_exit();
+        assert!(st.success(), "btvol view exited with {st} after {key}");
+    }
+
     fn wait_exit(mut self) -> std::process::ExitStatus {
         let t0 = Instant::now();
         loop {
@@ -602,9 +609,7 @@ fn viewer_shows_the_default_surface_rotates_moves_the_iso_and_quits() {
 
     // 4. Q quits with status 0.
     v.settle(Duration::from_millis(300));
-    v.key(&x, "q");
-    let st = v.wait_exit();
-    assert!(st.success(), "btvol view exited with {st}");
+    v.quit_with(&x, "q");
 }
 
 #[test]
@@ -658,9 +663,7 @@ fn cpu_fallback_is_progressive_and_exact_when_still() {
     let cpu = cpu_image(&cam, &FrameInfo::parse_levels(&line).unwrap());
     assert_eq!((w, h), (cpu.width, cpu.height));
     assert_eq!(rgba, cpu.rgba, "the CPU path's PNG is render_cpu's image");
-    v.key(&x, "Escape");
-    let st = v.wait_exit();
-    assert!(st.success(), "btvol view exited with {st}");
+    v.quit_with(&x, "Escape");
 }
 
 #[test]
@@ -677,9 +680,7 @@ fn gl_window_falls_back_to_the_cpu_renderer() {
     assert_eq!(FrameInfo::field(&first, "path"), Some("cpu"));
     assert_window_matches(&x, &v, &first, "GL window, CPU fallback");
     v.settle(Duration::from_millis(300));
-    v.key(&x, "q");
-    let st = v.wait_exit();
-    assert!(st.success(), "btvol view exited with {st}");
+    v.quit_with(&x, "q");
 }
 
 #[test]
