@@ -28,6 +28,14 @@ struct Frame {
     shading: vec4<f32>,
     background: vec4<f32>,
     view_proj: mat4x4<f32>,
+    // Shading normals from the kernel reconstruction (src/reconstruction.rs): the
+    // profile's constants; padded samples per x, y, the padding (kernel radius) and the
+    // profile kind (0: none, use the BT gradient; 1 tent, 2 Mitchell-Netravali (b, c),
+    // 3 Gaussian (sigma, radius, tail, norm), 4 Lanczos (a)); the largest sample index
+    // per axis.
+    recon: vec4<f32>,
+    recon_dims: vec4<u32>,
+    recon_max: vec4<f32>,
 }
 
 // One slab of the volume: a run of whole cube layers along z with its own ordinate
@@ -37,7 +45,8 @@ struct Slab {
     first: u32,
     layers: u32,
     tets: u32,
-    pad: u32,
+    // First padded sample plane (z) in the slab's samples buffer.
+    samples_first: u32,
 }
 
 // Accumulated opacity at which a pixel stops (the CPU renderer's OPAQUE).
@@ -233,4 +242,52 @@ fn camera_ray(f: Frame, px: vec2<f32>, origin: ptr<function, vec3<f32>>, dir: pt
         *origin = f.eye.xyz;
         *dir = normalize(f.forward.xyz + f.right.xyz * (nx * f.proj.y) + f.up.xyz * (ny * f.proj.z));
     }
+}
+
+// `sinc(x) = sin(pi x) / (pi x)` and its derivative (the CPU's sinc_and_derivative).
+fn sinc_and_derivative(x: f32) -> vec2<f32> {
+    let pi = 3.14159265358979;
+    if (abs(x) < 1e-4) {
+        return vec2<f32>(1.0 - pi * pi * x * x / 6.0, -pi * pi * x / 3.0);
+    }
+    let px = pi * x;
+    let s = sin(px) / px;
+    return vec2<f32>(s, (cos(px) - s) / x);
+}
+
+// Value and derivative of the reconstruction's 1D profile at x (the CPU's Profile::eval).
+fn profile_eval(kind: u32, c: vec4<f32>, x: f32) -> vec2<f32> {
+    let a = abs(x);
+    let sign = select(1.0, -1.0, x < 0.0);
+    var r = vec2<f32>(0.0);
+    if (kind == 1u) {
+        if (a < 1.0) { r = vec2<f32>(1.0 - a, -1.0); }
+    } else if (kind == 2u) {
+        let b = c.x;
+        let cc = c.y;
+        if (a < 1.0) {
+            let p3 = 12.0 - 9.0 * b - 6.0 * cc;
+            let p2 = -18.0 + 12.0 * b + 6.0 * cc;
+            let p0 = 6.0 - 2.0 * b;
+            r = vec2<f32>((p3 * a * a * a + p2 * a * a + p0) / 6.0, (3.0 * p3 * a * a + 2.0 * p2 * a) / 6.0);
+        } else if (a < 2.0) {
+            let p3 = -b - 6.0 * cc;
+            let p2 = 6.0 * b + 30.0 * cc;
+            let p1 = -12.0 * b - 48.0 * cc;
+            let p0 = 8.0 * b + 24.0 * cc;
+            r = vec2<f32>((p3 * a * a * a + p2 * a * a + p1 * a + p0) / 6.0, (3.0 * p3 * a * a + 2.0 * p2 * a + p1) / 6.0);
+        }
+    } else if (kind == 3u) {
+        if (a < c.y) {
+            let g = exp(-a * a / (2.0 * c.x * c.x));
+            r = vec2<f32>(max(g - c.z, 0.0) / c.w, -a / (c.x * c.x) * g / c.w);
+        }
+    } else if (kind == 4u) {
+        if (a < c.x) {
+            let s1 = sinc_and_derivative(a);
+            let s2 = sinc_and_derivative(a / c.x);
+            r = vec2<f32>(s1.x * s2.x, s1.y * s2.x + s1.x * s2.y / c.x);
+        }
+    }
+    return vec2<f32>(r.x, sign * r.y);
 }

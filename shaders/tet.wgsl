@@ -11,6 +11,54 @@
 // Accumulated colour and opacity per pixel (opaque pixels stop early).
 @group(0) @binding(4) var<storage, read> accum: array<vec4<f32>>;
 @group(0) @binding(5) var<uniform> slab: Slab;
+// The padded sample planes of this slab's shading normals (Frame.recon_dims).
+@group(0) @binding(6) var<storage, read> samples: array<f32>;
+
+// Gradient (per voxel) of the kernel reconstruction at voxel point v, clamped into the
+// sampled box (the CPU's Reconstruction::value_gradient_voxel).
+fn recon_gradient(v_in: vec3<f32>) -> vec3<f32> {
+    let kind = frame.recon_dims.w;
+    let pad = i32(frame.recon_dims.z);
+    let taps = 2 * pad;
+    var first: vec3<i32>;
+    var w: array<array<f32, 32>, 3>;
+    var d: array<array<f32, 32>, 3>;
+    for (var a = 0; a < 3; a++) {
+        let x = clamp(v_in[a], 0.0, frame.recon_max[a]);
+        let fl = i32(floor(x));
+        // Padded index of the first tap, sample fl - pad + 1.
+        first[a] = fl + 1;
+        for (var k = 0; k < taps; k++) {
+            let e = profile_eval(kind, frame.recon, x - f32(fl - pad + 1 + k));
+            w[a][k] = e.x;
+            d[a][k] = e.y;
+        }
+    }
+    first.z -= i32(slab.samples_first);
+    let sx = i32(frame.recon_dims.x);
+    let sy = i32(frame.recon_dims.y);
+    var g = vec3<f32>(0.0);
+    for (var kz = 0; kz < taps; kz++) {
+        var fz = 0.0;
+        var gxz = 0.0;
+        var gyz = 0.0;
+        for (var ky = 0; ky < taps; ky++) {
+            let row = ((first.z + kz) * sy + first.y + ky) * sx + first.x;
+            var s = 0.0;
+            var ds = 0.0;
+            for (var kx = 0; kx < taps; kx++) {
+                let val = samples[row + kx];
+                s += val * w[0][kx];
+                ds += val * d[0][kx];
+            }
+            fz += s * w[1][ky];
+            gxz += ds * w[1][ky];
+            gyz += s * d[1][ky];
+        }
+        g += vec3<f32>(gxz * w[2][kz], gyz * w[2][kz], fz * d[2][kz]);
+    }
+    return g;
+}
 
 fn ordinate(i: u32) -> f32 {
     if (frame.spacing.w > 0.5) {
@@ -130,7 +178,11 @@ fn fs_main(in: VsOut) -> FsOut {
         }
     }
     if (best >= FAR_AWAY) { discard; }
-    let g = tet_gradient(&b, h, l0 + (best - t_c) * l1) * r / frame.spacing.xyz;
+    var g = tet_gradient(&b, h, l0 + (best - t_c) * l1) * r / frame.spacing.xyz;
+    if (frame.recon_dims.w != 0u) {
+        // The hit in voxel units: the cube-local point plus the cube, over the refinement.
+        g = recon_gradient((o + (best - t_c) * d + c) / r) / frame.spacing.xyz;
+    }
     let col = frame.colors[level];
     var out: FsOut;
     out.color = vec4<f32>(shade(g, rd, col.xyz, frame.shading), col.w);

@@ -1,12 +1,15 @@
 //! BT Volume storage: the ordinate lattice (f32 or f16), the world transform, and the
 //! per-cube and per-macrocell ranges used for culling and empty-space skipping.
 
+use std::sync::Arc;
+
 use half::f16;
 use rayon::prelude::*;
 
 use crate::bezier::{self, Coeffs};
 use crate::error::{invalid, Error, Result};
 use crate::lattice::LatticeDims;
+use crate::reconstruction::{Normals, Reconstruction};
 
 /// Storage precision of the ordinates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -157,6 +160,56 @@ pub struct BtVolume {
     macro_dims: [usize; 3],
     macro_range: Vec<[f32; 2]>,
     value_range: [f32; 2],
+    kept: KeptLevels,
+    reconstruction: Option<Arc<Reconstruction>>,
+}
+
+/// The iso levels whose surfaces a BT Volume holds exactly. A volume made in memory
+/// holds them all; one loaded from a culled `.btv` only those its culling kept: levels
+/// inside the cull window, and (lossy flat culling) not inside the range of a cube that
+/// was stored as its mean.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct KeptLevels {
+    /// Window culling: only levels in `[lo, hi]` are kept.
+    pub window: Option<[f64; 2]>,
+    /// Flat culling: the merged value ranges of the cubes stored as their mean, sorted
+    /// and disjoint; a level inside one may have lost or changed its surface.
+    pub flat: Vec<[f32; 2]>,
+}
+
+impl KeptLevels {
+    /// Merges cube ranges into sorted, disjoint intervals.
+    #[must_use]
+    pub fn merge_flat(mut ranges: Vec<[f32; 2]>) -> Vec<[f32; 2]> {
+        ranges.sort_by(|a, b| a[0].total_cmp(&b[0]));
+        let mut out: Vec<[f32; 2]> = Vec::new();
+        for r in ranges {
+            match out.last_mut() {
+                Some(last) if r[0] <= last[1] => last[1] = last[1].max(r[1]),
+                _ => out.push(r),
+            }
+        }
+        out
+    }
+
+    /// Fails with [`Error::InvalidArgument`] naming the kept range when `iso` is not kept.
+    pub fn check(&self, iso: f64) -> Result<()> {
+        if let Some([lo, hi]) = self.window {
+            if !(lo..=hi).contains(&iso) {
+                return Err(invalid(format!(
+                    "iso {iso} is outside [{lo}, {hi}], the only levels this culled BT                      Volume keeps (it was saved with a cull window); choose an iso in                      [{lo}, {hi}] or make the BT Volume again from its volume"
+                )));
+            }
+        }
+        let i = self.flat.partition_point(|r| (r[1] as f64) < iso);
+        if let Some(r) = self.flat.get(i).filter(|r| r[0] as f64 <= iso) {
+            return Err(invalid(format!(
+                "iso {iso} lies in [{}, {}], a range of cubes this BT Volume stores only as                  their mean (lossy flat culling), so its surface there is lost; choose an                  iso outside it or make the BT Volume again without flat culling",
+                r[0], r[1]
+            )));
+        }
+        Ok(())
+    }
 }
 
 impl BtVolume {
@@ -233,7 +286,61 @@ impl BtVolume {
             macro_dims,
             macro_range,
             value_range,
+            kept: KeptLevels::default(),
+            reconstruction: None,
         })
+    }
+
+    /// The kernel reconstruction this volume approximates, when known (set by
+    /// `convolve` for separable kernels): the source of its shading normals.
+    #[must_use]
+    pub fn reconstruction(&self) -> Option<&Reconstruction> {
+        self.reconstruction.as_deref()
+    }
+
+    /// Attaches (or, with None, drops) the kernel reconstruction this volume
+    /// approximates. Its samples must be those this volume was convolved from, on the
+    /// same voxel grid.
+    pub fn set_reconstruction(&mut self, r: Option<Arc<Reconstruction>>) {
+        self.reconstruction = r;
+    }
+
+    /// The shading gradient (world units) at a surface point `world` whose BT field
+    /// gradient is `bt_gradient`: the reconstruction's gradient for
+    /// [`Normals::Reconstruction`] where this volume has one, else `bt_gradient`.
+    #[inline]
+    #[must_use]
+    pub fn shading_gradient(
+        &self,
+        world: [f64; 3],
+        bt_gradient: [f64; 3],
+        normals: Normals,
+    ) -> [f64; 3] {
+        match (normals, &self.reconstruction) {
+            (Normals::Reconstruction, Some(r)) => {
+                let (_, g) = r.value_gradient_voxel(self.transform.to_voxel(world));
+                let s = self.transform.spacing;
+                [g[0] / s[0], g[1] / s[1], g[2] / s[2]]
+            }
+            _ => bt_gradient,
+        }
+    }
+
+    /// The iso levels whose surfaces this volume holds exactly.
+    #[must_use]
+    pub fn kept_levels(&self) -> &KeptLevels {
+        &self.kept
+    }
+
+    /// Records which levels a culled file kept (set by the `.btv` loader).
+    pub(crate) fn set_kept_levels(&mut self, kept: KeptLevels) {
+        self.kept = kept;
+    }
+
+    /// Fails, naming the kept range, when one of `isos` is not held exactly (a level
+    /// culled away when this volume was saved). Renderers and meshers call it first.
+    pub fn check_isos(&self, isos: impl IntoIterator<Item = f64>) -> Result<()> {
+        isos.into_iter().try_for_each(|t| self.kept.check(t))
     }
 
     /// Grid size.
@@ -391,13 +498,16 @@ impl BtVolume {
         if p == self.ordinates.precision() {
             return Ok(self.clone());
         }
-        Self::from_lattice(
+        let mut out = Self::from_lattice(
             self.dims.cubes,
             self.refinement,
             self.ordinates.to_f32(),
             self.transform,
             p,
-        )
+        )?;
+        out.kept = self.kept.clone();
+        out.reconstruction = self.reconstruction.clone();
+        Ok(out)
     }
 
     /// Number of tetrahedra whose coefficient range contains at least one iso level.

@@ -19,6 +19,7 @@ use crate::error::{check_memory, invalid, Result};
 use crate::fit::values_to_ordinates;
 use crate::kernel::{BtFilter, Kernel};
 use crate::lattice::LatticeDims;
+use crate::reconstruction::Reconstruction;
 use crate::volume::{Boundary, SampledVolume};
 
 /// Which algorithm computes the convolution.
@@ -33,6 +34,20 @@ pub enum ConvolveMethod {
     Reference,
 }
 
+/// Which filter's gradient gives a convolved BT Volume's shading normals (the
+/// [`Reconstruction`] it keeps; the surface is the BT surface either way).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ShadingFilter {
+    /// The reconstruction kernel itself: normals are the gradient of the field the BT
+    /// Volume approximates.
+    #[default]
+    Kernel,
+    /// The cubic B-spline of the raw samples: smoother normals on noisy data, as
+    /// marching cubes' central differences are; the surface stays where the kernel
+    /// puts it.
+    Smooth,
+}
+
 /// Options of [`convolve`].
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct ConvolveOptions {
@@ -42,6 +57,8 @@ pub struct ConvolveOptions {
     pub method: ConvolveMethod,
     /// Storage precision of the result.
     pub precision: Precision,
+    /// The filter of the shading normals.
+    pub shading: ShadingFilter,
 }
 
 /// Progress callback: receives the fraction of work done, in `[0, 1]`.
@@ -75,10 +92,12 @@ pub fn convolve_with_progress(
     let (dims, points) = LatticeDims::checked(cubes, "output lattice")?;
     // f32 output (and, separable, the values before the stencil), f16 copy, padded
     // and prefiltered (f64) copies of the samples.
+    // The reconstruction kept for shading normals holds another padded f32 copy.
     let bytes = points
         .saturating_mul(12)
-        .saturating_add(volume.data().len().saturating_mul(16));
+        .saturating_add(volume.data().len().saturating_mul(20));
     check_memory(bytes, "the convolution")?;
+    let raw = volume;
     let coeffs;
     let volume = if filter.kernel().needs_prefilter() {
         coeffs = prefilter_bspline(volume, opts.boundary);
@@ -100,7 +119,13 @@ pub fn convolve_with_progress(
         ConvolveMethod::Reference => reference_convolve(volume, filter, opts.boundary, &dims),
     };
     progress(1.0);
-    BtVolume::from_lattice(cubes, r, ord, volume.transform(), opts.precision)
+    let mut bt = BtVolume::from_lattice(cubes, r, ord, volume.transform(), opts.precision)?;
+    let shading = match opts.shading {
+        ShadingFilter::Kernel => Reconstruction::new(volume, filter.kernel(), opts.boundary),
+        ShadingFilter::Smooth => Reconstruction::new(raw, &Kernel::CubicBSpline, opts.boundary),
+    };
+    bt.set_reconstruction(shading.map(std::sync::Arc::new));
+    Ok(bt)
 }
 
 /// One non-zero row of a phase sub-kernel: `(tz, ty, first tap, taps)`.

@@ -12,6 +12,7 @@ use crate::bezier;
 use crate::btvolume::BtVolume;
 use crate::error::{check_memory, invalid, memory_limit, Error, Result};
 use crate::lattice::{barycentric, tet_vertices};
+use crate::reconstruction::Normals;
 use crate::render::camera::{cross, dot, normalize, sub};
 use crate::roots;
 
@@ -32,6 +33,43 @@ impl Mesh {
     pub fn area(&self) -> f64 {
         self.triangles.iter().map(|t| triangle_area(self, t)).sum()
     }
+
+    /// Normal turning rate (radians per world unit): over the mesh's edges, the sum of
+    /// the angles between the two end points' normals over the sum of the edge lengths.
+    /// A measure of how rough the shading looks: ripples and seams in the normals raise
+    /// it, a smooth surface of the same shape keeps it at its curvature. 0 for a mesh
+    /// without edges.
+    #[must_use]
+    pub fn normal_turning_rate(&self) -> f64 {
+        let mut edges: Vec<(u32, u32)> = self
+            .triangles
+            .iter()
+            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+            .map(|(a, b)| (a.min(b), a.max(b)))
+            .collect();
+        edges.par_sort_unstable();
+        edges.dedup();
+        // Fixed chunks summed in order: the same bits for any thread count.
+        let sums: Vec<(f64, f64)> = edges
+            .par_chunks(4096)
+            .map(|chunk| {
+                chunk.iter().fold((0.0, 0.0), |acc, &(a, b)| {
+                    let (na, nb) = (self.normals[a as usize], self.normals[b as usize]);
+                    let d = sub(self.positions[a as usize], self.positions[b as usize]);
+                    (
+                        acc.0 + dot(na, nb).clamp(-1.0, 1.0).acos(),
+                        acc.1 + dot(d, d).sqrt(),
+                    )
+                })
+            })
+            .collect();
+        let (angle, length) = sums.iter().fold((0.0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1));
+        if length > 0.0 {
+            angle / length
+        } else {
+            0.0
+        }
+    }
 }
 
 fn triangle_area(m: &Mesh, t: &[u32; 3]) -> f64 {
@@ -45,11 +83,17 @@ fn triangle_area(m: &Mesh, t: &[u32; 3]) -> f64 {
 pub struct MeshOptions {
     /// Fine cells per BT cube edge (1..=8); more gives smaller triangles.
     pub subdivisions: usize,
+    /// Which gradient gives the vertex normals (default: the kernel reconstruction's,
+    /// continuous across faces, where the BT Volume knows it).
+    pub normals: Normals,
 }
 
 impl Default for MeshOptions {
     fn default() -> Self {
-        Self { subdivisions: 3 }
+        Self {
+            subdivisions: 3,
+            normals: Normals::default(),
+        }
     }
 }
 
@@ -106,6 +150,7 @@ pub fn extract_mesh_box(
     if !iso.is_finite() {
         return Err(invalid(format!("iso value {iso} is not finite")));
     }
+    bt.check_isos([iso])?;
     if !(1..=8).contains(&opts.subdivisions) {
         return Err(invalid("subdivisions must be in 1..=8"));
     }
@@ -190,7 +235,7 @@ pub fn extract_mesh_box(
     };
     let verts: Vec<([f64; 3], [f64; 3])> = edges
         .par_iter()
-        .map(|&(a, b)| edge_vertex(bt, s, unkey(a), unkey(b), iso))
+        .map(|&(a, b)| edge_vertex(bt, s, unkey(a), unkey(b), iso, opts.normals))
         .collect();
     let mut mesh = Mesh {
         positions: verts.iter().map(|v| v.0).collect(),
@@ -233,13 +278,14 @@ fn march_tet(f: &[f64; 4], g: &[u64; 4], out: &mut Vec<[(u64, u64); 3]>) {
 }
 
 /// Vertex on the fine edge `a-b` (fine units): the root of the exact cubic along it,
-/// and the unit gradient there.
+/// and the unit shading normal there.
 fn edge_vertex(
     bt: &BtVolume,
     s: usize,
     a: [usize; 3],
     b: [usize; 3],
     iso: f64,
+    normals: Normals,
 ) -> ([f64; 3], [f64; 3]) {
     let to_cube = |p: [usize; 3]| {
         [
@@ -296,7 +342,7 @@ fn edge_vertex(
         g[1] * r / tr.spacing[1],
         g[2] * r / tr.spacing[2],
     ];
-    (world, normalize(gw))
+    (world, normalize(bt.shading_gradient(world, gw, normals)))
 }
 
 /// Orders each triangle counter-clockwise around the mean vertex normal.
@@ -339,6 +385,7 @@ pub fn sample_surface(
     if !iso.is_finite() {
         return Err(invalid(format!("iso value {iso} is not finite")));
     }
+    bt.check_isos([iso])?;
     // Picks (24 bytes), projected points (48) and the result (48) per sample.
     check_memory(n.saturating_mul(120), "the surface samples")?;
     let mut cum = Vec::with_capacity(mesh.triangles.len());

@@ -52,7 +52,10 @@ fn bt_of(vol: &SampledVolume, kernel: Kernel, refinement: usize) -> btvol::BtVol
 fn whole_box_is_the_mesh_and_boxes_tile_it() {
     let vol = synthetic::bucky(24).unwrap();
     let bt = bt_of(&vol, Kernel::CatmullRom, 1);
-    let opts = MeshOptions { subdivisions: 2 };
+    let opts = MeshOptions {
+        subdivisions: 2,
+        ..MeshOptions::default()
+    };
     let cubes = bt.dims().cubes;
     let serial = extract_mesh(&bt, 50.0, &opts).unwrap();
     assert!(serial.triangles.len() > 1000);
@@ -93,7 +96,10 @@ fn pieces_with_ghost_layers_give_the_serial_surface() {
     // ghost samples as the kernel's radius: bit-identical ordinates, so the same vertices.
     let n = 26;
     let full = synthetic::bucky(n).unwrap();
-    let opts = MeshOptions { subdivisions: 2 };
+    let opts = MeshOptions {
+        subdivisions: 2,
+        ..MeshOptions::default()
+    };
     for (kernel, refinement) in [(Kernel::CatmullRom, 1), (Kernel::CubicBSpline, 2)] {
         let ghost = kernel.radius();
         let serial = extract_mesh(&bt_of(&full, kernel.clone(), refinement), 50.0, &opts).unwrap();

@@ -36,6 +36,7 @@ pub extern "C" fn btv_mesh_extract_box(
             } else {
                 subdivisions as usize
             },
+            ..MeshOptions::default()
         };
         let mesh = extract_mesh_box(b, iso, &opts, [lo[0], lo[1], lo[2]], [hi[0], hi[1], hi[2]])
             .map_err(FfiError::from)?;

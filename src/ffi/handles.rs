@@ -12,7 +12,7 @@ use crate::error::{checked_product, invalid, MAX_LATTICE_VALUES};
 use crate::fit::{fit, FitMode, FitOptions, Grid};
 use crate::kernel::{BtFilter, FilterOptions, Kernel};
 use crate::mesh::{extract_mesh, sample_surface, Mesh, MeshOptions};
-use crate::render::{render_cpu_into, Camera, IsoLevel, Projection, RenderOptions, Shading};
+use crate::render::{render_cpu_into, Camera, IsoLevel, Projection, RenderOptions};
 use crate::volume::{Boundary, SampledVolume};
 
 /// A sampled input volume (copied from the caller's buffer).
@@ -649,6 +649,7 @@ pub extern "C" fn btv_convolve(
                     btv_method::Reference => ConvolveMethod::Reference,
                 },
                 precision: precision_of(btv_precision::from_c(o.precision, "precision")?),
+                ..ConvolveOptions::default()
             }
         };
         give(
@@ -927,7 +928,7 @@ pub(crate) fn render_options_of(o: *const btv_render_options) -> Result<RenderOp
     Ok(RenderOptions {
         background: o.background,
         supersample: o.supersample,
-        shading: Shading::default(),
+        ..RenderOptions::default()
     })
 }
 
@@ -1038,6 +1039,7 @@ pub extern "C" fn btv_mesh_extract(
             } else {
                 subdivisions as usize
             },
+            ..MeshOptions::default()
         };
         give(
             out_mesh,

@@ -25,7 +25,7 @@ use std::path::Path;
 use half::f16;
 
 use super::{io_err, read_file, write_atomic};
-use crate::btvolume::{BtVolume, Ordinates, Precision, WorldTransform};
+use crate::btvolume::{BtVolume, KeptLevels, Ordinates, Precision, WorldTransform};
 use crate::error::{checked_product, Error, Result, MAX_LATTICE_VALUES};
 use crate::kernel::{BtFilter, KernelError};
 use crate::lattice::LatticeDims;
@@ -164,6 +164,32 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
             )));
         }
     }
+    // A volume loaded from a culled file keeps its culling: the window narrows to what
+    // both allow, and flat-culled levels cannot be stored as exact ones.
+    let mut opts = *opts;
+    if let Some([lo, hi]) = bt.kept_levels().window {
+        let w = opts.cull.map_or(CullWindow { lo, hi }, |w| CullWindow {
+            lo: w.lo.max(lo),
+            hi: w.hi.min(hi),
+        });
+        if w.lo > w.hi {
+            return Err(Error::InvalidArgument(format!(
+                "cull window [{}, {}] does not overlap [{lo}, {hi}], the levels this culled BT \
+                 Volume keeps",
+                opts.cull.map_or(lo, |c| c.lo),
+                opts.cull.map_or(hi, |c| c.hi)
+            )));
+        }
+        opts.cull = Some(w);
+    }
+    if !bt.kept_levels().flat.is_empty() && opts.flat_threshold.is_none() {
+        return Err(Error::InvalidArgument(
+            "this BT Volume was loaded from a flat-culled file; save it with a flat threshold \
+             again, or make it again from its volume"
+                .into(),
+        ));
+    }
+    let opts = &opts;
     let bt: Cow<BtVolume> = match opts.precision {
         Some(p) if p != bt.ordinates().precision() => Cow::Owned(bt.with_precision(p)?),
         _ => Cow::Borrowed(bt),
@@ -663,7 +689,8 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
         }
     };
 
-    let bt = BtVolume::from_ordinates(dims, refinement as usize, transform, ordinates, macrocell)?;
+    let mut bt =
+        BtVolume::from_ordinates(dims, refinement as usize, transform, ordinates, macrocell)?;
 
     // The stored range tables must agree with the ordinates.
     for (i, (s, c)) in cube_stored.iter().zip(bt.cube_ranges()).enumerate() {
@@ -688,6 +715,19 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
         return Err(fmt_err(
             "stored macrocell ranges do not agree with the ordinates",
         ));
+    }
+    if culled {
+        let flat_ranges = (0..ncubes)
+            .filter(|&i| {
+                mask[i / 8] & (1 << (i % 8)) == 0
+                    && cull_class(cube_stored[i], window, flat) == Some(Class::Flat)
+            })
+            .map(|i| cube_stored[i])
+            .collect();
+        bt.set_kept_levels(KeptLevels {
+            window: window.map(|w| [w.lo, w.hi]),
+            flat: KeptLevels::merge_flat(flat_ranges),
+        });
     }
     Ok((bt, meta))
 }

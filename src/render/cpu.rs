@@ -30,7 +30,7 @@ pub fn shade_ray(
 ) -> ([f64; 3], f64, f64) {
     let mut acc = Composite::new();
     trace(bt, ray, isos, 0.0, f64::INFINITY, |hit| {
-        acc.add(hit, ray, levels, opts)
+        acc.add(bt, hit, ray, levels, opts)
     });
     (acc.color, acc.alpha, acc.depth)
 }
@@ -45,8 +45,9 @@ pub fn shade_ray_prepared(
     opts: &RenderOptions,
 ) -> ([f64; 3], f64, f64) {
     let mut acc = Composite::new();
+    let bt = prepared.bt();
     prepared.trace(ray, 0.0, f64::INFINITY, |hit| {
-        acc.add(hit, ray, levels, opts)
+        acc.add(bt, hit, ray, levels, opts)
     });
     (acc.color, acc.alpha, acc.depth)
 }
@@ -69,14 +70,22 @@ impl Composite {
 
     /// Adds a hit; false once the ray is opaque.
     #[inline(always)]
-    fn add(&mut self, hit: &Hit, ray: &Ray, levels: &[IsoLevel], opts: &RenderOptions) -> bool {
+    fn add(
+        &mut self,
+        bt: &BtVolume,
+        hit: &Hit,
+        ray: &Ray,
+        levels: &[IsoLevel],
+        opts: &RenderOptions,
+    ) -> bool {
         if self.depth.is_infinite() {
             self.depth = hit.t;
         }
         let lv = &levels[hit.level];
         let alpha = lv.opacity as f64;
         if alpha > 0.0 {
-            let s = shade(hit.gradient, ray.dir, lv.color, &opts.shading);
+            let g = bt.shading_gradient(hit.position, hit.gradient, opts.normals);
+            let s = shade(g, ray.dir, lv.color, &opts.shading);
             let w = (1.0 - self.alpha) * alpha;
             for (c, s) in self.color.iter_mut().zip(s) {
                 *c += w * s;
@@ -99,6 +108,7 @@ pub fn render_cpu(
     camera.validate()?;
     validate_levels(levels)?;
     opts.validate()?;
+    bt.check_isos(levels.iter().map(|l| l.value))?;
     let n = camera.width as usize * camera.height as usize;
     check_memory(n.saturating_mul(8), "the image")?;
     let mut rgba = vec![0u8; 4 * n];
@@ -127,6 +137,7 @@ pub fn render_cpu_into(
     camera.validate()?;
     validate_levels(levels)?;
     opts.validate()?;
+    bt.check_isos(levels.iter().map(|l| l.value))?;
     let (w, h) = (camera.width as usize, camera.height as usize);
     if rgba.len() < 4 * w * h || depth.as_ref().is_some_and(|d| d.len() < w * h) {
         return Err(invalid(format!(

@@ -8,6 +8,7 @@ pub mod gpu;
 pub mod trace;
 
 use crate::error::{invalid, Error, Result};
+pub use crate::reconstruction::Normals;
 pub use camera::{Camera, Projection, Ray};
 pub use cpu::{render_cpu, render_cpu_into};
 pub use trace::{trace, Hit, PreparedTrace};
@@ -119,6 +120,9 @@ pub struct RenderOptions {
     pub supersample: u32,
     /// Lighting.
     pub shading: Shading,
+    /// Which gradient gives the shading normals (default: the kernel reconstruction's,
+    /// continuous across faces, where the BT Volume knows it).
+    pub normals: Normals,
 }
 
 impl Default for RenderOptions {
@@ -127,6 +131,7 @@ impl Default for RenderOptions {
             background: [1.0, 1.0, 1.0, 1.0],
             supersample: 1,
             shading: Shading::default(),
+            normals: Normals::default(),
         }
     }
 }

@@ -404,6 +404,12 @@ pub struct PreparedTrace<'a> {
 }
 
 impl<'a> PreparedTrace<'a> {
+    /// The BT Volume traced.
+    #[must_use]
+    pub fn bt(&self) -> &'a BtVolume {
+        self.bt
+    }
+
     /// Tests every macrocell and cube of `bt` against `isos`.
     #[must_use]
     pub fn new(bt: &'a BtVolume, isos: &[f64]) -> Self {

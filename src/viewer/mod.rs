@@ -177,8 +177,9 @@ pub struct ViewerOptions {
     pub size: [u32; 2],
     /// Which renderer draws the surface.
     pub renderer: RendererChoice,
-    /// First iso level; None: [`DEFAULT_ISO`] for the embedded default, else 40% up the value range.
-    pub iso: Option<f64>,
+    /// First iso level; None: [`DEFAULT_ISO`] for the embedded default, else
+    /// [`crate::iso::default_iso`] (Otsu's threshold of the data).
+    pub iso: Option<crate::iso::IsoChoice>,
     /// Reconstruction kernel of sampled volumes.
     pub kernel: KernelChoice,
     /// Start with a perspective camera (else orthographic).
@@ -302,17 +303,15 @@ pub fn load(
     })
 }
 
-/// The first iso level of a source: `iso`, else [`DEFAULT_ISO`] for the embedded
-/// default, else 40% up the BT Volume's value range.
+/// The first iso level of a source: `iso` (resolved against the data), else
+/// [`DEFAULT_ISO`] for the embedded default, else [`crate::iso::default_iso`].
 #[must_use]
-pub fn first_iso(source: &ViewerSource, bt: &BtVolume, iso: Option<f64>) -> f64 {
-    iso.unwrap_or_else(|| match source {
-        ViewerSource::Default => DEFAULT_ISO,
-        _ => {
-            let [lo, hi] = bt.value_range();
-            lo as f64 + 0.4 * (hi as f64 - lo as f64)
-        }
-    })
+pub fn first_iso(source: &ViewerSource, bt: &BtVolume, iso: Option<crate::iso::IsoChoice>) -> f64 {
+    match (iso, source) {
+        (None, ViewerSource::Default) => DEFAULT_ISO,
+        (None, _) => crate::iso::default_iso(bt),
+        (Some(c), _) => crate::iso::resolve_isos(bt, &[c])[0],
+    }
 }
 
 /// The iso levels the viewer starts with.

@@ -7,7 +7,8 @@ use std::time::{Duration, Instant};
 use btvol::io::{self, BtvMeta, DType, Endian, RawSpec, ReadOptions};
 use btvol::{
     convolve::convolve_with_progress, Boundary, BtFilter, BtVolume, ConvolveMethod,
-    ConvolveOptions, FilterOptions, FitMode, Kernel, Precision, SampledVolume, WorldTransform,
+    ConvolveOptions, FilterOptions, FitMode, IsoChoice, Kernel, Precision, SampledVolume,
+    WorldTransform,
 };
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -296,6 +297,7 @@ impl KernelArgs {
                 MethodName::Separable => ConvolveMethod::Separable,
             },
             precision,
+            ..ConvolveOptions::default()
         }
     }
 }
@@ -617,16 +619,22 @@ pub fn voxels(bt: &BtVolume) -> f64 {
     bt.dims().cube_count() as f64 / bt.refinement().pow(3) as f64
 }
 
-/// A sensible iso value when none is given: [`btvol::synthetic::BUCKY_ISO`] (50) for the
-/// bucky, else the middle of the value range.
+/// Parses an iso level: a value, a percentile (`p95`) or `otsu`.
+pub fn parse_iso_choice(s: &str) -> std::result::Result<IsoChoice, String> {
+    IsoChoice::parse(s).map_err(|e| match e {
+        btvol::Error::InvalidArgument(m) => m,
+        e => e.to_string(),
+    })
+}
+
+/// The iso values of `choices`; when there are none, [`btvol::synthetic::BUCKY_ISO`]
+/// (50) for the bucky, else Otsu's threshold ([`btvol::iso::default_iso`]).
 #[must_use]
-pub fn default_iso(bt: &BtVolume, meta: &BtvMeta) -> f64 {
-    let [lo, hi] = bt.value_range();
-    if meta.source.starts_with("synthetic bucky") {
-        btvol::synthetic::BUCKY_ISO
-    } else {
-        0.5 * (lo as f64 + hi as f64)
+pub fn resolve_isos(bt: &BtVolume, meta: &BtvMeta, choices: &[IsoChoice]) -> Vec<f64> {
+    if choices.is_empty() && meta.source.starts_with("synthetic bucky") {
+        return vec![btvol::synthetic::BUCKY_ISO];
     }
+    btvol::iso::resolve_isos(bt, choices)
 }
 
 #[cfg(test)]

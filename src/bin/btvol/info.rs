@@ -1,7 +1,8 @@
 //! `btvol info`: what a .btv file (or a volume, convolved in memory) holds.
 
 use btvol::io::BtvMeta;
-use btvol::{BtVolume, Precision};
+use btvol::iso::HISTOGRAM_BINS;
+use btvol::{BtVolume, Histogram, Precision};
 
 use crate::common::{
     convolve_volume, dims3, mb, voxels, Input, InputArgs, KernelArgs, Res, SizeArg,
@@ -55,6 +56,45 @@ fn culling(bytes: &[u8], bt: &BtVolume) -> Option<Culling> {
         flat_cubes: u64_at(144)? as usize,
         stored_points: u64_at(136)? as usize,
     })
+}
+
+/// The data histogram as text and the iso levels it suggests.
+fn print_levels(h: &Histogram, of: &str) {
+    outln!("histogram of {of} ({} values):", h.total());
+    for line in h.text(16, 40).lines() {
+        outln!("  {line}");
+    }
+    let p = |v: f64| format!("{:.6}", h.percentile(v));
+    outln!(
+        "suggested iso levels: otsu {:.6}, p50 {}, p90 {}, p95 {}, p99 {} (--iso otsu, --iso p95, ...)",
+        h.otsu(),
+        p(50.0),
+        p(90.0),
+        p(95.0),
+        p(99.0)
+    );
+}
+
+/// Which iso levels a culled BT Volume renders exactly.
+fn print_kept(bt: &BtVolume) {
+    let k = bt.kept_levels();
+    if let Some([lo, hi]) = k.window {
+        outln!("exact iso levels: [{lo}, {hi}] only (cull window); other levels are refused");
+    }
+    if !k.flat.is_empty() {
+        let shown: Vec<String> = k
+            .flat
+            .iter()
+            .take(4)
+            .map(|r| format!("[{}, {}]", r[0], r[1]))
+            .collect();
+        outln!(
+            "lossy iso levels: {} ranges of flat-stored cubes are refused: {}{}",
+            k.flat.len(),
+            shown.join(", "),
+            if k.flat.len() > 4 { ", ..." } else { "" }
+        );
+    }
 }
 
 fn print_bt(bt: &BtVolume, meta: &BtvMeta) {
@@ -122,6 +162,11 @@ pub fn run(a: &Args) -> Res<()> {
                 bytes.len() as f64 / voxels(&bt)
             );
             print_bt(&bt, &meta);
+            print_levels(
+                &Histogram::of_bt(&bt, HISTOGRAM_BINS),
+                "the values at the cube corners",
+            );
+            print_kept(&bt);
             match culling(&bytes, &bt) {
                 None => outln!("culled: none (every cube stored)"),
                 Some(c) => {
@@ -153,6 +198,7 @@ pub fn run(a: &Args) -> Res<()> {
                 t.spacing,
                 t.origin
             );
+            print_levels(&Histogram::of_samples(&vol, HISTOGRAM_BINS), "the samples");
             let (bt, meta, took) = convolve_volume(&vol, &name, &a.kernel, Precision::F32)?;
             outln!("convolved in memory in {:.3} s:", took.as_secs_f64());
             print_bt(&bt, &meta);

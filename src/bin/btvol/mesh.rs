@@ -1,27 +1,32 @@
-//! `btvol mesh`: the exact isosurface as a triangle mesh (.ply, .obj, .vtp).
+//! `btvol mesh`: exact isosurfaces as a triangle mesh (.ply, .obj, .stl, .vtp).
 
 use std::path::PathBuf;
 use std::time::Instant;
 
-use btvol::mesh::{extract_mesh, MeshOptions};
+use btvol::mesh::{extract_mesh, Mesh, MeshOptions};
+use btvol::IsoChoice;
 
 use crate::common::{
-    default_iso, parse_finite, secs, spinner, InputArgs, KernelArgs, Res, SizeArg,
+    parse_iso_choice, resolve_isos, secs, spinner, InputArgs, KernelArgs, Res, SizeArg,
 };
 use crate::meshio::{write_mesh, MeshFormat};
 
-/// Extract an isosurface as a triangle mesh whose vertices lie on the exact surface.
+/// Extract isosurfaces as a triangle mesh whose vertices lie on the exact surface.
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
     input: InputArgs,
     #[command(flatten)]
     size: SizeArg,
-    /// Iso value. Default: 50 for the bucky default, else the middle of the value range.
-    #[arg(long, value_parser = parse_finite, allow_hyphen_values = true)]
-    iso: Option<f64>,
-    /// Output mesh: .ply (binary), .obj or .vtp (VTK XML PolyData).
-    #[arg(short, long, value_name = "OUT.{ply,obj,vtp}")]
+    /// Iso level: a value, a percentile of the data (p95) or otsu; repeat for several
+    /// surfaces in one mesh (VTP, PLY: with an `iso` value per vertex). Default: 50 for
+    /// the bucky default, else otsu.
+    #[arg(long, value_parser = parse_iso_choice, allow_hyphen_values = true)]
+    iso: Vec<IsoChoice>,
+    /// Output mesh: .ply (binary), .obj, .stl (binary) or .vtp (VTK XML PolyData,
+    /// compressed). Written as VTK's filters write them: normals towards lower values,
+    /// triangles counter-clockwise around them.
+    #[arg(short, long, value_name = "OUT.{ply,obj,stl,vtp}")]
     output: PathBuf,
     /// Fine cells per BT cube edge, 1..=8 (more gives smaller triangles).
     #[arg(long, default_value_t = MeshOptions::default().subdivisions)]
@@ -34,33 +39,38 @@ pub struct Args {
 pub fn run(a: &Args) -> Res<()> {
     let format = MeshFormat::from_path(&a.output)?;
     let (bt, meta) = a.input.with_size(&a.size).load_bt(&a.kernel)?;
-    let iso = a.iso.unwrap_or_else(|| default_iso(&bt, &meta));
-    let sp = spinner(format!("extracting the isosurface {iso}"));
+    let isos = resolve_isos(&bt, &meta, &a.iso);
+    let opts = MeshOptions {
+        subdivisions: a.subdivisions,
+        ..MeshOptions::default()
+    };
+    let mut parts = Vec::with_capacity(isos.len());
     let t = Instant::now();
-    let mesh = extract_mesh(
-        &bt,
-        iso,
-        &MeshOptions {
-            subdivisions: a.subdivisions,
-        },
-    );
-    let took = t.elapsed();
-    sp.finish_and_clear();
-    let mesh = mesh?;
-    if mesh.triangles.is_empty() {
-        let [lo, hi] = bt.value_range();
-        eprintln!("btvol: warning: no surface at iso {iso} (values span [{lo}, {hi}])");
+    for &iso in &isos {
+        let sp = spinner(format!("extracting the isosurface {iso}"));
+        let mesh = extract_mesh(&bt, iso, &opts);
+        sp.finish_and_clear();
+        let mesh = mesh?;
+        if mesh.triangles.is_empty() {
+            let [lo, hi] = bt.value_range();
+            eprintln!("btvol: warning: no surface at iso {iso} (values span [{lo}, {hi}])");
+        }
+        parts.push((iso, mesh));
     }
+    let took = t.elapsed();
     let sp = spinner(format!("writing {}", a.output.display()));
-    let written = write_mesh(&a.output, &mesh, format);
+    let written = write_mesh(&a.output, &parts, format);
     sp.finish_and_clear();
     written?;
+    let count = |f: fn(&Mesh) -> usize| parts.iter().map(|(_, m)| f(m)).sum::<usize>();
+    let isos: Vec<String> = isos.iter().map(|v| v.to_string()).collect();
     outln!(
-        "extracted iso {iso} in {}: {} vertices, {} triangles, area {:.6}; wrote {}",
+        "extracted iso {} in {}: {} vertices, {} triangles, area {:.6}; wrote {}",
+        isos.join(", "),
         secs(took),
-        mesh.positions.len(),
-        mesh.triangles.len(),
-        mesh.area(),
+        count(|m| m.positions.len()),
+        count(|m| m.triangles.len()),
+        parts.iter().map(|(_, m)| m.area()).sum::<f64>(),
         a.output.display()
     );
     Ok(())

@@ -6,22 +6,26 @@ use std::time::Instant;
 use btvol::render::{Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS};
 use btvol::{render_cpu, BtVolume};
 
+use btvol::IsoChoice;
+
 use crate::common::{
-    default_iso, parse_color, parse_finite, parse_vec3, secs, spinner, InputArgs, KernelArgs, Res,
+    parse_color, parse_finite, parse_iso_choice, parse_vec3, resolve_isos, secs, spinner,
+    InputArgs, KernelArgs, Res,
 };
 
-/// One `--iso` argument: a value, optionally a colour and an opacity.
+/// One `--iso` argument: a level (value, percentile or Otsu), optionally a colour and
+/// an opacity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IsoSpec {
-    value: f64,
+    value: IsoChoice,
     color: Option<[f32; 3]>,
     opacity: Option<f32>,
 }
 
-/// Parses `V[:#rrggbb[:opacity]]`.
+/// Parses `V[:#rrggbb[:opacity]]`, `V` a value, a percentile (`p95`) or `otsu`.
 pub fn parse_iso(s: &str) -> std::result::Result<IsoSpec, String> {
     let mut it = s.split(':');
-    let value = parse_finite(it.next().unwrap_or(""))?;
+    let value = parse_iso_choice(it.next().unwrap_or(""))?;
     let color = it.next().map(parse_color).transpose()?;
     let opacity = it
         .next()
@@ -144,8 +148,9 @@ pub struct Args {
     /// Output PNG file.
     #[arg(short, long, value_name = "OUT.png")]
     output: PathBuf,
-    /// An isosurface: value, colour and opacity (repeat for up to 4). Default: 50 for
-    /// the bucky default, else the middle of the value range.
+    /// An isosurface: level (a value, a percentile of the data such as p95, or otsu),
+    /// colour and opacity (repeat for up to 4). Default: 50 for the bucky default, else
+    /// otsu (Otsu's threshold of the data).
     #[arg(long, value_name = "V[:#RRGGBB[:OPACITY]]", value_parser = parse_iso, allow_hyphen_values = true)]
     iso: Vec<IsoSpec>,
     #[command(flatten)]
@@ -157,8 +162,9 @@ pub struct Args {
     kernel: KernelArgs,
 }
 
-/// The iso levels with their colours and opacities filled in.
-pub fn levels(specs: &[IsoSpec], default: f64) -> Res<Vec<IsoLevel>> {
+/// The iso levels of `specs` (their values `values`, resolved against the data) with
+/// their colours and opacities filled in; one default level when `specs` is empty.
+pub fn levels(specs: &[IsoSpec], values: &[f64]) -> Res<Vec<IsoLevel>> {
     if specs.len() > MAX_LEVELS {
         return Err(format!(
             "{} --iso levels given, at most {MAX_LEVELS} are supported",
@@ -166,28 +172,21 @@ pub fn levels(specs: &[IsoSpec], default: f64) -> Res<Vec<IsoLevel>> {
         )
         .into());
     }
-    let specs = if specs.is_empty() {
-        vec![IsoSpec {
-            value: default,
-            color: None,
-            opacity: None,
-        }]
-    } else {
-        specs.to_vec()
-    };
-    let top = specs
-        .iter()
-        .map(|s| s.value)
-        .fold(f64::NEG_INFINITY, f64::max);
-    Ok(specs
+    let top = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    Ok(values
         .iter()
         .enumerate()
-        .map(|(i, s)| IsoLevel {
-            value: s.value,
-            color: s.color.unwrap_or(PALETTE[i]),
-            opacity: s
-                .opacity
-                .unwrap_or(if s.value == top { 1.0 } else { SEE_THROUGH }),
+        .map(|(i, &value)| {
+            let s = specs.get(i);
+            IsoLevel {
+                value,
+                color: s.and_then(|s| s.color).unwrap_or(PALETTE[i]),
+                opacity: s.and_then(|s| s.opacity).unwrap_or(if value == top {
+                    1.0
+                } else {
+                    SEE_THROUGH
+                }),
+            }
         })
         .collect())
 }
@@ -195,7 +194,8 @@ pub fn levels(specs: &[IsoSpec], default: f64) -> Res<Vec<IsoLevel>> {
 /// Runs the subcommand.
 pub fn run(a: &Args) -> Res<()> {
     let (bt, meta) = a.input.load_bt(&a.kernel)?;
-    let levels = levels(&a.iso, default_iso(&bt, &meta))?;
+    let choices: Vec<IsoChoice> = a.iso.iter().map(|s| s.value).collect();
+    let levels = levels(&a.iso, &resolve_isos(&bt, &meta, &choices))?;
     let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
     let camera = a.view.camera(&bt, &isos)?;
     let opts = a.view.options();
@@ -212,6 +212,17 @@ pub fn run(a: &Args) -> Res<()> {
     };
     img.write_png(&a.output)
         .map_err(|e| format!("{}: {e}", a.output.display()))?;
+    if img.hit_count() == 0 {
+        let [lo, hi] = bt.value_range();
+        eprintln!(
+            "btvol: warning: no surface in the image at iso {} (values span [{lo}, {hi}]; \
+             try --iso otsu or a percentile such as --iso p90)",
+            isos.iter()
+                .map(|v| v.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
     let isos: Vec<String> = isos.iter().map(|v| v.to_string()).collect();
     outln!(
         "rendered {}x{} (iso {}) in {} ({how}); {:.1}% of pixels hit; wrote {}",
@@ -266,7 +277,9 @@ mod tests {
     #[test]
     fn iso_and_size_parsers() {
         let s = parse_iso("-500:#ff0000:0.5").unwrap();
-        assert_eq!(s.value, -500.0);
+        assert_eq!(s.value, IsoChoice::Value(-500.0));
+        assert_eq!(parse_iso("p95").unwrap().value, IsoChoice::Percentile(95.0));
+        assert_eq!(parse_iso("otsu:#00ff00").unwrap().value, IsoChoice::Otsu);
         assert_eq!(s.color, Some([1.0, 0.0, 0.0]));
         assert_eq!(s.opacity, Some(0.5));
         assert_eq!(parse_iso("3").unwrap().color, None);
@@ -276,7 +289,11 @@ mod tests {
         assert_eq!(parse_size("640x480"), Ok([640, 480]));
         assert!(parse_size("640").is_err());
         assert!(parse_size("0x480").is_err());
-        let l = levels(&[parse_iso("1").unwrap(), parse_iso("2").unwrap()], 0.0).unwrap();
+        let l = levels(
+            &[parse_iso("1").unwrap(), parse_iso("2").unwrap()],
+            &[1.0, 2.0],
+        )
+        .unwrap();
         assert_eq!((l[0].opacity, l[1].opacity), (SEE_THROUGH, 1.0));
     }
 }

@@ -4,7 +4,9 @@ use std::path::PathBuf;
 
 use clap::ValueEnum;
 
-use crate::common::{parse_finite, InputArgs, Res};
+use btvol::IsoChoice;
+
+use crate::common::{parse_iso_choice, InputArgs, Res};
 use crate::render::parse_size;
 
 /// Open a window on the exact isosurface: orbit, pan, zoom, iso sliders.
@@ -21,9 +23,10 @@ pub struct Args {
     /// Size of the surface view in pixels (the window adds the side panel).
     #[arg(long, value_name = "WxH", default_value = "640x480", value_parser = parse_size)]
     size: [u32; 2],
-    /// First iso level. Default: 50 for the embedded default, else 40% up the value range.
-    #[arg(long, value_parser = parse_finite, allow_hyphen_values = true)]
-    iso: Option<f64>,
+    /// First iso level: a value, a percentile of the data (p95) or otsu. Default: 50 for
+    /// the embedded default, else otsu (Otsu's threshold of the data).
+    #[arg(long, value_parser = parse_iso_choice, allow_hyphen_values = true)]
+    iso: Option<IsoChoice>,
     /// Reconstruction kernel of a sampled volume (changeable in the side panel).
     #[arg(long, value_enum, default_value = "catmull-rom")]
     kernel: ViewKernel,

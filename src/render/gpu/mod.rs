@@ -22,9 +22,10 @@
 
 use std::sync::mpsc;
 
-use crate::btvolume::{BtVolume, Ordinates};
+use crate::btvolume::{BtVolume, KeptLevels, Ordinates};
 use crate::error::{check_memory, invalid, Error, Result};
 use crate::lattice::LatticeDims;
+use crate::reconstruction::{Normals, Profile, Reconstruction};
 use crate::render::camera::{dot, sub};
 use crate::render::{
     validate_levels, Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS,
@@ -77,9 +78,47 @@ pub struct FrameUniforms {
     shading: [f32; 4],
     background: [f32; 4],
     view_proj: [[f32; 4]; 4],
+    /// Shading normals from the kernel reconstruction: the profile's constants.
+    recon: [f32; 4],
+    /// Padded samples per x and y, the padding (kernel radius), the profile kind
+    /// (0: none, the BT gradient; 1 tent, 2 Mitchell-Netravali, 3 Gaussian, 4 Lanczos).
+    recon_dims: [u32; 4],
+    /// Largest sample index per axis (points are clamped into the sampled box).
+    recon_max: [f32; 4],
 }
 
-const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 17 * 16 + 64);
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 20 * 16 + 64);
+
+/// The reconstruction's profile as the shader's kind and constants (`recon` in Frame).
+fn profile_uniforms(p: Profile) -> (u32, [f32; 4]) {
+    match p {
+        Profile::Tent => (1, [0.0; 4]),
+        Profile::Mitchell { b, c } => (2, [b as f32, c as f32, 0.0, 0.0]),
+        Profile::Gaussian {
+            sigma,
+            radius,
+            tail,
+            norm,
+        } => (3, [sigma as f32, radius as f32, tail as f32, norm as f32]),
+        Profile::Lanczos { a } => (4, [a as f32, 0.0, 0.0, 0.0]),
+    }
+}
+
+/// The padded sample planes `(first, count)` a slab's shading normals read: the taps of
+/// every point of cube layers `first..first + layers` (refinement `r`), with a sample of
+/// slack either side.
+fn slab_sample_planes(
+    rec: &Reconstruction,
+    r: usize,
+    first: usize,
+    layers: usize,
+) -> (usize, usize) {
+    let n = rec.dims()[2];
+    let lo = (first / r).saturating_sub(1);
+    let hi = ((first + layers) / r + 1).min(n - 1);
+    // Sample s reads padded planes s + 1 ..= s + 2 R.
+    (lo + 1, hi - lo + 2 * rec.pad())
+}
 
 /// The uniforms of one slab (`Slab` in common.wgsl).
 #[repr(C)]
@@ -91,7 +130,8 @@ struct SlabUniforms {
     layers: u32,
     /// Tetrahedra in the slab (6 per cube).
     tets: u32,
-    pad: u32,
+    /// First padded sample plane (z) of the slab's samples buffer.
+    samples_first: u32,
 }
 
 const _: () = assert!(std::mem::size_of::<SlabUniforms>() == 16);
@@ -215,6 +255,9 @@ struct Slab {
     uniforms: wgpu::Buffer,
     ordinates: wgpu::Buffer,
     survivors: wgpu::Buffer,
+    /// The padded sample planes its shading normals read (4 bytes when the volume has
+    /// no reconstruction).
+    samples: wgpu::Buffer,
     /// The indirect draw: vertex_count 12, instance_count = survivors (by culling).
     draw_args: wgpu::Buffer,
     cull_bind_group: wgpu::BindGroup,
@@ -380,6 +423,7 @@ impl Pipelines {
                 layout_entry(3, S::FRAGMENT, texture()),
                 layout_entry(4, S::FRAGMENT, storage(true)),
                 layout_entry(5, S::VERTEX | S::FRAGMENT, uniform()),
+                layout_entry(6, S::FRAGMENT, storage(true)),
             ],
         );
         let composite_layout = bgl(
@@ -487,6 +531,9 @@ pub struct GpuRenderer {
     culled_for: Option<Vec<f64>>,
     drawn: u32,
     targets: Option<Targets>,
+    kept: KeptLevels,
+    /// The shader's profile kind of the volume's reconstruction (0: none).
+    recon_kind: u32,
 }
 
 impl GpuRenderer {
@@ -527,6 +574,22 @@ impl GpuRenderer {
             & !3;
         let plan = plan_slabs(dims, f16, limit)
             .ok_or_else(|| too_large_error(dims, f16, limit, &limits, opts.max_slab_bytes))?;
+        if let Some(rec) = bt.reconstruction() {
+            let (_, sy, sx) = rec.padded().dim();
+            for &(first, layers) in &plan {
+                let (_, np) = slab_sample_planes(rec, bt.refinement(), first, layers);
+                let bytes = 4 * (np * sx * sy) as u64;
+                if bytes > limit {
+                    return Err(Error::TooLarge(format!(
+                        "the samples behind a slab's shading normals need {} in one buffer, \
+                         the adapter allows {}; render with BT normals (Normals::Bt) or a \
+                         smaller kernel radius",
+                        fmt_bytes(bytes),
+                        fmt_bytes(limit)
+                    )));
+                }
+            }
+        }
         let frame = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("frame"),
             size: std::mem::size_of::<FrameUniforms>() as u64,
@@ -569,6 +632,16 @@ impl GpuRenderer {
         });
         let t = bt.transform();
         let p = dims.points();
+        let (recon_kind, recon, recon_dims, recon_max) = match bt.reconstruction() {
+            Some(rec) => {
+                let (kind, c) = profile_uniforms(rec.profile());
+                let (_, sy, sx) = rec.padded().dim();
+                let n = rec.dims();
+                let max = [(n[0] - 1) as f32, (n[1] - 1) as f32, (n[2] - 1) as f32, 0.0];
+                (kind, c, [sx as u32, sy as u32, rec.pad() as u32, 0], max)
+            }
+            None => (0, [0.0; 4], [0; 4], [0.0; 4]),
+        };
         let base = FrameUniforms {
             origin: [
                 t.origin[0] as f32,
@@ -590,6 +663,9 @@ impl GpuRenderer {
             ],
             points: [p[0] as u32, p[1] as u32, p[2] as u32, tets as u32],
             proj: [0.0, 0.0, 0.0, bt.refinement() as f32],
+            recon,
+            recon_dims,
+            recon_max,
             ..Default::default()
         };
         Ok(Self {
@@ -603,6 +679,8 @@ impl GpuRenderer {
             culled_for: None,
             drawn: 0,
             targets: None,
+            kept: bt.kept_levels().clone(),
+            recon_kind,
         })
     }
 
@@ -673,6 +751,16 @@ impl GpuRenderer {
                 std::mem::size_of::<SlabUniforms>() as u64,
                 B::UNIFORM | B::COPY_DST,
             );
+            let (samples, samples_first) = match bt.reconstruction() {
+                Some(rec) => {
+                    let (p0, np) = slab_sample_planes(rec, bt.refinement(), first, layers);
+                    let (_, sy, sx) = rec.padded().dim();
+                    let all = rec.padded().as_slice().expect("standard layout");
+                    let planes = &all[p0 * sx * sy..(p0 + np) * sx * sy];
+                    (filled("samples", bytemuck::cast_slice(planes))?, p0)
+                }
+                None => (filled("samples", &[0; 4])?, 0),
+            };
             ctx.queue.write_buffer(
                 &uniforms,
                 0,
@@ -680,7 +768,7 @@ impl GpuRenderer {
                     first: first as u32,
                     layers: layers as u32,
                     tets: tets as u32,
-                    pad: 0,
+                    samples_first: samples_first as u32,
                 }),
             );
             let cull_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -699,6 +787,7 @@ impl GpuRenderer {
                 uniforms,
                 ordinates,
                 survivors,
+                samples,
                 draw_args,
                 cull_bind_group,
                 tets: tets as u32,
@@ -736,6 +825,9 @@ impl GpuRenderer {
         camera.validate()?;
         validate_levels(levels)?;
         opts.validate()?;
+        for l in levels {
+            self.kept.check(l.value)?;
+        }
         let ss = opts.supersample;
         let (w, h) = (camera.width * ss, camera.height * ss);
         if w > 16384 || h > 16384 {
@@ -844,6 +936,11 @@ impl GpuRenderer {
             s.shininess as f32,
         ];
         u.background = opts.background;
+        u.recon_dims[3] = if opts.normals == Normals::Reconstruction {
+            self.recon_kind
+        } else {
+            0
+        };
         // world -> clip, rows of the matrix then transposed to columns.
         let e = cam.eye;
         let rows: [[f64; 4]; 4] = if kind == 0.0 {
@@ -983,6 +1080,7 @@ impl GpuRenderer {
                     },
                     entry(4, &tg.accum),
                     entry(5, &slab.uniforms),
+                    entry(6, &slab.samples),
                 ],
             })
         };

@@ -1,0 +1,368 @@
+//! The exact kernel reconstruction `f(x) = sum_n v[n] h(x - n)` of a sampled volume,
+//! which a convolved BT Volume approximates: its value and gradient at any point.
+//!
+//! It gives the *shading normals* (see [`Normals`]). The BT field is only C0: its
+//! gradient jumps across tetrahedron faces, and normals taken from it show the cube
+//! grid as a fine striation. The kernels' own reconstructions are C1 or smoother
+//! (Catmull-Rom, Mitchell-Netravali, B-splines, Gaussian, Lanczos), so their gradient
+//! at the exact BT hit point gives continuous normals, as marching cubes' interpolated
+//! central differences do, without moving the surface.
+
+use ndarray::Array3;
+
+use crate::kernel::Kernel;
+use crate::volume::{Boundary, SampledVolume};
+
+/// Which gradient gives the shading normal of a surface point (renderers, meshes).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Normals {
+    /// The gradient of the kernel reconstruction the BT Volume was convolved from, where
+    /// it knows it (a BT Volume made by `convolve` with a separable kernel); else the
+    /// BT field's own gradient. Continuous across faces for C1 kernels.
+    #[default]
+    Reconstruction,
+    /// The BT field's own gradient: exact for the BT surface, C0 seams across faces.
+    Bt,
+}
+
+/// A separable kernel's 1D profile with its constants worked out once: value and
+/// derivative at any point (the GPU renderer evaluates the same formulas).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Profile {
+    /// `max(0, 1 - |x|)`.
+    Tent,
+    /// The Mitchell-Netravali cubic `(b, c)` (B-spline: (1, 0), Catmull-Rom: (0, 1/2)).
+    Mitchell {
+        /// B.
+        b: f64,
+        /// C.
+        c: f64,
+    },
+    /// `(exp(-x^2 / (2 sigma^2)) - tail) / norm` inside `|x| < radius`.
+    Gaussian {
+        /// Standard deviation.
+        sigma: f64,
+        /// Support radius.
+        radius: f64,
+        /// The Gaussian at the radius (subtracted, so the kernel ends at zero).
+        tail: f64,
+        /// Sum over the integers (so the kernel sums to 1).
+        norm: f64,
+    },
+    /// `sinc(x) sinc(x / a)` inside `|x| < a`.
+    Lanczos {
+        /// Lobes.
+        a: f64,
+    },
+}
+
+impl Profile {
+    /// The profile of a separable kernel other than the box; None for the rest.
+    #[must_use]
+    pub fn of(kernel: &Kernel) -> Option<Self> {
+        Some(match *kernel {
+            Kernel::Tent => Profile::Tent,
+            Kernel::CubicBSpline | Kernel::PrefilteredBSpline => {
+                Profile::Mitchell { b: 1.0, c: 0.0 }
+            }
+            Kernel::CatmullRom => Profile::Mitchell { b: 0.0, c: 0.5 },
+            Kernel::MitchellNetravali { b, c } => Profile::Mitchell { b, c },
+            Kernel::Gaussian { sigma, radius } => {
+                let g = |t: f64| (-t * t / (2.0 * sigma * sigma)).exp();
+                let r = radius as f64;
+                let tail = g(r);
+                let norm = (-(radius as i64)..=radius as i64)
+                    .map(|n| (g(n as f64) - tail).max(0.0))
+                    .sum();
+                Profile::Gaussian {
+                    sigma,
+                    radius: r,
+                    tail,
+                    norm,
+                }
+            }
+            Kernel::Lanczos { a } => Profile::Lanczos { a: a as f64 },
+            Kernel::Box | Kernel::Custom { .. } => return None,
+        })
+    }
+
+    /// Value and derivative at `x`.
+    #[inline]
+    #[must_use]
+    pub fn eval(&self, x: f64) -> (f64, f64) {
+        let a = x.abs();
+        let sign = if x < 0.0 { -1.0 } else { 1.0 };
+        let (v, d) = match *self {
+            Profile::Tent => {
+                if a < 1.0 {
+                    (1.0 - a, -1.0)
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+            Profile::Mitchell { b, c } => {
+                if a < 1.0 {
+                    let (p3, p2, p0) = (
+                        12.0 - 9.0 * b - 6.0 * c,
+                        -18.0 + 12.0 * b + 6.0 * c,
+                        6.0 - 2.0 * b,
+                    );
+                    (
+                        (p3 * a * a * a + p2 * a * a + p0) / 6.0,
+                        (3.0 * p3 * a * a + 2.0 * p2 * a) / 6.0,
+                    )
+                } else if a < 2.0 {
+                    let (p3, p2, p1, p0) = (
+                        -b - 6.0 * c,
+                        6.0 * b + 30.0 * c,
+                        -12.0 * b - 48.0 * c,
+                        8.0 * b + 24.0 * c,
+                    );
+                    (
+                        (p3 * a * a * a + p2 * a * a + p1 * a + p0) / 6.0,
+                        (3.0 * p3 * a * a + 2.0 * p2 * a + p1) / 6.0,
+                    )
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+            Profile::Gaussian {
+                sigma,
+                radius,
+                tail,
+                norm,
+            } => {
+                if a < radius {
+                    let g = (-a * a / (2.0 * sigma * sigma)).exp();
+                    ((g - tail).max(0.0) / norm, -a / (sigma * sigma) * g / norm)
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+            Profile::Lanczos { a: n } => {
+                if a < n {
+                    let (s1, d1) = sinc_and_derivative(a);
+                    let (s2, d2) = sinc_and_derivative(a / n);
+                    (s1 * s2, d1 * s2 + s1 * d2 / n)
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+        };
+        (v, sign * d)
+    }
+}
+
+/// `sinc(x) = sin(pi x) / (pi x)` and its derivative.
+fn sinc_and_derivative(x: f64) -> (f64, f64) {
+    let pi = std::f64::consts::PI;
+    if x.abs() < 1e-4 {
+        let p2 = pi * pi;
+        (1.0 - p2 * x * x / 6.0, -p2 * x / 3.0)
+    } else {
+        let px = pi * x;
+        let s = px.sin() / px;
+        (s, (px.cos() - s) / x)
+    }
+}
+
+/// The samples (padded by the kernel radius with the boundary rule; prefiltered for
+/// the prefiltered B-spline) and the separable kernel of a convolution.
+#[derive(Clone, Debug)]
+pub struct Reconstruction {
+    padded: Array3<f32>,
+    pad: usize,
+    dims: [usize; 3],
+    kernel: Kernel,
+    profile: Profile,
+}
+
+impl Reconstruction {
+    /// The reconstruction of `samples` (already prefiltered where the kernel needs it)
+    /// with `kernel` under `boundary`; None for kernels that are not separable and for
+    /// the box (piecewise constant: no gradient).
+    #[must_use]
+    pub fn new(samples: &SampledVolume, kernel: &Kernel, boundary: Boundary) -> Option<Self> {
+        // The box's reconstruction is piecewise constant: no gradient to shade with.
+        let profile = Profile::of(kernel)?;
+        let pad = kernel.radius();
+        Some(Self {
+            padded: samples.padded(pad, boundary),
+            pad,
+            dims: samples.dims(),
+            kernel: kernel.clone(),
+            profile,
+        })
+    }
+
+    /// The kernel.
+    #[must_use]
+    pub fn kernel(&self) -> &Kernel {
+        &self.kernel
+    }
+
+    /// The samples padded by [`Self::pad`] per side (z, y, x order).
+    #[must_use]
+    pub fn padded(&self) -> &Array3<f32> {
+        &self.padded
+    }
+
+    /// Padding per side: the kernel radius.
+    #[must_use]
+    pub fn pad(&self) -> usize {
+        self.pad
+    }
+
+    /// The kernel's 1D profile.
+    #[must_use]
+    pub fn profile(&self) -> Profile {
+        self.profile
+    }
+
+    /// Samples per axis (x, y, z), without the padding.
+    #[must_use]
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+
+    /// Bytes held (the padded samples).
+    #[must_use]
+    pub fn memory_bytes(&self) -> usize {
+        self.padded.len() * 4
+    }
+
+    /// Value and gradient (per voxel unit) at `v` in voxel units (sample `n` at `n`),
+    /// clamped into the sampled box.
+    #[must_use]
+    pub fn value_gradient_voxel(&self, v: [f64; 3]) -> (f64, [f64; 3]) {
+        const MAX_TAPS: usize = 2 * crate::kernel::MAX_RADIUS;
+        let r = self.pad as i64;
+        let taps = 2 * self.pad;
+        let mut first = [0usize; 3];
+        let mut w = [[0f64; MAX_TAPS]; 3];
+        let mut d = [[0f64; MAX_TAPS]; 3];
+        for a in 0..3 {
+            let x = if v[a].is_nan() {
+                0.0
+            } else {
+                v[a].clamp(0.0, (self.dims[a] - 1) as f64)
+            };
+            let i0 = x.floor() as i64 - r + 1;
+            // Padded index of sample i0 (>= 0 since i0 >= 1 - r).
+            first[a] = (i0 + r) as usize;
+            for k in 0..taps {
+                (w[a][k], d[a][k]) = self.profile.eval(x - (i0 + k as i64) as f64);
+            }
+        }
+        let p = &self.padded;
+        let (mut f, mut gx, mut gy, mut gz) = (0.0, 0.0, 0.0, 0.0);
+        for kz in 0..taps {
+            let (mut fz, mut gxz, mut gyz) = (0.0, 0.0, 0.0);
+            for ky in 0..taps {
+                let (mut s, mut ds) = (0.0, 0.0);
+                for kx in 0..taps {
+                    let val = p[[first[2] + kz, first[1] + ky, first[0] + kx]] as f64;
+                    s += val * w[0][kx];
+                    ds += val * d[0][kx];
+                }
+                fz += s * w[1][ky];
+                gxz += ds * w[1][ky];
+                gyz += s * d[1][ky];
+            }
+            f += fz * w[2][kz];
+            gx += gxz * w[2][kz];
+            gy += gyz * w[2][kz];
+            gz += fz * d[2][kz];
+        }
+        (f, [gx, gy, gz])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::btvolume::WorldTransform;
+
+    fn kernels() -> Vec<Kernel> {
+        vec![
+            Kernel::Tent,
+            Kernel::CubicBSpline,
+            Kernel::CatmullRom,
+            Kernel::MitchellNetravali {
+                b: 1.0 / 3.0,
+                c: 1.0 / 3.0,
+            },
+            Kernel::Gaussian {
+                sigma: 0.8,
+                radius: 3,
+            },
+            Kernel::Lanczos { a: 3 },
+        ]
+    }
+
+    #[test]
+    fn profiles_match_the_kernels_and_their_derivatives() {
+        for k in kernels() {
+            let p = Profile::of(&k).unwrap();
+            for i in -400..=400 {
+                let x = i as f64 / 100.0 + 0.003;
+                let h = 1e-6;
+                let (v, d) = p.eval(x);
+                assert!(
+                    (v - k.profile(x).unwrap()).abs() < 1e-12,
+                    "{}: h({x})",
+                    k.name()
+                );
+                let fd = (p.eval(x + h).0 - p.eval(x - h).0) / (2.0 * h);
+                assert!(
+                    (fd - d).abs() < 1e-5,
+                    "{}: h'({x}) = {d}, fd {fd}",
+                    k.name()
+                );
+            }
+        }
+        assert!(Profile::of(&Kernel::Box).is_none());
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences_and_interpolates() {
+        let vol = SampledVolume::from_fn([7, 6, 5], WorldTransform::default(), |p| {
+            (0.7 * p[0]).sin() + 0.3 * p[1] * p[2] - 0.1 * p[2] * p[2]
+        })
+        .unwrap();
+        for k in kernels() {
+            let rec = Reconstruction::new(&vol, &k, Boundary::Clamp).unwrap();
+            for &q in &[[2.3, 2.7, 1.4], [3.9, 1.1, 2.6], [1.5, 3.5, 2.5]] {
+                let (_, g) = rec.value_gradient_voxel(q);
+                for a in 0..3 {
+                    let (mut lo, mut hi) = (q, q);
+                    lo[a] -= 1e-5;
+                    hi[a] += 1e-5;
+                    let fd =
+                        (rec.value_gradient_voxel(hi).0 - rec.value_gradient_voxel(lo).0) / 2e-5;
+                    assert!(
+                        (fd - g[a]).abs() < 1e-4,
+                        "{} axis {a}: {} vs {fd}",
+                        k.name(),
+                        g[a]
+                    );
+                }
+            }
+        }
+        // Interpolating kernels give the samples back at the samples.
+        let rec = Reconstruction::new(&vol, &Kernel::CatmullRom, Boundary::Clamp).unwrap();
+        let (f, _) = rec.value_gradient_voxel([3.0, 2.0, 1.0]);
+        assert!((f - vol.sample(3, 2, 1, Boundary::Clamp) as f64).abs() < 1e-5);
+    }
+
+    #[test]
+    fn custom_kernels_have_none() {
+        let vol = SampledVolume::from_fn([3, 3, 3], WorldTransform::default(), |_| 1.0).unwrap();
+        let k = Kernel::Custom {
+            name: "c".into(),
+            f: std::sync::Arc::new(|_| 1.0),
+            radius: 1,
+        };
+        assert!(Reconstruction::new(&vol, &k, Boundary::Clamp).is_none());
+    }
+}
