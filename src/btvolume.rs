@@ -100,15 +100,34 @@ impl Default for WorldTransform {
     }
 }
 
+/// Smallest spacing a [`WorldTransform`] accepts (smaller ones make NaN of world
+/// coordinates).
+pub const MIN_SPACING: f64 = 1e-30;
+/// Largest spacing and origin magnitude a [`WorldTransform`] accepts.
+pub const MAX_COORD: f64 = 1e30;
+
 impl WorldTransform {
-    /// Checks that the transform is finite with positive spacing.
+    /// Checks that the spacing is within [`MIN_SPACING`]..=[`MAX_COORD`] and the
+    /// origin finite and at most [`MAX_COORD`] in magnitude. The one check of
+    /// transforms, for every constructor and every file.
     pub fn validate(&self) -> Result<()> {
-        if self.origin.iter().any(|v| !v.is_finite()) {
-            return Err(invalid(format!("origin {:?} is not finite", self.origin)));
-        }
-        if self.spacing.iter().any(|v| !v.is_finite() || *v <= 0.0) {
+        if self
+            .origin
+            .iter()
+            .any(|v| !(-MAX_COORD..=MAX_COORD).contains(v))
+        {
             return Err(invalid(format!(
-                "spacing {:?} must be finite and positive",
+                "origin {:?} must be finite, at most {MAX_COORD:e} in magnitude",
+                self.origin
+            )));
+        }
+        if self
+            .spacing
+            .iter()
+            .any(|v| !(MIN_SPACING..=MAX_COORD).contains(v))
+        {
+            return Err(invalid(format!(
+                "spacing {:?} must be finite and positive, within {MIN_SPACING:e}..={MAX_COORD:e}",
                 self.spacing
             )));
         }

@@ -60,31 +60,59 @@ pub(crate) fn checked_product(dims: &[usize], limit: usize, what: &str) -> Resul
 /// The memory limit set by [`set_memory_limit`]; 0 = the default.
 static MEMORY_LIMIT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
-/// The machine's memory: the smaller of the physical RAM (`/proc/meminfo`) and the
-/// cgroup limit (`/sys/fs/cgroup/memory.max`), read once; `usize::MAX` where neither
-/// can be read.
+/// `MemTotal` of `/proc/meminfo` text, in bytes.
+fn parse_meminfo(text: &str) -> Option<usize> {
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: usize = line.split_whitespace().nth(1)?.parse().ok()?;
+    kib.checked_mul(1024)
+}
+
+/// A cgroup v2 `memory.max` value in bytes; None for `max` (no limit) or garbage.
+fn parse_cgroup_max(text: &str) -> Option<usize> {
+    text.trim().parse().ok()
+}
+
+/// The soft `RLIMIT_AS` and `RLIMIT_DATA` limits, where set.
+fn rlimits() -> [Option<usize>; 2] {
+    #[cfg(unix)]
+    {
+        use rustix::process::{getrlimit, Resource};
+        [Resource::As, Resource::Data]
+            .map(|r| getrlimit(r).current.and_then(|v| usize::try_from(v).ok()))
+    }
+    #[cfg(not(unix))]
+    {
+        [None, None]
+    }
+}
+
+/// The smallest of the limits known; `usize::MAX` when none is.
+fn smallest(limits: impl IntoIterator<Item = Option<usize>>) -> usize {
+    limits.into_iter().flatten().min().unwrap_or(usize::MAX)
+}
+
+/// The machine's memory: the smallest of the physical RAM (`/proc/meminfo`), the
+/// cgroup v2 limit (`/sys/fs/cgroup/memory.max`) and the soft `RLIMIT_AS` /
+/// `RLIMIT_DATA` limits, read once; `usize::MAX` where none can be read.
 fn machine_memory() -> usize {
     static M: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
     *M.get_or_init(|| {
-        let total = std::fs::read_to_string("/proc/meminfo").ok().and_then(|s| {
-            let line = s.lines().find(|l| l.starts_with("MemTotal:"))?;
-            let kib: usize = line.split_whitespace().nth(1)?.parse().ok()?;
-            kib.checked_mul(1024)
-        });
-        let cgroup = std::fs::read_to_string("/sys/fs/cgroup/memory.max")
-            .ok()
-            .and_then(|s| s.trim().parse::<usize>().ok());
-        match (total, cgroup) {
-            (Some(a), Some(b)) => a.min(b),
-            (Some(a), None) | (None, Some(a)) => a,
-            (None, None) => usize::MAX,
-        }
+        let read = |p: &str| std::fs::read_to_string(p).ok();
+        let [r_as, r_data] = rlimits();
+        smallest([
+            read("/proc/meminfo").as_deref().and_then(parse_meminfo),
+            read("/sys/fs/cgroup/memory.max")
+                .as_deref()
+                .and_then(parse_cgroup_max),
+            r_as,
+            r_data,
+        ])
     })
 }
 
 /// The most bytes one btvol operation may allocate: the value set by
-/// [`set_memory_limit`], or by default the machine's memory (physical RAM, or the
-/// cgroup limit when smaller). Requests estimated beyond it fail with
+/// [`set_memory_limit`], or by default the machine's memory (the smallest of physical
+/// RAM, the cgroup v2 `memory.max` and the soft `RLIMIT_AS` / `RLIMIT_DATA`). Requests estimated beyond it fail with
 /// [`Error::TooLarge`] before anything is allocated.
 #[must_use]
 pub fn memory_limit() -> usize {
@@ -115,4 +143,23 @@ pub(crate) fn check_memory(bytes: usize, what: &str) -> Result<()> {
             bytes.to_string()
         }
     )))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn memory_limit_sources_parse() {
+        let mi = "MemTotal:       16318200 kB\nMemFree:         1000 kB\n";
+        assert_eq!(parse_meminfo(mi), Some(16318200 * 1024));
+        assert_eq!(parse_meminfo("MemFree: 5 kB\n"), None);
+        assert_eq!(parse_meminfo("MemTotal: lots kB\n"), None);
+        assert_eq!(parse_cgroup_max("max\n"), None);
+        assert_eq!(parse_cgroup_max("1073741824\n"), Some(1 << 30));
+        assert_eq!(parse_cgroup_max(""), None);
+        assert_eq!(smallest([Some(5), None, Some(3)]), 3);
+        assert_eq!(smallest([None, None]), usize::MAX);
+        assert!(memory_limit() > 0);
+    }
 }

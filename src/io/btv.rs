@@ -24,7 +24,7 @@ use std::path::Path;
 
 use half::f16;
 
-use super::{io_err, read_file, write_atomic};
+use super::{escape, io_err, read_file, write_atomic};
 use crate::btvolume::{BtVolume, Ordinates, Precision, WorldTransform};
 use crate::error::{checked_product, Error, Result, MAX_LATTICE_VALUES};
 use crate::kernel::{BtFilter, KernelError};
@@ -318,7 +318,7 @@ impl Rd<'_> {
 }
 
 fn fmt_err(msg: impl std::fmt::Display) -> Error {
-    Error::Format(format!(".btv: {msg}"))
+    Error::Format(escape(&format!(".btv: {msg}")))
 }
 
 /// Reads a length-prefixed UTF-8 string of the metadata block.
@@ -435,6 +435,16 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
     }
     let transform = WorldTransform { origin, spacing };
     transform.validate().map_err(fmt_err)?;
+    if flags & FLAG_WINDOW == 0 && (lo != 0.0 || hi != 0.0) {
+        return Err(fmt_err(format!(
+            "cull window [{lo}, {hi}] is set but its flag bit is clear"
+        )));
+    }
+    if flags & FLAG_FLAT == 0 && threshold != 0.0 {
+        return Err(fmt_err(format!(
+            "flat threshold {threshold} is set but its flag bit is clear"
+        )));
+    }
     let window = if flags & FLAG_WINDOW != 0 {
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
             return Err(fmt_err(format!("cull window [{lo}, {hi}] is invalid")));
@@ -738,8 +748,8 @@ pub fn load_btv(path: impl AsRef<Path>) -> Result<(BtVolume, BtvMeta)> {
     let path = path.as_ref();
     let bytes = read_file(path)?;
     decode(&bytes).map_err(|e| match e {
-        Error::Format(m) => Error::Format(format!("{}: {m}", path.display())),
-        Error::TooLarge(m) => Error::TooLarge(format!("{}: {m}", path.display())),
+        Error::Format(m) => Error::Format(escape(&format!("{}: {m}", path.display()))),
+        Error::TooLarge(m) => Error::TooLarge(escape(&format!("{}: {m}", path.display()))),
         e => e,
     })
 }

@@ -178,6 +178,20 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
                     let (v, p) = read_numbers(name, bytes, pos, n)?;
                     lineno += bytes[pos..p].iter().filter(|&&b| b == b'\n').count();
                     pos = p;
+                    let eol = bytes[pos..]
+                        .iter()
+                        .position(|&b| b == b'\n')
+                        .map_or(bytes.len(), |i| pos + i);
+                    let tail = bytes[pos..eol].split(|&b| b == b'#').next().unwrap_or(&[]);
+                    if !tail.iter().all(u8::is_ascii_whitespace) {
+                        return Err(bad(
+                            name,
+                            format!(
+                                "line {}: more values than the {n} items declared",
+                                lineno + 1
+                            ),
+                        ));
+                    }
                     o.data = Some(v);
                 } else if follows {
                     o.data_problem = Some("binary data".into());
@@ -222,6 +236,14 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
                 }
             }
             "end" => break,
+            w if parse_f64_token(name, w.as_bytes()).is_ok() => {
+                return Err(bad(
+                    name,
+                    format!(
+                        "line {lineno}: numbers outside a data block (more values than items?)"
+                    ),
+                ));
+            }
             _ => {}
         }
     }

@@ -173,6 +173,6 @@ pub fn decode_inv3(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
             ),
         ));
     }
-    let values = decode_samples(&data, n, dtype, Endian::Little);
+    let values = decode_samples(name, &data, n, dtype, Endian::Little)?;
     finish_volume(name, values, dims, [sx, sy, sz], [0.0; 3])
 }

@@ -16,7 +16,7 @@ use super::{
     bad, byte_count, decode_samples, encode_samples, finish_volume, inflate_bounded, io_err,
     parse_ascii_samples, parse_numbers, parse_three, raw_samples, read_detached, read_file,
     sample_count, sibling, split_field, unsupported, write_atomic, write_atomic_pair, DType,
-    Endian, WriteOptions,
+    Endian, ReadOptions, Span, WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -66,17 +66,32 @@ fn parse_bool(name: &str, k: &str, v: &str) -> Result<bool> {
 }
 
 /// Reads a `.mha` or `.mhd` file.
-pub fn read_metaimage(path: &Path) -> Result<SampledVolume> {
+pub fn read_metaimage(path: &Path, opts: &ReadOptions) -> Result<SampledVolume> {
     let bytes = read_file(path)?;
-    decode_metaimage(&path.display().to_string(), &bytes, Some(path))
+    decode(
+        &path.display().to_string(),
+        &bytes,
+        Some(path),
+        opts.allow_outside_dir,
+    )
 }
 
-/// Decodes MetaImage bytes. `header_path` resolves a detached data file; with None a
-/// header that names one is an error. `name` names the file in messages.
+/// Decodes MetaImage bytes. `header_path` resolves a detached data file (which must
+/// lie in its directory); with None a header that names one is an error. `name` names
+/// the file in messages.
 pub fn decode_metaimage(
     name: &str,
     bytes: &[u8],
     header_path: Option<&Path>,
+) -> Result<SampledVolume> {
+    decode(name, bytes, header_path, false)
+}
+
+fn decode(
+    name: &str,
+    bytes: &[u8],
+    header_path: Option<&Path>,
+    allow_outside_dir: bool,
 ) -> Result<SampledVolume> {
     let mut fields: Vec<(String, String)> = Vec::new();
     let mut pos = 0usize;
@@ -216,7 +231,20 @@ pub fn decode_metaimage(
             None => return Err(bad(name, "no data after 'ElementDataFile = LOCAL'")),
         }
     } else {
-        let (bytes, dname) = read_detached(name, header_path, "ElementDataFile", &data_file)?;
+        // Only the bytes the header needs.
+        let span = match (binary, compressed, compressed_size, header_size) {
+            (true, false, _, -1) => Span::Tail(need_bytes as u64),
+            (true, false, _, s) => Span::Head((s as u64).saturating_add(need_bytes as u64)),
+            (true, true, Some(c), _) => Span::Head(c as u64),
+            _ => Span::All,
+        };
+        let (bytes, dname) = read_detached(
+            name,
+            header_path,
+            ("ElementDataFile", &data_file),
+            span,
+            allow_outside_dir,
+        )?;
         external = bytes;
         (&external, dname)
     };
@@ -243,7 +271,7 @@ pub fn decode_metaimage(
             data = &data[..c];
         }
         let raw = inflate_bounded(dn, ZlibDecoder::new(data), data.len(), need_bytes)?;
-        decode_samples(&raw, n, dtype, endian)
+        decode_samples(dn, &raw, n, dtype, endian)?
     } else {
         raw_samples(dn, data, ("HeaderSize", header_size), dims, dtype, endian)?
     };

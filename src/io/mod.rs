@@ -32,11 +32,11 @@
 
 use std::fmt::Display;
 use std::fs::File;
-use std::io::{BufWriter, Read, Write};
+use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use crate::btvolume::WorldTransform;
-use crate::error::{checked_product, Error, Result, MAX_LATTICE_VALUES};
+use crate::error::{check_memory, checked_product, Error, Result, MAX_LATTICE_VALUES};
 use crate::volume::SampledVolume;
 
 pub mod btv;
@@ -139,6 +139,10 @@ pub struct ReadOptions {
     /// Name of the array to read from a `.npz` file (without `.npy`); the first
     /// array when None.
     pub npz_array: Option<String>,
+    /// Let a detached header (`.nhdr`, `.mhd`) name a data file outside its own
+    /// directory (an absolute path, `..`, a symbolic link leading out). Off by default:
+    /// a hostile header could otherwise make btvol read any file.
+    pub allow_outside_dir: bool,
 }
 
 /// Options of [`write_volume`].
@@ -215,8 +219,8 @@ pub fn read_volume(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Sampled
             "{}: a raw file needs a RawSpec (ReadOptions::raw) giving its layout",
             path.display()
         ))),
-        Some(Format::Nrrd) => nrrd::read_nrrd(path),
-        Some(Format::MetaImage) => metaimage::read_metaimage(path),
+        Some(Format::Nrrd) => nrrd::read_nrrd(path, opts),
+        Some(Format::MetaImage) => metaimage::read_metaimage(path, opts),
         Some(Format::Nifti) => nifti::read_nifti(path),
         Some(Format::Npy) => npy::read_npy(path),
         Some(Format::Npz) => npy::read_npz(path, opts.npz_array.as_deref()),
@@ -258,30 +262,147 @@ pub fn write_volume(
 /// byte, plus a little slack for headers.
 pub(crate) const MAX_DEFLATE_RATIO: u64 = 1032;
 
-/// Most bytes decompressed past the data to reach (and check) a stream's trailer.
-const MAX_TRAILING_INFLATE: u64 = 16 << 20;
+/// `s` with its control characters (ESC, CR, NUL, ...) written as `\xNN`, so that
+/// text from a file cannot drive a terminal that shows the message.
+pub(crate) fn escape(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        if c.is_control() {
+            out.push_str(&format!("\\x{:02x}", c as u32));
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
 
 /// A [`Error::Format`] naming the file.
 pub(crate) fn bad(name: &str, msg: impl Display) -> Error {
-    Error::Format(format!("{name}: {msg}"))
+    Error::Format(escape(&format!("{name}: {msg}")))
 }
 
 /// An [`Error::Unsupported`] naming the file.
 pub(crate) fn unsupported(name: &str, msg: impl Display) -> Error {
-    Error::Unsupported(format!("{name}: {msg}"))
+    Error::Unsupported(escape(&format!("{name}: {msg}")))
 }
 
 /// An I/O error naming the file.
 pub(crate) fn io_err(path: &Path, e: std::io::Error) -> Error {
     Error::Io(std::io::Error::new(
         e.kind(),
-        format!("{}: {e}", path.display()),
+        escape(&format!("{}: {e}", path.display())),
     ))
 }
 
-/// Reads a whole file with one read.
-pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| io_err(path, e))
+/// What a file that is not a regular file is, for messages.
+fn file_kind(t: std::fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    if t.is_dir() {
+        "a directory"
+    } else {
+        "a special file"
+    }
+}
+
+/// The error for a path that is not a regular file; `what` follows the reason.
+fn not_regular(path: &Path, t: std::fs::FileType, what: &str) -> Error {
+    Error::Io(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        escape(&format!(
+            "{} is not a regular file ({}){what}",
+            path.display(),
+            file_kind(t)
+        )),
+    ))
+}
+
+/// Opens a regular file for reading; returns it and its length. FIFOs, devices,
+/// directories and sockets are refused without blocking: the file is opened with
+/// `O_NONBLOCK` (a FIFO without a writer would block `open` forever), checked with
+/// fstat, and only then made blocking again. Every reader opens files here.
+pub(crate) fn open_regular(path: &Path) -> Result<(File, u64)> {
+    let mut o = std::fs::OpenOptions::new();
+    o.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        o.custom_flags(libc::O_NONBLOCK | libc::O_NOCTTY);
+    }
+    let f = o.open(path).map_err(|e| io_err(path, e))?;
+    let m = f.metadata().map_err(|e| io_err(path, e))?;
+    if !m.is_file() {
+        return Err(not_regular(path, m.file_type(), ""));
+    }
+    #[cfg(unix)]
+    {
+        use rustix::fs::{fcntl_getfl, fcntl_setfl, OFlags};
+        fcntl_getfl(&f)
+            .and_then(|fl| fcntl_setfl(&f, fl - OFlags::NONBLOCK))
+            .map_err(|e| io_err(path, e.into()))?;
+    }
+    Ok((f, m.len()))
+}
+
+/// Which bytes of a file to read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Span {
+    /// The whole file.
+    All,
+    /// At most the first `n` bytes.
+    Head(u64),
+    /// At most the last `n` bytes.
+    Tail(u64),
+}
+
+/// Reads a whole regular file (see [`open_regular`]: FIFOs, devices and directories
+/// are refused), after checking its size against the memory limit. Reads no more
+/// than the length the file had when opened.
+pub fn read_file(path: &Path) -> Result<Vec<u8>> {
+    read_span(path, Span::All)
+}
+
+/// Reads the `span` of a regular file, checked against the memory limit first.
+pub(crate) fn read_span(path: &Path, span: Span) -> Result<Vec<u8>> {
+    let (f, len) = open_regular(path)?;
+    read_opened(path, f, len, span)
+}
+
+/// Reads the `span` of `f`, a regular file of `len` bytes opened by [`open_regular`].
+pub(crate) fn read_opened(path: &Path, mut f: File, len: u64, span: Span) -> Result<Vec<u8>> {
+    let (start, n) = match span {
+        Span::All => (0, len),
+        Span::Head(n) => (0, n.min(len)),
+        Span::Tail(n) => (len.saturating_sub(n), n.min(len)),
+    };
+    let what = || escape(&format!("reading {}", path.display()));
+    let n_bytes = usize::try_from(n).unwrap_or(usize::MAX);
+    check_memory(n_bytes, &what())?;
+    let mut out = Vec::new();
+    out.try_reserve_exact(n_bytes)
+        .map_err(|_| Error::TooLarge(format!("{}: cannot allocate {n} bytes", what())))?;
+    if start > 0 {
+        f.seek(SeekFrom::Start(start))
+            .map_err(|e| io_err(path, e))?;
+    }
+    f.take(n)
+        .read_to_end(&mut out)
+        .map_err(|e| io_err(path, e))?;
+    Ok(out)
 }
 
 /// Sample count of `dims`, checked against btvol's limit.
@@ -290,18 +411,23 @@ pub(crate) fn sample_count(name: &str, dims: [usize; 3]) -> Result<usize> {
         return Err(bad(name, format!("dimensions {dims:?} must all be >= 1")));
     }
     checked_product(&dims, MAX_LATTICE_VALUES, "volume")
-        .map_err(|e| Error::TooLarge(format!("{name}: {e}")))
+        .map_err(|e| Error::TooLarge(escape(&format!("{name}: {e}"))))
 }
 
 /// Bytes of `n` samples of `dtype`, checked for overflow.
 pub(crate) fn byte_count(name: &str, n: usize, dtype: DType) -> Result<usize> {
-    n.checked_mul(dtype.size())
-        .ok_or_else(|| Error::TooLarge(format!("{name}: {n} samples overflow the byte count")))
+    n.checked_mul(dtype.size()).ok_or_else(|| {
+        Error::TooLarge(escape(&format!(
+            "{name}: {n} samples overflow the byte count"
+        )))
+    })
 }
 
-/// Decompresses up to `expected` bytes from `decoder` (fed by `compressed_len`
+/// Decompresses exactly `expected` bytes from `decoder` (fed by `compressed_len`
 /// bytes), failing before any buffer is made when no deflate stream of that length
-/// can hold so much, and when the data ends early. The buffer grows as data arrives.
+/// can hold so much, when the data ends early and when it inflates beyond
+/// `expected` (a bomb). The buffer grows as data arrives; nothing past `expected`
+/// is kept.
 pub(crate) fn inflate_bounded(
     name: &str,
     decoder: impl Read,
@@ -320,12 +446,14 @@ pub(crate) fn inflate_bounded(
             ),
         ));
     }
+    check_memory(expected, &escape(&format!("{name}: decompressing")))?;
+    let corrupt = |e: std::io::Error| bad(name, format!("corrupt compressed data: {e}"));
     let mut out = Vec::new();
     let mut decoder = decoder;
     (&mut decoder)
         .take(expected as u64)
         .read_to_end(&mut out)
-        .map_err(|e| bad(name, format!("corrupt compressed data: {e}")))?;
+        .map_err(corrupt)?;
     if out.len() < expected {
         return Err(bad(
             name,
@@ -335,18 +463,49 @@ pub(crate) fn inflate_bounded(
             ),
         ));
     }
-    // Read on to the end of the stream (a bounded amount, into no buffer) so that
-    // its checksum trailer is verified and a truncated stream is caught.
-    std::io::copy(
-        &mut decoder.take(MAX_TRAILING_INFLATE),
-        &mut std::io::sink(),
-    )
-    .map_err(|e| bad(name, format!("corrupt compressed data: {e}")))?;
-    Ok(out)
+    // The stream must end here; reading to its end also verifies its checksum.
+    let mut one = [0u8; 1];
+    loop {
+        match decoder.read(&mut one) {
+            Ok(0) => return Ok(out),
+            Ok(_) => {
+                return Err(bad(
+                    name,
+                    format!(
+                        "compressed data inflates beyond the {expected} bytes its header \
+                         declares"
+                    ),
+                ))
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(corrupt(e)),
+        }
+    }
 }
 
-/// Decodes `n` samples from the start of `bytes` (which must hold them) to f32.
-pub(crate) fn decode_samples(bytes: &[u8], n: usize, dtype: DType, endian: Endian) -> Vec<f32> {
+/// Fails when `n` samples (f32, then the volume made of them) exceed the memory limit.
+pub(crate) fn check_samples_memory(name: &str, n: usize) -> Result<()> {
+    check_memory(
+        n.saturating_mul(8),
+        &escape(&format!("{name}: {n} samples")),
+    )
+}
+
+/// Decodes `n` samples from the start of `bytes` (which must hold them) to f32,
+/// after checking them against the memory limit.
+pub(crate) fn decode_samples(
+    name: &str,
+    bytes: &[u8],
+    n: usize,
+    dtype: DType,
+    endian: Endian,
+) -> Result<Vec<f32>> {
+    check_samples_memory(name, n)?;
+    Ok(decode_raw(bytes, n, dtype, endian))
+}
+
+/// [`decode_samples`] without the memory check.
+fn decode_raw(bytes: &[u8], n: usize, dtype: DType, endian: Endian) -> Vec<f32> {
     macro_rules! conv {
         ($t:ty, $w:expr) => {{
             let it = bytes[..n * $w].chunks_exact($w).map(|c| {
@@ -383,6 +542,7 @@ pub(crate) fn parse_ascii_samples(name: &str, text: &[u8], n: usize) -> Result<V
             ),
         ));
     }
+    check_samples_memory(name, n)?;
     let mut out = Vec::with_capacity(n);
     for tok in text
         .split(|b| b.is_ascii_whitespace() || *b == b',')
@@ -441,16 +601,8 @@ pub(crate) fn finish_volume(
             ),
         ));
     }
-    if spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
-        return Err(bad(
-            name,
-            format!("spacing {spacing:?} must be finite and positive"),
-        ));
-    }
-    if origin.iter().any(|o| !o.is_finite()) {
-        return Err(bad(name, format!("origin {origin:?} is not finite")));
-    }
     let transform = WorldTransform { origin, spacing };
+    transform.validate().map_err(|e| bad(name, e))?;
     let arr = ndarray::Array3::from_shape_vec((dims[2], dims[1], dims[0]), values)
         .map_err(|e| bad(name, e))?;
     SampledVolume::from_array(arr.view(), transform).map_err(|e| bad(name, e))
@@ -507,11 +659,12 @@ pub(crate) fn encode_samples(
 /// Writes a file atomically: a temporary file in the same directory, flushed and
 /// fsynced, then renamed over `path` (the directory is fsynced too where possible).
 /// On any error the temporary file is removed and an existing `path` is untouched.
-pub(crate) fn write_atomic(
-    path: &Path,
-    write: impl FnOnce(&mut dyn Write) -> Result<()>,
-) -> Result<()> {
-    commit(stage(path, write)?, path)
+/// An existing `path` must be a regular file, or a symbolic link to one (or to
+/// nothing): the link's target is replaced and the link kept. Devices, FIFOs,
+/// directories and sockets are refused.
+pub fn write_atomic(path: &Path, write: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<()> {
+    let target = save_target(path)?;
+    commit(stage(&target, write)?, &target)
 }
 
 /// Writes a detached header and its data file: both are written to temporary files
@@ -520,14 +673,16 @@ pub(crate) fn write_atomic(
 /// unwritten data.
 pub(crate) fn write_atomic_pair(data: (&Path, &[u8]), header: (&Path, &[u8])) -> Result<()> {
     let put = |(p, bytes): (&Path, &[u8])| {
-        stage(p, |w: &mut dyn Write| {
+        let target = save_target(p)?;
+        let tmp = stage(&target, |w: &mut dyn Write| {
             w.write_all(bytes).map_err(|e| io_err(p, e))
-        })
+        })?;
+        Ok::<_, Error>((tmp, target))
     };
-    let d = put(data)?;
-    let h = put(header)?;
-    commit(d, data.0)?;
-    commit(h, header.0)
+    let (d, dt) = put(data)?;
+    let (h, ht) = put(header)?;
+    commit(d, &dt)?;
+    commit(h, &ht)
 }
 
 /// The directory a file is written in.
@@ -538,13 +693,101 @@ fn parent_dir(path: &Path) -> PathBuf {
     }
 }
 
+/// The file a save to `path` replaces: `path`, or where the chain of symbolic links
+/// at `path` ends. Refuses an existing target that is not a regular file.
+fn save_target(path: &Path) -> Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(p),
+            Err(e) => return Err(io_err(&p, e)),
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = std::fs::read_link(&p).map_err(|e| io_err(&p, e))?;
+                p = parent_dir(&p).join(to);
+            }
+            Ok(m) if m.is_file() => return Ok(p),
+            Ok(m) => {
+                return Err(not_regular(
+                    &p,
+                    m.file_type(),
+                    "; btvol replaces only regular files",
+                ))
+            }
+        }
+    }
+    Err(io_err(
+        path,
+        std::io::Error::other("too many levels of symbolic links"),
+    ))
+}
+
+/// Prefix of btvol's temporary files: `.btvol-<pid>-<random>.tmp`.
+const TMP_PREFIX: &str = ".btvol-";
+
+/// Age after which any temporary file of btvol is stale.
+const TMP_STALE: std::time::Duration = std::time::Duration::from_secs(3600);
+
+/// The process id in the name of a btvol temporary file.
+fn temp_pid(name: &str) -> Option<u32> {
+    let rest = name.strip_prefix(TMP_PREFIX)?.strip_suffix(".tmp")?;
+    rest.split_once('-')?.0.parse().ok()
+}
+
+/// True unless process `pid` is known not to exist.
+fn process_alive(pid: u32) -> bool {
+    #[cfg(unix)]
+    {
+        use rustix::process::{test_kill_process, Pid};
+        match i32::try_from(pid).ok().and_then(Pid::from_raw) {
+            Some(p) => test_kill_process(p) != Err(rustix::io::Errno::SRCH),
+            None => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = pid;
+        true
+    }
+}
+
+/// Removes temporary files a crashed save left in `dir`: those of processes that no
+/// longer run and any older than an hour. Errors are ignored.
+fn remove_stale_temps(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(pid) = name.to_str().and_then(temp_pid) else {
+            continue;
+        };
+        let Ok(m) = e.path().symlink_metadata() else {
+            continue;
+        };
+        if m.is_dir() {
+            continue;
+        }
+        let old = m
+            .modified()
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age > TMP_STALE);
+        if old || !process_alive(pid) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
+
 /// Writes and fsyncs the temporary file for `path` (removed again when dropped).
 fn stage(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> Result<()>,
 ) -> Result<tempfile::NamedTempFile> {
+    let dir = parent_dir(path);
+    remove_stale_temps(&dir);
+    let prefix = format!("{TMP_PREFIX}{}-", std::process::id());
     let mut builder = tempfile::Builder::new();
-    builder.prefix(".btvol-").suffix(".tmp");
+    builder.prefix(&prefix).suffix(".tmp");
     #[cfg(unix)]
     let perms = {
         use std::os::unix::fs::PermissionsExt;
@@ -554,9 +797,7 @@ fn stage(
     };
     #[cfg(unix)]
     builder.permissions(perms);
-    let mut tmp = builder
-        .tempfile_in(parent_dir(path))
-        .map_err(|e| io_err(path, e))?;
+    let mut tmp = builder.tempfile_in(&dir).map_err(|e| io_err(path, e))?;
     {
         let mut w = BufWriter::new(tmp.as_file_mut());
         write(&mut w)?;
@@ -641,21 +882,42 @@ pub fn is_btv_file(path: &Path) -> bool {
         return false;
     }
     let mut magic = [0u8; 8];
-    std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut magic))
-        .is_ok()
+    open_regular(path)
+        .ok()
+        .is_some_and(|(mut f, _)| f.read_exact(&mut magic).is_ok())
         && magic == btv::MAGIC
 }
 
+/// Fails unless `data` (which must exist) lies in the directory of `header` or below
+/// it, both with symbolic links resolved.
+fn check_inside(name: &str, header: &Path, data: &Path) -> Result<()> {
+    let dir = parent_dir(header);
+    let dir = dir.canonicalize().map_err(|e| io_err(&dir, e))?;
+    let real = data.canonicalize().map_err(|e| io_err(data, e))?;
+    if real.starts_with(&dir) {
+        return Ok(());
+    }
+    Err(unsupported(
+        name,
+        format!(
+            "data file {} lies outside the header's directory {} (allow it with \
+             ReadOptions::allow_outside_dir, btvol --allow-detached-outside)",
+            real.display(),
+            dir.display()
+        ),
+    ))
+}
+
 /// Reads the data file `file` named by the header field `field` of the detached header
-/// `header_path` of `name` (relative to its directory); returns the bytes and the data
-/// file's name. Lists of files (`LIST`) and numbered file patterns (`name%03d.raw 1 10 1`)
-/// are not supported.
+/// `header_path` of `name` (relative to its directory, and inside it unless
+/// `allow_outside_dir`): the bytes of `span` and the data file's name. Lists of files
+/// (`LIST`) and numbered file patterns (`name%03d.raw 1 10 1`) are not supported.
 pub(crate) fn read_detached(
     name: &str,
     header_path: Option<&Path>,
-    field: &str,
-    file: &str,
+    (field, file): (&str, &str),
+    span: Span,
+    allow_outside_dir: bool,
 ) -> Result<(Vec<u8>, String)> {
     if file.is_empty() {
         return Err(bad(name, format!("field '{field}' names no file")));
@@ -673,7 +935,10 @@ pub(crate) fn read_detached(
         ));
     };
     let p = sibling(hp, file);
-    Ok((read_file(&p)?, p.display().to_string()))
+    if !allow_outside_dir {
+        check_inside(name, hp, &p)?;
+    }
+    Ok((read_span(&p, span)?, p.display().to_string()))
 }
 
 /// The raw samples of `dims` and `dtype` in `data` after skipping `skip` bytes, the value
@@ -706,7 +971,7 @@ pub(crate) fn raw_samples(
             ),
         ));
     };
-    Ok(decode_samples(&data[start..], n, dtype, endian))
+    decode_samples(name, &data[start..], n, dtype, endian)
 }
 
 #[cfg(test)]
@@ -818,7 +1083,7 @@ mod tests {
             for en in [Endian::Little, Endian::Big] {
                 let b = encode_samples(&v, dt, en).unwrap();
                 assert_eq!(b.len(), 8 * dt.size());
-                let back = decode_samples(&b, 8, dt, en);
+                let back = decode_raw(&b, 8, dt, en);
                 assert_eq!(back, v.data().iter().copied().collect::<Vec<_>>());
             }
         }

@@ -164,7 +164,7 @@ pub fn decode_nifti(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
         }
         &bytes[off..]
     };
-    let mut values = decode_samples(data, n, dtype, endian);
+    let mut values = decode_samples(name, data, n, dtype, endian)?;
     let (slope, inter) = (h.scl_slope, h.scl_inter);
     if slope != 0.0 && slope.is_finite() && inter.is_finite() && (slope != 1.0 || inter != 0.0) {
         for v in &mut values {

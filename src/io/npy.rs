@@ -17,8 +17,8 @@ use ndarray_npy::{
 };
 
 use super::{
-    bad, encode_samples, finish_volume, io_err, read_file, sample_count, unsupported, write_atomic,
-    DType, Endian, MAX_DEFLATE_RATIO,
+    bad, check_samples_memory, encode_samples, finish_volume, io_err, read_file, sample_count,
+    unsupported, write_atomic, DType, Endian, MAX_DEFLATE_RATIO,
 };
 use crate::error::{Error, Result};
 use crate::volume::SampledVolume;
@@ -57,7 +57,8 @@ fn view_error(name: &str, e: ViewNpyError) -> Error {
 fn samples<T: Elem>(name: &str, v: ArrayView3<T>) -> Result<(Vec<f32>, [usize; 3])> {
     let (nz, ny, nx) = v.dim();
     let dims = [nx, ny, nz];
-    sample_count(name, dims)?;
+    let n = sample_count(name, dims)?;
+    check_samples_memory(name, n)?;
     Ok((v.iter().map(|&x| x.to_f32()).collect(), dims))
 }
 
@@ -160,6 +161,34 @@ fn check_preamble(name: &str, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// Largest `.npy` preamble + header read from an archive before its shape is known.
+const MAX_NPY_HEADER: u64 = 1 << 20;
+
+/// The data bytes an `.npy` header dict `header` declares: shape times item size.
+/// None when its `descr` or `shape` cannot be read here (the decoder then reports it).
+fn npy_bytes(header: &[u8]) -> Option<u64> {
+    let text = std::str::from_utf8(header).ok()?;
+    let value = |key: &str| {
+        let i = text
+            .find(&format!("'{key}'"))
+            .or_else(|| text.find(&format!("\"{key}\"")))?;
+        let rest = &text[i + key.len() + 2..];
+        Some(rest[rest.find(':')? + 1..].trim_start())
+    };
+    let descr = value("descr")?;
+    let q = descr.chars().next().filter(|c| *c == '\'' || *c == '"')?;
+    let descr = &descr[1..1 + descr[1..].find(q)?];
+    let digits = descr.trim_start_matches(|c: char| !c.is_ascii_digit());
+    let item: u64 = digits.parse().ok()?;
+    let shape = value("shape")?.strip_prefix('(')?;
+    let shape = &shape[..shape.find(')')?];
+    let mut n: u64 = 1;
+    for d in shape.split(',').map(str::trim).filter(|d| !d.is_empty()) {
+        n = n.checked_mul(d.parse().ok()?)?;
+    }
+    n.checked_mul(item)
+}
+
 /// Decodes the bytes of an `.npy` file; `name` names it in messages.
 pub fn decode_npy(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
     if !bytes.starts_with(b"\x93NUMPY") {
@@ -244,11 +273,44 @@ pub fn decode_npz(name: &str, bytes: &[u8], array: Option<&str>) -> Result<Sampl
             format!("declares {size} bytes, more than its compressed data can hold"),
         ));
     }
+    // The preamble and header first; then only the bytes its shape needs.
     let mut buf = Vec::new();
-    (&mut f)
-        .take(size)
-        .read_to_end(&mut buf)
-        .map_err(|e| bad(&ename, format!("corrupt archive entry: {e}")))?;
+    let mut fill = |buf: &mut Vec<u8>, upto: u64| -> Result<()> {
+        let more = upto.min(size).saturating_sub(buf.len() as u64);
+        (&mut f)
+            .take(more)
+            .read_to_end(buf)
+            .map(drop)
+            .map_err(|e| bad(&ename, format!("corrupt archive entry: {e}")))
+    };
+    fill(&mut buf, 12)?;
+    let header = match buf.get(6) {
+        Some(1) => buf
+            .get(8..10)
+            .map(|b| (10, 10 + u16::from_le_bytes([b[0], b[1]]) as u64)),
+        _ => buf
+            .get(8..12)
+            .map(|b| (12, 12 + u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64)),
+    };
+    if let Some((start, end)) = header.filter(|&(_, end)| end <= MAX_NPY_HEADER) {
+        fill(&mut buf, end)?;
+        if let Some(need) = buf
+            .get(start..)
+            .and_then(npy_bytes)
+            .and_then(|d| d.checked_add(end))
+        {
+            if size > need {
+                return Err(bad(
+                    &ename,
+                    format!(
+                        "compressed data inflates beyond the {need} bytes its header declares \
+                         ({size} bytes in the archive)"
+                    ),
+                ));
+            }
+        }
+    }
+    fill(&mut buf, size)?;
     if (buf.len() as u64) < size {
         return Err(bad(
             &ename,

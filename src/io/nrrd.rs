@@ -13,8 +13,8 @@ use flate2::write::GzEncoder;
 use super::{
     bad, byte_count, decode_samples, encode_samples, finish_volume, inflate_bounded, io_err,
     parse_ascii_samples, parse_numbers, raw_samples, read_detached, read_file, sample_count,
-    sibling, split_field, unsupported, write_atomic, write_atomic_pair, DType, Endian,
-    WriteOptions,
+    sibling, split_field, unsupported, write_atomic, write_atomic_pair, DType, Endian, ReadOptions,
+    Span, WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -345,21 +345,43 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
 }
 
 /// Reads a `.nrrd` or `.nhdr` file.
-pub fn read_nrrd(path: &Path) -> Result<SampledVolume> {
+pub fn read_nrrd(path: &Path, opts: &ReadOptions) -> Result<SampledVolume> {
     let bytes = read_file(path)?;
-    decode_nrrd(&path.display().to_string(), &bytes, Some(path))
+    decode(
+        &path.display().to_string(),
+        &bytes,
+        Some(path),
+        opts.allow_outside_dir,
+    )
 }
 
-/// Decodes NRRD bytes. `header_path` resolves a detached `data file`; with None a
-/// header that names one is an error. `name` names the file in messages.
+/// Decodes NRRD bytes. `header_path` resolves a detached `data file` (which must lie
+/// in its directory); with None a header that names one is an error. `name` names the
+/// file in messages.
 pub fn decode_nrrd(name: &str, bytes: &[u8], header_path: Option<&Path>) -> Result<SampledVolume> {
+    decode(name, bytes, header_path, false)
+}
+
+fn decode(
+    name: &str,
+    bytes: &[u8],
+    header_path: Option<&Path>,
+    allow_outside_dir: bool,
+) -> Result<SampledVolume> {
     let h = parse_header(name, bytes)?;
     let n = sample_count(name, h.dims)?;
     let need = byte_count(name, n, h.dtype)?;
     let external;
     let (data, dname): (&[u8], String) = match &h.data_file {
         Some(f) => {
-            let (bytes, dname) = read_detached(name, header_path, "data file", f)?;
+            // Raw data without skipped lines: only the bytes the header needs.
+            let span = match (h.encoding, h.line_skip, h.byte_skip) {
+                (Encoding::Raw, 0, -1) => Span::Tail(need as u64),
+                (Encoding::Raw, 0, s) => Span::Head((s as u64).saturating_add(need as u64)),
+                _ => Span::All,
+            };
+            let (bytes, dname) =
+                read_detached(name, header_path, ("data file", f), span, allow_outside_dir)?;
             external = bytes;
             (&external, dname)
         }
@@ -412,7 +434,7 @@ pub fn decode_nrrd(name: &str, bytes: &[u8], header_path: Option<&Path>) -> Resu
                 .checked_add(need)
                 .ok_or_else(|| bad(name, "'byte skip' too large"))?;
             let raw = inflate_bounded(dn, MultiGzDecoder::new(data), data.len(), total)?;
-            decode_samples(&raw[skip..], n, h.dtype, endian)
+            decode_samples(dn, &raw[skip..], n, h.dtype, endian)?
         }
         Encoding::Ascii => parse_ascii_samples(dn, data, n)?,
     };

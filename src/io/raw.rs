@@ -4,8 +4,8 @@ use std::io::Write;
 use std::path::Path;
 
 use super::{
-    bad, byte_count, decode_samples, encode_samples, finish_volume, io_err, read_file,
-    sample_count, write_atomic, DType, Endian,
+    bad, byte_count, decode_samples, encode_samples, finish_volume, io_err, open_regular,
+    read_opened, sample_count, write_atomic, DType, Endian, Span,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -61,7 +61,7 @@ pub fn read_raw(path: &Path, spec: &RawSpec) -> Result<SampledVolume> {
     let name = path.display().to_string();
     let n = sample_count(&name, spec.dims)?;
     let need = byte_count(&name, n, spec.dtype)?;
-    let len = std::fs::metadata(path).map_err(|e| io_err(path, e))?.len();
+    let (file, len) = open_regular(path)?;
     let total = spec.header_skip.checked_add(need as u64);
     if total != Some(len) {
         return Err(bad(
@@ -76,7 +76,7 @@ pub fn read_raw(path: &Path, spec: &RawSpec) -> Result<SampledVolume> {
             ),
         ));
     }
-    let bytes = read_file(path)?;
+    let bytes = read_opened(path, file, len, Span::All)?;
     let Some(data) = usize::try_from(spec.header_skip)
         .ok()
         .and_then(|s| bytes.get(s..))
@@ -84,7 +84,7 @@ pub fn read_raw(path: &Path, spec: &RawSpec) -> Result<SampledVolume> {
     else {
         return Err(bad(&name, "file changed while it was read"));
     };
-    let values = decode_samples(data, n, spec.dtype, spec.endian);
+    let values = decode_samples(&name, data, n, spec.dtype, spec.endian)?;
     finish_volume(&name, values, spec.dims, spec.spacing, spec.origin)
 }
 

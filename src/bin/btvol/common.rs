@@ -120,6 +120,10 @@ pub struct InputArgs {
     /// sampled volume, e.g. to cut away a CT table.
     #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", value_parser = parse_crop, help_heading = "Input")]
     pub crop: Option<[usize; 6]>,
+    /// Let a detached header (.nhdr, .mhd) name a data file outside its own
+    /// directory (absolute paths, `..`, symbolic links leading out).
+    #[arg(long, help_heading = "Input")]
+    pub allow_detached_outside: bool,
 }
 
 /// Reconstruction kernels by name.
@@ -344,7 +348,7 @@ impl InputArgs {
                 return Err("--spacing and --crop apply to sampled volumes, not .btv files".into());
             }
             let sp = spinner(format!("reading {}", path.display()));
-            let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let bytes = io::read_file(path)?;
             let (bt, meta) = io::decode(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
             sp.finish_and_clear();
             return Ok(Input::Bt {
@@ -371,6 +375,7 @@ impl InputArgs {
             &ReadOptions {
                 raw,
                 npz_array: None,
+                allow_outside_dir: self.allow_detached_outside,
             },
         );
         sp.finish_and_clear();

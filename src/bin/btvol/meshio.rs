@@ -1,7 +1,7 @@
 //! Triangle mesh writers: binary little-endian PLY, Wavefront OBJ with normals, and
 //! VTK XML PolyData (.vtp, base64 binary inline data, readable by VTK and ParaView).
 
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
 use btvol::mesh::Mesh;
@@ -38,17 +38,22 @@ impl MeshFormat {
     }
 }
 
-/// Writes `mesh` to `path` in `format`.
+/// Writes `mesh` to `path` in `format`, atomically (see `btvol::io::write_atomic`).
 pub fn write_mesh(path: &Path, mesh: &Mesh, format: MeshFormat) -> Res<()> {
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut w = BufWriter::new(file);
-    match format {
-        MeshFormat::Ply => write_ply(&mut w, mesh),
-        MeshFormat::Obj => write_obj(&mut w, mesh),
-        MeshFormat::Vtp => write_vtp(&mut w, mesh),
-    }
-    .and_then(|()| w.flush())
-    .map_err(|e| format!("{}: {e}", path.display()).into())
+    btvol::io::write_atomic(path, |mut w: &mut dyn Write| {
+        match format {
+            MeshFormat::Ply => write_ply(&mut w, mesh),
+            MeshFormat::Obj => write_obj(&mut w, mesh),
+            MeshFormat::Vtp => write_vtp(&mut w, mesh),
+        }
+        .map_err(|e| {
+            btvol::Error::Io(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", path.display()),
+            ))
+        })
+    })?;
+    Ok(())
 }
 
 fn write_ply(w: &mut impl Write, m: &Mesh) -> std::io::Result<()> {
