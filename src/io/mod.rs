@@ -21,12 +21,17 @@
 //! sizes are checked against the file's length (or, for compressed data, against the
 //! most a deflate stream of that length can expand to) before any buffer for them is
 //! made, and compressed data is decompressed into buffers that grow only as data
-//! arrives. Malformed files give [`Error::Format`] (or [`Error::TooLarge`] for sizes
+//! arrives and fail once it inflates beyond what the header declares. Files are
+//! opened only when regular ([`read_file`]: no FIFOs, devices, directories), and a
+//! detached data file must lie in its header's directory unless
+//! [`ReadOptions::allow_outside_dir`] (SECURITY.md, "Hostile files and paths"). Malformed files give [`Error::Format`] (or [`Error::TooLarge`] for sizes
 //! beyond btvol's limits, [`Error::Unsupported`] for valid features btvol does not
 //! read), with a message naming the file and the problem.
 //!
-//! Writers are atomic: they write a temporary file in the target's directory, fsync
-//! it and rename it over the target, so a failed write leaves an existing file intact.
+//! Writers are atomic ([`write_atomic`]): they write a temporary file in the target's
+//! directory, fsync it and rename it over the target, so a failed write leaves an
+//! existing file intact; a symbolic link's target is replaced, a non-regular target
+//! refused.
 //! A detached header and its data file are both written and fsynced before either is
 //! renamed (data first), so a failed write leaves the old pair as it was.
 
