@@ -712,3 +712,23 @@ fn bad_inputs_give_one_line_errors() {
     let e = fails(&["convolve", &out, "-o", s(&d("again.btv"))]);
     assert!(e.contains("already a BT Volume"), "{e}");
 }
+
+#[test]
+fn detached_data_outside_the_header_directory_needs_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    std::fs::create_dir(&a).unwrap();
+    std::fs::create_dir(&b).unwrap();
+    let vol = btvol::synthetic::marschner_lobb_volume(8).unwrap();
+    io::write_volume(a.join("ml.nhdr"), &vol, &WriteOptions::default()).unwrap();
+    let text = std::fs::read_to_string(a.join("ml.nhdr")).unwrap();
+    let h = b.join("h.nhdr");
+    std::fs::write(
+        &h,
+        text.replace("data file: ml.raw", "data file: ../a/ml.raw"),
+    )
+    .unwrap();
+    let err = fails(&["info", s(&h)]);
+    assert!(err.contains("outside the header's directory"), "{err}");
+    ok(&["info", "--allow-detached-outside", s(&h)]);
+}
