@@ -5,7 +5,7 @@
 //! towards lower values, triangles counter-clockwise around them. btvol's meshes point
 //! the other way (towards higher values), so the writers flip both.
 
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
 use btvol::mesh::Mesh;
@@ -86,19 +86,25 @@ fn join(parts: &[(f64, Mesh)]) -> Res<Joined> {
     Ok(j)
 }
 
-/// Writes the surfaces `parts` (iso level, mesh) to `path` in `format`.
+/// Writes the surfaces `parts` (iso level, mesh) to `path` in `format`, atomically
+/// (see `btvol::io::write_atomic`).
 pub fn write_mesh(path: &Path, parts: &[(f64, Mesh)], format: MeshFormat) -> Res<()> {
     let j = join(parts)?;
-    let file = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    let mut w = BufWriter::new(file);
-    match format {
-        MeshFormat::Ply => write_ply(&mut w, &j),
-        MeshFormat::Obj => write_obj(&mut w, &j),
-        MeshFormat::Stl => write_stl(&mut w, &j),
-        MeshFormat::Vtp => write_vtp(&mut w, &j),
-    }
-    .and_then(|()| w.flush())
-    .map_err(|e| format!("{}: {e}", path.display()).into())
+    btvol::io::write_atomic(path, |mut w: &mut dyn Write| {
+        match format {
+            MeshFormat::Ply => write_ply(&mut w, &j),
+            MeshFormat::Obj => write_obj(&mut w, &j),
+            MeshFormat::Stl => write_stl(&mut w, &j),
+            MeshFormat::Vtp => write_vtp(&mut w, &j),
+        }
+        .map_err(|e| {
+            btvol::Error::Io(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", path.display()),
+            ))
+        })
+    })?;
+    Ok(())
 }
 
 fn write_ply(w: &mut impl Write, m: &Joined) -> std::io::Result<()> {
