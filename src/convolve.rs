@@ -36,20 +36,28 @@ pub enum ConvolveMethod {
 
 /// Which filter's gradient gives a convolved BT Volume's shading normals (the
 /// [`Reconstruction`] it keeps; the surface is the BT surface either way).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ShadingFilter {
     /// The reconstruction kernel itself: normals are the gradient of the field the BT
     /// Volume approximates.
-    #[default]
     Kernel,
-    /// The cubic B-spline of the raw samples: smoother normals on noisy data, as
-    /// marching cubes' central differences are; the surface stays where the kernel
+    /// [`SMOOTH_SHADING_KERNEL`] on the raw samples: smoother normals on noisy data,
+    /// as marching cubes' central differences are; the surface stays where the kernel
     /// puts it.
     Smooth,
 }
 
+/// The kernel of [`ShadingFilter::Smooth`]: a Gaussian of sigma 0.7 voxels (radius 3).
+/// Chosen by `cargo bench --bench smoothness`: the least smoothing tried whose normals
+/// turn no more than vtkFlyingEdges3D's on the MRI and CT heads (the cubic B-spline's
+/// turn 7% more on the MRI).
+pub const SMOOTH_SHADING_KERNEL: Kernel = Kernel::Gaussian {
+    sigma: 0.7,
+    radius: 3,
+};
+
 /// Options of [`convolve`].
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ConvolveOptions {
     /// Rule for samples outside the volume.
     pub boundary: Boundary,
@@ -57,8 +65,19 @@ pub struct ConvolveOptions {
     pub method: ConvolveMethod,
     /// Storage precision of the result.
     pub precision: Precision,
-    /// The filter of the shading normals.
+    /// The filter of the shading normals (default [`crate::defaults::SHADING`]).
     pub shading: ShadingFilter,
+}
+
+impl Default for ConvolveOptions {
+    fn default() -> Self {
+        Self {
+            boundary: Boundary::default(),
+            method: ConvolveMethod::default(),
+            precision: Precision::default(),
+            shading: crate::defaults::SHADING,
+        }
+    }
 }
 
 /// Progress callback: receives the fraction of work done, in `[0, 1]`.
@@ -122,7 +141,7 @@ pub fn convolve_with_progress(
     let mut bt = BtVolume::from_lattice(cubes, r, ord, volume.transform(), opts.precision)?;
     let shading = match opts.shading {
         ShadingFilter::Kernel => Reconstruction::new(volume, filter.kernel(), opts.boundary),
-        ShadingFilter::Smooth => Reconstruction::new(raw, &Kernel::CubicBSpline, opts.boundary),
+        ShadingFilter::Smooth => Reconstruction::new(raw, &SMOOTH_SHADING_KERNEL, opts.boundary),
     };
     bt.set_reconstruction(shading.map(std::sync::Arc::new));
     Ok(bt)

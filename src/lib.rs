@@ -14,6 +14,7 @@
 pub mod bezier;
 pub mod btvolume;
 pub mod convolve;
+pub mod defaults;
 pub mod error;
 pub mod ffi;
 pub mod fit;

@@ -91,7 +91,7 @@ pub struct MeshOptions {
 impl Default for MeshOptions {
     fn default() -> Self {
         Self {
-            subdivisions: 3,
+            subdivisions: crate::defaults::MESH_SUBDIVISIONS,
             normals: Normals::default(),
         }
     }

@@ -247,6 +247,53 @@ fn vtk_counts(path: &Path) -> Option<(usize, usize)> {
     }
 }
 
+/// Compares the orientation of a .vtp written by `btvol mesh` with vtkFlyingEdges3D's
+/// on the same volume and iso (python3-vtk9): the mean dot product of btvol's normals
+/// with FlyingEdges' at the nearest FlyingEdges vertex, and for both meshes the share of
+/// triangles wound counter-clockwise around their vertex normals. None without VTK.
+fn vtk_orientation(vtp: &Path, volume: &Path, iso: f64) -> Option<(f64, f64, f64)> {
+    let script = format!(
+        "import numpy as np\n\
+         from vtkmodules.util.numpy_support import vtk_to_numpy as n\n\
+         from vtkmodules.vtkIOXML import vtkXMLPolyDataReader\n\
+         from vtkmodules.vtkIOImage import vtkNrrdReader\n\
+         from vtkmodules.vtkFiltersCore import vtkFlyingEdges3D\n\
+         from vtkmodules.vtkCommonDataModel import vtkPointLocator\n\
+         r = vtkXMLPolyDataReader(); r.SetFileName({vtp:?}); r.Update(); bt = r.GetOutput()\n\
+         v = vtkNrrdReader(); v.SetFileName({vol:?}); v.Update()\n\
+         fe = vtkFlyingEdges3D(); fe.SetInputData(v.GetOutput()); fe.SetValue(0, {iso}); fe.ComputeNormalsOn(); fe.Update(); fe = fe.GetOutput()\n\
+         def wind(m):\n\
+         \x20   p = n(m.GetPoints().GetData()); nr = n(m.GetPointData().GetNormals()); t = n(m.GetPolys().GetConnectivityArray()).reshape(-1, 3)\n\
+         \x20   f = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])\n\
+         \x20   return float(np.mean(np.einsum('ij,ij->i', f, nr[t].sum(axis=1)) > 0))\n\
+         loc = vtkPointLocator(); loc.SetDataSet(fe); loc.BuildLocator()\n\
+         pb = n(bt.GetPoints().GetData()); nb = n(bt.GetPointData().GetNormals()); nf = n(fe.GetPointData().GetNormals())\n\
+         idx = [loc.FindClosestPoint(pb[i]) for i in range(0, len(pb), max(1, len(pb) // 2000))]\n\
+         sub = nb[::max(1, len(pb) // 2000)][:len(idx)]\n\
+         print(float(np.mean(np.einsum('ij,ij->i', sub, nf[idx]))), wind(bt), wind(fe))\n",
+        vtp = s(vtp),
+        vol = s(volume),
+    );
+    let python = if Path::new("/usr/bin/python3").exists() {
+        "/usr/bin/python3"
+    } else {
+        "python3"
+    };
+    let out = Command::new(python).args(["-c", &script]).output().ok()?;
+    if !out.status.success() {
+        if stderr(&out).contains("ModuleNotFoundError") {
+            eprintln!("skipped the VTK orientation check: python3-vtk9 is not installed");
+            return None;
+        }
+        panic!("VTK orientation check failed: {}", stderr(&out));
+    }
+    let v: Vec<f64> = stdout(&out)
+        .split_whitespace()
+        .map(|t| t.parse().unwrap())
+        .collect();
+    Some((v[0], v[1], v[2]))
+}
+
 #[test]
 fn convolve_info_render_mesh_on_a_nrrd_volume() {
     let dir = tempfile::tempdir().unwrap();
@@ -308,7 +355,8 @@ fn convolve_info_render_mesh_on_a_nrrd_volume() {
     let c = coverage(&rgba, [255, 255, 255]);
     assert!(c > 0.08, "the surface covers only {c} of the image");
 
-    // A volume renders directly too (convolved on the fly), like its .btv.
+    // A volume renders directly too (convolved on the fly), like its .btv when shaded
+    // with the BT gradient (a .btv keeps no samples for the smooth normals).
     let png2 = dir.path().join("ml2.png");
     ok(&[
         "render",
@@ -323,6 +371,8 @@ fn convolve_info_render_mesh_on_a_nrrd_volume() {
         "bspline",
         "--fit",
         "interpolate",
+        "--shading",
+        "bt",
     ]);
     assert_eq!(btvol::render::read_png(&png2).unwrap().2, rgba);
 
@@ -356,10 +406,26 @@ fn convolve_info_render_mesh_on_a_nrrd_volume() {
 
     let vtp = dir.path().join("ml.vtp");
     ok(&["mesh", s(&btv), "--iso", "0.5", "-o", s(&vtp)]);
-    let text = std::fs::read_to_string(&vtp).unwrap();
+    let bytes = std::fs::read(&vtp).unwrap();
+    let text = String::from_utf8_lossy(&bytes);
     assert!(text.starts_with("<?xml") && text.contains("<VTKFile type=\"PolyData\""));
+    assert!(
+        text.contains("compressor=\"vtkZLibDataCompressor\""),
+        "compressed like VTK's writer"
+    );
     if let Some((points, polys)) = vtk_counts(&vtp) {
         assert_eq!((points, polys), (m.positions.len(), m.triangles.len()));
+    }
+    if let Some((agree, winding_bt, winding_fe)) = vtk_orientation(&vtp, &nrrd, 0.5) {
+        eprintln!("orientation: normals agree with FlyingEdges' {agree:.3}, winding {winding_bt:.3} (FE {winding_fe:.3})");
+        assert!(
+            agree > 0.9,
+            "btvol's normals point the other way from vtkFlyingEdges3D's"
+        );
+        assert!(
+            winding_fe > 0.9 && winding_bt > 0.9,
+            "triangles not counter-clockwise around their normals"
+        );
     }
 }
 
@@ -371,7 +437,7 @@ fn the_embedded_default_goes_through_every_subcommand() {
     assert!(out.contains("64x64x64"), "{out}");
     let (bt, meta) = io::load_btv(&btv).unwrap();
     assert_eq!(bt.dims().cubes, [63, 63, 63]);
-    assert_eq!(meta.kernel, "catmull-rom");
+    assert_eq!(meta.kernel, btvol::defaults::KERNEL.name());
     assert!(
         meta.source.starts_with("synthetic bucky 64^3"),
         "{}",
@@ -695,7 +761,7 @@ fn bad_inputs_give_one_line_errors() {
     fails(&["convolve", "-o", &out, "--synthetic", "cube"]);
     fails(&["convolve", "-o", s(&d("no/such/dir/x.btv"))]);
     fails(&["info", "--size", "12"]);
-    fails(&["mesh", "-o", s(&d("m.stl")), "--synthetic", "ml:8"]);
+    fails(&["mesh", "-o", s(&d("m.xyz")), "--synthetic", "ml:8"]);
     fails(&[
         "mesh",
         "-o",

@@ -4,6 +4,7 @@
 
 mod common;
 
+use btvol::convolve::SMOOTH_SHADING_KERNEL;
 use btvol::mesh::{extract_mesh, MeshOptions};
 use btvol::render::{render_cpu, Camera, IsoLevel, RenderOptions};
 use btvol::*;
@@ -29,9 +30,23 @@ fn noisy_volume(seed: u64) -> SampledVolume {
     .unwrap()
 }
 
+/// `vol` convolved with `kernel`, shading normals from the kernel itself.
 fn convolved(vol: &SampledVolume, kernel: Kernel, fit: FitMode) -> BtVolume {
+    convolved_with(vol, kernel, fit, ShadingFilter::Kernel)
+}
+
+fn convolved_with(
+    vol: &SampledVolume,
+    kernel: Kernel,
+    fit: FitMode,
+    shading: ShadingFilter,
+) -> BtVolume {
     let filter = BtFilter::new(kernel, FilterOptions { fit, refinement: 1 }).unwrap();
-    convolve(vol, &filter, &ConvolveOptions::default()).unwrap()
+    let opts = ConvolveOptions {
+        shading,
+        ..ConvolveOptions::default()
+    };
+    convolve(vol, &filter, &opts).unwrap()
 }
 
 fn angle(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -121,6 +136,31 @@ fn shading_normals_are_continuous_across_every_face_type() {
         // The BT gradient's seams are real, so the measure can fail.
         assert!(seams > 10.0 * smooth, "{name}: BT seams only {seams}");
     }
+}
+
+#[test]
+fn the_default_smooth_filter_is_continuous_and_smoother_than_the_kernel() {
+    assert_eq!(ConvolveOptions::default().shading, defaults::SHADING);
+    let vol = noisy_volume(9);
+    let smooth = convolved_with(&vol, defaults::KERNEL, defaults::FIT, ShadingFilter::Smooth);
+    let kernel = convolved(&vol, defaults::KERNEL, defaults::FIT);
+    let rec = smooth.reconstruction().unwrap();
+    assert_eq!(rec.kernel().name(), SMOOTH_SHADING_KERNEL.name());
+    let seam = worst_seam(&smooth, Normals::Reconstruction, 2);
+    assert!(seam < 1e-2, "smooth normals jump by {seam}");
+    let opts = |normals| MeshOptions {
+        subdivisions: 2,
+        normals,
+    };
+    let a = extract_mesh(&smooth, ISO, &opts(Normals::Reconstruction)).unwrap();
+    let b = extract_mesh(&kernel, ISO, &opts(Normals::Reconstruction)).unwrap();
+    assert_eq!(
+        a.positions, b.positions,
+        "the shading filter does not move the surface"
+    );
+    let (ta, tb) = (a.normal_turning_rate(), b.normal_turning_rate());
+    eprintln!("turning rate: smooth {ta:.4}, kernel {tb:.4}");
+    assert!(ta < 0.9 * tb, "smooth normals turn {ta}, the kernel's {tb}");
 }
 
 #[test]

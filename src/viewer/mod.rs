@@ -73,12 +73,13 @@ impl ViewerSource {
 /// The reconstruction kernels offered in the side panel.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum KernelChoice {
-    /// Catmull-Rom (interpolating cubic), the default.
-    #[default]
+    /// Catmull-Rom (interpolating cubic).
     CatmullRom,
     /// Uniform cubic B-spline (smooths).
     CubicBSpline,
-    /// Cubic B-spline after the interpolating prefilter.
+    /// Cubic B-spline after the interpolating prefilter (the default,
+    /// [`crate::defaults::KERNEL`]).
+    #[default]
     PrefilteredBSpline,
     /// Mitchell-Netravali, B = C = 1/3.
     MitchellNetravali,
@@ -111,12 +112,12 @@ impl KernelChoice {
             KernelChoice::CubicBSpline => Kernel::CubicBSpline,
             KernelChoice::PrefilteredBSpline => Kernel::PrefilteredBSpline,
             KernelChoice::MitchellNetravali => Kernel::MitchellNetravali {
-                b: 1.0 / 3.0,
-                c: 1.0 / 3.0,
+                b: crate::defaults::MITCHELL_BC.0,
+                c: crate::defaults::MITCHELL_BC.1,
             },
             KernelChoice::Gaussian => Kernel::Gaussian {
-                sigma: 1.0,
-                radius: 3,
+                sigma: crate::defaults::GAUSSIAN_SIGMA,
+                radius: crate::defaults::GAUSSIAN_RADIUS,
             },
             KernelChoice::Tent => Kernel::Tent,
         }
@@ -209,7 +210,7 @@ pub const BACKGROUND: [f32; 4] = [0.11, 0.12, 0.14, 1.0];
 
 /// Default colours of iso levels 1..=4.
 pub const LEVEL_COLORS: [[f32; 3]; MAX_LEVELS] = [
-    [0.92, 0.72, 0.35],
+    crate::defaults::SURFACE_COLOR,
     [0.35, 0.62, 0.95],
     [0.45, 0.85, 0.45],
     [0.9, 0.35, 0.4],
@@ -276,7 +277,13 @@ pub fn convolve_volume(
     kernel: KernelChoice,
     progress: &(dyn Fn(f64) + Sync),
 ) -> Result<BtVolume> {
-    let filter = BtFilter::new(kernel.kernel(), FilterOptions::default())?;
+    let filter = BtFilter::new(
+        kernel.kernel(),
+        FilterOptions {
+            fit: crate::defaults::FIT,
+            refinement: crate::defaults::REFINEMENT,
+        },
+    )?;
     convolve_with_progress(volume, &filter, &ConvolveOptions::default(), progress)
 }
 

@@ -6,9 +6,9 @@ use std::time::{Duration, Instant};
 
 use btvol::io::{self, BtvMeta, DType, Endian, RawSpec, ReadOptions};
 use btvol::{
-    convolve::convolve_with_progress, Boundary, BtFilter, BtVolume, ConvolveMethod,
+    convolve::convolve_with_progress, defaults, Boundary, BtFilter, BtVolume, ConvolveMethod,
     ConvolveOptions, FilterOptions, FitMode, IsoChoice, Kernel, Precision, SampledVolume,
-    WorldTransform,
+    ShadingFilter, WorldTransform,
 };
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -130,13 +130,15 @@ pub struct InputArgs {
 /// Reconstruction kernels by name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum KernelName {
-    /// Catmull-Rom spline (interpolating cubic; the default).
+    /// Catmull-Rom spline (interpolating cubic).
     CatmullRom,
     /// Uniform cubic B-spline (smooth, does not interpolate).
+    #[value(name = "cubic-bspline", alias = "bspline")]
     Bspline,
-    /// Cubic B-spline after the interpolating prefilter.
+    /// Cubic B-spline after the interpolating prefilter (the default).
     PrefilteredBspline,
     /// Mitchell-Netravali with --b and --c.
+    #[value(name = "mitchell-netravali", alias = "mitchell")]
     Mitchell,
     /// Gaussian with --sigma and --radius.
     Gaussian,
@@ -166,6 +168,17 @@ pub enum MethodName {
     Separable,
 }
 
+/// Shading filters (what the normals of a convolved volume come from).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ShadingName {
+    /// The reconstruction kernel's own gradient.
+    Kernel,
+    /// A Gaussian (sigma 0.7) of the samples: as smooth as marching cubes' normals.
+    Smooth,
+    /// The BT field's own gradient (exact for the BT surface, seams across faces).
+    Bt,
+}
+
 /// Boundary rules.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum BoundaryName {
@@ -184,10 +197,20 @@ pub struct KernelArgs {
     #[arg(
         long,
         value_enum,
-        default_value = "catmull-rom",
+        default_value = btvol::defaults::KERNEL_NAME,
         help_heading = "Kernel"
     )]
     pub kernel: KernelName,
+    /// Where shading normals come from: the kernel's gradient, a smooth Gaussian of the
+    /// samples (as smooth as marching cubes'), or the BT field's own gradient (always,
+    /// for a .btv input: it keeps no samples).
+    #[arg(
+        long,
+        value_enum,
+        default_value = btvol::defaults::SHADING_NAME,
+        help_heading = "Kernel"
+    )]
+    pub shading: ShadingName,
     /// Gaussian standard deviation in voxels [default: 1].
     #[arg(long, help_heading = "Kernel")]
     pub sigma: Option<f64>,
@@ -204,12 +227,12 @@ pub struct KernelArgs {
     #[arg(
         long,
         value_enum,
-        default_value = "least-squares",
+        default_value = btvol::defaults::FIT_NAME,
         help_heading = "Kernel"
     )]
     pub fit: FitName,
     /// Cubes per voxel edge, 1..=4 (higher follows the kernel more closely).
-    #[arg(long, default_value_t = 1, help_heading = "Kernel")]
+    #[arg(long, default_value_t = btvol::defaults::REFINEMENT, help_heading = "Kernel")]
     pub refinement: usize,
     /// Convolution algorithm.
     #[arg(long, value_enum, default_value = "lattice", help_heading = "Kernel")]
@@ -220,6 +243,16 @@ pub struct KernelArgs {
 }
 
 impl KernelArgs {
+    /// The normals of renders and meshes: the BT gradient for `--shading bt`, else the
+    /// reconstruction's that the convolution kept.
+    #[must_use]
+    pub fn normals(&self) -> btvol::Normals {
+        match self.shading {
+            ShadingName::Bt => btvol::Normals::Bt,
+            _ => btvol::Normals::Reconstruction,
+        }
+    }
+
     /// The kernel, checking that parameters are only given to kernels that take them.
     pub fn kernel(&self) -> Res<Kernel> {
         let k = self.kernel;
@@ -254,15 +287,15 @@ impl KernelArgs {
             KernelName::Bspline => Kernel::CubicBSpline,
             KernelName::PrefilteredBspline => Kernel::PrefilteredBSpline,
             KernelName::Mitchell => Kernel::MitchellNetravali {
-                b: self.b.unwrap_or(1.0 / 3.0),
-                c: self.c.unwrap_or(1.0 / 3.0),
+                b: self.b.unwrap_or(defaults::MITCHELL_BC.0),
+                c: self.c.unwrap_or(defaults::MITCHELL_BC.1),
             },
             KernelName::Gaussian => Kernel::Gaussian {
-                sigma: self.sigma.unwrap_or(1.0),
-                radius: self.radius.unwrap_or(3),
+                sigma: self.sigma.unwrap_or(defaults::GAUSSIAN_SIGMA),
+                radius: self.radius.unwrap_or(defaults::GAUSSIAN_RADIUS),
             },
             KernelName::Lanczos => Kernel::Lanczos {
-                a: self.radius.unwrap_or(3),
+                a: self.radius.unwrap_or(defaults::LANCZOS_LOBES),
             },
             KernelName::Tent => Kernel::Tent,
             KernelName::Box => Kernel::Box,
@@ -301,7 +334,12 @@ impl KernelArgs {
                 MethodName::Separable => ConvolveMethod::Separable,
             },
             precision,
-            ..ConvolveOptions::default()
+            shading: match self.shading {
+                ShadingName::Kernel => ShadingFilter::Kernel,
+                ShadingName::Smooth => ShadingFilter::Smooth,
+                // The normals of rendering and meshing choose the BT gradient instead.
+                ShadingName::Bt => ShadingFilter::Kernel,
+            },
         }
     }
 }

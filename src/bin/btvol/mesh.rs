@@ -42,7 +42,7 @@ pub fn run(a: &Args) -> Res<()> {
     let isos = resolve_isos(&bt, &meta, &a.iso);
     let opts = MeshOptions {
         subdivisions: a.subdivisions,
-        ..MeshOptions::default()
+        normals: a.kernel.normals(),
     };
     let mut parts = Vec::with_capacity(isos.len());
     let t = Instant::now();

@@ -59,7 +59,7 @@ pub fn parse_size(s: &str) -> std::result::Result<[u32; 2], String> {
 
 /// Default colours of the levels, in the order given.
 const PALETTE: [[f32; 3]; MAX_LEVELS] = [
-    [0.93, 0.89, 0.80],
+    btvol::defaults::SURFACE_COLOR,
     [0.90, 0.40, 0.32],
     [0.35, 0.58, 0.95],
     [0.45, 0.80, 0.45],
@@ -198,7 +198,10 @@ pub fn run(a: &Args) -> Res<()> {
     let levels = levels(&a.iso, &resolve_isos(&bt, &meta, &choices))?;
     let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
     let camera = a.view.camera(&bt, &isos)?;
-    let opts = a.view.options();
+    let opts = RenderOptions {
+        normals: a.kernel.normals(),
+        ..a.view.options()
+    };
     let (img, how, took) = if a.gpu {
         render_gpu(&bt, &camera, &levels, &opts)?
     } else {

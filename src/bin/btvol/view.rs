@@ -28,7 +28,7 @@ pub struct Args {
     #[arg(long, value_parser = parse_iso_choice, allow_hyphen_values = true)]
     iso: Option<IsoChoice>,
     /// Reconstruction kernel of a sampled volume (changeable in the side panel).
-    #[arg(long, value_enum, default_value = "catmull-rom")]
+    #[arg(long, value_enum, default_value = btvol::defaults::KERNEL_NAME)]
     kernel: ViewKernel,
     /// Which renderer draws the surface: auto = the GPU one on a hardware adapter, the
     /// CPU ray tracer on a software one (lavapipe, llvmpipe) or where wgpu cannot run.
@@ -61,10 +61,12 @@ enum ViewKernel {
     /// Catmull-Rom spline (interpolating cubic).
     CatmullRom,
     /// Uniform cubic B-spline.
+    #[value(name = "cubic-bspline", alias = "bspline")]
     Bspline,
-    /// Cubic B-spline after the interpolating prefilter.
+    /// Cubic B-spline after the interpolating prefilter (the default).
     PrefilteredBspline,
     /// Mitchell-Netravali B = C = 1/3.
+    #[value(name = "mitchell-netravali", alias = "mitchell")]
     Mitchell,
     /// Gaussian, sigma 1, radius 3.
     Gaussian,

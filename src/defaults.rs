@@ -1,0 +1,40 @@
+//! The product's defaults, defined once: the library's `Default`s ([`ConvolveOptions`],
+//! [`MeshOptions`]), the CLI, the viewer and the C ABI read them. Chosen by measurement
+//! (`cargo bench --bench smoothness`, the ctest deviation suite; README, "Choosing a
+//! kernel"): the prefiltered cubic B-spline interpolates the samples with `O(h^4)`
+//! accuracy, so the surface is where the data says; the smooth shading filter makes
+//! the normals turn no more than vtkFlyingEdges3D's on real CT and MRI data.
+//!
+//! [`ConvolveOptions`]: crate::ConvolveOptions
+//! [`MeshOptions`]: crate::mesh::MeshOptions
+
+use crate::convolve::ShadingFilter;
+use crate::fit::FitMode;
+use crate::kernel::Kernel;
+
+/// Reconstruction kernel of sampled volumes.
+pub const KERNEL: Kernel = Kernel::PrefilteredBSpline;
+/// [`KERNEL`]'s name on the command line (`btvol --kernel`).
+pub const KERNEL_NAME: &str = "prefiltered-bspline";
+/// How the kernel is fitted into a BT filter.
+pub const FIT: FitMode = FitMode::Interpolate;
+/// [`FIT`]'s name on the command line (`btvol --fit`).
+pub const FIT_NAME: &str = "interpolate";
+/// Cubes per voxel edge.
+pub const REFINEMENT: usize = 1;
+/// The filter of the shading normals.
+pub const SHADING: ShadingFilter = ShadingFilter::Smooth;
+/// [`SHADING`]'s name on the command line (`btvol --shading`).
+pub const SHADING_NAME: &str = "smooth";
+/// Fine mesh cells per BT cube edge: about 3x marching cubes' triangles.
+pub const MESH_SUBDIVISIONS: usize = 1;
+/// Gaussian kernel: standard deviation and support radius, in voxels.
+pub const GAUSSIAN_SIGMA: f64 = 1.0;
+/// Gaussian kernel support radius, in voxels.
+pub const GAUSSIAN_RADIUS: usize = 3;
+/// Lanczos lobes.
+pub const LANCZOS_LOBES: usize = 3;
+/// Mitchell-Netravali B and C (Mitchell and Netravali's recommendation).
+pub const MITCHELL_BC: (f64, f64) = (1.0 / 3.0, 1.0 / 3.0);
+/// Surface colour of the first iso level (linear RGB in [0, 1]).
+pub const SURFACE_COLOR: [f32; 3] = [0.93, 0.89, 0.80];
