@@ -179,7 +179,8 @@ pub struct BtVolume {
     macro_dims: [usize; 3],
     macro_range: Vec<[f32; 2]>,
     value_range: [f32; 2],
-    kept: KeptLevels,
+    /// None: every level is kept (boxed: most volumes are not culled).
+    kept: Option<Box<KeptLevels>>,
     reconstruction: Option<Arc<Reconstruction>>,
 }
 
@@ -305,7 +306,7 @@ impl BtVolume {
             macro_dims,
             macro_range,
             value_range,
-            kept: KeptLevels::default(),
+            kept: None,
             reconstruction: None,
         })
     }
@@ -348,18 +349,23 @@ impl BtVolume {
     /// The iso levels whose surfaces this volume holds exactly.
     #[must_use]
     pub fn kept_levels(&self) -> &KeptLevels {
-        &self.kept
+        static ALL: KeptLevels = KeptLevels {
+            window: None,
+            flat: Vec::new(),
+        };
+        self.kept.as_deref().unwrap_or(&ALL)
     }
 
     /// Records which levels a culled file kept (set by the `.btv` loader).
     pub(crate) fn set_kept_levels(&mut self, kept: KeptLevels) {
-        self.kept = kept;
+        self.kept = Some(Box::new(kept));
     }
 
     /// Fails, naming the kept range, when one of `isos` is not held exactly (a level
     /// culled away when this volume was saved). Renderers and meshers call it first.
     pub fn check_isos(&self, isos: impl IntoIterator<Item = f64>) -> Result<()> {
-        isos.into_iter().try_for_each(|t| self.kept.check(t))
+        isos.into_iter()
+            .try_for_each(|t| self.kept_levels().check(t))
     }
 
     /// Grid size.

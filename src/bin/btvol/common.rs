@@ -349,7 +349,7 @@ pub enum Input {
     /// A BT Volume read from a .btv file, with its metadata and the file's bytes.
     Bt {
         /// The volume.
-        bt: BtVolume,
+        bt: Box<BtVolume>,
         /// Its metadata.
         meta: BtvMeta,
         /// The file.
@@ -392,7 +392,7 @@ impl InputArgs {
             let (bt, meta) = io::decode(&bytes).map_err(|e| format!("{}: {e}", path.display()))?;
             sp.finish_and_clear();
             return Ok(Input::Bt {
-                bt,
+                bt: Box::new(bt),
                 meta,
                 path: path.clone(),
                 bytes,
@@ -458,7 +458,7 @@ impl InputArgs {
     /// The input as a BT Volume: a .btv as it is, a volume convolved with `kernel`.
     pub fn load_bt(&self, kernel: &KernelArgs) -> Res<(BtVolume, BtvMeta)> {
         match self.load()? {
-            Input::Bt { bt, meta, .. } => Ok((bt, meta)),
+            Input::Bt { bt, meta, .. } => Ok((*bt, meta)),
             Input::Volume(vol, name) => {
                 let (bt, meta, _) = convolve_volume(&vol, &name, kernel, Precision::F32)?;
                 Ok((bt, meta))

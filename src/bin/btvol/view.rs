@@ -132,7 +132,7 @@ pub fn run(a: &Args) -> Res<()> {
         Some(path) if plain && i.synthetic.is_none() => ViewerSource::File(path.clone()),
         _ => match i.load()? {
             Input::Bt { bt, path, .. } => {
-                ViewerSource::Bt(Arc::new(bt), path.display().to_string())
+                ViewerSource::Bt(Arc::new(*bt), path.display().to_string())
             }
             Input::Volume(vol, name) => ViewerSource::Volume(Arc::new(vol), name),
         },
