@@ -1018,7 +1018,8 @@ pub extern "C" fn btv_render_cpu(
 // ---- meshes -------------------------------------------------------------------------
 
 /// Extracts the isosurface `iso` as a triangle mesh whose vertices lie on the exact
-/// surface; `subdivisions` fine cells per cube edge (0 for the default 3, max 8).
+/// surface; `subdivisions` fine cells per cube edge (0 for the default,
+/// `btvol::defaults::MESH_SUBDIVISIONS` = 1; max 8).
 ///
 /// Errors: NULL_POINTER (bt, out); INVALID_ARGUMENT (NaN/Inf iso, subdivisions > 8);
 /// TOO_LARGE (the mesh would have more than `UINT32_MAX / 3` triangles, or more than

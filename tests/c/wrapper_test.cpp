@@ -144,8 +144,8 @@ int main() {
     CHECK(mesh.triangles().size() == 3 * mesh.triangle_count());
     const btv_bt_info bi = bt.info();
     const size_t mid = bi.cubes[0] / 2;
-    auto left = btvol::Mesh::extract_box(bt, 3.0, {0, 0, 0}, {mid, bi.cubes[1], bi.cubes[2]}, 3);
-    auto right = btvol::Mesh::extract_box(bt, 3.0, {mid, 0, 0}, {bi.cubes[0], bi.cubes[1], bi.cubes[2]}, 3);
+    auto left = btvol::Mesh::extract_box(bt, 3.0, {0, 0, 0}, {mid, bi.cubes[1], bi.cubes[2]});
+    auto right = btvol::Mesh::extract_box(bt, 3.0, {mid, 0, 0}, {bi.cubes[0], bi.cubes[1], bi.cubes[2]});
     CHECK(left.triangle_count() + right.triangle_count() == mesh.triangle_count());
     CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT,
                  btvol::Mesh::extract_box(bt, 3.0, {0, 0, 0}, {bi.cubes[0] + 1, 1, 1}));
