@@ -522,6 +522,100 @@ fn f16_and_culled_files_render_like_the_full_file() {
         btvol::render::read_png(&p).unwrap().2
     };
     assert_eq!(render(&full, "a.png"), render(&culled, "b.png"));
+    // A level the culling did not keep is refused, naming the window.
+    let err = fails(&[
+        "render",
+        s(&culled),
+        "-o",
+        s(&dir.path().join("c.png")),
+        "--iso",
+        "0.2",
+    ]);
+    assert!(err.contains("[0.45, 0.55]"), "{err}");
+    assert!(
+        info.contains("exact iso levels: [0.45, 0.55] only"),
+        "{info}"
+    );
+}
+
+#[test]
+fn iso_levels_by_percentile_and_otsu_and_stl_meshes() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = ["--synthetic", "ml:20"];
+    let info = ok(&[&["info"], &base[..]].concat());
+    assert!(info.contains("histogram of the samples"), "{info}");
+    let line = info
+        .lines()
+        .find(|l| l.starts_with("suggested iso levels:"))
+        .unwrap();
+    let otsu: f64 = line
+        .split_whitespace()
+        .nth(4)
+        .unwrap()
+        .trim_end_matches(',')
+        .parse()
+        .unwrap();
+    assert!(otsu > 0.05 && otsu < 0.95, "{line}");
+    // Percentiles and Otsu resolve against the data; the printed level says which.
+    let png = dir.path().join("p.png");
+    let out = ok(&[
+        &["render", "-o", s(&png), "--size", "80x60", "--iso", "p50"],
+        &base[..],
+    ]
+    .concat());
+    let p50: f64 = out
+        .split("(iso ")
+        .nth(1)
+        .unwrap()
+        .split(')')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(p50 > 0.2 && p50 < 0.8, "{out}");
+    let out = ok(&[&["render", "-o", s(&png), "--size", "80x60"], &base[..]].concat());
+    assert!(out.contains("(iso "), "{out}");
+    // An iso outside the data warns that nothing is in the image.
+    let o = btvol(
+        &[
+            &["render", "-o", s(&png), "--size", "80x60", "--iso", "7"],
+            &base[..],
+        ]
+        .concat(),
+    );
+    assert!(
+        o.status.success() && stderr(&o).contains("no surface in the image"),
+        "{}",
+        stderr(&o)
+    );
+    // Several isos in one mesh; STL has as many facets as the PLY has triangles.
+    let ply = dir.path().join("two.ply");
+    let stl = dir.path().join("two.stl");
+    ok(&[
+        &["mesh", "-o", s(&ply), "--iso", "0.3", "--iso", "p90"],
+        &base[..],
+    ]
+    .concat());
+    ok(&[
+        &["mesh", "-o", s(&stl), "--iso", "0.3", "--iso", "p90"],
+        &base[..],
+    ]
+    .concat());
+    let b = std::fs::read(&ply).unwrap();
+    let header =
+        String::from_utf8_lossy(&b[..b.windows(10).position(|w| w == b"end_header").unwrap()])
+            .to_string();
+    assert!(header.contains("property float iso"), "{header}");
+    let faces: usize = header
+        .lines()
+        .find_map(|l| l.strip_prefix("element face "))
+        .unwrap()
+        .parse()
+        .unwrap();
+    let st = std::fs::read(&stl).unwrap();
+    let n = u32::from_le_bytes(st[80..84].try_into().unwrap()) as usize;
+    assert_eq!(n, faces);
+    assert_eq!(st.len(), 84 + 50 * n);
 }
 
 #[test]

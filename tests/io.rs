@@ -1562,3 +1562,69 @@ fn detached_data_file_names_and_skips() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn culled_files_refuse_the_levels_they_did_not_keep() {
+    use btvol::mesh::{extract_mesh, MeshOptions};
+    use btvol::render::{render_cpu, Camera, IsoLevel, RenderOptions};
+    let bt = smooth_bt(Precision::F32);
+    let [lo, hi] = bt.value_range();
+    assert!(lo < 0.3 && hi > 0.7, "test volume spans [{lo}, {hi}]");
+    let opts = SaveOptions {
+        cull: Some(CullWindow { lo: 0.45, hi: 0.55 }),
+        ..SaveOptions::default()
+    };
+    let (back, _) = decode(&encode(&bt, &meta(), &opts).unwrap()).unwrap();
+    assert_eq!(back.kept_levels().window, Some([0.45, 0.55]));
+    assert_eq!(
+        bt.kept_levels().window,
+        None,
+        "a volume in memory keeps every level"
+    );
+    let (a, b) = back.world_bounds();
+    let cam = Camera::framing(a, b, [1.0, 0.4, -0.7], [0.0, 0.0, 1.0], false, 40, 30);
+    let level = |v| [IsoLevel::opaque(v, [0.8, 0.8, 0.8])];
+    // Inside the window: as before.
+    render_cpu(&back, &cam, &level(0.5), &RenderOptions::default()).unwrap();
+    extract_mesh(&back, 0.5, &MeshOptions::default()).unwrap();
+    // Outside: an error naming the window, from every consumer.
+    let msg = |e: Error| {
+        let m = e.to_string();
+        assert!(matches!(e, Error::InvalidArgument(_)), "{m}");
+        assert!(m.contains("[0.45, 0.55]"), "{m}");
+        m
+    };
+    msg(render_cpu(&back, &cam, &level(0.3), &RenderOptions::default()).unwrap_err());
+    msg(extract_mesh(&back, 0.7, &MeshOptions::default()).unwrap_err());
+    let mesh = extract_mesh(&back, 0.5, &MeshOptions::default()).unwrap();
+    msg(btvol::mesh::sample_surface(&back, &mesh, 0.3, 10, 1).unwrap_err());
+    // Saved again without a window, it keeps its window; a disjoint window is refused.
+    let (again, _) = decode(&encode(&back, &meta(), &SaveOptions::default()).unwrap()).unwrap();
+    assert_eq!(again.kept_levels().window, Some([0.45, 0.55]));
+    let disjoint = SaveOptions {
+        cull: Some(CullWindow { lo: 0.6, hi: 0.7 }),
+        ..SaveOptions::default()
+    };
+    assert!(encode(&back, &meta(), &disjoint).is_err());
+    // Flat culling: levels inside a flat-stored cube's range are refused, others kept.
+    // The threshold is the 10th percentile of the cube ranges' widths.
+    let mut widths: Vec<f32> = bt.cube_ranges().iter().map(|r| r[1] - r[0]).collect();
+    widths.sort_by(f32::total_cmp);
+    let flat = SaveOptions {
+        flat_threshold: Some(widths[widths.len() / 10]),
+        ..SaveOptions::default()
+    };
+    let (fb, _) = decode(&encode(&bt, &meta(), &flat).unwrap()).unwrap();
+    let ranges = &fb.kept_levels().flat;
+    assert!(!ranges.is_empty(), "no flat cubes");
+    assert!(
+        ranges.windows(2).all(|w| w[0][1] < w[1][0]),
+        "sorted, disjoint"
+    );
+    let inside = 0.5 * (ranges[0][0] + ranges[0][1]) as f64;
+    let m = extract_mesh(&fb, inside, &MeshOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(m.contains("flat"), "{m}");
+    assert!(encode(&fb, &meta(), &SaveOptions::default()).is_err());
+}
