@@ -1,11 +1,13 @@
 //! CPU rendering benchmark: prints frame times measured side by side in one run.
 //!
 //! `cargo bench --bench render` (BTVOL_BENCH_SIZE=WxH to change 1600x1200,
-//! BTVOL_BENCH_RUNS=N for the frames averaged, default 3).
+//! BTVOL_BENCH_RUNS=N for the frames averaged, default 3). Each scene is timed with
+//! the default shading normals (the smooth filter of the samples) and with the BT
+//! gradient's, which costs nothing beyond the trace.
 
 mod common;
 
-use btvol::render::{render_cpu, IsoLevel, RenderOptions};
+use btvol::render::{render_cpu, IsoLevel, Normals, RenderOptions};
 
 use common::{runs, scenes, secs, size_from_env};
 
@@ -15,9 +17,15 @@ fn main() {
         "btvol CPU render benchmark, {w}x{h}, {} rayon threads",
         rayon::current_num_threads()
     );
-    let opts = RenderOptions::default();
     let runs = runs(3);
-    for s in scenes(w, h) {
+    for (s, normals) in scenes(w, h)
+        .iter()
+        .flat_map(|s| [(s, Normals::Reconstruction), (s, Normals::Bt)])
+    {
+        let opts = RenderOptions {
+            normals,
+            ..RenderOptions::default()
+        };
         let frame = |levels: &[IsoLevel]| {
             let (img, t) = secs(|| render_cpu(&s.bt, &s.camera, levels, &opts).unwrap());
             (t, img.hit_count())
@@ -28,8 +36,9 @@ fn main() {
         // Changing the iso level needs no precomputation: the next frame is the cost.
         let (tc, hits) = frame(&s.changed);
         println!(
-            "{:22} 1 level: {:6.1} ms ({:5.2} fps)   3 levels: {:6.1} ms ({:5.2} fps)   iso change -> new image: {:6.1} ms ({hits} surface pixels); paper: 5-8 fps (64^3, GeForce 8800 GTS)",
+            "{:22} {:<6} 1 level: {:6.1} ms ({:5.2} fps)   3 levels: {:6.1} ms ({:5.2} fps)   iso change -> new image: {:6.1} ms ({hits} surface pixels); paper: 5-8 fps (64^3, GeForce 8800 GTS)",
             s.name,
+            if normals == Normals::Bt { "BT" } else { "smooth" },
             t1 * 1e3,
             1.0 / t1,
             t3 * 1e3,

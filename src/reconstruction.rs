@@ -254,16 +254,18 @@ impl Reconstruction {
                 (w[a][k], d[a][k]) = self.profile.eval(x - (i0 + k as i64) as f64);
             }
         }
-        let p = &self.padded;
+        let data = self.padded.as_slice().expect("standard layout");
+        let (_, py, px) = self.padded.dim();
+        let (wx, dx) = (&w[0][..taps], &d[0][..taps]);
         let (mut f, mut gx, mut gy, mut gz) = (0.0, 0.0, 0.0, 0.0);
         for kz in 0..taps {
             let (mut fz, mut gxz, mut gyz) = (0.0, 0.0, 0.0);
             for ky in 0..taps {
+                let at = ((first[2] + kz) * py + first[1] + ky) * px + first[0];
                 let (mut s, mut ds) = (0.0, 0.0);
-                for kx in 0..taps {
-                    let val = p[[first[2] + kz, first[1] + ky, first[0] + kx]] as f64;
-                    s += val * w[0][kx];
-                    ds += val * d[0][kx];
+                for ((&v, &a), &b) in data[at..at + taps].iter().zip(wx).zip(dx) {
+                    s += v as f64 * a;
+                    ds += v as f64 * b;
                 }
                 fz += s * w[1][ky];
                 gxz += ds * w[1][ky];

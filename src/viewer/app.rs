@@ -863,10 +863,12 @@ impl App {
                 ui.add(egui::Slider::new(&mut l.value, range[0]..=range[1]));
             });
             ui.horizontal(|ui| {
-                // Written back only when edited: the picker's round trip moves the value.
-                let mut c = l.color;
-                if ui.color_edit_button_rgb(&mut c).changed() {
-                    l.color = c;
+                // The renderer writes colours as sRGB bytes: the swatch shows those bytes
+                // (egui's `rgb` picker would take them as linear). Written back only
+                // when edited.
+                let mut c = super::color_to_srgb8(l.color);
+                if ui.color_edit_button_srgb(&mut c).changed() {
+                    l.color = super::srgb8_to_color(c);
                 }
                 ui.add(egui::Slider::new(&mut l.opacity, 0.0..=1.0).text("opacity"));
                 if n > 1 && ui.small_button("x").on_hover_text("remove").clicked() {

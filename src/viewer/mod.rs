@@ -321,6 +321,20 @@ pub fn first_iso(source: &ViewerSource, bt: &BtVolume, iso: Option<crate::iso::I
     }
 }
 
+/// The sRGB bytes a fully lit surface of colour `c` gets in the image (the renderers
+/// write `c * 255`, rounded): what the colour swatch shows.
+#[must_use]
+pub fn color_to_srgb8(c: [f32; 3]) -> [u8; 3] {
+    // In f64, as the renderers shade.
+    c.map(|v| (v.clamp(0.0, 1.0) as f64 * 255.0).round() as u8)
+}
+
+/// The level colour of picked sRGB bytes (inverse of [`color_to_srgb8`]).
+#[must_use]
+pub fn srgb8_to_color(c: [u8; 3]) -> [f32; 3] {
+    c.map(|v| v as f32 / 255.0)
+}
+
 /// The iso levels the viewer starts with.
 #[must_use]
 pub fn first_levels(iso: f64) -> Vec<IsoLevel> {
@@ -687,6 +701,44 @@ pub fn bench(opts: &ViewerOptions, frames: usize) -> Result<Vec<String>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_colour_swatch_shows_the_rendered_colour() {
+        // Flat lighting (ambient 1, no diffuse or specular): every hit pixel is the
+        // level's colour, which the swatch must show as the same bytes.
+        let bt = crate::fit::fit(
+            &|p| p[0] + p[1] + p[2],
+            &crate::fit::Grid {
+                transform: crate::WorldTransform::default(),
+                voxels: [4, 4, 4],
+            },
+            &crate::fit::FitOptions::default(),
+        )
+        .unwrap();
+        let (lo, hi) = bt.world_bounds();
+        let cam = crate::Camera::framing(lo, hi, [1.0, 0.7, 0.4], [0.0, 0.0, 1.0], false, 32, 24);
+        let opts = RenderOptions {
+            shading: crate::render::Shading {
+                ambient: 1.0,
+                diffuse: 0.0,
+                specular: 0.0,
+                shininess: 1.0,
+            },
+            ..render_options()
+        };
+        for color in [LEVEL_COLORS[0], [0.96, 0.87, 0.63], [0.1, 0.5, 0.9]] {
+            let img = crate::render_cpu(&bt, &cam, &[IsoLevel::opaque(6.0, color)], &opts).unwrap();
+            let i = img.depth.iter().position(|d| d.is_finite()).unwrap();
+            assert_eq!(
+                img.rgba[4 * i..4 * i + 3],
+                color_to_srgb8(color),
+                "{color:?}"
+            );
+            // Picking the shown bytes gives back a colour that renders as them.
+            let back = srgb8_to_color(color_to_srgb8(color));
+            assert_eq!(color_to_srgb8(back), color_to_srgb8(color));
+        }
+    }
 
     #[test]
     fn frame_lines_round_trip() {
