@@ -72,14 +72,25 @@ impl std::fmt::Display for IsoChoice {
 /// The iso level to show when none is given: Otsu's threshold of the BT Volume's
 /// values (it separates an object from its background, where the middle of the value
 /// range may lie outside most of the data), moved into the levels a culled volume
-/// keeps (the middle of its window) when it falls outside them.
+/// keeps: the middle of its window when it falls outside, and just above a range of
+/// flat-stored cubes when it falls inside one.
 #[must_use]
 pub fn default_iso(bt: &BtVolume) -> f64 {
-    let t = Histogram::of_bt(bt, HISTOGRAM_BINS).otsu();
-    match bt.kept_levels().window {
-        Some([lo, hi]) if !(lo..=hi).contains(&t) => 0.5 * (lo + hi),
-        _ => t,
+    let mut t = Histogram::of_bt(bt, HISTOGRAM_BINS).otsu();
+    let kept = bt.kept_levels();
+    if let Some([lo, hi]) = kept.window {
+        if !(lo..=hi).contains(&t) {
+            t = 0.5 * (lo + hi);
+        }
     }
+    if let Some(r) = kept
+        .flat
+        .iter()
+        .find(|r| (r[0] as f64..=r[1] as f64).contains(&t))
+    {
+        t = (r[1] as f64).next_up();
+    }
+    t
 }
 
 /// The iso values of `choices` for `bt`; [`default_iso`] when there are none. The

@@ -1627,4 +1627,9 @@ fn culled_files_refuse_the_levels_they_did_not_keep() {
         .to_string();
     assert!(m.contains("flat"), "{m}");
     assert!(encode(&fb, &meta(), &SaveOptions::default()).is_err());
+    // The default iso level of a culled volume is one it kept.
+    for v in [&back, &fb] {
+        let t = btvol::iso::default_iso(v);
+        assert!(v.check_isos([t]).is_ok(), "default iso {t}");
+    }
 }

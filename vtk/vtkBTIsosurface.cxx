@@ -197,7 +197,10 @@ int vtkBTIsosurface::GetGhostLevelsNeeded()
     default:
       break;
   }
-  return radius + (this->KernelType == PREFILTERED_BSPLINE ? this->PrefilterGhostLevels : 0);
+  const int kernel = radius + (this->KernelType == PREFILTERED_BSPLINE ? this->PrefilterGhostLevels : 0);
+  // btvol's default smooth shading normals (SMOOTH_SHADING_KERNEL in src/convolve.rs, a
+  // Gaussian of radius 3) read the raw samples 3 voxels out.
+  return kernel > 3 ? kernel : 3;
 }
 
 //------------------------------------------------------------------------------
