@@ -217,14 +217,18 @@ impl KeptLevels {
         if let Some([lo, hi]) = self.window {
             if !(lo..=hi).contains(&iso) {
                 return Err(invalid(format!(
-                    "iso {iso} is outside [{lo}, {hi}], the only levels this culled BT                      Volume keeps (it was saved with a cull window); choose an iso in                      [{lo}, {hi}] or make the BT Volume again from its volume"
+                    "iso {iso} is outside [{lo}, {hi}], the only levels this culled BT \
+                     Volume keeps (it was saved with a cull window); choose an iso in \
+                     [{lo}, {hi}] or make the BT Volume again from its volume"
                 )));
             }
         }
         let i = self.flat.partition_point(|r| (r[1] as f64) < iso);
         if let Some(r) = self.flat.get(i).filter(|r| r[0] as f64 <= iso) {
             return Err(invalid(format!(
-                "iso {iso} lies in [{}, {}], a range of cubes this BT Volume stores only as                  their mean (lossy flat culling), so its surface there is lost; choose an                  iso outside it or make the BT Volume again without flat culling",
+                "iso {iso} lies in [{}, {}], a range of cubes this BT Volume stores only as \
+                 their mean (lossy flat culling), so its surface there is lost; choose an \
+                 iso outside it or make the BT Volume again without flat culling",
                 r[0], r[1]
             )));
         }

@@ -1592,6 +1592,7 @@ fn culled_files_refuse_the_levels_they_did_not_keep() {
         let m = e.to_string();
         assert!(matches!(e, Error::InvalidArgument(_)), "{m}");
         assert!(m.contains("[0.45, 0.55]"), "{m}");
+        assert!(!m.contains("  "), "a run of spaces in {m:?}");
         m
     };
     msg(render_cpu(&back, &cam, &level(0.3), &RenderOptions::default()).unwrap_err());
@@ -1625,7 +1626,7 @@ fn culled_files_refuse_the_levels_they_did_not_keep() {
     let m = extract_mesh(&fb, inside, &MeshOptions::default())
         .unwrap_err()
         .to_string();
-    assert!(m.contains("flat"), "{m}");
+    assert!(m.contains("flat") && !m.contains("  "), "{m}");
     assert!(encode(&fb, &meta(), &SaveOptions::default()).is_err());
     // The default iso level of a culled volume is one it kept.
     for v in [&back, &fb] {
