@@ -152,12 +152,8 @@ impl Kernel {
                 if a >= r {
                     0.0
                 } else {
-                    let g = |t: f64| (-t * t / (2.0 * sigma * sigma)).exp();
-                    let tail = g(r);
-                    let norm: f64 = (-(*radius as i64)..=*radius as i64)
-                        .map(|n| (g(n as f64) - tail).max(0.0))
-                        .sum();
-                    (g(a) - tail).max(0.0) / norm
+                    let (tail, norm) = gaussian_tail_norm(*sigma, *radius);
+                    ((-a * a / (2.0 * sigma * sigma)).exp() - tail).max(0.0) / norm
                 }
             }
             Kernel::Lanczos { a: lobes } => {
@@ -191,6 +187,17 @@ impl Kernel {
             }
         }
     }
+}
+
+/// The truncated Gaussian's constants: its value at the radius (subtracted, so the
+/// kernel ends at zero) and its sum over the integers (so it sums to 1).
+pub(crate) fn gaussian_tail_norm(sigma: f64, radius: usize) -> (f64, f64) {
+    let g = |t: f64| (-t * t / (2.0 * sigma * sigma)).exp();
+    let tail = g(radius as f64);
+    let norm = (-(radius as i64)..=radius as i64)
+        .map(|n| (g(n as f64) - tail).max(0.0))
+        .sum();
+    (tail, norm)
 }
 
 fn sinc(x: f64) -> f64 {

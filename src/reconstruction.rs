@@ -68,15 +68,10 @@ impl Profile {
             Kernel::CatmullRom => Profile::Mitchell { b: 0.0, c: 0.5 },
             Kernel::MitchellNetravali { b, c } => Profile::Mitchell { b, c },
             Kernel::Gaussian { sigma, radius } => {
-                let g = |t: f64| (-t * t / (2.0 * sigma * sigma)).exp();
-                let r = radius as f64;
-                let tail = g(r);
-                let norm = (-(radius as i64)..=radius as i64)
-                    .map(|n| (g(n as f64) - tail).max(0.0))
-                    .sum();
+                let (tail, norm) = crate::kernel::gaussian_tail_norm(sigma, radius);
                 Profile::Gaussian {
                     sigma,
-                    radius: r,
+                    radius: radius as f64,
                     tail,
                     norm,
                 }
