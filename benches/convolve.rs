@@ -95,7 +95,7 @@ fn main() {
         println!(
             "  memory: f32 {:.1} B/voxel ({:.1} values), f16 {:.1} B/voxel; paper ~120 floats = 480 B/voxel",
             bt.bytes_per_voxel(),
-            bt.ordinates().len() as f64 / voxels(n),
+            bt.ordinates().unwrap().len() as f64 / voxels(n),
             half.bytes_per_voxel()
         );
     }

@@ -68,7 +68,7 @@ fn ct_head(ctx: &GpuContext, filter: &BtFilter) {
     let (_, t_cpu2) = secs(|| render_cpu(&bt, &cam, &levels, &opts).unwrap());
     println!(
         "  CPU render_cpu: {t_cpu:.2} s, again {t_cpu2:.2} s ({} active tetrahedra)",
-        bt.count_active_tets(&[300.0])
+        bt.count_active_tets(&[300.0]).unwrap()
     );
     for precision in [Precision::F32, Precision::F16] {
         let b = bt.with_precision(precision).unwrap();

@@ -7,8 +7,9 @@ use half::f16;
 use rayon::prelude::*;
 
 use crate::bezier::{self, Coeffs};
-use crate::error::{invalid, Error, Result};
+use crate::error::{check_memory, invalid, Error, Result};
 use crate::lattice::LatticeDims;
+use crate::ondemand::{Brick, CacheStats, OnDemand};
 use crate::reconstruction::{Normals, Reconstruction};
 
 /// Storage precision of the ordinates.
@@ -173,8 +174,8 @@ pub struct BtVolume {
     dims: LatticeDims,
     refinement: usize,
     transform: WorldTransform,
-    ordinates: Ordinates,
-    cube_range: Vec<[f32; 2]>,
+    storage: Store,
+    /// Lattice storage: the macrocells; on demand: the bricks and their bounds.
     macrocell: usize,
     macro_dims: [usize; 3],
     macro_range: Vec<[f32; 2]>,
@@ -182,6 +183,85 @@ pub struct BtVolume {
     /// None: every level is kept (boxed: most volumes are not culled).
     kept: Option<Box<KeptLevels>>,
     reconstruction: Option<Arc<Reconstruction>>,
+}
+
+/// Where a BT Volume's ordinates are.
+#[derive(Clone, Debug)]
+enum Store {
+    /// The whole lattice and the exact range of every cube.
+    Lattice {
+        ordinates: Ordinates,
+        cube_range: Vec<[f32; 2]>,
+    },
+    /// Made brick by brick from the samples, where a level can be (shared by clones).
+    OnDemand(Arc<OnDemand>),
+}
+
+/// The ordinates and cube ranges a consumer reads for some iso levels: the whole
+/// lattice, or the bricks of an on-demand volume that can hold those levels (made by
+/// [`BtVolume::active`]). The one access path to a cube's ordinates: renderer, mesher,
+/// sampler and queries read through it, whatever the storage.
+pub(crate) enum ActiveCubes<'a> {
+    /// Lattice storage.
+    Lattice {
+        ordinates: &'a Ordinates,
+        cube_range: &'a [[f32; 2]],
+    },
+    /// On-demand storage: the bricks made for the levels (None: its bound holds none).
+    Bricks {
+        od: &'a OnDemand,
+        bricks: Vec<Option<Arc<Brick>>>,
+    },
+}
+
+impl ActiveCubes<'_> {
+    /// Min/max of cube `c` (index `ci`): exact where the cube can hold a level of this
+    /// view; elsewhere a bound that holds none of them.
+    #[inline]
+    pub(crate) fn cube_range(&self, c: [usize; 3], ci: usize) -> [f32; 2] {
+        match self {
+            ActiveCubes::Lattice { cube_range, .. } => cube_range[ci],
+            ActiveCubes::Bricks { od, bricks } => {
+                let (bi, l) = od.brick_of(c);
+                match bricks.get(bi).and_then(Option::as_ref) {
+                    Some(b) => b.cube_range[l[0] + od.size() * (l[1] + od.size() * l[2])],
+                    None => od.bounds()[bi],
+                }
+            }
+        }
+    }
+
+    /// The 20 coefficients of tetrahedron `h` in cube `c` (a brick this view lacks is
+    /// taken from, or made into, the cache).
+    #[inline]
+    pub(crate) fn tet_coefficients(&self, dims: &LatticeDims, c: [usize; 3], h: usize) -> Coeffs {
+        let mut out = [0.0; 20];
+        match self {
+            ActiveCubes::Lattice { ordinates, .. } => {
+                for (o, i) in out.iter_mut().zip(dims.tet_indices(c, h)) {
+                    *o = ordinates.get(i);
+                }
+            }
+            ActiveCubes::Bricks { od, bricks } => {
+                let (bi, l) = od.brick_of(c);
+                let held;
+                let b = match bricks.get(bi).and_then(Option::as_ref) {
+                    Some(b) => b,
+                    None => {
+                        held = od.brick(bi);
+                        &held
+                    }
+                };
+                let bd = LatticeDims {
+                    cubes: [od.size(); 3],
+                };
+                for (o, i) in out.iter_mut().zip(bd.tet_indices(l, h)) {
+                    *o = b.ordinates.get(i);
+                }
+            }
+        }
+        out
+    }
 }
 
 /// The iso levels whose surfaces a BT Volume holds exactly. A volume made in memory
@@ -304,8 +384,10 @@ impl BtVolume {
             dims,
             refinement,
             transform,
-            ordinates,
-            cube_range,
+            storage: Store::Lattice {
+                ordinates,
+                cube_range,
+            },
             macrocell,
             macro_dims,
             macro_range,
@@ -313,6 +395,141 @@ impl BtVolume {
             kept: None,
             reconstruction: None,
         })
+    }
+
+    /// An on-demand BT Volume over `od`'s grid: its bricks are its macrocells, their
+    /// bounds the macrocell ranges and the value range.
+    pub(crate) fn from_on_demand(
+        dims: LatticeDims,
+        refinement: usize,
+        transform: WorldTransform,
+        od: OnDemand,
+    ) -> Result<Self> {
+        transform.validate()?;
+        let value_range = od
+            .bounds()
+            .iter()
+            .fold([f32::INFINITY, f32::NEG_INFINITY], |r, c| {
+                [r[0].min(c[0]), r[1].max(c[1])]
+            });
+        Ok(Self {
+            dims,
+            refinement,
+            transform,
+            macrocell: od.size(),
+            macro_dims: od.grid(),
+            macro_range: od.bounds().to_vec(),
+            value_range,
+            storage: Store::OnDemand(Arc::new(od)),
+            kept: None,
+            reconstruction: None,
+        })
+    }
+
+    /// The ordinates and cube ranges for the levels `isos`: on demand, the bricks that
+    /// can hold one of them are made first (in parallel, through the cache). Fails when
+    /// they do not fit the cache budget.
+    pub(crate) fn active(&self, isos: &[f64]) -> Result<ActiveCubes<'_>> {
+        Ok(match &self.storage {
+            Store::Lattice {
+                ordinates,
+                cube_range,
+            } => ActiveCubes::Lattice {
+                ordinates,
+                cube_range,
+            },
+            Store::OnDemand(od) => ActiveCubes::Bricks {
+                od,
+                bricks: od.bricks_for(isos)?,
+            },
+        })
+    }
+
+    /// Calls `f` with the ordinate at every cube corner of corner plane `z` (lattice
+    /// plane `3 z`), x fastest: the field's values there. On demand they are made
+    /// without bricks (the same sums, so the same values).
+    pub(crate) fn corner_values(&self, z: usize, acc: &mut Vec<f32>, f: &mut impl FnMut(f32)) {
+        let c = self.dims.cubes;
+        let p = self.dims.points();
+        match &self.storage {
+            Store::Lattice { ordinates, .. } => {
+                for y in 0..=c[1] {
+                    let row = p[0] * (3 * y + p[1] * 3 * z);
+                    for x in 0..=c[0] {
+                        f(ordinates.get(row + 3 * x) as f32);
+                    }
+                }
+            }
+            Store::OnDemand(od) => {
+                let mut row = vec![0f32; c[0] + 1];
+                for y in 0..=c[1] {
+                    let (lo, hi) = ([0, 3 * y, 3 * z], [p[0], 3 * y + 1, 3 * z + 1]);
+                    od.plan().fill_box_step(lo, hi, 3, &mut row, [0, 0], acc);
+                    let stored = |v: f32| match od.precision() {
+                        Precision::F32 => v,
+                        Precision::F16 => f16::from_f32(v).to_f32(),
+                    };
+                    row.iter().for_each(|&v| f(stored(v)));
+                }
+            }
+        }
+    }
+
+    /// True when the ordinates are made on demand (not stored as a whole lattice).
+    #[must_use]
+    pub fn is_on_demand(&self) -> bool {
+        matches!(self.storage, Store::OnDemand(_))
+    }
+
+    /// What an on-demand volume's brick cache holds (None for lattice storage).
+    #[must_use]
+    pub fn cache_stats(&self) -> Option<CacheStats> {
+        match &self.storage {
+            Store::OnDemand(od) => Some(od.stats()),
+            Store::Lattice { .. } => None,
+        }
+    }
+
+    /// Sets an on-demand volume's brick cache budget in bytes (bricks in use are kept);
+    /// fails when it cannot hold one brick, or on lattice storage.
+    pub fn set_cache_budget(&self, bytes: usize) -> Result<()> {
+        match &self.storage {
+            Store::OnDemand(od) => od.set_budget(bytes),
+            Store::Lattice { .. } => Err(invalid(
+                "this BT Volume stores its whole lattice: it has no brick cache",
+            )),
+        }
+    }
+
+    /// This volume with its whole lattice made (a copy sharing the reconstruction);
+    /// lattice storage gives a clone. For what needs every ordinate: `.btv` files, the
+    /// GPU renderer.
+    pub fn to_lattice(&self) -> Result<Self> {
+        let od = match &self.storage {
+            Store::Lattice { .. } => return Ok(self.clone()),
+            Store::OnDemand(od) => od,
+        };
+        let (dims, n) = LatticeDims::checked(self.dims.cubes, "lattice")?;
+        let per = match od.precision() {
+            Precision::F32 => 4,
+            Precision::F16 => 2,
+        };
+        check_memory(
+            n.saturating_mul(per + 4)
+                .saturating_add(dims.cube_count() * 8),
+            "the whole lattice",
+        )?;
+        let vals = od.plan().fill_lattice(&dims, &|_| {});
+        let mut out = Self::from_lattice(
+            self.dims.cubes,
+            self.refinement,
+            vals,
+            self.transform,
+            od.precision(),
+        )?;
+        out.kept = self.kept.clone();
+        out.reconstruction = self.reconstruction.clone();
+        Ok(out)
     }
 
     /// The kernel reconstruction this volume approximates, when known (set by
@@ -397,10 +614,22 @@ impl BtVolume {
         Ok(())
     }
 
-    /// The ordinate lattice.
+    /// The ordinate lattice (None for an on-demand volume: see [`Self::to_lattice`]).
     #[must_use]
-    pub fn ordinates(&self) -> &Ordinates {
-        &self.ordinates
+    pub fn ordinates(&self) -> Option<&Ordinates> {
+        match &self.storage {
+            Store::Lattice { ordinates, .. } => Some(ordinates),
+            Store::OnDemand(_) => None,
+        }
+    }
+
+    /// Storage precision of the ordinates.
+    #[must_use]
+    pub fn precision(&self) -> Precision {
+        match &self.storage {
+            Store::Lattice { ordinates, .. } => ordinates.precision(),
+            Store::OnDemand(od) => od.precision(),
+        }
     }
 
     /// Extent in voxel units: `cubes / refinement` per axis.
@@ -422,16 +651,21 @@ impl BtVolume {
         (a, b)
     }
 
-    /// Smallest and largest ordinate: bounds every value of the field.
+    /// Smallest and largest ordinate: bounds every value of the field (on demand: a
+    /// bound from the samples, which may be wider).
     #[must_use]
     pub fn value_range(&self) -> [f32; 2] {
         self.value_range
     }
 
-    /// Min/max ordinate of each cube (x fastest): bounds the field in that cube.
+    /// Min/max ordinate of each cube (x fastest): bounds the field in that cube. None
+    /// for an on-demand volume, whose cube ranges are made with its bricks.
     #[must_use]
-    pub fn cube_ranges(&self) -> &[[f32; 2]] {
-        &self.cube_range
+    pub fn cube_ranges(&self) -> Option<&[[f32; 2]]> {
+        match &self.storage {
+            Store::Lattice { cube_range, .. } => Some(cube_range),
+            Store::OnDemand(_) => None,
+        }
     }
 
     /// Macrocell edge in cubes.
@@ -446,16 +680,27 @@ impl BtVolume {
         self.macro_dims
     }
 
-    /// Min/max of each macrocell (x fastest).
+    /// Min/max of each macrocell (x fastest; on demand: the brick bounds).
     #[must_use]
     pub fn macro_ranges(&self) -> &[[f32; 2]] {
         &self.macro_range
     }
 
-    /// Bytes used by ordinates and range tables.
+    /// Bytes used by ordinates and range tables (on demand: the stored samples, the
+    /// bounds and the bricks cached now).
     #[must_use]
     pub fn memory_bytes(&self) -> usize {
-        self.ordinates.bytes() + (self.cube_range.len() + self.macro_range.len()) * 8
+        let tables = self.macro_range.len() * 8;
+        match &self.storage {
+            Store::Lattice {
+                ordinates,
+                cube_range,
+            } => ordinates.bytes() + cube_range.len() * 8 + tables,
+            Store::OnDemand(od) => {
+                let s = od.stats();
+                s.sample_bytes + s.cached_bytes + 2 * tables
+            }
+        }
     }
 
     /// Bytes per voxel of the *input* grid (one voxel = `refinement^3` cubes).
@@ -465,16 +710,25 @@ impl BtVolume {
         self.memory_bytes() as f64 / (self.dims.cube_count() as f64 / r3)
     }
 
-    /// The 20 coefficients of tetrahedron `h` in cube `c`.
+    /// The 20 coefficients of tetrahedron `h` in cube `c` (on demand: from the brick
+    /// cache, made if missing).
     #[inline]
     #[must_use]
     pub fn tet_coefficients(&self, c: [usize; 3], h: usize) -> Coeffs {
-        let idx = self.dims.tet_indices(c, h);
-        let mut out = [0.0; 20];
-        for (o, &i) in out.iter_mut().zip(idx.iter()) {
-            *o = self.ordinates.get(i);
-        }
-        out
+        let view = match &self.storage {
+            Store::Lattice {
+                ordinates,
+                cube_range,
+            } => ActiveCubes::Lattice {
+                ordinates,
+                cube_range,
+            },
+            Store::OnDemand(od) => ActiveCubes::Bricks {
+                od,
+                bricks: Vec::new(),
+            },
+        };
+        view.tet_coefficients(&self.dims, c, h)
     }
 
     /// Converts a point in voxel units to (cube, tet, fractional coordinates).
@@ -522,15 +776,34 @@ impl BtVolume {
         (v, [g[0] / s[0], g[1] / s[1], g[2] / s[2]])
     }
 
+    /// [`Self::value_gradient`] reading through `view` (made by [`Self::active`]).
+    pub(crate) fn value_gradient_in(
+        &self,
+        view: &ActiveCubes<'_>,
+        world: [f64; 3],
+    ) -> (f64, [f64; 3]) {
+        let (c, h, f) = self.locate_voxel(self.transform.to_voxel(world));
+        let (val, g) = bezier::eval_with_gradient(
+            &view.tet_coefficients(&self.dims, c, h),
+            h,
+            crate::lattice::barycentric(f, h),
+        );
+        let r = self.refinement as f64;
+        let s = self.transform.spacing;
+        (val, [g[0] * r / s[0], g[1] * r / s[1], g[2] * r / s[2]])
+    }
+
     /// A copy in another precision.
     pub fn with_precision(&self, p: Precision) -> Result<Self> {
-        if p == self.ordinates.precision() {
-            return Ok(self.clone());
-        }
+        let ordinates = match &self.storage {
+            Store::Lattice { ordinates, .. } if p != ordinates.precision() => ordinates,
+            Store::Lattice { .. } => return Ok(self.clone()),
+            Store::OnDemand(_) => return self.to_lattice()?.with_precision(p),
+        };
         let mut out = Self::from_lattice(
             self.dims.cubes,
             self.refinement,
-            self.ordinates.to_f32(),
+            ordinates.to_f32(),
             self.transform,
             p,
         )?;
@@ -540,22 +813,23 @@ impl BtVolume {
     }
 
     /// Number of tetrahedra whose coefficient range contains at least one iso level.
-    #[must_use]
-    pub fn count_active_tets(&self, isos: &[f64]) -> usize {
+    pub fn count_active_tets(&self, isos: &[f64]) -> Result<usize> {
+        let view = self.active(isos)?;
         let c = self.dims.cubes;
-        (0..c[2])
+        Ok((0..c[2])
             .into_par_iter()
             .map(|z| {
                 let mut n = 0;
                 for y in 0..c[1] {
                     for x in 0..c[0] {
                         let ci = x + c[0] * (y + c[1] * z);
-                        let r = self.cube_range[ci];
+                        let r = view.cube_range([x, y, z], ci);
                         if !isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64) {
                             continue;
                         }
                         for h in 0..6 {
-                            let (lo, hi) = bezier::hull_range(&self.tet_coefficients([x, y, z], h));
+                            let coeffs = view.tet_coefficients(&self.dims, [x, y, z], h);
+                            let (lo, hi) = bezier::hull_range(&coeffs);
                             if isos.iter().any(|&t| lo <= t && t <= hi) {
                                 n += 1;
                             }
@@ -564,19 +838,20 @@ impl BtVolume {
                 }
                 n
             })
-            .sum()
+            .sum())
     }
 
     /// World-space box (min corner, max corner) of the cubes whose range contains at
     /// least one iso level: bounds every surface of those levels. None when no cube does.
-    #[must_use]
-    pub fn active_bounds(&self, isos: &[f64]) -> Option<([f64; 3], [f64; 3])> {
+    pub fn active_bounds(&self, isos: &[f64]) -> Result<Option<([f64; 3], [f64; 3])>> {
+        let view = self.active(isos)?;
         let c = self.dims.cubes;
         let mut lo = [usize::MAX; 3];
         let mut hi = [0usize; 3];
-        for (i, r) in self.cube_range.iter().enumerate() {
+        for i in 0..self.dims.cube_count() {
+            let p = [i % c[0], (i / c[0]) % c[1], i / (c[0] * c[1])];
+            let r = view.cube_range(p, i);
             if isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64) {
-                let p = [i % c[0], (i / c[0]) % c[1], i / (c[0] * c[1])];
                 for k in 0..3 {
                     lo[k] = lo[k].min(p[k]);
                     hi[k] = hi[k].max(p[k] + 1);
@@ -584,12 +859,12 @@ impl BtVolume {
             }
         }
         if lo[0] == usize::MAX {
-            return None;
+            return Ok(None);
         }
         let r = self.refinement as f64;
         let a = self.transform.to_world(lo.map(|v| v as f64 / r));
         let b = self.transform.to_world(hi.map(|v| v as f64 / r));
-        Some((a, b))
+        Ok(Some((a, b)))
     }
 }
 

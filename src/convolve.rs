@@ -14,7 +14,7 @@
 use ndarray::Array3;
 use rayon::prelude::*;
 
-use crate::btvolume::{BtVolume, Precision};
+use crate::btvolume::{BtVolume, Ordinates, Precision};
 use crate::error::{check_memory, invalid, Result};
 use crate::fit::values_to_ordinates;
 use crate::kernel::{BtFilter, Kernel};
@@ -56,6 +56,33 @@ pub const SMOOTH_SHADING_KERNEL: Kernel = Kernel::Gaussian {
     radius: 3,
 };
 
+/// How a convolved BT Volume holds its ordinates.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Storage {
+    /// The whole ordinate lattice, made at once (27 values per voxel).
+    #[default]
+    Lattice,
+    /// The samples; ordinates made brick by brick where a requested level can be, and
+    /// cached (lattice method; bit-identical to it).
+    OnDemand {
+        /// Brick edge in BT cubes (default [`crate::defaults::BRICK_CUBES`]).
+        brick_cubes: usize,
+        /// Cache budget in bytes (default [`crate::defaults::cache_budget`]).
+        cache_bytes: usize,
+    },
+}
+
+impl Storage {
+    /// On demand, with the default brick size and cache budget.
+    #[must_use]
+    pub fn on_demand() -> Self {
+        Storage::OnDemand {
+            brick_cubes: crate::defaults::BRICK_CUBES,
+            cache_bytes: crate::defaults::cache_budget(),
+        }
+    }
+}
+
 /// Options of [`convolve`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ConvolveOptions {
@@ -67,6 +94,8 @@ pub struct ConvolveOptions {
     pub precision: Precision,
     /// The filter of the shading normals (default [`crate::defaults::SHADING`]).
     pub shading: ShadingFilter,
+    /// Whole lattice or on demand (which ignores `method`: it is the lattice method).
+    pub storage: Storage,
 }
 
 impl Default for ConvolveOptions {
@@ -76,6 +105,7 @@ impl Default for ConvolveOptions {
             method: ConvolveMethod::default(),
             precision: Precision::default(),
             shading: crate::defaults::SHADING,
+            storage: Storage::Lattice,
         }
     }
 }
@@ -108,6 +138,13 @@ pub fn convolve_with_progress(
     }
     let r = filter.refinement();
     let cubes = n.map(|d| (d - 1).saturating_mul(r));
+    if let Storage::OnDemand {
+        brick_cubes,
+        cache_bytes,
+    } = opts.storage
+    {
+        return convolve_on_demand(volume, filter, opts, brick_cubes, cache_bytes, cubes);
+    }
     let (dims, points) = LatticeDims::checked(cubes, "output lattice")?;
     // f32 output (and, separable, the values before the stencil), f16 copy, padded
     // and prefiltered (f64) copies of the samples.
@@ -139,19 +176,239 @@ pub fn convolve_with_progress(
     };
     progress(1.0);
     let mut bt = BtVolume::from_lattice(cubes, r, ord, volume.transform(), opts.precision)?;
-    let shading = match opts.shading {
-        ShadingFilter::Kernel => Reconstruction::new(volume, filter.kernel(), opts.boundary),
+    bt.set_reconstruction(shading_reconstruction(raw, volume, filter, opts));
+    Ok(bt)
+}
+
+/// The reconstruction a convolved volume's shading normals come from: the kernel's
+/// (on the prefiltered samples `coeffs`) or the smooth filter's (on the `raw` samples).
+fn shading_reconstruction(
+    raw: &SampledVolume,
+    coeffs: &SampledVolume,
+    filter: &BtFilter,
+    opts: &ConvolveOptions,
+) -> Option<std::sync::Arc<Reconstruction>> {
+    match opts.shading {
+        ShadingFilter::Kernel => Reconstruction::new(coeffs, filter.kernel(), opts.boundary),
         ShadingFilter::Smooth => Reconstruction::new(raw, &SMOOTH_SHADING_KERNEL, opts.boundary),
+    }
+    .map(std::sync::Arc::new)
+}
+
+/// [`convolve`] into an on-demand BT Volume: the padded samples and the brick bounds
+/// now, the ordinates later, per brick.
+fn convolve_on_demand(
+    volume: &SampledVolume,
+    filter: &BtFilter,
+    opts: &ConvolveOptions,
+    brick_cubes: usize,
+    cache_bytes: usize,
+    cubes: [usize; 3],
+) -> Result<BtVolume> {
+    let (dims, _) = LatticeDims::checked_within(cubes, usize::MAX, "output lattice")?;
+    // Padded samples, the prefilter's f64 and f32 copies, the reconstruction's padded
+    // copy.
+    check_memory(
+        volume.data().len().saturating_mul(20),
+        "the on-demand convolution",
+    )?;
+    let coeffs;
+    let samples = if filter.kernel().needs_prefilter() {
+        coeffs = prefilter_bspline(volume, opts.boundary);
+        &coeffs
+    } else {
+        volume
     };
-    bt.set_reconstruction(shading.map(std::sync::Arc::new));
+    let plan = LatticePlan::new(samples, filter, opts.boundary);
+    let od = crate::ondemand::OnDemand::new(plan, dims, brick_cubes, opts.precision, cache_bytes)?;
+    let mut bt = BtVolume::from_on_demand(dims, filter.refinement(), volume.transform(), od)?;
+    bt.set_reconstruction(shading_reconstruction(volume, samples, filter, opts));
     Ok(bt)
 }
 
 /// One non-zero row of a phase sub-kernel: `(tz, ty, first tap, taps)`.
 type TapRow = (usize, usize, usize, Vec<f32>);
 
-/// PASS (lattice): one output z-plane at a time; per output row, each x phase is an
-/// accumulation of shifted input rows scaled by sub-kernel taps.
+/// The lattice convolution of one volume with one filter, ready to make any box of
+/// output ordinates: the padded (prefiltered) samples and the non-zero sub-kernel rows
+/// of every phase. Each ordinate is the same sum in the same order whichever box it is
+/// made in, so the whole lattice ([`lattice_convolve`]) and the bricks an on-demand
+/// BT Volume makes ([`crate::ondemand`]) agree bit for bit.
+pub(crate) struct LatticePlan {
+    /// The samples padded by the filter radius, x fastest.
+    pad: Vec<f32>,
+    /// Padded lengths (x, y, z).
+    pad_len: [usize; 3],
+    /// Per phase `px + ph (py + ph pz)`, its sub-kernel rows (taps reversed so that
+    /// `acc[q] += sum_k w[k] * row[q + k]`).
+    tap_rows: Vec<Vec<TapRow>>,
+    /// Phases per axis: `3 * refinement`.
+    ph: usize,
+    /// Filter radius in samples.
+    radius: usize,
+}
+
+impl LatticePlan {
+    /// Pads `volume` (already prefiltered where the kernel needs it) and splits the
+    /// filter into its phase sub-kernels.
+    pub(crate) fn new(volume: &SampledVolume, filter: &BtFilter, boundary: Boundary) -> Self {
+        let big_r = filter.radius();
+        let ph = 3 * filter.refinement();
+        let h = filter
+            .bt()
+            .ordinates()
+            .map(Ordinates::to_f32)
+            .unwrap_or_default();
+        let hd = filter.bt().dims().points()[0];
+        let pad = volume.padded(big_r, boundary);
+        let (pz, py, px) = pad.dim();
+        let taps = 2 * big_r + 1;
+        let tap_rows = (0..ph * ph * ph)
+            .map(|phase| {
+                let (px, py, pz) = (phase % ph, (phase / ph) % ph, phase / (ph * ph));
+                let mut rows = Vec::new();
+                for tz in (0..taps).take_while(|&t| ph * t + pz < hd) {
+                    for ty in (0..taps).take_while(|&t| ph * t + py < hd) {
+                        let (hz, hy) = (ph * tz + pz, ph * ty + py);
+                        let w: Vec<f32> = (0..taps)
+                            .map(|k| {
+                                let hx = ph * (taps - 1 - k) + px;
+                                if hx < hd {
+                                    h[(hz * hd + hy) * hd + hx]
+                                } else {
+                                    0.0
+                                }
+                            })
+                            .collect();
+                        // Only the span of non-zero taps (zero-boundary filters end in zeros).
+                        if let Some(k0) = w.iter().position(|&v| v != 0.0) {
+                            let k1 = w.iter().rposition(|&v| v != 0.0).unwrap_or(k0);
+                            rows.push((tz, ty, k0, w[k0..=k1].to_vec()));
+                        }
+                    }
+                }
+                rows
+            })
+            .collect();
+        Self {
+            pad: pad.into_raw_vec_and_offset().0,
+            pad_len: [px, py, pz],
+            tap_rows,
+            ph,
+            radius: big_r,
+        }
+    }
+
+    /// The padded samples (x fastest) and their lengths (x, y, z).
+    pub(crate) fn padded(&self) -> (&[f32], [usize; 3]) {
+        (&self.pad, self.pad_len)
+    }
+
+    /// Filter radius in samples: output point `m` reads the padded samples
+    /// `m / ph ..= m / ph + 2 radius` per axis.
+    pub(crate) fn radius(&self) -> usize {
+        self.radius
+    }
+
+    /// Phases per axis (`3 * refinement`).
+    pub(crate) fn phases(&self) -> usize {
+        self.ph
+    }
+
+    /// For each phase, the sums of its positive and of its negative weights, and its
+    /// number of taps: what an ordinate of that phase can reach from bounded samples.
+    pub(crate) fn weight_sums(&self) -> Vec<(f64, f64, usize)> {
+        self.tap_rows
+            .iter()
+            .map(|rows| {
+                let (mut pos, mut neg, mut n) = (0.0, 0.0, 0);
+                for (_, _, _, w) in rows {
+                    for &v in w {
+                        if v > 0.0 {
+                            pos += v as f64;
+                        } else {
+                            neg += v as f64;
+                        }
+                    }
+                    n += w.len();
+                }
+                (pos, neg, n)
+            })
+            .collect()
+    }
+
+    /// The ordinates of the lattice points `lo <= m < hi` into `out`, whose point
+    /// `lo + (i, j, k)` is at `i + strides[0] j + strides[1] k`. `acc` is scratch.
+    pub(crate) fn fill_box(
+        &self,
+        lo: [usize; 3],
+        hi: [usize; 3],
+        out: &mut [f32],
+        strides: [usize; 2],
+        acc: &mut Vec<f32>,
+    ) {
+        self.fill_box_step(lo, hi, 1, out, strides, acc);
+    }
+
+    /// [`Self::fill_box`] for every `x_step`-th point along x only (`lo[0]`,
+    /// `lo[0] + x_step`, ...; point `i` of a row at `i / x_step`).
+    pub(crate) fn fill_box_step(
+        &self,
+        lo: [usize; 3],
+        hi: [usize; 3],
+        x_step: usize,
+        out: &mut [f32],
+        strides: [usize; 2],
+        acc: &mut Vec<f32>,
+    ) {
+        let (ph, big_r) = (self.ph, self.radius);
+        let [px_len, py_len, _] = self.pad_len;
+        for mz in lo[2]..hi[2] {
+            let (qz, pz) = (mz / ph, mz % ph);
+            for my in lo[1]..hi[1] {
+                let (qy, py) = (my / ph, my % ph);
+                let row0 = (my - lo[1]) * strides[0] + (mz - lo[2]) * strides[1];
+                for px in (0..ph).filter(|&p| p % x_step == lo[0] % x_step) {
+                    // The q with lo[0] <= q ph + px < hi[0].
+                    let q0 = lo[0].saturating_sub(px).div_ceil(ph);
+                    let q1 = hi[0].saturating_sub(px).div_ceil(ph);
+                    if q1 <= q0 {
+                        continue;
+                    }
+                    acc.clear();
+                    acc.resize(q1 - q0, 0.0);
+                    for (tz, ty, k0, w) in &self.tap_rows[px + ph * (py + ph * pz)] {
+                        let (zrow, yrow) = (qz + 2 * big_r - tz, qy + 2 * big_r - ty);
+                        let first = (zrow * py_len + yrow) * px_len + k0 + q0;
+                        let n = acc.len() + w.len() - 1;
+                        correlate_row(acc, &self.pad[first..first + n], w);
+                    }
+                    for (i, &a) in acc.iter().enumerate() {
+                        out[row0 + ((q0 + i) * ph + px - lo[0]) / x_step] = a;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The whole lattice of `dims`, one z-plane at a time in parallel.
+    pub(crate) fn fill_lattice(&self, dims: &LatticeDims, progress: Progress) -> Vec<f32> {
+        let l = dims.points();
+        let plane = l[0] * l[1];
+        let done = std::sync::atomic::AtomicUsize::new(0);
+        let mut out = prefaulted_zeros(dims.len());
+        out.par_chunks_mut(plane)
+            .enumerate()
+            .for_each_init(Vec::new, |acc, (mz, oplane)| {
+                self.fill_box([0, 0, mz], [l[0], l[1], mz + 1], oplane, [l[0], plane], acc);
+                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                progress(d as f64 / l[2] as f64);
+            });
+        out
+    }
+}
+
+/// PASS (lattice): the [`LatticePlan`] of the volume, made for the whole lattice.
 fn lattice_convolve(
     volume: &SampledVolume,
     filter: &BtFilter,
@@ -159,73 +416,7 @@ fn lattice_convolve(
     dims: &LatticeDims,
     progress: Progress,
 ) -> Vec<f32> {
-    let big_r = filter.radius();
-    let ph = 3 * filter.refinement();
-    let h = filter.bt().ordinates().to_f32();
-    let hd = filter.bt().dims().points()[0];
-    let pad = volume.padded(big_r, boundary);
-    let (_, py_len, px_len) = pad.dim();
-    let pad = pad.as_slice().expect("standard layout");
-    let l = dims.points();
-    let plane = l[0] * l[1];
-    let taps = 2 * big_r + 1;
-    // The non-zero sub-kernel rows of every phase, as (tz, ty, first tap, taps), taps
-    // reversed so that acc[q] += sum_k w[k] * row[q + k].
-    let tap_rows: Vec<Vec<TapRow>> = (0..ph * ph * ph)
-        .map(|phase| {
-            let (px, py, pz) = (phase % ph, (phase / ph) % ph, phase / (ph * ph));
-            let mut rows = Vec::new();
-            for tz in (0..taps).take_while(|&t| ph * t + pz < hd) {
-                for ty in (0..taps).take_while(|&t| ph * t + py < hd) {
-                    let (hz, hy) = (ph * tz + pz, ph * ty + py);
-                    let w: Vec<f32> = (0..taps)
-                        .map(|k| {
-                            let hx = ph * (taps - 1 - k) + px;
-                            if hx < hd {
-                                h[(hz * hd + hy) * hd + hx]
-                            } else {
-                                0.0
-                            }
-                        })
-                        .collect();
-                    // Only the span of non-zero taps (zero-boundary filters end in zeros).
-                    if let Some(k0) = w.iter().position(|&v| v != 0.0) {
-                        let k1 = w.iter().rposition(|&v| v != 0.0).unwrap_or(k0);
-                        rows.push((tz, ty, k0, w[k0..=k1].to_vec()));
-                    }
-                }
-            }
-            rows
-        })
-        .collect();
-    let done = std::sync::atomic::AtomicUsize::new(0);
-    let mut out = prefaulted_zeros(dims.len());
-    out.par_chunks_mut(plane)
-        .enumerate()
-        .for_each(|(mz, oplane)| {
-            let (qz, pz) = (mz / ph, mz % ph);
-            let mut acc = vec![0f32; px_len];
-            for my in 0..l[1] {
-                let (qy, py) = (my / ph, my % ph);
-                let orow = &mut oplane[my * l[0]..(my + 1) * l[0]];
-                for px in 0..ph.min(l[0]) {
-                    let nq = (l[0] - 1 - px) / ph + 1;
-                    let acc = &mut acc[..nq];
-                    acc.fill(0.0);
-                    for (tz, ty, k0, w) in &tap_rows[px + ph * (py + ph * pz)] {
-                        let (zrow, yrow) = (qz + 2 * big_r - tz, qy + 2 * big_r - ty);
-                        let vrow = &pad[(zrow * py_len + yrow) * px_len + k0..][..px_len - k0];
-                        correlate_row(acc, vrow, w);
-                    }
-                    for (q, &a) in acc.iter().enumerate() {
-                        orow[q * ph + px] = a;
-                    }
-                }
-            }
-            let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            progress(d as f64 / l[2] as f64);
-        });
-    out
+    LatticePlan::new(volume, filter, boundary).fill_lattice(dims, progress)
 }
 
 /// `acc[q] += sum_k w[k] * src[q + k]` for every `q` of `acc` (`src` is at least

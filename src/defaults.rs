@@ -38,3 +38,12 @@ pub const LANCZOS_LOBES: usize = 3;
 pub const MITCHELL_BC: (f64, f64) = (1.0 / 3.0, 1.0 / 3.0);
 /// Surface colour of the first iso level (linear RGB in [0, 1]).
 pub const SURFACE_COLOR: [f32; 3] = [0.93, 0.89, 0.80];
+/// Brick edge of on-demand BT Volumes, in BT cubes (`cargo bench --bench scale`).
+pub const BRICK_CUBES: usize = crate::ondemand::DEFAULT_BRICK_CUBES;
+
+/// Cache budget of an on-demand BT Volume: half the memory limit
+/// ([`crate::error::memory_limit`]).
+#[must_use]
+pub fn cache_budget() -> usize {
+    crate::error::memory_limit() / 2
+}

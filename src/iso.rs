@@ -207,15 +207,8 @@ impl Histogram {
     #[must_use]
     pub fn of_bt(bt: &BtVolume, bins: usize) -> Self {
         let c = bt.dims().cubes;
-        let p = bt.dims().points();
-        let ord = bt.ordinates();
         Self::of_chunks(c[2] + 1, bins, |z, f| {
-            for y in 0..=c[1] {
-                let row = p[0] * (3 * y + p[1] * 3 * z);
-                for x in 0..=c[0] {
-                    f(ord.get(row + 3 * x) as f32);
-                }
-            }
+            bt.corner_values(z, &mut Vec::new(), &mut |v| f(v))
         })
     }
 

@@ -137,6 +137,12 @@ impl LatticeDims {
     /// [`points`](Self::points) and [`len`](Self::len) cannot wrap). Returns the dims
     /// and the number of lattice points.
     pub fn checked(cubes: [usize; 3], what: &str) -> Result<(Self, usize)> {
+        Self::checked_within(cubes, MAX_LATTICE_VALUES, what)
+    }
+
+    /// [`Self::checked`] with another limit on the number of lattice points (an
+    /// on-demand volume never holds its whole lattice).
+    pub fn checked_within(cubes: [usize; 3], limit: usize, what: &str) -> Result<(Self, usize)> {
         if cubes.contains(&0) {
             return Err(invalid(format!(
                 "{what}: cube counts {cubes:?} must all be >= 1"
@@ -149,7 +155,7 @@ impl LatticeDims {
                 .and_then(|v| v.checked_add(1))
                 .ok_or_else(|| Error::TooLarge(format!("{what}: {cubes:?} cubes overflow")))?;
         }
-        let n = checked_product(&points, MAX_LATTICE_VALUES, what)?;
+        let n = checked_product(&points, limit, what)?;
         Ok((Self { cubes }, n))
     }
 

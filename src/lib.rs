@@ -22,15 +22,17 @@ pub mod io;
 pub mod iso;
 pub mod kernel;
 pub mod lattice;
+pub mod ondemand;
 pub mod reconstruction;
 pub mod volume;
 
 pub use btvolume::{BtVolume, KeptLevels, Ordinates, Precision, WorldTransform};
-pub use convolve::{convolve, ConvolveMethod, ConvolveOptions, ShadingFilter};
+pub use convolve::{convolve, ConvolveMethod, ConvolveOptions, ShadingFilter, Storage};
 pub use error::{Error, Result};
 pub use fit::{fit, FitMode, FitOptions, Grid};
 pub use iso::{Histogram, IsoChoice};
 pub use kernel::{BtFilter, FilterOptions, Kernel, KernelError};
+pub use ondemand::CacheStats;
 pub use reconstruction::{Normals, Reconstruction};
 pub use volume::{Boundary, SampledVolume};
 pub mod mesh;

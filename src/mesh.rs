@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use crate::bezier;
-use crate::btvolume::BtVolume;
+use crate::btvolume::{ActiveCubes, BtVolume};
 use crate::error::{check_memory, invalid, memory_limit, Error, Result};
 use crate::lattice::{barycentric, tet_vertices};
 use crate::reconstruction::Normals;
@@ -100,14 +100,14 @@ impl Default for MeshOptions {
 /// Field value at a fine-grid point given in integer fine units: computed from the
 /// point alone, so every fine cube that shares the point sees the same value.
 #[inline]
-fn fine_value(bt: &BtVolume, s: usize, p: [usize; 3]) -> f64 {
+fn fine_value(bt: &BtVolume, view: &ActiveCubes<'_>, s: usize, p: [usize; 3]) -> f64 {
     let q = [
         p[0] as f64 / s as f64,
         p[1] as f64 / s as f64,
         p[2] as f64 / s as f64,
     ];
     let (c, h, f) = bt.dims().locate(q);
-    bezier::eval(&bt.tet_coefficients(c, h), barycentric(f, h))
+    bezier::eval(&view.tet_coefficients(&bt.dims(), c, h), barycentric(f, h))
 }
 
 /// Peak bytes per triangle while a mesh is extracted: the per-cube triangle lists
@@ -155,12 +155,12 @@ pub fn extract_mesh_box(
         return Err(invalid("subdivisions must be in 1..=8"));
     }
     let s = opts.subdivisions;
-    let ranges = bt.cube_ranges();
+    let view = bt.active(&[iso])?;
     // PASS 1: the cubes of the box whose range contains the iso value.
     let active: Vec<[usize; 3]> = (lo[2]..hi[2])
         .flat_map(|z| (lo[1]..hi[1]).flat_map(move |y| (lo[0]..hi[0]).map(move |x| [x, y, z])))
-        .filter(|c| {
-            let r = ranges[c[0] + cubes[0] * (c[1] + cubes[1] * c[2])];
+        .filter(|&c| {
+            let r = view.cube_range(c, c[0] + cubes[0] * (c[1] + cubes[1] * c[2]));
             r[0] as f64 <= iso && iso <= r[1] as f64
         })
         .collect();
@@ -184,7 +184,7 @@ pub fn extract_mesh_box(
                 for j in 0..n {
                     for i in 0..n {
                         vals[i + n * (j + n * k)] =
-                            fine_value(bt, s, [base[0] + i, base[1] + j, base[2] + k]) - iso;
+                            fine_value(bt, &view, s, [base[0] + i, base[1] + j, base[2] + k]) - iso;
                     }
                 }
             }
@@ -235,7 +235,7 @@ pub fn extract_mesh_box(
     };
     let verts: Vec<([f64; 3], [f64; 3])> = edges
         .par_iter()
-        .map(|&(a, b)| edge_vertex(bt, s, unkey(a), unkey(b), iso, opts.normals))
+        .map(|&(a, b)| edge_vertex(bt, &view, s, unkey(a), unkey(b), iso, opts.normals))
         .collect();
     let mut mesh = Mesh {
         positions: verts.iter().map(|v| v.0).collect(),
@@ -281,6 +281,7 @@ fn march_tet(f: &[f64; 4], g: &[u64; 4], out: &mut Vec<[(u64, u64); 3]>) {
 /// and the unit shading normal there.
 fn edge_vertex(
     bt: &BtVolume,
+    view: &ActiveCubes<'_>,
     s: usize,
     a: [usize; 3],
     b: [usize; 3],
@@ -303,7 +304,7 @@ fn edge_vertex(
     let (c, h, _) = bt.dims().locate(mid);
     let local = |p: [f64; 3]| [p[0] - c[0] as f64, p[1] - c[1] as f64, p[2] - c[2] as f64];
     let (la, lb) = (barycentric(local(pa), h), barycentric(local(pb), h));
-    let coeffs = bt.tet_coefficients(c, h);
+    let coeffs = view.tet_coefficients(&bt.dims(), c, h);
     let cubic = bezier::restrict_to_segment(&coeffs, la, lb);
     let shifted = [
         cubic[0] - iso,
@@ -394,7 +395,13 @@ pub fn sample_surface(
         total += triangle_area(mesh, t);
         cum.push(total);
     }
-    let range = (bt.value_range()[1] - bt.value_range()[0]) as f64;
+    let view = bt.active(&[iso])?;
+    // Newton stops once the step is below 1e-9 voxel.
+    let tol = 1e-9
+        * bt.transform()
+            .spacing
+            .iter()
+            .fold(f64::INFINITY, |m, &v| m.min(v));
     let mut state = seed ^ 0x9E37_79B9_7F4A_7C15;
     let mut rnd = move || {
         state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -418,15 +425,15 @@ pub fn sample_surface(
             let (wa, wb, wc) = (1.0 - su, su * (1.0 - v), su * v);
             let mut p: [f64; 3] = std::array::from_fn(|k| wa * a[k] + wb * b[k] + wc * c[k]);
             for _ in 0..20 {
-                let (f, g) = bt.value_gradient(p);
+                let (f, g) = bt.value_gradient_in(&view, p);
                 let d = f - iso;
                 let gg = dot(g, g);
-                if d.abs() <= 1e-9 * range || gg == 0.0 {
+                if gg == 0.0 || d.abs() <= tol * gg.sqrt() {
                     break;
                 }
                 p = std::array::from_fn(|k| p[k] - d * g[k] / gg);
             }
-            let (_, g) = bt.value_gradient(p);
+            let (_, g) = bt.value_gradient_in(&view, p);
             (p, normalize(g))
         })
         .collect();

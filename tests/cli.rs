@@ -382,7 +382,7 @@ fn convolve_info_render_mesh_on_a_nrrd_volume() {
     let m = read_ply(&ply);
     check_on_surface(&m, &bt, 0.5, "ml.ply");
     // The box `render` frames holds the whole surface.
-    let (lo, hi) = bt.active_bounds(&[0.5]).unwrap();
+    let (lo, hi) = bt.active_bounds(&[0.5]).unwrap().unwrap();
     for p in &m.positions {
         assert!(
             (0..3).all(|k| lo[k] - 1e-4 <= p[k] && p[k] <= hi[k] + 1e-4),

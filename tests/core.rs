@@ -389,7 +389,10 @@ fn all_kernels() -> Vec<Kernel> {
 }
 
 fn max_rel_diff(a: &BtVolume, b: &BtVolume) -> f64 {
-    let (x, y) = (a.ordinates().to_f32(), b.ordinates().to_f32());
+    let (x, y) = (
+        a.ordinates().unwrap().to_f32(),
+        b.ordinates().unwrap().to_f32(),
+    );
     assert_eq!(x.len(), y.len());
     let scale = y.iter().fold(0f32, |m, v| m.max(v.abs())) as f64;
     x.iter()
@@ -513,9 +516,10 @@ fn f16_storage_round_trips() {
     let range = (bt.value_range()[1] - bt.value_range()[0]) as f64;
     let d = bt
         .ordinates()
+        .unwrap()
         .to_f32()
         .iter()
-        .zip(half.ordinates().to_f32())
+        .zip(half.ordinates().unwrap().to_f32())
         .map(|(a, b)| (a - b).abs() as f64)
         .fold(0.0, f64::max);
     assert!(d < 1e-3 * range, "f16 error {d}, range {range}");

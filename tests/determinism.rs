@@ -37,6 +37,7 @@ fn same_everywhere<T: PartialEq + Send>(what: &str, f: impl Fn() -> T + Sync) ->
 
 fn bits(bt: &BtVolume) -> Vec<u32> {
     bt.ordinates()
+        .unwrap()
         .to_f32()
         .iter()
         .map(|v| v.to_bits())

@@ -261,7 +261,7 @@ fn gpu_culling_draws_exactly_the_active_tetrahedra() {
                 .map(|&v| IsoLevel::opaque(v, [1.0; 3]))
                 .collect();
             r.render(&cam, &levels, &RenderOptions::default()).unwrap();
-            let want = bt.count_active_tets(&isos);
+            let want = bt.count_active_tets(&isos).unwrap();
             assert_eq!(r.drawn_tets() as usize, want, "{precision:?} isos {isos:?}");
         }
     }
@@ -271,7 +271,7 @@ fn gpu_culling_draws_exactly_the_active_tetrahedra() {
 fn slab_bytes(bt: &BtVolume, layers: usize) -> u64 {
     let [px, py, _] = bt.dims().points();
     let values = ((3 * layers + 1) * px * py) as u64;
-    match bt.ordinates() {
+    match bt.ordinates().unwrap() {
         Ordinates::F32(_) => 4 * values,
         Ordinates::F16(_) => 4 * values.div_ceil(2),
     }
@@ -300,7 +300,10 @@ fn gpu_volume_split_into_slabs_renders_like_one_slab_and_the_cpu() {
         let mut whole = GpuRenderer::new(&ctx, &bt).unwrap();
         assert_eq!(whole.slab_count(), 1);
         let one = whole.render(&cam, &levels, &opts).unwrap();
-        assert_eq!(whole.drawn_tets() as usize, bt.count_active_tets(&isos));
+        assert_eq!(
+            whole.drawn_tets() as usize,
+            bt.count_active_tets(&isos).unwrap()
+        );
         // One layer per slab, then 4 layers per slab (the last one shorter).
         for (layers, slabs) in [(1, cz), (4, cz.div_ceil(4))] {
             let max_slab_bytes = slab_bytes(&bt, layers);

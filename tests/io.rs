@@ -930,8 +930,8 @@ fn same_bt(a: &BtVolume, b: &BtVolume) {
     assert_eq!(a.dims(), b.dims());
     assert_eq!(a.refinement(), b.refinement());
     assert_eq!(a.transform(), b.transform());
-    assert_eq!(a.ordinates(), b.ordinates());
-    assert_eq!(a.cube_ranges(), b.cube_ranges());
+    assert_eq!(a.ordinates().unwrap(), b.ordinates().unwrap());
+    assert_eq!(a.cube_ranges().unwrap(), b.cube_ranges().unwrap());
     assert_eq!(a.macrocell_size(), b.macrocell_size());
     assert_eq!(a.macro_ranges(), b.macro_ranges());
 }
@@ -971,11 +971,11 @@ fn btv_round_trip_f16() {
     let full = encode(&bt, &meta(), &SaveOptions::default()).unwrap();
     assert!(bytes.len() < full.len() * 6 / 10);
     let (back, _) = decode(&bytes).unwrap();
-    assert_eq!(back.ordinates().precision(), Precision::F16);
+    assert_eq!(back.ordinates().unwrap().precision(), Precision::F16);
     let r = bt.value_range();
     let tol = 1e-3 * (r[1] - r[0]) as f64;
-    for i in 0..bt.ordinates().len() {
-        let d = (bt.ordinates().get(i) - back.ordinates().get(i)).abs();
+    for i in 0..bt.ordinates().unwrap().len() {
+        let d = (bt.ordinates().unwrap().get(i) - back.ordinates().unwrap().get(i)).abs();
         assert!(d <= tol, "ordinate {i}: {d} > {tol}");
     }
 }
@@ -1001,11 +1001,11 @@ fn check_culled(orig: &BtVolume, back: &BtVolume, w: CullWindow) -> (usize, usiz
     let c = dims.cubes;
     let p = dims.points();
     let (mut kept, mut culled) = (0, 0);
-    for (i, r) in orig.cube_ranges().iter().enumerate() {
+    for (i, r) in orig.cube_ranges().unwrap().iter().enumerate() {
         let cube = [i % c[0], (i / c[0]) % c[1], i / (c[0] * c[1])];
         let below = (r[1] as f64) < w.lo;
         let above = (r[0] as f64) > w.hi;
-        let nr = back.cube_ranges()[i];
+        let nr = back.cube_ranges().unwrap()[i];
         if below {
             assert!(
                 (nr[1] as f64) < w.lo,
@@ -1026,8 +1026,8 @@ fn check_culled(orig: &BtVolume, back: &BtVolume, w: CullWindow) -> (usize, usiz
                         let idx = (3 * cube[0] + dx)
                             + p[0] * ((3 * cube[1] + dy) + p[1] * (3 * cube[2] + dz));
                         assert_eq!(
-                            orig.ordinates().get(idx).to_bits(),
-                            back.ordinates().get(idx).to_bits(),
+                            orig.ordinates().unwrap().get(idx).to_bits(),
+                            back.ordinates().unwrap().get(idx).to_bits(),
                             "kept cube {cube:?} differs"
                         );
                     }
@@ -1039,7 +1039,10 @@ fn check_culled(orig: &BtVolume, back: &BtVolume, w: CullWindow) -> (usize, usiz
     let isos: Vec<f64> = (0..5)
         .map(|k| w.lo + (w.hi - w.lo) * k as f64 / 4.0)
         .collect();
-    assert_eq!(orig.count_active_tets(&isos), back.count_active_tets(&isos));
+    assert_eq!(
+        orig.count_active_tets(&isos).unwrap(),
+        back.count_active_tets(&isos).unwrap()
+    );
     let mut rng = Rng(99);
     let ext = orig.extent_voxels();
     for _ in 0..4000 {
@@ -1096,7 +1099,12 @@ fn btv_culled_window_keeps_every_surface_in_the_window() {
 fn btv_flat_threshold_is_lossy_but_bounded() {
     let bt = smooth_bt(Precision::F32);
     // The median cube range: about half the cubes are flat.
-    let mut widths: Vec<f32> = bt.cube_ranges().iter().map(|r| r[1] - r[0]).collect();
+    let mut widths: Vec<f32> = bt
+        .cube_ranges()
+        .unwrap()
+        .iter()
+        .map(|r| r[1] - r[0])
+        .collect();
     widths.sort_by(f32::total_cmp);
     let t = widths[widths.len() / 2];
     let opts = SaveOptions {
@@ -1110,7 +1118,7 @@ fn btv_flat_threshold_is_lossy_but_bounded() {
     let c = bt.dims().cubes;
     let p = bt.dims().points();
     let mut flat = 0;
-    for (i, r) in bt.cube_ranges().iter().enumerate() {
+    for (i, r) in bt.cube_ranges().unwrap().iter().enumerate() {
         let cube = [i % c[0], (i / c[0]) % c[1], i / (c[0] * c[1])];
         let is_flat = r[1] - r[0] < t;
         flat += usize::from(is_flat);
@@ -1120,7 +1128,10 @@ fn btv_flat_threshold_is_lossy_but_bounded() {
                 for dx in 0..4 {
                     let idx = (3 * cube[0] + dx)
                         + p[0] * ((3 * cube[1] + dy) + p[1] * (3 * cube[2] + dz));
-                    let (a, b) = (bt.ordinates().get(idx), back.ordinates().get(idx));
+                    let (a, b) = (
+                        bt.ordinates().unwrap().get(idx),
+                        back.ordinates().unwrap().get(idx),
+                    );
                     mean += a / 64.0;
                     if is_flat {
                         // Own mean, a neighbour's, or the exact value: within 2 t.
@@ -1135,7 +1146,7 @@ fn btv_flat_threshold_is_lossy_but_bounded() {
             // Points only this flat cube holds carry its mean: the centre (1..3)^3
             // block is shared with no other cube.
             let idx = (3 * cube[0] + 1) + p[0] * ((3 * cube[1] + 1) + p[1] * (3 * cube[2] + 1));
-            assert!((back.ordinates().get(idx) - mean).abs() < 1e-6);
+            assert!((back.ordinates().unwrap().get(idx) - mean).abs() < 1e-6);
         }
     }
     assert!(flat > 0);
@@ -1146,7 +1157,7 @@ fn btv_flat_threshold_is_lossy_but_bounded() {
         flat_threshold: Some(0.001),
     };
     let (back, _) = decode(&encode(&bt, &meta(), &opts).unwrap()).unwrap();
-    assert_eq!(back.ordinates().precision(), Precision::F16);
+    assert_eq!(back.ordinates().unwrap().precision(), Precision::F16);
     // Invalid options.
     for bad in [
         SaveOptions {
@@ -1371,8 +1382,8 @@ proptest! {
         if flat.is_none() {
             check_culled(&bt, &back, w);
         } else {
-            for (i, r) in bt.cube_ranges().iter().enumerate() {
-                let nr = back.cube_ranges()[i];
+            for (i, r) in bt.cube_ranges().unwrap().iter().enumerate() {
+                let nr = back.cube_ranges().unwrap()[i];
                 if (r[1] as f64) < w.lo { prop_assert!((nr[1] as f64) < w.lo); }
                 if (r[0] as f64) > w.hi { prop_assert!((nr[0] as f64) > w.hi); }
             }
@@ -1609,7 +1620,12 @@ fn culled_files_refuse_the_levels_they_did_not_keep() {
     assert!(encode(&back, &meta(), &disjoint).is_err());
     // Flat culling: levels inside a flat-stored cube's range are refused, others kept.
     // The threshold is the 10th percentile of the cube ranges' widths.
-    let mut widths: Vec<f32> = bt.cube_ranges().iter().map(|r| r[1] - r[0]).collect();
+    let mut widths: Vec<f32> = bt
+        .cube_ranges()
+        .unwrap()
+        .iter()
+        .map(|r| r[1] - r[0])
+        .collect();
     widths.sort_by(f32::total_cmp);
     let flat = SaveOptions {
         flat_threshold: Some(widths[widths.len() / 10]),

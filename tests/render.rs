@@ -93,7 +93,8 @@ fn every_hit_lies_on_its_surface() {
                 );
                 n += 1;
                 true
-            });
+            })
+            .unwrap();
         }
     }
     assert!(n > 50_000, "only {n} hits");
@@ -109,7 +110,7 @@ fn prepared_traces_equal_plain_traces() {
     let (lo, hi) = bt.world_bounds();
     for bt in [bt.clone(), bt.with_precision(Precision::F16).unwrap()] {
         for isos in [vec![0.5], vec![0.3, 0.5, 0.7], vec![0.7, 0.2]] {
-            let prepared = btvol::render::PreparedTrace::new(&bt, &isos);
+            let prepared = btvol::render::PreparedTrace::new(&bt, &isos).unwrap();
             for persp in [false, true] {
                 let cam = Camera::framing(lo, hi, [0.3, 0.8, -0.5], [0.0, 0.0, 1.0], persp, 48, 40);
                 for y in 0..cam.height {
@@ -119,7 +120,8 @@ fn prepared_traces_equal_plain_traces() {
                         let na = btvol::render::trace(&bt, &ray, &isos, 0.0, f64::INFINITY, |h| {
                             a.push(*h);
                             true
-                        });
+                        })
+                        .unwrap();
                         let nb = prepared.trace(&ray, 0.0, f64::INFINITY, |h| {
                             b.push(*h);
                             true

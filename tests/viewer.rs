@@ -644,7 +644,10 @@ fn cpu_fallback_is_progressive_and_exact_when_still() {
     assert_window_matches(&x, &v, &line, "cpu after the drag");
     // Tets figure: the active tetrahedra of the level.
     let tets: usize = FrameInfo::field(&line, "tets").unwrap().parse().unwrap();
-    assert_eq!(tets, default_bt().count_active_tets(&[iso_of(&line)]));
+    assert_eq!(
+        tets,
+        default_bt().count_active_tets(&[iso_of(&line)]).unwrap()
+    );
     // S writes the image as PNG and prints the path.
     v.key(&x, "s");
     let t0 = Instant::now();

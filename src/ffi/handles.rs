@@ -774,7 +774,7 @@ pub extern "C" fn btv_bt_get_info(bt: *const btv_bt, info: *mut btv_bt_info) -> 
         *o = btv_bt_info {
             cubes: b.dims().cubes,
             refinement: b.refinement() as u32,
-            ordinates: b.ordinates().len(),
+            ordinates: b.dims().points().iter().product(),
             value_min: r[0] as f64,
             value_max: r[1] as f64,
             memory_bytes: b.memory_bytes(),
@@ -783,7 +783,7 @@ pub extern "C" fn btv_bt_get_info(bt: *const btv_bt, info: *mut btv_bt_info) -> 
             spacing: t.spacing,
             bounds_min: lo,
             bounds_max: hi,
-            precision: match b.ordinates().precision() {
+            precision: match b.precision() {
                 Precision::F32 => btv_precision::F32 as u32,
                 Precision::F16 => btv_precision::F16 as u32,
             },
@@ -814,7 +814,7 @@ pub extern "C" fn btv_bt_count_active_tets(
         if isos.iter().any(|v| !v.is_finite()) {
             return Err(invalid("iso values must be finite").into());
         }
-        *c = b.count_active_tets(isos);
+        *c = b.count_active_tets(isos)?;
         Ok(())
     })
 }

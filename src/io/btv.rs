@@ -190,8 +190,10 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
         ));
     }
     let opts = &opts;
+    // Files hold the whole lattice: an on-demand volume is made whole first.
     let bt: Cow<BtVolume> = match opts.precision {
-        Some(p) if p != bt.ordinates().precision() => Cow::Owned(bt.with_precision(p)?),
+        Some(p) if p != bt.precision() => Cow::Owned(bt.with_precision(p)?),
+        _ if bt.is_on_demand() => Cow::Owned(bt.to_lattice()?),
         _ => Cow::Borrowed(bt),
     };
     let dims = bt.dims();
@@ -199,8 +201,11 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
     let ncubes = dims.cube_count();
     let npoints = dims.len();
     let culled = opts.cull.is_some() || opts.flat_threshold.is_some();
-    let ord = bt.ordinates();
-    let ranges = bt.cube_ranges();
+    let (Some(ord), Some(ranges)) = (bt.ordinates(), bt.cube_ranges()) else {
+        return Err(Error::Unsupported(
+            "an on-demand volume was not made whole".into(),
+        ));
+    };
 
     // Classes, the keep mask, the flat means and the stored-point mask.
     let mut keep = vec![0u8; if culled { ncubes.div_ceil(8) } else { 0 }];
@@ -703,7 +708,11 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
         BtVolume::from_ordinates(dims, refinement as usize, transform, ordinates, macrocell)?;
 
     // The stored range tables must agree with the ordinates.
-    for (i, (s, c)) in cube_stored.iter().zip(bt.cube_ranges()).enumerate() {
+    for (i, (s, c)) in cube_stored
+        .iter()
+        .zip(bt.cube_ranges().unwrap_or_default())
+        .enumerate()
+    {
         let ok = match culled
             .then(|| cull_class(*s, window, flat))
             .flatten()

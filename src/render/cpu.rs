@@ -19,20 +19,20 @@ const TILE_COLS: usize = 16;
 /// Accumulated opacity at which a ray stops.
 const OPAQUE: f64 = 0.9999;
 
-/// Colour, opacity and first-hit depth of one ray.
-#[must_use]
+/// Colour, opacity and first-hit depth of one ray (on demand: after making the bricks
+/// of the levels, see [`trace`]).
 pub fn shade_ray(
     bt: &BtVolume,
     ray: &Ray,
     levels: &[IsoLevel],
     isos: &[f64],
     opts: &RenderOptions,
-) -> ([f64; 3], f64, f64) {
+) -> Result<([f64; 3], f64, f64)> {
     let mut acc = Composite::new();
     trace(bt, ray, isos, 0.0, f64::INFINITY, |hit| {
         acc.add(bt, hit, ray, levels, opts)
-    });
-    (acc.color, acc.alpha, acc.depth)
+    })?;
+    Ok((acc.color, acc.alpha, acc.depth))
 }
 
 /// [`shade_ray`] with the volume and levels prepared once for many rays.
@@ -146,7 +146,7 @@ pub fn render_cpu_into(
     }
     let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
     let rays = camera.rays();
-    let prepared = PreparedTrace::new(bt, &isos);
+    let prepared = PreparedTrace::new(bt, &isos)?;
     let job = |band: usize| Band {
         prepared: &prepared,
         rays: &rays,

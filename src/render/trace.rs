@@ -19,8 +19,10 @@ use half::f16;
 use rayon::prelude::*;
 
 use crate::bezier::{self, Coeffs};
-use crate::btvolume::{BtVolume, Ordinates};
+use crate::btvolume::{ActiveCubes, BtVolume, Ordinates, Precision};
+use crate::error::Result;
 use crate::lattice::{barycentric, kuhn_tet, LatticeDims};
+use crate::ondemand::{Brick, OnDemand};
 use crate::render::camera::Ray;
 use crate::roots;
 
@@ -225,12 +227,14 @@ trait Cull {
     fn block_size(&self) -> usize;
     fn block_dims(&self) -> [usize; 3];
     fn block_active(&self, bi: usize) -> bool;
-    fn cube_active(&self, ci: usize) -> bool;
+    fn cube_active(&self, c: [usize; 3], ci: usize) -> bool;
 }
 
-/// Tests the ranges on the fly; the blocks are the volume's macrocells.
+/// Tests the ranges on the fly; the blocks are the volume's macrocells (on demand: its
+/// bricks, whose bounds hold their cubes' ranges).
 struct RangeCull<'a> {
     bt: &'a BtVolume,
+    view: &'a ActiveCubes<'a>,
     isos: &'a [f64],
 }
 
@@ -248,8 +252,8 @@ impl Cull for RangeCull<'_> {
         range_has_level(self.bt.macro_ranges()[bi], self.isos)
     }
     #[inline(always)]
-    fn cube_active(&self, ci: usize) -> bool {
-        range_has_level(self.bt.cube_ranges()[ci], self.isos)
+    fn cube_active(&self, c: [usize; 3], ci: usize) -> bool {
+        range_has_level(self.view.cube_range(c, ci), self.isos)
     }
 }
 
@@ -267,16 +271,21 @@ fn bit(bits: &[u64], i: usize) -> bool {
     (bits[i >> 6] >> (i & 63)) & 1 != 0
 }
 
-/// One bit per range, set where the range holds a level (64 ranges per parallel job).
-fn range_bits(ranges: &[[f32; 2]], isos: &[f64]) -> Vec<u64> {
-    let mut bits = vec![0u64; ranges.len().div_ceil(64)];
-    bits.par_iter_mut()
-        .zip(ranges.par_chunks(64))
-        .for_each(|(w, chunk)| {
-            for (i, &r) in chunk.iter().enumerate() {
-                *w |= (range_has_level(r, isos) as u64) << i;
-            }
-        });
+/// One bit per cube, set where the cube's range holds a level (64 cubes per parallel
+/// job).
+fn range_bits(view: &ActiveCubes<'_>, cubes: [usize; 3], isos: &[f64]) -> Vec<u64> {
+    let n = cubes[0] * cubes[1] * cubes[2];
+    let mut bits = vec![0u64; n.div_ceil(64)];
+    bits.par_iter_mut().enumerate().for_each(|(wi, w)| {
+        for ci in 64 * wi..(64 * wi + 64).min(n) {
+            let c = [
+                ci % cubes[0],
+                (ci / cubes[0]) % cubes[1],
+                ci / (cubes[0] * cubes[1]),
+            ];
+            *w |= (range_has_level(view.cube_range(c, ci), isos) as u64) << (ci - 64 * wi);
+        }
+    });
     bits
 }
 
@@ -307,9 +316,9 @@ const COST_CUBE_STEP: f64 = 1.0;
 impl BitCull {
     /// With the block size (2, 4, 8 or 16 cubes) of the cheapest expected walk, or the
     /// one given.
-    fn new(bt: &BtVolume, isos: &[f64], force: Option<usize>) -> Self {
+    fn new(bt: &BtVolume, view: &ActiveCubes<'_>, isos: &[f64], force: Option<usize>) -> Self {
         let cubes = bt.dims().cubes;
-        let cube_bits = range_bits(bt.cube_ranges(), isos);
+        let cube_bits = range_bits(view, cubes, isos);
         let n = cubes[0] * cubes[1] * cubes[2];
         let mut level: Vec<bool> = (0..n).map(|i| bit(&cube_bits, i)).collect();
         let mut dims = cubes;
@@ -358,7 +367,7 @@ impl Cull for BitCull {
         bit(&self.block_bits, bi)
     }
     #[inline(always)]
-    fn cube_active(&self, ci: usize) -> bool {
+    fn cube_active(&self, _c: [usize; 3], ci: usize) -> bool {
         bit(&self.cube_bits, ci)
     }
 }
@@ -369,9 +378,112 @@ fn tet_offsets(dims: &LatticeDims) -> [[usize; 20]; 6] {
     std::array::from_fn(|h| dims.tet_linear_offsets(h))
 }
 
+/// Where the tracer reads a cube's ordinates.
+trait Cubes: Sync {
+    type T: Ordinate;
+    /// The ordinates cube `c` reads from, and the index of its corner among them.
+    fn cube(&self, c: [usize; 3]) -> (&[Self::T], usize);
+    /// The offsets of each tetrahedron's 20 coefficients from a cube's corner.
+    fn offsets(&self) -> &[[usize; 20]; 6];
+}
+
+/// The whole lattice.
+struct LatticeCubes<'a, T> {
+    ord: &'a [T],
+    dims: LatticeDims,
+    offsets: [[usize; 20]; 6],
+}
+
+impl<T: Ordinate> Cubes for LatticeCubes<'_, T> {
+    type T = T;
+    #[inline(always)]
+    fn cube(&self, c: [usize; 3]) -> (&[T], usize) {
+        (self.ord, self.dims.cube_base(c))
+    }
+    #[inline(always)]
+    fn offsets(&self) -> &[[usize; 20]; 6] {
+        &self.offsets
+    }
+}
+
+/// The bricks made for the levels traced (every cube the walk visits is in one).
+struct BrickCubes<'a, T> {
+    od: &'a OnDemand,
+    bricks: Vec<Option<std::sync::Arc<Brick>>>,
+    brick_dims: LatticeDims,
+    offsets: [[usize; 20]; 6],
+    _type: std::marker::PhantomData<T>,
+}
+
+impl<T: Ordinate> Cubes for BrickCubes<'_, T> {
+    type T = T;
+    #[inline(always)]
+    fn cube(&self, c: [usize; 3]) -> (&[T], usize) {
+        let (bi, l) = self.od.brick_of(c);
+        let ord = self.bricks[bi]
+            .as_ref()
+            .and_then(|b| T::slice(&b.ordinates))
+            .unwrap_or(&[]);
+        (ord, self.brick_dims.cube_base(l))
+    }
+    #[inline(always)]
+    fn offsets(&self) -> &[[usize; 20]; 6] {
+        &self.offsets
+    }
+}
+
+impl<'a, T: Ordinate> BrickCubes<'a, T> {
+    fn new(od: &'a OnDemand, bricks: &[Option<std::sync::Arc<Brick>>]) -> Self {
+        let brick_dims = LatticeDims {
+            cubes: [od.size(); 3],
+        };
+        Self {
+            od,
+            bricks: bricks.to_vec(),
+            brick_dims,
+            offsets: tet_offsets(&brick_dims),
+            _type: std::marker::PhantomData,
+        }
+    }
+}
+
+/// The ordinate store of a view, by storage and precision.
+enum Store<'a> {
+    LatticeF32(LatticeCubes<'a, f32>),
+    LatticeF16(LatticeCubes<'a, f16>),
+    BricksF32(BrickCubes<'a, f32>),
+    BricksF16(BrickCubes<'a, f16>),
+}
+
+impl<'a> Store<'a> {
+    fn new(bt: &BtVolume, view: &ActiveCubes<'a>) -> Self {
+        let dims = bt.dims();
+        match view {
+            ActiveCubes::Lattice { ordinates, .. } => match *ordinates {
+                Ordinates::F32(v) => Store::LatticeF32(LatticeCubes {
+                    ord: v,
+                    dims,
+                    offsets: tet_offsets(&dims),
+                }),
+                Ordinates::F16(v) => Store::LatticeF16(LatticeCubes {
+                    ord: v,
+                    dims,
+                    offsets: tet_offsets(&dims),
+                }),
+            },
+            ActiveCubes::Bricks { od, bricks } => match od.precision() {
+                Precision::F32 => Store::BricksF32(BrickCubes::new(*od, bricks)),
+                Precision::F16 => Store::BricksF16(BrickCubes::new(*od, bricks)),
+            },
+        }
+    }
+}
+
 /// Walks the ray through the volume between distances `t_min` and `t_max`, calling
 /// `on_hit` for every intersection with any of the iso levels, in order of distance.
 /// `on_hit` returns false to stop. Returns the number of tetrahedron segments solved.
+/// An on-demand volume makes the bricks of these levels first (failing when they do
+/// not fit its cache budget); for many rays, [`PreparedTrace`] does that once.
 pub fn trace(
     bt: &BtVolume,
     ray: &Ray,
@@ -379,28 +491,28 @@ pub fn trace(
     t_min: f64,
     t_max: f64,
     on_hit: impl FnMut(&Hit) -> bool,
-) -> usize {
-    let cull = RangeCull { bt, isos };
-    trace_with(
+) -> Result<usize> {
+    let view = bt.active(isos)?;
+    let cull = RangeCull {
         bt,
-        &cull,
-        &tet_offsets(&bt.dims()),
-        ray,
+        view: &view,
         isos,
-        t_min,
-        t_max,
-        on_hit,
-    )
+    };
+    let store = Store::new(bt, &view);
+    Ok(trace_with(
+        bt, &store, &cull, ray, isos, t_min, t_max, on_hit,
+    ))
 }
 
-/// A BT Volume and iso levels made ready for tracing many rays: the macrocell and cube
-/// range tests are done once, so each ray only reads one bit per cell. Its traces are
-/// exactly those of [`trace`] with the same levels.
+/// A BT Volume and iso levels made ready for tracing many rays: the bricks of an
+/// on-demand volume are made, and the macrocell and cube range tests are done once, so
+/// each ray only reads one bit per cell. Its traces are exactly those of [`trace`] with
+/// the same levels.
 pub struct PreparedTrace<'a> {
     bt: &'a BtVolume,
     isos: Vec<f64>,
     cull: BitCull,
-    offsets: [[usize; 20]; 6],
+    store: Store<'a>,
 }
 
 impl<'a> PreparedTrace<'a> {
@@ -410,15 +522,16 @@ impl<'a> PreparedTrace<'a> {
         self.bt
     }
 
-    /// Tests every macrocell and cube of `bt` against `isos`.
-    #[must_use]
-    pub fn new(bt: &'a BtVolume, isos: &[f64]) -> Self {
-        Self {
+    /// Makes the bricks of `isos` (on demand; fails when they do not fit the cache
+    /// budget) and tests every macrocell and cube against `isos`.
+    pub fn new(bt: &'a BtVolume, isos: &[f64]) -> Result<Self> {
+        let view = bt.active(isos)?;
+        Ok(Self {
             bt,
             isos: isos.to_vec(),
-            cull: BitCull::new(bt, isos, None),
-            offsets: tet_offsets(&bt.dims()),
-        }
+            cull: BitCull::new(bt, &view, isos, None),
+            store: Store::new(bt, &view),
+        })
     }
 
     /// The iso levels.
@@ -438,8 +551,8 @@ impl<'a> PreparedTrace<'a> {
     ) -> usize {
         trace_with(
             self.bt,
+            &self.store,
             &self.cull,
-            &self.offsets,
             ray,
             &self.isos,
             t_min,
@@ -450,14 +563,22 @@ impl<'a> PreparedTrace<'a> {
 }
 
 /// An ordinate storage type.
-trait Ordinate: Copy {
+trait Ordinate: Copy + Sync {
     fn to_f64(self) -> f64;
+    /// The ordinates when stored in this type.
+    fn slice(o: &Ordinates) -> Option<&[Self]>;
 }
 
 impl Ordinate for f32 {
     #[inline(always)]
     fn to_f64(self) -> f64 {
         self as f64
+    }
+    fn slice(o: &Ordinates) -> Option<&[Self]> {
+        match o {
+            Ordinates::F32(v) => Some(v),
+            Ordinates::F16(_) => None,
+        }
     }
 }
 
@@ -466,33 +587,40 @@ impl Ordinate for f16 {
     fn to_f64(self) -> f64 {
         f16::to_f64(self)
     }
+    fn slice(o: &Ordinates) -> Option<&[Self]> {
+        match o {
+            Ordinates::F16(v) => Some(v),
+            Ordinates::F32(_) => None,
+        }
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn trace_with<C: Cull>(
     bt: &BtVolume,
+    store: &Store<'_>,
     cull: &C,
-    offsets: &[[usize; 20]; 6],
     ray: &Ray,
     isos: &[f64],
     t_min: f64,
     t_max: f64,
     on_hit: impl FnMut(&Hit) -> bool,
 ) -> usize {
-    match bt.ordinates() {
-        Ordinates::F32(v) => trace_typed(bt, v, cull, offsets, ray, isos, t_min, t_max, on_hit),
-        Ordinates::F16(v) => trace_typed(bt, v, cull, offsets, ray, isos, t_min, t_max, on_hit),
+    match store {
+        Store::LatticeF32(s) => trace_typed(bt, s, cull, ray, isos, t_min, t_max, on_hit),
+        Store::LatticeF16(s) => trace_typed(bt, s, cull, ray, isos, t_min, t_max, on_hit),
+        Store::BricksF32(s) => trace_typed(bt, s, cull, ray, isos, t_min, t_max, on_hit),
+        Store::BricksF16(s) => trace_typed(bt, s, cull, ray, isos, t_min, t_max, on_hit),
     }
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn trace_typed<T: Ordinate, C: Cull>(
+fn trace_typed<S: Cubes, C: Cull>(
     bt: &BtVolume,
-    ord: &[T],
+    store: &S,
     cull: &C,
-    offsets: &[[usize; 20]; 6],
     ray: &Ray,
     isos: &[f64],
     t_min: f64,
@@ -534,9 +662,8 @@ fn trace_typed<T: Ordinate, C: Cull>(
     }
     let mut tracer = Tracer {
         bt,
-        ord,
+        store,
         cull,
-        offsets,
         dims,
         ray: &cr,
         world: ray,
@@ -585,11 +712,10 @@ struct Prepared {
     coeffs: Coeffs,
 }
 
-struct Tracer<'a, T, C> {
+struct Tracer<'a, S, C> {
     bt: &'a BtVolume,
-    ord: &'a [T],
+    store: &'a S,
     cull: &'a C,
-    offsets: &'a [[usize; 20]; 6],
     dims: LatticeDims,
     ray: &'a CubeRay,
     world: &'a Ray,
@@ -600,7 +726,7 @@ struct Tracer<'a, T, C> {
     stop: bool,
 }
 
-impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
+impl<S: Cubes, C: Cull> Tracer<'_, S, C> {
     #[inline(always)]
     fn walk_cubes(
         &mut self,
@@ -617,7 +743,7 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
             let te = fmin(w.exit(), tb);
             let c = [w.cell[0] as usize, w.cell[1] as usize, w.cell[2] as usize];
             let ci = c[0] + cubes[0] * (c[1] + cubes[1] * c[2]);
-            if te > t && self.cull.cube_active(ci) {
+            if te > t && self.cull.cube_active(c, ci) {
                 self.cube_segments(c, t, te, on_hit);
                 if self.stop {
                     return;
@@ -643,7 +769,7 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         on_hit: &mut impl FnMut(&Hit) -> bool,
     ) {
         let cf = [c[0] as f64, c[1] as f64, c[2] as f64];
-        let base = self.dims.cube_base(c);
+        let (ord, base) = self.store.cube(c);
         let mut cuts = [tb; 4];
         let mut n = 0;
         for (p, (i, j)) in PAIRS.into_iter().enumerate() {
@@ -683,8 +809,8 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
         let mut i = 0;
         while i + 1 < ns {
             let p = [
-                self.prepare(base, cf, st[i], en[i]),
-                self.prepare(base, cf, st[i + 1], en[i + 1]),
+                self.prepare(ord, base, cf, st[i], en[i]),
+                self.prepare(ord, base, cf, st[i + 1], en[i + 1]),
             ];
             let mut coeffs = [[0.0; 2]; 20];
             let mut la = [[0.0; 2]; 4];
@@ -709,7 +835,7 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
             i += 2;
         }
         if i < ns {
-            let p = self.prepare(base, cf, st[i], en[i]);
+            let p = self.prepare(ord, base, cf, st[i], en[i]);
             let cubic = bezier::restrict_to_segment(&p.coeffs, p.la, p.lb);
             self.solve(&p, cubic, st[i], en[i], on_hit);
         }
@@ -724,13 +850,13 @@ impl<T: Ordinate, C: Cull> Tracer<'_, T, C> {
     /// The tetrahedron of the segment `[ta, tb]` of the cube at lattice index `base`
     /// (corner `cf`), the segment's barycentric ends and the coefficients.
     #[inline(always)]
-    fn prepare(&mut self, base: usize, cf: [f64; 3], ta: f64, tb: f64) -> Prepared {
+    fn prepare(&mut self, ord: &[S::T], base: usize, cf: [f64; 3], ta: f64, tb: f64) -> Prepared {
         self.segments += 1;
         let h = kuhn_tet(self.local(cf, 0.5 * (ta + tb)));
         let la = barycentric(self.local(cf, ta), h);
         let lb = barycentric(self.local(cf, tb), h);
-        let ord = &self.ord[base..];
-        let off = &self.offsets[h];
+        let ord = &ord[base..];
+        let off = &self.store.offsets()[h];
         let mut coeffs: Coeffs = [0.0; 20];
         for (c, &o) in coeffs.iter_mut().zip(off) {
             *c = ord[o].to_f64();
@@ -843,10 +969,11 @@ mod tests {
         let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
         let (lo, hi) = bt.world_bounds();
         let isos = [60.0, 120.0];
-        let offsets = tet_offsets(&bt.dims());
+        let view = bt.active(&isos).unwrap();
+        let store = Store::new(&bt, &view);
         let culls: Vec<BitCull> = [2, 4, 8, 16]
             .into_iter()
-            .map(|b| BitCull::new(&bt, &isos, Some(b)))
+            .map(|b| BitCull::new(&bt, &view, &isos, Some(b)))
             .collect();
         assert_eq!(
             culls.iter().map(|c| c.block).collect::<Vec<_>>(),
@@ -874,7 +1001,8 @@ mod tests {
                     trace(&bt, &ray, &isos, 0.0, f64::INFINITY, |h| {
                         want.push((h.t.to_bits(), h.level));
                         true
-                    });
+                    })
+                    .unwrap();
                     total += want.len();
                     for cull in &culls {
                         let mut got = vec![];
@@ -882,7 +1010,7 @@ mod tests {
                             got.push((h.t.to_bits(), h.level));
                             true
                         };
-                        trace_with(&bt, cull, &offsets, &ray, &isos, 0.0, f64::INFINITY, run);
+                        trace_with(&bt, &store, cull, &ray, &isos, 0.0, f64::INFINITY, run);
                         assert_eq!(got, want, "block {}", cull.block);
                     }
                 }

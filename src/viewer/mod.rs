@@ -424,7 +424,7 @@ impl Renderer {
         let tets = match cache {
             Some((v, n)) if *v == isos => *n,
             _ => {
-                let n = bt.count_active_tets(&isos);
+                let n = bt.count_active_tets(&isos)?;
                 *cache = Some((isos, n));
                 n
             }

@@ -8,7 +8,7 @@ use btvol::io::{self, BtvMeta, DType, Endian, RawSpec, ReadOptions};
 use btvol::{
     convolve::convolve_with_progress, defaults, Boundary, BtFilter, BtVolume, ConvolveMethod,
     ConvolveOptions, FilterOptions, FitMode, IsoChoice, Kernel, Precision, SampledVolume,
-    ShadingFilter, WorldTransform,
+    ShadingFilter, Storage, WorldTransform,
 };
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -168,6 +168,15 @@ pub enum MethodName {
     Separable,
 }
 
+/// How a convolved volume holds its ordinates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StorageName {
+    /// Made brick by brick where a requested surface can be, and cached (lattice method).
+    OnDemand,
+    /// The whole lattice at once (27 values per voxel).
+    Lattice,
+}
+
 /// Shading filters (what the normals of a convolved volume come from).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum ShadingName {
@@ -240,6 +249,15 @@ pub struct KernelArgs {
     /// Rule for samples outside the volume.
     #[arg(long, value_enum, default_value = "clamp", help_heading = "Kernel")]
     pub boundary: BoundaryName,
+    /// How ordinates are held by render, mesh, info and view: made only for the bricks a
+    /// requested surface can pass through (same images and meshes, a fraction of the
+    /// memory), or the whole lattice (`convolve` always makes it whole). `--method
+    /// separable` makes the whole lattice.
+    #[arg(long, value_enum, default_value = "on-demand", help_heading = "Kernel")]
+    pub storage: StorageName,
+    /// Brick cache budget of on-demand storage, in MB [default: half the memory limit].
+    #[arg(long, help_heading = "Kernel")]
+    pub cache_mb: Option<usize>,
 }
 
 impl KernelArgs {
@@ -321,8 +339,22 @@ impl KernelArgs {
         Ok(f?)
     }
 
-    /// Convolution options with the given output precision.
-    pub fn convolve_options(&self, precision: Precision) -> ConvolveOptions {
+    /// The storage of render, mesh, info and view.
+    #[must_use]
+    pub fn storage(&self) -> Storage {
+        match (self.storage, self.method) {
+            (StorageName::OnDemand, MethodName::Lattice) => Storage::OnDemand {
+                brick_cubes: defaults::BRICK_CUBES,
+                cache_bytes: self
+                    .cache_mb
+                    .map_or_else(defaults::cache_budget, |mb| mb.saturating_mul(1 << 20)),
+            },
+            _ => Storage::Lattice,
+        }
+    }
+
+    /// Convolution options with the given output precision and storage.
+    pub fn convolve_options(&self, precision: Precision, storage: Storage) -> ConvolveOptions {
         ConvolveOptions {
             boundary: match self.boundary {
                 BoundaryName::Clamp => Boundary::Clamp,
@@ -340,6 +372,7 @@ impl KernelArgs {
                 // The normals of rendering and meshing choose the BT gradient instead.
                 ShadingName::Bt => ShadingFilter::Kernel,
             },
+            storage,
         }
     }
 }
@@ -460,7 +493,8 @@ impl InputArgs {
         match self.load()? {
             Input::Bt { bt, meta, .. } => Ok((*bt, meta)),
             Input::Volume(vol, name) => {
-                let (bt, meta, _) = convolve_volume(&vol, &name, kernel, Precision::F32)?;
+                let (bt, meta, _) =
+                    convolve_volume(&vol, &name, kernel, Precision::F32, kernel.storage())?;
                 Ok((bt, meta))
             }
         }
@@ -474,9 +508,10 @@ pub fn convolve_volume(
     name: &str,
     kernel: &KernelArgs,
     precision: Precision,
+    storage: Storage,
 ) -> Res<(BtVolume, BtvMeta, Duration)> {
     let filter = kernel.filter()?;
-    let opts = kernel.convolve_options(precision);
+    let opts = kernel.convolve_options(precision, storage);
     let bar = progress_bar(format!("convolving with {}", filter.kernel().name()));
     let t = Instant::now();
     let bt = convolve_with_progress(vol, &filter, &opts, &|f| {

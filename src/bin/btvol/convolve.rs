@@ -65,7 +65,8 @@ pub fn run(a: &Args) -> Res<()> {
         PrecisionName::F32 => Precision::F32,
         PrecisionName::F16 => Precision::F16,
     };
-    let (bt, mut meta, took) = convolve_volume(&vol, &name, &a.kernel, precision)?;
+    let (bt, mut meta, took) =
+        convolve_volume(&vol, &name, &a.kernel, precision, btvol::Storage::Lattice)?;
     let args: Vec<String> = std::env::args().skip(1).collect();
     meta.source = format!("{name} (btvol {})", args.join(" "));
     outln!(

@@ -114,12 +114,30 @@ fn print_bt(bt: &BtVolume, meta: &BtvMeta) {
     let (lo, hi) = bt.world_bounds();
     outln!("world bounds: {lo:?} .. {hi:?}");
     let [vlo, vhi] = bt.value_range();
-    outln!("value range: [{vlo}, {vhi}]");
-    let p = match bt.ordinates().precision() {
+    if bt.is_on_demand() {
+        outln!("value bound: [{vlo}, {vhi}] (from the samples; the field lies inside)");
+    } else {
+        outln!("value range: [{vlo}, {vhi}]");
+    }
+    let p = match bt.precision() {
         Precision::F32 => "f32",
         Precision::F16 => "f16",
     };
     outln!("precision: {p}");
+    if let Some(c) = bt.cache_stats() {
+        let whole = d.points().iter().product::<usize>() * if p == "f16" { 2 } else { 4 };
+        outln!(
+            "storage: on demand, {} bricks of {}^3 cubes ({} made, {} cached: {:.2} MB of a \
+             {:.0} MB budget); the whole lattice would take {:.2} MB",
+            c.bricks,
+            c.brick_cubes,
+            c.made,
+            c.cached,
+            mb(c.cached_bytes),
+            mb(c.budget),
+            mb(whole)
+        );
+    }
     let bpv = bt.bytes_per_voxel();
     outln!(
         "memory: {:.2} MB, {bpv:.1} B per voxel ({:.1}x less than the paper's ~480 B = 120 floats)",
@@ -199,8 +217,16 @@ pub fn run(a: &Args) -> Res<()> {
                 t.origin
             );
             print_levels(&Histogram::of_samples(&vol, HISTOGRAM_BINS), "the samples");
-            let (bt, meta, took) = convolve_volume(&vol, &name, &a.kernel, Precision::F32)?;
-            outln!("convolved in memory in {:.3} s:", took.as_secs_f64());
+            let (bt, meta, took) =
+                convolve_volume(&vol, &name, &a.kernel, Precision::F32, a.kernel.storage())?;
+            if bt.is_on_demand() {
+                outln!(
+                    "prepared on demand in {:.3} s (brick bounds only; no ordinates made):",
+                    took.as_secs_f64()
+                );
+            } else {
+                outln!("convolved in memory in {:.3} s:", took.as_secs_f64());
+            }
             print_bt(&bt, &meta);
         }
     }

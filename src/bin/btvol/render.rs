@@ -113,7 +113,7 @@ impl ViewArgs {
                 [0.0, 0.0, 1.0]
             }
         });
-        let (lo, hi) = bt.active_bounds(isos).unwrap_or_else(|| bt.world_bounds());
+        let (lo, hi) = bt.active_bounds(isos)?.unwrap_or_else(|| bt.world_bounds());
         let [w, h] = self.size;
         let mut cam = Camera::framing(lo, hi, self.view, up, self.perspective, w, h);
         match &mut cam.projection {

@@ -545,12 +545,20 @@ impl GpuRenderer {
 
     /// Uploads `bt` in as few slabs as the adapter's buffer limits and
     /// `opts.max_slab_bytes` allow. [`Error::TooLarge`] when one layer of cubes does not
-    /// fit one buffer, or the GPU runs out of memory.
+    /// fit one buffer, or the GPU runs out of memory. An on-demand volume is made whole
+    /// first ([`BtVolume::to_lattice`]): the slabs hold every ordinate.
     pub fn with_options(
         ctx: &GpuContext,
         bt: &BtVolume,
         opts: &GpuRendererOptions,
     ) -> Result<Self> {
+        let whole;
+        let bt = if bt.is_on_demand() {
+            whole = bt.to_lattice()?;
+            &whole
+        } else {
+            bt
+        };
         let device = &ctx.device;
         let limits = device.limits();
         if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_PER_STAGE {
@@ -565,7 +573,7 @@ impl GpuRenderer {
             .checked_mul(6)
             .filter(|&n| n <= u32::MAX as usize)
             .ok_or_else(|| Error::TooLarge("too many tetrahedra for the GPU renderer".into()))?;
-        let f16 = matches!(bt.ordinates(), Ordinates::F16(_));
+        let f16 = bt.precision() == crate::btvolume::Precision::F16;
         // PASS 0: cut the volume into slabs that fit the adapter's buffers.
         let limit = limits
             .max_storage_buffer_binding_size
@@ -697,13 +705,14 @@ impl GpuRenderer {
         let device = &ctx.device;
         let dims = bt.dims();
         let [px, py, _] = dims.points();
+        let (ordinates, cube_range) = (bt.ordinates()?, bt.cube_ranges()?);
         let plane = px * py;
         let mut slabs = Vec::with_capacity(plan.len());
         for &(first, layers) in plan {
             let tets = 6 * dims.cubes[0] * dims.cubes[1] * layers;
             // Lattice planes 3 * first ..= 3 * (first + layers).
             let range = 3 * first * plane..(3 * (first + layers) + 1) * plane;
-            let words: Vec<u32> = match bt.ordinates() {
+            let words: Vec<u32> = match ordinates {
                 Ordinates::F32(v) => v[range].iter().map(|x| x.to_bits()).collect(),
                 Ordinates::F16(v) => v[range]
                     .chunks(2)
@@ -729,7 +738,7 @@ impl GpuRenderer {
             let cube_ranges = filled(
                 "cube ranges",
                 bytemuck::cast_slice(
-                    &bt.cube_ranges()[first * slab_cubes..(first + layers) * slab_cubes],
+                    &cube_range[first * slab_cubes..(first + layers) * slab_cubes],
                 ),
             )?;
             let buffer = |label, size, usage| {

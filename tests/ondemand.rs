@@ -1,0 +1,394 @@
+//! On-demand BT Volumes against the whole lattice: the same ordinates (bit for bit) for
+//! every kernel, fit, boundary rule and refinement; conservative brick bounds; the same
+//! images, meshes, surface samples, queries and default iso; the cache (iso changes make
+//! only new bricks, eviction under a small budget, budgets too small for the work).
+
+mod common;
+
+use btvol::mesh::{extract_mesh, extract_mesh_box, sample_surface, MeshOptions};
+use btvol::render::{render_cpu, Camera, IsoLevel, RenderOptions};
+use btvol::*;
+use common::*;
+
+/// Both storages of `vol` convolved with `kernel` (on demand in bricks of `brick`
+/// cubes, so that small volumes have many bricks and partial edge bricks).
+fn both(
+    vol: &SampledVolume,
+    kernel: Kernel,
+    fit: FitMode,
+    refinement: usize,
+    boundary: Boundary,
+    precision: Precision,
+    brick: usize,
+) -> Option<(BtVolume, BtVolume)> {
+    let filter = BtFilter::new(kernel, FilterOptions { fit, refinement }).ok()?;
+    let opts = ConvolveOptions {
+        boundary,
+        precision,
+        ..Default::default()
+    };
+    let whole = convolve(vol, &filter, &opts).unwrap();
+    let lazy = convolve(
+        vol,
+        &filter,
+        &ConvolveOptions {
+            storage: Storage::OnDemand {
+                brick_cubes: brick,
+                cache_bytes: 1 << 30,
+            },
+            ..opts
+        },
+    )
+    .unwrap();
+    assert!(lazy.is_on_demand() && !whole.is_on_demand());
+    Some((whole, lazy))
+}
+
+fn bits(c: [f64; 20]) -> [u64; 20] {
+    c.map(f64::to_bits)
+}
+
+const KERNELS: [Kernel; 8] = [
+    Kernel::Tent,
+    Kernel::CubicBSpline,
+    Kernel::PrefilteredBSpline,
+    Kernel::CatmullRom,
+    Kernel::MitchellNetravali { b: 0.3, c: 0.35 },
+    Kernel::Gaussian {
+        sigma: 0.8,
+        radius: 2,
+    },
+    Kernel::Lanczos { a: 2 },
+    Kernel::Box,
+];
+
+/// Every tetrahedron's coefficients, made brick by brick, equal the whole lattice's
+/// bit for bit, and every brick's bound holds the exact range of each of its cubes.
+#[test]
+fn ordinates_and_bounds_match_every_kernel_fit_boundary_refinement() {
+    let vol = random_volume([7, 6, 5], 11);
+    let mut runs = 0;
+    for kernel in KERNELS {
+        for fit in [FitMode::Interpolate, FitMode::LeastSquares] {
+            for boundary in [Boundary::Clamp, Boundary::Zero, Boundary::Mirror] {
+                for refinement in [1, 2] {
+                    let Some((whole, lazy)) = both(
+                        &vol,
+                        kernel.clone(),
+                        fit,
+                        refinement,
+                        boundary,
+                        Precision::F32,
+                        3,
+                    ) else {
+                        continue;
+                    };
+                    runs += 1;
+                    let what = format!("{} {fit:?} {boundary:?} r{refinement}", kernel.name());
+                    let c = whole.dims().cubes;
+                    let ranges = whole.cube_ranges().unwrap();
+                    let bounds = lazy.macro_ranges();
+                    let m = lazy.macrocell_size();
+                    let g = lazy.macro_dims();
+                    for z in 0..c[2] {
+                        for y in 0..c[1] {
+                            for x in 0..c[0] {
+                                for h in 0..6 {
+                                    assert_eq!(
+                                        bits(lazy.tet_coefficients([x, y, z], h)),
+                                        bits(whole.tet_coefficients([x, y, z], h)),
+                                        "{what}: cube {x},{y},{z} tet {h}"
+                                    );
+                                }
+                                let r = ranges[x + c[0] * (y + c[1] * z)];
+                                let b = bounds[x / m + g[0] * (y / m + g[1] * (z / m))];
+                                assert!(
+                                    b[0] <= r[0] && r[1] <= b[1],
+                                    "{what}: brick bound {b:?} misses cube range {r:?}"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(runs >= 40, "{runs} kernel/fit combinations ran");
+}
+
+/// Bounds stay conservative on f16 storage too (its rounding is in the margin), and
+/// the f16 bricks equal the f16 lattice.
+#[test]
+fn f16_bricks_match_and_bounds_hold() {
+    let vol = random_volume([9, 8, 7], 5);
+    for kernel in [Kernel::CatmullRom, Kernel::Lanczos { a: 3 }] {
+        let (whole, lazy) = both(
+            &vol,
+            kernel,
+            FitMode::Interpolate,
+            1,
+            Boundary::Clamp,
+            Precision::F16,
+            4,
+        )
+        .unwrap();
+        let c = whole.dims().cubes;
+        let ranges = whole.cube_ranges().unwrap();
+        let (m, g) = (lazy.macrocell_size(), lazy.macro_dims());
+        for (i, r) in ranges.iter().enumerate() {
+            let p = [i % c[0], (i / c[0]) % c[1], i / (c[0] * c[1])];
+            let b = lazy.macro_ranges()[p[0] / m + g[0] * (p[1] / m + g[1] * (p[2] / m))];
+            assert!(b[0] <= r[0] && r[1] <= b[1], "{b:?} vs {r:?}");
+            assert_eq!(
+                bits(lazy.tet_coefficients(p, 3)),
+                bits(whole.tet_coefficients(p, 3))
+            );
+        }
+    }
+}
+
+fn levels(isos: &[f64]) -> Vec<IsoLevel> {
+    isos.iter()
+        .enumerate()
+        .map(|(i, &v)| IsoLevel {
+            value: v,
+            color: [0.9, 0.3 + 0.2 * i as f32, 0.4],
+            opacity: if i == 0 { 1.0 } else { 0.5 },
+        })
+        .collect()
+}
+
+/// The CPU renderer gives the same bytes and depths on both storages: one and several
+/// levels, orthographic and perspective, supersampled, random levels, both precisions.
+#[test]
+fn images_are_identical() {
+    let vol = synthetic::bucky(24).unwrap();
+    let mut rng = Rng(3);
+    for precision in [Precision::F32, Precision::F16] {
+        let (whole, lazy) = both(
+            &vol,
+            defaults::KERNEL,
+            defaults::FIT,
+            1,
+            Boundary::Clamp,
+            precision,
+            8,
+        )
+        .unwrap();
+        let (lo, hi) = whole.world_bounds();
+        for (k, persp) in [(0, false), (1, true), (2, false)] {
+            let isos: Vec<f64> = match k {
+                0 => vec![50.0],
+                1 => vec![rng.range(20.0, 120.0)],
+                _ => vec![rng.range(20.0, 60.0), rng.range(60.0, 140.0)],
+            };
+            let cam = Camera::framing(lo, hi, [0.4, 0.7, -0.6], [0.0, 0.0, 1.0], persp, 72, 56);
+            let opts = RenderOptions {
+                supersample: if k == 2 { 2 } else { 1 },
+                ..Default::default()
+            };
+            let a = render_cpu(&whole, &cam, &levels(&isos), &opts).unwrap();
+            let b = render_cpu(&lazy, &cam, &levels(&isos), &opts).unwrap();
+            assert!(a.hit_count() > 200, "{isos:?}: {} hits", a.hit_count());
+            assert!(a.rgba == b.rgba, "{precision:?} {isos:?}: images differ");
+            assert_eq!(
+                a.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>(),
+                b.depth.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+            );
+            assert_eq!(
+                whole.active_bounds(&isos).unwrap(),
+                lazy.active_bounds(&isos).unwrap()
+            );
+            assert_eq!(
+                whole.count_active_tets(&isos).unwrap(),
+                lazy.count_active_tets(&isos).unwrap()
+            );
+        }
+    }
+}
+
+/// Meshes (whole and by boxes), surface samples, value and gradient queries and the
+/// default iso are the same on both storages.
+#[test]
+fn meshes_samples_queries_are_identical() {
+    let vol = synthetic::marschner_lobb_volume(21).unwrap();
+    let (whole, lazy) = both(
+        &vol,
+        Kernel::CatmullRom,
+        FitMode::LeastSquares,
+        2,
+        Boundary::Mirror,
+        Precision::F32,
+        5,
+    )
+    .unwrap();
+    for (iso, subdivisions) in [(0.5, 1), (0.31, 2)] {
+        let opts = MeshOptions {
+            subdivisions,
+            ..Default::default()
+        };
+        let a = extract_mesh(&whole, iso, &opts).unwrap();
+        let b = extract_mesh(&lazy, iso, &opts).unwrap();
+        assert!(a.triangles.len() > 1000);
+        assert_eq!(a, b, "iso {iso}");
+        let (lo, hi) = ([3, 0, 7], [30, 17, 40]);
+        assert_eq!(
+            extract_mesh_box(&whole, iso, &opts, lo, hi).unwrap(),
+            extract_mesh_box(&lazy, iso, &opts, lo, hi).unwrap()
+        );
+        assert_eq!(
+            sample_surface(&whole, &a, iso, 500, 9).unwrap(),
+            sample_surface(&lazy, &b, iso, 500, 9).unwrap()
+        );
+    }
+    let mut rng = Rng(8);
+    let (lo, hi) = whole.world_bounds();
+    for _ in 0..300 {
+        let p: [f64; 3] = std::array::from_fn(|k| rng.range(lo[k] - 0.5, hi[k] + 0.5));
+        assert_eq!(whole.value_gradient(p), lazy.value_gradient(p), "{p:?}");
+    }
+    assert_eq!(iso::default_iso(&whole), iso::default_iso(&lazy));
+    assert_eq!(Histogram::of_bt(&whole, 64), Histogram::of_bt(&lazy, 64));
+}
+
+/// Distance from the corner (0, 0, 0) on 33^3 samples: small levels have small
+/// surfaces near the corner, larger ones cross more bricks.
+fn corner_distance() -> SampledVolume {
+    SampledVolume::from_fn([33, 33, 33], WorldTransform::default(), |p| {
+        (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
+    })
+    .unwrap()
+}
+
+/// Bytes the cache counts per brick of `bt`.
+fn brick_bytes(bt: &BtVolume) -> usize {
+    let s = bt.cache_stats().unwrap();
+    s.cached_bytes / s.cached
+}
+
+/// An iso change makes only the bricks that become active; returning to an earlier
+/// level reuses them; nothing is made before the first request.
+#[test]
+fn iso_changes_make_only_new_bricks() {
+    let vol = corner_distance();
+    let (_, lazy) = both(
+        &vol,
+        defaults::KERNEL,
+        defaults::FIT,
+        1,
+        Boundary::Clamp,
+        Precision::F32,
+        8,
+    )
+    .unwrap();
+    let stats = || lazy.cache_stats().unwrap();
+    assert_eq!(stats().made, 0);
+    let (lo, hi) = lazy.world_bounds();
+    let cam = Camera::framing(lo, hi, [0.0, 0.3, -1.0], [0.0, 1.0, 0.0], false, 40, 30);
+    let render = |iso: f64| render_cpu(&lazy, &cam, &levels(&[iso]), &RenderOptions::default());
+    let first = render(12.0).unwrap();
+    let n1 = stats().made;
+    assert!(n1 > 0 && n1 < stats().bricks / 4, "{:?}", stats());
+    let _ = render(30.0).unwrap();
+    let n2 = stats().made;
+    assert!(
+        n2 > n1,
+        "a wider surface needs more bricks: {n1} then {n2} of {}",
+        stats().bricks
+    );
+    assert!(n2 < stats().bricks, "{:?}", stats());
+    assert_eq!(render(12.0).unwrap().rgba, first.rgba);
+    assert_eq!(stats().made, n2, "going back reuses the cache");
+    assert_eq!(stats().cached, n2);
+    assert!(brick_bytes(&lazy) > 25 * 25 * 25 * 4 + 512 * 8);
+}
+
+/// Under a budget that holds one level's bricks but not two, bricks are evicted and
+/// made again, with the same images; a budget below one brick, or below the bricks one
+/// request needs, is a clear error.
+#[test]
+fn eviction_and_budgets() {
+    let vol = corner_distance();
+    let (whole, lazy) = both(
+        &vol,
+        defaults::KERNEL,
+        defaults::FIT,
+        1,
+        Boundary::Clamp,
+        Precision::F32,
+        8,
+    )
+    .unwrap();
+    let (lo, hi) = lazy.world_bounds();
+    let cam = Camera::framing(lo, hi, [0.2, 0.5, -1.0], [0.0, 1.0, 0.0], true, 40, 30);
+    let opts = RenderOptions::default();
+    // Count the bricks of each level alone.
+    let need = |iso: f64| {
+        let (_, fresh) = both(
+            &vol,
+            defaults::KERNEL,
+            defaults::FIT,
+            1,
+            Boundary::Clamp,
+            Precision::F32,
+            8,
+        )
+        .unwrap();
+        render_cpu(&fresh, &cam, &levels(&[iso]), &opts).unwrap();
+        (fresh.cache_stats().unwrap().made, brick_bytes(&fresh))
+    };
+    let ((na, brick), (nb, _)) = (need(12.0), need(30.0));
+    lazy.set_cache_budget(na.max(nb) * brick).unwrap();
+    let mut made = vec![];
+    for iso in [12.0, 30.0, 12.0, 30.0] {
+        let want = render_cpu(&whole, &cam, &levels(&[iso]), &opts).unwrap();
+        let got = render_cpu(&lazy, &cam, &levels(&[iso]), &opts).unwrap();
+        assert!(got.rgba == want.rgba, "iso {iso} after eviction");
+        let s = lazy.cache_stats().unwrap();
+        assert!(s.cached_bytes <= s.budget, "{s:?}");
+        made.push(s.made);
+    }
+    assert!(
+        made[3] > made[1],
+        "bricks were evicted and made again: {made:?}"
+    );
+    // Too small for one brick.
+    let e = lazy.set_cache_budget(brick / 2).unwrap_err();
+    assert!(
+        matches!(e, Error::TooLarge(_)) && e.to_string().contains("one brick"),
+        "{e}"
+    );
+    // Too small for the bricks of a level: refused before anything is made.
+    lazy.set_cache_budget(2 * brick).unwrap();
+    let made = lazy.cache_stats().unwrap().made;
+    let e = render_cpu(&lazy, &cam, &levels(&[30.0]), &opts).unwrap_err();
+    assert!(e.to_string().contains("cache budget"), "{e}");
+    assert_eq!(lazy.cache_stats().unwrap().made, made);
+    assert!(whole.set_cache_budget(1 << 20).is_err());
+}
+
+/// Lattice storage of an on-demand volume (for files and the GPU) is the whole
+/// convolution, and saves to the same .btv bytes.
+#[test]
+fn to_lattice_equals_the_whole_convolution() {
+    let vol = random_volume([8, 7, 9], 2);
+    let (whole, lazy) = both(
+        &vol,
+        Kernel::CatmullRom,
+        FitMode::Interpolate,
+        1,
+        Boundary::Clamp,
+        Precision::F32,
+        4,
+    )
+    .unwrap();
+    let made = lazy.to_lattice().unwrap();
+    assert!(!made.is_on_demand());
+    assert_eq!(made.ordinates(), whole.ordinates());
+    assert_eq!(made.cube_ranges(), whole.cube_ranges());
+    let (meta, opts) = (io::btv::BtvMeta::default(), io::btv::SaveOptions::default());
+    assert_eq!(
+        io::btv::encode(&whole, &meta, &opts).unwrap(),
+        io::btv::encode(&lazy, &meta, &opts).unwrap()
+    );
+}
