@@ -215,6 +215,47 @@ pub(crate) enum ActiveCubes<'a> {
 }
 
 impl ActiveCubes<'_> {
+    /// One bit per cube (x fastest), set where the cube's range holds one of `isos`.
+    /// On demand only the bricks of this view are read (the others hold no level).
+    pub(crate) fn level_bits(&self, cubes: [usize; 3], isos: &[f64]) -> Vec<u64> {
+        use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+        let has = |r: [f32; 2]| isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64);
+        let n = cubes[0] * cubes[1] * cubes[2];
+        match self {
+            ActiveCubes::Lattice { cube_range, .. } => {
+                let mut bits = vec![0u64; n.div_ceil(64)];
+                bits.par_iter_mut()
+                    .zip(cube_range.par_chunks(64))
+                    .for_each(|(w, chunk)| {
+                        for (i, &r) in chunk.iter().enumerate() {
+                            *w |= (has(r) as u64) << i;
+                        }
+                    });
+                bits
+            }
+            ActiveCubes::Bricks { od, bricks } => {
+                let bits: Vec<AtomicU64> = (0..n.div_ceil(64)).map(|_| AtomicU64::new(0)).collect();
+                let (g, s) = (od.grid(), od.size());
+                bricks.par_iter().enumerate().for_each(|(bi, b)| {
+                    let Some(b) = b else { return };
+                    let b0 = [bi % g[0], (bi / g[0]) % g[1], bi / (g[0] * g[1])].map(|v| v * s);
+                    for z in b0[2]..(b0[2] + s).min(cubes[2]) {
+                        for y in b0[1]..(b0[1] + s).min(cubes[1]) {
+                            for x in b0[0]..(b0[0] + s).min(cubes[0]) {
+                                let l = (x - b0[0]) + s * ((y - b0[1]) + s * (z - b0[2]));
+                                if has(b.cube_range[l]) {
+                                    let ci = x + cubes[0] * (y + cubes[1] * z);
+                                    bits[ci >> 6].fetch_or(1 << (ci & 63), Relaxed);
+                                }
+                            }
+                        }
+                    }
+                });
+                bits.into_iter().map(AtomicU64::into_inner).collect()
+            }
+        }
+    }
+
     /// Min/max of cube `c` (index `ci`): exact where the cube can hold a level of this
     /// view; elsewhere a bound that holds none of them.
     #[inline]
@@ -448,7 +489,7 @@ impl BtVolume {
     /// Calls `f` with the ordinate at every cube corner of corner plane `z` (lattice
     /// plane `3 z`), x fastest: the field's values there. On demand they are made
     /// without bricks (the same sums, so the same values).
-    pub(crate) fn corner_values(&self, z: usize, acc: &mut Vec<f32>, f: &mut impl FnMut(f32)) {
+    pub(crate) fn corner_values(&self, z: usize, f: &mut impl FnMut(f32)) {
         let c = self.dims.cubes;
         let p = self.dims.points();
         match &self.storage {
@@ -464,7 +505,7 @@ impl BtVolume {
                 let mut row = vec![0f32; c[0] + 1];
                 for y in 0..=c[1] {
                     let (lo, hi) = ([0, 3 * y, 3 * z], [p[0], 3 * y + 1, 3 * z + 1]);
-                    od.plan().fill_box_step(lo, hi, 3, &mut row, [0, 0], acc);
+                    od.plan().fill_box_step(lo, hi, 3, &mut row, [0, 0]);
                     let stored = |v: f32| match od.precision() {
                         Precision::F32 => v,
                         Precision::F16 => f16::from_f32(v).to_f32(),
@@ -472,6 +513,14 @@ impl BtVolume {
                     row.iter().for_each(|&v| f(stored(v)));
                 }
             }
+        }
+    }
+
+    /// The brick store of an on-demand volume.
+    pub(crate) fn on_demand(&self) -> Option<&OnDemand> {
+        match &self.storage {
+            Store::OnDemand(od) => Some(od),
+            Store::Lattice { .. } => None,
         }
     }
 
@@ -843,28 +892,34 @@ impl BtVolume {
 
     /// World-space box (min corner, max corner) of the cubes whose range contains at
     /// least one iso level: bounds every surface of those levels. None when no cube does.
+    /// On demand, only the bricks that could widen the box are made.
     pub fn active_bounds(&self, isos: &[f64]) -> Result<Option<([f64; 3], [f64; 3])>> {
-        let view = self.active(isos)?;
+        let to_world = |lo: [usize; 3], hi: [usize; 3]| {
+            let r = self.refinement as f64;
+            let a = self.transform.to_world(lo.map(|v| v as f64 / r));
+            let b = self.transform.to_world(hi.map(|v| v as f64 / r));
+            (a, b)
+        };
+        if let Store::OnDemand(od) = &self.storage {
+            return Ok(od.active_box(isos)?.map(|(lo, hi)| to_world(lo, hi)));
+        }
         let c = self.dims.cubes;
+        let bits = self.active(isos)?.level_bits(c, isos);
         let mut lo = [usize::MAX; 3];
         let mut hi = [0usize; 3];
-        for i in 0..self.dims.cube_count() {
-            let p = [i % c[0], (i / c[0]) % c[1], i / (c[0] * c[1])];
-            let r = view.cube_range(p, i);
-            if isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64) {
+        for (wi, &w) in bits.iter().enumerate().filter(|(_, w)| **w != 0) {
+            let mut w = w;
+            while w != 0 {
+                let i = 64 * wi + w.trailing_zeros() as usize;
+                w &= w - 1;
+                let p = [i % c[0], (i / c[0]) % c[1], i / (c[0] * c[1])];
                 for k in 0..3 {
                     lo[k] = lo[k].min(p[k]);
                     hi[k] = hi[k].max(p[k] + 1);
                 }
             }
         }
-        if lo[0] == usize::MAX {
-            return Ok(None);
-        }
-        let r = self.refinement as f64;
-        let a = self.transform.to_world(lo.map(|v| v as f64 / r));
-        let b = self.transform.to_world(hi.map(|v| v as f64 / r));
-        Ok(Some((a, b)))
+        Ok((lo[0] != usize::MAX).then(|| to_world(lo, hi)))
     }
 }
 

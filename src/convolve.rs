@@ -11,7 +11,6 @@
 //! * [`ConvolveMethod::Reference`]: equation 13 evaluated per output tetrahedron by
 //!   summing the shifted filter tetrahedra; slow and obviously correct, for tests.
 
-use ndarray::Array3;
 use rayon::prelude::*;
 
 use crate::btvolume::{BtVolume, Ordinates, Precision};
@@ -338,16 +337,15 @@ impl LatticePlan {
     }
 
     /// The ordinates of the lattice points `lo <= m < hi` into `out`, whose point
-    /// `lo + (i, j, k)` is at `i + strides[0] j + strides[1] k`. `acc` is scratch.
+    /// `lo + (i, j, k)` is at `i + strides[0] j + strides[1] k`.
     pub(crate) fn fill_box(
         &self,
         lo: [usize; 3],
         hi: [usize; 3],
         out: &mut [f32],
         strides: [usize; 2],
-        acc: &mut Vec<f32>,
     ) {
-        self.fill_box_step(lo, hi, 1, out, strides, acc);
+        self.fill_box_step(lo, hi, 1, out, strides);
     }
 
     /// [`Self::fill_box`] for every `x_step`-th point along x only (`lo[0]`,
@@ -359,7 +357,6 @@ impl LatticePlan {
         x_step: usize,
         out: &mut [f32],
         strides: [usize; 2],
-        acc: &mut Vec<f32>,
     ) {
         let (ph, big_r) = (self.ph, self.radius);
         let [px_len, py_len, _] = self.pad_len;
@@ -375,17 +372,15 @@ impl LatticePlan {
                     if q1 <= q0 {
                         continue;
                     }
-                    acc.clear();
-                    acc.resize(q1 - q0, 0.0);
-                    for (tz, ty, k0, w) in &self.tap_rows[px + ph * (py + ph * pz)] {
+                    let rows = &self.tap_rows[px + ph * (py + ph * pz)];
+                    let src = |tz: usize, ty: usize, k0: usize| {
                         let (zrow, yrow) = (qz + 2 * big_r - tz, qy + 2 * big_r - ty);
-                        let first = (zrow * py_len + yrow) * px_len + k0 + q0;
-                        let n = acc.len() + w.len() - 1;
-                        correlate_row(acc, &self.pad[first..first + n], w);
-                    }
-                    for (i, &a) in acc.iter().enumerate() {
-                        out[row0 + ((q0 + i) * ph + px - lo[0]) / x_step] = a;
-                    }
+                        &self.pad[(zrow * py_len + yrow) * px_len + k0..]
+                    };
+                    // Output q0 at `first`, the next ones `ph / x_step` apart (exact: ph
+                    // is a multiple of 3 and the phases kept are those of lo[0]).
+                    let first = row0 + (q0 * ph + px - lo[0]) / x_step;
+                    correlate_rows(q0, q1, rows, &src, &mut out[first..], ph / x_step);
                 }
             }
         }
@@ -399,8 +394,8 @@ impl LatticePlan {
         let mut out = prefaulted_zeros(dims.len());
         out.par_chunks_mut(plane)
             .enumerate()
-            .for_each_init(Vec::new, |acc, (mz, oplane)| {
-                self.fill_box([0, 0, mz], [l[0], l[1], mz + 1], oplane, [l[0], plane], acc);
+            .for_each(|(mz, oplane)| {
+                self.fill_box([0, 0, mz], [l[0], l[1], mz + 1], oplane, [l[0], plane]);
                 let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 progress(d as f64 / l[2] as f64);
             });
@@ -419,38 +414,67 @@ fn lattice_convolve(
     LatticePlan::new(volume, filter, boundary).fill_lattice(dims, progress)
 }
 
-/// `acc[q] += sum_k w[k] * src[q + k]` for every `q` of `acc` (`src` is at least
-/// `acc.len() + w.len() - 1` long). Blocks of 16 outputs stay in registers across the
-/// taps; compiled for AVX-512 and AVX2 with a runtime choice. No fused multiply-add,
-/// so every target gives bit-identical results.
+/// For every `q` in `q0..q1`, `sum over rows (tz, ty, k0, w) of sum_k w[k] *
+/// src(tz, ty, k0)[q + k]`, into `out[(q - q0) * stride]`. Blocks of 16 outputs stay in
+/// registers across all rows and taps; compiled for AVX-512 and AVX2 with a runtime
+/// choice. No fused multiply-add, and every output adds the rows and taps one at a
+/// time in the same order wherever it falls (block or tail), so every target gives
+/// bit-identical results and a piece of a volume (with ghost samples) convolves
+/// bit-identically to the whole, wherever the piece starts.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
-fn correlate_row(acc: &mut [f32], src: &[f32], w: &[f32]) {
+fn correlate_rows<'s>(
+    q0: usize,
+    q1: usize,
+    rows: &[TapRow],
+    src: &dyn Fn(usize, usize, usize) -> &'s [f32],
+    out: &mut [f32],
+    stride: usize,
+) {
     const B: usize = 16;
-    let n = acc.len();
-    let mut q = 0;
-    while q + B <= n {
+    let mut q = q0;
+    while q + B <= q1 {
         let mut loc = [0f32; B];
-        loc.copy_from_slice(&acc[q..q + B]);
-        for (k, &wk) in w.iter().enumerate() {
-            let s = &src[q + k..q + k + B];
-            for j in 0..B {
-                loc[j] += wk * s[j];
+        for (tz, ty, k0, w) in rows {
+            let row = &src(*tz, *ty, *k0)[q..];
+            let row = &row[..B + w.len() - 1];
+            for (k, &wk) in w.iter().enumerate() {
+                let s = &row[k..k + B];
+                for j in 0..B {
+                    loc[j] += wk * s[j];
+                }
             }
         }
-        acc[q..q + B].copy_from_slice(&loc);
+        for (o, &v) in out[(q - q0) * stride..]
+            .iter_mut()
+            .step_by(stride)
+            .zip(&loc)
+        {
+            *o = v;
+        }
         q += B;
     }
-    // The tail adds the taps one at a time like the blocks, so each output is the same sum
-    // in the same order wherever it falls in its row: a piece of a volume (with ghost
-    // samples) convolves bit-identically to the whole, wherever the piece starts.
-    for (i, a) in acc.iter_mut().enumerate().skip(q) {
-        for (k, &wk) in w.iter().enumerate() {
-            *a += wk * src[i + k];
+    let n = q1 - q;
+    if n > 0 {
+        let mut loc = [0f32; B];
+        for (tz, ty, k0, w) in rows {
+            let row = &src(*tz, *ty, *k0)[q..];
+            for (k, &wk) in w.iter().enumerate() {
+                for j in 0..n {
+                    loc[j] += wk * row[j + k];
+                }
+            }
+        }
+        for (o, &v) in out[(q - q0) * stride..]
+            .iter_mut()
+            .step_by(stride)
+            .zip(&loc[..n])
+        {
+            *o = v;
         }
     }
 }
 
-/// `out[i] += w * src[i]`, vectorised like [`correlate_row`].
+/// `out[i] += w * src[i]`, vectorised like [`correlate_rows`].
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
 fn axpy(out: &mut [f32], src: &[f32], w: f32) {
     for (o, &s) in out.iter_mut().zip(src) {
@@ -621,58 +645,135 @@ fn reference_convolve(
 /// Unser's cubic B-spline prefilter, exact for the boundary rule: solves
 /// `(c[n-1] + 4 c[n] + c[n+1]) / 6 = v[n]` along each axis, with `c[-1]` and `c[N]`
 /// given by the same rule, so the B-spline through the coefficients interpolates the
-/// samples.
+/// samples. In place on one f32 copy (each line solved in f64), in parallel: rows along
+/// x, planes along y, and along z a plane-by-plane sweep over column blocks.
 #[must_use]
 pub fn prefilter_bspline(volume: &SampledVolume, boundary: Boundary) -> SampledVolume {
-    let mut data: Array3<f64> = volume.data().mapv(|v| v as f64);
-    for axis in 0..3 {
-        let ax = ndarray::Axis(2 - axis);
-        data.lanes_mut(ax).into_iter().for_each(|mut lane| {
-            let mut line: Vec<f64> = lane.iter().copied().collect();
-            solve_bspline_line(&mut line, boundary);
-            for (o, v) in lane.iter_mut().zip(line) {
-                *o = v;
-            }
+    let [nx, ny, nz] = volume.dims();
+    let mut data = volume.data().clone();
+    let Some(v) = data.as_slice_mut() else {
+        unreachable!("a SampledVolume is in standard layout")
+    };
+    // x: contiguous rows.
+    let sx = Sweep::new(nx, boundary);
+    v.par_chunks_mut(nx).for_each_init(Vec::new, |line, row| {
+        line.clear();
+        line.extend(row.iter().map(|&x| x as f64));
+        sx.solve(line);
+        row.iter_mut()
+            .zip(line.iter())
+            .for_each(|(o, &x)| *o = x as f32);
+    });
+    // y: each plane as ny rows of nx, swept together.
+    let sy = Sweep::new(ny, boundary);
+    v.par_chunks_mut(nx * ny)
+        .for_each_init(Vec::new, |buf, plane| {
+            buf.clear();
+            buf.extend(plane.iter().map(|&x| x as f64));
+            sy.solve_rows(buf, nx);
+            plane
+                .iter_mut()
+                .zip(buf.iter())
+                .for_each(|(o, &x)| *o = x as f32);
         });
+    // z: blocks of columns, each swept through all planes.
+    let sz = Sweep::new(nz, boundary);
+    const BLOCK: usize = 1024;
+    let mut blocks: Vec<Vec<&mut [f32]>> = (0..(nx * ny).div_ceil(BLOCK))
+        .map(|_| Vec::with_capacity(nz))
+        .collect();
+    for plane in v.chunks_mut(nx * ny) {
+        for (b, part) in plane.chunks_mut(BLOCK).enumerate() {
+            blocks[b].push(part);
+        }
     }
-    volume.with_data(data.mapv(|v| v as f32))
+    blocks.into_par_iter().for_each(|mut planes| {
+        let w = planes[0].len();
+        let mut buf: Vec<f64> = Vec::with_capacity(w * nz);
+        for p in &planes {
+            buf.extend(p.iter().map(|&x| x as f64));
+        }
+        sz.solve_rows(&mut buf, w);
+        for (p, src) in planes.iter_mut().zip(buf.chunks(w)) {
+            p.iter_mut().zip(src).for_each(|(o, &x)| *o = x as f32);
+        }
+    });
+    volume.with_data(data)
 }
 
-/// Thomas algorithm for the B-spline interpolation system of one line.
-fn solve_bspline_line(v: &mut [f64], boundary: Boundary) {
-    let n = v.len();
-    if n == 1 {
-        if boundary == Boundary::Zero {
-            v[0] *= 1.5;
+/// The Thomas algorithm for the B-spline interpolation system of one line length and
+/// boundary rule: the forward-sweep factors, the same for every line.
+struct Sweep {
+    /// Sub-diagonal multipliers `m[i] = a[i] / b[i - 1]`.
+    m: Vec<f64>,
+    /// Diagonal after the forward sweep.
+    b: Vec<f64>,
+    /// Super-diagonal.
+    e: Vec<f64>,
+    /// Length-1 lines with the zero rule scale by 1.5.
+    single: f64,
+}
+
+impl Sweep {
+    fn new(n: usize, boundary: Boundary) -> Self {
+        let single = if boundary == Boundary::Zero { 1.5 } else { 1.0 };
+        let (s, d) = (1.0 / 6.0, 4.0 / 6.0);
+        // Row i: a[i] c[i-1] + b[i] c[i] + e[i] c[i+1] = v[i].
+        let mut a = vec![s; n];
+        let mut b = vec![d; n];
+        let mut e = vec![s; n];
+        if n >= 2 {
+            match boundary {
+                Boundary::Clamp => {
+                    b[0] += s;
+                    b[n - 1] += s;
+                }
+                Boundary::Mirror => {
+                    e[0] += s;
+                    a[n - 1] += s;
+                }
+                Boundary::Zero => {}
+            }
+            a[0] = 0.0;
+            e[n - 1] = 0.0;
         }
-        return;
-    }
-    let (s, d) = (1.0 / 6.0, 4.0 / 6.0);
-    // Row i: a[i] c[i-1] + b[i] c[i] + e[i] c[i+1] = v[i].
-    let mut a = vec![s; n];
-    let mut b = vec![d; n];
-    let mut e = vec![s; n];
-    match boundary {
-        Boundary::Clamp => {
-            b[0] += s;
-            b[n - 1] += s;
+        let mut m = vec![0.0; n];
+        for i in 1..n {
+            m[i] = a[i] / b[i - 1];
+            b[i] -= m[i] * e[i - 1];
         }
-        Boundary::Mirror => {
-            e[0] += s;
-            a[n - 1] += s;
+        Self { m, b, e, single }
+    }
+
+    /// Solves one line in place.
+    fn solve(&self, v: &mut [f64]) {
+        self.solve_rows(v, 1);
+    }
+
+    /// Solves `w` interleaved lines at once: `v` holds `n` rows of `w` values, line `j`
+    /// being column `j`.
+    fn solve_rows(&self, v: &mut [f64], w: usize) {
+        let n = self.m.len();
+        if n == 1 {
+            v.iter_mut().for_each(|x| *x *= self.single);
+            return;
         }
-        Boundary::Zero => {}
-    }
-    a[0] = 0.0;
-    e[n - 1] = 0.0;
-    // Forward sweep.
-    for i in 1..n {
-        let m = a[i] / b[i - 1];
-        b[i] -= m * e[i - 1];
-        v[i] -= m * v[i - 1];
-    }
-    v[n - 1] /= b[n - 1];
-    for i in (0..n - 1).rev() {
-        v[i] = (v[i] - e[i] * v[i + 1]) / b[i];
+        for i in 1..n {
+            let (done, rest) = v.split_at_mut(i * w);
+            let prev = &done[(i - 1) * w..];
+            let m = self.m[i];
+            for (x, &p) in rest[..w].iter_mut().zip(prev) {
+                *x -= m * p;
+            }
+        }
+        let last = self.b[n - 1];
+        v[(n - 1) * w..].iter_mut().for_each(|x| *x /= last);
+        for i in (0..n - 1).rev() {
+            let (head, next) = v.split_at_mut((i + 1) * w);
+            let (e, b) = (self.e[i], self.b[i]);
+            for (x, &nv) in head[i * w..].iter_mut().zip(&next[..w]) {
+                *x = (*x - e * nv) / b;
+            }
+        }
     }
 }

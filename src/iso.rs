@@ -207,9 +207,7 @@ impl Histogram {
     #[must_use]
     pub fn of_bt(bt: &BtVolume, bins: usize) -> Self {
         let c = bt.dims().cubes;
-        Self::of_chunks(c[2] + 1, bins, |z, f| {
-            bt.corner_values(z, &mut Vec::new(), &mut |v| f(v))
-        })
+        Self::of_chunks(c[2] + 1, bins, |z, f| bt.corner_values(z, &mut |v| f(v)))
     }
 
     /// Number of values counted.

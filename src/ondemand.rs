@@ -281,7 +281,7 @@ impl OnDemand {
     }
 
     /// Makes brick `bi` (no cache).
-    fn make(&self, bi: usize, acc: &mut Vec<f32>) -> Brick {
+    fn make(&self, bi: usize) -> Brick {
         let (g, s) = (self.grid, self.size);
         let b = [bi % g[0], (bi / g[0]) % g[1], bi / (g[0] * g[1])];
         let c0: [usize; 3] = std::array::from_fn(|a| b[a] * s);
@@ -293,7 +293,6 @@ impl OnDemand {
             std::array::from_fn(|a| 3 * (c0[a] + nc[a]) + 1),
             &mut vals,
             [n, n * n],
-            acc,
         );
         let ordinates = match self.precision {
             Precision::F32 => Ordinates::F32(vals),
@@ -336,7 +335,7 @@ impl OnDemand {
                 return e.brick.clone();
             }
         }
-        let brick = Arc::new(self.make(bi, &mut Vec::new()));
+        let brick = Arc::new(self.make(bi));
         let mut cache = self.lock();
         let kept = self.insert(&mut cache, bi, brick);
         self.evict(&mut cache, &[bi]);
@@ -386,10 +385,9 @@ impl OnDemand {
         }
     }
 
-    /// Every brick whose bound holds one of `isos`, made where missing (in parallel);
-    /// the others None. Fails, before making anything, when those bricks do not fit
-    /// the budget.
-    pub(crate) fn bricks_for(&self, isos: &[f64]) -> Result<Vec<Option<Arc<Brick>>>> {
+    /// The bricks whose bound holds one of `isos`; fails when they would not fit the
+    /// cache budget or the memory limit.
+    pub(crate) fn check_budget(&self, isos: &[f64]) -> Result<Vec<usize>> {
         let need: Vec<usize> = (0..self.bounds.len())
             .filter(|&i| {
                 let r = self.bounds[i];
@@ -409,6 +407,14 @@ impl OnDemand {
             )));
         }
         crate::error::check_memory(bytes, "the bricks of these iso levels")?;
+        Ok(need)
+    }
+
+    /// Every brick whose bound holds one of `isos`, made where missing (in parallel);
+    /// the others None. Fails, before making anything, when those bricks do not fit
+    /// the budget.
+    pub(crate) fn bricks_for(&self, isos: &[f64]) -> Result<Vec<Option<Arc<Brick>>>> {
+        let need = self.check_budget(isos)?;
         let mut out: Vec<Option<Arc<Brick>>> = vec![None; self.bounds.len()];
         let mut missing = Vec::new();
         {
@@ -427,7 +433,7 @@ impl OnDemand {
         }
         let made: Vec<(usize, Arc<Brick>)> = missing
             .par_iter()
-            .map_init(Vec::new, |acc, &i| (i, Arc::new(self.make(i, acc))))
+            .map(|&i| (i, Arc::new(self.make(i))))
             .collect();
         let mut cache = self.lock();
         for (i, b) in made {
@@ -435,5 +441,57 @@ impl OnDemand {
         }
         self.evict(&mut cache, &need);
         Ok(out)
+    }
+
+    /// The box (first cube, last cube + 1 per axis) of the cubes whose exact range holds
+    /// one of `isos`; None when none does. Makes only the bricks that could still widen
+    /// the box found so far: the outermost first, a batch at a time in parallel.
+    pub(crate) fn active_box(&self, isos: &[f64]) -> Result<Option<([usize; 3], [usize; 3])>> {
+        let (g, s, cubes) = (self.grid, self.size, self.dims.cubes);
+        let coords = |bi: usize| [bi % g[0], (bi / g[0]) % g[1], bi / (g[0] * g[1])];
+        let shell = |bi: usize| {
+            let b = coords(bi);
+            (0..3).map(|k| b[k].min(g[k] - 1 - b[k])).min().unwrap_or(0)
+        };
+        let mut order = self.check_budget(isos)?;
+        order.sort_by_key(|&bi| shell(bi));
+        let (mut lo, mut hi) = ([usize::MAX; 3], [0usize; 3]);
+        let batch = 2 * rayon::current_num_threads().max(1);
+        let mut next = 0;
+        while next < order.len() {
+            let mut take = Vec::with_capacity(batch);
+            while next < order.len() && take.len() < batch {
+                let c0 = coords(order[next]).map(|b| b * s);
+                if (0..3).any(|k| c0[k] < lo[k] || (c0[k] + s).min(cubes[k]) > hi[k]) {
+                    take.push(order[next]);
+                }
+                next += 1;
+            }
+            let boxes: Vec<([usize; 3], [usize; 3])> = take
+                .par_iter()
+                .map(|&bi| {
+                    let b = self.brick(bi);
+                    let c0 = coords(bi).map(|v| v * s);
+                    let (mut a, mut z) = ([usize::MAX; 3], [0usize; 3]);
+                    for (l, r) in b.cube_range.iter().enumerate() {
+                        if isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64) {
+                            let p = [l % s, (l / s) % s, l / (s * s)];
+                            for k in 0..3 {
+                                a[k] = a[k].min(c0[k] + p[k]);
+                                z[k] = z[k].max(c0[k] + p[k] + 1);
+                            }
+                        }
+                    }
+                    (a, z)
+                })
+                .collect();
+            for (a, z) in boxes {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(a[k]);
+                    hi[k] = hi[k].max(z[k]);
+                }
+            }
+        }
+        Ok((lo[0] != usize::MAX).then_some((lo, hi)))
     }
 }

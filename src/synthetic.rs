@@ -55,19 +55,39 @@ pub fn bucky(n: usize) -> Result<SampledVolume> {
     }
     let half = (n as f64 - 1.0) / 2.0;
     let scale = (C60_RADIUS + 1.2) / (0.9 * half); // molecule units per voxel
-    let blob = |p: [f64; 3], c: &[f64; 3], s2: f64| {
-        let d2: f64 = (0..3).map(|k| (p[k] - c[k]).powi(2)).sum();
-        (-d2 / (2.0 * s2)).exp()
-    };
-    SampledVolume::from_fn([n, n, n], WorldTransform::default(), |v| {
-        let p = [
-            (v[0] - half) * scale,
-            (v[1] - half) * scale,
-            (v[2] - half) * scale,
-        ];
-        let a: f64 = atoms.iter().map(|c| blob(p, c, 0.45 * 0.45)).sum();
-        let b: f64 = bonds.iter().map(|c| blob(p, c, 0.35 * 0.35)).sum();
-        (200.0 * a + 60.0 * b).min(255.0)
+                                                   // Each blob is a product of 1D Gaussians; per axis and blob, its factor at every
+                                                   // sample coordinate. A blob whose y and z factors are below 1e-12 of its peak adds
+                                                   // nothing visible to a row and is skipped, so a 512^3 volume takes seconds.
+    let blobs: Vec<([f64; 3], f64, f64)> = atoms
+        .iter()
+        .map(|&c| (c, 0.45 * 0.45, 200.0))
+        .chain(bonds.iter().map(|&c| (c, 0.35 * 0.35, 60.0)))
+        .collect();
+    let factors: Vec<[Vec<f64>; 3]> = blobs
+        .iter()
+        .map(|(c, s2, _)| {
+            std::array::from_fn(|k| {
+                (0..n)
+                    .map(|i| {
+                        let d = (i as f64 - half) * scale - c[k];
+                        (-d * d / (2.0 * s2)).exp()
+                    })
+                    .collect()
+            })
+        })
+        .collect();
+    SampledVolume::from_rows([n, n, n], WorldTransform::default(), |y, z, row| {
+        row.fill(0.0);
+        for ((_, _, weight), f) in blobs.iter().zip(&factors) {
+            let yz = weight * f[1][y] * f[2][z];
+            if yz < 1e-12 {
+                continue;
+            }
+            for (o, &fx) in row.iter_mut().zip(&f[0]) {
+                *o += yz * fx;
+            }
+        }
+        row.iter_mut().for_each(|v| *v = v.min(255.0));
     })
 }
 

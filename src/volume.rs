@@ -121,17 +121,57 @@ impl SampledVolume {
         Self::from_array(view, transform)
     }
 
-    /// Samples `f(x, y, z)` (voxel coordinates) on a grid of `dims = [nx, ny, nz]`.
+    /// Samples `f(x, y, z)` (voxel coordinates) on a grid of `dims = [nx, ny, nz]`, rows
+    /// in parallel.
     pub fn from_fn(
         dims: [usize; 3],
         transform: WorldTransform,
-        f: impl Fn([f64; 3]) -> f64,
+        f: impl Fn([f64; 3]) -> f64 + Sync,
     ) -> Result<Self> {
-        checked_product(&dims, MAX_LATTICE_VALUES, "volume")?;
-        let data = Array3::from_shape_fn((dims[2], dims[1], dims[0]), |(z, y, x)| {
-            f([x as f64, y as f64, z as f64])
-        });
-        Self::from_array(data.view(), transform)
+        Self::from_rows(dims, transform, |y, z, row| {
+            for (x, o) in row.iter_mut().enumerate() {
+                *o = f([x as f64, y as f64, z as f64]);
+            }
+        })
+    }
+
+    /// Samples a grid of `dims = [nx, ny, nz]` row by row: `row(y, z, out)` fills the
+    /// `nx` values of row `(y, z)`. Rows are made in parallel; fails on non-finite
+    /// values like [`Self::from_array`].
+    pub fn from_rows(
+        dims: [usize; 3],
+        transform: WorldTransform,
+        row: impl Fn(usize, usize, &mut [f64]) + Sync,
+    ) -> Result<Self> {
+        use rayon::prelude::*;
+        transform.validate()?;
+        let n = checked_product(&dims, MAX_LATTICE_VALUES, "volume")?;
+        if n == 0 {
+            return Err(invalid(format!("volume dims {dims:?} must all be >= 1")));
+        }
+        check_memory(n.saturating_mul(4), "the volume")?;
+        let mut data = vec![0f32; n];
+        let finite = data
+            .par_chunks_mut(dims[0])
+            .enumerate()
+            .map_init(Vec::new, |buf, (r, out)| {
+                buf.clear();
+                buf.resize(dims[0], 0.0);
+                row(r % dims[1], r / dims[1], buf);
+                let mut ok = true;
+                for (o, &v) in out.iter_mut().zip(buf.iter()) {
+                    *o = v as f32;
+                    ok &= o.is_finite();
+                }
+                ok
+            })
+            .reduce(|| true, |a, b| a && b);
+        if !finite {
+            return Err(invalid("volume holds a non-finite sample"));
+        }
+        let data = Array3::from_shape_vec((dims[2], dims[1], dims[0]), data)
+            .map_err(|e| invalid(e.to_string()))?;
+        Ok(Self { data, transform })
     }
 
     /// Samples per axis `[nx, ny, nz]`.
@@ -177,10 +217,29 @@ impl SampledVolume {
     /// A copy of the samples padded by `pad` on every side with the boundary rule.
     #[must_use]
     pub fn padded(&self, pad: usize, b: Boundary) -> Array3<f32> {
+        use rayon::prelude::*;
         let [nx, ny, nz] = self.dims();
         let p = pad as isize;
-        Array3::from_shape_fn((nz + 2 * pad, ny + 2 * pad, nx + 2 * pad), |(z, y, x)| {
-            self.sample(x as isize - p, y as isize - p, z as isize - p, b)
+        let (px, py, pz) = (nx + 2 * pad, ny + 2 * pad, nz + 2 * pad);
+        let src = self.data.as_slice().unwrap_or_default();
+        let mut out = vec![0f32; px * py * pz];
+        // Row by row in parallel: the source row once, its interior copied, the padding
+        // by the boundary rule.
+        out.par_chunks_mut(px).enumerate().for_each(|(r, row)| {
+            let (y, z) = ((r % py) as isize - p, (r / py) as isize - p);
+            let (Some(sy), Some(sz)) = (b.resolve(y, ny), b.resolve(z, nz)) else {
+                return;
+            };
+            let srow = &src[(sz * ny + sy) * nx..][..nx];
+            row[pad..pad + nx].copy_from_slice(srow);
+            for x in (0..pad).chain(pad + nx..px) {
+                row[x] = b.resolve(x as isize - p, nx).map_or(0.0, |i| srow[i]);
+            }
+        });
+        Array3::from_shape_vec((pz, py, px), out).unwrap_or_else(|_| {
+            Array3::from_shape_fn((pz, py, px), |(z, y, x)| {
+                self.sample(x as isize - p, y as isize - p, z as isize - p, b)
+            })
         })
     }
 

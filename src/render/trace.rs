@@ -16,7 +16,6 @@
 //! for the levels at hand) and gives exactly the same hits.
 
 use half::f16;
-use rayon::prelude::*;
 
 use crate::bezier::{self, Coeffs};
 use crate::btvolume::{ActiveCubes, BtVolume, Ordinates, Precision};
@@ -25,6 +24,7 @@ use crate::lattice::{barycentric, kuhn_tet, LatticeDims};
 use crate::ondemand::{Brick, OnDemand};
 use crate::render::camera::Ray;
 use crate::roots;
+use std::sync::{Arc, OnceLock};
 
 /// One ray-isosurface intersection.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -271,24 +271,6 @@ fn bit(bits: &[u64], i: usize) -> bool {
     (bits[i >> 6] >> (i & 63)) & 1 != 0
 }
 
-/// One bit per cube, set where the cube's range holds a level (64 cubes per parallel
-/// job).
-fn range_bits(view: &ActiveCubes<'_>, cubes: [usize; 3], isos: &[f64]) -> Vec<u64> {
-    let n = cubes[0] * cubes[1] * cubes[2];
-    let mut bits = vec![0u64; n.div_ceil(64)];
-    bits.par_iter_mut().enumerate().for_each(|(wi, w)| {
-        for ci in 64 * wi..(64 * wi + 64).min(n) {
-            let c = [
-                ci % cubes[0],
-                (ci / cubes[0]) % cubes[1],
-                ci / (cubes[0] * cubes[1]),
-            ];
-            *w |= (range_has_level(view.cube_range(c, ci), isos) as u64) << (ci - 64 * wi);
-        }
-    });
-    bits
-}
-
 /// The grid of blocks twice as wide as the cells of `active` (dims `dims`): a block is
 /// active when one of its cells is.
 fn coarsen(active: &[bool], dims: [usize; 3]) -> (Vec<bool>, [usize; 3]) {
@@ -318,7 +300,7 @@ impl BitCull {
     /// one given.
     fn new(bt: &BtVolume, view: &ActiveCubes<'_>, isos: &[f64], force: Option<usize>) -> Self {
         let cubes = bt.dims().cubes;
-        let cube_bits = range_bits(view, cubes, isos);
+        let cube_bits = view.level_bits(cubes, isos);
         let n = cubes[0] * cubes[1] * cubes[2];
         let mut level: Vec<bool> = (0..n).map(|i| bit(&cube_bits, i)).collect();
         let mut dims = cubes;
@@ -406,24 +388,69 @@ impl<T: Ordinate> Cubes for LatticeCubes<'_, T> {
     }
 }
 
-/// The bricks made for the levels traced (every cube the walk visits is in one).
-struct BrickCubes<'a, T> {
+/// An on-demand volume's bricks, each made (or taken from the cache) when a ray first
+/// walks into it: a brick whose bound holds a level is a block of the walk, and its
+/// exact cube ranges decide which of its cubes are solved, as in the whole lattice.
+struct LazyBricks<'a, T> {
     od: &'a OnDemand,
-    bricks: Vec<Option<std::sync::Arc<Brick>>>,
+    isos: &'a [f64],
+    slots: Vec<OnceLock<Arc<Brick>>>,
     brick_dims: LatticeDims,
     offsets: [[usize; 20]; 6],
     _type: std::marker::PhantomData<T>,
 }
 
-impl<T: Ordinate> Cubes for BrickCubes<'_, T> {
+impl<'a, T: Ordinate> LazyBricks<'a, T> {
+    fn new(od: &'a OnDemand, isos: &'a [f64]) -> Self {
+        let brick_dims = LatticeDims {
+            cubes: [od.size(); 3],
+        };
+        Self {
+            od,
+            isos,
+            slots: (0..od.bounds().len()).map(|_| OnceLock::new()).collect(),
+            brick_dims,
+            offsets: tet_offsets(&brick_dims),
+            _type: std::marker::PhantomData,
+        }
+    }
+
+    #[inline(always)]
+    fn brick(&self, bi: usize) -> &Brick {
+        self.slots[bi].get_or_init(|| self.od.brick(bi))
+    }
+}
+
+impl<T: Ordinate> Cull for LazyBricks<'_, T> {
+    #[inline(always)]
+    fn block_size(&self) -> usize {
+        self.od.size()
+    }
+    #[inline(always)]
+    fn block_dims(&self) -> [usize; 3] {
+        self.od.grid()
+    }
+    #[inline(always)]
+    fn block_active(&self, bi: usize) -> bool {
+        range_has_level(self.od.bounds()[bi], self.isos)
+    }
+    #[inline(always)]
+    fn cube_active(&self, c: [usize; 3], _ci: usize) -> bool {
+        let (bi, l) = self.od.brick_of(c);
+        let s = self.od.size();
+        range_has_level(
+            self.brick(bi).cube_range[l[0] + s * (l[1] + s * l[2])],
+            self.isos,
+        )
+    }
+}
+
+impl<T: Ordinate> Cubes for LazyBricks<'_, T> {
     type T = T;
     #[inline(always)]
     fn cube(&self, c: [usize; 3]) -> (&[T], usize) {
         let (bi, l) = self.od.brick_of(c);
-        let ord = self.bricks[bi]
-            .as_ref()
-            .and_then(|b| T::slice(&b.ordinates))
-            .unwrap_or(&[]);
+        let ord = T::slice(&self.brick(bi).ordinates).unwrap_or(&[]);
         (ord, self.brick_dims.cube_base(l))
     }
     #[inline(always)]
@@ -432,58 +459,46 @@ impl<T: Ordinate> Cubes for BrickCubes<'_, T> {
     }
 }
 
-impl<'a, T: Ordinate> BrickCubes<'a, T> {
-    fn new(od: &'a OnDemand, bricks: &[Option<std::sync::Arc<Brick>>]) -> Self {
-        let brick_dims = LatticeDims {
-            cubes: [od.size(); 3],
-        };
-        Self {
-            od,
-            bricks: bricks.to_vec(),
-            brick_dims,
-            offsets: tet_offsets(&brick_dims),
-            _type: std::marker::PhantomData,
-        }
-    }
-}
-
-/// The ordinate store of a view, by storage and precision.
+/// What a trace reads: the whole lattice with its precomputed cube bits, or the
+/// bricks of an on-demand volume made as rays reach them.
 enum Store<'a> {
-    LatticeF32(LatticeCubes<'a, f32>),
-    LatticeF16(LatticeCubes<'a, f16>),
-    BricksF32(BrickCubes<'a, f32>),
-    BricksF16(BrickCubes<'a, f16>),
+    LatticeF32(LatticeCubes<'a, f32>, BitCull),
+    LatticeF16(LatticeCubes<'a, f16>, BitCull),
+    LazyF32(LazyBricks<'a, f32>),
+    LazyF16(LazyBricks<'a, f16>),
 }
 
 impl<'a> Store<'a> {
-    fn new(bt: &BtVolume, view: &ActiveCubes<'a>) -> Self {
+    /// For `isos` (borrowed for as long as the store): on demand, fails when the bricks
+    /// whose bounds hold a level would not fit the cache budget.
+    fn new(bt: &'a BtVolume, isos: &'a [f64], block: Option<usize>) -> Result<Self> {
         let dims = bt.dims();
-        match view {
-            ActiveCubes::Lattice { ordinates, .. } => match *ordinates {
-                Ordinates::F32(v) => Store::LatticeF32(LatticeCubes {
-                    ord: v,
-                    dims,
-                    offsets: tet_offsets(&dims),
-                }),
-                Ordinates::F16(v) => Store::LatticeF16(LatticeCubes {
-                    ord: v,
-                    dims,
-                    offsets: tet_offsets(&dims),
-                }),
-            },
-            ActiveCubes::Bricks { od, bricks } => match od.precision() {
-                Precision::F32 => Store::BricksF32(BrickCubes::new(*od, bricks)),
-                Precision::F16 => Store::BricksF16(BrickCubes::new(*od, bricks)),
-            },
+        if let Some(od) = bt.on_demand() {
+            od.check_budget(isos)?;
+            return Ok(match od.precision() {
+                Precision::F32 => Store::LazyF32(LazyBricks::new(od, isos)),
+                Precision::F16 => Store::LazyF16(LazyBricks::new(od, isos)),
+            });
         }
+        let view = bt.active(isos)?;
+        let cull = BitCull::new(bt, &view, isos, block);
+        let Some(ordinates) = bt.ordinates() else {
+            unreachable!("lattice storage has ordinates")
+        };
+        let offsets = tet_offsets(&dims);
+        Ok(match ordinates {
+            Ordinates::F32(ord) => Store::LatticeF32(LatticeCubes { ord, dims, offsets }, cull),
+            Ordinates::F16(ord) => Store::LatticeF16(LatticeCubes { ord, dims, offsets }, cull),
+        })
     }
 }
 
 /// Walks the ray through the volume between distances `t_min` and `t_max`, calling
 /// `on_hit` for every intersection with any of the iso levels, in order of distance.
 /// `on_hit` returns false to stop. Returns the number of tetrahedron segments solved.
-/// An on-demand volume makes the bricks of these levels first (failing when they do
-/// not fit its cache budget); for many rays, [`PreparedTrace`] does that once.
+/// An on-demand volume makes the bricks the ray reaches; the call fails when the
+/// bricks that can hold these levels would not fit its cache budget. For many rays,
+/// [`PreparedTrace`] tests the ranges once.
 pub fn trace(
     bt: &BtVolume,
     ray: &Ray,
@@ -492,26 +507,40 @@ pub fn trace(
     t_max: f64,
     on_hit: impl FnMut(&Hit) -> bool,
 ) -> Result<usize> {
+    if bt.is_on_demand() {
+        let store = Store::new(bt, isos, None)?;
+        return Ok(trace_with(bt, &store, ray, isos, t_min, t_max, on_hit));
+    }
     let view = bt.active(isos)?;
     let cull = RangeCull {
         bt,
         view: &view,
         isos,
     };
-    let store = Store::new(bt, &view);
-    Ok(trace_with(
-        bt, &store, &cull, ray, isos, t_min, t_max, on_hit,
-    ))
+    let Some(ordinates) = bt.ordinates() else {
+        unreachable!("lattice storage has ordinates")
+    };
+    let dims = bt.dims();
+    let offsets = tet_offsets(&dims);
+    Ok(match ordinates {
+        Ordinates::F32(ord) => {
+            let cubes = LatticeCubes { ord, dims, offsets };
+            trace_typed(bt, &cubes, &cull, ray, isos, t_min, t_max, on_hit)
+        }
+        Ordinates::F16(ord) => {
+            let cubes = LatticeCubes { ord, dims, offsets };
+            trace_typed(bt, &cubes, &cull, ray, isos, t_min, t_max, on_hit)
+        }
+    })
 }
 
-/// A BT Volume and iso levels made ready for tracing many rays: the bricks of an
-/// on-demand volume are made, and the macrocell and cube range tests are done once, so
-/// each ray only reads one bit per cell. Its traces are exactly those of [`trace`] with
-/// the same levels.
+/// A BT Volume and iso levels made ready for tracing many rays: the macrocell and cube
+/// range tests are done once, so each ray only reads one bit per cell (on demand: the
+/// bricks are made as rays reach them, and shared by all rays). Its traces are exactly
+/// those of [`trace`] with the same levels.
 pub struct PreparedTrace<'a> {
     bt: &'a BtVolume,
-    isos: Vec<f64>,
-    cull: BitCull,
+    isos: &'a [f64],
     store: Store<'a>,
 }
 
@@ -522,22 +551,20 @@ impl<'a> PreparedTrace<'a> {
         self.bt
     }
 
-    /// Makes the bricks of `isos` (on demand; fails when they do not fit the cache
-    /// budget) and tests every macrocell and cube against `isos`.
-    pub fn new(bt: &'a BtVolume, isos: &[f64]) -> Result<Self> {
-        let view = bt.active(isos)?;
+    /// Tests every macrocell and cube against `isos` (on demand: fails when the bricks
+    /// that can hold them would not fit the cache budget).
+    pub fn new(bt: &'a BtVolume, isos: &'a [f64]) -> Result<Self> {
         Ok(Self {
             bt,
-            isos: isos.to_vec(),
-            cull: BitCull::new(bt, &view, isos, None),
-            store: Store::new(bt, &view),
+            isos,
+            store: Store::new(bt, isos, None)?,
         })
     }
 
     /// The iso levels.
     #[must_use]
     pub fn isos(&self) -> &[f64] {
-        &self.isos
+        self.isos
     }
 
     /// As [`trace`] with this volume and these levels.
@@ -549,16 +576,7 @@ impl<'a> PreparedTrace<'a> {
         t_max: f64,
         on_hit: impl FnMut(&Hit) -> bool,
     ) -> usize {
-        trace_with(
-            self.bt,
-            &self.store,
-            &self.cull,
-            ray,
-            &self.isos,
-            t_min,
-            t_max,
-            on_hit,
-        )
+        trace_with(self.bt, &self.store, ray, self.isos, t_min, t_max, on_hit)
     }
 }
 
@@ -595,12 +613,10 @@ impl Ordinate for f16 {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn trace_with<C: Cull>(
+fn trace_with(
     bt: &BtVolume,
     store: &Store<'_>,
-    cull: &C,
     ray: &Ray,
     isos: &[f64],
     t_min: f64,
@@ -608,10 +624,10 @@ fn trace_with<C: Cull>(
     on_hit: impl FnMut(&Hit) -> bool,
 ) -> usize {
     match store {
-        Store::LatticeF32(s) => trace_typed(bt, s, cull, ray, isos, t_min, t_max, on_hit),
-        Store::LatticeF16(s) => trace_typed(bt, s, cull, ray, isos, t_min, t_max, on_hit),
-        Store::BricksF32(s) => trace_typed(bt, s, cull, ray, isos, t_min, t_max, on_hit),
-        Store::BricksF16(s) => trace_typed(bt, s, cull, ray, isos, t_min, t_max, on_hit),
+        Store::LatticeF32(s, c) => trace_typed(bt, s, c, ray, isos, t_min, t_max, on_hit),
+        Store::LatticeF16(s, c) => trace_typed(bt, s, c, ray, isos, t_min, t_max, on_hit),
+        Store::LazyF32(s) => trace_typed(bt, s, s, ray, isos, t_min, t_max, on_hit),
+        Store::LazyF16(s) => trace_typed(bt, s, s, ray, isos, t_min, t_max, on_hit),
     }
 }
 
@@ -969,16 +985,18 @@ mod tests {
         let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
         let (lo, hi) = bt.world_bounds();
         let isos = [60.0, 120.0];
-        let view = bt.active(&isos).unwrap();
-        let store = Store::new(&bt, &view);
-        let culls: Vec<BitCull> = [2, 4, 8, 16]
+        let stores: Vec<Store> = [2, 4, 8, 16]
             .into_iter()
-            .map(|b| BitCull::new(&bt, &view, &isos, Some(b)))
+            .map(|b| Store::new(&bt, &isos, Some(b)).unwrap())
             .collect();
-        assert_eq!(
-            culls.iter().map(|c| c.block).collect::<Vec<_>>(),
-            [2, 4, 8, 16]
-        );
+        let blocks: Vec<usize> = stores
+            .iter()
+            .map(|s| match s {
+                Store::LatticeF32(_, c) | Store::LatticeF16(_, c) => c.block,
+                _ => 0,
+            })
+            .collect();
+        assert_eq!(blocks, [2, 4, 8, 16]);
         let mut total = 0;
         let views = [
             ([0.4, 0.5, -0.75], false),
@@ -1004,14 +1022,14 @@ mod tests {
                     })
                     .unwrap();
                     total += want.len();
-                    for cull in &culls {
+                    for (store, block) in stores.iter().zip(&blocks) {
                         let mut got = vec![];
                         let run = |h: &Hit| {
                             got.push((h.t.to_bits(), h.level));
                             true
                         };
-                        trace_with(&bt, &store, cull, &ray, &isos, 0.0, f64::INFINITY, run);
-                        assert_eq!(got, want, "block {}", cull.block);
+                        trace_with(&bt, store, &ray, &isos, 0.0, f64::INFINITY, run);
+                        assert_eq!(got, want, "block {block}");
                     }
                 }
             }

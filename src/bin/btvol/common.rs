@@ -258,6 +258,9 @@ pub struct KernelArgs {
     /// Brick cache budget of on-demand storage, in MB [default: half the memory limit].
     #[arg(long, help_heading = "Kernel")]
     pub cache_mb: Option<usize>,
+    /// Brick edge of on-demand storage, in BT cubes.
+    #[arg(long, default_value_t = btvol::defaults::BRICK_CUBES, help_heading = "Kernel")]
+    pub brick_cubes: usize,
 }
 
 impl KernelArgs {
@@ -344,7 +347,7 @@ impl KernelArgs {
     pub fn storage(&self) -> Storage {
         match (self.storage, self.method) {
             (StorageName::OnDemand, MethodName::Lattice) => Storage::OnDemand {
-                brick_cubes: defaults::BRICK_CUBES,
+                brick_cubes: self.brick_cubes,
                 cache_bytes: self
                     .cache_mb
                     .map_or_else(defaults::cache_budget, |mb| mb.saturating_mul(1 << 20)),

@@ -9,7 +9,7 @@ use btvol::{render_cpu, BtVolume};
 use btvol::IsoChoice;
 
 use crate::common::{
-    parse_color, parse_finite, parse_iso_choice, parse_vec3, resolve_isos, secs, spinner,
+    mb, parse_color, parse_finite, parse_iso_choice, parse_vec3, resolve_isos, secs, spinner,
     InputArgs, KernelArgs, Res,
 };
 
@@ -197,7 +197,11 @@ pub fn run(a: &Args) -> Res<()> {
     let choices: Vec<IsoChoice> = a.iso.iter().map(|s| s.value).collect();
     let levels = levels(&a.iso, &resolve_isos(&bt, &meta, &choices))?;
     let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
+    // On demand, framing the surface makes its bricks (the render then reuses them).
+    let t = Instant::now();
     let camera = a.view.camera(&bt, &isos)?;
+    let bricks_took = t.elapsed();
+    let framing_made = bt.cache_stats().map_or(0, |c| c.made);
     let opts = RenderOptions {
         normals: a.kernel.normals(),
         ..a.view.options()
@@ -224,6 +228,16 @@ pub fn run(a: &Args) -> Res<()> {
                 .map(|v| v.to_string())
                 .collect::<Vec<_>>()
                 .join(", ")
+        );
+    }
+    if let Some(c) = bt.cache_stats() {
+        outln!(
+            "on demand: {} of {} bricks made ({:.1} MB), {} of them to frame the surface in {}",
+            c.made,
+            c.bricks,
+            mb(c.cached_bytes),
+            framing_made,
+            secs(bricks_took)
         );
     }
     let isos: Vec<String> = isos.iter().map(|v| v.to_string()).collect();
