@@ -322,22 +322,17 @@ fn eviction_and_budgets() {
     let (lo, hi) = lazy.world_bounds();
     let cam = Camera::framing(lo, hi, [0.2, 0.5, -1.0], [0.0, 1.0, 0.0], true, 40, 30);
     let opts = RenderOptions::default();
-    // Count the bricks of each level alone.
+    // The bricks each level may need: those whose bound holds it (the macrocells of an
+    // on-demand volume are its bricks).
     let need = |iso: f64| {
-        let (_, fresh) = both(
-            &vol,
-            defaults::KERNEL,
-            defaults::FIT,
-            1,
-            Boundary::Clamp,
-            Precision::F32,
-            8,
-        )
-        .unwrap();
-        render_cpu(&fresh, &cam, &levels(&[iso]), &opts).unwrap();
-        (fresh.cache_stats().unwrap().made, brick_bytes(&fresh))
+        let b = lazy.macro_ranges();
+        b.iter()
+            .filter(|r| r[0] as f64 <= iso && iso <= r[1] as f64)
+            .count()
     };
-    let ((na, brick), (nb, _)) = (need(12.0), need(30.0));
+    let (na, nb) = (need(12.0), need(30.0));
+    render_cpu(&lazy, &cam, &levels(&[12.0]), &opts).unwrap();
+    let brick = brick_bytes(&lazy);
     lazy.set_cache_budget(na.max(nb) * brick).unwrap();
     let mut made = vec![];
     for iso in [12.0, 30.0, 12.0, 30.0] {
