@@ -892,3 +892,53 @@ fn detached_data_outside_the_header_directory_needs_the_option() {
     assert!(err.contains("outside the header's directory"), "{err}");
     ok(&["info", "--allow-detached-outside", s(&h)]);
 }
+
+/// Volume files render, mesh and report on demand by default, with the images and
+/// meshes of the whole lattice; `info` makes no ordinates; a cache budget too small
+/// for the surface is one clear error.
+#[test]
+fn on_demand_storage_is_the_default_and_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let nrrd = ml_nrrd(dir.path());
+    let common = ["--iso", "0.5", "--size", "96x72", "--brick-cubes", "4"];
+    let mut outputs = Vec::new();
+    for storage in ["on-demand", "lattice"] {
+        let png = dir.path().join(format!("{storage}.png"));
+        let ply = dir.path().join(format!("{storage}.ply"));
+        let mut args = vec!["render", s(&nrrd), "-o", s(&png), "--storage", storage];
+        args.extend(common);
+        let out = ok(&args);
+        assert_eq!(out.contains("on demand:"), storage == "on-demand", "{out}");
+        ok(&[
+            "mesh",
+            s(&nrrd),
+            "--iso",
+            "0.5",
+            "-o",
+            s(&ply),
+            "--storage",
+            storage,
+        ]);
+        outputs.push((std::fs::read(&png).unwrap(), std::fs::read(&ply).unwrap()));
+    }
+    assert!(outputs[0].0 == outputs[1].0, "the PNGs differ");
+    assert!(outputs[0].1 == outputs[1].1, "the meshes differ");
+    let info = ok(&["info", s(&nrrd), "--brick-cubes", "4"]);
+    assert!(
+        info.contains("storage: on demand, 216 bricks of 4^3 cubes (0 made"),
+        "{info}"
+    );
+    let png = dir.path().join("small.png");
+    let err = fails(&[
+        "render",
+        s(&nrrd),
+        "-o",
+        s(&png),
+        "--iso",
+        "0.5",
+        "--cache-mb",
+        "0",
+    ]);
+    assert!(err.contains("cannot hold one brick"), "{err}");
+    assert!(!png.exists());
+}
