@@ -53,6 +53,7 @@ fn ct_head(ctx: &GpuContext, filter: &BtFilter) {
     let levels = vec![IsoLevel::opaque(300.0, [0.96, 0.94, 0.89])];
     let (lo, hi) = bt
         .active_bounds(&[300.0])
+        .expect("bounds")
         .unwrap_or_else(|| bt.world_bounds());
     let mut cam = Camera::framing(lo, hi, [0.6, -1.0, -0.3], [0.0, 0.0, 1.0], false, w, h);
     if let btvol::Projection::Orthographic { height } = &mut cam.projection {

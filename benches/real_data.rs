@@ -80,7 +80,10 @@ fn datasets() -> Vec<Dataset> {
 
 fn camera(bt: &BtVolume, d: &Dataset, w: u32, h: u32) -> Camera {
     let isos: Vec<f64> = d.levels.iter().map(|l| l.value).collect();
-    let (lo, hi) = bt.active_bounds(&isos).unwrap_or_else(|| bt.world_bounds());
+    let (lo, hi) = bt
+        .active_bounds(&isos)
+        .expect("bounds")
+        .unwrap_or_else(|| bt.world_bounds());
     let mut cam = Camera::framing(lo, hi, d.view, d.up, false, w, h);
     if let Projection::Orthographic { height } = &mut cam.projection {
         *height /= d.zoom;
