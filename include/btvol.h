@@ -185,6 +185,12 @@ typedef enum btv_method {
    * Per-tetrahedron reference (slow).
    */
   BTV_METHOD_REFERENCE = 2,
+  /**
+   * The lattice method, made brick by brick where a requested level can be and
+   * cached (`btv_bt_set_cache_budget`, `btv_bt_get_cache_stats`): the same images
+   * and meshes in a fraction of the memory.
+   */
+  BTV_METHOD_ON_DEMAND = 3,
 } btv_method;
 
 /**
@@ -266,6 +272,40 @@ typedef struct btv_mesh btv_mesh;
  * at once. Free it (once) only when no other thread uses it.
  */
 typedef struct btv_volume btv_volume;
+
+/**
+ * What an on-demand BT Volume's brick cache holds.
+ */
+typedef struct btv_cache_stats {
+  /**
+   * Brick edge in BT cubes.
+   */
+  size_t brick_cubes;
+  /**
+   * Bricks of the grid.
+   */
+  size_t bricks;
+  /**
+   * Bricks made so far (a brick evicted and made again counts twice).
+   */
+  size_t made;
+  /**
+   * Bricks held now.
+   */
+  size_t cached;
+  /**
+   * Bytes the held bricks use.
+   */
+  size_t cached_bytes;
+  /**
+   * The cache budget in bytes.
+   */
+  size_t budget;
+  /**
+   * Bytes of the stored samples.
+   */
+  size_t sample_bytes;
+} btv_cache_stats;
 
 /**
  * How a .btv file is written (pass NULL for the defaults: the volume's precision,
@@ -519,6 +559,23 @@ enum btv_status btv_get_memory_limit(size_t *bytes);
  * `int`, not the enum: any integer a caller passes is defined behaviour.)
  */
 const char *btv_status_name(int32_t status);
+
+/**
+ * Sets the brick cache budget of an on-demand BT Volume (made with
+ * `BTV_METHOD_ON_DEMAND`) in bytes; bricks in use stay. A renderer or mesher call
+ * whose bricks would not fit fails with TOO_LARGE before making any. Thread-safe.
+ *
+ * Errors: NULL_POINTER (bt); INVALID_ARGUMENT (bt stores its whole lattice);
+ * TOO_LARGE (bytes cannot hold one brick).
+ */
+enum btv_status btv_bt_set_cache_budget(const struct btv_bt *bt, size_t bytes);
+
+/**
+ * What the brick cache of an on-demand BT Volume holds.
+ *
+ * Errors: NULL_POINTER (bt, stats); INVALID_ARGUMENT (bt stores its whole lattice).
+ */
+enum btv_status btv_bt_get_cache_stats(const struct btv_bt *bt, struct btv_cache_stats *stats);
 
 /**
  * Like `btv_mesh_extract`, but only the triangles inside the cubes `c` with

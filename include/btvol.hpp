@@ -218,7 +218,8 @@ class Filter {
   detail::Owned<btv_filter, btv_filter_free> p_;
 };
 
-/// Defaults of btv_convolve: clamp, lattice, f32.
+/// Defaults of btv_convolve: clamp, lattice, f32 (BTV_METHOD_ON_DEMAND: bricks made
+/// where a requested level can be).
 inline btv_convolve_options convolve_options(btv_boundary boundary = BTV_BOUNDARY_CLAMP,
                                              btv_method method = BTV_METHOD_LATTICE,
                                              btv_precision precision = BTV_PRECISION_F32) {
@@ -277,6 +278,14 @@ class BtVolume {
     btv_bt_info i{};
     check(btv_bt_get_info(get(), &i));
     return i;
+  }
+  /// Sets the brick cache budget of an on-demand BT Volume (BTV_METHOD_ON_DEMAND).
+  void set_cache_budget(size_t bytes) const { check(btv_bt_set_cache_budget(get(), bytes)); }
+  /// What the brick cache of an on-demand BT Volume holds.
+  btv_cache_stats cache_stats() const {
+    btv_cache_stats s{};
+    check(btv_bt_get_cache_stats(get(), &s));
+    return s;
   }
   /// Tetrahedra whose range holds one of the iso values.
   size_t count_active_tets(const std::vector<double>& isos) const {

@@ -100,7 +100,7 @@ endfunction()
 set(_pv_wavelet --wavelet --wavelet-extent 20 --iso 130 190 --kernel prefiltered-bspline
   --refinement 2 --subdivisions 1)
 btvol_pv_test(paraview_wavelet SETUP pv_wavelet
-  COMMAND ${_pv_run} --no-x ${_pv_script} ${_pv_wavelet} --no-screenshot
+  COMMAND ${_pv_run} --no-x ${_pv_script} ${_pv_wavelet} --no-screenshot --iso-change 160
     --output "${_pv_out}/wavelet.vtp" --save-input "${_pv_out}/wavelet.vti" --summary "${_pv_out}/wavelet.json")
 btvol_pv_test(paraview_wavelet_capi REQUIRES pv_wavelet
   COMMAND ${_pv_run} --no-x ${_pv_check} capi "${_pv_out}/wavelet.vti" "${_pv_out}/wavelet.vtp"
@@ -122,7 +122,7 @@ btvol_pv_test(paraview_bucky_capi REQUIRES pv_bucky
 btvol_pv_test(paraview_bucky_png REQUIRES pv_bucky
   COMMAND ${_pv_run} --no-x ${_pv_check} image "${_pv_out}/bucky.png")
 btvol_pv_test(paraview_bucky_mpi2 SETUP pv_bucky_mpi2 PROCESSORS 2
-  COMMAND ${_pv_run} -n 2 ${_pv_script} --output "${_pv_out}/bucky-mpi2.vtp"
+  COMMAND ${_pv_run} -n 2 ${_pv_script} --iso-change 80 --output "${_pv_out}/bucky-mpi2.vtp"
     --screenshot "${_pv_out}/bucky-mpi2.png" --summary "${_pv_out}/bucky-mpi2.json")
 btvol_pv_test(paraview_bucky_mpi2_merge REQUIRES "pv_bucky;pv_bucky_mpi2"
   COMMAND ${_pv_run} --no-x ${_pv_check} merge "${_pv_out}/bucky.vtp" "${_pv_out}/bucky-mpi2.vtp")

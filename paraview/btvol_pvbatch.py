@@ -88,6 +88,9 @@ def parse_args(argv):
     p.add_argument("--no-screenshot", action="store_true", help="no rendering (no X display needed)")
     p.add_argument("--resolution", type=int, nargs=2, default=[800, 600])
     p.add_argument("--summary", help="write the JSON line of counts and timings to this file too")
+    p.add_argument("--iso-change", type=float, metavar="V",
+                   help="at the end, change the level to V and update again: fails when "
+                        "that convolves again (the BT Volume must be reused)")
     return p.parse_args(argv)
 
 
@@ -209,6 +212,16 @@ def main(argv):
         summary["render_seconds"] = round(time.perf_counter() - start, 4)
         summary["screenshot"] = os.path.abspath(args.screenshot)
 
+    if args.iso_change is not None:
+        bt.Isosurfaces = [args.iso_change]
+        start = time.perf_counter()
+        bt.UpdatePipeline()
+        summary["iso_change_seconds"] = round(time.perf_counter() - start, 4)
+        bt.UpdatePropertyInformation()
+        again = bt.GetPropertyValue("ConvolveTime")
+        summary["iso_change_convolve_seconds_rank0"] = round(again, 4)
+        if again > 0.0:
+            sys.exit("btvol_pvbatch: the iso change convolved the volume again (%.3f s)" % again)
     line = json.dumps(summary)
     print(line)
     if args.summary:

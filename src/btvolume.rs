@@ -471,6 +471,15 @@ impl BtVolume {
     /// can hold one of them are made first (in parallel, through the cache). Fails when
     /// they do not fit the cache budget.
     pub(crate) fn active(&self, isos: &[f64]) -> Result<ActiveCubes<'_>> {
+        self.view(|od| od.bricks_for(isos))
+    }
+
+    /// The view of this volume with the bricks `bricks` gives (lattice storage: the
+    /// lattice).
+    fn view(
+        &self,
+        bricks: impl FnOnce(&OnDemand) -> Result<Vec<Option<Arc<Brick>>>>,
+    ) -> Result<ActiveCubes<'_>> {
         Ok(match &self.storage {
             Store::Lattice {
                 ordinates,
@@ -481,7 +490,7 @@ impl BtVolume {
             },
             Store::OnDemand(od) => ActiveCubes::Bricks {
                 od,
-                bricks: od.bricks_for(isos)?,
+                bricks: bricks(od)?,
             },
         })
     }
@@ -764,20 +773,10 @@ impl BtVolume {
     #[inline]
     #[must_use]
     pub fn tet_coefficients(&self, c: [usize; 3], h: usize) -> Coeffs {
-        let view = match &self.storage {
-            Store::Lattice {
-                ordinates,
-                cube_range,
-            } => ActiveCubes::Lattice {
-                ordinates,
-                cube_range,
-            },
-            Store::OnDemand(od) => ActiveCubes::Bricks {
-                od,
-                bricks: Vec::new(),
-            },
-        };
-        view.tet_coefficients(&self.dims, c, h)
+        match self.view(|_| Ok(Vec::new())) {
+            Ok(view) => view.tet_coefficients(&self.dims, c, h),
+            Err(_) => unreachable!("a view without bricks cannot fail"),
+        }
     }
 
     /// Converts a point in voxel units to (cube, tet, fractional coordinates).

@@ -44,6 +44,20 @@ fn both(
     Some((whole, lazy))
 }
 
+/// Both storages with the product's defaults, on demand in bricks of 8 cubes.
+fn with_defaults(vol: &SampledVolume) -> (BtVolume, BtVolume) {
+    both(
+        vol,
+        defaults::KERNEL,
+        defaults::FIT,
+        1,
+        Boundary::Clamp,
+        Precision::F32,
+        8,
+    )
+    .unwrap()
+}
+
 fn bits(c: [f64; 20]) -> [u64; 20] {
     c.map(f64::to_bits)
 }
@@ -271,16 +285,7 @@ fn brick_bytes(bt: &BtVolume) -> usize {
 #[test]
 fn iso_changes_make_only_new_bricks() {
     let vol = corner_distance();
-    let (_, lazy) = both(
-        &vol,
-        defaults::KERNEL,
-        defaults::FIT,
-        1,
-        Boundary::Clamp,
-        Precision::F32,
-        8,
-    )
-    .unwrap();
+    let (_, lazy) = with_defaults(&vol);
     let stats = || lazy.cache_stats().unwrap();
     assert_eq!(stats().made, 0);
     let (lo, hi) = lazy.world_bounds();
@@ -309,16 +314,7 @@ fn iso_changes_make_only_new_bricks() {
 #[test]
 fn eviction_and_budgets() {
     let vol = corner_distance();
-    let (whole, lazy) = both(
-        &vol,
-        defaults::KERNEL,
-        defaults::FIT,
-        1,
-        Boundary::Clamp,
-        Precision::F32,
-        8,
-    )
-    .unwrap();
+    let (whole, lazy) = with_defaults(&vol);
     let (lo, hi) = lazy.world_bounds();
     let cam = Camera::framing(lo, hi, [0.2, 0.5, -1.0], [0.0, 1.0, 0.0], true, 40, 30);
     let opts = RenderOptions::default();

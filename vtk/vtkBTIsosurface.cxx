@@ -32,24 +32,26 @@
 
 vtkStandardNewMacro(vtkBTIsosurface);
 
-// What the cached BT Volume was built from: rebuilt when any of it changes.
+// What the cached BT Volume was built from: rebuilt when any of it changes. Not the
+// dataset's MTime: ParaView advances it on every update (an iso change included) while
+// the array, its geometry and the kernel stay the same.
 struct vtkBTIsosurface::Key
 {
   vtkDataArray* Array = nullptr;
   vtkMTimeType ArrayMTime = 0;
-  vtkMTimeType InputMTime = 0;
   int Component = 0;
   std::array<int, 6> Extent{};
   std::array<double, 3> Spacing{};
   std::array<double, 3> Origin{};
+  std::array<double, 9> Direction{};
   std::array<double, 4> KernelParams{}; // sigma, b, c, radius
   std::array<int, 4> Modes{};           // kernel, fit, refinement, boundary
 
   bool operator==(const Key& o) const
   {
     return this->Array == o.Array && this->ArrayMTime == o.ArrayMTime &&
-      this->InputMTime == o.InputMTime && this->Component == o.Component &&
-      this->Extent == o.Extent && this->Spacing == o.Spacing && this->Origin == o.Origin &&
+      this->Component == o.Component && this->Extent == o.Extent &&
+      this->Spacing == o.Spacing && this->Origin == o.Origin && this->Direction == o.Direction &&
       this->KernelParams == o.KernelParams && this->Modes == o.Modes;
   }
 };
@@ -334,7 +336,13 @@ int vtkBTIsosurface::RequestData(
   Key key;
   key.Array = scalars;
   key.ArrayMTime = scalars->GetMTime();
-  key.InputMTime = input->GetMTime();
+  if (vtkMatrix3x3* d = input->GetDirectionMatrix())
+  {
+    for (int i = 0; i < 9; ++i)
+    {
+      key.Direction[i] = d->GetData()[i];
+    }
+  }
   key.Component = comp;
   input->GetExtent(key.Extent.data());
   input->GetSpacing(key.Spacing.data());
@@ -407,7 +415,9 @@ int vtkBTIsosurface::RequestData(
     }
     btv_convolve_options opts{};
     opts.boundary = static_cast<uint32_t>(this->BoundaryMode);
-    opts.method = BTV_METHOD_LATTICE;
+    // On demand: ordinates only for the bricks a requested level can pass through
+    // (the same mesh as the whole lattice); an iso change makes only new bricks.
+    opts.method = BTV_METHOD_ON_DEMAND;
     opts.precision = BTV_PRECISION_F32;
     s = btv_convolve(vol.P, filter.P, &opts, &this->BT);
     if (s != BTV_STATUS_OK)

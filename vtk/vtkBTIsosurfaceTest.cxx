@@ -188,6 +188,9 @@ int main() {
     f->Update();
     CHECK(f->GetConvolveTime() == 0.0);  // reused
     CheckSurfaces(f, {2.5}, 1.0, 0.03);
+    img->Modified();  // the dataset's MTime only (ParaView advances it every update)
+    f->Update();
+    CHECK(f->GetConvolveTime() == 0.0);  // still reused
     f->SetKernelTypeToCatmullRom();
     f->Update();
     CHECK(f->GetConvolveTime() > 0.0);  // rebuilt

@@ -149,6 +149,10 @@ pub enum btv_method {
     Separable = 1,
     /// Per-tetrahedron reference (slow).
     Reference = 2,
+    /// The lattice method, made brick by brick where a requested level can be and
+    /// cached (`btv_bt_set_cache_budget`, `btv_bt_get_cache_stats`): the same images
+    /// and meshes in a fraction of the memory.
+    OnDemand = 3,
 }
 
 /// Ordinate storage precision.
@@ -310,7 +314,8 @@ c_enum!(btv_boundary {
 c_enum!(btv_method {
     Lattice,
     Separable,
-    Reference
+    Reference,
+    OnDemand
 });
 c_enum!(btv_precision { F32, F16 });
 c_enum!(btv_projection {
@@ -644,9 +649,13 @@ pub extern "C" fn btv_convolve(
                     btv_boundary::Mirror => Boundary::Mirror,
                 },
                 method: match btv_method::from_c(o.method, "method")? {
-                    btv_method::Lattice => ConvolveMethod::Lattice,
+                    btv_method::Lattice | btv_method::OnDemand => ConvolveMethod::Lattice,
                     btv_method::Separable => ConvolveMethod::Separable,
                     btv_method::Reference => ConvolveMethod::Reference,
+                },
+                storage: match btv_method::from_c(o.method, "method")? {
+                    btv_method::OnDemand => crate::Storage::on_demand(),
+                    _ => crate::Storage::Lattice,
                 },
                 precision: precision_of(btv_precision::from_c(o.precision, "precision")?),
                 ..ConvolveOptions::default()

@@ -18,6 +18,7 @@
 //!   [`btv_set_memory_limit`] (default: the machine's memory) give TOO_LARGE.
 #![allow(non_camel_case_types)]
 
+mod cache;
 mod extra;
 mod files;
 mod gpu;
@@ -29,6 +30,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use crate::error::Error;
 
+pub use cache::*;
 pub use extra::*;
 pub use files::*;
 pub use gpu::*;

@@ -338,6 +338,52 @@ static void test_bt(void) {
       CHECK(info.precision == o.precision);
       btv_bt_free(bt);
     }
+  /* On demand: the same mesh and image as the whole lattice, bricks made only when
+     asked for, a cache budget and its errors. */
+  {
+    btv_bt *whole = NULL, *lazy = NULL;
+    btv_mesh *ma = NULL, *mb = NULL;
+    btv_cache_stats st;
+    btv_camera cam;
+    btv_iso_level lvl = {3.5, {0.9f, 0.8f, 0.7f}, 1.0f};
+    static uint8_t ia[4 * 40 * 30], ib[4 * 40 * 30];
+    static double pa[3 * 20000], pb[3 * 20000];
+    size_t nva = 0, nta = 0, nvb = 0, ntb = 0;
+    double view[3] = {0.3, 0.5, -1.0}, up[3] = {0.0, 1.0, 0.0};
+    o.boundary = BTV_BOUNDARY_CLAMP;
+    o.precision = BTV_PRECISION_F32;
+    o.method = BTV_METHOD_LATTICE;
+    EXPECT_OK(btv_convolve(vol, cr, &o, &whole));
+    o.method = BTV_METHOD_ON_DEMAND;
+    EXPECT_OK(btv_convolve(vol, cr, &o, &lazy));
+    EXPECT_OK(btv_bt_get_cache_stats(lazy, &st));
+    CHECK(st.made == 0 && st.bricks >= 1 && st.budget > 0 && st.brick_cubes > 0);
+    EXPECT_STATUS(INVAL, btv_bt_get_cache_stats(whole, &st));
+    EXPECT_STATUS(INVAL, btv_bt_set_cache_budget(whole, 1u << 30));
+    EXPECT_STATUS(NULLP, btv_bt_get_cache_stats(NULL, &st));
+    EXPECT_STATUS(NULLP, btv_bt_get_cache_stats(lazy, NULL));
+    EXPECT_STATUS(NULLP, btv_bt_set_cache_budget(NULL, 1u << 30));
+    EXPECT_STATUS(BTV_STATUS_TOO_LARGE, btv_bt_set_cache_budget(lazy, 16));
+    EXPECT_OK(btv_bt_set_cache_budget(lazy, (size_t)1 << 28));
+    EXPECT_OK(btv_mesh_extract(whole, 3.5, 1, &ma));
+    EXPECT_OK(btv_mesh_extract(lazy, 3.5, 1, &mb));
+    EXPECT_OK(btv_mesh_counts(ma, &nva, &nta));
+    EXPECT_OK(btv_mesh_counts(mb, &nvb, &ntb));
+    CHECK(nva == nvb && nta == ntb && nta > 100 && 3 * nva <= 3 * 20000);
+    EXPECT_OK(btv_mesh_copy(ma, pa, 3 * nva, NULL, 0, NULL, 0));
+    EXPECT_OK(btv_mesh_copy(mb, pb, 3 * nvb, NULL, 0, NULL, 0));
+    CHECK(memcmp(pa, pb, 3 * nva * sizeof(double)) == 0);
+    EXPECT_OK(btv_camera_frame(whole, view, up, 1, 40, 30, &cam));
+    EXPECT_OK(btv_render_cpu(whole, &cam, &lvl, 1, NULL, ia, sizeof ia, NULL, 0));
+    EXPECT_OK(btv_render_cpu(lazy, &cam, &lvl, 1, NULL, ib, sizeof ib, NULL, 0));
+    CHECK(memcmp(ia, ib, sizeof ia) == 0);
+    EXPECT_OK(btv_bt_get_cache_stats(lazy, &st));
+    CHECK(st.made > 0 && st.made <= st.bricks && st.cached_bytes <= st.budget);
+    btv_mesh_free(ma);
+    btv_mesh_free(mb);
+    btv_bt_free(whole);
+    btv_bt_free(lazy);
+  }
   o.boundary = BTV_BOUNDARY_CLAMP;
   o.method = BTV_METHOD_LATTICE;
   o.precision = BTV_PRECISION_F32;
@@ -353,7 +399,7 @@ static void test_bt(void) {
   o.boundary = 3;
   EXPECT_STATUS(INVAL, btv_convolve(vol, cr, &o, &bt));
   o.boundary = BTV_BOUNDARY_CLAMP;
-  o.method = 3;
+  o.method = 4;
   EXPECT_STATUS(INVAL, btv_convolve(vol, cr, &o, &bt));
   o.method = BTV_METHOD_LATTICE;
   o.precision = 2;

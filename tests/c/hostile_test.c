@@ -453,7 +453,8 @@ static void convolution(void) {
   CASE(btv_convolve, OK, btv_convolve(g_vol, g_tent, &o, &o_bt));
   CASE(btv_convolve, INVAL, btv_convolve(g_vol, g_tent, OPT(boundary, 3), &o_bt));
   CASE(btv_convolve, INVAL, btv_convolve(g_vol, g_tent, OPT(boundary, UINT32_MAX), &o_bt));
-  CASE(btv_convolve, INVAL, btv_convolve(g_vol, g_tent, OPT(method, 3), &o_bt));
+  CASE(btv_convolve, INVAL, btv_convolve(g_vol, g_tent, OPT(method, 4), &o_bt));
+  CASE(btv_convolve, OK, btv_convolve(g_vol, g_tent, OPT(method, BTV_METHOD_ON_DEMAND), &o_bt));
   CASE(btv_convolve, INVAL, btv_convolve(g_vol, g_tent, OPT(precision, 2), &o_bt));
   /* Fewer than 2 samples along an axis. */
   CASE(btv_convolve, INVAL, btv_convolve(g_flat_vol, g_tent, NULL, &o_bt));
@@ -542,6 +543,22 @@ static void bt_queries(void) {
   CASE(btv_bt_get_info, NULLP, btv_bt_get_info(g_bt, NULL));
   CASE(btv_bt_get_info, OK, btv_bt_get_info(g_bt, (btv_bt_info *)BUF));
 
+  CASE(btv_bt_set_cache_budget, NULLP, btv_bt_set_cache_budget(NULL, 1u << 20));
+  CASE(btv_bt_set_cache_budget, INVAL, btv_bt_set_cache_budget(g_bt, 1u << 20));
+  CASE(btv_bt_get_cache_stats, NULLP, btv_bt_get_cache_stats(NULL, (btv_cache_stats *)BUF));
+  CASE(btv_bt_get_cache_stats, NULLP, btv_bt_get_cache_stats(g_bt, NULL));
+  CASE(btv_bt_get_cache_stats, INVAL, btv_bt_get_cache_stats(g_bt, (btv_cache_stats *)BUF));
+  {
+    btv_convolve_options od = {BTV_BOUNDARY_CLAMP, BTV_METHOD_ON_DEMAND, BTV_PRECISION_F32};
+    btv_bt *lazy = NULL;
+    if (btv_convolve(g_vol, g_tent, &od, &lazy) == OK) {
+      CASE(btv_bt_set_cache_budget, BIG, btv_bt_set_cache_budget(lazy, 0));
+      CASE(btv_bt_set_cache_budget, BIG, btv_bt_set_cache_budget(lazy, 1));
+      CASE(btv_bt_set_cache_budget, OK, btv_bt_set_cache_budget(lazy, SIZE_MAX));
+      CASE(btv_bt_get_cache_stats, OK, btv_bt_get_cache_stats(lazy, (btv_cache_stats *)BUF));
+      btv_bt_free(lazy);
+    }
+  }
   CASE(btv_bt_count_active_tets, NULLP, btv_bt_count_active_tets(NULL, isos, 2, (size_t *)BUF));
   CASE(btv_bt_count_active_tets, NULLP, btv_bt_count_active_tets(g_bt, NULL, 2, (size_t *)BUF));
   CASE(btv_bt_count_active_tets, NULLP, btv_bt_count_active_tets(g_bt, isos, 2, NULL));

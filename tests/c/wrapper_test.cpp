@@ -121,6 +121,22 @@ int main() {
     CHECK(hits > 100 && img.rgba.size() == 4 * 80 * 60);
     check_gpu(bt, cam, levels, img, 0.5);
 
+    // On demand: the same image; the cache can be inspected and bounded.
+    auto opts = btvol::convolve_options(BTV_BOUNDARY_CLAMP, BTV_METHOD_ON_DEMAND);
+    auto lazy = btvol::BtVolume::convolve(vol, moved, opts);
+    CHECK(lazy.cache_stats().made == 0);
+    auto img2 = lazy.render_cpu(cam, levels, nullptr, true);
+    CHECK(img2.rgba == img.rgba);
+    CHECK(lazy.cache_stats().made > 0);
+    lazy.set_cache_budget(size_t(1) << 28);
+    bool threw = false;
+    try {
+      bt.set_cache_budget(size_t(1) << 28);  // a whole lattice has no cache
+    } catch (const btvol::Error&) {
+      threw = true;
+    }
+    CHECK(threw);
+
     // A .btv round trip gives the same field; a missing file throws IO.
     const std::string path = "btvol_wrapper_test.btv";
     bt.save(path);
