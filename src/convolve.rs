@@ -142,7 +142,17 @@ pub fn convolve_with_progress(
         cache_bytes,
     } = opts.storage
     {
-        return convolve_on_demand(volume, filter, opts, brick_cubes, cache_bytes, cubes);
+        let bt = convolve_on_demand(
+            volume,
+            filter,
+            opts,
+            brick_cubes,
+            cache_bytes,
+            cubes,
+            progress,
+        );
+        progress(1.0);
+        return bt;
     }
     let (dims, points) = LatticeDims::checked(cubes, "output lattice")?;
     // f32 output (and, separable, the values before the stencil), f16 copy, padded
@@ -203,6 +213,7 @@ fn convolve_on_demand(
     brick_cubes: usize,
     cache_bytes: usize,
     cubes: [usize; 3],
+    progress: Progress,
 ) -> Result<BtVolume> {
     let (dims, _) = LatticeDims::checked_within(cubes, usize::MAX, "output lattice")?;
     // Padded samples, the prefilter's f64 and f32 copies, the reconstruction's padded
@@ -218,7 +229,9 @@ fn convolve_on_demand(
     } else {
         volume
     };
+    progress(0.4);
     let plan = LatticePlan::new(samples, filter, opts.boundary);
+    progress(0.6);
     let od = crate::ondemand::OnDemand::new(plan, dims, brick_cubes, opts.precision, cache_bytes)?;
     let mut bt = BtVolume::from_on_demand(dims, filter.refinement(), volume.transform(), od)?;
     bt.set_reconstruction(shading_reconstruction(volume, samples, filter, opts));
@@ -360,6 +373,7 @@ impl LatticePlan {
     ) {
         let (ph, big_r) = (self.ph, self.radius);
         let [px_len, py_len, _] = self.pad_len;
+        let mut starts = Vec::new();
         for mz in lo[2]..hi[2] {
             let (qz, pz) = (mz / ph, mz % ph);
             for my in lo[1]..hi[1] {
@@ -373,14 +387,17 @@ impl LatticePlan {
                         continue;
                     }
                     let rows = &self.tap_rows[px + ph * (py + ph * pz)];
-                    let src = |tz: usize, ty: usize, k0: usize| {
+                    // Where each tap row's first non-zero tap reads the padded samples.
+                    starts.clear();
+                    starts.extend(rows.iter().map(|(tz, ty, k0, _)| {
                         let (zrow, yrow) = (qz + 2 * big_r - tz, qy + 2 * big_r - ty);
-                        &self.pad[(zrow * py_len + yrow) * px_len + k0..]
-                    };
+                        (zrow * py_len + yrow) * px_len + k0
+                    }));
                     // Output q0 at `first`, the next ones `ph / x_step` apart (exact: ph
                     // is a multiple of 3 and the phases kept are those of lo[0]).
                     let first = row0 + (q0 * ph + px - lo[0]) / x_step;
-                    correlate_rows(q0, q1, rows, &src, &mut out[first..], ph / x_step);
+                    let o = &mut out[first..];
+                    correlate_rows(q0, q1, rows, &starts, &self.pad, o, ph / x_step);
                 }
             }
         }
@@ -414,34 +431,58 @@ fn lattice_convolve(
     LatticePlan::new(volume, filter, boundary).fill_lattice(dims, progress)
 }
 
-/// For every `q` in `q0..q1`, `sum over rows (tz, ty, k0, w) of sum_k w[k] *
-/// src(tz, ty, k0)[q + k]`, into `out[(q - q0) * stride]`. Blocks of 16 outputs stay in
-/// registers across all rows and taps; compiled for AVX-512 and AVX2 with a runtime
-/// choice. No fused multiply-add, and every output adds the rows and taps one at a
-/// time in the same order wherever it falls (block or tail), so every target gives
-/// bit-identical results and a piece of a volume (with ghost samples) convolves
-/// bit-identically to the whole, wherever the piece starts.
+/// For every `q` in `q0..q1`, `sum over tap rows i of sum_k w_i[k] * pad[starts[i] +
+/// q + k]` (`w_i` the taps of `rows[i]`), into `out[(q - q0) * stride]`. Blocks of 16
+/// outputs stay in registers across all rows and taps, rows of 3, 4 or 5 taps fully
+/// unrolled; compiled for AVX-512 and AVX2 with a runtime choice. No fused
+/// multiply-add, and every output adds the rows and taps one at a time in the same
+/// order wherever it falls (block or tail), so every target gives bit-identical
+/// results and a piece of a volume (with ghost samples) convolves bit-identically to
+/// the whole, wherever the piece starts.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
-fn correlate_rows<'s>(
+fn correlate_rows(
     q0: usize,
     q1: usize,
     rows: &[TapRow],
-    src: &dyn Fn(usize, usize, usize) -> &'s [f32],
+    starts: &[usize],
+    pad: &[f32],
     out: &mut [f32],
     stride: usize,
 ) {
     const B: usize = 16;
+    /// `loc[j] += sum_k w[k] src[j + k]` for a row of exactly `K` taps.
+    #[inline(always)]
+    fn taps<const K: usize>(loc: &mut [f32; B], src: &[f32], w: &[f32]) {
+        let (Ok(w), Some(src)) = (<&[f32; K]>::try_from(w), src.get(..B + K - 1)) else {
+            return taps_any(loc, src, w);
+        };
+        for (k, &wk) in w.iter().enumerate() {
+            let s = &src[k..k + B];
+            for j in 0..B {
+                loc[j] += wk * s[j];
+            }
+        }
+    }
+    #[inline(always)]
+    fn taps_any(loc: &mut [f32; B], src: &[f32], w: &[f32]) {
+        let src = &src[..B + w.len() - 1];
+        for (k, &wk) in w.iter().enumerate() {
+            let s = &src[k..k + B];
+            for j in 0..B {
+                loc[j] += wk * s[j];
+            }
+        }
+    }
     let mut q = q0;
     while q + B <= q1 {
         let mut loc = [0f32; B];
-        for (tz, ty, k0, w) in rows {
-            let row = &src(*tz, *ty, *k0)[q..];
-            let row = &row[..B + w.len() - 1];
-            for (k, &wk) in w.iter().enumerate() {
-                let s = &row[k..k + B];
-                for j in 0..B {
-                    loc[j] += wk * s[j];
-                }
+        for ((_, _, _, w), &start) in rows.iter().zip(starts) {
+            let src = &pad[start + q..];
+            match w.len() {
+                3 => taps::<3>(&mut loc, src, w),
+                4 => taps::<4>(&mut loc, src, w),
+                5 => taps::<5>(&mut loc, src, w),
+                _ => taps_any(&mut loc, src, w),
             }
         }
         for (o, &v) in out[(q - q0) * stride..]
@@ -456,8 +497,8 @@ fn correlate_rows<'s>(
     let n = q1 - q;
     if n > 0 {
         let mut loc = [0f32; B];
-        for (tz, ty, k0, w) in rows {
-            let row = &src(*tz, *ty, *k0)[q..];
+        for ((_, _, _, w), &start) in rows.iter().zip(starts) {
+            let row = &pad[start + q..];
             for (k, &wk) in w.iter().enumerate() {
                 for j in 0..n {
                     loc[j] += wk * row[j + k];

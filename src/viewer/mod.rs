@@ -271,7 +271,9 @@ pub fn read_source(source: &ViewerSource) -> Result<SourceData> {
     })
 }
 
-/// Convolves `volume` with `kernel` (default filter options), reporting progress in [0, 1].
+/// Convolves `volume` with `kernel` (default filter options) on demand (bricks made as
+/// the renderer reaches them; the GPU renderer makes the whole lattice), reporting
+/// progress in [0, 1].
 pub fn convolve_volume(
     volume: &SampledVolume,
     kernel: KernelChoice,
@@ -284,7 +286,11 @@ pub fn convolve_volume(
             refinement: crate::defaults::REFINEMENT,
         },
     )?;
-    convolve_with_progress(volume, &filter, &ConvolveOptions::default(), progress)
+    let opts = ConvolveOptions {
+        storage: crate::convolve::Storage::on_demand(),
+        ..ConvolveOptions::default()
+    };
+    convolve_with_progress(volume, &filter, &opts, progress)
 }
 
 /// Reads and convolves the source (what the viewer does on a background thread).
