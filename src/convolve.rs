@@ -373,7 +373,6 @@ impl LatticePlan {
     ) {
         let (ph, big_r) = (self.ph, self.radius);
         let [px_len, py_len, _] = self.pad_len;
-        let mut starts = Vec::new();
         for mz in lo[2]..hi[2] {
             let (qz, pz) = (mz / ph, mz % ph);
             for my in lo[1]..hi[1] {
@@ -387,17 +386,14 @@ impl LatticePlan {
                         continue;
                     }
                     let rows = &self.tap_rows[px + ph * (py + ph * pz)];
-                    // Where each tap row's first non-zero tap reads the padded samples.
-                    starts.clear();
-                    starts.extend(rows.iter().map(|(tz, ty, k0, _)| {
+                    let src = |tz: usize, ty: usize, k0: usize| {
                         let (zrow, yrow) = (qz + 2 * big_r - tz, qy + 2 * big_r - ty);
-                        (zrow * py_len + yrow) * px_len + k0
-                    }));
+                        &self.pad[(zrow * py_len + yrow) * px_len + k0..]
+                    };
                     // Output q0 at `first`, the next ones `ph / x_step` apart (exact: ph
                     // is a multiple of 3 and the phases kept are those of lo[0]).
                     let first = row0 + (q0 * ph + px - lo[0]) / x_step;
-                    let o = &mut out[first..];
-                    correlate_rows(q0, q1, rows, &starts, &self.pad, o, ph / x_step);
+                    correlate_rows(q0, q1, rows, &src, &mut out[first..], ph / x_step);
                 }
             }
         }
@@ -431,58 +427,34 @@ fn lattice_convolve(
     LatticePlan::new(volume, filter, boundary).fill_lattice(dims, progress)
 }
 
-/// For every `q` in `q0..q1`, `sum over tap rows i of sum_k w_i[k] * pad[starts[i] +
-/// q + k]` (`w_i` the taps of `rows[i]`), into `out[(q - q0) * stride]`. Blocks of 16
-/// outputs stay in registers across all rows and taps, rows of 3, 4 or 5 taps fully
-/// unrolled; compiled for AVX-512 and AVX2 with a runtime choice. No fused
-/// multiply-add, and every output adds the rows and taps one at a time in the same
-/// order wherever it falls (block or tail), so every target gives bit-identical
-/// results and a piece of a volume (with ghost samples) convolves bit-identically to
-/// the whole, wherever the piece starts.
+/// For every `q` in `q0..q1`, `sum over rows (tz, ty, k0, w) of sum_k w[k] *
+/// src(tz, ty, k0)[q + k]`, into `out[(q - q0) * stride]`. Blocks of 16 outputs stay in
+/// registers across all rows and taps; compiled for AVX-512 and AVX2 with a runtime
+/// choice. No fused multiply-add, and every output adds the rows and taps one at a
+/// time in the same order wherever it falls (block or tail), so every target gives
+/// bit-identical results and a piece of a volume (with ghost samples) convolves
+/// bit-identically to the whole, wherever the piece starts.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
-fn correlate_rows(
+fn correlate_rows<'s>(
     q0: usize,
     q1: usize,
     rows: &[TapRow],
-    starts: &[usize],
-    pad: &[f32],
+    src: &dyn Fn(usize, usize, usize) -> &'s [f32],
     out: &mut [f32],
     stride: usize,
 ) {
     const B: usize = 16;
-    /// `loc[j] += sum_k w[k] src[j + k]` for a row of exactly `K` taps.
-    #[inline(always)]
-    fn taps<const K: usize>(loc: &mut [f32; B], src: &[f32], w: &[f32]) {
-        let (Ok(w), Some(src)) = (<&[f32; K]>::try_from(w), src.get(..B + K - 1)) else {
-            return taps_any(loc, src, w);
-        };
-        for (k, &wk) in w.iter().enumerate() {
-            let s = &src[k..k + B];
-            for j in 0..B {
-                loc[j] += wk * s[j];
-            }
-        }
-    }
-    #[inline(always)]
-    fn taps_any(loc: &mut [f32; B], src: &[f32], w: &[f32]) {
-        let src = &src[..B + w.len() - 1];
-        for (k, &wk) in w.iter().enumerate() {
-            let s = &src[k..k + B];
-            for j in 0..B {
-                loc[j] += wk * s[j];
-            }
-        }
-    }
     let mut q = q0;
     while q + B <= q1 {
         let mut loc = [0f32; B];
-        for ((_, _, _, w), &start) in rows.iter().zip(starts) {
-            let src = &pad[start + q..];
-            match w.len() {
-                3 => taps::<3>(&mut loc, src, w),
-                4 => taps::<4>(&mut loc, src, w),
-                5 => taps::<5>(&mut loc, src, w),
-                _ => taps_any(&mut loc, src, w),
+        for (tz, ty, k0, w) in rows {
+            let row = &src(*tz, *ty, *k0)[q..];
+            let row = &row[..B + w.len() - 1];
+            for (k, &wk) in w.iter().enumerate() {
+                let s = &row[k..k + B];
+                for j in 0..B {
+                    loc[j] += wk * s[j];
+                }
             }
         }
         for (o, &v) in out[(q - q0) * stride..]
@@ -497,8 +469,8 @@ fn correlate_rows(
     let n = q1 - q;
     if n > 0 {
         let mut loc = [0f32; B];
-        for ((_, _, _, w), &start) in rows.iter().zip(starts) {
-            let row = &pad[start + q..];
+        for (tz, ty, k0, w) in rows {
+            let row = &src(*tz, *ty, *k0)[q..];
             for (k, &wk) in w.iter().enumerate() {
                 for j in 0..n {
                     loc[j] += wk * row[j + k];
