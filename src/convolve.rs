@@ -215,7 +215,11 @@ fn convolve_on_demand(
     cubes: [usize; 3],
     progress: Progress,
 ) -> Result<BtVolume> {
-    let (dims, _) = LatticeDims::checked_within(cubes, usize::MAX, "output lattice")?;
+    let (dims, _) = LatticeDims::checked_within(
+        cubes,
+        crate::ondemand::MAX_POINTS,
+        "output lattice (on demand)",
+    )?;
     // Padded samples, the prefilter's f64 and f32 copies, the reconstruction's padded
     // copy.
     check_memory(

@@ -26,6 +26,10 @@ use crate::lattice::LatticeDims;
 /// Default brick edge in BT cubes.
 pub const DEFAULT_BRICK_CUBES: usize = 16;
 
+/// Most lattice points an on-demand BT Volume may span (2^40, e.g. 1024^3 samples at
+/// refinement 3): its brick table, cube walks and bounds stay sized by the grid.
+pub const MAX_POINTS: usize = 1 << 40;
+
 /// One brick's ordinates and the exact min/max of each of its cubes.
 #[derive(Debug)]
 pub(crate) struct Brick {
@@ -125,6 +129,10 @@ impl OnDemand {
             )));
         }
         let grid = dims.cubes.map(|c| c.div_ceil(size));
+        let nb = grid.iter().fold(1usize, |n, &g| n.saturating_mul(g));
+        // The bounds (twice: here and as the volume's macrocell ranges) and a frame's
+        // brick slots.
+        crate::error::check_memory(nb.saturating_mul(40), "the brick table")?;
         let sums = plan.weight_sums();
         let (pad, len) = plan.padded();
         let (ph, r2) = (plan.phases(), 2 * plan.radius());
@@ -132,7 +140,6 @@ impl OnDemand {
             Precision::F32 => 0.0,
             Precision::F16 => 1.0 / 1024.0,
         };
-        let nb = grid[0] * grid[1] * grid[2];
         let bounds: Vec<[f32; 2]> = (0..nb)
             .into_par_iter()
             .map(|bi| {
