@@ -220,25 +220,29 @@ fn convolve_on_demand(
         crate::ondemand::MAX_POINTS,
         "output lattice (on demand)",
     )?;
-    // Padded samples, the prefilter's f64 and f32 copies, the reconstruction's padded
-    // copy.
+    // At most three f32 copies of the samples at once besides the input: the
+    // prefiltered ones and their padded copy, then the reconstruction's padded copy.
     check_memory(
-        volume.data().len().saturating_mul(20),
+        volume.data().len().saturating_mul(12),
         "the on-demand convolution",
     )?;
-    let coeffs;
-    let samples = if filter.kernel().needs_prefilter() {
-        coeffs = prefilter_bspline(volume, opts.boundary);
-        &coeffs
+    let (plan, shading) = if filter.kernel().needs_prefilter() {
+        let coeffs = prefilter_bspline(volume, opts.boundary);
+        progress(0.4);
+        let plan = LatticePlan::new(&coeffs, filter, opts.boundary);
+        // The kernel's reconstruction reads the coefficients; the smooth filter, the
+        // raw samples (made after the coefficients are dropped).
+        let kernel_shading = (opts.shading == ShadingFilter::Kernel)
+            .then(|| shading_reconstruction(volume, &coeffs, filter, opts));
+        (plan, kernel_shading)
     } else {
-        volume
+        (LatticePlan::new(volume, filter, opts.boundary), None)
     };
-    progress(0.4);
-    let plan = LatticePlan::new(samples, filter, opts.boundary);
     progress(0.6);
+    let shading = shading.unwrap_or_else(|| shading_reconstruction(volume, volume, filter, opts));
     let od = crate::ondemand::OnDemand::new(plan, dims, brick_cubes, opts.precision, cache_bytes)?;
     let mut bt = BtVolume::from_on_demand(dims, filter.refinement(), volume.transform(), od)?;
-    bt.set_reconstruction(shading_reconstruction(volume, samples, filter, opts));
+    bt.set_reconstruction(shading);
     Ok(bt)
 }
 
