@@ -199,8 +199,9 @@ enum Store {
 
 /// The ordinates and cube ranges a consumer reads for some iso levels: the whole
 /// lattice, or the bricks of an on-demand volume that can hold those levels (made by
-/// [`BtVolume::active`]). The one access path to a cube's ordinates: renderer, mesher,
-/// sampler and queries read through it, whatever the storage.
+/// [`BtVolume::active`]). The one access path to a cube's ordinates, whatever the
+/// storage: the mesher, the sampler and the queries read through it (the tracer makes
+/// an on-demand volume's bricks as rays reach them, `render::trace::LazyBricks`).
 pub(crate) enum ActiveCubes<'a> {
     /// Lattice storage.
     Lattice {
@@ -215,47 +216,6 @@ pub(crate) enum ActiveCubes<'a> {
 }
 
 impl ActiveCubes<'_> {
-    /// One bit per cube (x fastest), set where the cube's range holds one of `isos`.
-    /// On demand only the bricks of this view are read (the others hold no level).
-    pub(crate) fn level_bits(&self, cubes: [usize; 3], isos: &[f64]) -> Vec<u64> {
-        use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
-        let has = |r: [f32; 2]| isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64);
-        let n = cubes[0] * cubes[1] * cubes[2];
-        match self {
-            ActiveCubes::Lattice { cube_range, .. } => {
-                let mut bits = vec![0u64; n.div_ceil(64)];
-                bits.par_iter_mut()
-                    .zip(cube_range.par_chunks(64))
-                    .for_each(|(w, chunk)| {
-                        for (i, &r) in chunk.iter().enumerate() {
-                            *w |= (has(r) as u64) << i;
-                        }
-                    });
-                bits
-            }
-            ActiveCubes::Bricks { od, bricks } => {
-                let bits: Vec<AtomicU64> = (0..n.div_ceil(64)).map(|_| AtomicU64::new(0)).collect();
-                let (g, s) = (od.grid(), od.size());
-                bricks.par_iter().enumerate().for_each(|(bi, b)| {
-                    let Some(b) = b else { return };
-                    let b0 = [bi % g[0], (bi / g[0]) % g[1], bi / (g[0] * g[1])].map(|v| v * s);
-                    for z in b0[2]..(b0[2] + s).min(cubes[2]) {
-                        for y in b0[1]..(b0[1] + s).min(cubes[1]) {
-                            for x in b0[0]..(b0[0] + s).min(cubes[0]) {
-                                let l = (x - b0[0]) + s * ((y - b0[1]) + s * (z - b0[2]));
-                                if has(b.cube_range[l]) {
-                                    let ci = x + cubes[0] * (y + cubes[1] * z);
-                                    bits[ci >> 6].fetch_or(1 << (ci & 63), Relaxed);
-                                }
-                            }
-                        }
-                    }
-                });
-                bits.into_iter().map(AtomicU64::into_inner).collect()
-            }
-        }
-    }
-
     /// Min/max of cube `c` (index `ci`): exact where the cube can hold a level of this
     /// view; elsewhere a bound that holds none of them.
     #[inline]
@@ -303,6 +263,21 @@ impl ActiveCubes<'_> {
         }
         out
     }
+}
+
+/// One bit per cube of `cube_range` (x fastest, 64 cubes per parallel job), set where
+/// the cube's range holds one of `isos`.
+pub(crate) fn level_bits(cube_range: &[[f32; 2]], isos: &[f64]) -> Vec<u64> {
+    let has = |r: [f32; 2]| isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64);
+    let mut bits = vec![0u64; cube_range.len().div_ceil(64)];
+    bits.par_iter_mut()
+        .zip(cube_range.par_chunks(64))
+        .for_each(|(w, chunk)| {
+            for (i, &r) in chunk.iter().enumerate() {
+                *w |= (has(r) as u64) << i;
+            }
+        });
+    bits
 }
 
 /// The iso levels whose surfaces a BT Volume holds exactly. A volume made in memory
@@ -903,7 +878,7 @@ impl BtVolume {
             return Ok(od.active_box(isos)?.map(|(lo, hi)| to_world(lo, hi)));
         }
         let c = self.dims.cubes;
-        let bits = self.active(isos)?.level_bits(c, isos);
+        let bits = level_bits(self.cube_ranges().unwrap_or_default(), isos);
         let mut lo = [usize::MAX; 3];
         let mut hi = [0usize; 3];
         for (wi, &w) in bits.iter().enumerate().filter(|(_, w)| **w != 0) {

@@ -298,9 +298,9 @@ const COST_CUBE_STEP: f64 = 1.0;
 impl BitCull {
     /// With the block size (2, 4, 8 or 16 cubes) of the cheapest expected walk, or the
     /// one given.
-    fn new(bt: &BtVolume, view: &ActiveCubes<'_>, isos: &[f64], force: Option<usize>) -> Self {
+    fn new(bt: &BtVolume, cube_range: &[[f32; 2]], isos: &[f64], force: Option<usize>) -> Self {
         let cubes = bt.dims().cubes;
-        let cube_bits = view.level_bits(cubes, isos);
+        let cube_bits = crate::btvolume::level_bits(cube_range, isos);
         let n = cubes[0] * cubes[1] * cubes[2];
         let mut level: Vec<bool> = (0..n).map(|i| bit(&cube_bits, i)).collect();
         let mut dims = cubes;
@@ -480,11 +480,10 @@ impl<'a> Store<'a> {
                 Precision::F16 => Store::LazyF16(LazyBricks::new(od, isos)),
             });
         }
-        let view = bt.active(isos)?;
-        let cull = BitCull::new(bt, &view, isos, block);
-        let Some(ordinates) = bt.ordinates() else {
-            unreachable!("lattice storage has ordinates")
+        let (Some(ordinates), Some(ranges)) = (bt.ordinates(), bt.cube_ranges()) else {
+            unreachable!("lattice storage has ordinates and cube ranges")
         };
+        let cull = BitCull::new(bt, ranges, isos, block);
         let offsets = tet_offsets(&dims);
         Ok(match ordinates {
             Ordinates::F32(ord) => Store::LatticeF32(LatticeCubes { ord, dims, offsets }, cull),
