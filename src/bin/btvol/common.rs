@@ -249,10 +249,10 @@ pub struct KernelArgs {
     /// Rule for samples outside the volume.
     #[arg(long, value_enum, default_value = "clamp", help_heading = "Kernel")]
     pub boundary: BoundaryName,
-    /// How ordinates are held by render, mesh, info and view: made only for the bricks a
+    /// How ordinates are held by render, mesh and info: made only for the bricks a
     /// requested surface can pass through (same images and meshes, a fraction of the
-    /// memory), or the whole lattice (`convolve` always makes it whole). `--method
-    /// separable` makes the whole lattice.
+    /// memory), or the whole lattice (`convolve` always makes it whole; `view` always
+    /// makes bricks on demand). `--method separable` makes the whole lattice.
     #[arg(long, value_enum, default_value = "on-demand", help_heading = "Kernel")]
     pub storage: StorageName,
     /// Brick cache budget of on-demand storage, in MB [default: half the memory limit].
@@ -342,7 +342,7 @@ impl KernelArgs {
         Ok(f?)
     }
 
-    /// The storage of render, mesh, info and view.
+    /// The storage of render, mesh and info.
     #[must_use]
     pub fn storage(&self) -> Storage {
         match (self.storage, self.method) {
