@@ -178,6 +178,7 @@ pub struct BtVolume {
     /// Lattice storage: the macrocells; on demand: the bricks and their bounds.
     macrocell: usize,
     macro_dims: [usize; 3],
+    /// Lattice storage only (on demand the brick bounds, held by the store, serve).
     macro_range: Vec<[f32; 2]>,
     value_range: [f32; 2],
     /// None: every level is kept (boxed: most volumes are not culled).
@@ -391,11 +392,7 @@ impl BtVolume {
             dims.cubes[2].div_ceil(macrocell),
         ];
         let macro_range = compute_macro_ranges(&dims, &cube_range, macrocell, macro_dims);
-        let value_range = cube_range
-            .iter()
-            .fold([f32::INFINITY, f32::NEG_INFINITY], |r, c| {
-                [r[0].min(c[0]), r[1].max(c[1])]
-            });
+        let value_range = union_of(&cube_range);
         Ok(Self {
             dims,
             refinement,
@@ -422,19 +419,14 @@ impl BtVolume {
         od: OnDemand,
     ) -> Result<Self> {
         transform.validate()?;
-        let value_range = od
-            .bounds()
-            .iter()
-            .fold([f32::INFINITY, f32::NEG_INFINITY], |r, c| {
-                [r[0].min(c[0]), r[1].max(c[1])]
-            });
+        let value_range = union_of(od.bounds());
         Ok(Self {
             dims,
             refinement,
             transform,
             macrocell: od.size(),
             macro_dims: od.grid(),
-            macro_range: od.bounds().to_vec(),
+            macro_range: Vec::new(),
             value_range,
             storage: Store::OnDemand(Arc::new(od)),
             kept: None,
@@ -716,14 +708,17 @@ impl BtVolume {
     /// Min/max of each macrocell (x fastest; on demand: the brick bounds).
     #[must_use]
     pub fn macro_ranges(&self) -> &[[f32; 2]] {
-        &self.macro_range
+        match &self.storage {
+            Store::Lattice { .. } => &self.macro_range,
+            Store::OnDemand(od) => od.bounds(),
+        }
     }
 
     /// Bytes used by ordinates and range tables (on demand: the stored samples, the
     /// bounds and the bricks cached now).
     #[must_use]
     pub fn memory_bytes(&self) -> usize {
-        let tables = self.macro_range.len() * 8;
+        let tables = self.macro_ranges().len() * 8;
         match &self.storage {
             Store::Lattice {
                 ordinates,
@@ -731,7 +726,7 @@ impl BtVolume {
             } => ordinates.bytes() + cube_range.len() * 8 + tables,
             Store::OnDemand(od) => {
                 let s = od.stats();
-                s.sample_bytes + s.cached_bytes + 2 * tables
+                s.sample_bytes + s.cached_bytes + tables
             }
         }
     }
@@ -931,6 +926,15 @@ fn cube_ranges_of(dims: &LatticeDims, get: impl Fn(usize) -> f32 + Sync) -> Vec<
             }
         });
     out
+}
+
+/// The smallest interval holding every range of `ranges`.
+fn union_of(ranges: &[[f32; 2]]) -> [f32; 2] {
+    ranges
+        .iter()
+        .fold([f32::INFINITY, f32::NEG_INFINITY], |r, c| {
+            [r[0].min(c[0]), r[1].max(c[1])]
+        })
 }
 
 fn compute_macro_ranges(

@@ -130,8 +130,7 @@ impl OnDemand {
         }
         let grid = dims.cubes.map(|c| c.div_ceil(size));
         let nb = grid.iter().fold(1usize, |n, &g| n.saturating_mul(g));
-        // The bounds (twice: here and as the volume's macrocell ranges) and a frame's
-        // brick slots.
+        // The bounds and a frame's brick slots (with margin).
         crate::error::check_memory(nb.saturating_mul(40), "the brick table")?;
         let sums = plan.weight_sums();
         let (pad, len) = plan.padded();
