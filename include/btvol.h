@@ -57,6 +57,10 @@ typedef enum btv_status {
    * An internal error (a caught panic); the library state is unchanged.
    */
   BTV_STATUS_INTERNAL = 10,
+  /**
+   * The call was cancelled by its progress callback; nothing was made.
+   */
+  BTV_STATUS_CANCELLED = 11,
 } btv_status;
 
 /**
@@ -521,6 +525,13 @@ typedef struct btv_bt_info {
   uint32_t precision;
 } btv_bt_info;
 
+/**
+ * A progress callback: `fraction` of the call done, in [0, 1], and the `user_data`
+ * given to `btv_set_progress_callback`. Return 0 to go on, non-zero to cancel: the
+ * call then returns BTV_STATUS_CANCELLED soon after, with no output.
+ */
+typedef int32_t (*btv_progress_fn)(double fraction, void *user_data);
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -972,6 +983,24 @@ enum btv_status btv_mesh_sample(const struct btv_bt *bt,
  * Frees a mesh; NULL is a no-op.
  */
 void btv_mesh_free(struct btv_mesh *mesh);
+
+/**
+ * Sets the progress callback for the long calls this thread makes afterwards
+ * (`btv_convolve`, `btv_fit_function`, `btv_filter_new`, `btv_filter_new_custom`,
+ * `btv_mesh_extract`, `btv_mesh_extract_box`, `btv_render_cpu`); NULL removes it.
+ *
+ * While such a call runs, `callback` is called on the calling thread (never on
+ * btvol's worker threads): with 0.0 before any work, then about every 40 ms while
+ * the fraction grows, and with 1.0 at the end of a call that succeeds. To cancel from another thread, have the callback read a flag that
+ * thread sets. NULL pointers and short buffers are reported before the first call;
+ * a callback that returns non-zero at 0.0 stops the call before it starts. A
+ * cancelled call returns BTV_STATUS_CANCELLED and makes no handle;
+ * `btv_render_cpu` leaves its buffers partly drawn. Other threads are not affected.
+ *
+ * Errors: none (always OK).
+ */
+enum btv_status btv_set_progress_callback(btv_progress_fn callback,
+                                          void *user_data);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -62,6 +62,45 @@ inline size_t memory_limit() {
   return n;
 }
 
+/// While it lives, reports the progress of the long calls this thread makes
+/// (convolve, fits, filters, meshes, CPU renders) to `report(fraction)`, on this
+/// thread; a call stops with Error(BTV_STATUS_CANCELLED) once `report` returns false.
+/// An exception from `report` cancels the call too (it cannot cross into btvol).
+///
+///   std::atomic<bool> stop{false};
+///   btvol::ProgressScope scope([&](double f) { bar.set(f); return !stop; });
+///   auto bt = btvol::BtVolume::convolve(vol, filter);  // throws if stopped
+class ProgressScope {
+ public:
+  template <class F>
+  explicit ProgressScope(F report) : report_(new Holder<F>(std::move(report))) {
+    check(btv_set_progress_callback(&ProgressScope::call, report_.get()));
+  }
+  ~ProgressScope() { btv_set_progress_callback(nullptr, nullptr); }
+  ProgressScope(const ProgressScope&) = delete;
+  ProgressScope& operator=(const ProgressScope&) = delete;
+
+ private:
+  struct Base {
+    virtual ~Base() = default;
+    virtual bool go_on(double fraction) = 0;
+  };
+  template <class F>
+  struct Holder : Base {
+    explicit Holder(F f) : f_(std::move(f)) {}
+    bool go_on(double fraction) override { return static_cast<bool>(f_(fraction)); }
+    F f_;
+  };
+  static int call(double fraction, void* user) {
+    try {
+      return static_cast<Base*>(user)->go_on(fraction) ? 0 : 1;
+    } catch (...) {
+      return 1;
+    }
+  }
+  std::unique_ptr<Base> report_;
+};
+
 /// A kernel description with the usual defaults (B = C = 1/3, sigma 1, radius 2,
 /// interpolation fit, refinement 1).
 inline btv_kernel_desc kernel(btv_kernel_type kind, uint32_t refinement = 1,

@@ -7,9 +7,10 @@ use half::f16;
 use rayon::prelude::*;
 
 use crate::bezier::{self, Coeffs};
-use crate::error::{check_memory, invalid, Error, Result};
+use crate::error::{check_memory, invalid, try_filled, try_with_capacity, Error, Result};
 use crate::lattice::LatticeDims;
 use crate::ondemand::{Brick, CacheStats, OnDemand};
+use crate::progress::Stage;
 use crate::reconstruction::{Normals, Reconstruction};
 
 /// Storage precision of the ordinates.
@@ -371,7 +372,9 @@ impl BtVolume {
                         f16::MAX
                     )));
                 }
-                Ordinates::F16(ordinates.iter().map(|&v| f16::from_f32(v)).collect())
+                let mut h = try_with_capacity(n, "the f16 ordinates")?;
+                h.extend(ordinates.iter().map(|&v| f16::from_f32(v)));
+                Ordinates::F16(h)
             }
         };
         Self::from_ordinates(dims, refinement, transform, ordinates, DEFAULT_MACROCELL)
@@ -385,7 +388,7 @@ impl BtVolume {
         ordinates: Ordinates,
         macrocell: usize,
     ) -> Result<Self> {
-        let cube_range = compute_cube_ranges(&dims, &ordinates);
+        let cube_range = compute_cube_ranges(&dims, &ordinates)?;
         let macro_dims = [
             dims.cubes[0].div_ceil(macrocell),
             dims.cubes[1].div_ceil(macrocell),
@@ -438,7 +441,12 @@ impl BtVolume {
     /// can hold one of them are made first (in parallel, through the cache). Fails when
     /// they do not fit the cache budget.
     pub(crate) fn active(&self, isos: &[f64]) -> Result<ActiveCubes<'_>> {
-        self.view(|od| od.bricks_for(isos))
+        self.active_in(isos, crate::Progress::none().stage())
+    }
+
+    /// [`Self::active`] reporting the bricks made into `stage`.
+    pub(crate) fn active_in(&self, isos: &[f64], stage: Stage) -> Result<ActiveCubes<'_>> {
+        self.view(|od| od.bricks_for(isos, stage))
     }
 
     /// The view of this volume with the bricks `bricks` gives (lattice storage: the
@@ -544,7 +552,9 @@ impl BtVolume {
                 .saturating_add(dims.cube_count() * 8),
             "the whole lattice",
         )?;
-        let vals = od.plan().fill_lattice(&dims, &|_| {});
+        let vals = od
+            .plan()
+            .fill_lattice(&dims, crate::Progress::none().stage())?;
         let mut out = Self::from_lattice(
             self.dims.cubes,
             self.refinement,
@@ -892,7 +902,7 @@ impl BtVolume {
     }
 }
 
-fn compute_cube_ranges(dims: &LatticeDims, ord: &Ordinates) -> Vec<[f32; 2]> {
+fn compute_cube_ranges(dims: &LatticeDims, ord: &Ordinates) -> Result<Vec<[f32; 2]>> {
     match ord {
         Ordinates::F32(v) => cube_ranges_of(dims, |i| v[i]),
         Ordinates::F16(v) => cube_ranges_of(dims, |i| v[i].to_f32()),
@@ -900,10 +910,10 @@ fn compute_cube_ranges(dims: &LatticeDims, ord: &Ordinates) -> Vec<[f32; 2]> {
 }
 
 /// Min/max over each cube's 4x4x4 lattice block.
-fn cube_ranges_of(dims: &LatticeDims, get: impl Fn(usize) -> f32 + Sync) -> Vec<[f32; 2]> {
+fn cube_ranges_of(dims: &LatticeDims, get: impl Fn(usize) -> f32 + Sync) -> Result<Vec<[f32; 2]>> {
     let c = dims.cubes;
     let p = dims.points();
-    let mut out = vec![[0f32; 2]; dims.cube_count()];
+    let mut out = try_filled(dims.cube_count(), [0f32; 2], "the cube ranges")?;
     out.par_chunks_mut(c[0] * c[1])
         .enumerate()
         .for_each(|(z, plane)| {
@@ -925,7 +935,7 @@ fn cube_ranges_of(dims: &LatticeDims, get: impl Fn(usize) -> f32 + Sync) -> Vec<
                 }
             }
         });
-    out
+    Ok(out)
 }
 
 /// The smallest interval holding every range of `ranges`.

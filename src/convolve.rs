@@ -14,10 +14,11 @@
 use rayon::prelude::*;
 
 use crate::btvolume::{BtVolume, Ordinates, Precision};
-use crate::error::{check_memory, invalid, Result};
+use crate::error::{check_memory, invalid, try_filled, Error, Result};
 use crate::fit::values_to_ordinates;
 use crate::kernel::{BtFilter, Kernel};
 use crate::lattice::LatticeDims;
+use crate::progress::{Progress, Stage};
 use crate::reconstruction::Reconstruction;
 use crate::volume::{Boundary, SampledVolume};
 
@@ -109,9 +110,6 @@ impl Default for ConvolveOptions {
     }
 }
 
-/// Progress callback: receives the fraction of work done, in `[0, 1]`.
-pub type Progress<'a> = &'a (dyn Fn(f64) + Sync);
-
 /// Convolves `volume` with `filter` into a BT Volume over the volume's box
 /// `[0, n - 1]` per axis, with the volume's world transform.
 pub fn convolve(
@@ -119,22 +117,25 @@ pub fn convolve(
     filter: &BtFilter,
     opts: &ConvolveOptions,
 ) -> Result<BtVolume> {
-    convolve_with_progress(volume, filter, opts, &|_| {})
+    convolve_with_progress(volume, filter, opts, &Progress::none())
 }
 
-/// [`convolve`] reporting progress.
+/// [`convolve`] reporting to `progress`; [`Error::Cancelled`](crate::Error) when it is
+/// cancelled, with nothing kept.
 pub fn convolve_with_progress(
     volume: &SampledVolume,
     filter: &BtFilter,
     opts: &ConvolveOptions,
-    progress: Progress,
+    progress: &Progress,
 ) -> Result<BtVolume> {
+    let stage = progress.stage();
     let n = volume.dims();
     if n.iter().any(|&d| d < 2) {
         return Err(invalid(format!(
             "convolution needs at least 2 samples per axis, got {n:?}"
         )));
     }
+    stage.report(0.0)?;
     let r = filter.refinement();
     let cubes = n.map(|d| (d - 1).saturating_mul(r));
     if let Storage::OnDemand {
@@ -142,17 +143,9 @@ pub fn convolve_with_progress(
         cache_bytes,
     } = opts.storage
     {
-        let bt = convolve_on_demand(
-            volume,
-            filter,
-            opts,
-            brick_cubes,
-            cache_bytes,
-            cubes,
-            progress,
-        );
-        progress(1.0);
-        return bt;
+        let bt = convolve_on_demand(volume, filter, opts, brick_cubes, cache_bytes, cubes, stage)?;
+        stage.report(1.0)?;
+        return Ok(bt);
     }
     let (dims, points) = LatticeDims::checked(cubes, "output lattice")?;
     // f32 output (and, separable, the values before the stencil), f16 copy, padded
@@ -165,13 +158,16 @@ pub fn convolve_with_progress(
     let raw = volume;
     let coeffs;
     let volume = if filter.kernel().needs_prefilter() {
-        coeffs = prefilter_bspline(volume, opts.boundary);
+        coeffs = prefilter_bspline(volume, opts.boundary)?;
+        stage.report(0.1)?;
         &coeffs
     } else {
         volume
     };
     let ord = match opts.method {
-        ConvolveMethod::Lattice => lattice_convolve(volume, filter, opts.boundary, &dims, progress),
+        ConvolveMethod::Lattice => {
+            lattice_convolve(volume, filter, opts.boundary, &dims, stage.sub(0.1, 1.0))?
+        }
         ConvolveMethod::Separable => {
             if !filter.kernel().is_separable() {
                 return Err(invalid(format!(
@@ -179,13 +175,22 @@ pub fn convolve_with_progress(
                     filter.kernel().name()
                 )));
             }
-            separable_convolve(volume, filter.kernel(), r, opts.boundary, &dims, progress)
+            separable_convolve(
+                volume,
+                filter.kernel(),
+                r,
+                opts.boundary,
+                &dims,
+                stage.sub(0.1, 1.0),
+            )?
         }
-        ConvolveMethod::Reference => reference_convolve(volume, filter, opts.boundary, &dims),
+        ConvolveMethod::Reference => {
+            reference_convolve(volume, filter, opts.boundary, &dims, stage.sub(0.1, 1.0))?
+        }
     };
-    progress(1.0);
+    stage.report(1.0)?;
     let mut bt = BtVolume::from_lattice(cubes, r, ord, volume.transform(), opts.precision)?;
-    bt.set_reconstruction(shading_reconstruction(raw, volume, filter, opts));
+    bt.set_reconstruction(shading_reconstruction(raw, volume, filter, opts)?);
     Ok(bt)
 }
 
@@ -196,12 +201,12 @@ fn shading_reconstruction(
     coeffs: &SampledVolume,
     filter: &BtFilter,
     opts: &ConvolveOptions,
-) -> Option<std::sync::Arc<Reconstruction>> {
-    match opts.shading {
-        ShadingFilter::Kernel => Reconstruction::new(coeffs, filter.kernel(), opts.boundary),
-        ShadingFilter::Smooth => Reconstruction::new(raw, &SMOOTH_SHADING_KERNEL, opts.boundary),
+) -> Result<Option<std::sync::Arc<Reconstruction>>> {
+    Ok(match opts.shading {
+        ShadingFilter::Kernel => Reconstruction::new(coeffs, filter.kernel(), opts.boundary)?,
+        ShadingFilter::Smooth => Reconstruction::new(raw, &SMOOTH_SHADING_KERNEL, opts.boundary)?,
     }
-    .map(std::sync::Arc::new)
+    .map(std::sync::Arc::new))
 }
 
 /// [`convolve`] into an on-demand BT Volume: the padded samples and the brick bounds
@@ -213,7 +218,7 @@ fn convolve_on_demand(
     brick_cubes: usize,
     cache_bytes: usize,
     cubes: [usize; 3],
-    progress: Progress,
+    stage: Stage,
 ) -> Result<BtVolume> {
     let (dims, _) = LatticeDims::checked_within(
         cubes,
@@ -227,19 +232,23 @@ fn convolve_on_demand(
         "the on-demand convolution",
     )?;
     let (plan, shading) = if filter.kernel().needs_prefilter() {
-        let coeffs = prefilter_bspline(volume, opts.boundary);
-        progress(0.4);
-        let plan = LatticePlan::new(&coeffs, filter, opts.boundary);
+        let coeffs = prefilter_bspline(volume, opts.boundary)?;
+        stage.report(0.4)?;
+        let plan = LatticePlan::new(&coeffs, filter, opts.boundary)?;
         // The kernel's reconstruction reads the coefficients; the smooth filter, the
         // raw samples (made after the coefficients are dropped).
         let kernel_shading = (opts.shading == ShadingFilter::Kernel)
-            .then(|| shading_reconstruction(volume, &coeffs, filter, opts));
+            .then(|| shading_reconstruction(volume, &coeffs, filter, opts))
+            .transpose()?;
         (plan, kernel_shading)
     } else {
-        (LatticePlan::new(volume, filter, opts.boundary), None)
+        (LatticePlan::new(volume, filter, opts.boundary)?, None)
     };
-    progress(0.6);
-    let shading = shading.unwrap_or_else(|| shading_reconstruction(volume, volume, filter, opts));
+    stage.report(0.6)?;
+    let shading = match shading {
+        Some(s) => s,
+        None => shading_reconstruction(volume, volume, filter, opts)?,
+    };
     let od = crate::ondemand::OnDemand::new(plan, dims, brick_cubes, opts.precision, cache_bytes)?;
     let mut bt = BtVolume::from_on_demand(dims, filter.refinement(), volume.transform(), od)?;
     bt.set_reconstruction(shading);
@@ -271,7 +280,11 @@ pub(crate) struct LatticePlan {
 impl LatticePlan {
     /// Pads `volume` (already prefiltered where the kernel needs it) and splits the
     /// filter into its phase sub-kernels.
-    pub(crate) fn new(volume: &SampledVolume, filter: &BtFilter, boundary: Boundary) -> Self {
+    pub(crate) fn new(
+        volume: &SampledVolume,
+        filter: &BtFilter,
+        boundary: Boundary,
+    ) -> Result<Self> {
         let big_r = filter.radius();
         let ph = 3 * filter.refinement();
         let h = filter
@@ -280,7 +293,7 @@ impl LatticePlan {
             .map(Ordinates::to_f32)
             .unwrap_or_default();
         let hd = filter.bt().dims().points()[0];
-        let pad = volume.padded(big_r, boundary);
+        let pad = volume.padded(big_r, boundary)?;
         let (pz, py, px) = pad.dim();
         let taps = 2 * big_r + 1;
         let tap_rows = (0..ph * ph * ph)
@@ -310,13 +323,13 @@ impl LatticePlan {
                 rows
             })
             .collect();
-        Self {
+        Ok(Self {
             pad: pad.into_raw_vec_and_offset().0,
             pad_len: [px, py, pz],
             tap_rows,
             ph,
             radius: big_r,
-        }
+        })
     }
 
     /// The padded samples (x fastest) and their lengths (x, y, z).
@@ -408,19 +421,19 @@ impl LatticePlan {
     }
 
     /// The whole lattice of `dims`, one z-plane at a time in parallel.
-    pub(crate) fn fill_lattice(&self, dims: &LatticeDims, progress: Progress) -> Vec<f32> {
+    pub(crate) fn fill_lattice(&self, dims: &LatticeDims, stage: Stage) -> Result<Vec<f32>> {
         let l = dims.points();
         let plane = l[0] * l[1];
-        let done = std::sync::atomic::AtomicUsize::new(0);
-        let mut out = prefaulted_zeros(dims.len());
+        let done = stage.counter(l[2]);
+        let mut out = try_filled(dims.len(), 0.0, "the lattice ordinates")?;
         out.par_chunks_mut(plane)
             .enumerate()
-            .for_each(|(mz, oplane)| {
+            .try_for_each(|(mz, oplane)| {
+                done.check()?;
                 self.fill_box([0, 0, mz], [l[0], l[1], mz + 1], oplane, [l[0], plane]);
-                let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-                progress(d as f64 / l[2] as f64);
-            });
-        out
+                done.add(1)
+            })?;
+        Ok(out)
     }
 }
 
@@ -430,9 +443,9 @@ fn lattice_convolve(
     filter: &BtFilter,
     boundary: Boundary,
     dims: &LatticeDims,
-    progress: Progress,
-) -> Vec<f32> {
-    LatticePlan::new(volume, filter, boundary).fill_lattice(dims, progress)
+    stage: Stage,
+) -> Result<Vec<f32>> {
+    LatticePlan::new(volume, filter, boundary)?.fill_lattice(dims, stage)
 }
 
 /// For every `q` in `q0..q1`, `sum over rows (tz, ty, k0, w) of sum_k w[k] *
@@ -503,15 +516,6 @@ fn axpy(out: &mut [f32], src: &[f32], w: f32) {
     }
 }
 
-/// A zeroed buffer whose pages are touched once, sequentially, before parallel code
-/// writes it: first-touch page faults from several threads at once contend for the
-/// address-space lock and can cost more than the arithmetic.
-pub(crate) fn prefaulted_zeros(n: usize) -> Vec<f32> {
-    let mut v = Vec::with_capacity(n);
-    v.resize(n, 0.0);
-    v
-}
-
 /// 1D weights per phase: `w[p][j + R] = h1(p / P - j)` for `j in -R..=R`.
 fn phase_weights(kernel: &Kernel, ph: usize) -> Vec<Vec<f32>> {
     let r = kernel.radius() as i64;
@@ -536,31 +540,36 @@ fn separable_convolve(
     refinement: usize,
     boundary: Boundary,
     dims: &LatticeDims,
-    progress: Progress,
-) -> Vec<f32> {
+    stage: Stage,
+) -> Result<Vec<f32>> {
     let r = kernel.radius();
     let ph = 3 * refinement;
     let w = phase_weights(kernel, ph);
-    let pad = volume.padded(r, boundary);
+    let pad = volume.padded(r, boundary)?;
     let (pz, py, px) = pad.dim();
     let pad = pad.as_slice().expect("standard layout");
     let l = dims.points();
     let taps = 2 * r + 1;
     // PASS 1: along x, (pz, py, px) -> (pz, py, lx).
-    let mut a = prefaulted_zeros(pz * py * l[0]);
-    a.par_chunks_mut(l[0]).enumerate().for_each(|(row, out)| {
-        let src = &pad[row * px..(row + 1) * px];
-        for (m, o) in out.iter_mut().enumerate() {
-            let (q, p) = (m / ph, m % ph);
-            *o = (0..taps).map(|t| w[p][t] * src[q + t]).sum();
-        }
-    });
-    progress(0.2);
+    let mut a = try_filled(pz * py * l[0], 0.0, "the separable x pass")?;
+    a.par_chunks_mut(l[0])
+        .enumerate()
+        .try_for_each(|(row, out)| {
+            stage.check()?;
+            let src = &pad[row * px..(row + 1) * px];
+            for (m, o) in out.iter_mut().enumerate() {
+                let (q, p) = (m / ph, m % ph);
+                *o = (0..taps).map(|t| w[p][t] * src[q + t]).sum();
+            }
+            Ok::<_, Error>(())
+        })?;
+    stage.report(0.2)?;
     // PASS 2: along y, (pz, py, lx) -> (pz, ly, lx).
-    let mut b = prefaulted_zeros(pz * l[1] * l[0]);
+    let mut b = try_filled(pz * l[1] * l[0], 0.0, "the separable y pass")?;
     b.par_chunks_mut(l[1] * l[0])
         .enumerate()
-        .for_each(|(z, out)| {
+        .try_for_each(|(z, out)| {
+            stage.check()?;
             for (m, orow) in out.chunks_mut(l[0]).enumerate() {
                 let (q, p) = (m / ph, m % ph);
                 for t in 0..taps {
@@ -571,16 +580,18 @@ fn separable_convolve(
                     axpy(orow, &a[(z * py + q + t) * l[0]..][..l[0]], wt);
                 }
             }
-        });
+            Ok::<_, Error>(())
+        })?;
     drop(a);
-    progress(0.4);
+    stage.report(0.4)?;
     // PASS 3: along z, (pz, ly, lx) -> (lz, ly, lx). The `ph` output planes of one
     // integer step `q` read the same input rows, so they are made together, row by row.
     let plane = l[0] * l[1];
-    let mut vals = prefaulted_zeros(dims.len());
+    let mut vals = try_filled(dims.len(), 0.0, "the separable z pass")?;
     vals.par_chunks_mut(ph * plane)
         .enumerate()
-        .for_each(|(q, out)| {
+        .try_for_each(|(q, out)| {
+            stage.check()?;
             for y in 0..l[1] {
                 for (p, oplane) in out.chunks_mut(plane).enumerate() {
                     let orow = &mut oplane[y * l[0]..(y + 1) * l[0]];
@@ -592,9 +603,10 @@ fn separable_convolve(
                     }
                 }
             }
-        });
+            Ok::<_, Error>(())
+        })?;
     drop(b);
-    progress(0.7);
+    stage.report(0.7)?;
     // PASS 4: values -> Bernstein ordinates.
     values_to_ordinates(&vals, dims)
 }
@@ -607,14 +619,16 @@ fn reference_convolve(
     filter: &BtFilter,
     boundary: Boundary,
     dims: &LatticeDims,
-) -> Vec<f32> {
+    stage: Stage,
+) -> Result<Vec<f32>> {
     let r = filter.refinement() as i64;
     let big_r = filter.radius() as i64;
     let kb = filter.bt();
     let kcubes = (2 * big_r * r) as usize;
-    let mut out = prefaulted_zeros(dims.len());
+    let mut out = try_filled(dims.len(), 0.0, "the lattice ordinates")?;
     let c = dims.cubes;
     for cz in 0..c[2] {
+        stage.report(cz as f64 / c[2] as f64)?;
         for cy in 0..c[1] {
             for cx in 0..c[0] {
                 let cube = [cx as i64, cy as i64, cz as i64];
@@ -660,7 +674,7 @@ fn reference_convolve(
             }
         }
     }
-    out
+    Ok(out)
 }
 
 /// Unser's cubic B-spline prefilter, exact for the boundary rule: solves
@@ -668,10 +682,11 @@ fn reference_convolve(
 /// given by the same rule, so the B-spline through the coefficients interpolates the
 /// samples. In place on one f32 copy (each line solved in f64), in parallel: rows along
 /// x, planes along y, and along z a plane-by-plane sweep over column blocks.
-#[must_use]
-pub fn prefilter_bspline(volume: &SampledVolume, boundary: Boundary) -> SampledVolume {
+///
+/// Errors: `TooLarge` when the copy cannot be allocated.
+pub fn prefilter_bspline(volume: &SampledVolume, boundary: Boundary) -> Result<SampledVolume> {
     let [nx, ny, nz] = volume.dims();
-    let mut data = volume.data().clone();
+    let mut data = volume.try_copy_data()?;
     let Some(v) = data.as_slice_mut() else {
         unreachable!("a SampledVolume is in standard layout")
     };
@@ -719,7 +734,7 @@ pub fn prefilter_bspline(volume: &SampledVolume, boundary: Boundary) -> SampledV
             p.iter_mut().zip(src).for_each(|(o, &x)| *o = x as f32);
         }
     });
-    volume.with_data(data)
+    Ok(volume.with_data(data))
 }
 
 /// The Thomas algorithm for the B-spline interpolation system of one line length and

@@ -26,6 +26,9 @@ pub enum Error {
     /// No GPU adapter (or device) is available.
     #[error("no GPU: {0}")]
     NoAdapter(String),
+    /// The caller cancelled the call (its progress callback returned `false`).
+    #[error("cancelled")]
+    Cancelled,
 }
 
 /// Result with [`Error`].
@@ -91,28 +94,80 @@ fn smallest(limits: impl IntoIterator<Item = Option<usize>>) -> usize {
     limits.into_iter().flatten().min().unwrap_or(usize::MAX)
 }
 
-/// The machine's memory: the smallest of the physical RAM (`/proc/meminfo`), the
-/// cgroup v2 limit (`/sys/fs/cgroup/memory.max`) and the soft `RLIMIT_AS` /
-/// `RLIMIT_DATA` limits, read once; `usize::MAX` where none can be read.
-fn machine_memory() -> usize {
+/// A `/proc/self/status` field such as `VmSize:` in bytes.
+fn parse_status_kib(text: &str, key: &str) -> Option<usize> {
+    let line = text.lines().find(|l| l.starts_with(key))?;
+    let kib: usize = line.split_whitespace().nth(1)?.parse().ok()?;
+    kib.checked_mul(1024)
+}
+
+/// The cgroup v2 path of this process (`0::/a/b` in `/proc/self/cgroup`).
+fn parse_cgroup_path(text: &str) -> Option<&str> {
+    text.lines().find_map(|l| l.strip_prefix("0::"))
+}
+
+/// The physical RAM (`/proc/meminfo`), read once; `usize::MAX` where it cannot be read.
+fn physical_memory() -> usize {
     static M: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
     *M.get_or_init(|| {
-        let read = |p: &str| std::fs::read_to_string(p).ok();
-        let [r_as, r_data] = rlimits();
-        smallest([
-            read("/proc/meminfo").as_deref().and_then(parse_meminfo),
-            read("/sys/fs/cgroup/memory.max")
-                .as_deref()
-                .and_then(parse_cgroup_max),
-            r_as,
-            r_data,
-        ])
+        std::fs::read_to_string("/proc/meminfo")
+            .ok()
+            .as_deref()
+            .and_then(parse_meminfo)
+            .unwrap_or(usize::MAX)
     })
 }
 
+/// The memory limit of the process's cgroup: the smallest cgroup v2 `memory.max` over
+/// its cgroup and the cgroups above it (a nested container's limit can sit at any
+/// level), else the cgroup v1 `memory.limit_in_bytes`. The limit, not the limit minus
+/// the usage: the usage counts page cache, which the kernel reclaims.
+fn cgroup_limit() -> Option<usize> {
+    let num = |p: &std::path::Path| {
+        std::fs::read_to_string(p)
+            .ok()
+            .as_deref()
+            .and_then(parse_cgroup_max)
+    };
+    let root = std::path::Path::new("/sys/fs/cgroup");
+    let own = std::fs::read_to_string("/proc/self/cgroup").ok();
+    let v2 = own.as_deref().and_then(parse_cgroup_path).and_then(|path| {
+        let dir = root.join(path.trim_start_matches('/'));
+        dir.ancestors()
+            .take_while(|d| d.starts_with(root))
+            .filter_map(|d| num(&d.join("memory.max")))
+            .min()
+    });
+    v2.or_else(|| num(&root.join("memory/memory.limit_in_bytes")))
+}
+
+/// What the soft `RLIMIT_AS` and `RLIMIT_DATA` limits still allow: each limit minus
+/// the address space (`VmSize`) or data (`VmData`) the process already uses.
+fn rlimit_headroom() -> [Option<usize>; 2] {
+    let [r_as, r_data] = rlimits();
+    if r_as.is_none() && r_data.is_none() {
+        return [None, None];
+    }
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let used = |key| parse_status_kib(&status, key).unwrap_or(0);
+    [
+        r_as.map(|l| l.saturating_sub(used("VmSize:"))),
+        r_data.map(|l| l.saturating_sub(used("VmData:"))),
+    ]
+}
+
+/// The memory this process can still have: the smallest of the physical RAM, its
+/// cgroup's limit and the soft `RLIMIT_AS` / `RLIMIT_DATA` headroom; `usize::MAX` where
+/// none can be read.
+fn machine_memory() -> usize {
+    let [r_as, r_data] = rlimit_headroom();
+    smallest([Some(physical_memory()), cgroup_limit(), r_as, r_data])
+}
+
 /// The most bytes one btvol operation may allocate: the value set by
-/// [`set_memory_limit`], or by default the machine's memory (the smallest of physical
-/// RAM, the cgroup v2 `memory.max` and the soft `RLIMIT_AS` / `RLIMIT_DATA`). Requests estimated beyond it fail with
+/// [`set_memory_limit`], or by default what the machine still allows this process
+/// (the smallest of physical RAM, the cgroup's memory limit and the soft `RLIMIT_AS` /
+/// `RLIMIT_DATA` headroom, read at each call). Requests estimated beyond it fail with
 /// [`Error::TooLarge`] before anything is allocated.
 #[must_use]
 pub fn memory_limit() -> usize {
@@ -145,6 +200,26 @@ pub(crate) fn check_memory(bytes: usize, what: &str) -> Result<()> {
     )))
 }
 
+/// An empty vector with room for `n` elements, or [`Error::TooLarge`] naming `what`
+/// and the bytes when the allocator cannot give them (never an abort).
+pub(crate) fn try_with_capacity<T>(n: usize, what: &str) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| {
+        Error::TooLarge(format!(
+            "{what}: could not allocate {} bytes",
+            n.saturating_mul(std::mem::size_of::<T>())
+        ))
+    })?;
+    Ok(v)
+}
+
+/// `n` copies of `value`, allocated as [`try_with_capacity`] does.
+pub(crate) fn try_filled<T: Clone>(n: usize, value: T, what: &str) -> Result<Vec<T>> {
+    let mut v = try_with_capacity(n, what)?;
+    v.resize(n, value);
+    Ok(v)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -160,6 +235,23 @@ mod tests {
         assert_eq!(parse_cgroup_max(""), None);
         assert_eq!(smallest([Some(5), None, Some(3)]), 3);
         assert_eq!(smallest([None, None]), usize::MAX);
+        let st = "Name: x\nVmSize:\t  204800 kB\nVmData:  1024 kB\n";
+        assert_eq!(parse_status_kib(st, "VmSize:"), Some(204800 * 1024));
+        assert_eq!(parse_status_kib(st, "VmData:"), Some(1 << 20));
+        assert_eq!(parse_status_kib(st, "VmRSS:"), None);
+        assert_eq!(
+            parse_cgroup_path("0::/user.slice/a.scope\n"),
+            Some("/user.slice/a.scope")
+        );
+        assert_eq!(parse_cgroup_path("1:name=systemd:/x\n"), None);
         assert!(memory_limit() > 0);
+    }
+
+    #[test]
+    fn impossible_allocations_are_errors() {
+        let e = try_filled(usize::MAX / 4, 0f32, "the test buffer").unwrap_err();
+        assert!(matches!(e, Error::TooLarge(_)), "{e}");
+        assert!(e.to_string().contains("the test buffer"), "{e}");
+        assert_eq!(try_filled(3, 1u8, "x").unwrap(), vec![1, 1, 1]);
     }
 }

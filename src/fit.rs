@@ -9,10 +9,11 @@ use rayon::prelude::*;
 
 use crate::bezier::basis;
 use crate::btvolume::{BtVolume, Precision, WorldTransform};
-use crate::error::{check_memory, invalid, Error, Result};
+use crate::error::{check_memory, invalid, try_filled, try_with_capacity, Error, Result};
 use crate::lattice::{
     classify_phase, from_barycentric, LatticeDims, PointKind, MULTI_INDICES, TET_OFFSETS,
 };
+use crate::progress::{Progress, Stage};
 
 /// The box a function is fitted on: `voxels` voxels per axis, mapped to the world by
 /// `transform`.
@@ -86,6 +87,27 @@ pub fn fit(
     grid: &Grid,
     opts: &FitOptions,
 ) -> Result<BtVolume> {
+    fit_with_progress(g, grid, opts, &Progress::none())
+}
+
+/// [`fit`] reporting to `progress`; [`Error::Cancelled`] when it is cancelled.
+pub fn fit_with_progress(
+    g: &(dyn Fn([f64; 3]) -> f64 + Sync),
+    grid: &Grid,
+    opts: &FitOptions,
+    progress: &Progress,
+) -> Result<BtVolume> {
+    fit_in(g, grid, opts, progress.stage())
+}
+
+/// [`fit`] reporting into `stage`.
+pub(crate) fn fit_in(
+    g: &(dyn Fn([f64; 3]) -> f64 + Sync),
+    grid: &Grid,
+    opts: &FitOptions,
+    stage: Stage,
+) -> Result<BtVolume> {
+    stage.report(0.0)?;
     grid.transform.validate()?;
     if grid.voxels.contains(&0) {
         return Err(invalid(format!(
@@ -111,25 +133,28 @@ pub fn fit(
         FitMode::Interpolate => INTERPOLATE_BYTES_PER_POINT,
     };
     check_memory(points.saturating_mul(per_point), "the fit")?;
-    let values = sample_lattice(g, &dims, r, &grid.transform);
+    let values = sample_lattice(g, &dims, r, &grid.transform, stage.sub(0.0, 0.1))?;
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {
         return Err(invalid(format!(
             "the function is not finite at lattice point {i}"
         )));
     }
-    let mut ord = values_to_ordinates(&values, &dims);
+    let mut ord = values_to_ordinates(&values, &dims)?;
     if opts.zero_boundary {
         zero_boundary(&mut ord, &dims);
     }
     if opts.mode == FitMode::LeastSquares {
-        ord = least_squares(g, &dims, r, &grid.transform, opts, ord)?;
+        ord = least_squares(g, &dims, r, &grid.transform, opts, ord, stage.sub(0.1, 1.0))?;
     }
     if let Some(i) = ord.iter().position(|v| !v.is_finite()) {
         return Err(invalid(format!(
             "the function is not finite near lattice point {i}"
         )));
     }
-    let ord32 = ord.iter().map(|&v| v as f32).collect();
+    let mut ord32 = try_with_capacity(ord.len(), "the fitted ordinates")?;
+    ord32.extend(ord.iter().map(|&v| v as f32));
+    drop(ord);
+    stage.report(1.0)?;
     BtVolume::from_lattice(cubes, r, ord32, grid.transform, opts.precision)
 }
 
@@ -139,21 +164,25 @@ fn sample_lattice(
     dims: &LatticeDims,
     r: usize,
     t: &WorldTransform,
-) -> Vec<f64> {
+    stage: Stage,
+) -> Result<Vec<f64>> {
     let p = dims.points();
     let step = 1.0 / (3 * r) as f64;
-    let mut out = vec![0.0; dims.len()];
+    let mut out = try_filled(dims.len(), 0.0, "the fit's lattice values")?;
+    let done = stage.counter(p[2]);
     out.par_chunks_mut(p[0] * p[1])
         .enumerate()
-        .for_each(|(z, plane)| {
+        .try_for_each(|(z, plane)| {
+            done.check()?;
             for y in 0..p[1] {
                 for x in 0..p[0] {
                     plane[x + p[0] * y] =
                         g(t.to_world([x as f64 * step, y as f64 * step, z as f64 * step]));
                 }
             }
-        });
-    out
+            done.add(1)
+        })?;
+    Ok(out)
 }
 
 fn zero_boundary(ord: &mut [f64], dims: &LatticeDims) {
@@ -243,7 +272,7 @@ fn build_stencil(p: [usize; 3]) -> Vec<StencilTerm> {
 }
 
 /// Field values at every lattice point -> Bernstein ordinates (x fastest, same dims).
-pub fn values_to_ordinates<T>(values: &[T], dims: &LatticeDims) -> Vec<T>
+pub fn values_to_ordinates<T>(values: &[T], dims: &LatticeDims) -> Result<Vec<T>>
 where
     T: Copy + Send + Sync + Into<f64> + FromF64,
 {
@@ -258,7 +287,8 @@ where
                 .collect()
         })
         .collect();
-    let mut out: Vec<T> = values.to_vec();
+    let mut out: Vec<T> = crate::error::try_with_capacity(values.len(), "the ordinates")?;
+    out.extend_from_slice(values);
     out.par_chunks_mut(p[0] * p[1])
         .enumerate()
         .for_each(|(z, plane)| {
@@ -279,7 +309,7 @@ where
                 }
             }
         });
-    out
+    Ok(out)
 }
 
 /// Conversion from f64 used by generic lattice code.
@@ -475,6 +505,7 @@ fn least_squares(
     t: &WorldTransform,
     opts: &FitOptions,
     x0: Vec<f64>,
+    stage: Stage,
 ) -> Result<Vec<f64>> {
     let quad = tet_quadrature(opts.quadrature_points);
     let qbasis: Vec<[f64; 20]> = quad.iter().map(|(l, _)| basis(*l)).collect();
@@ -501,6 +532,7 @@ fn least_squares(
             "the function is not finite near lattice point {i}"
         )));
     }
+    stage.report(0.1)?;
     let cm = cube_mass_matrix();
     let p = dims.points();
     let free: Vec<bool> = (0..dims.len())
@@ -548,8 +580,12 @@ fn least_squares(
     let mut dir = z.clone();
     let mut rz = dot(&res, &z);
     let mut rel = dot(&res, &res).sqrt() / bnorm;
+    // Progress: the residual's way down to the tolerance, on a log scale.
+    let rel0 = rel.max(opts.tolerance * 10.0);
+    let cg = stage.sub(0.1, 1.0);
     let mut it = 0;
     while rel > opts.tolerance && it < opts.max_iterations {
+        cg.report((rel0 / rel).ln() / (rel0 / opts.tolerance).ln())?;
         let q = apply(&dir);
         let dq = dot(&dir, &q);
         if dq <= 0.0 || !dq.is_finite() {

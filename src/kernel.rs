@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use crate::btvolume::{BtVolume, WorldTransform};
 use crate::error::{invalid, Result};
-use crate::fit::{fit, FitMode, FitOptions, Grid};
+use crate::fit::{FitMode, FitOptions, Grid};
 
 /// A user-supplied 3D kernel: `f(x, y, z)` in voxel units, zero outside `[-radius, radius]^3`.
 pub type KernelFn = Arc<dyn Fn([f64; 3]) -> f64 + Send + Sync>;
@@ -268,6 +268,18 @@ pub struct BtFilter {
 impl BtFilter {
     /// Fits `kernel` into a BT Volume filter.
     pub fn new(kernel: Kernel, options: FilterOptions) -> Result<Self> {
+        Self::new_with_progress(kernel, options, &crate::Progress::none())
+    }
+
+    /// [`BtFilter::new`] reporting to `progress` (large radii and refinements take
+    /// seconds to minutes); [`crate::Error::Cancelled`] when it is cancelled.
+    pub fn new_with_progress(
+        kernel: Kernel,
+        options: FilterOptions,
+        progress: &crate::Progress,
+    ) -> Result<Self> {
+        let stage = progress.stage();
+        stage.report(0.0)?;
         kernel.validate()?;
         if !(1..=4).contains(&options.refinement) {
             return Err(invalid(format!(
@@ -292,8 +304,10 @@ impl BtFilter {
             ..FitOptions::default()
         };
         let k = kernel.clone();
-        let bt = fit(&move |p| k.eval(p), &grid, &opts)?;
+        let bt = crate::fit::fit_in(&move |p| k.eval(p), &grid, &opts, stage.sub(0.0, 0.95))?;
+        stage.check()?;
         let error = measure_error(&kernel, &bt);
+        stage.report(1.0)?;
         Ok(Self {
             kernel,
             options,

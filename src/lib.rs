@@ -23,6 +23,7 @@ pub mod iso;
 pub mod kernel;
 pub mod lattice;
 pub mod ondemand;
+pub mod progress;
 pub mod reconstruction;
 pub mod volume;
 
@@ -33,6 +34,7 @@ pub use fit::{fit, FitMode, FitOptions, Grid};
 pub use iso::{Histogram, IsoChoice};
 pub use kernel::{BtFilter, FilterOptions, Kernel, KernelError};
 pub use ondemand::CacheStats;
+pub use progress::Progress;
 pub use reconstruction::{Normals, Reconstruction};
 pub use volume::{Boundary, SampledVolume};
 pub mod mesh;

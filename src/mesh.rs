@@ -12,6 +12,7 @@ use crate::bezier;
 use crate::btvolume::{ActiveCubes, BtVolume};
 use crate::error::{check_memory, invalid, memory_limit, Error, Result};
 use crate::lattice::{barycentric, tet_vertices};
+use crate::progress::Progress;
 use crate::reconstruction::Normals;
 use crate::render::camera::{cross, dot, normalize, sub};
 use crate::roots;
@@ -141,6 +142,20 @@ pub fn extract_mesh_box(
     lo: [usize; 3],
     hi: [usize; 3],
 ) -> Result<Mesh> {
+    extract_mesh_box_with_progress(bt, iso, opts, lo, hi, &Progress::none())
+}
+
+/// [`extract_mesh_box`] reporting to `progress`; [`Error::Cancelled`] when it is
+/// cancelled. (`lo = 0`, `hi = cubes` for the whole surface.)
+pub fn extract_mesh_box_with_progress(
+    bt: &BtVolume,
+    iso: f64,
+    opts: &MeshOptions,
+    lo: [usize; 3],
+    hi: [usize; 3],
+    progress: &Progress,
+) -> Result<Mesh> {
+    let stage = progress.stage();
     let cubes = bt.dims().cubes;
     if (0..3).any(|a| lo[a] > hi[a] || hi[a] > cubes[a]) {
         return Err(invalid(format!(
@@ -154,8 +169,9 @@ pub fn extract_mesh_box(
     if !(1..=8).contains(&opts.subdivisions) {
         return Err(invalid("subdivisions must be in 1..=8"));
     }
+    stage.report(0.0)?;
     let s = opts.subdivisions;
-    let view = bt.active(&[iso])?;
+    let view = bt.active_in(&[iso], stage.sub(0.0, 0.3))?;
     // PASS 1: the cubes of the box whose range contains the iso value.
     let active: Vec<[usize; 3]> = (lo[2]..hi[2])
         .flat_map(|z| (lo[1]..hi[1]).flat_map(move |y| (lo[0]..hi[0]).map(move |x| [x, y, z])))
@@ -171,11 +187,13 @@ pub fn extract_mesh_box(
     let key = |p: [usize; 3]| (p[0] + fp[0] * (p[1] + fp[1] * p[2])) as u64;
     let cap = max_triangles();
     let made = AtomicUsize::new(0);
+    let done = stage.sub(0.3, 0.8).counter(active.len());
     let per_cube: Vec<Vec<[Edge; 3]>> = active
         .par_iter()
         .map(|&c| {
+            done.add(1)?;
             if made.load(Ordering::Relaxed) > cap {
-                return Vec::new();
+                return Ok(Vec::new());
             }
             let base = [c[0] * s, c[1] * s, c[2] * s];
             let n = s + 1;
@@ -204,9 +222,9 @@ pub fn extract_mesh_box(
                 }
             }
             made.fetch_add(tris.len(), Ordering::Relaxed);
-            tris
+            Ok(tris)
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let made = made.into_inner();
     if made > cap {
         return Err(Error::TooLarge(format!(
@@ -233,10 +251,23 @@ pub fn extract_mesh_box(
         let k = k as usize;
         [k % fp[0], (k / fp[0]) % fp[1], k / (fp[0] * fp[1])]
     };
+    stage.report(0.85)?;
+    let done = stage.sub(0.85, 1.0).counter(edges.len());
     let verts: Vec<([f64; 3], [f64; 3])> = edges
         .par_iter()
-        .map(|&(a, b)| edge_vertex(bt, &view, s, unkey(a), unkey(b), iso, opts.normals))
-        .collect();
+        .map(|&(a, b)| {
+            done.add(1)?;
+            Ok(edge_vertex(
+                bt,
+                &view,
+                s,
+                unkey(a),
+                unkey(b),
+                iso,
+                opts.normals,
+            ))
+        })
+        .collect::<Result<_>>()?;
     let mut mesh = Mesh {
         positions: verts.iter().map(|v| v.0).collect(),
         normals: verts.iter().map(|v| v.1).collect(),
@@ -396,6 +427,10 @@ pub fn sample_surface(
         cum.push(total);
     }
     let view = bt.active(&[iso])?;
+    // A point that moves further than this, or ends further from the level than
+    // this, did not start near the surface: the mesh is of another level.
+    let cube = bt.transform().spacing.map(|v| v / bt.refinement() as f64);
+    let reach = 2.0 * dot(cube, cube).sqrt();
     // Newton stops once the step is below 1e-9 voxel.
     let tol = 1e-9
         * bt.transform()
@@ -419,11 +454,13 @@ pub fn sample_surface(
         .collect();
     let out: Vec<([f64; 3], [f64; 3])> = picks
         .par_iter()
-        .map(|&(i, u, v)| {
+        .enumerate()
+        .map(|(k, &(i, u, v))| {
             let [a, b, c] = mesh.triangles[i].map(|k| mesh.positions[k as usize]);
             let su = u.sqrt();
             let (wa, wb, wc) = (1.0 - su, su * (1.0 - v), su * v);
-            let mut p: [f64; 3] = std::array::from_fn(|k| wa * a[k] + wb * b[k] + wc * c[k]);
+            let start: [f64; 3] = std::array::from_fn(|k| wa * a[k] + wb * b[k] + wc * c[k]);
+            let mut p = start;
             for _ in 0..20 {
                 let (f, g) = bt.value_gradient_in(&view, p);
                 let d = f - iso;
@@ -433,10 +470,19 @@ pub fn sample_surface(
                 }
                 p = std::array::from_fn(|k| p[k] - d * g[k] / gg);
             }
-            let (_, g) = bt.value_gradient_in(&view, p);
-            (p, normalize(g))
+            let (f, g) = bt.value_gradient_in(&view, p);
+            let off = (f - iso).abs() / dot(g, g).sqrt();
+            let moved = dot(sub(p, start), sub(p, start)).sqrt();
+            if !(moved <= reach && off <= 0.5 * reach) {
+                return Err(invalid(format!(
+                    "sample {k} did not reach the isosurface {iso} near the mesh (it \
+                     moved {moved:.3e}, {off:.3e} from the level): is the mesh \
+                     extracted at this iso value?"
+                )));
+            }
+            Ok((p, normalize(g)))
         })
-        .collect();
+        .collect::<Result<_>>()?;
     let (positions, normals) = out.into_iter().unzip();
     Ok(SurfaceSamples { positions, normals })
 }

@@ -22,6 +22,7 @@ use crate::btvolume::{Ordinates, Precision};
 use crate::convolve::LatticePlan;
 use crate::error::{Error, Result};
 use crate::lattice::LatticeDims;
+use crate::progress::Stage;
 
 /// Default brick edge in BT cubes.
 pub const DEFAULT_BRICK_CUBES: usize = 16;
@@ -419,7 +420,7 @@ impl OnDemand {
     /// Every brick whose bound holds one of `isos`, made where missing (in parallel);
     /// the others None. Fails, before making anything, when those bricks do not fit
     /// the budget.
-    pub(crate) fn bricks_for(&self, isos: &[f64]) -> Result<Vec<Option<Arc<Brick>>>> {
+    pub(crate) fn bricks_for(&self, isos: &[f64], stage: Stage) -> Result<Vec<Option<Arc<Brick>>>> {
         let need = self.check_budget(isos)?;
         let mut out: Vec<Option<Arc<Brick>>> = vec![None; self.bounds.len()];
         let mut missing = Vec::new();
@@ -437,10 +438,17 @@ impl OnDemand {
                 }
             }
         }
+        // Cancelled part way, the bricks made so far are dropped, not cached.
+        let done = stage.counter(missing.len());
         let made: Vec<(usize, Arc<Brick>)> = missing
             .par_iter()
-            .map(|&i| (i, Arc::new(self.make(i))))
-            .collect();
+            .map(|&i| {
+                done.check()?;
+                let b = Arc::new(self.make(i));
+                done.add(1)?;
+                Ok((i, b))
+            })
+            .collect::<Result<_>>()?;
         let mut cache = self.lock();
         for (i, b) in made {
             out[i] = Some(self.insert(&mut cache, i, b));

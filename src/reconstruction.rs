@@ -175,19 +175,25 @@ pub struct Reconstruction {
 impl Reconstruction {
     /// The reconstruction of `samples` (already prefiltered where the kernel needs it)
     /// with `kernel` under `boundary`; None for kernels that are not separable and for
-    /// the box (piecewise constant: no gradient).
-    #[must_use]
-    pub fn new(samples: &SampledVolume, kernel: &Kernel, boundary: Boundary) -> Option<Self> {
+    /// the box (piecewise constant: no gradient); `TooLarge` when the padded copy
+    /// cannot be allocated.
+    pub fn new(
+        samples: &SampledVolume,
+        kernel: &Kernel,
+        boundary: Boundary,
+    ) -> crate::Result<Option<Self>> {
         // The box's reconstruction is piecewise constant: no gradient to shade with.
-        let profile = Profile::of(kernel)?;
+        let Some(profile) = Profile::of(kernel) else {
+            return Ok(None);
+        };
         let pad = kernel.radius();
-        Some(Self {
-            padded: samples.padded(pad, boundary),
+        Ok(Some(Self {
+            padded: samples.padded(pad, boundary)?,
             pad,
             dims: samples.dims(),
             kernel: kernel.clone(),
             profile,
-        })
+        }))
     }
 
     /// The kernel.
@@ -328,7 +334,9 @@ mod tests {
         })
         .unwrap();
         for k in kernels() {
-            let rec = Reconstruction::new(&vol, &k, Boundary::Clamp).unwrap();
+            let rec = Reconstruction::new(&vol, &k, Boundary::Clamp)
+                .unwrap()
+                .unwrap();
             for &q in &[[2.3, 2.7, 1.4], [3.9, 1.1, 2.6], [1.5, 3.5, 2.5]] {
                 let (_, g) = rec.value_gradient_voxel(q);
                 for a in 0..3 {
@@ -347,7 +355,9 @@ mod tests {
             }
         }
         // Interpolating kernels give the samples back at the samples.
-        let rec = Reconstruction::new(&vol, &Kernel::CatmullRom, Boundary::Clamp).unwrap();
+        let rec = Reconstruction::new(&vol, &Kernel::CatmullRom, Boundary::Clamp)
+            .unwrap()
+            .unwrap();
         let (f, _) = rec.value_gradient_voxel([3.0, 2.0, 1.0]);
         assert!((f - vol.sample(3, 2, 1, Boundary::Clamp) as f64).abs() < 1e-5);
     }
@@ -360,6 +370,8 @@ mod tests {
             f: std::sync::Arc::new(|_| 1.0),
             radius: 1,
         };
-        assert!(Reconstruction::new(&vol, &k, Boundary::Clamp).is_none());
+        assert!(Reconstruction::new(&vol, &k, Boundary::Clamp)
+            .unwrap()
+            .is_none());
     }
 }

@@ -7,7 +7,10 @@
 use ndarray::{Array3, ArrayView3};
 
 use crate::btvolume::WorldTransform;
-use crate::error::{check_memory, checked_product, invalid, Result, MAX_LATTICE_VALUES};
+use crate::error::{
+    check_memory, checked_product, invalid, try_filled, try_with_capacity, Result,
+    MAX_LATTICE_VALUES,
+};
 
 /// Scalar types a sampled volume can be built from.
 pub trait Sample: Copy + Send + Sync {
@@ -87,19 +90,21 @@ impl SampledVolume {
         let n = checked_product(&[nx, ny, nz], MAX_LATTICE_VALUES, "volume")?;
         check_memory(n.saturating_mul(4), "the volume")?;
         let mut bad = None;
-        let data = data.map(|&v| {
+        let mut out = try_with_capacity(n, "the volume")?;
+        out.extend(data.iter().map(|&v| {
             let x = v.to_f64();
             if !x.is_finite() && bad.is_none() {
                 bad = Some(x);
             }
             x as f32
-        });
+        }));
         if let Some(x) = bad {
             return Err(invalid(format!("volume holds a non-finite sample ({x})")));
         }
-        if data.iter().any(|v| !v.is_finite()) {
+        if out.iter().any(|v| !v.is_finite()) {
             return Err(invalid("volume holds a sample beyond the f32 range"));
         }
+        let data = Array3::from_shape_vec((nz, ny, nx), out).map_err(|e| invalid(e.to_string()))?;
         Ok(Self { data, transform })
     }
 
@@ -150,7 +155,7 @@ impl SampledVolume {
             return Err(invalid(format!("volume dims {dims:?} must all be >= 1")));
         }
         check_memory(n.saturating_mul(4), "the volume")?;
-        let mut data = vec![0f32; n];
+        let mut data = try_filled(n, 0f32, "the volume")?;
         let finite = data
             .par_chunks_mut(dims[0])
             .enumerate()
@@ -214,15 +219,15 @@ impl SampledVolume {
             })
     }
 
-    /// A copy of the samples padded by `pad` on every side with the boundary rule.
-    #[must_use]
-    pub fn padded(&self, pad: usize, b: Boundary) -> Array3<f32> {
+    /// A copy of the samples padded by `pad` on every side with the boundary rule;
+    /// `TooLarge` when it cannot be allocated.
+    pub fn padded(&self, pad: usize, b: Boundary) -> crate::Result<Array3<f32>> {
         use rayon::prelude::*;
         let [nx, ny, nz] = self.dims();
         let p = pad as isize;
         let (px, py, pz) = (nx + 2 * pad, ny + 2 * pad, nz + 2 * pad);
         let src = self.data.as_slice().unwrap_or_default();
-        let mut out = vec![0f32; px * py * pz];
+        let mut out = crate::error::try_filled(px * py * pz, 0f32, "the padded samples")?;
         // Row by row in parallel: the source row once, its interior copied, the padding
         // by the boundary rule.
         out.par_chunks_mut(px).enumerate().for_each(|(r, row)| {
@@ -236,11 +241,17 @@ impl SampledVolume {
                 row[x] = b.resolve(x as isize - p, nx).map_or(0.0, |i| srow[i]);
             }
         });
-        Array3::from_shape_vec((pz, py, px), out).unwrap_or_else(|_| {
-            Array3::from_shape_fn((pz, py, px), |(z, y, x)| {
-                self.sample(x as isize - p, y as isize - p, z as isize - p, b)
-            })
-        })
+        Array3::from_shape_vec((pz, py, px), out)
+            .map_err(|e| crate::Error::TooLarge(format!("the padded samples: {e}")))
+    }
+
+    /// A copy of the samples, `TooLarge` when it cannot be allocated.
+    pub(crate) fn try_copy_data(&self) -> crate::Result<Array3<f32>> {
+        let mut v = crate::error::try_with_capacity(self.data.len(), "a copy of the samples")?;
+        v.extend(self.data.iter().copied());
+        let [nx, ny, nz] = self.dims();
+        Array3::from_shape_vec((nz, ny, nx), v)
+            .map_err(|e| crate::Error::TooLarge(format!("a copy of the samples: {e}")))
     }
 
     /// Replaces the samples by `f(samples)`; used by prefilters.

@@ -942,3 +942,75 @@ fn on_demand_storage_is_the_default_and_changes_nothing() {
     assert!(err.contains("cannot hold one brick"), "{err}");
     assert!(!png.exists());
 }
+
+/// Starts `btvol args...`, sends it SIGINT (Ctrl-C) after `after`, and returns its
+/// exit status and stderr.
+#[cfg(unix)]
+fn interrupted(args: &[&str], after: std::time::Duration) -> (Option<i32>, String) {
+    use rustix::process::{kill_process, Pid, Signal};
+    let child = Command::new(BIN)
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run btvol");
+    std::thread::sleep(after);
+    let pid = Pid::from_child(&child);
+    kill_process(pid, Signal::INT).expect("send SIGINT");
+    let out = child.wait_with_output().expect("wait for btvol");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Ctrl-C stops a long convolution or mesh extraction: status 130, "interrupted",
+/// no output file and no temporary file left.
+#[cfg(unix)]
+#[test]
+fn ctrl_c_stops_long_work_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let btv = dir.path().join("big.btv");
+    let ply = dir.path().join("big.ply");
+    let runs: [(Vec<&str>, &Path); 2] = [
+        (
+            vec![
+                "convolve",
+                "--synthetic",
+                "bucky:256",
+                "--method",
+                "lattice",
+                "-o",
+                s(&btv),
+            ],
+            &btv,
+        ),
+        (
+            vec![
+                "mesh",
+                "--synthetic",
+                "bucky:128",
+                "--subdivisions",
+                "8",
+                "-o",
+                s(&ply),
+            ],
+            &ply,
+        ),
+    ];
+    for (args, output) in runs {
+        let t = std::time::Instant::now();
+        let (code, err) = interrupted(&args, std::time::Duration::from_millis(1500));
+        assert_eq!(code, Some(130), "{args:?}: {err}");
+        assert!(err.contains("btvol: interrupted"), "{args:?}: {err}");
+        // It stopped soon after the signal, not at the end of the work.
+        assert!(
+            t.elapsed().as_secs_f64() < 6.0,
+            "{args:?}: {:?}",
+            t.elapsed()
+        );
+        assert!(!output.exists(), "{args:?} wrote {}", output.display());
+        let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert!(left.is_empty(), "{args:?} left {left:?}");
+    }
+}

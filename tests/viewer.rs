@@ -47,7 +47,12 @@ fn serial() -> std::sync::MutexGuard<'static, ()> {
 fn default_bt() -> &'static BtVolume {
     static BT: OnceLock<BtVolume> = OnceLock::new();
     BT.get_or_init(|| {
-        let l = viewer::load(&ViewerSource::Default, KernelChoice::default(), &|_| {}).unwrap();
+        let l = viewer::load(
+            &ViewerSource::Default,
+            KernelChoice::default(),
+            &btvol::Progress::none(),
+        )
+        .unwrap();
         (*l.bt).clone()
     })
 }
@@ -776,7 +781,8 @@ fn auto_renderer_draws_a_synthetic_input_on_the_cpu_where_the_adapter_is_softwar
     assert_eq!(levels[0].value, 0.5);
     // The same image as render_cpu of the same input, camera and level.
     let vol = btvol::synthetic::marschner_lobb_volume(24).unwrap();
-    let bt = viewer::convolve_volume(&vol, KernelChoice::default(), &|_| {}).unwrap();
+    let bt =
+        viewer::convolve_volume(&vol, KernelChoice::default(), &btvol::Progress::none()).unwrap();
     let cam = FrameInfo::parse_camera(line).unwrap();
     let cpu = render_cpu(&bt, &cam, &levels, &viewer::render_options()).unwrap();
     assert!(cpu.hit_count() > cpu.depth.len() / 20);

@@ -297,6 +297,33 @@ bool OwnedCells(vtkImageData* input, const int e[6], vtkInformation* inInfo,
   }
   return true;
 }
+// Reports btvol's progress on this thread as the filter's progress over [Lo, Hi] and
+// cancels the running btvol call once the filter's AbortExecute is set.
+class ProgressScope
+{
+public:
+  ProgressScope(vtkAlgorithm* filter, double lo, double hi)
+    : Filter(filter)
+    , Lo(lo)
+    , Hi(hi)
+  {
+    btv_set_progress_callback(&ProgressScope::Report, this);
+  }
+  ~ProgressScope() { btv_set_progress_callback(nullptr, nullptr); }
+  ProgressScope(const ProgressScope&) = delete;
+  ProgressScope& operator=(const ProgressScope&) = delete;
+
+private:
+  static int Report(double fraction, void* user)
+  {
+    auto* self = static_cast<ProgressScope*>(user);
+    self->Filter->UpdateProgress(self->Lo + fraction * (self->Hi - self->Lo));
+    return self->Filter->GetAbortExecute() ? 1 : 0;
+  }
+  vtkAlgorithm* Filter;
+  double Lo, Hi;
+};
+
 } // namespace
 
 //------------------------------------------------------------------------------
@@ -326,7 +353,13 @@ int vtkBTIsosurface::RequestData(
                   << (scalars->GetName() ? scalars->GetName() : "(unnamed)"));
     return 1;
   }
-  auto fail = [this](const char* what, btv_status s) {
+  auto fail = [this, output](const char* what, btv_status s) {
+    if (s == BTV_STATUS_CANCELLED)
+    {
+      // AbortExecute: an empty output, no error (as VTK's own filters do).
+      output->Initialize();
+      return 1;
+    }
     vtkErrorMacro(<< what << " failed: " << btv_status_name(s) << ": "
                   << btv_last_error_message());
     return 0;
@@ -408,7 +441,10 @@ int vtkBTIsosurface::RequestData(
     desc.fit = static_cast<uint32_t>(this->FitMode);
     desc.refinement = static_cast<uint32_t>(this->Refinement);
     Owned<btv_filter, btv_filter_free> filter;
-    s = btv_filter_new(&desc, &filter.P);
+    {
+      ProgressScope progress(this, 0.0, 0.05);
+      s = btv_filter_new(&desc, &filter.P);
+    }
     if (s != BTV_STATUS_OK)
     {
       return fail("btv_filter_new", s);
@@ -419,7 +455,10 @@ int vtkBTIsosurface::RequestData(
     // (the same mesh as the whole lattice); an iso change makes only new bricks.
     opts.method = BTV_METHOD_ON_DEMAND;
     opts.precision = BTV_PRECISION_F32;
-    s = btv_convolve(vol.P, filter.P, &opts, &this->BT);
+    {
+      ProgressScope progress(this, 0.05, 0.2);
+      s = btv_convolve(vol.P, filter.P, &opts, &this->BT);
+    }
     if (s != BTV_STATUS_OK)
     {
       return fail("btv_convolve", s);
@@ -474,8 +513,13 @@ int vtkBTIsosurface::RequestData(
     const double iso = this->ContourValues->GetValue(static_cast<int>(c));
     btv_mesh* m = nullptr;
     const uint32_t sub = static_cast<uint32_t>(this->MeshSubdivisions);
-    btv_status s = whole ? btv_mesh_extract(this->BT, iso, sub, &m)
-                         : btv_mesh_extract_box(this->BT, iso, sub, cubeMin, cubeMax, &m);
+    btv_status s;
+    {
+      const double lo = 0.2 + 0.75 * static_cast<double>(c) / static_cast<double>(nIsos);
+      ProgressScope progress(this, lo, lo + 0.75 / static_cast<double>(nIsos));
+      s = whole ? btv_mesh_extract(this->BT, iso, sub, &m)
+                : btv_mesh_extract_box(this->BT, iso, sub, cubeMin, cubeMax, &m);
+    }
     meshes.emplace_back(m, btv_mesh_free);
     Surface surf{ iso, 0, 0 };
     if (s == BTV_STATUS_OK)

@@ -6,7 +6,9 @@
 // distributed runs) add up to the serial surface.
 #include "vtkBTIsosurface.h"
 
+#include <vtkCallbackCommand.h>
 #include <vtkCellArray.h>
+#include <vtkCommand.h>
 #include <vtkCellArrayIterator.h>
 #include <vtkDataArray.h>
 #include <vtkDoubleArray.h>
@@ -220,6 +222,43 @@ int main() {
       f->Update();
       CheckSurfaces(f, {50.5}, 20.0, 0.04);
     }
+  }
+  // Progress and AbortExecute: progress events come from btvol's calls; an abort
+  // stops the convolution with an empty output and no error, and the next update
+  // (abort cleared) makes the whole surface.
+  {
+    vtkNew<vtkDoubleArray> a;
+    auto img = Image(a, 1, 1.0, false);
+    vtkNew<vtkBTIsosurface> f;
+    f->SetInputData(img);
+    f->SetValue(0, 2.0);
+    struct Watch {
+      bool Abort = true;
+      int Events = 0;
+      double Last = 0.0;
+    } watch;
+    vtkNew<vtkCallbackCommand> cb;
+    cb->SetClientData(&watch);
+    cb->SetCallback([](vtkObject* caller, unsigned long, void* client, void* data) {
+      auto* w = static_cast<Watch*>(client);
+      w->Events++;
+      w->Last = *static_cast<double*>(data);
+      if (w->Abort) static_cast<vtkAlgorithm*>(caller)->SetAbortExecute(1);
+    });
+    f->AddObserver(vtkCommand::ProgressEvent, cb);
+    f->Update();
+    CHECK(watch.Events > 0);
+    CHECK(f->GetBTVolume() == nullptr);
+    CHECK(f->GetOutput()->GetNumberOfPoints() == 0);
+    watch.Abort = false;
+    watch.Events = 0;
+    f->SetAbortExecute(0);
+    f->Modified();
+    f->Update();
+    CHECK(f->GetBTVolume() != nullptr);
+    CHECK(watch.Events >= 3);  // the filter, the convolution and the mesh each end at 1
+    CHECK(watch.Last >= 0.95);
+    CheckSurfaces(f, {2.0}, 1.0, 0.03);
   }
   // No scalars: an error and an empty output, no crash.
   {

@@ -1,8 +1,12 @@
 //! C functions for distributed use: meshes of a sub-box of cubes, so that ranks that
 //! each hold a piece of a volume (with ghost layers) produce disjoint triangle sets.
 
-use super::{arg, boundary, btv_bt, btv_mesh, btv_status, give, out, slice, FfiError};
-use crate::mesh::{extract_mesh_box, MeshOptions};
+use super::{
+    arg, boundary, btv_bt, btv_mesh, btv_status, give, out, progress::with_progress, slice,
+    FfiError,
+};
+use crate::mesh::{extract_mesh_box_with_progress, Mesh, MeshOptions};
+use crate::BtVolume;
 
 /// Like `btv_mesh_extract`, but only the triangles inside the cubes `c` with
 /// `cube_min[a] <= c[a] < cube_max[a]` on every axis `a` (BT cube indices: voxel index
@@ -30,16 +34,33 @@ pub extern "C" fn btv_mesh_extract_box(
         let b = &arg(bt, "bt")?.inner;
         let lo = slice(cube_min, 3, "cube_min")?;
         let hi = slice(cube_max, 3, "cube_max")?;
-        let opts = MeshOptions {
-            subdivisions: if subdivisions == 0 {
-                MeshOptions::default().subdivisions
-            } else {
-                subdivisions as usize
-            },
-            ..MeshOptions::default()
-        };
-        let mesh = extract_mesh_box(b, iso, &opts, [lo[0], lo[1], lo[2]], [hi[0], hi[1], hi[2]])
-            .map_err(FfiError::from)?;
+        let mesh = mesh_in_box(
+            b,
+            iso,
+            subdivisions,
+            [lo[0], lo[1], lo[2]],
+            [hi[0], hi[1], hi[2]],
+        )?;
         give(out_mesh, btv_mesh { inner: mesh })
     })
+}
+
+/// The mesh of `btv_mesh_extract(_box)`: `subdivisions` 0 for the default, reporting
+/// to the thread's progress callback.
+pub(crate) fn mesh_in_box(
+    bt: &BtVolume,
+    iso: f64,
+    subdivisions: u32,
+    lo: [usize; 3],
+    hi: [usize; 3],
+) -> Result<Mesh, FfiError> {
+    let opts = MeshOptions {
+        subdivisions: if subdivisions == 0 {
+            MeshOptions::default().subdivisions
+        } else {
+            subdivisions as usize
+        },
+        ..MeshOptions::default()
+    };
+    with_progress(|p| Ok(extract_mesh_box_with_progress(bt, iso, &opts, lo, hi, p)?))
 }

@@ -2,17 +2,19 @@
 
 use std::ffi::c_void;
 
+use super::extra::mesh_in_box;
+use super::progress::with_progress;
 use super::{
     arg, boundary, btv_status, check_optional_out, give, out, slice, slice_mut, take, vec3_or,
     FfiError,
 };
 use crate::btvolume::{BtVolume, Precision, WorldTransform};
-use crate::convolve::{convolve, ConvolveMethod, ConvolveOptions};
+use crate::convolve::{convolve_with_progress, ConvolveMethod, ConvolveOptions};
 use crate::error::{checked_product, invalid, MAX_LATTICE_VALUES};
-use crate::fit::{fit, FitMode, FitOptions, Grid};
+use crate::fit::{fit_with_progress, FitMode, FitOptions, Grid};
 use crate::kernel::{BtFilter, FilterOptions, Kernel};
-use crate::mesh::{extract_mesh, sample_surface, Mesh, MeshOptions};
-use crate::render::{render_cpu_into, Camera, IsoLevel, Projection, RenderOptions};
+use crate::mesh::{sample_surface, Mesh};
+use crate::render::{render_cpu_into_with_progress, Camera, IsoLevel, Projection, RenderOptions};
 use crate::volume::{Boundary, SampledVolume};
 
 /// A sampled input volume (copied from the caller's buffer).
@@ -517,12 +519,8 @@ pub extern "C" fn btv_filter_new(
     boundary(|| {
         out(out_filter, "out_filter")?;
         let (k, o) = kernel_of(arg(desc, "desc")?)?;
-        give(
-            out_filter,
-            btv_filter {
-                inner: BtFilter::new(k, o)?,
-            },
-        )
+        let inner = with_progress(|p| Ok(BtFilter::new_with_progress(k, o, p)?))?;
+        give(out_filter, btv_filter { inner })
     })
 }
 
@@ -573,12 +571,8 @@ pub unsafe extern "C" fn btv_filter_new_custom(
             fit,
             refinement: refinement.max(1) as usize,
         };
-        give(
-            out_filter,
-            btv_filter {
-                inner: BtFilter::new(kernel, opts)?,
-            },
-        )
+        let inner = with_progress(|p| Ok(BtFilter::new_with_progress(kernel, opts, p)?))?;
+        give(out_filter, btv_filter { inner })
     })
 }
 
@@ -661,12 +655,8 @@ pub extern "C" fn btv_convolve(
                 ..ConvolveOptions::default()
             }
         };
-        give(
-            out_bt,
-            btv_bt {
-                inner: convolve(v, f, &o)?,
-            },
-        )
+        let inner = with_progress(|p| Ok(convolve_with_progress(v, f, &o, p)?))?;
+        give(out_bt, btv_bt { inner })
     })
 }
 
@@ -721,12 +711,8 @@ pub unsafe extern "C" fn btv_fit_function(
             ..FitOptions::default()
         };
         let g = move |p: [f64; 3]| uf.call(p);
-        give(
-            out_bt,
-            btv_bt {
-                inner: fit(&g, &grid, &opts)?,
-            },
-        )
+        let inner = with_progress(|p| Ok(fit_with_progress(&g, &grid, &opts, p)?))?;
+        give(out_bt, btv_bt { inner })
     })
 }
 
@@ -1019,8 +1005,18 @@ pub extern "C" fn btv_render_cpu(
             camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len,
         )?;
         // Straight into the caller's buffers: no image-sized allocation here.
-        render_cpu_into(b, &f.camera, &f.levels, &f.options, f.rgba, f.depth)?;
-        Ok(())
+        let FrameArgs {
+            camera,
+            levels,
+            options,
+            rgba,
+            depth,
+        } = f;
+        with_progress(|p| {
+            Ok(render_cpu_into_with_progress(
+                b, &camera, &levels, &options, rgba, depth, p,
+            )?)
+        })
     })
 }
 
@@ -1043,20 +1039,8 @@ pub extern "C" fn btv_mesh_extract(
     boundary(|| {
         out(out_mesh, "out_mesh")?;
         let b = &arg(bt, "bt")?.inner;
-        let opts = MeshOptions {
-            subdivisions: if subdivisions == 0 {
-                MeshOptions::default().subdivisions
-            } else {
-                subdivisions as usize
-            },
-            ..MeshOptions::default()
-        };
-        give(
-            out_mesh,
-            btv_mesh {
-                inner: extract_mesh(b, iso, &opts)?,
-            },
-        )
+        let mesh = mesh_in_box(b, iso, subdivisions, [0; 3], b.dims().cubes)?;
+        give(out_mesh, btv_mesh { inner: mesh })
     })
 }
 

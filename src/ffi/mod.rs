@@ -23,6 +23,7 @@ mod extra;
 mod files;
 mod gpu;
 mod handles;
+mod progress;
 
 use std::cell::RefCell;
 use std::ffi::{c_char, CString};
@@ -35,6 +36,7 @@ pub use extra::*;
 pub use files::*;
 pub use gpu::*;
 pub use handles::*;
+pub use progress::*;
 
 /// Result of every btvol C function. The values are fixed and never reused.
 #[repr(C)]
@@ -62,6 +64,8 @@ pub enum btv_status {
     NoAdapter = 9,
     /// An internal error (a caught panic); the library state is unchanged.
     Internal = 10,
+    /// The call was cancelled by its progress callback; nothing was made.
+    Cancelled = 11,
 }
 
 /// Errors of the C boundary: library errors plus pointer and buffer problems.
@@ -108,6 +112,7 @@ fn status_of(e: FfiError) -> btv_status {
                 Error::Unsupported(_) => btv_status::Unsupported,
                 Error::NoConvergence(_) => btv_status::NoConvergence,
                 Error::NoAdapter(_) => btv_status::NoAdapter,
+                Error::Cancelled => btv_status::Cancelled,
             };
             set_error(s, e.to_string())
         }
@@ -191,6 +196,7 @@ pub extern "C" fn btv_status_name(status: i32) -> *const c_char {
         8 => "BTV_STATUS_NO_CONVERGENCE\0",
         9 => "BTV_STATUS_NO_ADAPTER\0",
         10 => "BTV_STATUS_INTERNAL\0",
+        11 => "BTV_STATUS_CANCELLED\0",
         _ => "BTV_STATUS_UNKNOWN\0",
     };
     s.as_ptr().cast()

@@ -4,7 +4,8 @@
 use rayon::prelude::*;
 
 use crate::btvolume::BtVolume;
-use crate::error::{check_memory, invalid, Result};
+use crate::error::{check_memory, invalid, try_filled, Result};
+use crate::progress::Progress;
 use crate::render::camera::RayGenerator;
 use crate::render::trace::{Hit, PreparedTrace};
 use crate::render::{shade, trace, validate_levels, Camera, Image, IsoLevel, Ray, RenderOptions};
@@ -105,15 +106,35 @@ pub fn render_cpu(
     levels: &[IsoLevel],
     opts: &RenderOptions,
 ) -> Result<Image> {
+    render_cpu_with_progress(bt, camera, levels, opts, &Progress::none())
+}
+
+/// [`render_cpu`] reporting to `progress`; [`Error::Cancelled`](crate::Error) when it
+/// is cancelled.
+pub fn render_cpu_with_progress(
+    bt: &BtVolume,
+    camera: &Camera,
+    levels: &[IsoLevel],
+    opts: &RenderOptions,
+    progress: &Progress,
+) -> Result<Image> {
     camera.validate()?;
     validate_levels(levels)?;
     opts.validate()?;
     bt.check_isos(levels.iter().map(|l| l.value))?;
     let n = camera.width as usize * camera.height as usize;
     check_memory(n.saturating_mul(8), "the image")?;
-    let mut rgba = vec![0u8; 4 * n];
-    let mut depth = vec![f32::INFINITY; n];
-    render_cpu_into(bt, camera, levels, opts, &mut rgba, Some(&mut depth))?;
+    let mut rgba = try_filled(4 * n, 0u8, "the image")?;
+    let mut depth = try_filled(n, f32::INFINITY, "the depth image")?;
+    render_cpu_into_with_progress(
+        bt,
+        camera,
+        levels,
+        opts,
+        &mut rgba,
+        Some(&mut depth),
+        progress,
+    )?;
     Ok(Image {
         width: camera.width,
         height: camera.height,
@@ -133,6 +154,20 @@ pub fn render_cpu_into(
     opts: &RenderOptions,
     rgba: &mut [u8],
     depth: Option<&mut [f32]>,
+) -> Result<()> {
+    render_cpu_into_with_progress(bt, camera, levels, opts, rgba, depth, &Progress::none())
+}
+
+/// [`render_cpu_into`] reporting to `progress`, band by band; [`Error::Cancelled`]
+/// when it is cancelled, with the buffers partly drawn.
+pub fn render_cpu_into_with_progress(
+    bt: &BtVolume,
+    camera: &Camera,
+    levels: &[IsoLevel],
+    opts: &RenderOptions,
+    rgba: &mut [u8],
+    depth: Option<&mut [f32]>,
+    progress: &Progress,
 ) -> Result<()> {
     camera.validate()?;
     validate_levels(levels)?;
@@ -158,13 +193,19 @@ pub fn render_cpu_into(
     let bands = rgba[..4 * w * h]
         .par_chunks_mut(4 * w * BAND_ROWS)
         .enumerate();
+    progress.stage().report(0.0)?;
+    let done = progress.stage().counter(h.div_ceil(BAND_ROWS));
+    let band = |b: usize, px: &mut [u8], dp: Option<&mut [f32]>| {
+        done.check()?;
+        render_band(&job(b), px, dp);
+        done.add(1)
+    };
     match depth {
         Some(d) => bands
             .zip(d[..w * h].par_chunks_mut(w * BAND_ROWS))
-            .for_each(|((b, px), dp)| render_band(&job(b), px, Some(dp))),
-        None => bands.for_each(|(b, px)| render_band(&job(b), px, None)),
+            .try_for_each(|((b, px), dp)| band(b, px, Some(dp))),
+        None => bands.try_for_each(|(b, px)| band(b, px, None)),
     }
-    Ok(())
 }
 
 /// What one parallel job needs to render its band of rows.

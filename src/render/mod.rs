@@ -10,7 +10,9 @@ pub mod trace;
 use crate::error::{invalid, Error, Result};
 pub use crate::reconstruction::Normals;
 pub use camera::{Camera, Projection, Ray};
-pub use cpu::{render_cpu, render_cpu_into};
+pub use cpu::{
+    render_cpu, render_cpu_into, render_cpu_into_with_progress, render_cpu_with_progress,
+};
 pub use trace::{trace, Hit, PreparedTrace};
 
 /// One isosurface to draw.

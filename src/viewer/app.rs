@@ -2,7 +2,7 @@
 //! worker threads that render images and convolve volumes.
 
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -20,6 +20,7 @@ use super::{
 };
 use crate::btvolume::BtVolume;
 use crate::error::{Error, Result};
+use crate::progress::Progress;
 use crate::render::gpu::GpuContext;
 use crate::render::{Camera, Image, IsoLevel, MAX_LEVELS};
 
@@ -85,10 +86,13 @@ struct Done {
     ms: f64,
 }
 
-/// The render worker: renders the jobs it is sent, newest first, wakes the loop after each.
+/// The render worker: renders the jobs it is sent, newest first, wakes the loop after
+/// each. A CPU render stops early once `stale` is set (the view moved on).
 fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> Worker {
     let (job_tx, job_rx) = mpsc::channel::<Job>();
     let (done_tx, done_rx) = mpsc::channel();
+    let stale = Arc::new(AtomicBool::new(false));
+    let stale_flag = stale.clone();
     let thread = std::thread::Builder::new()
         .name("btvol view render".into())
         .spawn(move || {
@@ -111,7 +115,9 @@ fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> Worker {
                     view::scaled(&job.key.camera, view::COARSE)
                 };
                 let t0 = Instant::now();
-                let result = r.render(&job.bt, &camera, &job.key.levels);
+                stale_flag.store(false, Ordering::Relaxed);
+                let go_on = |_: f64| !stale_flag.load(Ordering::Relaxed);
+                let result = r.render(&job.bt, &camera, &job.key.levels, &Progress::new(&go_on));
                 let done = Done {
                     path: r.path(),
                     ms: t0.elapsed().as_secs_f64() * 1e3,
@@ -130,6 +136,7 @@ fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> Worker {
     Worker {
         jobs: Some(job_tx),
         done: done_rx,
+        stale,
         thread: Some(thread),
     }
 }
@@ -138,6 +145,8 @@ fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> Worker {
 struct Worker {
     jobs: Option<Sender<Job>>,
     done: Receiver<Done>,
+    /// Set to stop the CPU render in flight (reset by the worker per job).
+    stale: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -152,11 +161,13 @@ impl Drop for Worker {
     }
 }
 
-/// Reads and convolves on a thread, with progress in `progress` (f64 bits).
+/// Reads and convolves on a thread, with progress in `progress` (f64 bits); stops
+/// once `cancel` is set (a newer request replaced it).
 fn spawn_load(
     source: ViewerSource,
     kernel: KernelChoice,
     progress: Arc<AtomicU64>,
+    cancel: Arc<AtomicBool>,
     waker: Waker,
 ) -> Receiver<Result<Loaded>> {
     let (tx, rx) = mpsc::channel();
@@ -173,8 +184,9 @@ fn spawn_load(
                         waker();
                     }
                 }
+                !cancel.load(Ordering::Relaxed)
             };
-            let r = load(&source, kernel, &report);
+            let r = load(&source, kernel, &Progress::new(&report));
             let _ = tx.send(r);
             waker();
         })
@@ -213,6 +225,8 @@ struct App {
     load_rx: Option<Receiver<Result<Loaded>>>,
     loading: Option<KernelChoice>,
     progress: Arc<AtomicU64>,
+    /// Cancels the load or convolution in flight.
+    load_cancel: Arc<AtomicBool>,
     kernel: KernelChoice,
     levels: Vec<IsoLevel>,
     selected: usize,
@@ -221,7 +235,8 @@ struct App {
     // Rendering.
     adapter: String,
     worker: Option<Worker>,
-    in_flight: bool,
+    /// The key of the render in flight, if any.
+    in_flight: Option<Key>,
     shown: Option<Shown>,
     texture: Option<egui::TextureHandle>,
     last_full: Option<(Key, Image)>,
@@ -254,7 +269,14 @@ impl App {
         egui.set_visuals(egui::Visuals::dark());
         let kernel = opts.kernel;
         let progress = Arc::new(AtomicU64::new(0));
-        let load_rx = spawn_load(source.clone(), kernel, progress.clone(), waker.clone());
+        let load_cancel = Arc::new(AtomicBool::new(false));
+        let load_rx = spawn_load(
+            source.clone(),
+            kernel,
+            progress.clone(),
+            load_cancel.clone(),
+            waker.clone(),
+        );
         Self {
             source,
             opts,
@@ -269,13 +291,14 @@ impl App {
             load_rx: Some(load_rx),
             loading: Some(kernel),
             progress,
+            load_cancel,
             kernel,
             levels: Vec::new(),
             selected: 0,
             view: None,
             adapter: String::new(),
             worker: None,
-            in_flight: false,
+            in_flight: None,
             shown: None,
             texture: None,
             last_full: None,
@@ -468,7 +491,7 @@ impl App {
             }
         }
         for d in done {
-            self.in_flight = false;
+            self.in_flight = None;
             self.path = Some(d.path);
             match d.result {
                 Ok((img, tets)) => {
@@ -520,6 +543,8 @@ impl App {
                         full: d.full,
                     });
                 }
+                // The view moved on while this render ran.
+                Err(Error::Cancelled) => {}
                 Err(e) => self.status = format!("render failed: {e}"),
             }
         }
@@ -561,7 +586,13 @@ impl App {
         let (Some(key), Some(l)) = (&self.wanted, &self.loaded) else {
             return;
         };
-        if self.in_flight {
+        if let Some(k) = &self.in_flight {
+            // A CPU render of a view that is no longer wanted stops early.
+            if k != key {
+                if let Some(w) = &self.worker {
+                    w.stale.store(true, Ordering::Relaxed);
+                }
+            }
             return;
         }
         let slow = self.path == Some(RenderPath::Cpu) || self.last_full_ms > SLOW_FRAME_MS;
@@ -579,7 +610,7 @@ impl App {
         };
         if let Some(tx) = self.worker.as_ref().and_then(|w| w.jobs.as_ref()) {
             if tx.send(job).is_ok() {
-                self.in_flight = true;
+                self.in_flight = Some(key.clone());
             }
         }
     }
@@ -590,10 +621,14 @@ impl App {
         };
         let src = ViewerSource::Volume(vol, self.source.name());
         self.loading = Some(k);
+        // A newer kernel choice replaces the convolution in flight.
+        self.load_cancel.store(true, Ordering::Relaxed);
+        self.load_cancel = Arc::new(AtomicBool::new(false));
         self.load_rx = Some(spawn_load(
             src,
             k,
             self.progress.clone(),
+            self.load_cancel.clone(),
             self.waker.clone(),
         ));
     }

@@ -29,8 +29,11 @@ use crate::btvolume::BtVolume;
 use crate::convolve::{convolve_with_progress, ConvolveOptions};
 use crate::error::{Error, Result};
 use crate::kernel::{BtFilter, FilterOptions, Kernel};
+use crate::progress::Progress;
 use crate::render::gpu::{GpuContext, GpuRenderer};
-use crate::render::{render_cpu, Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS};
+use crate::render::{
+    render_cpu_with_progress, Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS,
+};
 use crate::volume::SampledVolume;
 
 mod app;
@@ -277,7 +280,7 @@ pub fn read_source(source: &ViewerSource) -> Result<SourceData> {
 pub fn convolve_volume(
     volume: &SampledVolume,
     kernel: KernelChoice,
-    progress: &(dyn Fn(f64) + Sync),
+    progress: &Progress,
 ) -> Result<BtVolume> {
     let filter = BtFilter::new(
         kernel.kernel(),
@@ -294,11 +297,7 @@ pub fn convolve_volume(
 }
 
 /// Reads and convolves the source (what the viewer does on a background thread).
-pub fn load(
-    source: &ViewerSource,
-    kernel: KernelChoice,
-    progress: &(dyn Fn(f64) + Sync),
-) -> Result<Loaded> {
+pub fn load(source: &ViewerSource, kernel: KernelChoice, progress: &Progress) -> Result<Loaded> {
     let t0 = Instant::now();
     let (bt, volume, kernel_name) = match read_source(source)? {
         SourceData::Bt(bt, k) => (bt, None, k),
@@ -405,11 +404,13 @@ impl Renderer {
 
     /// Renders; a failing GPU render switches to the CPU renderer for good. Returns the
     /// image and the number of tetrahedra drawn (GPU) or active (CPU).
+    /// The CPU renderer stops when `progress` is cancelled (a GPU frame is short).
     pub fn render(
         &mut self,
         bt: &BtVolume,
         camera: &Camera,
         levels: &[IsoLevel],
+        progress: &Progress,
     ) -> Result<(Image, usize)> {
         let opts = render_options();
         if let Renderer::Gpu(r) = self {
@@ -435,7 +436,10 @@ impl Renderer {
                 n
             }
         };
-        Ok((render_cpu(bt, camera, levels, &opts)?, tets))
+        Ok((
+            render_cpu_with_progress(bt, camera, levels, &opts, progress)?,
+            tets,
+        ))
     }
 }
 
@@ -608,7 +612,7 @@ impl FrameInfo {
 /// (on the first adapter wgpu finds, following [`ViewerOptions::renderer`]). Prints its `frame` line
 /// when [`ViewerOptions::print_frames`] is set.
 pub fn render_headless(source: ViewerSource, opts: ViewerOptions) -> Result<Image> {
-    let loaded = load(&source, opts.kernel, &|_| {})?;
+    let loaded = load(&source, opts.kernel, &Progress::none())?;
     let bt = &loaded.bt;
     let ctx = if opts.renderer == RendererChoice::Cpu {
         None
@@ -625,7 +629,7 @@ pub fn render_headless(source: ViewerSource, opts: ViewerOptions) -> Result<Imag
     let view = ViewState::new(bt, opts.size, opts.perspective);
     let levels = first_levels(first_iso(&source, bt, opts.iso));
     let t0 = Instant::now();
-    let (img, tets) = renderer.render(bt, &view.camera, &levels)?;
+    let (img, tets) = renderer.render(bt, &view.camera, &levels, &Progress::none())?;
     let info = FrameInfo {
         frame: 1,
         full: true,
@@ -655,7 +659,7 @@ pub fn run(source: ViewerSource, opts: ViewerOptions) -> Result<()> {
 /// Timings of the render paths on the embedded default without a window (the figures
 /// of the README): frames while orbiting and the time from an iso change to its image.
 pub fn bench(opts: &ViewerOptions, frames: usize) -> Result<Vec<String>> {
-    let loaded = load(&ViewerSource::Default, opts.kernel, &|_| {})?;
+    let loaded = load(&ViewerSource::Default, opts.kernel, &Progress::none())?;
     let bt = &loaded.bt;
     let mut out = vec![format!(
         "embedded default: bucky {DEFAULT_EDGE}^3, {} convolution {:.0} ms, view {}x{}",
@@ -681,18 +685,33 @@ pub fn bench(opts: &ViewerOptions, frames: usize) -> Result<Vec<String>> {
             let mut levels = first_levels(DEFAULT_ISO);
             let scale = if coarse { view::COARSE } else { 1 };
             // Warm-up (pipelines, culling), then orbit.
-            r.render(bt, &view::scaled(&view.camera, scale), &levels)?;
+            r.render(
+                bt,
+                &view::scaled(&view.camera, scale),
+                &levels,
+                &Progress::none(),
+            )?;
             let t0 = Instant::now();
             for _ in 0..frames {
                 view.orbit_pixels(12.0, 4.0);
-                r.render(bt, &view::scaled(&view.camera, scale), &levels)?;
+                r.render(
+                    bt,
+                    &view::scaled(&view.camera, scale),
+                    &levels,
+                    &Progress::none(),
+                )?;
             }
             let orbit = t0.elapsed().as_secs_f64() * 1e3 / frames as f64;
             let t0 = Instant::now();
             let steps = frames.max(2);
             for i in 0..steps {
                 levels[0].value = DEFAULT_ISO + if i % 2 == 0 { 2.55 } else { -2.55 };
-                r.render(bt, &view::scaled(&view.camera, scale), &levels)?;
+                r.render(
+                    bt,
+                    &view::scaled(&view.camera, scale),
+                    &levels,
+                    &Progress::none(),
+                )?;
             }
             let iso = t0.elapsed().as_secs_f64() * 1e3 / steps as f64;
             let res = if coarse { "1/4 res" } else { "full res" };

@@ -1,5 +1,6 @@
 # The C API from strict C99, the header-only C++ wrapper, hostile input for every C
-# function, and one BT Volume shared by several threads.
+# function, one BT Volume shared by several threads, and calls cancelled from another
+# thread.
 #
 # With -DBTVOL_SANITIZE=ON these programs are built with AddressSanitizer and
 # UndefinedBehaviorSanitizer (the Rust library itself is built normally) and their
@@ -48,3 +49,5 @@ add_btvol_test(hostile btvol_hostile_test hostile_test.c C "c;hostile" ON
 add_btvol_test(threads btvol_thread_test thread_test.c C "c;threads" ON)
 find_package(Threads REQUIRED)
 target_link_libraries(btvol_thread_test PRIVATE Threads::Threads)
+add_btvol_test(cancel btvol_cancel_test cancel_test.c C "c;threads" OFF)
+target_link_libraries(btvol_cancel_test PRIVATE Threads::Threads)

@@ -196,6 +196,19 @@ static double linear_fn(void *u, double x, double y, double z) {
   return x + 2 * y - z;
 }
 
+/* Progress callbacks: one that cancels at once, one that cancels only on a fraction
+ * outside [0, 1] (so it never does, unless btvol reports garbage). */
+static int g_bad_fractions = 0;
+static int cancel_cb(double f, void *u) {
+  (void)f, (void)u;
+  return 1;
+}
+static int range_cb(double f, void *u) {
+  (void)u;
+  if (!(f >= 0.0 && f <= 1.0)) g_bad_fractions++;
+  return !(f >= 0.0 && f <= 1.0);
+}
+
 /* ---- fixtures -------------------------------------------------------------------- */
 
 enum { NX = 8, NY = 7, NZ = 6, NV = NX * NY * NZ };
@@ -279,7 +292,9 @@ static void basics(void) {
   CASE_TRUE(btv_status_name,
             strcmp(btv_status_name(BTV_STATUS_INTERNAL), "BTV_STATUS_INTERNAL") == 0);
   CASE_TRUE(btv_status_name, strcmp(btv_status_name(-1), "BTV_STATUS_UNKNOWN") == 0);
-  CASE_TRUE(btv_status_name, strcmp(btv_status_name(11), "BTV_STATUS_UNKNOWN") == 0);
+  CASE_TRUE(btv_status_name,
+            strcmp(btv_status_name(BTV_STATUS_CANCELLED), "BTV_STATUS_CANCELLED") == 0);
+  CASE_TRUE(btv_status_name, strcmp(btv_status_name(12), "BTV_STATUS_UNKNOWN") == 0);
   CASE_TRUE(btv_status_name, strcmp(btv_status_name(INT_MAX), "BTV_STATUS_UNKNOWN") == 0);
   CASE_TRUE(btv_status_name, strcmp(btv_status_name(INT_MIN), "BTV_STATUS_UNKNOWN") == 0);
   CASE(btv_get_memory_limit, NULLP, btv_get_memory_limit(NULL));
@@ -1029,6 +1044,43 @@ static int check_header(const char *path) {
   return functions;
 }
 
+/* Every long call under a cancelling callback: CANCELLED, outputs untouched; bad
+ * arguments are still reported as such; a callback that goes on changes nothing. */
+static void progress_calls(void) {
+  const double sp[3] = {1, 1, 1};
+  const size_t zero[3] = {0, 0, 0}, all[3] = {NX - 1, NY - 1, NZ - 1};
+  btv_kernel_desc tent = {BTV_KERNEL_TYPE_TENT, 0, 0, 1.0, 1, BTV_FIT_MODE_INTERPOLATE, 1};
+  const size_t px = (size_t)g_cam.width * g_cam.height;
+  int u = 0;
+  CASE(btv_set_progress_callback, OK, btv_set_progress_callback(NULL, NULL));
+  CASE(btv_set_progress_callback, OK, btv_set_progress_callback(NULL, &u));
+  CASE(btv_set_progress_callback, OK, btv_set_progress_callback(cancel_cb, NULL));
+  CASE(btv_convolve, BTV_STATUS_CANCELLED, btv_convolve(g_vol, g_tent, NULL, &o_bt));
+  CASE(btv_filter_new, BTV_STATUS_CANCELLED, btv_filter_new(&tent, &o_filter));
+  CASE(btv_filter_new_custom, BTV_STATUS_CANCELLED,
+       btv_filter_new_custom(tent_fn, NULL, 1, BTV_FIT_MODE_INTERPOLATE, 1, &o_filter));
+  CASE(btv_fit_function, BTV_STATUS_CANCELLED,
+       btv_fit_function(linear_fn, NULL, 4, 4, 4, sp, NULL, 0, 1, &o_bt));
+  CASE(btv_mesh_extract, BTV_STATUS_CANCELLED, btv_mesh_extract(g_bt, ISO, 0, &o_mesh));
+  CASE(btv_mesh_extract_box, BTV_STATUS_CANCELLED,
+       btv_mesh_extract_box(g_bt, ISO, 0, zero, all, &o_mesh));
+  CASE(btv_render_cpu, BTV_STATUS_CANCELLED,
+       btv_render_cpu(g_bt, &g_cam, &g_level, 1, NULL, (uint8_t *)BUF, 4 * px, (float *)BUF2,
+                      px));
+  /* NULL pointers and short buffers come first. */
+  CASE(btv_convolve, NULLP, btv_convolve(g_vol, g_tent, NULL, NULL));
+  CASE(btv_mesh_extract, NULLP, btv_mesh_extract(NULL, ISO, 0, &o_mesh));
+  CASE(btv_render_cpu, SMALL,
+       btv_render_cpu(g_bt, &g_cam, &g_level, 1, NULL, (uint8_t *)BUF, 4 * px - 1, NULL, 0));
+  /* Quick calls do not report (and cannot be cancelled). */
+  CASE(btv_mesh_counts, OK, btv_mesh_counts(g_mesh, (size_t *)BUF, (size_t *)BUF2));
+  CASE(btv_set_progress_callback, OK, btv_set_progress_callback(range_cb, NULL));
+  CASE(btv_convolve, OK, btv_convolve(g_vol, g_tent, NULL, &o_bt));
+  CASE(btv_mesh_extract, OK, btv_mesh_extract(g_bt, ISO, 0, &o_mesh));
+  CASE_TRUE(btv_set_progress_callback, g_bad_fractions == 0);
+  CASE(btv_set_progress_callback, OK, btv_set_progress_callback(NULL, NULL));
+}
+
 int main(int argc, char **argv) {
   int functions = 0, i;
   make_fixtures();
@@ -1042,6 +1094,7 @@ int main(int argc, char **argv) {
   meshes();
   files();
   gpu();
+  progress_calls();
   free_fixtures();
   if (argc > 1) functions = check_header(argv[1]);
   for (i = 0; i < g_nfns; i++) printf("  %-32s %3d cases\n", g_fns[i].name, g_fns[i].cases);

@@ -137,6 +137,30 @@ int main() {
     }
     CHECK(threw);
 
+    // Progress: reported while a scope lives; returning false (or throwing) cancels
+    // the call with Error(BTV_STATUS_CANCELLED); after the scope calls go on.
+    {
+      std::vector<double> seen;
+      {
+        btvol::ProgressScope scope([&](double f) {
+          seen.push_back(f);
+          return true;
+        });
+        auto again = btvol::BtVolume::convolve(vol, moved);
+      }
+      CHECK(!seen.empty() && seen.front() == 0.0 && seen.back() == 1.0);
+      {
+        btvol::ProgressScope scope([](double) { return false; });
+        CHECK_THROWS(BTV_STATUS_CANCELLED, btvol::BtVolume::convolve(vol, moved));
+        CHECK_THROWS(BTV_STATUS_CANCELLED, btvol::Mesh::extract(bt, 3.0));
+      }
+      {
+        btvol::ProgressScope scope([](double) -> bool { throw std::runtime_error("stop"); });
+        CHECK_THROWS(BTV_STATUS_CANCELLED, btvol::Mesh::extract(bt, 3.0));
+      }
+      CHECK(btvol::Mesh::extract(bt, 3.0).triangle_count() > 0);
+    }
+
     // A .btv round trip gives the same field; a missing file throws IO.
     const std::string path = "btvol_wrapper_test.btv";
     bt.save(path);

@@ -2,12 +2,13 @@
 //! the kernel options, value parsers, progress bars and number formatting.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use btvol::io::{self, BtvMeta, DType, Endian, RawSpec, ReadOptions};
 use btvol::{
     convolve::convolve_with_progress, defaults, Boundary, BtFilter, BtVolume, ConvolveMethod,
-    ConvolveOptions, FilterOptions, FitMode, IsoChoice, Kernel, Precision, SampledVolume,
+    ConvolveOptions, FilterOptions, FitMode, IsoChoice, Kernel, Precision, Progress, SampledVolume,
     ShadingFilter, Storage, WorldTransform,
 };
 use clap::ValueEnum;
@@ -336,10 +337,9 @@ impl KernelArgs {
             fit,
             refinement: self.refinement,
         };
-        let sp = spinner(format!("fitting the {} filter", kernel.name()));
-        let f = BtFilter::new(kernel, opts);
-        sp.finish_and_clear();
-        Ok(f?)
+        with_bar(format!("fitting the {} filter", kernel.name()), |p| {
+            BtFilter::new_with_progress(kernel, opts, p)
+        })
     }
 
     /// The storage of render, mesh and info.
@@ -515,15 +515,43 @@ pub fn convolve_volume(
 ) -> Res<(BtVolume, BtvMeta, Duration)> {
     let filter = kernel.filter()?;
     let opts = kernel.convolve_options(precision, storage);
-    let bar = progress_bar(format!("convolving with {}", filter.kernel().name()));
     let t = Instant::now();
-    let bt = convolve_with_progress(vol, &filter, &opts, &|f| {
-        bar.set_position((f * 1000.0) as u64);
+    let bt = with_bar(format!("convolving with {}", filter.kernel().name()), |p| {
+        convolve_with_progress(vol, &filter, &opts, p)
+    })?;
+    Ok((bt, BtvMeta::from_filter(&filter, name), t.elapsed()))
+}
+
+/// Set by the first Ctrl-C (see [`catch_interrupts`]); long calls then stop.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Ctrl-C stops the running long call cleanly (its temporary files removed, nothing
+/// written); a second Ctrl-C exits at once with status 130.
+pub fn catch_interrupts() {
+    // Without a handler (e.g. none can be installed), Ctrl-C keeps its default.
+    let _ = ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, Ordering::Relaxed) {
+            std::process::exit(130);
+        }
     });
-    let took = t.elapsed();
+}
+
+/// Whether Ctrl-C was pressed.
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::Relaxed)
+}
+
+/// Runs a long call with a progress bar titled `msg` (drawn on stderr when it is a
+/// terminal) that Ctrl-C cancels.
+pub fn with_bar<T>(msg: String, work: impl FnOnce(&Progress) -> btvol::Result<T>) -> Res<T> {
+    let bar = progress_bar(msg);
+    let report = |f: f64| {
+        bar.set_position((f * 1000.0) as u64);
+        !interrupted()
+    };
+    let out = work(&Progress::new(&report));
     bar.finish_and_clear();
-    let bt = bt?;
-    Ok((bt, BtvMeta::from_filter(&filter, name), took))
+    Ok(out?)
 }
 
 /// A progress bar over [0, 1000] (drawn on stderr only when it is a terminal).

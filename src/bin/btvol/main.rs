@@ -79,6 +79,7 @@ fn main() -> ExitCode {
             };
         }
     };
+    common::catch_interrupts();
     let result = match &cli.cmd {
         Cmd::Convolve(a) => convolve::run(a),
         Cmd::Render(a) => render::run(a),
@@ -88,6 +89,10 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(_) if common::interrupted() => {
+            eprintln!("btvol: interrupted");
+            ExitCode::from(130)
+        }
         Err(e) => {
             eprintln!("btvol: error: {}", one_line(&e.to_string()));
             ExitCode::FAILURE

@@ -3,11 +3,11 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use btvol::mesh::{extract_mesh, Mesh, MeshOptions};
+use btvol::mesh::{extract_mesh_box_with_progress, Mesh, MeshOptions};
 use btvol::IsoChoice;
 
 use crate::common::{
-    parse_iso_choice, resolve_isos, secs, spinner, InputArgs, KernelArgs, Res, SizeArg,
+    parse_iso_choice, resolve_isos, secs, spinner, with_bar, InputArgs, KernelArgs, Res, SizeArg,
 };
 use crate::meshio::{write_mesh, MeshFormat};
 
@@ -47,10 +47,10 @@ pub fn run(a: &Args) -> Res<()> {
     let mut parts = Vec::with_capacity(isos.len());
     let t = Instant::now();
     for &iso in &isos {
-        let sp = spinner(format!("extracting the isosurface {iso}"));
-        let mesh = extract_mesh(&bt, iso, &opts);
-        sp.finish_and_clear();
-        let mesh = mesh?;
+        let cubes = bt.dims().cubes;
+        let mesh = with_bar(format!("extracting the isosurface {iso}"), |p| {
+            extract_mesh_box_with_progress(&bt, iso, &opts, [0; 3], cubes, p)
+        })?;
         if mesh.triangles.is_empty() {
             let [lo, hi] = bt.value_range();
             eprintln!("btvol: warning: no surface at iso {iso} (values span [{lo}, {hi}])");

@@ -4,12 +4,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use btvol::render::{Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS};
-use btvol::{render_cpu, BtVolume};
+use btvol::{render::render_cpu_with_progress, BtVolume};
 
 use btvol::IsoChoice;
 
 use crate::common::{
-    mb, parse_color, parse_finite, parse_iso_choice, parse_vec3, resolve_isos, secs, spinner,
+    mb, parse_color, parse_finite, parse_iso_choice, parse_vec3, resolve_isos, secs, with_bar,
     InputArgs, KernelArgs, Res,
 };
 
@@ -209,13 +209,13 @@ pub fn run(a: &Args) -> Res<()> {
     let (img, how, took) = if a.gpu {
         render_gpu(&bt, &camera, &levels, &opts)?
     } else {
-        let sp = spinner(format!("rendering {}x{}", camera.width, camera.height));
         let t = Instant::now();
-        let img = render_cpu(&bt, &camera, &levels, &opts);
-        let took = t.elapsed();
-        sp.finish_and_clear();
+        let img = with_bar(
+            format!("rendering {}x{}", camera.width, camera.height),
+            |p| render_cpu_with_progress(&bt, &camera, &levels, &opts, p),
+        )?;
         let threads = rayon::current_num_threads();
-        (img?, format!("CPU, {threads} threads"), took)
+        (img, format!("CPU, {threads} threads"), t.elapsed())
     };
     img.write_png(&a.output)
         .map_err(|e| format!("{}: {e}", a.output.display()))?;
