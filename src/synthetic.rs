@@ -101,9 +101,43 @@ pub fn marschner_lobb(p: [f64; 3], fm: f64, alpha: f64) -> f64 {
 }
 
 /// Marschner-Lobb sampled on `n^3` points spanning `[-1, 1]^3` (unit voxel spacing).
+/// The radial term depends on (x, y) only and the axial one on z only, so each is
+/// computed once per plane or slice (512^3 in about a second).
 pub fn marschner_lobb_volume(n: usize) -> Result<SampledVolume> {
+    use std::f64::consts::PI;
+    let (fm, alpha) = (6.0, 0.25);
     let s = 2.0 / (n.max(2) - 1) as f64;
-    SampledVolume::from_fn([n, n, n], WorldTransform::default(), |v| {
-        marschner_lobb([v[0] * s - 1.0, v[1] * s - 1.0, v[2] * s - 1.0], 6.0, 0.25)
+    let c = |i: usize| i as f64 * s - 1.0;
+    // alpha (1 + rho(r)) per (x, y); 1 - sin(pi z / 2) per z; the same operations as
+    // [`marschner_lobb`], so the same values.
+    let radial: Vec<f64> = (0..n * n)
+        .map(|i| {
+            let (x, y) = (c(i % n), c(i / n));
+            let r = (x * x + y * y).sqrt();
+            alpha * (1.0 + (2.0 * PI * fm * (PI * r / 2.0).cos()).cos())
+        })
+        .collect();
+    let den = 2.0 * (1.0 + alpha);
+    SampledVolume::from_rows([n, n, n], WorldTransform::default(), |y, z, row| {
+        let axial = 1.0 - (PI * c(z) / 2.0).sin();
+        for (o, &rad) in row.iter_mut().zip(&radial[y * n..(y + 1) * n]) {
+            *o = (axial + rad) / den;
+        }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_marschner_lobb_volume_holds_the_function_at_every_sample() {
+        let n = 17;
+        let v = marschner_lobb_volume(n).unwrap();
+        let s = 2.0 / (n - 1) as f64;
+        for ((z, y, x), &got) in v.data().indexed_iter() {
+            let p = [x, y, z].map(|i| i as f64 * s - 1.0);
+            assert_eq!(got, marschner_lobb(p, 6.0, 0.25) as f32, "at {x} {y} {z}");
+        }
+    }
 }

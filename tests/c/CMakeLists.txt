@@ -51,3 +51,16 @@ find_package(Threads REQUIRED)
 target_link_libraries(btvol_thread_test PRIVATE Threads::Threads)
 add_btvol_test(cancel btvol_cancel_test cancel_test.c C "c;threads" OFF)
 target_link_libraries(btvol_cancel_test PRIVATE Threads::Threads)
+
+# Allocation failure under an address-space limit (prlimit, util-linux): TOO_LARGE by
+# estimate and from a failing allocator, never an abort. Not under ASan, whose shadow
+# memory does not fit such a limit.
+find_program(BTVOL_PRLIMIT prlimit)
+if(BTVOL_PRLIMIT AND NOT BTVOL_SANITIZE)
+  add_executable(btvol_alloc_test alloc_test.c)
+  set_target_properties(btvol_alloc_test PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+  target_compile_options(btvol_alloc_test PRIVATE ${BTVOL_STRICT_C})
+  target_link_libraries(btvol_alloc_test PRIVATE btvol::btvol)
+  add_test(NAME alloc_limit COMMAND ${BTVOL_PRLIMIT} --as=2147483648 $<TARGET_FILE:btvol_alloc_test>)
+  set_tests_properties(alloc_limit PROPERTIES LABELS "c;hostile" ENVIRONMENT "BTVOL_TEST_NO_GPU=1")
+endif()
