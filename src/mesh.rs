@@ -26,6 +26,8 @@ pub struct Mesh {
     pub normals: Vec<[f64; 3]>,
     /// Vertex indices, counter-clockwise seen from the side the normals point to.
     pub triangles: Vec<[u32; 3]>,
+    /// The iso value it was extracted at (None for meshes made otherwise).
+    pub iso: Option<f64>,
 }
 
 impl Mesh {
@@ -272,6 +274,7 @@ pub fn extract_mesh_box_with_progress(
         positions: verts.iter().map(|v| v.0).collect(),
         normals: verts.iter().map(|v| v.1).collect(),
         triangles,
+        iso: Some(iso),
     };
     orient(&mut mesh);
     Ok(mesh)
@@ -403,7 +406,9 @@ pub struct SurfaceSamples {
 }
 
 /// `n` points on the isosurface, spread over the mesh by area and pulled onto the exact
-/// surface by Newton steps along the gradient. Deterministic for a given `seed`.
+/// surface by Newton steps along the gradient. Deterministic for a given `seed`. The
+/// mesh must be of this iso value (an error when [`Mesh::iso`] says otherwise, or when
+/// a point does not reach the level near the mesh).
 pub fn sample_surface(
     bt: &BtVolume,
     mesh: &Mesh,
@@ -418,6 +423,11 @@ pub fn sample_surface(
         return Err(invalid(format!("iso value {iso} is not finite")));
     }
     bt.check_isos([iso])?;
+    if let Some(level) = mesh.iso.filter(|&l| l != iso) {
+        return Err(invalid(format!(
+            "the mesh is of iso {level}, not {iso}: sample the mesh of the level you ask for"
+        )));
+    }
     // Picks (24 bytes), projected points (48) and the result (48) per sample.
     check_memory(n.saturating_mul(120), "the surface samples")?;
     let mut cum = Vec::with_capacity(mesh.triangles.len());

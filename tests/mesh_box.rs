@@ -163,3 +163,27 @@ fn bad_boxes_are_errors() {
     let empty = extract_mesh_box(&bt, 50.0, &opts, [2, 0, 0], [2, c[1], c[2]]).unwrap();
     assert!(empty.triangles.is_empty() && empty.positions.is_empty());
 }
+
+/// Sampling a mesh at another level than its own is an error (it used to give points
+/// near 1e23 with success): named from the mesh's level, and for a mesh made by hand
+/// (no level) from points that do not reach the level near the mesh.
+#[test]
+fn sampling_a_mesh_at_another_level_is_an_error() {
+    let vol = SampledVolume::from_fn([24; 3], WorldTransform::default(), |p| {
+        let d = p.map(|x| x - 11.5);
+        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+    })
+    .unwrap();
+    let bt = bt_of(&vol, Kernel::CatmullRom, 1);
+    let mesh = extract_mesh(&bt, 4.0, &MeshOptions::default()).unwrap();
+    assert_eq!(mesh.iso, Some(4.0));
+    assert!(btvol::mesh::sample_surface(&bt, &mesh, 4.0, 200, 3).is_ok());
+    let e = btvol::mesh::sample_surface(&bt, &mesh, 9.0, 200, 3).unwrap_err();
+    assert!(e.to_string().contains("the mesh is of iso 4"), "{e}");
+    let by_hand = Mesh { iso: None, ..mesh };
+    let e = btvol::mesh::sample_surface(&bt, &by_hand, 9.0, 200, 3).unwrap_err();
+    assert!(
+        e.to_string().contains("did not reach the isosurface 9"),
+        "{e}"
+    );
+}

@@ -1117,8 +1117,9 @@ pub extern "C" fn btv_mesh_copy(
 /// Writes 3 doubles per point to `positions` and, unless NULL, to `normals`.
 ///
 /// Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0,
-/// NaN/Inf iso); BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or about 120 bytes per
-/// point exceed the memory limit).
+/// NaN/Inf iso, an iso other than the one the mesh was extracted at, a point that does
+/// not reach the level near the mesh); BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or
+/// about 120 bytes per point exceed the memory limit).
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
 pub extern "C" fn btv_mesh_sample(

@@ -822,6 +822,8 @@ static void meshes(void) {
   CASE(btv_mesh_sample, NULLP, btv_mesh_sample(g_bt, g_mesh, ISO, 10, 1, NULL, 30, NULL, 0));
   CASE(btv_mesh_sample, INVAL, btv_mesh_sample(g_bt, g_mesh, ISO, 0, 1, g_buf, 30, NULL, 0));
   CASE(btv_mesh_sample, INVAL, btv_mesh_sample(g_bt, g_mesh, NAN, 10, 1, g_buf, 30, NULL, 0));
+  /* The mesh is of ISO: another level would give points off any surface. */
+  CASE(btv_mesh_sample, INVAL, btv_mesh_sample(g_bt, g_mesh, ISO + 1.0, 10, 1, g_buf, 30, NULL, 0));
   CASE(btv_mesh_sample, INVAL, btv_mesh_sample(g_bt, g_mesh, INFINITY, 10, 1, g_buf, 30, NULL, 0));
   CASE(btv_mesh_sample, INVAL, btv_mesh_sample(g_bt, g_empty_mesh, ISO, 10, 1, g_buf, 30, NULL, 0));
   CASE(btv_mesh_sample, SMALL, btv_mesh_sample(g_bt, g_mesh, ISO, 10, 1, g_buf, 29, NULL, 0));

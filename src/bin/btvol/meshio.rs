@@ -315,6 +315,7 @@ mod tests {
             positions: vec![[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
             normals: vec![[0.0, 0.0, 1.0]; 3],
             triangles: vec![[0, 1, 2]],
+            iso: None,
         };
         let j = join(&[(1.0, m.clone()), (2.0, m)]).unwrap();
         assert_eq!(j.triangles, [[0, 2, 1], [3, 5, 4]]);
