@@ -108,6 +108,28 @@ impl SampledVolume {
         Ok(Self { data, transform })
     }
 
+    /// Takes an f32 array indexed `[[z, y, x]]` as it is (no copy). Fails like
+    /// [`Self::from_array`].
+    pub fn from_f32_array(data: Array3<f32>, transform: WorldTransform) -> Result<Self> {
+        transform.validate()?;
+        let (nz, ny, nx) = data.dim();
+        if nx == 0 || ny == 0 || nz == 0 {
+            return Err(invalid(format!(
+                "volume dims {nx}x{ny}x{nz} must all be >= 1"
+            )));
+        }
+        checked_product(&[nx, ny, nz], MAX_LATTICE_VALUES, "volume")?;
+        if let Some(x) = data.iter().find(|v| !v.is_finite()) {
+            return Err(invalid(format!("volume holds a non-finite sample ({x})")));
+        }
+        let data = if data.is_standard_layout() {
+            data
+        } else {
+            data.as_standard_layout().into_owned()
+        };
+        Ok(Self { data, transform })
+    }
+
     /// Builds from a flat x-fastest buffer of `dims = [nx, ny, nz]` samples.
     pub fn from_slice<T: Sample>(
         values: &[T],

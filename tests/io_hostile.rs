@@ -27,26 +27,39 @@ use common::Rng;
 struct Tracking;
 
 static LARGEST: AtomicUsize = AtomicUsize::new(0);
+/// Bytes allocated now, and the most at once since the last reset.
+static LIVE: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+fn grew(by: usize) {
+    let now = LIVE.fetch_add(by, Ordering::Relaxed) + by;
+    PEAK.fetch_max(now, Ordering::Relaxed);
+}
 
 // SAFETY: every call is forwarded unchanged to the system allocator; the wrapper only
 // records the requested sizes.
 unsafe impl GlobalAlloc for Tracking {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
         LARGEST.fetch_max(l.size(), Ordering::Relaxed);
+        grew(l.size());
         // SAFETY: the caller's contract is forwarded as is.
         unsafe { System.alloc(l) }
     }
     unsafe fn alloc_zeroed(&self, l: Layout) -> *mut u8 {
         LARGEST.fetch_max(l.size(), Ordering::Relaxed);
+        grew(l.size());
         // SAFETY: as above.
         unsafe { System.alloc_zeroed(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        LIVE.fetch_sub(l.size(), Ordering::Relaxed);
         // SAFETY: as above.
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, new_size: usize) -> *mut u8 {
         LARGEST.fetch_max(new_size, Ordering::Relaxed);
+        LIVE.fetch_sub(l.size(), Ordering::Relaxed);
+        grew(new_size);
         // SAFETY: as above.
         unsafe { System.realloc(p, l, new_size) }
     }
@@ -778,4 +791,37 @@ fn wrong_magic_and_future_versions_are_errors() {
     let mut b = btv_fixture();
     b[0] ^= 0xff;
     fails_fast(".btv magic", &b, |b| btv::decode(b).map(drop));
+}
+
+/// Loading holds at most the file, its inflated bytes and one f32 copy of the samples
+/// at once (it used to hold up to twice the inflated bytes, as the buffer grew by
+/// doubling, and a second f32 copy): a gzip NRRD of 96^3 f32 samples.
+#[test]
+fn a_load_holds_the_bytes_and_one_copy_of_the_samples() {
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let n = 96;
+    let vol = SampledVolume::from_fn([n; 3], WorldTransform::default(), |p| {
+        (p[0] * 0.1).sin() + p[1] * 0.01 - p[2]
+    })
+    .unwrap();
+    let path = dir.path().join("v.nrrd");
+    let opts = WriteOptions {
+        dtype: DType::F32,
+        endian: Endian::Little,
+        compress: true,
+    };
+    write_volume(&path, &vol, &opts).unwrap();
+    let samples = 4 * n * n * n;
+    let before = LIVE.load(Ordering::Relaxed);
+    PEAK.store(before, Ordering::Relaxed);
+    let back = read_volume(&path, &ReadOptions::default()).unwrap();
+    let peak = PEAK.load(Ordering::Relaxed) - before;
+    assert_eq!(back.data(), vol.data());
+    let file = std::fs::metadata(&path).unwrap().len() as usize;
+    println!("load peak {peak} bytes for a {file}-byte file of {samples} bytes of samples");
+    assert!(
+        peak <= file + 2 * samples + (256 << 10),
+        "the load peaked at {peak} bytes for a {file}-byte file of {samples} bytes of samples"
+    );
 }

@@ -41,7 +41,9 @@ use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use crate::btvolume::WorldTransform;
-use crate::error::{check_memory, checked_product, Error, Result, MAX_LATTICE_VALUES};
+use crate::error::{
+    check_memory, checked_product, try_with_capacity, Error, Result, MAX_LATTICE_VALUES,
+};
 use crate::volume::SampledVolume;
 
 pub mod btv;
@@ -431,8 +433,7 @@ pub(crate) fn byte_count(name: &str, n: usize, dtype: DType) -> Result<usize> {
 /// Decompresses exactly `expected` bytes from `decoder` (fed by `compressed_len`
 /// bytes), failing before any buffer is made when no deflate stream of that length
 /// can hold so much, when the data ends early and when it inflates beyond
-/// `expected` (a bomb). The buffer grows as data arrives; nothing past `expected`
-/// is kept.
+/// `expected` (a bomb). Nothing past `expected` is kept.
 pub(crate) fn inflate_bounded(
     name: &str,
     decoder: impl Read,
@@ -453,7 +454,9 @@ pub(crate) fn inflate_bounded(
     }
     check_memory(expected, &escape(&format!("{name}: decompressing")))?;
     let corrupt = |e: std::io::Error| bad(name, format!("corrupt compressed data: {e}"));
-    let mut out = Vec::new();
+    // Exactly what the header declares (already bounded by the deflate ratio and the
+    // memory limit): growing by doubling would hold up to 3 times as much.
+    let mut out = try_with_capacity(expected, &escape(&format!("{name}: decompressing")))?;
     let mut decoder = decoder;
     (&mut decoder)
         .take(expected as u64)
@@ -506,11 +509,13 @@ pub(crate) fn decode_samples(
     endian: Endian,
 ) -> Result<Vec<f32>> {
     check_samples_memory(name, n)?;
-    Ok(decode_raw(bytes, n, dtype, endian))
+    let mut out = try_with_capacity(n, "the samples")?;
+    decode_raw(bytes, n, dtype, endian, &mut out);
+    Ok(out)
 }
 
-/// [`decode_samples`] without the memory check.
-fn decode_raw(bytes: &[u8], n: usize, dtype: DType, endian: Endian) -> Vec<f32> {
+/// [`decode_samples`] without the memory check, appending to `out`.
+fn decode_raw(bytes: &[u8], n: usize, dtype: DType, endian: Endian, out: &mut Vec<f32>) {
     macro_rules! conv {
         ($t:ty, $w:expr) => {{
             let it = bytes[..n * $w].chunks_exact($w).map(|c| {
@@ -520,12 +525,12 @@ fn decode_raw(bytes: &[u8], n: usize, dtype: DType, endian: Endian) -> Vec<f32> 
                     Endian::Big => <$t>::from_be_bytes(a),
                 }
             });
-            it.map(|v| v as f32).collect()
+            out.extend(it.map(|v| v as f32))
         }};
     }
     match dtype {
-        DType::U8 => bytes[..n].iter().map(|&v| v as f32).collect(),
-        DType::I8 => bytes[..n].iter().map(|&v| v as i8 as f32).collect(),
+        DType::U8 => out.extend(bytes[..n].iter().map(|&v| v as f32)),
+        DType::I8 => out.extend(bytes[..n].iter().map(|&v| v as i8 as f32)),
         DType::U16 => conv!(u16, 2),
         DType::I16 => conv!(i16, 2),
         DType::U32 => conv!(u32, 4),
@@ -610,7 +615,8 @@ pub(crate) fn finish_volume(
     transform.validate().map_err(|e| bad(name, e))?;
     let arr = ndarray::Array3::from_shape_vec((dims[2], dims[1], dims[0]), values)
         .map_err(|e| bad(name, e))?;
-    SampledVolume::from_array(arr.view(), transform).map_err(|e| bad(name, e))
+    // The samples move in: no second f32 copy at the peak of a load.
+    SampledVolume::from_f32_array(arr, transform).map_err(|e| bad(name, e))
 }
 
 /// Encodes the volume's samples (x fastest) as `dtype`; integer types round to
@@ -1088,7 +1094,7 @@ mod tests {
             for en in [Endian::Little, Endian::Big] {
                 let b = encode_samples(&v, dt, en).unwrap();
                 assert_eq!(b.len(), 8 * dt.size());
-                let back = decode_raw(&b, 8, dt, en);
+                let back = decode_samples("t", &b, 8, dt, en).unwrap();
                 assert_eq!(back, v.data().iter().copied().collect::<Vec<_>>());
             }
         }
