@@ -429,7 +429,8 @@ mod tests {
         };
         assert_eq!(name(btv_status::Ok as i32), "BTV_STATUS_OK");
         assert_eq!(name(btv_status::Internal as i32), "BTV_STATUS_INTERNAL");
-        for s in [-1, 11, i32::MAX, i32::MIN] {
+        assert_eq!(name(btv_status::Cancelled as i32), "BTV_STATUS_CANCELLED");
+        for s in [-1, 12, i32::MAX, i32::MIN] {
             assert_eq!(name(s), "BTV_STATUS_UNKNOWN");
         }
     }
