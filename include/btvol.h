@@ -966,8 +966,9 @@ enum btv_status btv_mesh_copy(const struct btv_mesh *mesh,
  * Writes 3 doubles per point to `positions` and, unless NULL, to `normals`.
  *
  * Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0,
- * NaN/Inf iso); BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or about 120 bytes per
- * point exceed the memory limit).
+ * NaN/Inf iso, an iso other than the one the mesh was extracted at, a point that does
+ * not reach the level near the mesh); BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or
+ * about 120 bytes per point exceed the memory limit).
  */
 enum btv_status btv_mesh_sample(const struct btv_bt *bt,
                                 const struct btv_mesh *mesh,
