@@ -437,8 +437,8 @@ pub fn sample_surface(
         cum.push(total);
     }
     let view = bt.active(&[iso])?;
-    // A point that moves further than this, or ends further from the level than
-    // this, did not start near the surface: the mesh is of another level.
+    // A point that ends further from the level than half of this, or moves more than
+    // ten times this (Newton may cross a fold), did not start near the surface.
     let cube = bt.transform().spacing.map(|v| v / bt.refinement() as f64);
     let reach = 2.0 * dot(cube, cube).sqrt();
     // Newton stops once the step is below 1e-9 voxel.
@@ -483,7 +483,7 @@ pub fn sample_surface(
             let (f, g) = bt.value_gradient_in(&view, p);
             let off = (f - iso).abs() / dot(g, g).sqrt();
             let moved = dot(sub(p, start), sub(p, start)).sqrt();
-            if !(moved <= reach && off <= 0.5 * reach) {
+            if !(moved <= 10.0 * reach && off <= 0.5 * reach) {
                 return Err(invalid(format!(
                     "sample {k} did not reach the isosurface {iso} near the mesh (it \
                      moved {moved:.3e}, {off:.3e} from the level): is the mesh \

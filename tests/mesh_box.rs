@@ -180,10 +180,23 @@ fn sampling_a_mesh_at_another_level_is_an_error() {
     assert!(btvol::mesh::sample_surface(&bt, &mesh, 4.0, 200, 3).is_ok());
     let e = btvol::mesh::sample_surface(&bt, &mesh, 9.0, 200, 3).unwrap_err();
     assert!(e.to_string().contains("the mesh is of iso 4"), "{e}");
-    let by_hand = Mesh { iso: None, ..mesh };
-    let e = btvol::mesh::sample_surface(&bt, &by_hand, 9.0, 200, 3).unwrap_err();
+    // A mesh made by hand, far from any surface of a blob (values and gradient near
+    // 0 there): Newton shoots off instead of meeting the level.
+    let blob = SampledVolume::from_fn([24; 3], WorldTransform::default(), |p| {
+        let d = p.map(|x| x - 11.5);
+        (-(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) / 4.0).exp()
+    })
+    .unwrap();
+    let bt = bt_of(&blob, Kernel::CatmullRom, 1);
+    let by_hand = Mesh {
+        positions: vec![[1.0, 1.0, 1.0], [2.0, 1.0, 1.0], [1.0, 2.0, 1.0]],
+        normals: vec![[0.0, 0.0, 1.0]; 3],
+        triangles: vec![[0, 1, 2]],
+        iso: None,
+    };
+    let e = btvol::mesh::sample_surface(&bt, &by_hand, 0.5, 20, 3).unwrap_err();
     assert!(
-        e.to_string().contains("did not reach the isosurface 9"),
+        e.to_string().contains("did not reach the isosurface 0.5"),
         "{e}"
     );
 }
