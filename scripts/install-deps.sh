@@ -7,6 +7,7 @@ pkgs=(cmake g++ pkg-config libvtk9-dev xvfb xauth mesa-vulkan-drivers libvulkan1
       xdotool x11-apps imagemagick # tests/viewer.rs: drive the viewer window, capture it
       invesalius-examples dxsamples mricron-data) # real volumes for tests/io.rs
 pkgs+=(python3-vtk9) # tests/cli.rs reads the .vtp meshes back with VTK's reader
+pkgs+=(python3-nibabel) # tests/orientation.rs checks NIfTI placement against nibabel
 # ParaView 5.11 (the plugin in paraview/, pvbatch, mpiexec) and numpy for its test scripts.
 pkgs+=(paraview paraview-dev python3-numpy openmpi-bin)
 missing=()

@@ -689,7 +689,7 @@ fn bad_headers_give_clear_errors() {
         assert!(e.contains(needle) && e.contains(name), "{text:?}: {e}");
     }
     let m = "ObjectType = Image\nNDims = 3\nDimSize = 1 1 1\nElementType = MET_FLOAT\n\
-             TransformMatrix = 0 1 0 1 0 0 0 0 1\nElementDataFile = LOCAL\n0000";
+             TransformMatrix = 0.8 0.6 0 -0.6 0.8 0 0 0 1\nElementDataFile = LOCAL\n0000";
     let e = metaimage::decode_metaimage("r.mha", m.as_bytes(), None).unwrap_err();
     assert!(matches!(e, Error::Unsupported(_)) && e.to_string().contains("r.mha"));
     let e = metaimage::decode_metaimage("r.mha", b"hello world", None).unwrap_err();
@@ -716,7 +716,7 @@ fn nrrd_skips_and_options() {
     };
     let head = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 4 3 2\n";
     // byte skip -1: the data are the last bytes of the file.
-    let mut b = format!("{head}encoding: raw\nbyte skip: -1\nspacings: nan 2 NaN\n\n").into_bytes();
+    let mut b = format!("{head}encoding: raw\nbyte skip: -1\nspacings: 1 2 1\n\n").into_bytes();
     b.extend_from_slice(b"junk before the data");
     b.extend_from_slice(&vals);
     let vol = nrrd::decode_nrrd("s.nrrd", &b, None).unwrap();

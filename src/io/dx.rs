@@ -1,15 +1,16 @@
 //! OpenDX regular grids (`.dx`), ASCII data: a `class gridpositions counts n0 n1 n2`
-//! object with `origin` and three axis-aligned `delta` lines, and a scalar `class
+//! object with `origin` and three `delta` lines, and a scalar `class
 //! array ... items N data follows` object, tied together by a `class field` object
 //! (components "positions" and "data") or, without a field, the first of each.
 //!
 //! DX stores grid data with the **last** count varying fastest (`n2`, i.e. z); the
-//! reader reorders it to x fastest. Counts are taken as (x, y, z), the deltas must
-//! be along those axes in that order.
+//! reader reorders it to x fastest. Counts are taken as (x, y, z); each delta is the
+//! world step along its count's axis: axis-aligned, possibly flipped or permuted (the
+//! samples are reordered so that every voxel keeps its place), never rotated.
 
 use std::path::Path;
 
-use super::{bad, finish_volume, parse_f64_token, read_file, sample_count, unsupported};
+use super::{bad, finish_placed_volume, parse_f64_token, read_file, sample_count, unsupported};
 use crate::error::Result;
 use crate::volume::SampledVolume;
 
@@ -312,15 +313,15 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
             ),
         ));
     }
-    let mut spacing = [0.0f64; 3];
+    let mut steps = [[0.0f64; 3]; 3];
     for (d, v) in pos_obj.deltas.iter().enumerate() {
-        if v.len() != 3 || (0..3).any(|j| j != d && v[j] != 0.0) || v[d].is_nan() || v[d] <= 0.0 {
-            return Err(unsupported(
+        if v.len() != 3 {
+            return Err(bad(
                 name,
-                format!("delta {d} {v:?} is not a positive step along axis {d}"),
+                format!("delta {d} {v:?} has {} components, not 3", v.len()),
             ));
         }
-        spacing[d] = v[d];
+        steps[d] = [v[0], v[1], v[2]];
     }
     if data_obj.class != "array" {
         return Err(unsupported(
@@ -355,7 +356,7 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
     }
     // DX: index = i2 + n2 * (i1 + n1 * i0) (last count fastest) -> x fastest.
     let [nx, ny, nz] = counts;
-    let mut values = vec![0f32; n];
+    let mut values = crate::error::try_filled(n, 0f32, "the samples")?;
     for x in 0..nx {
         for y in 0..ny {
             let src = nz * (y + ny * x);
@@ -364,5 +365,5 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
             }
         }
     }
-    finish_volume(name, values, counts, spacing, origin)
+    finish_placed_volume(name, "delta", values, counts, steps, origin)
 }

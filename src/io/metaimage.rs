@@ -4,7 +4,11 @@
 //! `MET_UCHAR`, `MET_SHORT`, `MET_USHORT`, `MET_INT`, `MET_UINT`, `MET_FLOAT`,
 //! `MET_DOUBLE`), `BinaryDataByteOrderMSB` / `ElementByteOrderMSB`, `CompressedData`
 //! (zlib), `HeaderSize` (-1: data at the end of the data file), `BinaryData = False`
-//! (ASCII samples). A `TransformMatrix` must be the identity.
+//! (ASCII samples). `TransformMatrix` (the direction of index axis `a` as values
+//! `3a..3a+3`, as ITK writes it) may flip or permute the axes: the samples are
+//! reordered so that every voxel keeps its place; rotated grids are refused. World
+//! coordinates are the file's (LPS for ITK's files; `AnatomicalOrientation` is not
+//! read).
 
 use std::io::Write;
 use std::path::Path;
@@ -13,10 +17,10 @@ use flate2::read::ZlibDecoder;
 use flate2::write::ZlibEncoder;
 
 use super::{
-    bad, byte_count, decode_samples, encode_samples, finish_volume, inflate_bounded, io_err,
-    parse_ascii_samples, parse_numbers, parse_three, raw_samples, read_detached, read_file,
-    sample_count, sibling, split_field, unsupported, write_atomic, write_atomic_pair, DType,
-    Endian, ReadOptions, Span, WriteOptions,
+    axis_steps, bad, byte_count, decode_samples, encode_samples, finish_placed_volume,
+    inflate_bounded, io_err, parse_ascii_samples, parse_numbers, parse_three, raw_samples,
+    read_detached, read_file, sample_count, sibling, split_field, unsupported, write_atomic,
+    write_atomic_pair, DType, Endian, ReadOptions, Span, WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -173,9 +177,19 @@ fn decode(
         }
     }
     let spacing = match get("elementspacing").or_else(|| get("elementsize")) {
-        Some(v) => parse_three::<f64>(name, "ElementSpacing", v)?.map(f64::abs),
+        Some(v) => parse_three::<f64>(name, "ElementSpacing", v)?,
         None => [1.0; 3],
     };
+    if let Some((a, s)) = spacing
+        .iter()
+        .enumerate()
+        .find(|(_, s)| !(s.is_finite() && (1e-30..=1e30).contains(*s)))
+    {
+        return Err(bad(
+            name,
+            format!("ElementSpacing {s} (axis {a}) is not a positive spacing"),
+        ));
+    }
     let origin = match get("offset")
         .or_else(|| get("origin"))
         .or_else(|| get("position"))
@@ -183,15 +197,17 @@ fn decode(
         Some(v) => parse_three::<f64>(name, "Offset", v)?,
         None => [0.0; 3],
     };
+    // ITK writes the direction of index axis a as values 3a..3a+3.
+    let mut steps = axis_steps(spacing);
     if let Some(m) = get("transformmatrix") {
         let m = parse_numbers::<f64>(name, "TransformMatrix", m)?;
-        let id = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
-        if m.len() != 9 || m.iter().zip(id).any(|(a, b)| (a - b).abs() > 1e-6) {
-            return Err(unsupported(
+        if m.len() != 9 {
+            return Err(bad(
                 name,
-                format!("TransformMatrix {m:?} is not the identity (rotated grid)"),
+                format!("TransformMatrix has {} values, not 9", m.len()),
             ));
         }
+        steps = std::array::from_fn(|a| std::array::from_fn(|k| m[3 * a + k] * spacing[a]));
     }
     let msb = match get("binarydatabyteordermsb").or_else(|| get("elementbyteordermsb")) {
         Some(v) => parse_bool(name, "BinaryDataByteOrderMSB", v)?,
@@ -275,7 +291,7 @@ fn decode(
     } else {
         raw_samples(dn, data, ("HeaderSize", header_size), dims, dtype, endian)?
     };
-    finish_volume(name, values, dims, spacing, origin)
+    finish_placed_volume(name, "TransformMatrix", values, dims, steps, origin)
 }
 
 fn header_text(volume: &SampledVolume, opts: &WriteOptions, data: &str, csize: usize) -> String {

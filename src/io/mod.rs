@@ -53,6 +53,7 @@ pub mod metaimage;
 pub mod nifti;
 pub mod npy;
 pub mod nrrd;
+mod place;
 pub mod raw;
 
 pub use btv::{decode, encode, load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
@@ -589,6 +590,28 @@ pub(crate) fn parse_f64_token(name: &str, tok: &[u8]) -> Result<f64> {
                 format!("'{}' is not a number", String::from_utf8_lossy(tok)),
             )
         })
+}
+
+/// Builds the volume from x-fastest samples in the file's index order, where index
+/// `i` lies at `origin + sum_a i[a] * steps[a]` in world space (`steps[a]`: the world
+/// step along index axis `a`, from the header field `what`): flipped and permuted axes
+/// are reordered so that every voxel keeps its world position; rotated grids are
+/// refused (see [`place::place`]).
+pub(crate) fn finish_placed_volume(
+    name: &str,
+    what: &str,
+    values: Vec<f32>,
+    dims: [usize; 3],
+    steps: [[f64; 3]; 3],
+    origin: [f64; 3],
+) -> Result<SampledVolume> {
+    let p = place::place(name, what, values, dims, steps, origin)?;
+    finish_volume(name, p.values, p.dims, p.spacing, p.origin)
+}
+
+/// The steps of an axis-aligned grid with `spacing`.
+pub(crate) fn axis_steps(spacing: [f64; 3]) -> [[f64; 3]; 3] {
+    std::array::from_fn(|a| std::array::from_fn(|k| if a == k { spacing[a] } else { 0.0 }))
 }
 
 /// Builds the volume from x-fastest samples, with errors that name the file.

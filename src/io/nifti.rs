@@ -1,10 +1,14 @@
 //! NIfTI-1 single files: `.nii` and gzip-compressed `.nii.gz`. The 348-byte header
 //! is parsed by the `nifti` crate (either byte order); the data is read here so its
 //! size can be checked against the file first. Datatypes u8, i8, i16, u16, i32, u32,
-//! f32, f64; `pixdim[1..=3]` is the spacing; `scl_slope` / `scl_inter` are applied
-//! (a slope of 0 means none); the origin is the sform translation when
-//! `sform_code > 0`, else the qform offset when `qform_code > 0`, else 0. Volumes
-//! with more than three dimensions must have size 1 beyond the third.
+//! f32, f64; `scl_slope` / `scl_inter` are applied (a slope of 0 means none).
+//! Placement, as nibabel and FSL read it: the sform when `sform_code > 0`, else the
+//! qform (quaternion, `qfac = pixdim[0]`, `pixdim[1..=3]`, offsets) when
+//! `qform_code > 0`, else `pixdim[1..=3]` along the axes from 0. World coordinates are
+//! NIfTI's RAS+ (x to the right, y anterior, z superior; LPS tools such as ITK show x
+//! and y negated). Flipped and permuted axes are reordered so that every voxel keeps
+//! its place (the MNI templates' sform has -2 on x); rotated grids are refused.
+//! Volumes with more than three dimensions must have size 1 beyond the third.
 
 use std::io::Read;
 use std::path::Path;
@@ -12,8 +16,8 @@ use std::path::Path;
 use flate2::read::MultiGzDecoder;
 
 use super::{
-    bad, byte_count, decode_samples, finish_volume, inflate_bounded, read_file, sample_count,
-    unsupported, DType, Endian,
+    axis_steps, bad, byte_count, decode_samples, finish_placed_volume, inflate_bounded, read_file,
+    sample_count, unsupported, DType, Endian,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -135,13 +139,7 @@ pub fn decode_nifti(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
         }
         *out = p.abs();
     }
-    let origin = if h.sform_code > 0 {
-        [h.srow_x[3], h.srow_y[3], h.srow_z[3]].map(f64::from)
-    } else if h.qform_code > 0 {
-        [h.quatern_x, h.quatern_y, h.quatern_z].map(f64::from)
-    } else {
-        [0.0; 3]
-    };
+    let (what, steps, origin) = placement(&h, spacing);
     let n = sample_count(name, dims)?;
     let need = byte_count(name, n, dtype)?;
     let total = off
@@ -171,5 +169,56 @@ pub fn decode_nifti(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
             *v = (*v as f64 * slope as f64 + inter as f64) as f32;
         }
     }
-    finish_volume(name, values, dims, spacing, origin)
+    finish_placed_volume(name, what, values, dims, steps, origin)
+}
+
+/// The header field that places the voxels, the world step along each index axis and
+/// the world position of voxel 0 (NIfTI-1 methods 3, 2 and 1).
+fn placement(
+    h: &::nifti::NiftiHeader,
+    spacing: [f64; 3],
+) -> (&'static str, [[f64; 3]; 3], [f64; 3]) {
+    if h.sform_code > 0 {
+        let r = [h.srow_x, h.srow_y, h.srow_z].map(|r| r.map(f64::from));
+        let steps = std::array::from_fn(|a| [r[0][a], r[1][a], r[2][a]]);
+        return ("sform", steps, [r[0][3], r[1][3], r[2][3]]);
+    }
+    if h.qform_code > 0 {
+        let (b, c, d) = (
+            f64::from(h.quatern_b),
+            f64::from(h.quatern_c),
+            f64::from(h.quatern_d),
+        );
+        // a from the unit quaternion; a sum just above 1 (rounding) means a = 0.
+        let a2 = 1.0 - (b * b + c * c + d * d);
+        let (a, b, c, d) = if a2 < 1e-7 {
+            let n = (b * b + c * c + d * d).sqrt();
+            (0.0, b / n, c / n, d / n)
+        } else {
+            (a2.sqrt(), b, c, d)
+        };
+        let rot = [
+            [
+                a * a + b * b - c * c - d * d,
+                2.0 * (b * c - a * d),
+                2.0 * (b * d + a * c),
+            ],
+            [
+                2.0 * (b * c + a * d),
+                a * a + c * c - b * b - d * d,
+                2.0 * (c * d - a * b),
+            ],
+            [
+                2.0 * (b * d - a * c),
+                2.0 * (c * d + a * b),
+                a * a + d * d - c * c - b * b,
+            ],
+        ];
+        let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
+        let scale = [spacing[0], spacing[1], qfac * spacing[2]];
+        let steps = std::array::from_fn(|ax| std::array::from_fn(|k| rot[k][ax] * scale[ax]));
+        let origin = [h.quatern_x, h.quatern_y, h.quatern_z].map(f64::from);
+        return ("qform", steps, origin);
+    }
+    ("pixdim", axis_steps(spacing), [0.0; 3])
 }

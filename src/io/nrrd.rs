@@ -1,8 +1,11 @@
 //! NRRD (teem's "nearly raw raster data"): `.nrrd` with the data attached after the
 //! header's blank line, or `.nhdr` naming a `data file`. Encodings raw, gzip and
-//! ascii; every scalar type of [`DType`]; `spacings` or axis-aligned `space
-//! directions`; `space origin`; `endian`; `line skip` and `byte skip` (-1 for raw).
-//! Three dimensions only.
+//! ascii; every scalar type of [`DType`]; `spacings` (positive) or `space
+//! directions` (axis-aligned, possibly flipped or permuted: the samples are reordered
+//! so that every voxel keeps its place; rotated grids are refused); `space origin`;
+//! `endian`; `line skip` and `byte skip` (-1 for raw). Three dimensions only. World
+//! coordinates are the file's `space` (for `left-posterior-superior`, LPS as in ITK and
+//! Slicer's files; for `right-anterior-superior`, RAS), unchanged.
 
 use std::io::Write;
 use std::path::Path;
@@ -11,10 +14,10 @@ use flate2::read::MultiGzDecoder;
 use flate2::write::GzEncoder;
 
 use super::{
-    bad, byte_count, decode_samples, encode_samples, finish_volume, inflate_bounded, io_err,
-    parse_ascii_samples, parse_numbers, raw_samples, read_detached, read_file, sample_count,
-    sibling, split_field, unsupported, write_atomic, write_atomic_pair, DType, Endian, ReadOptions,
-    Span, WriteOptions,
+    axis_steps, bad, byte_count, decode_samples, encode_samples, finish_placed_volume,
+    inflate_bounded, io_err, parse_ascii_samples, parse_numbers, raw_samples, read_detached,
+    read_file, sample_count, sibling, split_field, unsupported, write_atomic, write_atomic_pair,
+    DType, Endian, ReadOptions, Span, WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -32,7 +35,8 @@ enum Encoding {
 struct Header {
     dtype: DType,
     dims: [usize; 3],
-    spacing: [f64; 3],
+    /// World step along each index axis (`space directions`, or `spacings` on the axes).
+    steps: [[f64; 3]; 3],
     origin: [f64; 3],
     encoding: Encoding,
     endian: Option<Endian>,
@@ -226,7 +230,7 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
         )
     })?;
 
-    let mut spacing = [1.0f64; 3];
+    let mut steps = axis_steps([1.0; 3]);
     let mut origin = [0.0f64; 3];
     if let Some(sd) = get("space dimension") {
         if sd.trim() != "3" {
@@ -247,13 +251,20 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
                 format!("'spacings' has {} values for dimension 3", v.len()),
             ));
         }
+        let mut spacing = [1.0f64; 3];
         for (d, t) in v.iter().enumerate() {
             let x: f64 = t
                 .parse()
                 .map_err(|_| bad(name, format!("field 'spacings': '{t}' is not a number")))?;
-            // NaN marks an axis without spacing: unit spacing then.
-            spacing[d] = if x.is_nan() { 1.0 } else { x.abs() };
+            if !(x.is_finite() && (1e-30..=1e30).contains(&x)) {
+                return Err(bad(
+                    name,
+                    format!("field 'spacings': {x} (axis {d}) is not a positive spacing"),
+                ));
+            }
+            spacing[d] = x;
         }
+        steps = axis_steps(spacing);
     }
     if let Some(s) = get("space directions") {
         let v = parse_vectors(name, "space directions", s)?;
@@ -276,13 +287,7 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
                     format!("space direction {d} has {} components", e.len()),
                 ));
             }
-            if (0..3).any(|j| j != d && e[j] != 0.0) {
-                return Err(unsupported(
-                    name,
-                    format!("space direction {d} {e:?} is not along axis {d} (rotated grid)"),
-                ));
-            }
-            spacing[d] = e[d].abs();
+            steps[d] = [e[0], e[1], e[2]];
         }
     }
     if let Some(s) = get("space origin") {
@@ -333,7 +338,7 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
     Ok(Header {
         dtype,
         dims,
-        spacing,
+        steps,
         origin,
         encoding,
         endian,
@@ -438,7 +443,7 @@ fn decode(
         }
         Encoding::Ascii => parse_ascii_samples(dn, data, n)?,
     };
-    finish_volume(name, values, h.dims, h.spacing, h.origin)
+    finish_placed_volume(name, "space directions", values, h.dims, h.steps, h.origin)
 }
 
 /// The header text for `volume` (ends with the blank line when attached).

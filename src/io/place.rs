@@ -1,0 +1,194 @@
+//! Where a file puts its voxels. Readers give the world step of one sample along each
+//! index axis (its direction times its spacing) and the world position of sample
+//! `(0, 0, 0)`; [`place`] turns that into btvol's grid, whose index axes run along
+//! the world axes in increasing order: flipped axes are reversed and permuted axes
+//! are transposed in the samples (every voxel keeps its world position), and grids
+//! that are rotated against the world axes are refused, never placed elsewhere.
+
+use super::{bad, escape, unsupported};
+use crate::error::{try_with_capacity, Result};
+
+/// How far (in voxels) a voxel may land from where the file puts it: the off-axis
+/// parts of nearly axis-aligned steps (rounding in float headers) are dropped.
+const PLACEMENT_TOLERANCE_VOXELS: f64 = 0.1;
+
+/// The most an axis may tilt off its world axis (off-axis part per unit step), however
+/// short the axis: a float header's rounding, not a rotation.
+const MAX_TILT: f64 = 1e-3;
+
+/// A grid as btvol stores it: samples x fastest along world x, y, z.
+#[derive(Debug)]
+pub(crate) struct Placed {
+    pub values: Vec<f32>,
+    pub dims: [usize; 3],
+    pub spacing: [f64; 3],
+    pub origin: [f64; 3],
+}
+
+/// Places `values` (x fastest in the file's index order, `dims` per index axis),
+/// where index `i` lies at `origin + sum_a i[a] * steps[a]` in world space.
+///
+/// Errors (naming `what`, e.g. "space directions"): a step that is zero, NaN,
+/// infinite or beyond 1e-30..1e30; a grid rotated against the world axes (tilted by
+/// more than [`MAX_TILT`] per step or [`PLACEMENT_TOLERANCE_VOXELS`] over its extent:
+/// `Unsupported`); two index axes along one world axis.
+pub(crate) fn place(
+    name: &str,
+    what: &str,
+    values: Vec<f32>,
+    dims: [usize; 3],
+    steps: [[f64; 3]; 3],
+    origin: [f64; 3],
+) -> Result<Placed> {
+    if let Some(o) = origin.iter().find(|o| !(o.is_finite() && o.abs() <= 1e30)) {
+        return Err(bad(
+            name,
+            format!("{what}: origin component {o} is not usable"),
+        ));
+    }
+    let mut world_axis = [0usize; 3];
+    let mut flipped = [false; 3];
+    let mut spacing = [0.0f64; 3];
+    for a in 0..3 {
+        let s = steps[a];
+        let len = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
+        if !(len.is_finite() && (1e-30..=1e30).contains(&len)) {
+            return Err(bad(
+                name,
+                format!("{what}: the step along index axis {a} {s:?} is not a usable spacing"),
+            ));
+        }
+        let w = (0..3)
+            .max_by(|&i, &j| s[i].abs().total_cmp(&s[j].abs()))
+            .unwrap_or(a);
+        // Off the world axis: per step, and over the whole extent of this index axis
+        // in voxels.
+        let tilt = (0..3).filter(|&j| j != w).map(|j| s[j].abs()).sum::<f64>() / len;
+        let off = tilt * (dims[a].saturating_sub(1)) as f64;
+        if tilt > MAX_TILT || off > PLACEMENT_TOLERANCE_VOXELS {
+            return Err(unsupported(
+                name,
+                format!(
+                    "{what}: index axis {a} runs along {:?}, not along a world axis \
+                     (a rotated grid); btvol places axis-aligned grids only (flipped \
+                     and permuted axes are fine)",
+                    s.map(|v| v / len)
+                ),
+            ));
+        }
+        world_axis[a] = w;
+        flipped[a] = s[w] < 0.0;
+        spacing[a] = len;
+    }
+    if (0..3).any(|a| (0..a).any(|b| world_axis[a] == world_axis[b])) {
+        return Err(bad(
+            name,
+            format!("{what}: two index axes run along the same world axis ({world_axis:?})"),
+        ));
+    }
+    // Btvol's axis w is the file's index axis `from[w]`.
+    let mut from = [0usize; 3];
+    for a in 0..3 {
+        from[world_axis[a]] = a;
+    }
+    let mut out_origin = origin;
+    for a in 0..3 {
+        if flipped[a] {
+            out_origin[world_axis[a]] -= spacing[a] * (dims[a] - 1) as f64;
+        }
+    }
+    let out_dims = from.map(|a| dims[a]);
+    let out_spacing = from.map(|a| spacing[a]);
+    if from == [0, 1, 2] && !flipped.contains(&true) {
+        return Ok(Placed {
+            values,
+            dims: out_dims,
+            spacing: out_spacing,
+            origin: out_origin,
+        });
+    }
+    // File strides per index axis; a flipped axis is walked from its end.
+    let stride = [1, dims[0], dims[0] * dims[1]];
+    let mut out = try_with_capacity(values.len(), &escape(&format!("{name}: reorienting")))?;
+    for z in 0..out_dims[2] {
+        for y in 0..out_dims[1] {
+            for x in 0..out_dims[0] {
+                let m = [x, y, z];
+                let mut i = 0;
+                for w in 0..3 {
+                    let a = from[w];
+                    let k = if flipped[a] { dims[a] - 1 - m[w] } else { m[w] };
+                    i += k * stride[a];
+                }
+                out.push(values[i]);
+            }
+        }
+    }
+    Ok(Placed {
+        values: out,
+        dims: out_dims,
+        spacing: out_spacing,
+        origin: out_origin,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// World position of file index `i` and of btvol index `m`.
+    fn file_world(steps: [[f64; 3]; 3], origin: [f64; 3], i: [usize; 3]) -> [f64; 3] {
+        std::array::from_fn(|k| origin[k] + (0..3).map(|a| i[a] as f64 * steps[a][k]).sum::<f64>())
+    }
+
+    #[test]
+    fn flipped_and_permuted_grids_keep_every_voxel_in_place() {
+        let dims = [4, 3, 5];
+        let values: Vec<f32> = (0..60).map(|v| v as f32).collect();
+        let origin = [10.0, 20.0, 30.0];
+        let cases: [[[f64; 3]; 3]; 4] = [
+            [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]],
+            [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 2.0]],
+            [[0.0, 0.5, 0.0], [0.0, 0.0, -3.0], [2.0, 0.0, 0.0]],
+            // Float noise off the axes (as in NIfTI quaternions) is tolerated.
+            [[-2.0, 1e-9, 0.0], [0.0, 0.0, 1.5], [0.0, 1.0, -1e-8]],
+        ];
+        for steps in cases {
+            let p = place("t", "dirs", values.clone(), dims, steps, origin).unwrap();
+            assert!(p.spacing.iter().all(|&s| s > 0.0));
+            for (f, &v) in values.iter().enumerate() {
+                let i = [f % 4, (f / 4) % 3, f / 12];
+                let want = file_world(steps, origin, i);
+                // Where btvol keeps the sample with this value.
+                let at = p.values.iter().position(|&u| u == v).unwrap();
+                let d = p.dims;
+                let m = [at % d[0], (at / d[0]) % d[1], at / (d[0] * d[1])];
+                for k in 0..3 {
+                    let got = p.origin[k] + m[k] as f64 * p.spacing[k];
+                    assert!((got - want[k]).abs() < 1e-6, "{steps:?}: {got} vs {want:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rotated_degenerate_and_bad_steps_are_errors() {
+        let v = || vec![0.0f32; 27];
+        let id = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        let c = std::f64::consts::FRAC_1_SQRT_2;
+        let rotated = [[c, c, 0.0], [-c, c, 0.0], [0.0, 0.0, 1.0]];
+        let e = place("f", "space directions", v(), [3; 3], rotated, [0.0; 3]).unwrap_err();
+        assert!(e.to_string().contains("rotated grid"), "{e}");
+        let twice = [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+        let e = place("f", "space directions", v(), [3; 3], twice, [0.0; 3]).unwrap_err();
+        assert!(e.to_string().contains("same world axis"), "{e}");
+        for bad_step in [0.0, f64::NAN, f64::INFINITY, 5e-324, 1e31] {
+            let mut s = id;
+            s[1][1] = bad_step;
+            let e = place("f", "space directions", v(), [3; 3], s, [0.0; 3]).unwrap_err();
+            assert!(e.to_string().contains("index axis 1"), "{bad_step}: {e}");
+        }
+        let e = place("f", "space origin", v(), [3; 3], id, [0.0, f64::NAN, 0.0]).unwrap_err();
+        assert!(e.to_string().contains("origin"), "{e}");
+    }
+}
