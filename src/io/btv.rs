@@ -26,7 +26,9 @@ use half::f16;
 
 use super::{escape, io_err, read_file, write_atomic};
 use crate::btvolume::{BtVolume, KeptLevels, Ordinates, Precision, WorldTransform};
-use crate::error::{checked_product, Error, Result, MAX_LATTICE_VALUES};
+use crate::error::{
+    checked_product, try_filled, try_with_capacity, Error, Result, MAX_LATTICE_VALUES,
+};
 use crate::kernel::{BtFilter, KernelError};
 use crate::lattice::LatticeDims;
 
@@ -210,7 +212,7 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
     // Classes, the keep mask, the flat means and the stored-point mask.
     let mut keep = vec![0u8; if culled { ncubes.div_ceil(8) } else { 0 }];
     let mut means = Vec::new();
-    let mut stored = vec![!culled; npoints];
+    let mut stored = try_filled(npoints, !culled, "the stored-point mask")?;
     if culled {
         for (i, &r) in ranges.iter().enumerate() {
             match cull_class(r, opts.cull, opts.flat_threshold) {
@@ -267,7 +269,10 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
     }
     let t = bt.transform();
     let w = opts.cull.unwrap_or(CullWindow { lo: 0.0, hi: 0.0 });
-    let mut out = Vec::with_capacity(FIXED_HEADER_BYTES + meta_block.len() + 8 + payload_len);
+    let mut out = try_with_capacity(
+        FIXED_HEADER_BYTES + meta_block.len() + 8 + payload_len,
+        "the .btv file",
+    )?;
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&VERSION.to_le_bytes());
     out.extend_from_slice(&flags.to_le_bytes());
@@ -596,7 +601,8 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
     } else {
         // Classes and the stored-point mask.
         let mut classes = Vec::with_capacity(ncubes);
-        let mut state = vec![0u8; npoints]; // 0 unset, 1 stored, 2 window, 3.. flat count + 2
+        // 0 unset, 1 stored, 2 window, 3.. flat count + 2
+        let mut state = try_filled(npoints, 0u8, "the lattice point classes")?;
         for (i, &r) in cube_stored.iter().enumerate() {
             let kept = mask[i / 8] & (1 << (i % 8)) != 0;
             let class = if kept {
@@ -635,7 +641,7 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
         }
         at += 4 * nflat;
         let stored_vals = read_ordinates(&payload[at..], nstored, precision)?;
-        let mut vals = vec![0f32; npoints];
+        let mut vals = try_filled(npoints, 0f32, "the ordinates")?;
         let mut next = 0;
         for (v, s) in vals.iter_mut().zip(&state) {
             if *s == 1 {
@@ -695,7 +701,8 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
         match precision {
             Precision::F32 => Ordinates::F32(vals),
             Precision::F16 => {
-                let h: Vec<f16> = vals.iter().map(|&v| f16::from_f32(v)).collect();
+                let mut h = try_with_capacity(npoints, "the f16 ordinates")?;
+                h.extend(vals.iter().map(|&v| f16::from_f32(v)));
                 if h.iter().any(|v| !v.is_finite()) {
                     return Err(fmt_err("a filled ordinate does not fit f16"));
                 }
@@ -755,20 +762,24 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
 fn read_ordinates(raw: &[u8], n: usize, precision: Precision) -> Result<Ordinates> {
     match precision {
         Precision::F32 => {
-            let v: Vec<f32> = raw[..4 * n]
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect();
+            let mut v: Vec<f32> = try_with_capacity(n, "the ordinates")?;
+            v.extend(
+                raw[..4 * n]
+                    .chunks_exact(4)
+                    .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+            );
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
                 return Err(fmt_err(format!("stored ordinate {i} is not finite")));
             }
             Ok(Ordinates::F32(v))
         }
         Precision::F16 => {
-            let v: Vec<f16> = raw[..2 * n]
-                .chunks_exact(2)
-                .map(|b| f16::from_bits(u16::from_le_bytes([b[0], b[1]])))
-                .collect();
+            let mut v: Vec<f16> = try_with_capacity(n, "the ordinates")?;
+            v.extend(
+                raw[..2 * n]
+                    .chunks_exact(2)
+                    .map(|b| f16::from_bits(u16::from_le_bytes([b[0], b[1]]))),
+            );
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
                 return Err(fmt_err(format!("stored ordinate {i} is not finite")));
             }

@@ -684,34 +684,27 @@ pub fn bench(opts: &ViewerOptions, frames: usize) -> Result<Vec<String>> {
             let mut view = ViewState::new(bt, opts.size, opts.perspective);
             let mut levels = first_levels(DEFAULT_ISO);
             let scale = if coarse { view::COARSE } else { 1 };
-            // Warm-up (pipelines, culling), then orbit.
-            r.render(
-                bt,
-                &view::scaled(&view.camera, scale),
-                &levels,
-                &Progress::none(),
-            )?;
-            let t0 = Instant::now();
-            for _ in 0..frames {
-                view.orbit_pixels(12.0, 4.0);
+            let frame = |r: &mut Renderer, view: &ViewState, levels: &[IsoLevel]| {
                 r.render(
                     bt,
                     &view::scaled(&view.camera, scale),
-                    &levels,
+                    levels,
                     &Progress::none(),
-                )?;
+                )
+            };
+            // Warm-up (pipelines, culling), then orbit.
+            frame(&mut r, &view, &levels)?;
+            let t0 = Instant::now();
+            for _ in 0..frames {
+                view.orbit_pixels(12.0, 4.0);
+                frame(&mut r, &view, &levels)?;
             }
             let orbit = t0.elapsed().as_secs_f64() * 1e3 / frames as f64;
             let t0 = Instant::now();
             let steps = frames.max(2);
             for i in 0..steps {
                 levels[0].value = DEFAULT_ISO + if i % 2 == 0 { 2.55 } else { -2.55 };
-                r.render(
-                    bt,
-                    &view::scaled(&view.camera, scale),
-                    &levels,
-                    &Progress::none(),
-                )?;
+                frame(&mut r, &view, &levels)?;
             }
             let iso = t0.elapsed().as_secs_f64() * 1e3 / steps as f64;
             let res = if coarse { "1/4 res" } else { "full res" };
