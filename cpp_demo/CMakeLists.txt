@@ -58,6 +58,20 @@ add_test(NAME demo_read_raw
     --origin -1,-1,-1 --field torus --no-render --check)
 set_tests_properties(demo_read_raw PROPERTIES LABELS "demo;readers" FIXTURES_REQUIRED volumes)
 
+# Formats VTK cannot read, through btv_volume_read: the water molecule (OpenDX, from
+# dxsamples) and the CT head (InVesalius .inv3), both surfaces non-empty.
+foreach(case "dx;/usr/share/dx/samples/data/watermolecule.dx;0.3"
+             "inv3;/usr/share/doc/invesalius-examples/examples/Cranium.inv3;300")
+  list(GET case 0 name)
+  list(GET case 1 file)
+  list(GET case 2 iso)
+  if(EXISTS "${file}")
+    add_test(NAME demo_read_${name}_btvol COMMAND btvol_demo "${file}" --iso ${iso} --no-render)
+    set_tests_properties(demo_read_${name}_btvol PROPERTIES LABELS "demo;readers"
+      FAIL_REGULAR_EXPRESSION "BT 0 triangles|MC 0 triangles")
+  endif()
+endforeach()
+
 # Surface deviation against the analytic isosurface with the default kernel (prefiltered
 # B-spline, refinement 1); --check fails unless BT's mean distance is at most 0.25 of
 # MC's and its max distance is below MC's.

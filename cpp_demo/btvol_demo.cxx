@@ -5,7 +5,9 @@
 //
 //   btvol_demo                          the embedded default (C60 "bucky", 64^3, iso 50)
 //   btvol_demo head.nii.gz --iso 80     a volume read by VTK (.vti .mhd .mha .nrrd .nhdr
-//                                       .vtk .nii .nii.gz, or .raw with --dims/--type)
+//                                       .vtk .nii .nii.gz, or .raw with --dims/--type) or,
+//                                       where VTK has no reader, by btvol (.npy .npz .dx
+//                                       .inv3)
 //   btvol_demo --field torus --check    an analytic field; fail unless BT beats MC
 //
 // Run `btvol_demo --help` for every option. Rendering needs an X display (Debian's VTK
@@ -71,7 +73,8 @@ namespace {
 
 const char* kUsage = R"(usage: btvol_demo [INPUT] [options]
 
-INPUT is read by extension: .vti .mhd .mha .nrrd .nhdr .vtk .nii .nii.gz, or .raw
+INPUT is read by extension: .vti .mhd .mha .nrrd .nhdr .vtk .nii .nii.gz (VTK's readers),
+.npy .npz .dx .inv3 (btvol's, through btv_volume_read), or .raw
 (with --dims and --type). Without INPUT (and without --field) the embedded default is
 used: the synthetic C60 "bucky" density, 64^3, iso 50 (atoms and bonds; 100: atoms).
 
@@ -314,9 +317,42 @@ vtkSmartPointer<vtkImageData> Sample(const fields::Field& f, int n) {
   return img;
 }
 
+// A volume VTK has no reader for (.npy .npz .dx .inv3), read by btvol
+// (btv_volume_read, with the placement the file gives) into a vtkImageData.
+vtkSmartPointer<vtkImageData> ReadWithBtvol(const std::string& f) {
+  btv_volume* v = nullptr;
+  auto fail = [&](const char* what, btv_status s) {
+    btv_volume_free(v);
+    throw std::runtime_error(std::string(what) + ": " + btv_status_name(s) + ": " +
+                             btv_last_error_message());
+  };
+  btv_status s = btv_volume_read(f.c_str(), nullptr, &v);
+  if (s != BTV_STATUS_OK) fail("btv_volume_read", s);
+  size_t dims[3];
+  double spacing[3], origin[3];
+  if ((s = btv_volume_info(v, dims, nullptr)) != BTV_STATUS_OK) fail("btv_volume_info", s);
+  if ((s = btv_volume_get_transform(v, spacing, origin)) != BTV_STATUS_OK)
+    fail("btv_volume_get_transform", s);
+  vtkNew<vtkFloatArray> a;
+  a->SetName("samples");
+  a->SetNumberOfTuples(vtkIdType(dims[0] * dims[1] * dims[2]));
+  s = btv_volume_copy_samples(v, a->GetPointer(0), dims[0] * dims[1] * dims[2]);
+  if (s != BTV_STATUS_OK) fail("btv_volume_copy_samples", s);
+  btv_volume_free(v);
+  auto img = vtkSmartPointer<vtkImageData>::New();
+  img->SetDimensions(int(dims[0]), int(dims[1]), int(dims[2]));
+  img->SetSpacing(spacing);
+  img->SetOrigin(origin);
+  img->GetPointData()->SetScalars(a);
+  return img;
+}
+
 vtkSmartPointer<vtkImageData> Read(const Options& o) {
   const std::string& f = o.input;
   vtkSmartPointer<vtkAlgorithm> reader;
+  if (EndsWith(f, ".npy") || EndsWith(f, ".npz") || EndsWith(f, ".dx") || EndsWith(f, ".inv3")) {
+    return ReadWithBtvol(f);
+  }
   if (EndsWith(f, ".vti")) {
     reader = vtkSmartPointer<vtkXMLImageDataReader>::New();
     static_cast<vtkXMLImageDataReader*>(reader.Get())->SetFileName(f.c_str());

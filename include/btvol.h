@@ -344,6 +344,24 @@ typedef struct btv_save_options {
 } btv_save_options;
 
 /**
+ * How `btv_volume_read` reads a file (pass NULL for the defaults: detached data files
+ * confined to the header's folder, the first array of a `.npz`).
+ */
+typedef struct btv_read_options {
+  /**
+   * Non-zero lets a detached header (`.nhdr`, `.mhd`) name a data file outside its
+   * own folder (an absolute path, `..`, a symbolic link leading out). Off by
+   * default: a hostile header could otherwise make btvol read any file.
+   */
+  int32_t allow_outside_dir;
+  /**
+   * The array of a `.npz` file to read (NUL-terminated, without `.npy`), or NULL
+   * for the first.
+   */
+  const char *npz_array;
+} btv_read_options;
+
+/**
  * A look-at camera with its image size.
  */
 typedef struct btv_camera {
@@ -637,6 +655,37 @@ enum btv_status btv_bt_save(const struct btv_bt *bt,
  * `path` must be a NUL-terminated string.
  */
 enum btv_status btv_bt_load(const char *path, struct btv_bt **out_bt);
+
+/**
+ * Reads a volume file into a new volume with the readers and limits of the command
+ * line, choosing the reader by the extension: `.nrrd` `.nhdr` `.mha` `.mhd` `.nii`
+ * `.nii.gz` `.npy` `.npz` `.dx` `.inv3`. Each sample is placed where the file says
+ * (flipped and permuted axes are reordered; see README "Where the voxels go").
+ *
+ * Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path or npz_array not UTF-8,
+ * a headerless `.raw` file: use `btv_volume_new` with its layout); IO (missing file,
+ * a FIFO, device or folder); FORMAT (malformed, truncated or corrupt files, bad
+ * spacings); UNSUPPORTED (unknown extension, rotated grids, detached data outside the
+ * folder without `allow_outside_dir`); TOO_LARGE (beyond 2^32 samples or the memory
+ * limit, checked before the samples are read).
+ *
+ * # Safety
+ * `path` (and `options->npz_array` unless NULL) must be NUL-terminated strings.
+ */
+enum btv_status btv_volume_read(const char *path,
+                                const struct btv_read_options *options,
+                                struct btv_volume **out_volume);
+
+/**
+ * Writes the volume's spacing and the world position of sample (0, 0, 0) (3 doubles
+ * each) to the given pointers; either may be NULL. Sample `(i, j, k)` lies at
+ * `origin + spacing * (i, j, k)` per axis.
+ *
+ * Errors: NULL_POINTER (volume).
+ */
+enum btv_status btv_volume_get_transform(const struct btv_volume *volume,
+                                         double *spacing,
+                                         double *origin);
 
 /**
  * Opens the first GPU adapter (Vulkan, else GL; software adapters such as Mesa's

@@ -191,6 +191,28 @@ class Volume {
     check(btv_volume_new_synthetic(static_cast<uint32_t>(kind), n, &v));
     return Volume(v);
   }
+  /// Reads a volume file (.nrrd .nhdr .mha .mhd .nii .nii.gz .npy .npz .dx .inv3)
+  /// with the command line's readers and limits; `allow_outside_dir` lets a detached
+  /// header name a data file outside its folder.
+  static Volume read(const std::string& path, bool allow_outside_dir = false) {
+    btv_read_options o{};
+    o.allow_outside_dir = allow_outside_dir ? 1 : 0;
+    btv_volume* v = nullptr;
+    check(btv_volume_read(path.c_str(), &o, &v));
+    return Volume(v);
+  }
+  /// Spacing per axis; sample (i, j, k) lies at origin() + spacing() * (i, j, k).
+  std::array<double, 3> spacing() const {
+    std::array<double, 3> s{};
+    check(btv_volume_get_transform(get(), s.data(), nullptr));
+    return s;
+  }
+  /// World position of sample (0, 0, 0).
+  std::array<double, 3> origin() const {
+    std::array<double, 3> o{};
+    check(btv_volume_get_transform(get(), nullptr, o.data()));
+    return o;
+  }
   /// Samples per axis.
   std::array<size_t, 3> dims() const {
     std::array<size_t, 3> d{};

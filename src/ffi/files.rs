@@ -2,10 +2,10 @@
 
 use std::ffi::c_char;
 
-use super::{arg, boundary, btv_status, give, out, FfiError};
+use super::{arg, boundary, btv_status, check_optional_out, give, out, slice_mut, FfiError};
 use crate::btvolume::Precision;
 use crate::error::invalid;
-use crate::ffi::handles::{btv_bt, btv_precision};
+use crate::ffi::handles::{btv_bt, btv_precision, btv_volume};
 use crate::io::btv::{load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
 
 /// How a .btv file is written (pass NULL for the defaults: the volume's precision,
@@ -104,5 +104,83 @@ pub unsafe extern "C" fn btv_bt_load(path: *const c_char, out_bt: *mut *mut btv_
         let path = c_str(path, "path")?;
         let (bt, _meta) = load_btv(path)?;
         give(out_bt, btv_bt { inner: bt })
+    })
+}
+
+/// How `btv_volume_read` reads a file (pass NULL for the defaults: detached data files
+/// confined to the header's folder, the first array of a `.npz`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct btv_read_options {
+    /// Non-zero lets a detached header (`.nhdr`, `.mhd`) name a data file outside its
+    /// own folder (an absolute path, `..`, a symbolic link leading out). Off by
+    /// default: a hostile header could otherwise make btvol read any file.
+    pub allow_outside_dir: i32,
+    /// The array of a `.npz` file to read (NUL-terminated, without `.npy`), or NULL
+    /// for the first.
+    pub npz_array: *const c_char,
+}
+
+/// Reads a volume file into a new volume with the readers and limits of the command
+/// line, choosing the reader by the extension: `.nrrd` `.nhdr` `.mha` `.mhd` `.nii`
+/// `.nii.gz` `.npy` `.npz` `.dx` `.inv3`. Each sample is placed where the file says
+/// (flipped and permuted axes are reordered; see README "Where the voxels go").
+///
+/// Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path or npz_array not UTF-8,
+/// a headerless `.raw` file: use `btv_volume_new` with its layout); IO (missing file,
+/// a FIFO, device or folder); FORMAT (malformed, truncated or corrupt files, bad
+/// spacings); UNSUPPORTED (unknown extension, rotated grids, detached data outside the
+/// folder without `allow_outside_dir`); TOO_LARGE (beyond 2^32 samples or the memory
+/// limit, checked before the samples are read).
+///
+/// # Safety
+/// `path` (and `options->npz_array` unless NULL) must be NUL-terminated strings.
+#[no_mangle]
+pub unsafe extern "C" fn btv_volume_read(
+    path: *const c_char,
+    options: *const btv_read_options,
+    out_volume: *mut *mut btv_volume,
+) -> btv_status {
+    boundary(|| {
+        out(out_volume, "out_volume")?;
+        let path = c_str(path, "path")?;
+        let mut opts = crate::io::ReadOptions::default();
+        if !options.is_null() {
+            let o = arg(options, "options")?;
+            opts.allow_outside_dir = o.allow_outside_dir != 0;
+            if !o.npz_array.is_null() {
+                opts.npz_array = Some(c_str(o.npz_array, "npz_array")?.to_string());
+            }
+        }
+        let v = crate::io::read_volume(path, &opts)?;
+        give(out_volume, btv_volume { inner: v })
+    })
+}
+
+/// Writes the volume's spacing and the world position of sample (0, 0, 0) (3 doubles
+/// each) to the given pointers; either may be NULL. Sample `(i, j, k)` lies at
+/// `origin + spacing * (i, j, k)` per axis.
+///
+/// Errors: NULL_POINTER (volume).
+#[no_mangle]
+pub extern "C" fn btv_volume_get_transform(
+    volume: *const btv_volume,
+    spacing: *mut f64,
+    origin: *mut f64,
+) -> btv_status {
+    boundary(|| {
+        let v = &arg(volume, "volume")?.inner;
+        check_optional_out(spacing, "spacing")?;
+        check_optional_out(origin, "origin")?;
+        let t = v.transform();
+        for (p, values, name) in [
+            (spacing, t.spacing, "spacing"),
+            (origin, t.origin, "origin"),
+        ] {
+            if !p.is_null() {
+                slice_mut(p, 3, 3, name)?.copy_from_slice(&values);
+            }
+        }
+        Ok(())
     })
 }

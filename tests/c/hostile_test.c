@@ -21,6 +21,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -861,6 +862,87 @@ static void write_file(const char *path, const void *bytes, size_t n) {
   }
 }
 
+/* btv_volume_read on hostile files and paths in the folder `dir` (removed after). */
+static void volume_files(const char *dir) {
+  char nrrd[160], nhdr[160], raw[160], unknown[160], fifo[160], trunc[160], folder[160];
+  const char not_utf8[] = {'/', 't', 'm', 'p', '/', (char)0xff, (char)0xfe, 0};
+  const char *head = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n";
+  const char *outside = "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n"
+                        "data file: /etc/passwd\n\n";
+  char bytes[128];
+  size_t n = strlen(head);
+  btv_read_options ro = {0, NULL}, allow = {1, NULL}, npz_bad = {0, NULL};
+  const char bad_name[] = {(char)0xff, 0};
+  snprintf(nrrd, sizeof nrrd, "%s/v.nrrd", dir);
+  snprintf(nhdr, sizeof nhdr, "%s/v.nhdr", dir);
+  snprintf(raw, sizeof raw, "%s/v.raw", dir);
+  snprintf(unknown, sizeof unknown, "%s/v.xyz", dir);
+  snprintf(fifo, sizeof fifo, "%s/f.nrrd", dir);
+  snprintf(trunc, sizeof trunc, "%s/t.nrrd", dir);
+  snprintf(folder, sizeof folder, "%s/d.nrrd", dir);
+  memcpy(bytes, head, n);
+  memset(bytes + n, 7, 8);
+  write_file(nrrd, bytes, n + 8);
+  write_file(trunc, bytes, n + 5);
+  write_file(nhdr, outside, strlen(outside));
+  write_file(raw, bytes, 8);
+  write_file(unknown, bytes, n + 8);
+  CASE(btv_volume_read, NULLP, btv_volume_read(NULL, NULL, &o_vol));
+  CASE(btv_volume_read, NULLP, btv_volume_read(nrrd, NULL, NULL));
+  CASE(btv_volume_read, OK, btv_volume_read(nrrd, NULL, &o_vol));
+  CASE(btv_volume_read, OK, btv_volume_read(nrrd, &ro, &o_vol));
+  {
+    btv_volume *v = NULL;
+    double sp[3] = {0, 0, 0}, org[3] = {9, 9, 9};
+    if (btv_volume_read(nrrd, NULL, &v) == OK) {
+      CASE(btv_volume_get_transform, NULLP, btv_volume_get_transform(NULL, sp, org));
+      CASE(btv_volume_get_transform, OK, btv_volume_get_transform(v, NULL, NULL));
+      CASE(btv_volume_get_transform, OK, btv_volume_get_transform(v, sp, org));
+      CASE_TRUE(btv_volume_get_transform, sp[0] == 1.0 && sp[2] == 1.0 && org[1] == 0.0);
+      CASE(btv_volume_get_transform, INVAL,
+           btv_volume_get_transform(v, (double *)((char *)g_buf + 1), NULL));
+    } else {
+      g_skipped++;
+    }
+    btv_volume_free(v);
+  }
+  CASE(btv_volume_read, INVAL, btv_volume_read(not_utf8, NULL, &o_vol));
+  npz_bad.npz_array = bad_name;
+  CASE(btv_volume_read, INVAL, btv_volume_read(nrrd, &npz_bad, &o_vol));
+  CASE(btv_volume_read, INVAL, btv_volume_read(raw, NULL, &o_vol));
+  CASE(btv_volume_read, UNSUP, btv_volume_read(unknown, NULL, &o_vol));
+  CASE(btv_volume_read, FORMAT, btv_volume_read(trunc, NULL, &o_vol));
+  if (mkdir(folder, 0700) == 0) {
+    CASE(btv_volume_read, IOERR, btv_volume_read(folder, NULL, &o_vol));
+    rmdir(folder);
+  } else {
+    g_skipped++;
+  }
+  CASE(btv_volume_read, IOERR, btv_volume_read("/nonexistent/v.nrrd", NULL, &o_vol));
+  /* A detached header naming a file outside its folder: refused by default; with the
+   * option, /etc/passwd is read as the header asks (8 bytes) or is an IO error. */
+  CASE(btv_volume_read, UNSUP, btv_volume_read(nhdr, NULL, &o_vol));
+  {
+    btv_status s;
+    reset_outputs();
+    s = btv_volume_read(nhdr, &allow, &o_vol);
+    CASE_TRUE(btv_volume_read, s == OK || s == IOERR);
+    free_outputs();
+  }
+  /* A FIFO with no writer: an error at once, not a hang. */
+  if (mkfifo(fifo, 0600) == 0) {
+    CASE(btv_volume_read, IOERR, btv_volume_read(fifo, NULL, &o_vol));
+    remove(fifo);
+  } else {
+    g_skipped++;
+  }
+  remove(nrrd);
+  remove(nhdr);
+  remove(raw);
+  remove(unknown);
+  remove(trunc);
+}
+
 static void files(void) {
   char dir[] = "/tmp/btvol-hostile-XXXXXX";
   char good[128], bad[128], missing[160], trunc[128], empty[128];
@@ -952,6 +1034,7 @@ static void files(void) {
   remove(bad);
   remove(trunc);
   remove(empty);
+  volume_files(dir);
   rmdir(dir);
 #undef SO
 }

@@ -4,6 +4,8 @@
 // skipped with a message, unless BTVOL_REQUIRE_GPU is set.
 #include "btvol.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -159,6 +161,31 @@ int main() {
         CHECK_THROWS(BTV_STATUS_CANCELLED, btvol::Mesh::extract(bt, 3.0));
       }
       CHECK(btvol::Mesh::extract(bt, 3.0).triangle_count() > 0);
+    }
+
+    // Volume files: NRRD written here, read back through btv_volume_read.
+    {
+      const std::string path = "/tmp/btvol-wrapper-read-" + std::to_string(::getpid()) + ".nrrd";
+      {
+        std::FILE* f = std::fopen(path.c_str(), "wb");
+        const char head[] =
+            "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 3 2 2\n"
+            "space directions: (-2,0,0) (0,1,0) (0,0,1)\nspace origin: (4,0,0)\n"
+            "encoding: raw\n\n";
+        const unsigned char data[12] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11};
+        std::fwrite(head, 1, sizeof head - 1, f);
+        std::fwrite(data, 1, sizeof data, f);
+        std::fclose(f);
+      }
+      auto read = btvol::Volume::read(path);
+      CHECK((read.dims() == std::array<size_t, 3>{3, 2, 2}));
+      // x was flipped: the first sample btvol holds is the file's last along x.
+      CHECK(read.samples()[0] == 2.0f);
+      // Sample 0 is the file's x = 2, at world 4 - 2 * 2 = 0.
+      CHECK((read.origin() == std::array<double, 3>{0.0, 0.0, 0.0}));
+      CHECK((read.spacing() == std::array<double, 3>{2.0, 1.0, 1.0}));
+      std::remove(path.c_str());
+      CHECK_THROWS(BTV_STATUS_IO, btvol::Volume::read(path));
     }
 
     // A .btv round trip gives the same field; a missing file throws IO.
