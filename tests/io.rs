@@ -1460,6 +1460,73 @@ fn real_watermolecule_dx() {
     assert_eq!(at(&v, 21, 30, 10), 9.63576); // the maximum
 }
 
+/// Binary OpenDX in the same file (`msb ieee data 0`: big-endian floats after the
+/// `end` line), as in dxsamples' imide potential; values checked against Python's
+/// `struct` reading the same bytes.
+#[test]
+fn real_imide_potential_binary_dx() {
+    let Some(v) = real("/usr/share/dx/samples/data/imide_potential.dx", "dxsamples") else {
+        return;
+    };
+    assert_eq!(v.dims(), [23, 43, 48]);
+    assert_transform(&v, [0.4; 3], [9.427, 8.383, 4.3]);
+    assert_eq!(v.range(), [-0.08183, 52.19675]);
+    assert_eq!(at(&v, 0, 0, 0), 0.00282);
+    assert_eq!(at(&v, 11, 21, 24), 7.24084);
+    assert_eq!(at(&v, 22, 42, 47), 0.00182);
+    assert_eq!(at(&v, 5, 30, 10), -0.01731);
+}
+
+/// Binary DX made here: big- and little-endian, float and double, equal to the same
+/// grid in ASCII; short, misplaced or unknown binary data are errors.
+#[test]
+fn binary_dx_matches_ascii_and_bad_binary_is_an_error() {
+    let (nx, ny, nz) = (3usize, 2usize, 4usize);
+    let vals: Vec<f64> = (0..nx * ny * nz).map(|i| i as f64 * 0.5 - 3.0).collect();
+    let head = |kind: &str| {
+        format!(
+            "object 1 class gridpositions counts {nx} {ny} {nz}\norigin 0 0 0\n\
+             delta 1 0 0\ndelta 0 1 0\ndelta 0 0 1\n\
+             object 2 class array type {kind} rank 0 items {} ",
+            nx * ny * nz
+        )
+    };
+    let mut ascii = head("float") + "data follows\n";
+    for v in &vals {
+        ascii += &format!("{v}\n");
+    }
+    ascii += "object 3 class field\ncomponent \"positions\" value 1\ncomponent \"data\" value 2\n";
+    let want = dx::decode_dx("a.dx", ascii.as_bytes()).unwrap();
+    let field =
+        "object 3 class field\ncomponent \"positions\" value 1\ncomponent \"data\" value 2\nend\n";
+    for (kind, order, size) in [
+        ("float", "msb", 4),
+        ("float", "lsb", 4),
+        ("double", "msb", 8),
+    ] {
+        let mut b = (head(kind) + &format!("{order} ieee data 5\n") + field).into_bytes();
+        b.extend_from_slice(b"skip!");
+        for &v in &vals {
+            match (size, order) {
+                (4, "msb") => b.extend_from_slice(&(v as f32).to_be_bytes()),
+                (4, _) => b.extend_from_slice(&(v as f32).to_le_bytes()),
+                _ => b.extend_from_slice(&v.to_be_bytes()),
+            }
+        }
+        let got = dx::decode_dx("b.dx", &b).unwrap();
+        assert_eq!(got.data(), want.data(), "{kind} {order}");
+        // One byte short.
+        let e = dx::decode_dx("b.dx", &b[..b.len() - 1]).unwrap_err();
+        assert!(e.to_string().contains("binary"), "{e}");
+    }
+    let no_end = head("float") + "msb ieee data 0\n" + &field.replace("end\n", "");
+    let e = dx::decode_dx("n.dx", no_end.as_bytes()).unwrap_err();
+    assert!(e.to_string().contains("no 'end' line"), "{e}");
+    let odd = head("complex") + "msb ieee data 0\n" + field;
+    let e = dx::decode_dx("c.dx", odd.as_bytes()).unwrap_err();
+    assert!(matches!(e, Error::Unsupported(_)), "{e}");
+}
+
 #[test]
 fn real_ch2_nifti() {
     let Some(v) = real("/usr/share/mricron/templates/ch2.nii.gz", "mricron-data") else {

@@ -1,4 +1,5 @@
-//! OpenDX regular grids (`.dx`), ASCII data: a `class gridpositions counts n0 n1 n2`
+//! OpenDX regular grids (`.dx`), ASCII data or binary data in the same file (`msb` /
+//! `lsb` `ieee` `data N`: N bytes after the `end` line): a `class gridpositions counts n0 n1 n2`
 //! object with `origin` and three `delta` lines, and a scalar `class
 //! array ... items N data follows` object, tied together by a `class field` object
 //! (components "positions" and "data") or, without a field, the first of each.
@@ -10,7 +11,10 @@
 
 use std::path::Path;
 
-use super::{bad, finish_placed_volume, parse_f64_token, read_file, sample_count, unsupported};
+use super::{
+    bad, byte_count, decode_samples, finish_placed_volume, parse_f64_token, read_file,
+    sample_count, unsupported, DType, Endian,
+};
 use crate::error::Result;
 use crate::volume::SampledVolume;
 
@@ -26,10 +30,63 @@ struct Object {
     rank: usize,
     shape: usize,
     data: Option<Vec<f32>>,
+    /// Binary data in this file: the byte offset after the `end` line and the sample
+    /// type (big-endian when `msb`).
+    binary_at: Option<(usize, DType)>,
+    /// The `type` word (float, double, int, ...).
+    type_name: Option<String>,
+    msb: bool,
     /// Why the data could not be read, when it could not.
     data_problem: Option<String>,
     dep: Option<String>,
     components: Vec<(String, String)>,
+}
+
+/// The sample type of a binary DX array's `type` word.
+fn binary_type(t: &str) -> Option<DType> {
+    Some(match t {
+        "float" => DType::F32,
+        "double" => DType::F64,
+        "int" | "signed int" => DType::I32,
+        "uint" | "unsigned int" => DType::U32,
+        "short" | "signed short" => DType::I16,
+        "ushort" | "unsigned short" => DType::U16,
+        "byte" | "signed byte" => DType::I8,
+        "ubyte" | "unsigned byte" => DType::U8,
+        _ => return None,
+    })
+}
+
+/// `items` binary samples at byte `at` after the `end` line (`start`), as f32.
+fn binary_data(
+    name: &str,
+    bytes: &[u8],
+    start: Option<usize>,
+    at: usize,
+    items: usize,
+    dtype: DType,
+    msb: bool,
+) -> Result<Vec<f32>> {
+    let Some(start) = start else {
+        return Err(bad(
+            name,
+            "binary data ('data N') but no 'end' line before the data",
+        ));
+    };
+    let need = byte_count(name, items, dtype)?;
+    let from = start.saturating_add(at);
+    let have = bytes.len().saturating_sub(from);
+    if have < need {
+        return Err(bad(
+            name,
+            format!(
+                "{items} binary {} samples at byte {at} after 'end' need {need} bytes, {have} follow",
+                dtype.name()
+            ),
+        ));
+    }
+    let endian = if msb { Endian::Big } else { Endian::Little };
+    decode_samples(name, &bytes[from..], items, dtype, endian)
 }
 
 /// Splits a header line into words, keeping quoted strings whole (quotes removed).
@@ -107,6 +164,8 @@ pub fn read_dx(path: &Path) -> Result<SampledVolume> {
 /// Decodes the bytes of a `.dx` file; `name` names it in messages.
 pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
     let mut objects: Vec<Object> = Vec::new();
+    // Where the bytes after the `end` line start (binary `data N` counts from here).
+    let mut binary_start = None;
     let mut pos = 0usize;
     let mut lineno = 0usize;
     while pos < bytes.len() {
@@ -132,6 +191,7 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
                 let mut follows = false;
                 let mut binary = false;
                 let mut external = false;
+                let mut binary_offset = None;
                 while i < w.len() {
                     match w[i].as_str() {
                         "class" => {
@@ -159,9 +219,27 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
                             i += 1;
                         }
                         "binary" | "ieee" | "xdr" => binary = true,
+                        "msb" => o.msb = true,
+                        "lsb" => o.msb = false,
+                        "type" => {
+                            let t = w.get(i + 1).cloned().unwrap_or_default();
+                            // "unsigned byte" / "signed int": two words.
+                            o.type_name = Some(if t == "unsigned" || t == "signed" {
+                                i += 1;
+                                format!("{t} {}", w.get(i + 1).cloned().unwrap_or_default())
+                            } else {
+                                t
+                            });
+                            i += 1;
+                        }
                         "data" => match w.get(i + 1).map(String::as_str) {
                             Some("follows") => {
                                 follows = true;
+                                i += 1;
+                            }
+                            // `data N`: binary, N bytes after the `end` line of this file.
+                            Some(n) if n.parse::<usize>().is_ok() => {
+                                binary_offset = n.parse::<usize>().ok();
                                 i += 1;
                             }
                             _ => external = true,
@@ -169,6 +247,13 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
                         _ => {}
                     }
                     i += 1;
+                }
+                if let Some(at) = binary_offset {
+                    let t = o.type_name.as_deref().unwrap_or("float");
+                    match binary_type(t) {
+                        Some(dt) => o.binary_at = Some((at, dt)),
+                        None => o.data_problem = Some(format!("binary '{t}' data")),
+                    }
                 }
                 if follows && !binary {
                     let per = if o.rank == 0 { 1 } else { o.shape.max(1) };
@@ -236,7 +321,10 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
                     o.components.push((k.clone(), v.clone()));
                 }
             }
-            "end" => break,
+            "end" => {
+                binary_start = Some(pos);
+                break;
+            }
             w if parse_f64_token(name, w.as_bytes()).is_ok() => {
                 return Err(bad(
                     name,
@@ -342,8 +430,15 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
         return Err(unsupported(name, "cell-centred data (dep connections)"));
     }
     let n = sample_count(name, counts)?;
-    let Some(data) = &data_obj.data else {
-        return Err(bad(name, "data object holds no data"));
+    let binary;
+    let data = match (&data_obj.data, data_obj.binary_at) {
+        (Some(d), _) => d,
+        (None, Some((at, dtype))) => {
+            let msb = data_obj.msb;
+            binary = binary_data(name, bytes, binary_start, at, data_obj.items, dtype, msb)?;
+            &binary
+        }
+        (None, None) => return Err(bad(name, "data object holds no data")),
     };
     if data.len() != n {
         return Err(bad(
