@@ -191,7 +191,7 @@ class Volume {
     check(btv_volume_new_synthetic(static_cast<uint32_t>(kind), n, &v));
     return Volume(v);
   }
-  /// Reads a volume file (.nrrd .nhdr .mha .mhd .nii .nii.gz .npy .npz .dx .inv3)
+  /// Reads a volume file (.nrrd .nhdr .mha .mhd .nii .nii.gz .npy .npz .dx .inv3 .vtk)
   /// with the command line's readers and limits; `allow_outside_dir` lets a detached
   /// header name a data file outside its folder.
   static Volume read(const std::string& path, bool allow_outside_dir = false) {

@@ -1717,3 +1717,95 @@ fn culled_files_refuse_the_levels_they_did_not_keep() {
         assert!(v.check_isos([t]).is_ok(), "default iso {t}");
     }
 }
+
+/// Legacy `.vtk` structured points written by VTK's own writer (python3-vtk9), ASCII
+/// and binary, in several scalar types: the samples, spacing and origin VTK wrote.
+#[test]
+fn legacy_vtk_files_written_by_vtk_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("w.py");
+    std::fs::write(
+        &script,
+        r#"
+import sys, vtk
+types = {"short": vtk.vtkShortArray, "float": vtk.vtkFloatArray,
+         "uchar": vtk.vtkUnsignedCharArray, "double": vtk.vtkDoubleArray}
+for t, cls in types.items():
+    img = vtk.vtkImageData()
+    img.SetDimensions(5, 4, 3)
+    img.SetSpacing(0.5, 1.25, 2.0)
+    img.SetOrigin(-1.0, 2.0, 3.5)
+    a = cls(); a.SetName("v"); a.SetNumberOfTuples(60)
+    for i in range(60):
+        a.SetTuple1(i, (i * 7) % 200 if t == "uchar" else i * 1.5 - 40)
+    img.GetPointData().SetScalars(a)
+    for mode in ("ascii", "binary"):
+        w = vtk.vtkStructuredPointsWriter()
+        w.SetInputData(img)
+        w.SetFileName(f"{sys.argv[1]}/{t}_{mode}.vtk")
+        if mode == "binary":
+            w.SetFileTypeToBinary()
+        w.Write()
+"#,
+    )
+    .unwrap();
+    let ok = std::process::Command::new("/usr/bin/python3")
+        .arg(&script)
+        .arg(dir.path())
+        .status()
+        .expect("python3 with python3-vtk9 (scripts/install-deps.sh)");
+    assert!(
+        ok.success(),
+        "VTK's writer failed (python3-vtk9 is in install-deps)"
+    );
+    for t in ["short", "float", "uchar", "double"] {
+        for mode in ["ascii", "binary"] {
+            let path = dir.path().join(format!("{t}_{mode}.vtk"));
+            let v = read(&path).unwrap();
+            assert_eq!(v.dims(), [5, 4, 3], "{t} {mode}");
+            assert_transform(&v, [0.5, 1.25, 2.0], [-1.0, 2.0, 3.5]);
+            let got: Vec<f32> = v.data().iter().copied().collect();
+            let want: Vec<f32> = (0..60)
+                .map(|i| {
+                    if t == "uchar" {
+                        ((i * 7) % 200) as f32
+                    } else {
+                        i as f32 * 1.5 - 40.0
+                    }
+                })
+                .map(|x| if t == "short" { x.trunc() } else { x })
+                .collect();
+            assert_eq!(got, want, "{t} {mode}");
+        }
+    }
+    // Truncated data, other datasets and vectors are errors, never a panic.
+    let full = std::fs::read(dir.path().join("float_binary.vtk")).unwrap();
+    let data_at = full
+        .windows(21)
+        .position(|w| w == b"LOOKUP_TABLE default\n")
+        .unwrap()
+        + 21;
+    // One byte short of the 60 floats, half the file, inside the header.
+    for cut in [data_at + 4 * 60 - 1, full.len() / 2, 30] {
+        assert!(
+            vtk::decode_vtk("t.vtk", &full[..cut]).is_err(),
+            "cut at {cut}"
+        );
+    }
+    let text = String::from_utf8_lossy(&std::fs::read(dir.path().join("float_ascii.vtk")).unwrap())
+        .into_owned();
+    for (from, to, want) in [
+        ("STRUCTURED_POINTS", "POLYDATA", "STRUCTURED_POINTS"),
+        ("SCALARS v float", "VECTORS v float", "VECTORS"),
+        (
+            "SCALARS v float",
+            "SCALARS v float 3",
+            "more than one component",
+        ),
+        ("SPACING 0.5", "SPACING -0.5", "SPACING"),
+        ("POINT_DATA 60", "POINT_DATA 61", "POINT_DATA"),
+    ] {
+        let e = vtk::decode_vtk("m.vtk", text.replacen(from, to, 1).as_bytes()).unwrap_err();
+        assert!(e.to_string().contains(want), "{to}: {e}");
+    }
+}

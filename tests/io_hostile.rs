@@ -489,6 +489,16 @@ fn mutated_files_never_panic_hang_or_overallocate() {
         s.bit_flips(t, 1000, 115);
         s.numbers(t, 250);
     });
+    // Legacy VTK structured points (binary, as VTK's writer makes it; its trailing
+    // newline may be cut, so not every prefix fails).
+    let t = target("tiny.vtk", fixture("tiny.vtk"), PLAIN, false, |b| {
+        vtk::decode_vtk("v.vtk", b).map(drop)
+    });
+    run(&t, &|s, t| {
+        s.truncations(t);
+        s.bit_flips(t, 1000, 118);
+        s.numbers(t, 250);
+    });
     let bt = btv_fixture();
     let t = target("small.btv", bt, PLAIN, true, |b| btv::decode(b).map(drop));
     run(&t, &|s, t| {

@@ -55,6 +55,7 @@ pub mod npy;
 pub mod nrrd;
 mod place;
 pub mod raw;
+pub mod vtk;
 
 pub use btv::{decode, encode, load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
 pub use raw::RawSpec;
@@ -185,6 +186,8 @@ pub enum Format {
     Dx,
     /// InVesalius 3 project.
     Inv3,
+    /// VTK legacy structured points (`.vtk`).
+    Vtk,
 }
 
 impl Format {
@@ -207,6 +210,8 @@ impl Format {
             Format::Dx
         } else if ext(".inv3") {
             Format::Inv3
+        } else if ext(".vtk") {
+            Format::Vtk
         } else if ext(".raw") {
             Format::Raw
         } else {
@@ -234,9 +239,10 @@ pub fn read_volume(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Sampled
         Some(Format::Npz) => npy::read_npz(path, opts.npz_array.as_deref()),
         Some(Format::Dx) => dx::read_dx(path),
         Some(Format::Inv3) => inv3::read_inv3(path),
+        Some(Format::Vtk) => vtk::read_vtk(path),
         None => Err(Error::Unsupported(format!(
             "{}: unknown volume file extension (known: .raw .nrrd .nhdr .mha .mhd .nii \
-             .nii.gz .npy .npz .dx .inv3)",
+             .nii.gz .npy .npz .dx .inv3 .vtk)",
             path.display()
         ))),
     }
