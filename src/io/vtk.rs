@@ -160,7 +160,7 @@ pub fn decode_vtk(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
                 break;
             }
             "COLOR_SCALARS" if points.is_some() => {
-                if w.get(2).map_or(true, |c| *c != "1") {
+                if w.get(2).is_none_or(|c| *c != "1") {
                     return Err(unsupported(
                         name,
                         "COLOR_SCALARS with more than one component",
