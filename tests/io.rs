@@ -405,10 +405,11 @@ fn writers_reject_samples_out_of_range_and_keep_the_old_file() {
         assert_eq!(std::fs::read(&p).unwrap(), b"old contents");
     }
     no_temp_files(dir.path());
+    // Writing .vtk is not supported (reading is); .xyz is no format at all.
     let e = write_volume(dir.path().join("x.vtk"), &vol, &WriteOptions::default());
     assert!(matches!(e, Err(Error::Unsupported(_))));
     assert!(matches!(
-        read(&dir.path().join("x.vtk")),
+        read(&dir.path().join("x.xyz")),
         Err(Error::Unsupported(_))
     ));
 }

@@ -297,6 +297,7 @@ bool OwnedCells(vtkImageData* input, const int e[6], vtkInformation* inInfo,
   }
   return true;
 }
+
 // Reports btvol's progress on this thread as the filter's progress over [Lo, Hi] and
 // cancels the running btvol call once the filter's AbortExecute is set.
 class ProgressScope

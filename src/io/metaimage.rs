@@ -17,10 +17,10 @@ use flate2::read::ZlibDecoder;
 use flate2::write::ZlibEncoder;
 
 use super::{
-    axis_steps, bad, byte_count, decode_samples, encode_samples, finish_placed_volume,
-    inflate_bounded, io_err, parse_ascii_samples, parse_numbers, parse_three, raw_samples,
-    read_detached, read_file, sample_count, sibling, split_field, unsupported, write_atomic,
-    write_atomic_pair, DType, Endian, ReadOptions, Span, WriteOptions,
+    axis_steps, bad, byte_count, check_spacing, decode_samples, encode_samples,
+    finish_placed_volume, inflate_bounded, io_err, parse_ascii_samples, parse_numbers, parse_three,
+    raw_samples, read_detached, read_file, sample_count, sibling, split_field, unsupported,
+    write_atomic, write_atomic_pair, DType, Endian, ReadOptions, Span, WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -180,16 +180,7 @@ fn decode(
         Some(v) => parse_three::<f64>(name, "ElementSpacing", v)?,
         None => [1.0; 3],
     };
-    if let Some((a, s)) = spacing
-        .iter()
-        .enumerate()
-        .find(|(_, s)| !(s.is_finite() && (1e-30..=1e30).contains(*s)))
-    {
-        return Err(bad(
-            name,
-            format!("ElementSpacing {s} (axis {a}) is not a positive spacing"),
-        ));
-    }
+    check_spacing(name, "ElementSpacing", spacing)?;
     let origin = match get("offset")
         .or_else(|| get("origin"))
         .or_else(|| get("position"))

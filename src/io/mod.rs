@@ -615,6 +615,21 @@ pub(crate) fn finish_placed_volume(
     finish_volume(name, p.values, p.dims, p.spacing, p.origin)
 }
 
+/// Fails naming `field` unless every spacing is finite and within 1e-30..=1e30.
+pub(crate) fn check_spacing(name: &str, field: &str, spacing: [f64; 3]) -> Result<()> {
+    match spacing
+        .iter()
+        .enumerate()
+        .find(|(_, s)| !(s.is_finite() && (1e-30..=1e30).contains(*s)))
+    {
+        Some((a, s)) => Err(bad(
+            name,
+            format!("{field} {s} (axis {a}) is not a positive spacing"),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// The steps of an axis-aligned grid with `spacing`.
 pub(crate) fn axis_steps(spacing: [f64; 3]) -> [[f64; 3]; 3] {
     std::array::from_fn(|a| std::array::from_fn(|k| if a == k { spacing[a] } else { 0.0 }))

@@ -14,10 +14,10 @@ use flate2::read::MultiGzDecoder;
 use flate2::write::GzEncoder;
 
 use super::{
-    axis_steps, bad, byte_count, decode_samples, encode_samples, finish_placed_volume,
-    inflate_bounded, io_err, parse_ascii_samples, parse_numbers, raw_samples, read_detached,
-    read_file, sample_count, sibling, split_field, unsupported, write_atomic, write_atomic_pair,
-    DType, Endian, ReadOptions, Span, WriteOptions,
+    axis_steps, bad, byte_count, check_spacing, decode_samples, encode_samples,
+    finish_placed_volume, inflate_bounded, io_err, parse_ascii_samples, parse_numbers, raw_samples,
+    read_detached, read_file, sample_count, sibling, split_field, unsupported, write_atomic,
+    write_atomic_pair, DType, Endian, ReadOptions, Span, WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -256,14 +256,9 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
             let x: f64 = t
                 .parse()
                 .map_err(|_| bad(name, format!("field 'spacings': '{t}' is not a number")))?;
-            if !(x.is_finite() && (1e-30..=1e30).contains(&x)) {
-                return Err(bad(
-                    name,
-                    format!("field 'spacings': {x} (axis {d}) is not a positive spacing"),
-                ));
-            }
             spacing[d] = x;
         }
+        check_spacing(name, "field 'spacings':", spacing)?;
         steps = axis_steps(spacing);
     }
     if let Some(s) = get("space directions") {

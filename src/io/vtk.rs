@@ -9,8 +9,8 @@
 use std::path::Path;
 
 use super::{
-    axis_steps, bad, byte_count, check_samples_memory, decode_samples, finish_placed_volume,
-    parse_f64_token, read_file, sample_count, unsupported, DType, Endian,
+    axis_steps, bad, byte_count, check_samples_memory, check_spacing, decode_samples,
+    finish_placed_volume, parse_f64_token, read_file, sample_count, unsupported, DType, Endian,
 };
 use crate::error::{try_with_capacity, Result};
 use crate::volume::SampledVolume;
@@ -230,15 +230,6 @@ pub fn decode_vtk(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
         Some(m) => std::array::from_fn(|a| std::array::from_fn(|k| m[3 * k + a] * spacing[a])),
         None => axis_steps(spacing),
     };
-    if let Some((a, s)) = spacing
-        .iter()
-        .enumerate()
-        .find(|(_, s)| !(s.is_finite() && (1e-30..=1e30).contains(*s)))
-    {
-        return Err(bad(
-            name,
-            format!("SPACING {s} (axis {a}) is not a positive spacing"),
-        ));
-    }
+    check_spacing(name, "SPACING", spacing)?;
     finish_placed_volume(name, "DIRECTION", values, dims, steps, origin)
 }
