@@ -123,8 +123,9 @@ pub struct btv_read_options {
 
 /// Reads a volume file into a new volume with the readers and limits of the command
 /// line, choosing the reader by the extension: `.nrrd` `.nhdr` `.mha` `.mhd` `.nii`
-/// `.nii.gz` `.npy` `.npz` `.dx` `.inv3` `.vtk` (legacy structured points). Each sample is placed where the file says
-/// (flipped and permuted axes are reordered; see README "Where the voxels go").
+/// `.nii.gz` `.npy` `.npz` `.dx` `.inv3` `.vtk` (legacy structured points). Each
+/// sample is placed where the file says (flipped and permuted axes are reordered; see
+/// README "Where the voxels go").
 ///
 /// Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path or npz_array not UTF-8,
 /// a headerless `.raw` file: use `btv_volume_new` with its layout); IO (missing file,

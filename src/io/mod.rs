@@ -40,7 +40,7 @@ use std::fs::File;
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use crate::btvolume::WorldTransform;
+use crate::btvolume::{WorldTransform, MAX_COORD, MIN_SPACING};
 use crate::error::{
     check_memory, checked_product, try_with_capacity, Error, Result, MAX_LATTICE_VALUES,
 };
@@ -615,12 +615,13 @@ pub(crate) fn finish_placed_volume(
     finish_volume(name, p.values, p.dims, p.spacing, p.origin)
 }
 
-/// Fails naming `field` unless every spacing is finite and within 1e-30..=1e30.
+/// Fails naming `field` unless every spacing lies in `MIN_SPACING..=MAX_COORD` (the
+/// range [`WorldTransform::validate`] allows; NaN and infinities are outside it).
 pub(crate) fn check_spacing(name: &str, field: &str, spacing: [f64; 3]) -> Result<()> {
     match spacing
         .iter()
         .enumerate()
-        .find(|(_, s)| !(s.is_finite() && (1e-30..=1e30).contains(*s)))
+        .find(|(_, s)| !(MIN_SPACING..=MAX_COORD).contains(*s))
     {
         Some((a, s)) => Err(bad(
             name,

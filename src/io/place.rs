@@ -6,6 +6,7 @@
 //! that are rotated against the world axes are refused, never placed elsewhere.
 
 use super::{bad, escape, unsupported};
+use crate::btvolume::{MAX_COORD, MIN_SPACING};
 use crate::error::{try_with_capacity, Result};
 
 /// How far (in voxels) a voxel may land from where the file puts it: the off-axis
@@ -29,7 +30,7 @@ pub(crate) struct Placed {
 /// where index `i` lies at `origin + sum_a i[a] * steps[a]` in world space.
 ///
 /// Errors (naming `what`, e.g. "space directions"): a step that is zero, NaN,
-/// infinite or beyond 1e-30..1e30; a grid rotated against the world axes (tilted by
+/// infinite or outside `MIN_SPACING..=MAX_COORD`; a grid rotated against the world axes (tilted by
 /// more than [`MAX_TILT`] per step or [`PLACEMENT_TOLERANCE_VOXELS`] over its extent:
 /// `Unsupported`); two index axes along one world axis.
 pub(crate) fn place(
@@ -40,7 +41,10 @@ pub(crate) fn place(
     steps: [[f64; 3]; 3],
     origin: [f64; 3],
 ) -> Result<Placed> {
-    if let Some(o) = origin.iter().find(|o| !(o.is_finite() && o.abs() <= 1e30)) {
+    if let Some(o) = origin
+        .iter()
+        .find(|o| !(-MAX_COORD..=MAX_COORD).contains(*o))
+    {
         return Err(bad(
             name,
             format!("{what}: origin component {o} is not usable"),
@@ -52,7 +56,7 @@ pub(crate) fn place(
     for a in 0..3 {
         let s = steps[a];
         let len = (s[0] * s[0] + s[1] * s[1] + s[2] * s[2]).sqrt();
-        if !(len.is_finite() && (1e-30..=1e30).contains(&len)) {
+        if !(MIN_SPACING..=MAX_COORD).contains(&len) {
             return Err(bad(
                 name,
                 format!("{what}: the step along index axis {a} {s:?} is not a usable spacing"),

@@ -186,6 +186,7 @@ pub fn decode_vtk(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
     }
     let dims = dims.ok_or_else(|| bad(name, "no DIMENSIONS line"))?;
     let dtype = scalars.ok_or_else(|| bad(name, "no SCALARS array in POINT_DATA"))?;
+    check_spacing(name, "SPACING", spacing)?;
     let n = sample_count(name, dims)?;
     if points != Some(n) {
         return Err(bad(
@@ -230,6 +231,5 @@ pub fn decode_vtk(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
         Some(m) => std::array::from_fn(|a| std::array::from_fn(|k| m[3 * k + a] * spacing[a])),
         None => axis_steps(spacing),
     };
-    check_spacing(name, "SPACING", spacing)?;
     finish_placed_volume(name, "DIRECTION", values, dims, steps, origin)
 }
