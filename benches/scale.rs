@@ -40,7 +40,7 @@ fn peak_rss() -> usize {
 }
 
 /// One measurement in this process: `path`, storage, two levels. Prints
-/// `first_image_s iso_change_s peak_rss_bytes bricks_made bricks`.
+/// `first_image_s iso_change_s peak_rss_bytes bricks_held bricks cubes_made cubes`.
 fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
     let t0 = Instant::now();
     let vol = io::read_volume(path, &ReadOptions::default()).expect("read");
@@ -65,6 +65,7 @@ fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
         std::process::exit(2)
     });
     drop(vol);
+    let t_convolve = t0.elapsed().as_secs_f64();
     let (lo, hi) = bt
         .active_bounds(&[iso])
         .expect("bricks")
@@ -78,6 +79,7 @@ fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
         SIZE.0,
         SIZE.1,
     );
+    let t_bounds = t0.elapsed().as_secs_f64();
     let level = |v| [IsoLevel::opaque(v, defaults::SURFACE_COLOR)];
     let img = render_cpu(&bt, &cam, &level(iso), &RenderOptions::default()).expect("render");
     let first = t0.elapsed().as_secs_f64();
@@ -85,15 +87,30 @@ fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
     let t1 = Instant::now();
     render_cpu(&bt, &cam, &level(iso2), &RenderOptions::default()).expect("render");
     let change = t1.elapsed().as_secs_f64();
-    let (made, bricks) = bt.cache_stats().map_or((0, 0), |c| (c.made, c.bricks));
-    println!("{first} {change} {} {made} {bricks}", peak_rss());
+    let (held, bricks, cubes) = bt
+        .cache_stats()
+        .map_or((0, 0, 0), |c| (c.cached, c.bricks, c.cubes_made));
+    // Where the first image's time went, for the next step (stderr: not parsed).
+    eprintln!(
+        "    {storage}: read + convolve {t_convolve:.2} s, bounds {:.2} s, render {:.2} s",
+        t_bounds - t_convolve,
+        first - t_bounds
+    );
+    let all = bt.dims().cube_count();
+    println!(
+        "{first} {change} {} {held} {bricks} {cubes} {all}",
+        peak_rss()
+    );
 }
 
 /// Runs `cmd` and parses its last line as numbers.
 fn numbers(cmd: &mut Command) -> Option<Vec<f64>> {
     let out = cmd.output().ok()?;
+    let err = String::from_utf8_lossy(&out.stderr);
+    if !err.trim().is_empty() {
+        eprintln!("  {}", err.trim());
+    }
     if !out.status.success() {
-        eprintln!("  {}", String::from_utf8_lossy(&out.stderr).trim());
         return None;
     }
     let text = String::from_utf8_lossy(&out.stdout);
@@ -245,7 +262,7 @@ fn main() {
         }
         for (storage, fig) in rows {
             match fig {
-                Some(f) if f.len() >= 5 => println!(
+                Some(f) if f.len() >= 7 => println!(
                     "  {:<32} first image {:>7.2} s {:<12} iso change {:>6.2} s {:<12} peak RSS {:>7.0} MB {:<12}{}",
                     format!("btvol {storage}"),
                     f[0],
@@ -255,7 +272,12 @@ fn main() {
                     f[2] / 1048576.0,
                     ratio(f[2], 2),
                     if f[4] > 0.0 {
-                        format!("  {} of {} bricks made", f[3], f[4])
+                        format!(
+                            "  {} of {} bricks hold {:.1}% of the cubes",
+                            f[3],
+                            f[4],
+                            100.0 * f[5] / f[6]
+                        )
                     } else {
                         String::new()
                     }

@@ -247,11 +247,14 @@ impl ActiveCubes<'_> {
             }
             ActiveCubes::Bricks { od, bricks } => {
                 let (bi, l) = od.brick_of(c);
+                let s = od.size();
                 let held;
+                // A brick or cube this view has not made (a query away from its
+                // levels): the whole brick, from or into the cache.
                 let b = match bricks.get(bi).and_then(Option::as_ref) {
-                    Some(b) => b,
-                    None => {
-                        held = od.brick(bi);
+                    Some(b) if b.is_made(l[0] + s * (l[1] + s * l[2])) => b,
+                    _ => {
+                        held = od.brick(bi, crate::ondemand::Want::All);
                         &held
                     }
                 };

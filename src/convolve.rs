@@ -450,9 +450,10 @@ fn lattice_convolve(
 
 /// For every `q` in `q0..q1`, `sum over rows (tz, ty, k0, w) of sum_k w[k] *
 /// src(tz, ty, k0)[q + k]`, into `out[(q - q0) * stride]`. Blocks of 16 outputs stay in
-/// registers across all rows and taps; compiled for AVX-512 and AVX2 with a runtime
-/// choice. No fused multiply-add, and every output adds the rows and taps one at a
-/// time in the same order wherever it falls (block or tail), so every target gives
+/// registers across all rows and taps (a short last block too, reading past its end
+/// where the source row allows, and storing only its outputs); compiled for AVX-512 and
+/// AVX2 with a runtime choice. No fused multiply-add, and every output adds the rows
+/// and taps one at a time in the same order wherever it falls, so every target gives
 /// bit-identical results and a piece of a volume (with ghost samples) convolves
 /// bit-identically to the whole, wherever the piece starts.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
@@ -466,35 +467,24 @@ fn correlate_rows<'s>(
 ) {
     const B: usize = 16;
     let mut q = q0;
-    while q + B <= q1 {
+    while q < q1 {
+        let n = (q1 - q).min(B);
         let mut loc = [0f32; B];
         for (tz, ty, k0, w) in rows {
             let row = &src(*tz, *ty, *k0)[q..];
-            let row = &row[..B + w.len() - 1];
-            for (k, &wk) in w.iter().enumerate() {
-                let s = &row[k..k + B];
-                for j in 0..B {
-                    loc[j] += wk * s[j];
+            if row.len() >= B + w.len() - 1 {
+                let row = &row[..B + w.len() - 1];
+                for (k, &wk) in w.iter().enumerate() {
+                    let s = &row[k..k + B];
+                    for j in 0..B {
+                        loc[j] += wk * s[j];
+                    }
                 }
-            }
-        }
-        for (o, &v) in out[(q - q0) * stride..]
-            .iter_mut()
-            .step_by(stride)
-            .zip(&loc)
-        {
-            *o = v;
-        }
-        q += B;
-    }
-    let n = q1 - q;
-    if n > 0 {
-        let mut loc = [0f32; B];
-        for (tz, ty, k0, w) in rows {
-            let row = &src(*tz, *ty, *k0)[q..];
-            for (k, &wk) in w.iter().enumerate() {
-                for j in 0..n {
-                    loc[j] += wk * row[j + k];
+            } else {
+                for (k, &wk) in w.iter().enumerate() {
+                    for j in 0..n {
+                        loc[j] += wk * row[j + k];
+                    }
                 }
             }
         }
@@ -505,6 +495,7 @@ fn correlate_rows<'s>(
         {
             *o = v;
         }
+        q += n;
     }
 }
 

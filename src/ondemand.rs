@@ -4,12 +4,15 @@
 //!
 //! A brick is a cube of `size^3` BT cubes with its own `(3 size + 1)^3` lattice (the
 //! shared faces are made in both neighbours, bit-identically: [`LatticePlan`] sums every
-//! ordinate in the same order wherever it is made). A brick's bound comes from the
-//! samples alone: the min/max of the samples its ordinates read, pushed through each
-//! phase's positive and negative weight sums, widened by the worst f32 rounding of the
-//! sums (and of f16 storage). A brick whose bound misses every level has no cube whose
-//! exact range holds one, so skipping it changes nothing: the cubes a consumer visits,
-//! and their ordinates, are those of the materialised lattice.
+//! ordinate in the same order wherever it is made). Bounds come from the samples alone:
+//! the min/max of the samples the ordinates read, pushed through each phase's positive
+//! and negative weight sums, widened by the worst f32 rounding of the sums (and of f16
+//! storage). Inside a brick only the cubes whose own bound can hold a requested level
+//! get ordinates (with their upper neighbours, whose lattice a point on the cube's
+//! closure is read from); a later request for other levels fills the cubes it needs.
+//! A cube whose bound misses every level has no exact range that holds one, so
+//! skipping it changes nothing: the cubes a consumer visits, and their ordinates, are
+//! those of the materialised lattice.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -25,19 +28,73 @@ use crate::lattice::LatticeDims;
 use crate::progress::Stage;
 
 /// Default brick edge in BT cubes.
-pub const DEFAULT_BRICK_CUBES: usize = 16;
+pub const DEFAULT_BRICK_CUBES: usize = 8;
 
 /// Most lattice points an on-demand BT Volume may span (2^40, e.g. 1024^3 samples at
 /// refinement 3): its brick table, cube walks and bounds stay sized by the grid.
 pub const MAX_POINTS: usize = 1 << 40;
 
-/// One brick's ordinates and the exact min/max of each of its cubes.
+/// One brick: the ordinates of the cubes made so far, and each cube's range.
 #[derive(Debug)]
 pub(crate) struct Brick {
-    /// `(3 size + 1)^3` ordinates, x fastest (only the part inside the grid is made).
+    /// `(3 size + 1)^3` ordinates, x fastest; those of cubes not made yet are 0.
     pub(crate) ordinates: Ordinates,
-    /// `size^3` cube ranges, x fastest (cubes outside the grid: empty).
+    /// `size^3` cube ranges, x fastest: exact for made cubes; for the others their
+    /// bound from the samples (cubes outside the grid: empty).
     pub(crate) cube_range: Vec<[f32; 2]>,
+    /// Per cube: its ordinates are made (cubes outside the grid count as made).
+    made: Vec<bool>,
+}
+
+impl Brick {
+    /// True when every cube that `want` may visit is made.
+    fn serves(&self, want: Want<'_>) -> bool {
+        self.made
+            .iter()
+            .zip(&self.cube_range)
+            .all(|(&m, &r)| m || !want.holds(r))
+    }
+
+    /// Number of cubes inside the grid whose ordinates are made.
+    fn cubes_made(&self) -> usize {
+        self.made
+            .iter()
+            .zip(&self.cube_range)
+            .filter(|(&m, r)| m && r[0] <= r[1])
+            .count()
+    }
+
+    /// True when local cube `l` (index in the brick) is made.
+    #[inline]
+    pub(crate) fn is_made(&self, l: usize) -> bool {
+        self.made[l]
+    }
+}
+
+/// Which cubes of a brick a request needs made.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Want<'a> {
+    /// Every cube (value queries anywhere).
+    All,
+    /// The cubes whose bound holds one of these levels.
+    Levels(&'a [f64]),
+}
+
+impl Want<'_> {
+    /// True when a cube of range (or bound) `r` is needed.
+    #[inline]
+    fn holds(self, r: [f32; 2]) -> bool {
+        match self {
+            Want::All => r[0] <= r[1],
+            Want::Levels(isos) => range_has_level(r, isos),
+        }
+    }
+}
+
+/// True when one of `isos` lies in `r`.
+#[inline]
+pub(crate) fn range_has_level(r: [f32; 2], isos: &[f64]) -> bool {
+    isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64)
 }
 
 /// What an on-demand volume's cache holds, for reports and tests.
@@ -47,11 +104,14 @@ pub struct CacheStats {
     pub brick_cubes: usize,
     /// Number of bricks of the grid.
     pub bricks: usize,
-    /// Bricks made since the volume was made (a brick evicted and made again counts
-    /// twice).
+    /// Bricks made or extended since the volume was made (a brick evicted and made
+    /// again, or extended for another level, counts again).
     pub made: usize,
     /// Bricks held now.
     pub cached: usize,
+    /// Cubes of the held bricks whose ordinates are made (a brick makes only the cubes
+    /// that can hold a requested level).
+    pub cubes_made: usize,
     /// Bytes the held bricks use.
     pub cached_bytes: usize,
     /// The cache budget in bytes.
@@ -77,8 +137,12 @@ pub(crate) struct OnDemand {
     plan: LatticePlan,
     dims: LatticeDims,
     size: usize,
+    /// `log2(size)` when `size` is a power of two (cube to brick by shifts).
+    shift: Option<u32>,
     grid: [usize; 3],
     bounds: Vec<[f32; 2]>,
+    /// The extremes of the phases' weight sums, for bounds.
+    weights: WeightExtremes,
     precision: Precision,
     budget: AtomicUsize,
     made: AtomicUsize,
@@ -91,6 +155,36 @@ impl std::fmt::Debug for OnDemand {
             .field("cubes", &self.dims.cubes)
             .field("brick", &self.size)
             .finish_non_exhaustive()
+    }
+}
+
+/// Over the phases of a filter: the least and greatest sum of positive weights, of
+/// negative weights, and the greatest rounding factor of a sum (`(n + 4) eps (pos -
+/// neg)` for n taps). An ordinate of any phase from samples in `[lo, hi]` lies in
+/// `[min(pos lo) + min(neg hi) - err m, max(pos hi) + max(neg lo) + err m]`, `m` the
+/// samples' largest magnitude.
+#[derive(Clone, Copy, Debug)]
+struct WeightExtremes {
+    pos: [f64; 2],
+    neg: [f64; 2],
+    err: f64,
+}
+
+impl WeightExtremes {
+    fn of(sums: &[(f64, f64, usize)]) -> Self {
+        let mut w = Self {
+            pos: [f64::INFINITY, f64::NEG_INFINITY],
+            neg: [f64::INFINITY, f64::NEG_INFINITY],
+            err: 0.0,
+        };
+        for &(pos, neg, n) in sums {
+            w.pos = [w.pos[0].min(pos), w.pos[1].max(pos)];
+            w.neg = [w.neg[0].min(neg), w.neg[1].max(neg)];
+            w.err = w
+                .err
+                .max((n as f64 + 4.0) * f32::EPSILON as f64 * (pos - neg));
+        }
+        w
     }
 }
 
@@ -133,27 +227,27 @@ impl OnDemand {
         let nb = grid.iter().fold(1usize, |n, &g| n.saturating_mul(g));
         // The bounds and a frame's brick slots (with margin).
         crate::error::check_memory(nb.saturating_mul(40), "the brick table")?;
-        let sums = plan.weight_sums();
-        let (pad, len) = plan.padded();
-        let (ph, r2) = (plan.phases(), 2 * plan.radius());
-        let f16_margin = match precision {
-            Precision::F32 => 0.0,
-            Precision::F16 => 1.0 / 1024.0,
+        let mut od = Self {
+            weights: WeightExtremes::of(&plan.weight_sums()),
+            plan,
+            dims,
+            size,
+            shift: size.is_power_of_two().then(|| size.trailing_zeros()),
+            grid,
+            bounds: Vec::new(),
+            precision,
+            budget: AtomicUsize::new(0),
+            made: AtomicUsize::new(0),
+            cache: Mutex::new(Cache::default()),
         };
         let bounds: Vec<[f32; 2]> = (0..nb)
             .into_par_iter()
             .map(|bi| {
-                let b = [
-                    bi % grid[0],
-                    (bi / grid[0]) % grid[1],
-                    bi / (grid[0] * grid[1]),
-                ];
-                // Padded samples read by the lattice points 3 c0 ..= 3 c1.
-                let q: [[usize; 2]; 3] = std::array::from_fn(|a| {
-                    let c0 = b[a] * size;
-                    let c1 = (c0 + size).min(dims.cubes[a]);
-                    [3 * c0 / ph, 3 * c1 / ph + r2]
-                });
+                let (c0, nc) = od.brick_box(bi);
+                // Padded samples read by the cubes and their lower neighbours.
+                let q: [[usize; 2]; 3] =
+                    std::array::from_fn(|a| od.sample_window(c0[a], c0[a] + nc[a] - 1));
+                let (pad, len) = od.plan.padded();
                 let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
                 for z in q[2][0]..=q[2][1] {
                     for y in q[1][0]..=q[1][1] {
@@ -164,19 +258,7 @@ impl OnDemand {
                         }
                     }
                 }
-                let (lo, hi) = (lo as f64, hi as f64);
-                let m = lo.abs().max(hi.abs());
-                let (mut blo, mut bhi) = (f64::INFINITY, f64::NEG_INFINITY);
-                for &(pos, neg, n) in &sums {
-                    // Worst rounding of an n-term f32 sum, and of the f16 store.
-                    let err = (n as f64 + 4.0) * f32::EPSILON as f64 * (pos - neg) * m;
-                    let a = pos * lo + neg * hi - err;
-                    let c = pos * hi + neg * lo + err;
-                    let s = f16_margin * a.abs().max(c.abs()) + f16_margin * 1e-4;
-                    blo = blo.min(a - s);
-                    bhi = bhi.max(c + s);
-                }
-                [down(blo), up(bhi)]
+                od.bound(lo, hi)
             })
             .collect();
         if precision == Precision::F16 {
@@ -190,19 +272,48 @@ impl OnDemand {
                 )));
             }
         }
-        let od = Self {
-            plan,
-            dims,
-            size,
-            grid,
-            bounds,
-            precision,
-            budget: AtomicUsize::new(0),
-            made: AtomicUsize::new(0),
-            cache: Mutex::new(Cache::default()),
-        };
+        od.bounds = bounds;
         od.set_budget(budget)?;
         Ok(od)
+    }
+
+    /// The padded samples (per axis, first and last) read by the ordinates of cubes
+    /// `c0 ..= c1` and of the lower neighbour of `c0`: output point `m` reads
+    /// `m / ph ..= m / ph + 2 radius`, cube `c` the points `3 c ..= 3 c + 3`.
+    #[inline]
+    fn sample_window(&self, c0: usize, c1: usize) -> [usize; 2] {
+        let ph = self.plan.phases();
+        [
+            3 * c0.saturating_sub(1) / ph,
+            (3 * c1 + 3) / ph + 2 * self.plan.radius(),
+        ]
+    }
+
+    /// What an ordinate can reach from samples in `[lo, hi]`: through the extremes of
+    /// the phases' positive and negative weight sums, widened by the worst rounding of
+    /// an n-term f32 sum (and of the f16 store).
+    #[inline]
+    fn bound(&self, lo: f32, hi: f32) -> [f32; 2] {
+        let w = &self.weights;
+        let (lo, hi) = (lo as f64, hi as f64);
+        let err = w.err * lo.abs().max(hi.abs());
+        let a = (w.pos[0] * lo).min(w.pos[1] * lo) + (w.neg[0] * hi).min(w.neg[1] * hi) - err;
+        let c = (w.pos[0] * hi).max(w.pos[1] * hi) + (w.neg[0] * lo).max(w.neg[1] * lo) + err;
+        let f16_margin = match self.precision {
+            Precision::F32 => 0.0,
+            Precision::F16 => 1.0 / 1024.0,
+        };
+        let s = f16_margin * a.abs().max(c.abs()) + f16_margin * 1e-4;
+        [down(a - s), up(c + s)]
+    }
+
+    /// First cube and number of cubes per axis of brick `bi`.
+    fn brick_box(&self, bi: usize) -> ([usize; 3], [usize; 3]) {
+        let (g, s) = (self.grid, self.size);
+        let b = [bi % g[0], (bi / g[0]) % g[1], bi / (g[0] * g[1])];
+        let c0: [usize; 3] = std::array::from_fn(|a| b[a] * s);
+        let nc = std::array::from_fn(|a| (c0[a] + s).min(self.dims.cubes[a]) - c0[a]);
+        (c0, nc)
     }
 
     /// The samples and sub-kernels the bricks are made from.
@@ -237,7 +348,7 @@ impl OnDemand {
             Precision::F32 => 4,
             Precision::F16 => 2,
         };
-        n * n * n * per + self.size.pow(3) * 8 + std::mem::size_of::<Brick>()
+        n * n * n * per + self.size.pow(3) * 9 + std::mem::size_of::<Brick>()
     }
 
     /// Sets the cache budget; fails when it cannot hold one brick.
@@ -264,6 +375,7 @@ impl OnDemand {
             bricks: self.bounds.len(),
             made: self.made.load(Ordering::Relaxed),
             cached: cache.map.len(),
+            cubes_made: cache.map.values().map(|e| e.brick.cubes_made()).sum(),
             cached_bytes: cache.bytes,
             budget: self.budget.load(Ordering::Relaxed),
             sample_bytes: self.plan.padded().0.len() * 4,
@@ -279,84 +391,251 @@ impl OnDemand {
     /// Brick of cube `c`, and `c`'s index inside it.
     #[inline]
     pub(crate) fn brick_of(&self, c: [usize; 3]) -> (usize, [usize; 3]) {
+        let b = match self.shift {
+            Some(k) => c.map(|v| v >> k),
+            None => c.map(|v| v / self.size),
+        };
         let s = self.size;
-        let b = [c[0] / s, c[1] / s, c[2] / s];
         (
             b[0] + self.grid[0] * (b[1] + self.grid[1] * b[2]),
             [c[0] - b[0] * s, c[1] - b[1] * s, c[2] - b[2] * s],
         )
     }
 
-    /// Makes brick `bi` (no cache).
-    fn make(&self, bi: usize) -> Brick {
-        let (g, s) = (self.grid, self.size);
-        let b = [bi % g[0], (bi / g[0]) % g[1], bi / (g[0] * g[1])];
-        let c0: [usize; 3] = std::array::from_fn(|a| b[a] * s);
-        let nc: [usize; 3] = std::array::from_fn(|a| (c0[a] + s).min(self.dims.cubes[a]) - c0[a]);
-        let n = 3 * s + 1;
-        let mut vals = vec![0f32; n * n * n];
-        self.plan.fill_box(
-            c0.map(|c| 3 * c),
-            std::array::from_fn(|a| 3 * (c0[a] + nc[a]) + 1),
-            &mut vals,
-            [n, n * n],
-        );
-        let ordinates = match self.precision {
-            Precision::F32 => Ordinates::F32(vals),
-            Precision::F16 => Ordinates::F16(vals.iter().map(|&v| f16::from_f32(v)).collect()),
+    /// The bound of every cube of the brick at `c0` (`nc` cubes per axis) from the
+    /// samples it and its lower neighbours read (cubes outside the grid: empty), by
+    /// running min/max along x, then y, then z.
+    fn cube_bounds(&self, c0: [usize; 3], nc: [usize; 3]) -> Vec<[f32; 2]> {
+        let s = self.size;
+        let (pad, len) = self.plan.padded();
+        let win: [Vec<[usize; 2]>; 3] = std::array::from_fn(|a| {
+            (0..nc[a])
+                .map(|i| self.sample_window(c0[a] + i, c0[a] + i))
+                .collect()
+        });
+        let base: [usize; 3] = std::array::from_fn(|a| win[a][0][0]);
+        let span: [usize; 3] = std::array::from_fn(|a| win[a][nc[a] - 1][1] + 1 - base[a]);
+        // Samples are finite: plain comparisons, no NaN handling.
+        let join = |m: [f32; 2], v: [f32; 2]| {
+            [
+                if v[0] < m[0] { v[0] } else { m[0] },
+                if v[1] > m[1] { v[1] } else { m[1] },
+            ]
         };
-        let mut cube_range = vec![[f32::INFINITY, f32::NEG_INFINITY]; s * s * s];
-        for z in 0..nc[2] {
-            for y in 0..nc[1] {
-                for x in 0..nc[0] {
-                    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                    for dz in 0..4 {
-                        for dy in 0..4 {
-                            let row = 3 * x + n * ((3 * y + dy) + n * (3 * z + dz));
-                            for dx in 0..4 {
-                                let v = ordinates.get(row + dx) as f32;
-                                lo = lo.min(v);
-                                hi = hi.max(v);
-                            }
-                        }
+        const EMPTY: [f32; 2] = [f32::INFINITY, f32::NEG_INFINITY];
+        // x: (z, y, cube x) over the samples of each cube's window.
+        let mut bx = Vec::with_capacity(span[2] * span[1] * nc[0]);
+        for z in 0..span[2] {
+            for y in 0..span[1] {
+                let row = &pad[((base[2] + z) * len[1] + base[1] + y) * len[0]..];
+                for w in &win[0] {
+                    let mut m = EMPTY;
+                    for &v in &row[w[0]..=w[1]] {
+                        m = join(m, [v, v]);
                     }
-                    cube_range[x + s * (y + s * z)] = [lo, hi];
+                    bx.push(m);
                 }
             }
+        }
+        // y: (z, cube y, cube x).
+        let mut by = vec![EMPTY; span[2] * nc[1] * nc[0]];
+        for z in 0..span[2] {
+            for (cy, w) in win[1].iter().enumerate() {
+                let o = &mut by[(z * nc[1] + cy) * nc[0]..][..nc[0]];
+                for y in w[0]..=w[1] {
+                    let i = &bx[(z * span[1] + y - base[1]) * nc[0]..][..nc[0]];
+                    for (o, &v) in o.iter_mut().zip(i) {
+                        *o = join(*o, v);
+                    }
+                }
+            }
+        }
+        // z: (cube z, cube y, cube x), pushed through the weight sums.
+        let mut out = vec![EMPTY; s * s * s];
+        let mut m = vec![EMPTY; nc[0]];
+        for (cz, w) in win[2].iter().enumerate() {
+            for cy in 0..nc[1] {
+                m.iter_mut().for_each(|v| *v = EMPTY);
+                for z in w[0]..=w[1] {
+                    let i = &by[((z - base[2]) * nc[1] + cy) * nc[0]..][..nc[0]];
+                    for (o, &v) in m.iter_mut().zip(i) {
+                        *o = join(*o, v);
+                    }
+                }
+                for (cx, r) in m.iter().enumerate() {
+                    out[cx + s * (cy + s * cz)] = self.bound(r[0], r[1]);
+                }
+            }
+        }
+        out
+    }
+
+    /// Brick `bi` with every cube `want` needs made: `old` (a brick made for other
+    /// levels) extended, or a new one. No cache.
+    fn make(&self, bi: usize, want: Want<'_>, old: Option<&Brick>) -> Brick {
+        let s = self.size;
+        let (c0, nc) = self.brick_box(bi);
+        let n = 3 * s + 1;
+        let (mut ordinates, mut cube_range, mut made) = match old {
+            Some(b) => (b.ordinates.clone(), b.cube_range.clone(), b.made.clone()),
+            None => {
+                let ordinates = match self.precision {
+                    Precision::F32 => Ordinates::F32(vec![0.0; n * n * n]),
+                    Precision::F16 => Ordinates::F16(vec![f16::ZERO; n * n * n]),
+                };
+                let range = self.cube_bounds(c0, nc);
+                let made = range.iter().map(|r| r[0] > r[1]).collect();
+                (ordinates, range, made)
+            }
+        };
+        // Cubes to make: those needed. A cube's bound covers its lower neighbours'
+        // samples too, so the cubes that a point on a needed cube's closure is read
+        // from (the point's lowest corner) are needed as well.
+        let new: Vec<bool> = made
+            .iter()
+            .zip(&cube_range)
+            .map(|(&m, &r)| !m && want.holds(r))
+            .collect();
+        // Lattice rows (ly, lz) of the new cubes, as runs of cubes along x.
+        // Per cube row (y, z): the new cubes along x as bits.
+        let words = s.div_ceil(64);
+        let mut bits = vec![0u64; s * s * words];
+        for (l, _) in new.iter().enumerate().filter(|(_, &v)| v) {
+            let x = l % s;
+            bits[(l / s) * words + x / 64] |= 1 << (x % 64);
+        }
+        // A lattice coordinate's cubes along one axis: the one it lies in, and the one
+        // below when it is on their shared face.
+        let span = |lv: usize, ncv: usize| {
+            let hi = (lv / 3).min(ncv - 1);
+            let lo = if lv.is_multiple_of(3) {
+                (lv / 3).saturating_sub(1)
+            } else {
+                hi
+            };
+            lo..=hi
+        };
+        let mut row = vec![0f32; n];
+        let mut mask = vec![0u64; words];
+        for lz in 0..=3 * nc[2] {
+            for ly in 0..=3 * nc[1] {
+                mask.iter_mut().for_each(|m| *m = 0);
+                for cz in span(lz, nc[2]) {
+                    for cy in span(ly, nc[1]) {
+                        let b = &bits[(cy + s * cz) * words..][..words];
+                        mask.iter_mut().zip(b).for_each(|(m, &b)| *m |= b);
+                    }
+                }
+                if mask.iter().all(|&m| m == 0) {
+                    continue;
+                }
+                let at = n * (ly + n * lz);
+                let has = |x: usize| mask[x / 64] >> (x % 64) & 1 == 1;
+                let mut x = 0;
+                while x < nc[0] {
+                    if !has(x) {
+                        x += 1;
+                        continue;
+                    }
+                    let x0 = x;
+                    while x < nc[0] && has(x) {
+                        x += 1;
+                    }
+                    // The run of cubes x0..x: lattice points 3 x0 ..= 3 x.
+                    let (m0, m1) = (3 * x0, 3 * x + 1);
+                    let g = [3 * c0[0], 3 * c0[1] + ly, 3 * c0[2] + lz];
+                    self.plan.fill_box(
+                        [g[0] + m0, g[1], g[2]],
+                        [g[0] + m1, g[1] + 1, g[2] + 1],
+                        &mut row[m0..m1],
+                        [0, 0],
+                    );
+                    match &mut ordinates {
+                        Ordinates::F32(v) => v[at + m0..at + m1].copy_from_slice(&row[m0..m1]),
+                        Ordinates::F16(v) => v[at + m0..at + m1]
+                            .iter_mut()
+                            .zip(&row[m0..m1])
+                            .for_each(|(o, &r)| *o = f16::from_f32(r)),
+                    }
+                }
+            }
+        }
+        // The exact range of every new cube.
+        for (l, _) in new.iter().enumerate().filter(|(_, &v)| v) {
+            let (x, y, z) = (l % s, (l / s) % s, l / (s * s));
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            for dz in 0..4 {
+                for dy in 0..4 {
+                    let r = 3 * x + n * ((3 * y + dy) + n * (3 * z + dz));
+                    // Ordinates are finite: plain comparisons, no NaN handling.
+                    let mut see = |v: f32| {
+                        if v < lo {
+                            lo = v;
+                        }
+                        if v > hi {
+                            hi = v;
+                        }
+                    };
+                    match &ordinates {
+                        Ordinates::F32(v) => v[r..r + 4].iter().for_each(|&v| see(v)),
+                        Ordinates::F16(v) => v[r..r + 4].iter().for_each(|v| see(v.to_f32())),
+                    }
+                }
+            }
+            cube_range[l] = [lo, hi];
+            made[l] = true;
         }
         self.made.fetch_add(1, Ordering::Relaxed);
         Brick {
             ordinates,
             cube_range,
+            made,
         }
     }
 
-    /// Brick `bi`, from the cache or made (and cached).
-    pub(crate) fn brick(&self, bi: usize) -> Arc<Brick> {
-        {
+    /// Brick `bi` with every cube `want` needs, from the cache or made (and cached).
+    pub(crate) fn brick(&self, bi: usize, want: Want<'_>) -> Arc<Brick> {
+        let old = {
             let mut cache = self.lock();
             cache.clock += 1;
             let clock = cache.clock;
-            if let Some(e) = cache.map.get_mut(&bi) {
-                e.used = clock;
-                return e.brick.clone();
+            match cache.map.get_mut(&bi) {
+                Some(e) => {
+                    e.used = clock;
+                    if e.brick.serves(want) {
+                        return e.brick.clone();
+                    }
+                    Some(e.brick.clone())
+                }
+                None => None,
             }
-        }
-        let brick = Arc::new(self.make(bi));
+        };
+        let brick = Arc::new(self.make(bi, want, old.as_deref()));
+        drop(old);
         let mut cache = self.lock();
-        let kept = self.insert(&mut cache, bi, brick);
+        let kept = self.insert(&mut cache, bi, brick, want);
         self.evict(&mut cache, &[bi]);
         kept
     }
 
-    /// Inserts `brick` as brick `bi` unless another thread did first; returns the one
-    /// kept.
-    fn insert(&self, cache: &mut Cache, bi: usize, brick: Arc<Brick>) -> Arc<Brick> {
+    /// Inserts `brick` as brick `bi` unless another thread put one that serves `want`
+    /// first; returns the one kept.
+    fn insert(
+        &self,
+        cache: &mut Cache,
+        bi: usize,
+        brick: Arc<Brick>,
+        want: Want<'_>,
+    ) -> Arc<Brick> {
         cache.clock += 1;
         let used = cache.clock;
         if let Some(e) = cache.map.get_mut(&bi) {
             e.used = used;
-            return e.brick.clone();
+            if e.brick.serves(want) {
+                return e.brick.clone();
+            }
+            e.brick = brick.clone();
+            return brick;
         }
         cache.bytes += self.brick_bytes();
         cache.map.insert(
@@ -396,10 +675,7 @@ impl OnDemand {
     /// cache budget or the memory limit.
     pub(crate) fn check_budget(&self, isos: &[f64]) -> Result<Vec<usize>> {
         let need: Vec<usize> = (0..self.bounds.len())
-            .filter(|&i| {
-                let r = self.bounds[i];
-                isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64)
-            })
+            .filter(|&i| range_has_level(self.bounds[i], isos))
             .collect();
         let bytes = need.len().saturating_mul(self.brick_bytes());
         let budget = self.budget.load(Ordering::Relaxed);
@@ -423,7 +699,9 @@ impl OnDemand {
     pub(crate) fn bricks_for(&self, isos: &[f64], stage: Stage) -> Result<Vec<Option<Arc<Brick>>>> {
         let need = self.check_budget(isos)?;
         let mut out: Vec<Option<Arc<Brick>>> = vec![None; self.bounds.len()];
-        let mut missing = Vec::new();
+        let want = Want::Levels(isos);
+        // Missing bricks, and cached ones made for other levels (to extend).
+        let mut missing: Vec<(usize, Option<Arc<Brick>>)> = Vec::new();
         {
             let mut cache = self.lock();
             cache.clock += 1;
@@ -432,26 +710,30 @@ impl OnDemand {
                 match cache.map.get_mut(&i) {
                     Some(e) => {
                         e.used = clock;
-                        out[i] = Some(e.brick.clone());
+                        if e.brick.serves(want) {
+                            out[i] = Some(e.brick.clone());
+                        } else {
+                            missing.push((i, Some(e.brick.clone())));
+                        }
                     }
-                    None => missing.push(i),
+                    None => missing.push((i, None)),
                 }
             }
         }
         // Cancelled part way, the bricks made so far are dropped, not cached.
         let done = stage.counter(missing.len());
         let made: Vec<(usize, Arc<Brick>)> = missing
-            .par_iter()
-            .map(|&i| {
+            .into_par_iter()
+            .map(|(i, old)| {
                 done.check()?;
-                let b = Arc::new(self.make(i));
+                let b = Arc::new(self.make(i, want, old.as_deref()));
                 done.add(1)?;
                 Ok((i, b))
             })
             .collect::<Result<_>>()?;
         let mut cache = self.lock();
         for (i, b) in made {
-            out[i] = Some(self.insert(&mut cache, i, b));
+            out[i] = Some(self.insert(&mut cache, i, b, want));
         }
         self.evict(&mut cache, &need);
         Ok(out)
@@ -484,11 +766,11 @@ impl OnDemand {
             let boxes: Vec<([usize; 3], [usize; 3])> = take
                 .par_iter()
                 .map(|&bi| {
-                    let b = self.brick(bi);
+                    let b = self.brick(bi, Want::Levels(isos));
                     let c0 = coords(bi).map(|v| v * s);
                     let (mut a, mut z) = ([usize::MAX; 3], [0usize; 3]);
                     for (l, r) in b.cube_range.iter().enumerate() {
-                        if isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64) {
+                        if range_has_level(*r, isos) {
                             let p = [l % s, (l / s) % s, l / (s * s)];
                             for k in 0..3 {
                                 a[k] = a[k].min(c0[k] + p[k]);

@@ -77,7 +77,8 @@ const KERNELS: [Kernel; 8] = [
 ];
 
 /// Every tetrahedron's coefficients, made brick by brick, equal the whole lattice's
-/// bit for bit, and every brick's bound holds the exact range of each of its cubes.
+/// bit for bit, every brick's bound holds the exact range of each of its cubes, and
+/// bricks made for a few levels (cube by cube) miss no active tetrahedron.
 #[test]
 fn ordinates_and_bounds_match_every_kernel_fit_boundary_refinement() {
     let vol = random_volume([7, 6, 5], 11);
@@ -99,6 +100,22 @@ fn ordinates_and_bounds_match_every_kernel_fit_boundary_refinement() {
                     };
                     runs += 1;
                     let what = format!("{} {fit:?} {boundary:?} r{refinement}", kernel.name());
+                    // Bricks made for some levels hold only the cubes whose bound can
+                    // hold one (extended for each new level): no active cube is missed.
+                    let ranges = whole.cube_ranges().unwrap();
+                    let lo = ranges.iter().map(|r| r[0]).fold(f32::INFINITY, f32::min) as f64;
+                    let hi = ranges
+                        .iter()
+                        .map(|r| r[1])
+                        .fold(f32::NEG_INFINITY, f32::max) as f64;
+                    let near = |f: f64| lo + f * (hi - lo);
+                    for iso in [near(0.1), near(0.45), near(0.8), near(0.95)] {
+                        assert_eq!(
+                            lazy.count_active_tets(&[iso]).unwrap(),
+                            whole.count_active_tets(&[iso]).unwrap(),
+                            "{what}: active tetrahedra at iso {iso}"
+                        );
+                    }
                     let c = whole.dims().cubes;
                     let ranges = whole.cube_ranges().unwrap();
                     let bounds = lazy.macro_ranges();
@@ -292,19 +309,26 @@ fn iso_changes_make_only_new_bricks() {
     let cam = Camera::framing(lo, hi, [0.0, 0.3, -1.0], [0.0, 1.0, 0.0], false, 40, 30);
     let render = |iso: f64| render_cpu(&lazy, &cam, &levels(&[iso]), &RenderOptions::default());
     let first = render(12.0).unwrap();
-    let n1 = stats().made;
-    assert!(n1 > 0 && n1 < stats().bricks / 4, "{:?}", stats());
-    let _ = render(30.0).unwrap();
-    let n2 = stats().made;
+    let s1 = stats();
+    assert!(s1.cached > 0 && s1.cached < s1.bricks / 3, "{s1:?}");
+    // Inside those bricks, only the cubes near the surface get ordinates.
+    let per_brick = 32 * 32 * 32 / s1.bricks;
     assert!(
-        n2 > n1,
-        "a wider surface needs more bricks: {n1} then {n2} of {}",
-        stats().bricks
+        s1.cubes_made < s1.cached * per_brick / 2,
+        "{} of the {} bricks' cubes made",
+        s1.cubes_made,
+        s1.cached
     );
-    assert!(n2 < stats().bricks, "{:?}", stats());
+    let _ = render(30.0).unwrap();
+    let s2 = stats();
+    assert!(
+        s2.cached > s1.cached && s2.cubes_made > s1.cubes_made,
+        "a wider surface needs more bricks and cubes: {s1:?} then {s2:?}"
+    );
+    assert!(s2.cubes_made < 32 * 32 * 32, "{s2:?}");
     assert_eq!(render(12.0).unwrap().rgba, first.rgba);
-    assert_eq!(stats().made, n2, "going back reuses the cache");
-    assert_eq!(stats().cached, n2);
+    assert_eq!(stats().made, s2.made, "going back reuses the cache");
+    assert_eq!(stats().cached, s2.cached);
     assert!(brick_bytes(&lazy) > 25 * 25 * 25 * 4 + 512 * 8);
 }
 

@@ -21,7 +21,7 @@ use crate::bezier::{self, Coeffs};
 use crate::btvolume::{ActiveCubes, BtVolume, Ordinates, Precision};
 use crate::error::Result;
 use crate::lattice::{barycentric, kuhn_tet, LatticeDims};
-use crate::ondemand::{Brick, OnDemand};
+use crate::ondemand::{range_has_level, Brick, OnDemand, Want};
 use crate::render::camera::Ray;
 use crate::roots;
 use std::sync::{Arc, OnceLock};
@@ -213,11 +213,6 @@ fn fmax(a: f64, b: f64) -> f64 {
 #[inline(always)]
 fn surely_no_root(lo: f64, hi: f64) -> bool {
     lo > 2e-12 * hi || hi < 2e-12 * lo
-}
-
-#[inline]
-fn range_has_level(r: [f32; 2], isos: &[f64]) -> bool {
-    isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64)
 }
 
 /// Which macrocells (blocks of `block_size()^3` cubes, `block_dims()` of them) and
@@ -417,7 +412,7 @@ impl<'a, T: Ordinate> LazyBricks<'a, T> {
 
     #[inline(always)]
     fn brick(&self, bi: usize) -> &Brick {
-        self.slots[bi].get_or_init(|| self.od.brick(bi))
+        self.slots[bi].get_or_init(|| self.od.brick(bi, Want::Levels(self.isos)))
     }
 }
 

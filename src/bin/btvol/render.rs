@@ -232,9 +232,11 @@ pub fn run(a: &Args) -> Res<()> {
     }
     if let Some(c) = bt.cache_stats() {
         outln!(
-            "on demand: {} of {} bricks made ({:.1} MB), {} of them to frame the surface in {}",
-            c.made,
+            "on demand: {} of {} bricks hold ordinates ({} cubes, {:.1} MB), {} made to frame \
+             the surface in {}",
+            c.cached,
             c.bricks,
+            c.cubes_made,
             mb(c.cached_bytes),
             framing_made,
             secs(bricks_took)
