@@ -9,7 +9,8 @@
 //! int16 bucky (iso 5000 then 10000; `BTVOL_SCALE_512=0` skips it) and, with
 //! `BTVOL_SCALE_1024=1`, a 1024^3 uint8 bucky.
 //!
-//! `cargo bench --profile test --bench scale [-- NAME...]` (NAME: ct, bucky512, bucky1024)
+//! `cargo bench --profile test --bench scale [-- NAME...]` (NAME: ct, bucky512, bucky1024;
+//! `BTVOL_SCALE_DIR=dir` keeps the volumes there)
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -166,13 +167,16 @@ fn main() {
         .filter(|a| !a.starts_with('-'))
         .collect();
     let want = |n: &str| wanted.is_empty() || wanted.iter().any(|w| *w == n);
-    let dir = tempfile::tempdir().expect("temp dir");
+    // BTVOL_SCALE_DIR keeps the volumes (for profiling a child run), else a temp dir.
+    let temp = tempfile::tempdir().expect("temp dir");
+    let keep = std::env::var_os("BTVOL_SCALE_DIR").map(PathBuf::from);
+    let dir = keep.as_deref().unwrap_or(temp.path());
     let mut cases = Vec::new();
     let ct = "/usr/share/doc/invesalius-examples/examples/Cranium.inv3";
     if want("ct") && Path::new(ct).exists() {
         // VTK reads MetaImage: the CT as int16 MetaImage for both.
         let vol = io::read_volume(ct, &ReadOptions::default()).expect("read CT");
-        let path = dir.path().join("ct.mhd");
+        let path = dir.join("ct.mhd");
         let opts = WriteOptions {
             dtype: DType::I16,
             ..WriteOptions::default()
@@ -187,7 +191,7 @@ fn main() {
     }
     if want("bucky512") && std::env::var("BTVOL_SCALE_512").as_deref() != Ok("0") {
         let t = Instant::now();
-        let path = bucky_file(dir.path(), 512, DType::I16, 100.0);
+        let path = bucky_file(dir, 512, DType::I16, 100.0);
         println!(
             "(made the 512^3 bucky in {:.1} s)",
             t.elapsed().as_secs_f64()
@@ -200,7 +204,7 @@ fn main() {
         });
     }
     if want("bucky1024") && std::env::var("BTVOL_SCALE_1024").as_deref() == Ok("1") {
-        let path = bucky_file(dir.path(), 1024, DType::U8, 1.0);
+        let path = bucky_file(dir, 1024, DType::U8, 1.0);
         cases.push(Case {
             what: "bucky 1024^3 uint8".into(),
             path,
