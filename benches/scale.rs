@@ -45,6 +45,7 @@ fn peak_rss() -> usize {
 fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
     let t0 = Instant::now();
     let vol = io::read_volume(path, &ReadOptions::default()).expect("read");
+    let t_read = t0.elapsed().as_secs_f64();
     let filter = BtFilter::new(
         defaults::KERNEL,
         FilterOptions {
@@ -93,7 +94,8 @@ fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
         .map_or((0, 0, 0), |c| (c.cached, c.bricks, c.cubes_made));
     // Where the first image's time went, for the next step (stderr: not parsed).
     eprintln!(
-        "    {storage}: read + convolve {t_convolve:.2} s, bounds {:.2} s, render {:.2} s",
+        "    {storage}: read {t_read:.2} s, convolve {:.2} s, bounds {:.2} s, render {:.2} s",
+        t_convolve - t_read,
         t_bounds - t_convolve,
         first - t_bounds
     );

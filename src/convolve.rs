@@ -225,24 +225,28 @@ fn convolve_on_demand(
         crate::ondemand::MAX_POINTS,
         "output lattice (on demand)",
     )?;
-    // At most three f32 copies of the samples at once besides the input: the
-    // prefiltered ones and their padded copy, then the reconstruction's padded copy.
+    // At most three f32 copies of the samples at once besides the input (kernel
+    // shading: the prefiltered ones, their padded copy, the reconstruction's; else
+    // the padded (prefiltered) copy and the reconstruction's).
     check_memory(
         volume.data().len().saturating_mul(12),
         "the on-demand convolution",
     )?;
-    let (plan, shading) = if filter.kernel().needs_prefilter() {
+    let (plan, shading) = if !filter.kernel().needs_prefilter() {
+        (LatticePlan::new(volume, filter, opts.boundary)?, None)
+    } else if opts.shading == ShadingFilter::Kernel {
+        // The kernel's reconstruction reads the coefficients too.
         let coeffs = prefilter_bspline(volume, opts.boundary)?;
         stage.report(0.4)?;
         let plan = LatticePlan::new(&coeffs, filter, opts.boundary)?;
-        // The kernel's reconstruction reads the coefficients; the smooth filter, the
-        // raw samples (made after the coefficients are dropped).
-        let kernel_shading = (opts.shading == ShadingFilter::Kernel)
-            .then(|| shading_reconstruction(volume, &coeffs, filter, opts))
-            .transpose()?;
-        (plan, kernel_shading)
+        let kernel_shading = shading_reconstruction(volume, &coeffs, filter, opts)?;
+        (plan, Some(kernel_shading))
     } else {
-        (LatticePlan::new(volume, filter, opts.boundary)?, None)
+        // The smooth filter reads the raw samples: the coefficients exist only padded.
+        (
+            LatticePlan::prefiltered(volume, filter, opts.boundary)?,
+            None,
+        )
     };
     stage.report(0.6)?;
     let shading = match shading {
@@ -285,6 +289,27 @@ impl LatticePlan {
         filter: &BtFilter,
         boundary: Boundary,
     ) -> Result<Self> {
+        Ok(Self::from_padded(
+            volume.padded(filter.radius(), boundary)?,
+            filter,
+        ))
+    }
+
+    /// [`Self::new`] of `volume` prefiltered ([`prefilter_bspline`]) in its padded copy:
+    /// the same plan, without the unpadded prefiltered copy.
+    pub(crate) fn prefiltered(
+        volume: &SampledVolume,
+        filter: &BtFilter,
+        boundary: Boundary,
+    ) -> Result<Self> {
+        Ok(Self::from_padded(
+            prefilter_padded(volume, boundary, filter.radius())?,
+            filter,
+        ))
+    }
+
+    /// The plan of samples already padded by the filter radius.
+    fn from_padded(pad: ndarray::Array3<f32>, filter: &BtFilter) -> Self {
         let big_r = filter.radius();
         let ph = 3 * filter.refinement();
         let h = filter
@@ -293,7 +318,6 @@ impl LatticePlan {
             .map(Ordinates::to_f32)
             .unwrap_or_default();
         let hd = filter.bt().dims().points()[0];
-        let pad = volume.padded(big_r, boundary)?;
         let (pz, py, px) = pad.dim();
         let taps = 2 * big_r + 1;
         let tap_rows = (0..ph * ph * ph)
@@ -323,13 +347,13 @@ impl LatticePlan {
                 rows
             })
             .collect();
-        Ok(Self {
+        Self {
             pad: pad.into_raw_vec_and_offset().0,
             pad_len: [px, py, pz],
             tap_rows,
             ph,
             radius: big_r,
-        })
+        }
     }
 
     /// The padded samples (x fastest) and their lengths (x, y, z).
@@ -676,60 +700,80 @@ fn reference_convolve(
 ///
 /// Errors: `TooLarge` when the copy cannot be allocated.
 pub fn prefilter_bspline(volume: &SampledVolume, boundary: Boundary) -> Result<SampledVolume> {
-    let [nx, ny, nz] = volume.dims();
-    let mut data = volume.try_copy_data()?;
-    let Some(v) = data.as_slice_mut() else {
-        unreachable!("a SampledVolume is in standard layout")
-    };
-    // x: contiguous rows.
-    let sx = Sweep::new(nx, boundary);
-    v.par_chunks_mut(nx).for_each_init(Vec::new, |line, row| {
-        line.clear();
-        line.extend(row.iter().map(|&x| x as f64));
-        sx.solve(line);
-        row.iter_mut()
-            .zip(line.iter())
-            .for_each(|(o, &x)| *o = x as f32);
-    });
-    // y: each plane as ny rows of nx, swept together.
-    let sy = Sweep::new(ny, boundary);
-    v.par_chunks_mut(nx * ny)
-        .for_each_init(Vec::new, |buf, plane| {
-            buf.clear();
-            buf.extend(plane.iter().map(|&x| x as f64));
-            sy.solve_rows(buf, nx);
-            plane
-                .iter_mut()
-                .zip(buf.iter())
-                .for_each(|(o, &x)| *o = x as f32);
-        });
-    // z: blocks of columns, each swept through all planes.
-    let sz = Sweep::new(nz, boundary);
-    const BLOCK: usize = 1024;
-    let mut blocks: Vec<Vec<&mut [f32]>> = (0..(nx * ny).div_ceil(BLOCK))
-        .map(|_| Vec::with_capacity(nz))
-        .collect();
-    for plane in v.chunks_mut(nx * ny) {
-        for (b, part) in plane.chunks_mut(BLOCK).enumerate() {
-            blocks[b].push(part);
-        }
-    }
-    blocks.into_par_iter().for_each(|mut planes| {
-        let w = planes[0].len();
-        let mut buf: Vec<f64> = Vec::with_capacity(w * nz);
-        for p in &planes {
-            buf.extend(p.iter().map(|&x| x as f64));
-        }
-        sz.solve_rows(&mut buf, w);
-        for (p, src) in planes.iter_mut().zip(buf.chunks(w)) {
-            p.iter_mut().zip(src).for_each(|(o, &x)| *o = x as f32);
-        }
-    });
-    Ok(volume.with_data(data))
+    Ok(volume.with_data(prefilter_padded(volume, boundary, 0)?))
 }
 
-/// The Thomas algorithm for the B-spline interpolation system of one line length and
-/// boundary rule: the forward-sweep factors, the same for every line.
+/// [`prefilter_bspline`] into a copy padded by `pad` per side with the boundary rule
+/// (what [`SampledVolume::padded`] of the prefiltered volume gives, bit for bit,
+/// without the unpadded copy).
+pub(crate) fn prefilter_padded(
+    volume: &SampledVolume,
+    boundary: Boundary,
+    pad: usize,
+) -> Result<ndarray::Array3<f32>> {
+    let [nx, ny, nz] = volume.dims();
+    volume.padded_after(pad, boundary, |v, len| {
+        let plane = len[0] * len[1];
+        let inside = |i: usize, n: usize| (pad..pad + n).contains(&i);
+        // x: the inside of each inside row.
+        let sx = Sweep::new(nx, boundary);
+        v.par_chunks_mut(len[0])
+            .enumerate()
+            .filter(|(r, _)| inside(r % len[1], ny) && inside(r / len[1], nz))
+            .for_each_init(Vec::new, |line, (_, row)| {
+                let row = &mut row[pad..pad + nx];
+                line.clear();
+                line.extend(row.iter().map(|&x| x as f64));
+                sx.solve(line);
+                row.iter_mut()
+                    .zip(line.iter())
+                    .for_each(|(o, &x)| *o = x as f32);
+            });
+        // y: each inside plane as ny rows of nx, swept together.
+        let sy = Sweep::new(ny, boundary);
+        v.par_chunks_mut(plane)
+            .enumerate()
+            .filter(|(z, _)| inside(*z, nz))
+            .for_each_init(Vec::new, |buf, (_, pl)| {
+                let rows = || pl.chunks(len[0]).skip(pad).take(ny);
+                buf.clear();
+                rows().for_each(|r| buf.extend(r[pad..pad + nx].iter().map(|&x| x as f64)));
+                sy.solve_rows(buf, nx);
+                for (r, src) in pl.chunks_mut(len[0]).skip(pad).zip(buf.chunks(nx)) {
+                    r[pad..pad + nx]
+                        .iter_mut()
+                        .zip(src)
+                        .for_each(|(o, &x)| *o = x as f32);
+                }
+            });
+        // z: blocks of columns (parts of inside rows), each swept through all planes.
+        let sz = Sweep::new(nz, boundary);
+        const BLOCK: usize = 1024;
+        let per_row = nx.div_ceil(BLOCK);
+        let mut blocks: Vec<Vec<&mut [f32]>> =
+            (0..ny * per_row).map(|_| Vec::with_capacity(nz)).collect();
+        for pl in v.chunks_mut(plane).skip(pad).take(nz) {
+            for (y, row) in pl.chunks_mut(len[0]).skip(pad).take(ny).enumerate() {
+                for (b, part) in row[pad..pad + nx].chunks_mut(BLOCK).enumerate() {
+                    blocks[y * per_row + b].push(part);
+                }
+            }
+        }
+        blocks.into_par_iter().for_each(|mut planes| {
+            let w = planes[0].len();
+            let mut buf: Vec<f64> = Vec::with_capacity(w * nz);
+            for p in &planes {
+                buf.extend(p.iter().map(|&x| x as f64));
+            }
+            sz.solve_rows(&mut buf, w);
+            for (p, src) in planes.iter_mut().zip(buf.chunks(w)) {
+                p.iter_mut().zip(src).for_each(|(o, &x)| *o = x as f32);
+            }
+        });
+        Ok(())
+    })
+}
+
 struct Sweep {
     /// Sub-diagonal multipliers `m[i] = a[i] / b[i - 1]`.
     m: Vec<f64>,

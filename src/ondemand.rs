@@ -208,6 +208,58 @@ fn up(x: f64) -> f32 {
     }
 }
 
+/// Min and max of `pad` (x fastest, lengths `len`) over every box `wins[0][i] x
+/// wins[1][j] x wins[2][k]` (inclusive sample ranges per axis, each list increasing),
+/// x fastest: running passes along x, then y, then z, so each sample is read about
+/// once per window that holds it. Samples are finite: plain comparisons.
+fn box_minmax(pad: &[f32], len: [usize; 3], wins: [&[[usize; 2]]; 3]) -> Vec<[f32; 2]> {
+    const EMPTY: [f32; 2] = [f32::INFINITY, f32::NEG_INFINITY];
+    let join = |m: [f32; 2], v: [f32; 2]| {
+        [
+            if v[0] < m[0] { v[0] } else { m[0] },
+            if v[1] > m[1] { v[1] } else { m[1] },
+        ]
+    };
+    let n = wins.map(<[_]>::len);
+    let base: [usize; 3] = std::array::from_fn(|a| wins[a][0][0]);
+    let span: [usize; 3] = std::array::from_fn(|a| wins[a][n[a] - 1][1] + 1 - base[a]);
+    // x: (z, y, window x).
+    let mut bx = Vec::with_capacity(span[2] * span[1] * n[0]);
+    for z in 0..span[2] {
+        for y in 0..span[1] {
+            let row = &pad[((base[2] + z) * len[1] + base[1] + y) * len[0]..];
+            for w in wins[0] {
+                let mut m = EMPTY;
+                for &v in &row[w[0]..=w[1]] {
+                    m = join(m, [v, v]);
+                }
+                bx.push(m);
+            }
+        }
+    }
+    // y: (z, window y, window x).
+    let mut by = vec![EMPTY; span[2] * n[1] * n[0]];
+    for z in 0..span[2] {
+        for (wy, w) in wins[1].iter().enumerate() {
+            let o = &mut by[(z * n[1] + wy) * n[0]..][..n[0]];
+            for y in w[0]..=w[1] {
+                let i = &bx[(z * span[1] + y - base[1]) * n[0]..][..n[0]];
+                o.iter_mut().zip(i).for_each(|(o, &v)| *o = join(*o, v));
+            }
+        }
+    }
+    // z: (window z, window y, window x).
+    let mut out = vec![EMPTY; n[2] * n[1] * n[0]];
+    for (wz, w) in wins[2].iter().enumerate() {
+        let o = &mut out[wz * n[1] * n[0]..][..n[1] * n[0]];
+        for z in w[0]..=w[1] {
+            let i = &by[(z - base[2]) * n[1] * n[0]..][..n[1] * n[0]];
+            o.iter_mut().zip(i).for_each(|(o, &v)| *o = join(*o, v));
+        }
+    }
+    out
+}
+
 impl OnDemand {
     /// Bounds every brick of `dims` (bricks of `size` cubes) from the samples of
     /// `plan`. Fails when `size` is 0 or the budget cannot hold one brick.
@@ -240,27 +292,27 @@ impl OnDemand {
             made: AtomicUsize::new(0),
             cache: Mutex::new(Cache::default()),
         };
-        let bounds: Vec<[f32; 2]> = (0..nb)
-            .into_par_iter()
-            .map(|bi| {
-                let (c0, nc) = od.brick_box(bi);
-                // Padded samples read by the cubes and their lower neighbours.
-                let q: [[usize; 2]; 3] =
-                    std::array::from_fn(|a| od.sample_window(c0[a], c0[a] + nc[a] - 1));
-                let (pad, len) = od.plan.padded();
-                let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-                for z in q[2][0]..=q[2][1] {
-                    for y in q[1][0]..=q[1][1] {
-                        let row = &pad[(z * len[1] + y) * len[0]..][q[0][0]..=q[0][1]];
-                        for &v in row {
-                            lo = lo.min(v);
-                            hi = hi.max(v);
-                        }
-                    }
-                }
-                od.bound(lo, hi)
+        // Per axis, the padded samples each brick's cubes (and their lower
+        // neighbours) read; min/max over those boxes a slab of bricks at a time.
+        let win: [Vec<[usize; 2]>; 3] = std::array::from_fn(|a| {
+            (0..grid[a])
+                .map(|b| {
+                    let c0 = b * size;
+                    od.sample_window(c0, (c0 + size).min(dims.cubes[a]) - 1)
+                })
+                .collect()
+        });
+        let (pad, len) = od.plan.padded();
+        let slabs: Vec<Vec<[f32; 2]>> = win[2]
+            .par_iter()
+            .map(|wz| {
+                box_minmax(pad, len, [&win[0], &win[1], std::slice::from_ref(wz)])
+                    .iter()
+                    .map(|r| od.bound(r[0], r[1]))
+                    .collect()
             })
             .collect();
+        let bounds: Vec<[f32; 2]> = slabs.concat();
         if precision == Precision::F16 {
             let max = bounds
                 .iter()
@@ -403,69 +455,20 @@ impl OnDemand {
     }
 
     /// The bound of every cube of the brick at `c0` (`nc` cubes per axis) from the
-    /// samples it and its lower neighbours read (cubes outside the grid: empty), by
-    /// running min/max along x, then y, then z.
+    /// samples it and its lower neighbours read (cubes outside the grid: empty).
     fn cube_bounds(&self, c0: [usize; 3], nc: [usize; 3]) -> Vec<[f32; 2]> {
         let s = self.size;
-        let (pad, len) = self.plan.padded();
         let win: [Vec<[usize; 2]>; 3] = std::array::from_fn(|a| {
             (0..nc[a])
                 .map(|i| self.sample_window(c0[a] + i, c0[a] + i))
                 .collect()
         });
-        let base: [usize; 3] = std::array::from_fn(|a| win[a][0][0]);
-        let span: [usize; 3] = std::array::from_fn(|a| win[a][nc[a] - 1][1] + 1 - base[a]);
-        // Samples are finite: plain comparisons, no NaN handling.
-        let join = |m: [f32; 2], v: [f32; 2]| {
-            [
-                if v[0] < m[0] { v[0] } else { m[0] },
-                if v[1] > m[1] { v[1] } else { m[1] },
-            ]
-        };
-        const EMPTY: [f32; 2] = [f32::INFINITY, f32::NEG_INFINITY];
-        // x: (z, y, cube x) over the samples of each cube's window.
-        let mut bx = Vec::with_capacity(span[2] * span[1] * nc[0]);
-        for z in 0..span[2] {
-            for y in 0..span[1] {
-                let row = &pad[((base[2] + z) * len[1] + base[1] + y) * len[0]..];
-                for w in &win[0] {
-                    let mut m = EMPTY;
-                    for &v in &row[w[0]..=w[1]] {
-                        m = join(m, [v, v]);
-                    }
-                    bx.push(m);
-                }
-            }
-        }
-        // y: (z, cube y, cube x).
-        let mut by = vec![EMPTY; span[2] * nc[1] * nc[0]];
-        for z in 0..span[2] {
-            for (cy, w) in win[1].iter().enumerate() {
-                let o = &mut by[(z * nc[1] + cy) * nc[0]..][..nc[0]];
-                for y in w[0]..=w[1] {
-                    let i = &bx[(z * span[1] + y - base[1]) * nc[0]..][..nc[0]];
-                    for (o, &v) in o.iter_mut().zip(i) {
-                        *o = join(*o, v);
-                    }
-                }
-            }
-        }
-        // z: (cube z, cube y, cube x), pushed through the weight sums.
-        let mut out = vec![EMPTY; s * s * s];
-        let mut m = vec![EMPTY; nc[0]];
-        for (cz, w) in win[2].iter().enumerate() {
-            for cy in 0..nc[1] {
-                m.iter_mut().for_each(|v| *v = EMPTY);
-                for z in w[0]..=w[1] {
-                    let i = &by[((z - base[2]) * nc[1] + cy) * nc[0]..][..nc[0]];
-                    for (o, &v) in m.iter_mut().zip(i) {
-                        *o = join(*o, v);
-                    }
-                }
-                for (cx, r) in m.iter().enumerate() {
-                    out[cx + s * (cy + s * cz)] = self.bound(r[0], r[1]);
-                }
-            }
+        let (pad, len) = self.plan.padded();
+        let m = box_minmax(pad, len, [&win[0], &win[1], &win[2]]);
+        let mut out = vec![[f32::INFINITY, f32::NEG_INFINITY]; s * s * s];
+        for (i, r) in m.iter().enumerate() {
+            let (x, y, z) = (i % nc[0], (i / nc[0]) % nc[1], i / (nc[0] * nc[1]));
+            out[x + s * (y + s * z)] = self.bound(r[0], r[1]);
         }
         out
     }

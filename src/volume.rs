@@ -244,36 +244,59 @@ impl SampledVolume {
     /// A copy of the samples padded by `pad` on every side with the boundary rule;
     /// `TooLarge` when it cannot be allocated.
     pub fn padded(&self, pad: usize, b: Boundary) -> crate::Result<Array3<f32>> {
+        self.padded_after(pad, b, |_, _| Ok(()))
+    }
+
+    /// [`Self::padded`], with `prepare` run on the copy (x fastest, padded lengths
+    /// (x, y, z)) before the padding is filled: it may change the samples inside, and
+    /// the padding then follows the boundary rule from what it left there.
+    pub(crate) fn padded_after(
+        &self,
+        pad: usize,
+        b: Boundary,
+        prepare: impl FnOnce(&mut [f32], [usize; 3]) -> crate::Result<()>,
+    ) -> crate::Result<Array3<f32>> {
         use rayon::prelude::*;
         let [nx, ny, nz] = self.dims();
         let p = pad as isize;
-        let (px, py, pz) = (nx + 2 * pad, ny + 2 * pad, nz + 2 * pad);
+        let len = [nx + 2 * pad, ny + 2 * pad, nz + 2 * pad];
+        let plane = len[0] * len[1];
         let src = self.data.as_slice().unwrap_or_default();
-        let mut out = crate::error::try_filled(px * py * pz, 0f32, "the padded samples")?;
-        // Row by row in parallel: the source row once, its interior copied, the padding
-        // by the boundary rule.
-        out.par_chunks_mut(px).enumerate().for_each(|(r, row)| {
-            let (y, z) = ((r % py) as isize - p, (r / py) as isize - p);
-            let (Some(sy), Some(sz)) = (b.resolve(y, ny), b.resolve(z, nz)) else {
-                return;
-            };
-            let srow = &src[(sz * ny + sy) * nx..][..nx];
-            row[pad..pad + nx].copy_from_slice(srow);
-            for x in (0..pad).chain(pad + nx..px) {
-                row[x] = b.resolve(x as isize - p, nx).map_or(0.0, |i| srow[i]);
+        let mut out = crate::error::try_filled(plane * len[2], 0f32, "the padded samples")?;
+        let inside = |i: usize, n: usize| (pad..pad + n).contains(&i);
+        out.par_chunks_mut(len[0]).enumerate().for_each(|(r, row)| {
+            let (y, z) = (r % len[1], r / len[1]);
+            if inside(y, ny) && inside(z, nz) {
+                row[pad..pad + nx].copy_from_slice(&src[((z - pad) * ny + y - pad) * nx..][..nx]);
             }
         });
-        Array3::from_shape_vec((pz, py, px), out)
+        prepare(&mut out, len)?;
+        // The padding by the rule, from the inside: x in the inside rows, then the
+        // outside rows of the inside planes, then the outside planes.
+        out.par_chunks_mut(plane)
+            .enumerate()
+            .filter(|(z, _)| inside(*z, nz))
+            .for_each(|(_, pl)| {
+                for row in pl.chunks_mut(len[0]).skip(pad).take(ny) {
+                    for x in (0..pad).chain(pad + nx..len[0]) {
+                        row[x] = b.resolve(x as isize - p, nx).map_or(0.0, |i| row[pad + i]);
+                    }
+                }
+                for y in (0..pad).chain(pad + ny..len[1]) {
+                    if let Some(sy) = b.resolve(y as isize - p, ny) {
+                        let from = (pad + sy) * len[0];
+                        pl.copy_within(from..from + len[0], y * len[0]);
+                    }
+                }
+            });
+        for z in (0..pad).chain(pad + nz..len[2]) {
+            if let Some(sz) = b.resolve(z as isize - p, nz) {
+                let from = (pad + sz) * plane;
+                out.copy_within(from..from + plane, z * plane);
+            }
+        }
+        Array3::from_shape_vec((len[2], len[1], len[0]), out)
             .map_err(|e| crate::Error::TooLarge(format!("the padded samples: {e}")))
-    }
-
-    /// A copy of the samples, `TooLarge` when it cannot be allocated.
-    pub(crate) fn try_copy_data(&self) -> crate::Result<Array3<f32>> {
-        let mut v = crate::error::try_with_capacity(self.data.len(), "a copy of the samples")?;
-        v.extend(self.data.iter().copied());
-        let [nx, ny, nz] = self.dims();
-        Array3::from_shape_vec((nz, ny, nx), v)
-            .map_err(|e| crate::Error::TooLarge(format!("a copy of the samples: {e}")))
     }
 
     /// Replaces the samples by `f(samples)`; used by prefilters.
