@@ -14,7 +14,7 @@
 use rayon::prelude::*;
 
 use crate::btvolume::{BtVolume, Ordinates, Precision};
-use crate::error::{check_memory, invalid, try_filled, Error, Result};
+use crate::error::{check_memory, invalid, try_zeroed, Error, Result};
 use crate::fit::values_to_ordinates;
 use crate::kernel::{BtFilter, Kernel};
 use crate::lattice::LatticeDims;
@@ -158,8 +158,7 @@ pub fn convolve_with_progress(
     let raw = volume;
     let coeffs;
     let volume = if filter.kernel().needs_prefilter() {
-        coeffs = prefilter_bspline(volume, opts.boundary)?;
-        stage.report(0.1)?;
+        coeffs = prefilter_in(volume, opts.boundary, stage.sub(0.0, 0.1))?;
         &coeffs
     } else {
         volume
@@ -236,17 +235,14 @@ fn convolve_on_demand(
         (LatticePlan::new(volume, filter, opts.boundary)?, None)
     } else if opts.shading == ShadingFilter::Kernel {
         // The kernel's reconstruction reads the coefficients too.
-        let coeffs = prefilter_bspline(volume, opts.boundary)?;
-        stage.report(0.4)?;
+        let coeffs = prefilter_in(volume, opts.boundary, stage.sub(0.0, 0.4))?;
         let plan = LatticePlan::new(&coeffs, filter, opts.boundary)?;
         let kernel_shading = shading_reconstruction(volume, &coeffs, filter, opts)?;
         (plan, Some(kernel_shading))
     } else {
         // The smooth filter reads the raw samples: the coefficients exist only padded.
-        (
-            LatticePlan::prefiltered(volume, filter, opts.boundary)?,
-            None,
-        )
+        let plan = LatticePlan::prefiltered(volume, filter, opts.boundary, stage.sub(0.0, 0.4))?;
+        (plan, None)
     };
     stage.report(0.6)?;
     let shading = match shading {
@@ -301,9 +297,10 @@ impl LatticePlan {
         volume: &SampledVolume,
         filter: &BtFilter,
         boundary: Boundary,
+        stage: Stage,
     ) -> Result<Self> {
         Ok(Self::from_padded(
-            prefilter_padded(volume, boundary, filter.radius())?,
+            prefilter_padded(volume, boundary, filter.radius(), stage)?,
             filter,
         ))
     }
@@ -449,7 +446,7 @@ impl LatticePlan {
         let l = dims.points();
         let plane = l[0] * l[1];
         let done = stage.counter(l[2]);
-        let mut out = try_filled(dims.len(), 0.0, "the lattice ordinates")?;
+        let mut out = try_zeroed(dims.len(), "the lattice ordinates")?;
         out.par_chunks_mut(plane)
             .enumerate()
             .try_for_each(|(mz, oplane)| {
@@ -566,7 +563,7 @@ fn separable_convolve(
     let l = dims.points();
     let taps = 2 * r + 1;
     // PASS 1: along x, (pz, py, px) -> (pz, py, lx).
-    let mut a = try_filled(pz * py * l[0], 0.0, "the separable x pass")?;
+    let mut a = try_zeroed(pz * py * l[0], "the separable x pass")?;
     a.par_chunks_mut(l[0])
         .enumerate()
         .try_for_each(|(row, out)| {
@@ -580,7 +577,7 @@ fn separable_convolve(
         })?;
     stage.report(0.2)?;
     // PASS 2: along y, (pz, py, lx) -> (pz, ly, lx).
-    let mut b = try_filled(pz * l[1] * l[0], 0.0, "the separable y pass")?;
+    let mut b = try_zeroed(pz * l[1] * l[0], "the separable y pass")?;
     b.par_chunks_mut(l[1] * l[0])
         .enumerate()
         .try_for_each(|(z, out)| {
@@ -602,7 +599,7 @@ fn separable_convolve(
     // PASS 3: along z, (pz, ly, lx) -> (lz, ly, lx). The `ph` output planes of one
     // integer step `q` read the same input rows, so they are made together, row by row.
     let plane = l[0] * l[1];
-    let mut vals = try_filled(dims.len(), 0.0, "the separable z pass")?;
+    let mut vals = try_zeroed(dims.len(), "the separable z pass")?;
     vals.par_chunks_mut(ph * plane)
         .enumerate()
         .try_for_each(|(q, out)| {
@@ -640,7 +637,7 @@ fn reference_convolve(
     let big_r = filter.radius() as i64;
     let kb = filter.bt();
     let kcubes = (2 * big_r * r) as usize;
-    let mut out = try_filled(dims.len(), 0.0, "the lattice ordinates")?;
+    let mut out = try_zeroed(dims.len(), "the lattice ordinates")?;
     let c = dims.cubes;
     for cz in 0..c[2] {
         stage.report(cz as f64 / c[2] as f64)?;
@@ -700,16 +697,22 @@ fn reference_convolve(
 ///
 /// Errors: `TooLarge` when the copy cannot be allocated.
 pub fn prefilter_bspline(volume: &SampledVolume, boundary: Boundary) -> Result<SampledVolume> {
-    Ok(volume.with_data(prefilter_padded(volume, boundary, 0)?))
+    prefilter_in(volume, boundary, Progress::none().stage())
+}
+
+/// [`prefilter_bspline`] reporting to `stage` (and stopping when it is cancelled).
+fn prefilter_in(volume: &SampledVolume, boundary: Boundary, stage: Stage) -> Result<SampledVolume> {
+    Ok(volume.with_data(prefilter_padded(volume, boundary, 0, stage)?))
 }
 
 /// [`prefilter_bspline`] into a copy padded by `pad` per side with the boundary rule
 /// (what [`SampledVolume::padded`] of the prefiltered volume gives, bit for bit,
-/// without the unpadded copy).
+/// without the unpadded copy), reporting to `stage`.
 pub(crate) fn prefilter_padded(
     volume: &SampledVolume,
     boundary: Boundary,
     pad: usize,
+    stage: Stage,
 ) -> Result<ndarray::Array3<f32>> {
     let [nx, ny, nz] = volume.dims();
     volume.padded_after(pad, boundary, |v, len| {
@@ -720,7 +723,8 @@ pub(crate) fn prefilter_padded(
         v.par_chunks_mut(len[0])
             .enumerate()
             .filter(|(r, _)| inside(r % len[1], ny) && inside(r / len[1], nz))
-            .for_each_init(Vec::new, |line, (_, row)| {
+            .try_for_each_init(Vec::new, |line, (_, row)| {
+                stage.check()?;
                 let row = &mut row[pad..pad + nx];
                 line.clear();
                 line.extend(row.iter().map(|&x| x as f64));
@@ -728,13 +732,16 @@ pub(crate) fn prefilter_padded(
                 row.iter_mut()
                     .zip(line.iter())
                     .for_each(|(o, &x)| *o = x as f32);
-            });
+                Ok::<_, Error>(())
+            })?;
+        stage.report(1.0 / 3.0)?;
         // y: each inside plane as ny rows of nx, swept together.
         let sy = Sweep::new(ny, boundary);
         v.par_chunks_mut(plane)
             .enumerate()
             .filter(|(z, _)| inside(*z, nz))
-            .for_each_init(Vec::new, |buf, (_, pl)| {
+            .try_for_each_init(Vec::new, |buf, (_, pl)| {
+                stage.check()?;
                 let rows = || pl.chunks(len[0]).skip(pad).take(ny);
                 buf.clear();
                 rows().for_each(|r| buf.extend(r[pad..pad + nx].iter().map(|&x| x as f64)));
@@ -745,7 +752,9 @@ pub(crate) fn prefilter_padded(
                         .zip(src)
                         .for_each(|(o, &x)| *o = x as f32);
                 }
-            });
+                Ok::<_, Error>(())
+            })?;
+        stage.report(2.0 / 3.0)?;
         // z: blocks of columns (parts of inside rows), each swept through all planes.
         let sz = Sweep::new(nz, boundary);
         const BLOCK: usize = 1024;
@@ -759,7 +768,8 @@ pub(crate) fn prefilter_padded(
                 }
             }
         }
-        blocks.into_par_iter().for_each(|mut planes| {
+        blocks.into_par_iter().try_for_each(|mut planes| {
+            stage.check()?;
             let w = planes[0].len();
             let mut buf: Vec<f64> = Vec::with_capacity(w * nz);
             for p in &planes {
@@ -769,8 +779,9 @@ pub(crate) fn prefilter_padded(
             for (p, src) in planes.iter_mut().zip(buf.chunks(w)) {
                 p.iter_mut().zip(src).for_each(|(o, &x)| *o = x as f32);
             }
-        });
-        Ok(())
+            Ok::<_, Error>(())
+        })?;
+        stage.report(1.0)
     })
 }
 

@@ -213,6 +213,30 @@ pub(crate) fn try_with_capacity<T>(n: usize, what: &str) -> Result<Vec<T>> {
     Ok(v)
 }
 
+/// `n` zeros, or [`Error::TooLarge`] naming `what` when the allocator cannot give them
+/// (never an abort). Large buffers come as fresh zero pages from the system, so nothing
+/// is written until they are used: no time spent on zeros about to be overwritten.
+pub(crate) fn try_zeroed<T: bytemuck::Zeroable>(n: usize, what: &str) -> Result<Vec<T>> {
+    let too_large = || {
+        Error::TooLarge(format!(
+            "{what}: could not allocate {} bytes",
+            n.saturating_mul(std::mem::size_of::<T>())
+        ))
+    };
+    let layout = std::alloc::Layout::array::<T>(n).map_err(|_| too_large())?;
+    if layout.size() == 0 {
+        return Ok(std::iter::repeat_with(T::zeroed).take(n).collect());
+    }
+    // SAFETY: the layout has a non-zero size.
+    let p = unsafe { std::alloc::alloc_zeroed(layout) }.cast::<T>();
+    if p.is_null() {
+        return Err(too_large());
+    }
+    // SAFETY: `p` comes from the global allocator with the layout of `[T; n]` (what a
+    // Vec<T> of capacity n uses), and all-zero bytes are a valid `T` (Zeroable).
+    Ok(unsafe { Vec::from_raw_parts(p, n, n) })
+}
+
 /// `n` copies of `value`, allocated as [`try_with_capacity`] does.
 pub(crate) fn try_filled<T: Clone>(n: usize, value: T, what: &str) -> Result<Vec<T>> {
     let mut v = try_with_capacity(n, what)?;
@@ -253,5 +277,11 @@ mod tests {
         assert!(matches!(e, Error::TooLarge(_)), "{e}");
         assert!(e.to_string().contains("the test buffer"), "{e}");
         assert_eq!(try_filled(3, 1u8, "x").unwrap(), vec![1, 1, 1]);
+        let e = try_zeroed::<f32>(usize::MAX / 4, "the test buffer").unwrap_err();
+        assert!(e.to_string().contains("the test buffer"), "{e}");
+        assert_eq!(try_zeroed::<f32>(3, "x").unwrap(), vec![0.0; 3]);
+        assert!(try_zeroed::<[f32; 2]>(0, "x").unwrap().is_empty());
+        let big = try_zeroed::<f32>(1 << 22, "x").unwrap();
+        assert!(big.len() == 1 << 22 && big.iter().all(|&v| v == 0.0));
     }
 }

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 
 use crate::bezier::basis;
 use crate::btvolume::{BtVolume, Precision, WorldTransform};
-use crate::error::{check_memory, invalid, try_filled, try_with_capacity, Error, Result};
+use crate::error::{check_memory, invalid, try_with_capacity, try_zeroed, Error, Result};
 use crate::lattice::{
     classify_phase, from_barycentric, LatticeDims, PointKind, MULTI_INDICES, TET_OFFSETS,
 };
@@ -168,7 +168,7 @@ fn sample_lattice(
 ) -> Result<Vec<f64>> {
     let p = dims.points();
     let step = 1.0 / (3 * r) as f64;
-    let mut out = try_filled(dims.len(), 0.0, "the fit's lattice values")?;
+    let mut out = try_zeroed(dims.len(), "the fit's lattice values")?;
     let done = stage.counter(p[2]);
     out.par_chunks_mut(p[0] * p[1])
         .enumerate()

@@ -8,7 +8,7 @@ use ndarray::{Array3, ArrayView3};
 
 use crate::btvolume::WorldTransform;
 use crate::error::{
-    check_memory, checked_product, invalid, try_filled, try_with_capacity, Result,
+    check_memory, checked_product, invalid, try_with_capacity, try_zeroed, Result,
     MAX_LATTICE_VALUES,
 };
 
@@ -177,7 +177,7 @@ impl SampledVolume {
             return Err(invalid(format!("volume dims {dims:?} must all be >= 1")));
         }
         check_memory(n.saturating_mul(4), "the volume")?;
-        let mut data = try_filled(n, 0f32, "the volume")?;
+        let mut data = try_zeroed(n, "the volume")?;
         let finite = data
             .par_chunks_mut(dims[0])
             .enumerate()
@@ -262,7 +262,7 @@ impl SampledVolume {
         let len = [nx + 2 * pad, ny + 2 * pad, nz + 2 * pad];
         let plane = len[0] * len[1];
         let src = self.data.as_slice().unwrap_or_default();
-        let mut out = crate::error::try_filled(plane * len[2], 0f32, "the padded samples")?;
+        let mut out = crate::error::try_zeroed(plane * len[2], "the padded samples")?;
         let inside = |i: usize, n: usize| (pad..pad + n).contains(&i);
         out.par_chunks_mut(len[0]).enumerate().for_each(|(r, row)| {
             let (y, z) = (r % len[1], r / len[1]);

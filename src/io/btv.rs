@@ -27,7 +27,7 @@ use half::f16;
 use super::{escape, io_err, read_file, write_atomic};
 use crate::btvolume::{BtVolume, KeptLevels, Ordinates, Precision, WorldTransform};
 use crate::error::{
-    checked_product, try_filled, try_with_capacity, Error, Result, MAX_LATTICE_VALUES,
+    checked_product, try_filled, try_with_capacity, try_zeroed, Error, Result, MAX_LATTICE_VALUES,
 };
 use crate::kernel::{BtFilter, KernelError};
 use crate::lattice::LatticeDims;
@@ -641,7 +641,7 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
         }
         at += 4 * nflat;
         let stored_vals = read_ordinates(&payload[at..], nstored, precision)?;
-        let mut vals = try_filled(npoints, 0f32, "the ordinates")?;
+        let mut vals = try_zeroed(npoints, "the ordinates")?;
         let mut next = 0;
         for (v, s) in vals.iter_mut().zip(&state) {
             if *s == 1 {

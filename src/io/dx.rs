@@ -451,7 +451,7 @@ pub fn decode_dx(name: &str, bytes: &[u8]) -> Result<SampledVolume> {
     }
     // DX: index = i2 + n2 * (i1 + n1 * i0) (last count fastest) -> x fastest.
     let [nx, ny, nz] = counts;
-    let mut values = crate::error::try_filled(n, 0f32, "the samples")?;
+    let mut values = crate::error::try_zeroed(n, "the samples")?;
     for x in 0..nx {
         for y in 0..ny {
             let src = nz * (y + ny * x);
