@@ -290,7 +290,8 @@ typedef struct btv_cache_stats {
    */
   size_t bricks;
   /**
-   * Bricks made so far (a brick evicted and made again counts twice).
+   * Bricks made or extended so far (a brick evicted and made again, or extended
+   * with the cubes of another level, counts again).
    */
   size_t made;
   /**

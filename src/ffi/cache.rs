@@ -11,7 +11,8 @@ pub struct btv_cache_stats {
     pub brick_cubes: usize,
     /// Bricks of the grid.
     pub bricks: usize,
-    /// Bricks made so far (a brick evicted and made again counts twice).
+    /// Bricks made or extended so far (a brick evicted and made again, or extended
+    /// with the cubes of another level, counts again).
     pub made: usize,
     /// Bricks held now.
     pub cached: usize,
