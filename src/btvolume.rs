@@ -362,7 +362,7 @@ impl BtVolume {
                 ordinates.len()
             )));
         }
-        if let Some(i) = ordinates.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = ordinates.par_iter().position_first(|v| !v.is_finite()) {
             return Err(invalid(format!("ordinate {i} is not finite")));
         }
         let ordinates = match precision {
@@ -928,9 +928,14 @@ fn cube_ranges_of(dims: &LatticeDims, get: impl Fn(usize) -> f32 + Sync) -> Resu
                         for dy in 0..4 {
                             let row = (3 * x) + p[0] * ((3 * y + dy) + p[1] * (3 * z + dz));
                             for dx in 0..4 {
+                                // Ordinates are finite: plain comparisons, no NaN rules.
                                 let v = get(row + dx);
-                                lo = lo.min(v);
-                                hi = hi.max(v);
+                                if v < lo {
+                                    lo = v;
+                                }
+                                if v > hi {
+                                    hi = v;
+                                }
                             }
                         }
                     }
