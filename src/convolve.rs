@@ -827,9 +827,21 @@ impl Sweep {
         Self { m, b, e, single }
     }
 
-    /// Solves one line in place.
+    /// Solves one line in place: [`Self::solve_rows`] for one line (the same operations
+    /// in the same order), without its per-row slicing.
     fn solve(&self, v: &mut [f64]) {
-        self.solve_rows(v, 1);
+        let n = self.m.len();
+        if n == 1 {
+            v[0] *= self.single;
+            return;
+        }
+        for i in 1..n {
+            v[i] -= self.m[i] * v[i - 1];
+        }
+        v[n - 1] /= self.b[n - 1];
+        for i in (0..n - 1).rev() {
+            v[i] = (v[i] - self.e[i] * v[i + 1]) / self.b[i];
+        }
     }
 
     /// Solves `w` interleaved lines at once: `v` holds `n` rows of `w` values, line `j`
