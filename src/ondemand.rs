@@ -499,8 +499,8 @@ impl OnDemand {
             .zip(&cube_range)
             .map(|(&m, &r)| !m && want.holds(r))
             .collect();
-        // Lattice rows (ly, lz) of the new cubes, as runs of cubes along x.
-        // Per cube row (y, z): the new cubes along x as bits.
+        // Per cube row (y, z): the new cubes along x as bits; then each lattice row
+        // (ly, lz) of the new cubes is filled as runs of cubes along x.
         let words = s.div_ceil(64);
         let mut bits = vec![0u64; s * s * words];
         for (l, _) in new.iter().enumerate().filter(|(_, &v)| v) {
