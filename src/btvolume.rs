@@ -362,7 +362,7 @@ impl BtVolume {
                 ordinates.len()
             )));
         }
-        if let Some(i) = ordinates.par_iter().position_first(|v| !v.is_finite()) {
+        if let Some(i) = ordinates.iter().position(|v| !v.is_finite()) {
             return Err(invalid(format!("ordinate {i} is not finite")));
         }
         let ordinates = match precision {
