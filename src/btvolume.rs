@@ -922,28 +922,38 @@ fn cube_ranges_of(dims: &LatticeDims, get: impl Fn(usize) -> f32 + Sync) -> Resu
         .for_each(|(z, plane)| {
             for y in 0..c[1] {
                 for x in 0..c[0] {
-                    let mut lo = f32::INFINITY;
-                    let mut hi = f32::NEG_INFINITY;
-                    for dz in 0..4 {
-                        for dy in 0..4 {
-                            let row = (3 * x) + p[0] * ((3 * y + dy) + p[1] * (3 * z + dz));
-                            for dx in 0..4 {
-                                // Ordinates are finite: plain comparisons, no NaN rules.
-                                let v = get(row + dx);
-                                if v < lo {
-                                    lo = v;
-                                }
-                                if v > hi {
-                                    hi = v;
-                                }
-                            }
-                        }
-                    }
-                    plane[x + c[0] * y] = [lo, hi];
+                    plane[x + c[0] * y] = cube_block_range(&get, [x, y, z], p);
                 }
             }
         });
     Ok(out)
+}
+
+/// Min/max of the 4x4x4 lattice block of cube `c` in a lattice of `p` points per axis
+/// (x fastest), reading ordinate `i` with `get(i)`. Ordinates are finite: plain
+/// comparisons, no NaN rules.
+#[inline]
+pub(crate) fn cube_block_range(
+    get: impl Fn(usize) -> f32,
+    c: [usize; 3],
+    p: [usize; 3],
+) -> [f32; 2] {
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for dz in 0..4 {
+        for dy in 0..4 {
+            let row = 3 * c[0] + p[0] * ((3 * c[1] + dy) + p[1] * (3 * c[2] + dz));
+            for dx in 0..4 {
+                let v = get(row + dx);
+                if v < lo {
+                    lo = v;
+                }
+                if v > hi {
+                    hi = v;
+                }
+            }
+        }
+    }
+    [lo, hi]
 }
 
 /// The smallest interval holding every range of `ranges`.

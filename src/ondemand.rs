@@ -21,7 +21,7 @@ use std::sync::{Arc, Mutex};
 use half::f16;
 use rayon::prelude::*;
 
-use crate::btvolume::{Ordinates, Precision};
+use crate::btvolume::{cube_block_range, Ordinates, Precision};
 use crate::convolve::LatticePlan;
 use crate::error::{Error, Result};
 use crate::lattice::LatticeDims;
@@ -565,27 +565,11 @@ impl OnDemand {
         }
         // The exact range of every new cube.
         for (l, _) in new.iter().enumerate().filter(|(_, &v)| v) {
-            let (x, y, z) = (l % s, (l / s) % s, l / (s * s));
-            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-            for dz in 0..4 {
-                for dy in 0..4 {
-                    let r = 3 * x + n * ((3 * y + dy) + n * (3 * z + dz));
-                    // Ordinates are finite: plain comparisons, no NaN handling.
-                    let mut see = |v: f32| {
-                        if v < lo {
-                            lo = v;
-                        }
-                        if v > hi {
-                            hi = v;
-                        }
-                    };
-                    match &ordinates {
-                        Ordinates::F32(v) => v[r..r + 4].iter().for_each(|&v| see(v)),
-                        Ordinates::F16(v) => v[r..r + 4].iter().for_each(|v| see(v.to_f32())),
-                    }
-                }
-            }
-            cube_range[l] = [lo, hi];
+            let c = [l % s, (l / s) % s, l / (s * s)];
+            cube_range[l] = match &ordinates {
+                Ordinates::F32(v) => cube_block_range(|i| v[i], c, [n; 3]),
+                Ordinates::F16(v) => cube_block_range(|i| v[i].to_f32(), c, [n; 3]),
+            };
             made[l] = true;
         }
         self.made.fetch_add(1, Ordering::Relaxed);

@@ -117,7 +117,6 @@ fn ordinates_and_bounds_match_every_kernel_fit_boundary_refinement() {
                         );
                     }
                     let c = whole.dims().cubes;
-                    let ranges = whole.cube_ranges().unwrap();
                     let bounds = lazy.macro_ranges();
                     let m = lazy.macrocell_size();
                     let g = lazy.macro_dims();
