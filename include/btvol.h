@@ -270,6 +270,16 @@ typedef struct btv_gpu_renderer btv_gpu_renderer;
 typedef struct btv_mesh btv_mesh;
 
 /**
+ * The exact reconstruction `f(x) = sum_n v[n] h(x - n)` of a sampled volume with a
+ * separable kernel (for the prefiltered B-spline, of the prefiltered coefficients):
+ * the field a BT Volume convolved from that volume with that kernel approximates.
+ *
+ * Thread-safety: immutable once created; any number of threads may use one at once.
+ * Free it (once) only when no other thread uses it.
+ */
+typedef struct btv_reconstruction btv_reconstruction;
+
+/**
  * A sampled input volume (copied from the caller's buffer).
  *
  * Thread-safety: immutable once created; any number of threads may use one volume
@@ -936,45 +946,6 @@ enum btv_status btv_bt_count_active_tets(const struct btv_bt *bt,
 void btv_bt_free(struct btv_bt *bt);
 
 /**
- * A camera looking along `view_dir` (3 doubles) with `up` (3 doubles) that frames the
- * BT Volume's bounding box; `perspective` non-zero for a perspective camera.
- *
- * Errors: NULL_POINTER (bt, view_dir, up, camera); INVALID_ARGUMENT (zero or > 32768
- * size, a zero or non-finite direction, up zero, non-finite or parallel to the view).
- */
-enum btv_status btv_camera_frame(const struct btv_bt *bt,
-                                 const double *view_dir,
-                                 const double *up,
-                                 int32_t perspective,
-                                 uint32_t width,
-                                 uint32_t height,
-                                 struct btv_camera *camera);
-
-/**
- * Renders the iso levels with the CPU ray tracer into `rgba` (`4 * width * height`
- * bytes, top row first) and, unless NULL, `depth` (`width * height` floats: distance
- * along each ray to the first surface, +infinity where none).
- *
- * Errors: NULL_POINTER (bt, camera, rgba, levels when n_levels > 0);
- * INVALID_ARGUMENT (camera: zero or > 32768 size, NaN/Inf, eye == target, up
- * parallel to the view or zero, bad projection value, ortho height <= 0, fov outside
- * (0, 180); levels: more than 4, NaN/Inf value, colour or opacity outside [0, 1] or
- * NaN; options: supersample outside 1..=8, background outside [0, 1]);
- * BUFFER_TOO_SMALL (rgba_len or depth_len too small, checked before any work).
- * The image is written straight into `rgba` and `depth`: nothing image-sized is
- * allocated, so the memory limit does not apply.
- */
-enum btv_status btv_render_cpu(const struct btv_bt *bt,
-                               const struct btv_camera *camera,
-                               const struct btv_iso_level *levels,
-                               size_t n_levels,
-                               const struct btv_render_options *options,
-                               uint8_t *rgba,
-                               size_t rgba_len,
-                               float *depth,
-                               size_t depth_len);
-
-/**
  * Extracts the isosurface `iso` as a triangle mesh whose vertices lie on the exact
  * surface; `subdivisions` fine cells per cube edge (0 for the default,
  * `btvol::defaults::MESH_SUBDIVISIONS` = 1; max 8).
@@ -1012,14 +983,9 @@ enum btv_status btv_mesh_copy(const struct btv_mesh *mesh,
                               size_t triangles_len);
 
 /**
- * Samples `n` points on the isosurface `iso` of `bt`, spread over `mesh` (extracted
- * from the same BT Volume and iso) by area and projected onto the exact surface.
- * Writes 3 doubles per point to `positions` and, unless NULL, to `normals`.
- *
- * Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0,
- * NaN/Inf iso, an iso other than the one the mesh was extracted at, a point that does
- * not reach the level near the mesh); BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or
- * about 120 bytes per point exceed the memory limit).
+ * Samples `n` points uniformly by area on the BT Volume's exact isosurface `iso`,
+ * seeded from `mesh` (extracted from the same BT Volume and iso): the same as
+ * `btv_mesh_sample_surface` with `BTV_SURFACE_BT`.
  */
 enum btv_status btv_mesh_sample(const struct btv_bt *bt,
                                 const struct btv_mesh *mesh,
@@ -1030,6 +996,34 @@ enum btv_status btv_mesh_sample(const struct btv_bt *bt,
                                 size_t positions_len,
                                 double *normals,
                                 size_t normals_len);
+
+/**
+ * Samples `n` points uniformly by area on the isosurface `iso` of the BT Volume's
+ * exact surface or, when `reconstruction` is not NULL, of that kernel reconstruction
+ * (of the volume the BT Volume was convolved from), seeded from `mesh` (extracted
+ * from the same BT Volume and iso): points picked on the triangles by area, projected onto the exact surface (to
+ * 1e-9 voxel) and kept with the probability that makes them uniform over the
+ * surface's own area, whatever the mesh's subdivision. Deterministic for a given
+ * `seed`. Writes 3 doubles per point to `positions` and, unless NULL, the unit
+ * normals of the sampled field to `normals`. A deviation measured at these points is
+ * a figure of the surface, not of the mesh.
+ *
+ * Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0,
+ * NaN/Inf iso, an iso other than the one the mesh was extracted at, a reconstruction
+ * of another grid than the BT Volume's, a mesh whose points do not reach the level);
+ * BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or the refined triangles, about 80
+ * bytes each, exceed the memory limit).
+ */
+enum btv_status btv_mesh_sample_surface(const struct btv_bt *bt,
+                                        const struct btv_mesh *mesh,
+                                        double iso,
+                                        const struct btv_reconstruction *reconstruction,
+                                        size_t n,
+                                        uint64_t seed,
+                                        double *positions,
+                                        size_t positions_len,
+                                        double *normals,
+                                        size_t normals_len);
 
 /**
  * Frees a mesh; NULL is a no-op.
@@ -1053,6 +1047,74 @@ void btv_mesh_free(struct btv_mesh *mesh);
  */
 enum btv_status btv_set_progress_callback(btv_progress_fn callback,
                                           void *user_data);
+
+/**
+ * Makes the exact reconstruction of `volume` with the kernel of `filter` (its fit and
+ * refinement do not matter) under `boundary` (a `btv_boundary` value).
+ *
+ * Errors: NULL_POINTER (volume, filter, out); INVALID_ARGUMENT (a bad boundary; the
+ * box or a custom kernel, which have no separable reconstruction); TOO_LARGE (the
+ * padded copy of the samples exceeds the memory limit).
+ */
+enum btv_status btv_reconstruction_new(const struct btv_volume *volume,
+                                       const struct btv_filter *filter,
+                                       uint32_t boundary_rule,
+                                       struct btv_reconstruction **out_reconstruction);
+
+/**
+ * Value and, unless `gradient` is NULL, world-space gradient (3 doubles) of the
+ * reconstruction at the world point `point` (3 doubles; clamped into the volume).
+ *
+ * Errors: NULL_POINTER (reconstruction, point, value); INVALID_ARGUMENT (NaN/Inf point).
+ */
+enum btv_status btv_reconstruction_value_gradient(const struct btv_reconstruction *reconstruction,
+                                                  const double *point,
+                                                  double *value,
+                                                  double *gradient);
+
+/**
+ * Frees a reconstruction; NULL is a no-op.
+ */
+void btv_reconstruction_free(struct btv_reconstruction *reconstruction);
+
+/**
+ * A camera looking along `view_dir` (3 doubles) with `up` (3 doubles) that frames the
+ * BT Volume's bounding box; `perspective` non-zero for a perspective camera.
+ *
+ * Errors: NULL_POINTER (bt, view_dir, up, camera); INVALID_ARGUMENT (zero or > 32768
+ * size, a zero or non-finite direction, up zero, non-finite or parallel to the view).
+ */
+enum btv_status btv_camera_frame(const struct btv_bt *bt,
+                                 const double *view_dir,
+                                 const double *up,
+                                 int32_t perspective,
+                                 uint32_t width,
+                                 uint32_t height,
+                                 struct btv_camera *camera);
+
+/**
+ * Renders the iso levels with the CPU ray tracer into `rgba` (`4 * width * height`
+ * bytes, top row first) and, unless NULL, `depth` (`width * height` floats: distance
+ * along each ray to the first surface, +infinity where none).
+ *
+ * Errors: NULL_POINTER (bt, camera, rgba, levels when n_levels > 0);
+ * INVALID_ARGUMENT (camera: zero or > 32768 size, NaN/Inf, eye == target, up
+ * parallel to the view or zero, bad projection value, ortho height <= 0, fov outside
+ * (0, 180); levels: more than 4, NaN/Inf value, colour or opacity outside [0, 1] or
+ * NaN; options: supersample outside 1..=8, background outside [0, 1]);
+ * BUFFER_TOO_SMALL (rgba_len or depth_len too small, checked before any work).
+ * The image is written straight into `rgba` and `depth`: nothing image-sized is
+ * allocated, so the memory limit does not apply.
+ */
+enum btv_status btv_render_cpu(const struct btv_bt *bt,
+                               const struct btv_camera *camera,
+                               const struct btv_iso_level *levels,
+                               size_t n_levels,
+                               const struct btv_render_options *options,
+                               uint8_t *rgba,
+                               size_t rgba_len,
+                               float *depth,
+                               size_t depth_len);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -570,16 +570,18 @@ impl BtVolume {
         Ok(out)
     }
 
-    /// The kernel reconstruction this volume approximates, when known (set by
-    /// `convolve` for separable kernels): the source of its shading normals.
+    /// The reconstruction its shading normals come from, when known (set by `convolve`
+    /// for separable kernels): the kernel's own ([`crate::ShadingFilter::Kernel`]) or
+    /// the smooth shading kernel's on the raw samples ([`crate::ShadingFilter::Smooth`],
+    /// the default). For the kernel's own field whatever the shading, see
+    /// [`Reconstruction::of_kernel`].
     #[must_use]
     pub fn reconstruction(&self) -> Option<&Reconstruction> {
         self.reconstruction.as_deref()
     }
 
-    /// Attaches (or, with None, drops) the kernel reconstruction this volume
-    /// approximates. Its samples must be those this volume was convolved from, on the
-    /// same voxel grid.
+    /// Attaches (or, with None, drops) the reconstruction of its shading normals. Its
+    /// samples must be those this volume was convolved from, on the same voxel grid.
     pub fn set_reconstruction(&mut self, r: Option<Arc<Reconstruction>>) {
         self.reconstruction = r;
     }

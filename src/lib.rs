@@ -40,6 +40,7 @@ pub use volume::{Boundary, SampledVolume};
 pub mod mesh;
 pub mod render;
 pub mod roots;
+pub mod sampling;
 pub mod synthetic;
 #[cfg(feature = "viewer")]
 pub mod viewer;

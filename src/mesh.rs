@@ -1,7 +1,7 @@
 //! Triangle meshes of the exact BT isosurface: marching tetrahedra on a Kuhn grid `s`
 //! times finer than the BT grid (its tetrahedra nest inside the BT tetrahedra, so every
 //! fine edge lies in one Bezier tetrahedron), with every vertex placed at the exact root
-//! of the cubic along its edge. Also: points sampled on the surface.
+//! of the cubic along its edge.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::bezier;
 use crate::btvolume::{ActiveCubes, BtVolume};
-use crate::error::{check_memory, invalid, memory_limit, Error, Result};
+use crate::error::{invalid, memory_limit, Error, Result};
 use crate::lattice::{barycentric, tet_vertices};
 use crate::progress::Progress;
 use crate::reconstruction::Normals;
@@ -394,105 +394,4 @@ fn orient(m: &mut Mesh) {
             t.swap(1, 2);
         }
     });
-}
-
-/// Points on an isosurface with their unit normals.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SurfaceSamples {
-    /// World positions.
-    pub positions: Vec<[f64; 3]>,
-    /// Unit normals (gradient direction).
-    pub normals: Vec<[f64; 3]>,
-}
-
-/// `n` points on the isosurface, spread over the mesh by area and pulled onto the exact
-/// surface by Newton steps along the gradient. Deterministic for a given `seed`. The
-/// mesh must be of this iso value (an error when [`Mesh::iso`] says otherwise, or when
-/// a point does not reach the level near the mesh).
-pub fn sample_surface(
-    bt: &BtVolume,
-    mesh: &Mesh,
-    iso: f64,
-    n: usize,
-    seed: u64,
-) -> Result<SurfaceSamples> {
-    if mesh.triangles.is_empty() {
-        return Err(invalid("the surface is empty: nothing to sample"));
-    }
-    if !iso.is_finite() {
-        return Err(invalid(format!("iso value {iso} is not finite")));
-    }
-    bt.check_isos([iso])?;
-    if let Some(level) = mesh.iso.filter(|&l| l != iso) {
-        return Err(invalid(format!(
-            "the mesh is of iso {level}, not {iso}: sample the mesh of the level you ask for"
-        )));
-    }
-    // Picks (24 bytes), projected points (48) and the result (48) per sample.
-    check_memory(n.saturating_mul(120), "the surface samples")?;
-    let mut cum = Vec::with_capacity(mesh.triangles.len());
-    let mut total = 0.0;
-    for t in &mesh.triangles {
-        total += triangle_area(mesh, t);
-        cum.push(total);
-    }
-    let view = bt.active(&[iso])?;
-    // A point that ends further from the level than half of this, or moves more than
-    // ten times this (Newton may cross a fold), did not start near the surface.
-    let cube = bt.transform().spacing.map(|v| v / bt.refinement() as f64);
-    let reach = 2.0 * dot(cube, cube).sqrt();
-    // Newton stops once the step is below 1e-9 voxel.
-    let tol = 1e-9
-        * bt.transform()
-            .spacing
-            .iter()
-            .fold(f64::INFINITY, |m, &v| m.min(v));
-    let mut state = seed ^ 0x9E37_79B9_7F4A_7C15;
-    let mut rnd = move || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let picks: Vec<(usize, f64, f64)> = (0..n)
-        .map(|_| {
-            let x = rnd() * total;
-            let i = cum.partition_point(|&c| c < x).min(cum.len() - 1);
-            (i, rnd(), rnd())
-        })
-        .collect();
-    let out: Vec<([f64; 3], [f64; 3])> = picks
-        .par_iter()
-        .enumerate()
-        .map(|(k, &(i, u, v))| {
-            let [a, b, c] = mesh.triangles[i].map(|k| mesh.positions[k as usize]);
-            let su = u.sqrt();
-            let (wa, wb, wc) = (1.0 - su, su * (1.0 - v), su * v);
-            let start: [f64; 3] = std::array::from_fn(|k| wa * a[k] + wb * b[k] + wc * c[k]);
-            let mut p = start;
-            for _ in 0..20 {
-                let (f, g) = bt.value_gradient_in(&view, p);
-                let d = f - iso;
-                let gg = dot(g, g);
-                if gg == 0.0 || d.abs() <= tol * gg.sqrt() {
-                    break;
-                }
-                p = std::array::from_fn(|k| p[k] - d * g[k] / gg);
-            }
-            let (f, g) = bt.value_gradient_in(&view, p);
-            let off = (f - iso).abs() / dot(g, g).sqrt();
-            let moved = dot(sub(p, start), sub(p, start)).sqrt();
-            if !(moved <= 10.0 * reach && off <= 0.5 * reach) {
-                return Err(invalid(format!(
-                    "sample {k} did not reach the isosurface {iso} near the mesh (it \
-                     moved {moved:.3e}, {off:.3e} from the level): is the mesh \
-                     extracted at this iso value?"
-                )));
-            }
-            Ok((p, normalize(g)))
-        })
-        .collect::<Result<_>>()?;
-    let (positions, normals) = out.into_iter().unzip();
-    Ok(SurfaceSamples { positions, normals })
 }

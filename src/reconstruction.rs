@@ -196,6 +196,23 @@ impl Reconstruction {
         }))
     }
 
+    /// The exact reconstruction of `volume` with `kernel` under `boundary`, the field a
+    /// BT Volume convolved from it with that kernel approximates (whatever the fit and
+    /// refinement): for the prefiltered B-spline, the B-spline of the prefiltered
+    /// coefficients. None where [`Self::new`] gives none.
+    pub fn of_kernel(
+        volume: &SampledVolume,
+        kernel: &Kernel,
+        boundary: Boundary,
+    ) -> crate::Result<Option<Self>> {
+        if matches!(kernel, Kernel::PrefilteredBSpline) {
+            let coeffs = crate::convolve::prefilter_bspline(volume, boundary)?;
+            Self::new(&coeffs, kernel, boundary)
+        } else {
+            Self::new(volume, kernel, boundary)
+        }
+    }
+
     /// The kernel.
     #[must_use]
     pub fn kernel(&self) -> &Kernel {

@@ -1677,7 +1677,7 @@ fn culled_files_refuse_the_levels_they_did_not_keep() {
     msg(render_cpu(&back, &cam, &level(0.3), &RenderOptions::default()).unwrap_err());
     msg(extract_mesh(&back, 0.7, &MeshOptions::default()).unwrap_err());
     let mesh = extract_mesh(&back, 0.5, &MeshOptions::default()).unwrap();
-    msg(btvol::mesh::sample_surface(&back, &mesh, 0.3, 10, 1).unwrap_err());
+    msg(btvol::sampling::sample_surface(&back, &mesh, 0.3, 10, 1).unwrap_err());
     // Saved again without a window, it keeps its window; a disjoint window is refused.
     let (again, _) = decode(&encode(&back, &meta(), &SaveOptions::default()).unwrap()).unwrap();
     assert_eq!(again.kept_levels().window, Some([0.45, 0.55]));

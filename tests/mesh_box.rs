@@ -177,8 +177,8 @@ fn sampling_a_mesh_at_another_level_is_an_error() {
     let bt = bt_of(&vol, Kernel::CatmullRom, 1);
     let mesh = extract_mesh(&bt, 4.0, &MeshOptions::default()).unwrap();
     assert_eq!(mesh.iso, Some(4.0));
-    assert!(btvol::mesh::sample_surface(&bt, &mesh, 4.0, 200, 3).is_ok());
-    let e = btvol::mesh::sample_surface(&bt, &mesh, 9.0, 200, 3).unwrap_err();
+    assert!(btvol::sampling::sample_surface(&bt, &mesh, 4.0, 200, 3).is_ok());
+    let e = btvol::sampling::sample_surface(&bt, &mesh, 9.0, 200, 3).unwrap_err();
     assert!(e.to_string().contains("the mesh is of iso 4"), "{e}");
     // A mesh made by hand, far from any surface of a blob (values and gradient near
     // 0 there): Newton shoots off instead of meeting the level.
@@ -194,7 +194,7 @@ fn sampling_a_mesh_at_another_level_is_an_error() {
         triangles: vec![[0, 1, 2]],
         iso: None,
     };
-    let e = btvol::mesh::sample_surface(&bt, &by_hand, 0.5, 20, 3).unwrap_err();
+    let e = btvol::sampling::sample_surface(&bt, &by_hand, 0.5, 20, 3).unwrap_err();
     assert!(
         e.to_string().contains("did not reach the isosurface 0.5"),
         "{e}"

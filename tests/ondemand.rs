@@ -5,8 +5,9 @@
 
 mod common;
 
-use btvol::mesh::{extract_mesh, extract_mesh_box, sample_surface, MeshOptions};
+use btvol::mesh::{extract_mesh, extract_mesh_box, MeshOptions};
 use btvol::render::{render_cpu, Camera, IsoLevel, RenderOptions};
+use btvol::sampling::sample_surface;
 use btvol::*;
 use common::*;
 

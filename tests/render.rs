@@ -2,8 +2,9 @@
 
 mod common;
 
-use btvol::mesh::{extract_mesh, sample_surface, MeshOptions};
+use btvol::mesh::{extract_mesh, MeshOptions};
 use btvol::render::{render_cpu, shade, Camera, IsoLevel, Projection, RenderOptions};
+use btvol::sampling::sample_surface;
 use btvol::*;
 use common::*;
 

@@ -5,9 +5,10 @@
 use super::{arg, boundary, btv_status, out, FfiError};
 #[cfg(feature = "gpu")]
 use super::{give, slice_mut};
+use crate::ffi::handles::btv_bt;
 #[cfg(feature = "gpu")]
-use crate::ffi::handles::FrameArgs;
-use crate::ffi::handles::{btv_bt, btv_camera, btv_iso_level, btv_render_options};
+use crate::ffi::render::FrameArgs;
+use crate::ffi::render::{btv_camera, btv_iso_level, btv_render_options};
 
 /// A GPU device and queue, reusable across renderers and frames.
 ///

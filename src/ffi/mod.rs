@@ -18,12 +18,30 @@
 //!   [`btv_set_memory_limit`] (default: the machine's memory) give TOO_LARGE.
 #![allow(non_camel_case_types)]
 
+/// Reads a C enum value passed as an integer: out-of-range values are an error, not UB.
+macro_rules! c_enum {
+    ($t:ident { $($v:ident),* $(,)? }) => {
+        impl $t {
+            pub(crate) fn from_c(v: u32, what: &'static str) -> Result<Self, $crate::ffi::FfiError> {
+                $(if v == $t::$v as u32 { return Ok($t::$v); })*
+                Err($crate::ffi::FfiError::Status(
+                    $crate::ffi::btv_status::InvalidArgument,
+                    format!("{what}: {v} is not a valid {}", stringify!($t)),
+                ))
+            }
+        }
+    };
+}
+
 mod cache;
 mod extra;
 mod files;
 mod gpu;
 mod handles;
+mod mesh;
 mod progress;
+mod reconstruction;
+mod render;
 
 use std::cell::RefCell;
 use std::ffi::{c_char, CString};
@@ -36,7 +54,10 @@ pub use extra::*;
 pub use files::*;
 pub use gpu::*;
 pub use handles::*;
+pub use mesh::*;
 pub use progress::*;
+pub use reconstruction::*;
+pub use render::*;
 
 /// Result of every btvol C function. The values are fixed and never reused.
 #[repr(C)]
