@@ -5,11 +5,17 @@ set(BTVOL_DEMO_VTK_MODULES
   VTK::IOImage VTK::IOLegacy VTK::IOXML VTK::ImagingCore
   VTK::RenderingCore VTK::RenderingOpenGL2 VTK::RenderingFreeType VTK::InteractionStyle)
 
-add_executable(btvol_demo btvol_demo.cxx fields.h)
+add_executable(btvol_demo btvol_demo.cxx fields.h deviation.h)
 target_compile_features(btvol_demo PRIVATE cxx_std_17)
 target_compile_options(btvol_demo PRIVATE -Wall -Wextra)
 target_link_libraries(btvol_demo PRIVATE vtkBTIsosurface btvol::btvol ${BTVOL_DEMO_VTK_MODULES})
 vtk_module_autoinit(TARGETS btvol_demo MODULES ${BTVOL_DEMO_VTK_MODULES})
+
+add_executable(btvol_deviation_test deviation_test.cxx fields.h deviation.h)
+target_compile_features(btvol_deviation_test PRIVATE cxx_std_17)
+target_compile_options(btvol_deviation_test PRIVATE -Wall -Wextra)
+target_link_libraries(btvol_deviation_test PRIVATE VTK::CommonCore VTK::CommonDataModel VTK::FiltersCore)
+vtk_module_autoinit(TARGETS btvol_deviation_test MODULES VTK::CommonCore VTK::CommonDataModel VTK::FiltersCore)
 
 add_executable(btvol_png_check png_check.cxx)
 target_compile_features(btvol_png_check PRIVATE cxx_std_17)
@@ -72,21 +78,37 @@ foreach(case "dx;/usr/share/dx/samples/data/watermolecule.dx;0.3"
   endif()
 endforeach()
 
-# Surface deviation against the analytic isosurface with the default kernel (prefiltered
-# B-spline, refinement 1); --check fails unless BT's mean distance is at most 0.25 of
-# MC's and its max distance is below MC's.
-foreach(case "sphere;32" "torus;48" "marschner-lobb;64")
-  list(GET case 0 field)
-  list(GET case 1 n)
-  add_test(NAME deviation_${field}_${n}
-    COMMAND btvol_demo --field ${field} --n ${n} --no-render --check)
-  set_tests_properties(deviation_${field}_${n} PROPERTIES LABELS "deviation" TIMEOUT 300)
+# The closest-point distance of deviation.h against closed-form distances (to 1e-6 voxel).
+add_test(NAME deviation_distance_closed_form COMMAND btvol_deviation_test)
+set_tests_properties(deviation_distance_closed_form PROPERTIES LABELS "deviation" TIMEOUT 300)
+
+# Surface deviation against the analytic isosurface: true closest-point distances at
+# 20000 points uniform by area on each surface (deviation.h; BT: btv_mesh_sample_surface).
+# --check fails unless BT's mean is at most R times MC's, its max below MC's, and the
+# means seeded from meshes of 3 and 4 subdivisions agree within 2% (they measured
+# within 1.3%, and identical for --subdivisions 1 and 3). Bounds: measured BT/MC mean
+# (refinement 1, 2-core machine, 2026-12-20) times about 1.3, rounded up to 0.05; where
+# that is below 0.25 (sphere, torus: measured at most 0.022), the design bound 0.25.
+# Marschner-Lobb is also checked against the exact kernel reconstruction: BT's mean at
+# most 1.15 of the kernel's own (measured 0.96-1.04), i.e. the BT construction adds
+# little to what the kernel cannot reconstruct near Nyquist.
+foreach(case
+    "prefiltered-bspline;sphere;41;0.25" "prefiltered-bspline;sphere;64;0.25"
+    "prefiltered-bspline;torus;41;0.25" "prefiltered-bspline;torus;64;0.25"
+    "prefiltered-bspline;marschner-lobb;41;0.6" "prefiltered-bspline;marschner-lobb;64;0.2"
+    "catmull-rom;sphere;41;0.25" "catmull-rom;sphere;64;0.25"
+    "catmull-rom;torus;41;0.25" "catmull-rom;torus;64;0.25"
+    "catmull-rom;marschner-lobb;41;0.95" "catmull-rom;marschner-lobb;64;0.65")
+  list(GET case 0 kernel)
+  list(GET case 1 field)
+  list(GET case 2 n)
+  list(GET case 3 ratio)
+  set(exact "")
+  if(field STREQUAL "marschner-lobb")
+    set(exact --check-exact-ratio 1.15)
+  endif()
+  add_test(NAME deviation_${kernel}_${field}_${n}
+    COMMAND btvol_demo --field ${field} --n ${n} --kernel ${kernel} --no-render --check
+      --check-mean-ratio ${ratio} ${exact})
+  set_tests_properties(deviation_${kernel}_${field}_${n} PROPERTIES LABELS "deviation" TIMEOUT 600)
 endforeach()
-# Marschner-Lobb at 41^3 is sampled just below Nyquist towards r = 1, where no cubic
-# kernel reconstructs it: there BT/MC is measured at mean 0.42, max 0.71 (Catmull-Rom r1
-# 0.75 / 0.99, r2 0.83 / 0.99; the inner region r < 0.4 alone gives 0.09; at 64^3 the
-# default bound holds, 0.12 / 0.74). So this case has its own mean bound, 0.5: still
-# half of MC's error, and a regression towards MC's fails it.
-add_test(NAME deviation_marschner-lobb_41
-  COMMAND btvol_demo --field marschner-lobb --n 41 --no-render --check --check-mean-ratio 0.5)
-set_tests_properties(deviation_marschner-lobb_41 PROPERTIES LABELS "deviation" TIMEOUT 300)

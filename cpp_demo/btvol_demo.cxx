@@ -13,6 +13,7 @@
 // Run `btvol_demo --help` for every option. Rendering needs an X display (Debian's VTK
 // 9.1 renders through GLX only): run it under `xvfb-run -a` on a headless machine.
 #include "btvol.h"
+#include "deviation.h"
 #include "fields.h"
 #include "vtkBTIsosurface.h"
 
@@ -100,15 +101,20 @@ used: the synthetic C60 "bucky" density, 64^3, iso 50 (atoms and bonds; 100: ato
   --size WxH          size of each half (default 800x600)
   --view X,Y,Z        view direction (default -1,-0.65,-0.5); up is +z
   --perspective       perspective camera (default orthographic)
-  --samples N         surface points sampled per mesh for the deviation (default 20000)
+  --samples N         points per surface for the deviation, uniform by area (default 20000)
   --no-render         skip rendering (no X display needed)
   --gpu               render the BT half with the wgpu renderer (btv_gpu_render; Mesa
                       lavapipe counts as an adapter) and report its difference from
                       the CPU image; without an adapter: a message, then the CPU
-  --check             exit 1 unless BT mean deviation <= R times MC's and BT max < MC max;
+  --check             exit 1 unless BT mean deviation <= R times MC's, BT max < MC max and
+                      the BT means seeded from meshes of s and s+1 subdivisions
+                      (s = max(3, --subdivisions)) agree within 2%;
                       with --gpu also unless the GPU image is within the CPU parity
                       bound (mean <= 1/255 per channel, >= 99.5% of pixels within 2/255)
   --check-mean-ratio R  the R of --check, 0 < R <= 1 (default 0.25)
+  --check-exact-ratio Q  --check also fails unless BT's mean deviation is at most Q
+                      times the exact kernel reconstruction's (Q >= 1; default: not
+                      checked): what the BT construction adds to the kernel's own error
   --save-volume FILE  also write the volume (.vti .mhd .mha .nii .nii.gz .vtk .nrrd .raw)
 )";
 
@@ -124,7 +130,7 @@ struct Options {
   std::array<double, 3> spacing{1, 1, 1}, origin{0, 0, 0};
   std::array<double, 3> view{-1.0, -0.65, -0.5};
   bool haveIso = false, render = true, check = false, perspective = false, gpu = false;
-  double iso = 0, sigma = 1.0, checkMeanRatio = 0.25;
+  double iso = 0, sigma = 1.0, checkMeanRatio = 0.25, checkExactRatio = 0;
   int radius = 2, refinement = 1, subdivisions = 1, n = 0, width = 800, height = 600;
   size_t samples = 20000;
 };
@@ -209,6 +215,10 @@ Options Parse(int argc, char** argv) {
       o.checkMeanRatio = std::stod(next());
       if (!(o.checkMeanRatio > 0 && o.checkMeanRatio <= 1))
         throw std::runtime_error("--check-mean-ratio must be in (0, 1]");
+    } else if (a == "--check-exact-ratio") {
+      o.checkExactRatio = std::stod(next());
+      if (!(o.checkExactRatio >= 1 && std::isfinite(o.checkExactRatio)))
+        throw std::runtime_error("--check-exact-ratio must be >= 1");
     } else if (a == "--gpu") {
       o.gpu = true;
     } else if (a == "--save-volume") {
@@ -463,89 +473,57 @@ void Save(vtkImageData* img, const std::string& f) {
 
 // ---- deviation ---------------------------------------------------------------------------
 
-struct Deviation {
-  size_t points = 0;
-  double mean = 0, max = 0;
-};
-
-Deviation Measure(const fields::Field& f, const std::vector<fields::Vec3>& pts) {
-  Deviation d;
-  d.points = pts.size();
-  double sum = 0;
-  for (const auto& p : pts) {
-    const double e = f.distance(p);
-    sum += e;
-    d.max = std::max(d.max, e);
-  }
-  d.mean = pts.empty() ? 0.0 : sum / double(pts.size());
-  return d;
-}
-
-std::vector<fields::Vec3> Vertices(vtkPolyData* pd) {
-  std::vector<fields::Vec3> out(static_cast<size_t>(pd->GetNumberOfPoints()));
-  for (size_t i = 0; i < out.size(); i++) pd->GetPoint(vtkIdType(i), out[i].data());
-  return out;
-}
-
-// `n` points spread over the triangles by area (deterministic), for a mesh whose surface
-// between the vertices is the flat triangles (marching cubes).
-std::vector<fields::Vec3> SampleTriangles(vtkPolyData* pd, size_t n, uint64_t seed) {
-  std::vector<std::array<fields::Vec3, 3>> tris;
-  std::vector<double> cum;
-  double total = 0;
-  auto it = vtk::TakeSmartPointer(pd->GetPolys()->NewIterator());
-  for (it->GoToFirstCell(); !it->IsDoneWithTraversal(); it->GoToNextCell()) {
-    vtkIdType npts;
-    const vtkIdType* ids;
-    it->GetCurrentCell(npts, ids);
-    if (npts != 3) continue;
-    std::array<fields::Vec3, 3> t;
-    for (int k = 0; k < 3; k++) pd->GetPoint(ids[k], t[k].data());
-    fields::Vec3 u, v;
-    for (int a = 0; a < 3; a++) {
-      u[a] = t[1][a] - t[0][a];
-      v[a] = t[2][a] - t[0][a];
-    }
-    const double cx = u[1] * v[2] - u[2] * v[1], cy = u[2] * v[0] - u[0] * v[2], cz = u[0] * v[1] - u[1] * v[0];
-    total += 0.5 * std::sqrt(cx * cx + cy * cy + cz * cz);
-    tris.push_back(t);
-    cum.push_back(total);
-  }
-  std::vector<fields::Vec3> out;
-  if (tris.empty()) return out;
-  uint64_t state = seed ^ 0x9E3779B97F4A7C15ull;
-  auto rnd = [&state]() {  // splitmix64 in [0, 1)
-    uint64_t z = (state += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return double((z ^ (z >> 31)) >> 11) / double(1ull << 53);
-  };
-  out.reserve(n);
-  for (size_t i = 0; i < n; i++) {
-    const double x = rnd() * total;
-    size_t t = size_t(std::lower_bound(cum.begin(), cum.end(), x) - cum.begin());
-    t = std::min(t, tris.size() - 1);
-    const double su = std::sqrt(rnd()), v = rnd();
-    const double wa = 1 - su, wb = su * (1 - v), wc = su * v;
-    fields::Vec3 p;
-    for (int a = 0; a < 3; a++) p[a] = wa * tris[t][0][a] + wb * tris[t][1][a] + wc * tris[t][2][a];
-    out.push_back(p);
-  }
-  return out;
-}
-
-// BT: the mesh vertices (on the exact surface) and points sampled on the exact surface.
-std::vector<fields::Vec3> BtPoints(const btv_bt* bt, vtkPolyData* mesh, double iso, int subdivisions,
-                                   size_t n) {
-  std::vector<fields::Vec3> out = Vertices(mesh);
+// `n` points uniform by area on the isosurface `iso` of `bt` (or, with `rec`, of that
+// kernel reconstruction), seeded from a BT mesh of `subdivisions`.
+std::vector<fields::Vec3> SurfaceSamples(const btv_bt* bt, const btv_reconstruction* rec, double iso,
+                                         int subdivisions, size_t n) {
   btv_mesh* m = nullptr;
   Check(btv_mesh_extract(bt, iso, uint32_t(subdivisions), &m), "btv_mesh_extract");
   std::vector<double> p(3 * n);
-  btv_status s = btv_mesh_sample(bt, m, iso, n, 1, p.data(), p.size(), nullptr, 0);
+  btv_status s = btv_mesh_sample_surface(bt, m, iso, rec, n, 1, p.data(), p.size(), nullptr, 0);
   btv_mesh_free(m);
-  Check(s, "btv_mesh_sample");
-  for (size_t i = 0; i < n; i++) out.push_back({p[3 * i], p[3 * i + 1], p[3 * i + 2]});
+  Check(s, "btv_mesh_sample_surface");
+  std::vector<fields::Vec3> out(n);
+  for (size_t i = 0; i < n; i++) out[i] = {p[3 * i], p[3 * i + 1], p[3 * i + 2]};
   return out;
+}
+
+// The exact reconstruction of `image` with the kernel and boundary of `filter`'s BT
+// Volume (NULL, with a message, for kernels that have none: the box).
+btv_reconstruction* Reconstruct(vtkImageData* image, vtkBTIsosurface* filter) {
+  int d[3];
+  double sp[3], org[3];
+  image->GetDimensions(d);
+  image->GetSpacing(sp);
+  image->GetOrigin(org);
+  const int* e = image->GetExtent();
+  for (int a = 0; a < 3; a++) org[a] += sp[a] * e[2 * a];
+  vtkDataArray* scalars = image->GetPointData()->GetScalars();
+  std::vector<double> values(static_cast<size_t>(scalars->GetNumberOfTuples()));
+  for (size_t i = 0; i < values.size(); i++) values[i] = scalars->GetComponent(vtkIdType(i), 0);
+  btv_volume* vol = nullptr;
+  Check(btv_volume_new(BTV_DTYPE_F64, values.data(), values.size(), size_t(d[0]), size_t(d[1]), size_t(d[2]), sp,
+                       org, &vol),
+        "btv_volume_new");
+  btv_kernel_desc desc{};
+  desc.kind = uint32_t(filter->GetKernelType());
+  desc.b = filter->GetB();
+  desc.c = filter->GetC();
+  desc.sigma = filter->GetSigma();
+  desc.radius = uint32_t(filter->GetRadius());
+  desc.fit = uint32_t(filter->GetFitMode());
+  desc.refinement = uint32_t(filter->GetRefinement());
+  btv_filter* f = nullptr;
+  btv_status s = btv_filter_new(&desc, &f);
+  btv_reconstruction* rec = nullptr;
+  if (s == BTV_STATUS_OK) s = btv_reconstruction_new(vol, f, uint32_t(filter->GetBoundaryMode()), &rec);
+  btv_filter_free(f);
+  btv_volume_free(vol);
+  if (s != BTV_STATUS_OK) {
+    std::printf("  (no exact reconstruction: %s)\n", btv_last_error_message());
+    return nullptr;
+  }
+  return rec;
 }
 
 // ---- rendering -------------------------------------------------------------------------
@@ -822,32 +800,70 @@ int Run(const Options& o) {
     std::printf("the GPU image is outside the CPU parity bound\n");
     return 1;
   }
-  double h[3];
+  // True closest-point distances (deviation.h) at o.samples points spread uniformly by
+  // area over each surface: MC and FlyingEdges on their triangles, BT on its exact
+  // surface, the kernel's exact reconstruction on its own surface.
+  double h[3], b[6];
   image->GetSpacing(h);
-  auto mcPts = Vertices(mc->GetOutput());
-  auto mcSamples = SampleTriangles(mc->GetOutput(), o.samples, 1);
-  mcPts.insert(mcPts.end(), mcSamples.begin(), mcSamples.end());
-  auto fePts = Vertices(fe->GetOutput());
-  auto feSamples = SampleTriangles(fe->GetOutput(), o.samples, 1);
-  fePts.insert(fePts.end(), feSamples.begin(), feSamples.end());
-  const Deviation dMC = Measure(*field, mcPts);
-  const Deviation dFE = Measure(*field, fePts);
-  const Deviation dBT = Measure(*field, BtPoints(btv, btMesh, iso, o.subdivisions, o.samples));
-  std::printf("deviation from the true %s surface (world units; voxel h = %.4g), vertices + %zu samples:\n",
-              field->name.c_str(), h[0], o.samples);
-  auto row = [&](const char* name, const Deviation& d) {
-    std::printf("  %-12s points %7zu  mean %.3e (%.4f h)  max %.3e (%.4f h)\n", name, d.points, d.mean,
-                d.mean / h[0], d.max, d.max / h[0]);
+  image->GetBounds(b);
+  t0 = Clock::now();
+  const deviation::SurfaceDistance truth(*field, {b[0], b[2], b[4]}, {b[1], b[3], b[5]}, h[0] / 4);
+  auto measure = [&](const std::vector<fields::Vec3>& pts) { return deviation::Summarize(truth.Distances(pts)); };
+  const deviation::Stats dMC = measure(deviation::SampleTriangles(mc->GetOutput(), o.samples, 1));
+  const deviation::Stats dFE = measure(deviation::SampleTriangles(fe->GetOutput(), o.samples, 1));
+  // The BT surface seeded from meshes of s and s + 1 subdivisions, s = max(3, the
+  // displayed mesh's): a seed must resolve the surface (btvol::sampling), which one
+  // subdivision does not where it ripples within a cube. Both seeds sample the same
+  // surface, so their figures agree up to sampling noise.
+  const int seed = std::max(3, o.subdivisions);
+  std::array<deviation::Stats, 2> dBT;
+  for (int i = 0; i < 2; i++) dBT[size_t(i)] = measure(SurfaceSamples(btv, nullptr, iso, seed + i, o.samples));
+  btv_reconstruction* rec = Reconstruct(image, bt);
+  deviation::Stats dExact;
+  if (rec) dExact = measure(SurfaceSamples(btv, rec, iso, seed, o.samples));
+  btv_reconstruction_free(rec);
+  const deviation::Stats dFlat = measure(deviation::SampleTriangles(btMesh, o.samples, 1));
+  std::printf("deviation from the true %s surface: closest-point distance in voxels (h = %.4g), %zu points "
+              "uniform by area on each surface (%lld reference points, %.1f s):\n",
+              field->name.c_str(), h[0], o.samples, static_cast<long long>(truth.ReferencePoints()), Ms(t0) / 1000);
+  std::printf("  %-34s %9s %9s %9s %9s\n", "surface", "mean", "RMS", "p95", "max");
+  auto row = [&](const std::string& name, const deviation::Stats& d) {
+    std::printf("  %-34s %9.5f %9.5f %9.5f %9.5f\n", name.c_str(), d.mean / h[0], d.rms / h[0], d.p95 / h[0],
+                d.max / h[0]);
   };
-  row("MC", dMC);
+  row("MC (vtkMarchingCubes)", dMC);
   row("FlyingEdges", dFE);
-  row("BT", dBT);
-  // For information: the flat triangles of the BT mesh (what a mesh renderer shows).
-  auto flat = SampleTriangles(btMesh, o.samples, 1);
-  row("BT mesh flat", Measure(*field, flat));
-  const bool ok = dBT.mean <= o.checkMeanRatio * dMC.mean && dBT.max < dMC.max;
-  std::printf("  BT/MC: mean %.3f, max %.3f; required mean <= %g and max < 1: %s\n", dBT.mean / dMC.mean,
-              dBT.max / dMC.max, o.checkMeanRatio, ok ? "met" : "NOT met");
+  row("BT exact surface (" + kernelName + ")", dBT[0]);
+  if (dExact.points) row("exact kernel reconstruction", dExact);
+  row("BT mesh, flat triangles", dFlat);
+  std::printf("  BT/MC: mean %.3f, RMS %.3f, p95 %.3f, max %.3f\n", dBT[0].mean / dMC.mean, dBT[0].rms / dMC.rms,
+              dBT[0].p95 / dMC.p95, dBT[0].max / dMC.max);
+  if (dExact.points)
+    std::printf("  BT/exact reconstruction: mean %.3f, RMS %.3f, max %.3f\n", dBT[0].mean / dExact.mean,
+                dBT[0].rms / dExact.rms, dBT[0].max / dExact.max);
+  auto spread = [&](double deviation::Stats::*m) {
+    double lo = INFINITY, hi = 0;
+    for (const auto& d : dBT) {
+      lo = std::min(lo, d.*m);
+      hi = std::max(hi, d.*m);
+    }
+    return lo > 0 ? (hi - lo) / lo : 0.0;
+  };
+  const double spreadMean = spread(&deviation::Stats::mean), spreadRms = spread(&deviation::Stats::rms);
+  std::printf("  BT seeded from meshes of %d and %d subdivisions: mean %.5f %.5f (spread %.2f%%), RMS %.5f %.5f "
+              "(spread %.2f%%)\n",
+              seed, seed + 1, dBT[0].mean / h[0], dBT[1].mean / h[0], 100 * spreadMean, dBT[0].rms / h[0],
+              dBT[1].rms / h[0], 100 * spreadRms);
+  bool ok = dBT[0].mean <= o.checkMeanRatio * dMC.mean && dBT[0].max < dMC.max && spreadMean <= 0.02;
+  std::string exactRule;
+  if (o.checkExactRatio > 0) {
+    ok = ok && dExact.points && dBT[0].mean <= o.checkExactRatio * dExact.mean;
+    char buf[96];
+    std::snprintf(buf, sizeof buf, ", BT mean <= %g of the exact reconstruction's", o.checkExactRatio);
+    exactRule = buf;
+  }
+  std::printf("  required: BT mean <= %g of MC's, BT max < MC's, the two seeds' means within 2%%%s: %s\n",
+              o.checkMeanRatio, exactRule.c_str(), ok ? "met" : "NOT met");
   return (o.check && !ok) ? 1 : 0;
 }
 

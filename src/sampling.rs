@@ -11,6 +11,13 @@
 //! own area, whatever the mesh's density or subdivision (a coarse triangle spanning a
 //! ripple would otherwise put too many points on the ripple's flanks). Every point ends
 //! on the surface to 1e-9 voxel.
+//!
+//! The mesh must resolve the surface: where the surface bulges away from a triangle by
+//! more than half an edge (ripples finer than the mesh, as Marschner-Lobb's towards the
+//! corners at 41^3 with one subdivision), the triangle stays flat and the bulge beyond
+//! it is under-sampled. [`SurfaceSamples::unresolved`] says how much area that was;
+//! seed from a mesh of more subdivisions until it is about 0 (3 subdivisions resolve
+//! the test fields: the figures of 3, 4 and 5 agree within 1%).
 
 use rayon::prelude::*;
 
@@ -38,6 +45,11 @@ pub struct SurfaceSamples {
     pub positions: Vec<[f64; 3]>,
     /// Unit normals (the sampled field's gradient direction).
     pub normals: Vec<[f64; 3]>,
+    /// The share of the sampled area on triangles the surface folds away from by more
+    /// than half an edge (ripples finer than the mesh), where the points are those of
+    /// the triangle's projection and the surface beyond is missed: 0 for a mesh that
+    /// resolves the surface; otherwise seed from a mesh of more subdivisions.
+    pub unresolved: f64,
 }
 
 /// `n` points uniform by area on the BT Volume's exact isosurface `iso`, seeded from
@@ -112,30 +124,40 @@ pub fn sample_isosurface(
         }
     };
     let cube = spacing.map(|v| v / bt.refinement() as f64);
-    let reach = 2.0 * dot(cube, cube).sqrt();
+    let cube_diagonal = dot(cube, cube).sqrt();
     let voxel = spacing.iter().fold(f64::INFINITY, |m, &v| m.min(v));
     let tol = 1e-9 * voxel;
-    let project = |start: [f64; 3]| project_onto_level(&field, start, iso, tol, 10.0 * reach);
+    let project = |start: [f64; 3], reach: f64| project_onto_level(&field, start, iso, tol, reach);
     let failed = |what: String| {
         invalid(format!(
             "{what} did not reach the isosurface {iso} near the mesh: is the mesh extracted \
              at this iso value?"
         ))
     };
-    let corners: Vec<Option<[f64; 3]>> = mesh.positions.par_iter().map(|&p| project(p)).collect();
+    // Mesh vertices lie on the surface (or within a cube of it, for meshes made otherwise).
+    let corners: Vec<Option<[f64; 3]>> = mesh
+        .positions
+        .par_iter()
+        .map(|&p| project(p, cube_diagonal))
+        .collect();
     let corners_of = |t: &[u32; 3]| match t.map(|i| corners[i as usize]) {
         [Some(a), Some(b), Some(c)] => Some([a, b, c]),
         _ => None,
     };
     // Each triangle's area once refined onto the surface (its pieces are made again for
     // the triangles picked: 8 bytes per triangle held, not the pieces).
-    let areas: Vec<Option<f64>> = mesh
+    let areas: Vec<Option<(f64, f64)>> = mesh
         .triangles
         .par_iter()
         .map(|t| {
-            let mut area = 0.0;
-            refine(&project, corners_of(t)?, 0, &mut |_, a| area += a);
-            Some(area)
+            let (mut area, mut unresolved) = (0.0, 0.0);
+            refine(&project, corners_of(t)?, 0, &mut |_, a, resolved| {
+                area += a;
+                if !resolved {
+                    unresolved += a;
+                }
+            });
+            Some((area, unresolved))
         })
         .collect();
     let unreached = areas.iter().filter(|a| a.is_none()).count();
@@ -145,7 +167,7 @@ pub fn sample_isosurface(
     let mut cum = Vec::with_capacity(areas.len());
     let mut total = 0.0;
     for a in &areas {
-        total += a.unwrap_or(0.0);
+        total += a.map_or(0.0, |a| a.0);
         cum.push(total);
     }
     if total <= 0.0 || total.is_nan() {
@@ -157,7 +179,7 @@ pub fn sample_isosurface(
     let triangle_of = |j: u64| cum.partition_point(|&c| c < uniform(seed, j) * total);
     let triangle_of = |j: u64| triangle_of(j).min(cum.len() - 1);
     let draw = |pieces: &[([[f64; 3]; 3], f64)], i: usize, j: u64| {
-        let mut pick = uniform(seed, j + 1) * areas[i].unwrap_or(0.0);
+        let mut pick = uniform(seed, j + 1) * areas[i].map_or(0.0, |a| a.0);
         let &([a, b, c], _) = pieces
             .iter()
             .find(|p| {
@@ -168,13 +190,17 @@ pub fn sample_isosurface(
         let su = uniform(seed, j + 2).sqrt();
         let v = uniform(seed, j + 3);
         let (wa, wb, wc) = (1.0 - su, su * (1.0 - v), su * v);
-        let p = project(std::array::from_fn(|k| wa * a[k] + wb * b[k] + wc * c[k]))?;
+        let start = std::array::from_fn(|k| wa * a[k] + wb * b[k] + wc * c[k]);
+        let longest = [sub(b, a), sub(c, b), sub(a, c)]
+            .iter()
+            .fold(0.0f64, |m, e| m.max(dot(*e, *e).sqrt()));
+        let p = project(start, longest)?;
         Some((p, normalize(field(p).1)))
     };
     let pieces_of = |i: usize| {
         let mut pieces = Vec::new();
         if let Some(t) = corners_of(&mesh.triangles[i]) {
-            refine(&project, t, 0, &mut |p, a| pieces.push((p, a)));
+            refine(&project, t, 0, &mut |p, a, _| pieces.push((p, a)));
         }
         pieces
     };
@@ -212,29 +238,39 @@ pub fn sample_isosurface(
         })
         .collect::<Result<_>>()?;
     let (positions, normals) = out.into_iter().unzip();
-    Ok(SurfaceSamples { positions, normals })
+    let unresolved = areas.iter().flatten().map(|a| a.1).sum::<f64>() / total;
+    Ok(SurfaceSamples {
+        positions,
+        normals,
+        unresolved,
+    })
 }
 
 /// Splits the triangle `t` (corners on the surface) onto the surface until it is flat
 /// (see the module doc); gives each piece with its area to `out`, always in the same
 /// order.
 fn refine(
-    project: &(dyn Fn([f64; 3]) -> Option<[f64; 3]> + Sync),
+    project: &(dyn Fn([f64; 3], f64) -> Option<[f64; 3]> + Sync),
     t: [[f64; 3]; 3],
     level: usize,
-    out: &mut dyn FnMut([[f64; 3]; 3], f64),
+    out: &mut dyn FnMut([[f64; 3]; 3], f64, bool),
 ) {
     let [a, b, c] = t;
-    let mid = |p: [f64; 3], q: [f64; 3]| project(std::array::from_fn(|k| 0.5 * (p[k] + q[k])));
+    // A midpoint that would move more than half its edge is not the surface
+    // under this edge (a fold, another sheet): the triangle is kept as it is.
+    let mid = |p: [f64; 3], q: [f64; 3]| {
+        let m = std::array::from_fn(|k| 0.5 * (p[k] + q[k]));
+        project(m, 0.5 * dot(sub(p, q), sub(p, q)).sqrt())
+    };
     let (Some(ab), Some(bc), Some(ca)) = (mid(a, b), mid(b, c), mid(c, a)) else {
-        out(t, triangle_area(t));
+        out(t, triangle_area(t), false);
         return;
     };
     let kids = [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]];
     let area: f64 = kids.iter().map(|&k| triangle_area(k)).sum();
     if level + 1 >= MAX_LEVELS || (area - triangle_area(t)).abs() <= AREA_TOLERANCE * area {
         for k in kids {
-            out(k, triangle_area(k));
+            out(k, triangle_area(k), true);
         }
     } else {
         for k in kids {
@@ -252,7 +288,7 @@ fn triangle_area([a, b, c]: [[f64; 3]; 3]) -> f64 {
 /// the gradient until the first-order distance to the level is at most `tol`; where
 /// Newton does not settle (a crease of a C0 field, a near-flat gradient), bisection
 /// between the last points seen on either side. None when neither reaches the level
-/// within `reach` of `start`.
+/// within `reach` of `start` (Newton stops as soon as it leaves that ball).
 fn project_onto_level(
     field: &Field<'_>,
     start: [f64; 3],

@@ -100,6 +100,7 @@ fn samples_are_uniform_by_area_for_any_mesh() {
     let m = mesh(&bt, 6.5, 1);
     let samples = sample_surface(&bt, &m, 6.5, 64_000, 11).unwrap();
     let chi2 = chi_square(&samples.positions, center(spacing), 8);
+    assert_eq!(samples.unresolved, 0.0);
     assert!(
         chi2 < chi_square_999(63),
         "anisotropic voxels: chi-square {chi2:.1}"
@@ -129,6 +130,10 @@ fn samples_lie_on_the_exact_surface() {
         worst <= 1e-6,
         "a sample is {worst:.2e} voxel off the surface"
     );
+    // Ripples finer than a one-subdivision mesh near the corners: said, and gone at 3.
+    let fine = sample_surface(&bt, &mesh(&bt, 0.5, 3), 0.5, 2_000, 3).unwrap();
+    eprintln!("unresolved: {} at 1 subdivision, {} at 3", s.unresolved, fine.unresolved);
+    assert!(s.unresolved > 0.05 && fine.unresolved < 0.2 * s.unresolved);
     for n in &s.normals {
         assert!(((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) - 1.0).abs() < 1e-9);
     }

@@ -673,6 +673,31 @@ static void test_mesh(void) {
     if (fabs(value - iso) > 1e-4) off_surface++;
   }
   CHECK(off_surface == 0);
+  /* The exact Catmull-Rom reconstruction's own surface, seeded from the same mesh: on
+     its level to 1e-9, and near the BT surface (the BT is a fit of it). */
+  {
+    btv_reconstruction *rec = NULL;
+    size_t on_level = 0, near_bt = 0;
+    EXPECT_OK(btv_reconstruction_new(vol, f, BTV_BOUNDARY_CLAMP, &rec));
+    EXPECT_OK(btv_mesh_sample_surface(bt, mesh, iso, rec, NS, 7, spos, 3 * NS, snor, 3 * NS));
+    for (i = 0; i < NS; i++) {
+      double r = 0.0, g[3], b = 0.0;
+      EXPECT_OK(btv_reconstruction_value_gradient(rec, &spos[3 * i], &r, g));
+      EXPECT_OK(btv_bt_value(bt, &spos[3 * i], &b));
+      if (fabs(r - iso) < 1e-9 * sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])) on_level++;
+      if (fabs(b - iso) < 0.05) near_bt++;
+    }
+    CHECK(on_level == NS);
+    CHECK(near_bt == NS);
+    /* The same call with a NULL reconstruction is btv_mesh_sample. */
+    EXPECT_OK(btv_mesh_sample_surface(bt, mesh, iso, NULL, NS, 7, spos, 3 * NS, NULL, 0));
+    for (i = 0; i < NS; i++) {
+      double value = 0.0;
+      EXPECT_OK(btv_bt_value(bt, &spos[3 * i], &value));
+      CHECK(fabs(value - iso) < 1e-6);
+    }
+    btv_reconstruction_free(rec);
+  }
   EXPECT_STATUS(NULLP, btv_mesh_sample(NULL, mesh, iso, NS, 7, spos, 3 * NS, NULL, 0));
   EXPECT_STATUS(NULLP, btv_mesh_sample(bt, NULL, iso, NS, 7, spos, 3 * NS, NULL, 0));
   EXPECT_STATUS(NULLP, btv_mesh_sample(bt, mesh, iso, NS, 7, NULL, 3 * NS, NULL, 0));

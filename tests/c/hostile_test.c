@@ -57,6 +57,7 @@ static btv_volume *o_vol;
 static btv_filter *o_filter;
 static btv_bt *o_bt;
 static btv_mesh *o_mesh;
+static btv_reconstruction *o_rec;
 static btv_gpu_context *o_ctx;
 static btv_gpu_renderer *o_renderer;
 /* Caller buffers for outputs (doubles for alignment), filled with a pattern. */
@@ -78,6 +79,7 @@ static void reset_outputs(void) {
   o_filter = SENTINEL;
   o_bt = SENTINEL;
   o_mesh = SENTINEL;
+  o_rec = SENTINEL;
   o_ctx = SENTINEL;
   o_renderer = SENTINEL;
   memcpy(g_buf, g_pattern, sizeof g_buf);
@@ -86,7 +88,7 @@ static void reset_outputs(void) {
 
 static int outputs_untouched(void) {
   return o_vol == SENTINEL && o_filter == SENTINEL && o_bt == SENTINEL && o_mesh == SENTINEL &&
-         o_ctx == SENTINEL && o_renderer == SENTINEL &&
+         o_rec == SENTINEL && o_ctx == SENTINEL && o_renderer == SENTINEL &&
          memcmp(g_buf, g_pattern, sizeof g_buf) == 0 &&
          memcmp(g_buf2, g_pattern, sizeof g_buf2) == 0;
 }
@@ -97,6 +99,7 @@ static void free_outputs(void) {
   if (o_filter != SENTINEL) btv_filter_free(o_filter);
   if (o_bt != SENTINEL) btv_bt_free(o_bt);
   if (o_mesh != SENTINEL) btv_mesh_free(o_mesh);
+  if (o_rec != SENTINEL) btv_reconstruction_free(o_rec);
   if (o_renderer != SENTINEL) btv_gpu_renderer_free(o_renderer);
   if (o_ctx != SENTINEL) btv_gpu_context_free(o_ctx);
   reset_outputs();
@@ -835,6 +838,49 @@ static void meshes(void) {
   CASE(btv_mesh_sample, BIG, btv_mesh_sample(g_bt, g_mesh, ISO, 1000, 1, g_buf, 3000, NULL, 0));
   btv_set_memory_limit(0);
   CASE(btv_mesh_sample, OK, btv_mesh_sample(g_bt, g_mesh, ISO, 10, UINT64_MAX, g_buf, 30, g_buf2, 30));
+
+  /* The exact reconstruction and samples of its surface. */
+  CASE(btv_reconstruction_new, NULLP, btv_reconstruction_new(NULL, g_tent, BTV_BOUNDARY_CLAMP, &o_rec));
+  CASE(btv_reconstruction_new, NULLP, btv_reconstruction_new(g_vol, NULL, BTV_BOUNDARY_CLAMP, &o_rec));
+  CASE(btv_reconstruction_new, NULLP, btv_reconstruction_new(g_vol, g_tent, BTV_BOUNDARY_CLAMP, NULL));
+  CASE(btv_reconstruction_new, INVAL, btv_reconstruction_new(g_vol, g_tent, 7, &o_rec));
+  CASE(btv_reconstruction_new, INVAL, btv_reconstruction_new(g_vol, g_custom, BTV_BOUNDARY_CLAMP, &o_rec));
+  btv_set_memory_limit(1000);
+  CASE(btv_reconstruction_new, BIG, btv_reconstruction_new(g_vol, g_tent, BTV_BOUNDARY_CLAMP, &o_rec));
+  btv_set_memory_limit(0);
+  {
+    btv_reconstruction *rec = NULL, *flat = NULL;
+    const double p[3] = {3.5, 3.0, 2.5}, bad[3] = {NAN, 0, 0};
+    must(btv_reconstruction_new(g_vol, g_tent, BTV_BOUNDARY_CLAMP, &rec), "reconstruction");
+    must(btv_reconstruction_new(g_flat_vol, g_tent, BTV_BOUNDARY_CLAMP, &flat), "flat reconstruction");
+    CASE(btv_reconstruction_value_gradient, NULLP, btv_reconstruction_value_gradient(NULL, p, g_buf, g_buf2));
+    CASE(btv_reconstruction_value_gradient, NULLP, btv_reconstruction_value_gradient(rec, NULL, g_buf, g_buf2));
+    CASE(btv_reconstruction_value_gradient, NULLP, btv_reconstruction_value_gradient(rec, p, NULL, g_buf2));
+    CASE(btv_reconstruction_value_gradient, INVAL, btv_reconstruction_value_gradient(rec, bad, g_buf, g_buf2));
+    CASE(btv_reconstruction_value_gradient, INVAL,
+         btv_reconstruction_value_gradient(rec, p, (double *)((char *)BUF + 1), NULL));
+    CASE(btv_reconstruction_value_gradient, OK, btv_reconstruction_value_gradient(rec, p, g_buf, NULL));
+    CASE(btv_reconstruction_value_gradient, OK, btv_reconstruction_value_gradient(rec, p, g_buf, g_buf2));
+    CASE(btv_mesh_sample_surface, NULLP,
+         btv_mesh_sample_surface(NULL, g_mesh, ISO, rec, 10, 1, g_buf, 30, NULL, 0));
+    CASE(btv_mesh_sample_surface, NULLP,
+         btv_mesh_sample_surface(g_bt, g_mesh, ISO, rec, 10, 1, NULL, 30, NULL, 0));
+    CASE(btv_mesh_sample_surface, INVAL,
+         btv_mesh_sample_surface(g_bt, g_mesh, ISO, rec, 0, 1, g_buf, 30, NULL, 0));
+    /* A reconstruction of another volume than the BT Volume's. */
+    CASE(btv_mesh_sample_surface, INVAL,
+         btv_mesh_sample_surface(g_bt, g_mesh, ISO, flat, 10, 1, g_buf, 30, NULL, 0));
+    CASE(btv_mesh_sample_surface, SMALL,
+         btv_mesh_sample_surface(g_bt, g_mesh, ISO, rec, 10, 1, g_buf, 29, NULL, 0));
+    CASE(btv_mesh_sample_surface, OK,
+         btv_mesh_sample_surface(g_bt, g_mesh, ISO, rec, 10, 1, g_buf, 30, g_buf2, 30));
+    CASE(btv_mesh_sample_surface, OK,
+         btv_mesh_sample_surface(g_bt, g_mesh, ISO, NULL, 10, 1, g_buf, 30, NULL, 0));
+    btv_reconstruction_free(flat);
+    btv_reconstruction_free(rec);
+  }
+  btv_reconstruction_free(NULL);
+  CASE_TRUE(btv_reconstruction_free, 1);
 
   btv_mesh_free(NULL);
   CASE_TRUE(btv_mesh_free, 1);
