@@ -826,14 +826,15 @@ int Run(const Options& o) {
   std::printf("deviation from the true %s surface: closest-point distance in voxels (h = %.4g), %zu points "
               "uniform by area on each surface (%lld reference points, %.1f s):\n",
               field->name.c_str(), h[0], o.samples, static_cast<long long>(truth.ReferencePoints()), Ms(t0) / 1000);
-  std::printf("  %-34s %9s %9s %9s %9s\n", "surface", "mean", "RMS", "p95", "max");
+  std::printf("  BT and the exact reconstruction: %s\n", kernelName.c_str());
+  std::printf("  %-30s %10s %10s %10s %10s\n", "surface", "mean", "RMS", "p95", "max");
   auto row = [&](const std::string& name, const deviation::Stats& d) {
-    std::printf("  %-34s %9.5f %9.5f %9.5f %9.5f\n", name.c_str(), d.mean / h[0], d.rms / h[0], d.p95 / h[0],
+    std::printf("  %-30s %10.4g %10.4g %10.4g %10.4g\n", name.c_str(), d.mean / h[0], d.rms / h[0], d.p95 / h[0],
                 d.max / h[0]);
   };
   row("MC (vtkMarchingCubes)", dMC);
   row("FlyingEdges", dFE);
-  row("BT exact surface (" + kernelName + ")", dBT[0]);
+  row("BT exact surface", dBT[0]);
   if (dExact.points) row("exact kernel reconstruction", dExact);
   row("BT mesh, flat triangles", dFlat);
   std::printf("  BT/MC: mean %.3f, RMS %.3f, p95 %.3f, max %.3f\n", dBT[0].mean / dMC.mean, dBT[0].rms / dMC.rms,
@@ -850,7 +851,7 @@ int Run(const Options& o) {
     return lo > 0 ? (hi - lo) / lo : 0.0;
   };
   const double spreadMean = spread(&deviation::Stats::mean), spreadRms = spread(&deviation::Stats::rms);
-  std::printf("  BT seeded from meshes of %d and %d subdivisions: mean %.5f %.5f (spread %.2f%%), RMS %.5f %.5f "
+  std::printf("  BT seeded from meshes of %d and %d subdivisions: mean %.4g %.4g (spread %.2f%%), RMS %.4g %.4g "
               "(spread %.2f%%)\n",
               seed, seed + 1, dBT[0].mean / h[0], dBT[1].mean / h[0], 100 * spreadMean, dBT[0].rms / h[0],
               dBT[1].rms / h[0], 100 * spreadRms);

@@ -13,13 +13,13 @@ for kernel in prefiltered-bspline catmull-rom; do
   for field in sphere torus marschner-lobb; do
     for n in 41 64; do
       "$demo" --field "$field" --n "$n" --kernel "$kernel" --no-render | awk -v f="$field $n^3" -v k="$kernel" '
-        function row(a) { return sprintf("%.4f / %.4f / %.4f / %.4f", a[1], a[2], a[3], a[4]) }
+        function row(a) { return sprintf("%.3g / %.3g / %.3g / %.3g", a[1], a[2], a[3], a[4]) }
         /^  MC \(vtkMarchingCubes\)/ { n = split($0, w, " "); mc[1] = w[n-3]; mc[2] = w[n-2]; mc[3] = w[n-1]; mc[4] = w[n] }
         /^  BT exact surface/ { n = split($0, w, " "); bt[1] = w[n-3]; bt[2] = w[n-2]; bt[3] = w[n-1]; bt[4] = w[n] }
         /^  exact kernel reconstruction/ { n = split($0, w, " "); ex[1] = w[n-3]; ex[4] = w[n] }
         END {
           if (mc[1] == "" || bt[1] == "") { print "deviation-table: no figures for " f " " k > "/dev/stderr"; exit 1 }
-          printf "| %s | %s | %s | %s | %.4f / %.4f | %.3f, %.3f |\n", f, k, row(mc), row(bt), ex[1], ex[4], bt[1] / mc[1], bt[4] / mc[4]
+          printf "| %s | %s | %s | %s | %.3g / %.3g | %.3g, %.3g |\n", f, k, row(mc), row(bt), ex[1], ex[4], bt[1] / mc[1], bt[4] / mc[4]
         }'
     done
   done

@@ -161,6 +161,11 @@ fn sinc_and_derivative(x: f64) -> (f64, f64) {
     }
 }
 
+/// Bytes of f32 samples on a grid of `dims`.
+fn samples_bytes(dims: [usize; 3]) -> usize {
+    dims.iter().fold(4usize, |b, &n| b.saturating_mul(n))
+}
+
 /// The samples (padded by the kernel radius with the boundary rule; prefiltered for
 /// the prefiltered B-spline) and the separable kernel of a convolution.
 #[derive(Clone, Debug)]
@@ -205,7 +210,15 @@ impl Reconstruction {
         kernel: &Kernel,
         boundary: Boundary,
     ) -> crate::Result<Option<Self>> {
-        if matches!(kernel, Kernel::PrefilteredBSpline) {
+        // The padded copy, and for the prefiltered B-spline the coefficients first.
+        let padded = samples_bytes(volume.dims().map(|n| n.saturating_add(2 * kernel.radius())));
+        let coefficients = samples_bytes(volume.dims());
+        let prefiltered = matches!(kernel, Kernel::PrefilteredBSpline);
+        crate::error::check_memory(
+            padded.saturating_add(if prefiltered { coefficients } else { 0 }),
+            "the kernel reconstruction",
+        )?;
+        if prefiltered {
             let coeffs = crate::convolve::prefilter_bspline(volume, boundary)?;
             Self::new(&coeffs, kernel, boundary)
         } else {

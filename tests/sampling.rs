@@ -132,7 +132,10 @@ fn samples_lie_on_the_exact_surface() {
     );
     // Ripples finer than a one-subdivision mesh near the corners: said, and gone at 3.
     let fine = sample_surface(&bt, &mesh(&bt, 0.5, 3), 0.5, 2_000, 3).unwrap();
-    eprintln!("unresolved: {} at 1 subdivision, {} at 3", s.unresolved, fine.unresolved);
+    eprintln!(
+        "unresolved: {} at 1 subdivision, {} at 3",
+        s.unresolved, fine.unresolved
+    );
     assert!(s.unresolved > 0.05 && fine.unresolved < 0.2 * s.unresolved);
     for n in &s.normals {
         assert!(((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]) - 1.0).abs() < 1e-9);
