@@ -26,8 +26,11 @@ set(WITH_X bash "${PROJECT_SOURCE_DIR}/scripts/with-xvfb.sh")
 set(OUT "${CMAKE_CURRENT_BINARY_DIR}")
 
 # The embedded default, rendered side by side; then both halves must show the surface.
+# --check against the bucky's true field (btv_synthetic_field): BT's mean distance at
+# most 0.05 of MC's (measured 0.030, times 1.3 rounded up to 0.05), max below MC's.
 add_test(NAME demo_default
-  COMMAND ${WITH_X} $<TARGET_FILE:btvol_demo> --output "${OUT}/demo_default.png")
+  COMMAND ${WITH_X} $<TARGET_FILE:btvol_demo> --output "${OUT}/demo_default.png" --check
+    --check-mean-ratio 0.05)
 set_tests_properties(demo_default PROPERTIES LABELS "demo" FIXTURES_SETUP demo_png TIMEOUT 300)
 add_test(NAME demo_png_halves COMMAND btvol_png_check "${OUT}/demo_default.png")
 set_tests_properties(demo_png_halves PROPERTIES LABELS "demo" FIXTURES_REQUIRED demo_png)

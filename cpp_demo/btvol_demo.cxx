@@ -77,7 +77,8 @@ const char* kUsage = R"(usage: btvol_demo [INPUT] [options]
 INPUT is read by extension: .vti .mhd .mha .nrrd .nhdr .vtk .nii .nii.gz (VTK's readers),
 .npy .npz .dx .inv3 (btvol's, through btv_volume_read), or .raw
 (with --dims and --type). Without INPUT (and without --field) the embedded default is
-used: the synthetic C60 "bucky" density, 64^3, iso 50 (atoms and bonds; 100: atoms).
+used: the synthetic C60 "bucky" density, 64^3, iso 50 (atoms and bonds; 100: atoms),
+whose true field (btv_synthetic_field) gives each surface's deviation as for --field.
 
   --iso V             iso value (default: 50 for bucky, the field's for --field,
                       mid-range for a file)
@@ -103,6 +104,8 @@ used: the synthetic C60 "bucky" density, 64^3, iso 50 (atoms and bonds; 100: ato
   --perspective       perspective camera (default orthographic)
   --samples N         points per surface for the deviation, uniform by area (default 20000)
   --no-render         skip rendering (no X display needed)
+  --no-deviation      skip the deviation from the true surface (about 10 s on the
+                      embedded default, 20-45 s on Marschner-Lobb)
   --gpu               render the BT half with the wgpu renderer (btv_gpu_render; Mesa
                       lavapipe counts as an adapter) and report its difference from
                       the CPU image; without an adapter: a message, then the CPU
@@ -129,7 +132,7 @@ struct Options {
   std::array<int, 3> dims{0, 0, 0};
   std::array<double, 3> spacing{1, 1, 1}, origin{0, 0, 0};
   std::array<double, 3> view{-1.0, -0.65, -0.5};
-  bool haveIso = false, render = true, check = false, perspective = false, gpu = false;
+  bool haveIso = false, render = true, deviation = true, check = false, perspective = false, gpu = false;
   double iso = 0, sigma = 1.0, checkMeanRatio = 0.25, checkExactRatio = 0;
   int radius = 2, refinement = 1, subdivisions = 1, n = 0, width = 800, height = 600;
   size_t samples = 20000;
@@ -219,6 +222,8 @@ Options Parse(int argc, char** argv) {
       o.checkExactRatio = std::stod(next());
       if (!(o.checkExactRatio >= 1 && std::isfinite(o.checkExactRatio)))
         throw std::runtime_error("--check-exact-ratio must be >= 1");
+    } else if (a == "--no-deviation") {
+      o.deviation = false;
     } else if (a == "--gpu") {
       o.gpu = true;
     } else if (a == "--save-volume") {
@@ -290,6 +295,31 @@ std::unique_ptr<fields::Field> MakeField(const std::string& name) {
   if (name == "marschner-lobb" || name == "ml") return std::make_unique<fields::MarschnerLobb>();
   throw std::runtime_error("unknown field " + name + " (sphere | torus | marschner-lobb)");
 }
+
+// The continuous field a btvol synthetic volume samples (btv_synthetic_field): the
+// truth of the embedded default, in the volume's world.
+struct SyntheticField : fields::Field {
+  btv_synthetic_field* f = nullptr;
+  SyntheticField(btv_synthetic kind, size_t n, const std::string& label, double level) {
+    Check(btv_synthetic_field_new(uint32_t(kind), n, &f), "btv_synthetic_field_new");
+    name = label;
+    iso = level;
+  }
+  SyntheticField(const SyntheticField&) = delete;
+  SyntheticField& operator=(const SyntheticField&) = delete;
+  ~SyntheticField() override { btv_synthetic_field_free(f); }
+  double value(const fields::Vec3& p) const override {
+    double v = 0;
+    Check(btv_synthetic_field_value_gradient(f, p.data(), &v, nullptr), "btv_synthetic_field_value_gradient");
+    return v;
+  }
+  fields::Vec3 gradient(const fields::Vec3& p) const override {
+    double v = 0;
+    fields::Vec3 g{};
+    Check(btv_synthetic_field_value_gradient(f, p.data(), &v, g.data()), "btv_synthetic_field_value_gradient");
+    return g;
+  }
+};
 
 // ---- volumes ---------------------------------------------------------------------------
 
@@ -632,6 +662,10 @@ double RenderSideBySide(vtkPolyData* mc, const std::vector<uint8_t>& btRgba, con
   return ms;
 }
 
+// The embedded default's size; its truth is sampled for the deviation on a grid 4x
+// finer (bucky(253) is the same molecule at a quarter of the spacing).
+constexpr size_t kBuckyN = 64, kBuckyFineN = 4 * (kBuckyN - 1) + 1;
+
 int Run(const Options& o) {
   // ---- the volume
   std::unique_ptr<fields::Field> field;
@@ -645,9 +679,10 @@ int Run(const Options& o) {
     if (!o.haveIso) iso = field->iso;
     what = field->name + " " + std::to_string(n) + "^3";
   } else if (o.input.empty()) {
-    image = Bucky(64);
+    image = Bucky(kBuckyN);
     if (!o.haveIso) iso = 50.0;
     what = "bucky 64^3 (embedded default)";
+    field = std::make_unique<SyntheticField>(BTV_SYNTHETIC_BUCKY, kBuckyN, "bucky", iso);
   } else {
     image = Read(o);
     double r[2];
@@ -793,9 +828,16 @@ int Run(const Options& o) {
 
   // ---- deviation from the true surface
   if (!field) {
-    if (o.check) throw std::runtime_error("--check needs --field");
+    if (o.check) throw std::runtime_error("--check needs a known truth: --field or the embedded default");
     return 0;
   }
+  if (!o.deviation) {
+    if (o.check) throw std::runtime_error("--check needs the deviation (drop --no-deviation)");
+    return 0;
+  }
+  std::printf("measuring each surface's distance to the true %s surface (--no-deviation skips it)...\n",
+              field->name.c_str());
+  std::fflush(stdout);
   if (o.check && !gpuOk) {
     std::printf("the GPU image is outside the CPU parity bound\n");
     return 1;
@@ -807,8 +849,16 @@ int Run(const Options& o) {
   image->GetSpacing(h);
   image->GetBounds(b);
   t0 = Clock::now();
-  const deviation::SurfaceDistance truth(*field, {b[0], b[2], b[4]}, {b[1], b[3], b[5]}, h[0] / 4);
-  auto measure = [&](const std::vector<fields::Vec3>& pts) { return deviation::Summarize(truth.Distances(pts)); };
+  std::unique_ptr<deviation::SurfaceDistance> truth;
+  if (o.input.empty() && o.field.empty()) {
+    vtkSmartPointer<vtkImageData> fine = Bucky(kBuckyFineN);
+    fine->SetSpacing(0.25, 0.25, 0.25);
+    truth = std::make_unique<deviation::SurfaceDistance>(*field, fine, 0.25);
+  } else {
+    truth = std::make_unique<deviation::SurfaceDistance>(*field, fields::Vec3{b[0], b[2], b[4]},
+                                                         fields::Vec3{b[1], b[3], b[5]}, h[0] / 4);
+  }
+  auto measure = [&](const std::vector<fields::Vec3>& pts) { return deviation::Summarize(truth->Distances(pts)); };
   const deviation::Stats dMC = measure(deviation::SampleTriangles(mc->GetOutput(), o.samples, 1));
   const deviation::Stats dFE = measure(deviation::SampleTriangles(fe->GetOutput(), o.samples, 1));
   // The BT surface seeded from meshes of s and s + 1 subdivisions, s = max(3, the
@@ -825,7 +875,7 @@ int Run(const Options& o) {
   const deviation::Stats dFlat = measure(deviation::SampleTriangles(btMesh, o.samples, 1));
   std::printf("deviation from the true %s surface: closest-point distance in voxels (h = %.4g), %zu points "
               "uniform by area on each surface (%lld reference points, %.1f s):\n",
-              field->name.c_str(), h[0], o.samples, static_cast<long long>(truth.ReferencePoints()), Ms(t0) / 1000);
+              field->name.c_str(), h[0], o.samples, static_cast<long long>(truth->ReferencePoints()), Ms(t0) / 1000);
   std::printf("  BT and the exact reconstruction: %s\n", kernelName.c_str());
   std::printf("  %-30s %10s %10s %10s %10s\n", "surface", "mean", "RMS", "p95", "max");
   auto row = [&](const std::string& name, const deviation::Stats& d) {

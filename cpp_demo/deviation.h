@@ -100,7 +100,6 @@ class SurfaceDistance {
       dims[a] = int(std::ceil((hi[a] - lo[a] + 2 * pad) / step)) + 1;
       if (dims[a] > 1024) throw std::runtime_error("SurfaceDistance: reference grid too large");
     }
-    tol_ = 1e-12 * step;
     vtkNew<vtkDoubleArray> values;
     values->SetNumberOfTuples(vtkIdType(dims[0]) * dims[1] * dims[2]);
     double* v = values->GetPointer(0);
@@ -113,27 +112,12 @@ class SurfaceDistance {
     grid->SetSpacing(step, step, step);
     grid->SetOrigin(origin.data());
     grid->GetPointData()->SetScalars(values);
-    vtkNew<vtkFlyingEdges3D> fe;
-    fe->SetInputData(grid);
-    fe->SetValue(0, f.iso);
-    fe->ComputeNormalsOff();
-    fe->ComputeScalarsOff();
-    fe->Update();
-    vtkPoints* raw = fe->GetOutput()->GetPoints();
-    if (!raw || raw->GetNumberOfPoints() == 0) throw std::runtime_error("SurfaceDistance: the field has no surface");
-    vtkNew<vtkPoints> onLevel;
-    onLevel->SetDataTypeToDouble();
-    for (vtkIdType i = 0; i < raw->GetNumberOfPoints(); i++) {
-      Vec3 p, q;
-      raw->GetPoint(i, p.data());
-      if (ProjectOntoLevel(f_, p, step, tol_, &q)) onLevel->InsertNextPoint(q.data());
-    }
-    ref_ = vtkSmartPointer<vtkPolyData>::New();
-    ref_->SetPoints(onLevel);
-    locator_ = vtkSmartPointer<vtkStaticPointLocator>::New();
-    locator_->SetDataSet(ref_);
-    locator_->BuildLocator();
+    Build(grid);
   }
+
+  /// The same from the field already sampled on a fine grid (spacing `step` on every
+  /// axis), for fields that are costly to sample point by point.
+  SurfaceDistance(const Field& f, vtkImageData* fine, double step) : f_(f), step_(step) { Build(fine); }
 
   /// Reference points on the surface.
   vtkIdType ReferencePoints() const { return ref_->GetNumberOfPoints(); }
@@ -185,6 +169,39 @@ class SurfaceDistance {
 
  private:
   static constexpr int kCandidates = 8;
+
+  /// The reference points: vtkFlyingEdges3D of `grid`, each vertex projected onto the level.
+  void Build(vtkImageData* grid) {
+    tol_ = 1e-12 * step_;
+    vtkNew<vtkFlyingEdges3D> fe;
+    fe->SetInputData(grid);
+    fe->SetValue(0, f_.iso);
+    fe->ComputeNormalsOff();
+    fe->ComputeScalarsOff();
+    fe->Update();
+    vtkPoints* raw = fe->GetOutput()->GetPoints();
+    if (!raw || raw->GetNumberOfPoints() == 0) throw std::runtime_error("SurfaceDistance: the field has no surface");
+    // Projected on every core (the field may be costly).
+    std::vector<Vec3> in(size_t(raw->GetNumberOfPoints())), on(in.size());
+    std::vector<char> ok(in.size());
+    for (size_t i = 0; i < in.size(); i++) raw->GetPoint(vtkIdType(i), in[i].data());
+    const size_t threads = std::max(1u, std::thread::hardware_concurrency());
+    std::vector<std::thread> pool;
+    for (size_t t = 0; t < threads; t++)
+      pool.emplace_back([&, t]() {
+        for (size_t i = t; i < in.size(); i += threads) ok[i] = ProjectOntoLevel(f_, in[i], step_, tol_, &on[i]);
+      });
+    for (auto& th : pool) th.join();
+    vtkNew<vtkPoints> onLevel;
+    onLevel->SetDataTypeToDouble();
+    for (size_t i = 0; i < in.size(); i++)
+      if (ok[i]) onLevel->InsertNextPoint(on[i].data());
+    ref_ = vtkSmartPointer<vtkPolyData>::New();
+    ref_->SetPoints(onLevel);
+    locator_ = vtkSmartPointer<vtkStaticPointLocator>::New();
+    locator_->SetDataSet(ref_);
+    locator_->BuildLocator();
+  }
 
   /// From `x` on the surface, the foot point of `p` nearby: steps along the tangent
   /// plane projected back onto the level, halved until the distance shrinks.

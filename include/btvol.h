@@ -280,6 +280,14 @@ typedef struct btv_mesh btv_mesh;
 typedef struct btv_reconstruction btv_reconstruction;
 
 /**
+ * The continuous field of `btv_volume_new_synthetic(kind, n)`, in that volume's world.
+ *
+ * Thread-safety: immutable once created; any number of threads may use one at once.
+ * Free it (once) only when no other thread uses it.
+ */
+typedef struct btv_synthetic_field btv_synthetic_field;
+
+/**
  * A sampled input volume (copied from the caller's buffer).
  *
  * Thread-safety: immutable once created; any number of threads may use one volume
@@ -1115,6 +1123,33 @@ enum btv_status btv_render_cpu(const struct btv_bt *bt,
                                size_t rgba_len,
                                float *depth,
                                size_t depth_len);
+
+/**
+ * Makes the continuous field that `btv_volume_new_synthetic(kind, n)` samples (`kind`:
+ * a `btv_synthetic` value; n in 2..=512): the bucky density before sampling (capped
+ * at 255 as the samples are), or the Marschner-Lobb function.
+ *
+ * Errors: NULL_POINTER (out); INVALID_ARGUMENT (n out of range, bad kind).
+ */
+enum btv_status btv_synthetic_field_new(uint32_t kind,
+                                        size_t n,
+                                        struct btv_synthetic_field **out_field);
+
+/**
+ * Value and, unless `gradient` is NULL, gradient (3 doubles, per world unit) of the
+ * field at the world point `point` (3 doubles) of its volume.
+ *
+ * Errors: NULL_POINTER (field, point, value); INVALID_ARGUMENT (NaN/Inf point).
+ */
+enum btv_status btv_synthetic_field_value_gradient(const struct btv_synthetic_field *field,
+                                                   const double *point,
+                                                   double *value,
+                                                   double *gradient);
+
+/**
+ * Frees a synthetic field; NULL is a no-op.
+ */
+void btv_synthetic_field_free(struct btv_synthetic_field *field);
 
 #ifdef __cplusplus
 }  // extern "C"

@@ -40,29 +40,78 @@ pub const C60_RADIUS: f64 = 4.956_037_874_883_693;
 /// atoms alone); the default of the CLI, the viewer and the demo on the embedded volume.
 pub const BUCKY_ISO: f64 = 50.0;
 
-/// A C60 electron-density-like volume of `n^3` samples (values 0..~255): a Gaussian
-/// blob per atom and a fainter one per bond, the molecule filling ~80% of the box.
-pub fn bucky(n: usize) -> Result<SampledVolume> {
-    let atoms = c60_atoms();
-    let mut bonds = Vec::new();
-    for (i, a) in atoms.iter().enumerate() {
-        for b in &atoms[i + 1..] {
-            let d2: f64 = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum();
-            if (d2 - 4.0).abs() < 1e-6 {
-                bonds.push(std::array::from_fn::<f64, 3, _>(|k| 0.5 * (a[k] + b[k])));
+/// The continuous field [`bucky`] samples: a Gaussian blob per atom and a fainter one
+/// per bond, in the world of the `n^3` volume (voxel units, origin 0), capped at 255 as
+/// the samples are. The truth its isosurfaces are measured against.
+#[derive(Clone, Debug)]
+pub struct BuckyField {
+    /// Centre (molecule units), sigma^2 and peak of each blob.
+    blobs: Vec<([f64; 3], f64, f64)>,
+    /// The volume's centre (voxel units).
+    half: f64,
+    /// Molecule units per voxel.
+    scale: f64,
+}
+
+/// The cap of the bucky density (the samples' range is 0..255).
+const BUCKY_CAP: f64 = 255.0;
+
+impl BuckyField {
+    /// The field of `bucky(n)`.
+    #[must_use]
+    pub fn new(n: usize) -> Self {
+        let atoms = c60_atoms();
+        let mut bonds = Vec::new();
+        for (i, a) in atoms.iter().enumerate() {
+            for b in &atoms[i + 1..] {
+                let d2: f64 = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum();
+                if (d2 - 4.0).abs() < 1e-6 {
+                    bonds.push(std::array::from_fn::<f64, 3, _>(|k| 0.5 * (a[k] + b[k])));
+                }
             }
         }
+        let half = (n as f64 - 1.0) / 2.0;
+        Self {
+            blobs: atoms
+                .iter()
+                .map(|&c| (c, 0.45 * 0.45, 200.0))
+                .chain(bonds.iter().map(|&c| (c, 0.35 * 0.35, 60.0)))
+                .collect(),
+            half,
+            scale: (C60_RADIUS + 1.2) / (0.9 * half),
+        }
     }
-    let half = (n as f64 - 1.0) / 2.0;
-    let scale = (C60_RADIUS + 1.2) / (0.9 * half); // molecule units per voxel
-                                                   // Each blob is a product of 1D Gaussians; per axis and blob, its factor at every
-                                                   // sample coordinate. A blob whose y and z factors are below 1e-12 of its peak adds
-                                                   // nothing visible to a row and is skipped, so a 512^3 volume takes seconds.
-    let blobs: Vec<([f64; 3], f64, f64)> = atoms
-        .iter()
-        .map(|&c| (c, 0.45 * 0.45, 200.0))
-        .chain(bonds.iter().map(|&c| (c, 0.35 * 0.35, 60.0)))
-        .collect();
+
+    /// Value and gradient (per world unit) at the world point `p`; the gradient is 0
+    /// where the cap holds.
+    #[must_use]
+    pub fn value_gradient(&self, p: [f64; 3]) -> (f64, [f64; 3]) {
+        let m = p.map(|x| (x - self.half) * self.scale);
+        let (mut v, mut g) = (0.0, [0.0; 3]);
+        for (c, s2, w) in &self.blobs {
+            let d: [f64; 3] = std::array::from_fn(|k| m[k] - c[k]);
+            let e = w * (-(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) / (2.0 * s2)).exp();
+            v += e;
+            for k in 0..3 {
+                g[k] -= e * d[k] / s2 * self.scale;
+            }
+        }
+        if v > BUCKY_CAP {
+            (BUCKY_CAP, [0.0; 3])
+        } else {
+            (v, g)
+        }
+    }
+}
+
+/// A C60 electron-density-like volume of `n^3` samples (values 0..~255): a Gaussian
+/// blob per atom and a fainter one per bond, the molecule filling ~80% of the box; the
+/// samples of [`BuckyField`].
+pub fn bucky(n: usize) -> Result<SampledVolume> {
+    let BuckyField { blobs, half, scale } = BuckyField::new(n);
+    // Each blob is a product of 1D Gaussians; per axis and blob, its factor at every
+    // sample coordinate. A blob whose y and z factors are below 1e-12 of its peak adds
+    // nothing visible to a row and is skipped, so a 512^3 volume takes seconds.
     let factors: Vec<[Vec<f64>; 3]> = blobs
         .iter()
         .map(|(c, s2, _)| {
@@ -87,7 +136,7 @@ pub fn bucky(n: usize) -> Result<SampledVolume> {
                 *o += yz * fx;
             }
         }
-        row.iter_mut().for_each(|v| *v = v.min(255.0));
+        row.iter_mut().for_each(|v| *v = v.min(BUCKY_CAP));
     })
 }
 
@@ -98,6 +147,29 @@ pub fn marschner_lobb(p: [f64; 3], fm: f64, alpha: f64) -> f64 {
     let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
     let rho_r = (2.0 * PI * fm * (PI * r / 2.0).cos()).cos();
     (1.0 - (PI * p[2] / 2.0).sin() + alpha * (1.0 + rho_r)) / (2.0 * (1.0 + alpha))
+}
+
+/// [`marschner_lobb`] and its gradient.
+#[must_use]
+pub fn marschner_lobb_value_gradient(p: [f64; 3], fm: f64, alpha: f64) -> (f64, [f64; 3]) {
+    use std::f64::consts::PI;
+    let r = (p[0] * p[0] + p[1] * p[1]).sqrt();
+    let k = 1.0 / (2.0 * (1.0 + alpha));
+    // d rho / d r
+    let phase = 2.0 * PI * fm * (PI * r / 2.0).cos();
+    let drho = phase.sin() * 2.0 * PI * fm * (PI / 2.0) * (PI * r / 2.0).sin();
+    let radial = |c: f64| {
+        if r > 0.0 {
+            k * alpha * drho * c / r
+        } else {
+            0.0
+        }
+    };
+    let gz = -k * (PI / 2.0) * (PI * p[2] / 2.0).cos();
+    (
+        marschner_lobb(p, fm, alpha),
+        [radial(p[0]), radial(p[1]), gz],
+    )
 }
 
 /// Marschner-Lobb sampled on `n^3` points spanning `[-1, 1]^3` (unit voxel spacing).
@@ -129,6 +201,49 @@ pub fn marschner_lobb_volume(n: usize) -> Result<SampledVolume> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_bucky_volume_holds_its_field_and_the_gradient_is_its_derivative() {
+        let n = 24;
+        let v = bucky(n).unwrap();
+        let f = BuckyField::new(n);
+        for ((z, y, x), &got) in v.data().indexed_iter() {
+            let want = f.value_gradient([x, y, z].map(|i| i as f64)).0;
+            assert!(
+                (f64::from(got) - want).abs() <= 1e-4 * want.max(1.0),
+                "at {x} {y} {z}"
+            );
+        }
+        for p in [[11.3, 12.1, 10.7], [5.5, 12.0, 12.2], [17.9, 3.3, 12.4]] {
+            let (_, g) = f.value_gradient(p);
+            for k in 0..3 {
+                let h = 1e-5;
+                let (mut a, mut b) = (p, p);
+                a[k] += h;
+                b[k] -= h;
+                let fd = (f.value_gradient(a).0 - f.value_gradient(b).0) / (2.0 * h);
+                assert!(
+                    (fd - g[k]).abs() <= 1e-5 * (1.0 + fd.abs()),
+                    "{p:?} axis {k}: {fd} vs {}",
+                    g[k]
+                );
+            }
+        }
+        for p in [[0.3, -0.2, 0.5], [0.71, 0.1, -0.4]] {
+            let (_, g) = marschner_lobb_value_gradient(p, 6.0, 0.25);
+            for k in 0..3 {
+                let h = 1e-6;
+                let (mut a, mut b) = (p, p);
+                a[k] += h;
+                b[k] -= h;
+                let fd = (marschner_lobb(a, 6.0, 0.25) - marschner_lobb(b, 6.0, 0.25)) / (2.0 * h);
+                assert!(
+                    (fd - g[k]).abs() <= 1e-6 * (1.0 + fd.abs()),
+                    "ML {p:?} axis {k}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn the_marschner_lobb_volume_holds_the_function_at_every_sample() {

@@ -42,6 +42,7 @@ mod mesh;
 mod progress;
 mod reconstruction;
 mod render;
+mod synthetic;
 
 use std::cell::RefCell;
 use std::ffi::{c_char, CString};
@@ -58,6 +59,7 @@ pub use mesh::*;
 pub use progress::*;
 pub use reconstruction::*;
 pub use render::*;
+pub use synthetic::*;
 
 /// Result of every btvol C function. The values are fixed and never reused.
 #[repr(C)]

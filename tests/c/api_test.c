@@ -193,6 +193,44 @@ static void test_volumes(void) {
   CHECK(dims[0] == 9 && range[0] >= 0.0 && range[1] <= 1.0);
   btv_volume_free(v);
   v = NULL;
+  /* Their continuous fields hold the samples at the grid points (both kinds), and the
+     gradient is the field's derivative. */
+  {
+    const uint32_t kinds[2] = {BTV_SYNTHETIC_BUCKY, BTV_SYNTHETIC_MARSCHNER_LOBB};
+    int k;
+    for (k = 0; k < 2; k++) {
+      btv_synthetic_field *sf = NULL;
+      float *s = malloc(12 * 12 * 12 * sizeof *s);
+      size_t i, mismatched = 0, bad_gradient = 0;
+      EXPECT_OK(btv_volume_new_synthetic(kinds[k], 12, &v));
+      EXPECT_OK(btv_volume_copy_samples(v, s, 12 * 12 * 12));
+      EXPECT_OK(btv_synthetic_field_new(kinds[k], 12, &sf));
+      for (i = 0; i < 12 * 12 * 12; i++) {
+        const double p[3] = {(double)(i % 12), (double)(i / 12 % 12), (double)(i / 144)};
+        double f = 0.0;
+        EXPECT_OK(btv_synthetic_field_value_gradient(sf, p, &f, NULL));
+        if (fabs(f - s[i]) > 1e-5 * (1.0 + fabs(f))) mismatched++;
+      }
+      for (i = 0; i < 20; i++) {
+        double p[3] = {2.3 + 0.37 * (double)i, 5.1 + 0.11 * (double)i, 7.7 - 0.29 * (double)i};
+        double f = 0.0, g[3], fa = 0.0, fb = 0.0, fd;
+        const double h = 1e-5;
+        EXPECT_OK(btv_synthetic_field_value_gradient(sf, p, &f, g));
+        p[1] += h;
+        EXPECT_OK(btv_synthetic_field_value_gradient(sf, p, &fa, NULL));
+        p[1] -= 2 * h;
+        EXPECT_OK(btv_synthetic_field_value_gradient(sf, p, &fb, NULL));
+        fd = (fa - fb) / (2 * h);
+        if (fabs(fd - g[1]) > 1e-4 * (1.0 + fabs(fd))) bad_gradient++;
+      }
+      CHECK(mismatched == 0);
+      CHECK(bad_gradient == 0);
+      btv_synthetic_field_free(sf);
+      btv_volume_free(v);
+      free(s);
+      v = NULL;
+    }
+  }
   EXPECT_STATUS(INVAL, btv_volume_new_synthetic(BTV_SYNTHETIC_BUCKY, 1, &v));
   EXPECT_STATUS(INVAL, btv_volume_new_synthetic(BTV_SYNTHETIC_BUCKY, 513, &v));
   EXPECT_STATUS(INVAL, btv_volume_new_synthetic(2, 16, &v));

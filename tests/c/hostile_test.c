@@ -882,6 +882,26 @@ static void meshes(void) {
   btv_reconstruction_free(NULL);
   CASE_TRUE(btv_reconstruction_free, 1);
 
+  /* The synthetic volumes' continuous fields. */
+  {
+    btv_synthetic_field *sf = NULL;
+    const double p[3] = {10.0, 11.0, 12.5}, bad[3] = {0, INFINITY, 0};
+    CASE(btv_synthetic_field_new, NULLP, btv_synthetic_field_new(BTV_SYNTHETIC_BUCKY, 16, NULL));
+    CASE(btv_synthetic_field_new, INVAL, btv_synthetic_field_new(BTV_SYNTHETIC_BUCKY, 1, (btv_synthetic_field **)BUF));
+    CASE(btv_synthetic_field_new, INVAL, btv_synthetic_field_new(BTV_SYNTHETIC_BUCKY, 513, (btv_synthetic_field **)BUF));
+    CASE(btv_synthetic_field_new, INVAL, btv_synthetic_field_new(9, 16, (btv_synthetic_field **)BUF));
+    must(btv_synthetic_field_new(BTV_SYNTHETIC_BUCKY, 16, &sf), "synthetic field");
+    CASE(btv_synthetic_field_value_gradient, NULLP, btv_synthetic_field_value_gradient(NULL, p, g_buf, g_buf2));
+    CASE(btv_synthetic_field_value_gradient, NULLP, btv_synthetic_field_value_gradient(sf, NULL, g_buf, g_buf2));
+    CASE(btv_synthetic_field_value_gradient, NULLP, btv_synthetic_field_value_gradient(sf, p, NULL, g_buf2));
+    CASE(btv_synthetic_field_value_gradient, INVAL, btv_synthetic_field_value_gradient(sf, bad, g_buf, g_buf2));
+    CASE(btv_synthetic_field_value_gradient, OK, btv_synthetic_field_value_gradient(sf, p, g_buf, NULL));
+    CASE(btv_synthetic_field_value_gradient, OK, btv_synthetic_field_value_gradient(sf, p, g_buf, g_buf2));
+    btv_synthetic_field_free(sf);
+  }
+  btv_synthetic_field_free(NULL);
+  CASE_TRUE(btv_synthetic_field_free, 1);
+
   btv_mesh_free(NULL);
   CASE_TRUE(btv_mesh_free, 1);
 }
