@@ -835,13 +835,13 @@ int Run(const Options& o) {
     if (o.check) throw std::runtime_error("--check needs the deviation (drop --no-deviation)");
     return 0;
   }
-  std::printf("measuring each surface's distance to the true %s surface (--no-deviation skips it)...\n",
-              field->name.c_str());
-  std::fflush(stdout);
   if (o.check && !gpuOk) {
     std::printf("the GPU image is outside the CPU parity bound\n");
     return 1;
   }
+  std::printf("measuring each surface's distance to the true %s surface (--no-deviation skips it)...\n",
+              field->name.c_str());
+  std::fflush(stdout);
   // True closest-point distances (deviation.h) at o.samples points spread uniformly by
   // area over each surface: MC and FlyingEdges on their triangles, BT on its exact
   // surface, the kernel's exact reconstruction on its own surface.

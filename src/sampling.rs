@@ -17,7 +17,7 @@
 //! corners at 41^3 with one subdivision), the triangle stays flat and the bulge beyond
 //! it is under-sampled. [`SurfaceSamples::unresolved`] says how much area that was;
 //! seed from a mesh of more subdivisions until it is about 0 (3 subdivisions resolve
-//! the test fields: the figures of 3, 4 and 5 agree within 1%).
+//! the test fields: the figures of 3, 4 and 5 agree within 1.3%).
 
 use rayon::prelude::*;
 

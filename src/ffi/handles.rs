@@ -4,8 +4,8 @@ use std::ffi::c_void;
 
 use super::progress::with_progress;
 use super::{
-    arg, boundary, btv_status, check_optional_out, give, out, slice, slice_mut, take, vec3_or,
-    FfiError,
+    arg, boundary, btv_status, check_optional_out, give, out, slice, slice_mut, take,
+    value_gradient_at, vec3_or, FfiError,
 };
 use crate::btvolume::{BtVolume, Precision, WorldTransform};
 use crate::convolve::{convolve_with_progress, ConvolveMethod, ConvolveOptions};
@@ -657,17 +657,10 @@ pub extern "C" fn btv_bt_value_gradient(
 ) -> btv_status {
     boundary(|| {
         let b = &arg(bt, "bt")?.inner;
-        let p = slice(point, 3, "point")?;
-        let v = out(value, "value")?;
-        if p.iter().any(|x| !x.is_finite()) {
-            return Err(invalid("point must be finite").into());
-        }
-        let (val, g) = b.value_gradient([p[0], p[1], p[2]]);
-        if !gradient.is_null() {
-            slice_mut(gradient, 3, 3, "gradient")?.copy_from_slice(&g);
-        }
-        *v = val;
-        Ok(())
+        value_gradient_at(point, value, gradient, |p| {
+            let (v, g) = b.value_gradient(p);
+            (g, v)
+        })
     })
 }
 

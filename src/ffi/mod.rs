@@ -326,6 +326,33 @@ pub(crate) fn vec3_or(
     Ok([s[0], s[1], s[2]])
 }
 
+/// A value-and-gradient query: checks `point` (3 finite doubles), `value` and
+/// `gradient` (3 doubles, or NULL to skip), runs `eval` at the point and writes its
+/// results; nothing is written on an error.
+pub(crate) fn value_gradient_at(
+    point: *const f64,
+    value: *mut f64,
+    gradient: *mut f64,
+    eval: impl FnOnce([f64; 3]) -> ([f64; 3], f64),
+) -> FfiResult {
+    let p = slice(point, 3, "point")?;
+    let v = out(value, "value")?;
+    if p.iter().any(|x| !x.is_finite()) {
+        return Err(crate::error::invalid("point must be finite").into());
+    }
+    let g = if gradient.is_null() {
+        None
+    } else {
+        Some(slice_mut(gradient, 3, 3, "gradient")?)
+    };
+    let (gv, f) = eval([p[0], p[1], p[2]]);
+    if let Some(g) = g {
+        g.copy_from_slice(&gv);
+    }
+    *v = f;
+    Ok(())
+}
+
 /// Moves a value into a new handle and stores it in `*out`.
 pub(crate) fn give<T>(out_ptr: *mut *mut T, value: T) -> FfiResult {
     let slot = out(out_ptr, "out")?;

@@ -1,8 +1,8 @@
 //! The C ABI's exact kernel reconstruction of a sampled volume: the continuous field a
 //! BT Volume approximates, to evaluate and to sample (`btv_mesh_sample_surface`).
 
-use super::{arg, boundary, btv_boundary, btv_filter, btv_status, btv_volume, give, out, slice};
-use super::{take, FfiError};
+use super::value_gradient_at;
+use super::{arg, boundary, btv_boundary, btv_filter, btv_status, btv_volume, give, out, take};
 use crate::btvolume::WorldTransform;
 use crate::error::invalid;
 use crate::reconstruction::Reconstruction;
@@ -70,26 +70,10 @@ pub extern "C" fn btv_reconstruction_value_gradient(
 ) -> btv_status {
     boundary(|| {
         let r = arg(reconstruction, "reconstruction")?;
-        let p = slice(point, 3, "point")?;
-        if p.iter().any(|x| !x.is_finite()) {
-            return Err(invalid(format!("point {p:?} is not finite")).into());
-        }
-        let v = out(value, "value")?;
-        let g = if gradient.is_null() {
-            None
-        } else {
-            Some(super::slice_mut(gradient, 3, 3, "gradient")?)
-        };
-        let (f, gv) = r
-            .inner
-            .value_gradient_voxel(r.transform.to_voxel([p[0], p[1], p[2]]));
-        *v = f;
-        if let Some(g) = g {
-            for k in 0..3 {
-                g[k] = gv[k] / r.transform.spacing[k];
-            }
-        }
-        Ok::<(), FfiError>(())
+        value_gradient_at(point, value, gradient, |p| {
+            let (f, g) = r.inner.value_gradient_voxel(r.transform.to_voxel(p));
+            (std::array::from_fn(|k| g[k] / r.transform.spacing[k]), f)
+        })
     })
 }
 

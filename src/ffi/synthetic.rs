@@ -1,8 +1,7 @@
 //! The C ABI's synthetic fields: the continuous functions the built-in synthetic
 //! volumes sample, the truth their isosurfaces are measured against.
 
-use super::FfiError;
-use super::{arg, boundary, btv_status, btv_synthetic, give, out, slice, slice_mut, take};
+use super::{arg, boundary, btv_status, btv_synthetic, give, out, take, value_gradient_at};
 use crate::error::invalid;
 use crate::synthetic::{marschner_lobb_value_gradient, BuckyField};
 
@@ -61,29 +60,17 @@ pub extern "C" fn btv_synthetic_field_value_gradient(
 ) -> btv_status {
     boundary(|| {
         let f = &arg(field, "field")?.inner;
-        let p = slice(point, 3, "point")?;
-        if p.iter().any(|x| !x.is_finite()) {
-            return Err(invalid(format!("point {p:?} is not finite")).into());
-        }
-        let v = out(value, "value")?;
-        let g = if gradient.is_null() {
-            None
-        } else {
-            Some(slice_mut(gradient, 3, 3, "gradient")?)
-        };
-        let p = [p[0], p[1], p[2]];
-        let (f, gv) = match f {
-            Field::Bucky(b) => b.value_gradient(p),
-            Field::MarschnerLobb { step } => {
-                let (f, g) = marschner_lobb_value_gradient(p.map(|x| x * step - 1.0), 6.0, 0.25);
-                (f, g.map(|c| c * step))
-            }
-        };
-        *v = f;
-        if let Some(g) = g {
-            g.copy_from_slice(&gv);
-        }
-        Ok::<(), FfiError>(())
+        value_gradient_at(point, value, gradient, |p| {
+            let (v, g) = match f {
+                Field::Bucky(b) => b.value_gradient(p),
+                Field::MarschnerLobb { step } => {
+                    let (v, g) =
+                        marschner_lobb_value_gradient(p.map(|x| x * step - 1.0), 6.0, 0.25);
+                    (v, g.map(|c| c * step))
+                }
+            };
+            (g, v)
+        })
     })
 }
 
