@@ -65,6 +65,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -587,7 +588,7 @@ vtkSmartPointer<vtkTextActor> Label(const std::string& big, const std::string& s
 
 // Renders the MC mesh (left) and the BT image (right) in one window and writes the PNG.
 double RenderSideBySide(vtkPolyData* mc, const std::vector<uint8_t>& btRgba, const btv_camera& cam,
-                        const std::string& btCaption, const std::string& path) {
+                        const std::string& mcCaption, const std::string& btCaption, const std::string& path) {
   const int w = int(cam.width), h = int(cam.height);
   vtkNew<vtkRenderWindow> win;
   win->SetOffScreenRendering(1);
@@ -613,7 +614,7 @@ double RenderSideBySide(vtkPolyData* mc, const std::vector<uint8_t>& btRgba, con
   left->SetViewport(0, 0, 0.5, 1);
   left->SetBackground(kBackground[0], kBackground[1], kBackground[2]);
   left->AddActor(actor);
-  left->AddViewProp(Label("MC", "vtkMarchingCubes (trilinear)", h));
+  left->AddViewProp(Label("MC", mcCaption, h));
   SetCamera(left->GetActiveCamera(), cam);
   left->ResetCameraClippingRange();
   win->AddRenderer(left);
@@ -665,6 +666,115 @@ double RenderSideBySide(vtkPolyData* mc, const std::vector<uint8_t>& btRgba, con
 // The embedded default's size; its truth is sampled for the deviation on a grid 4x
 // finer (bucky(253) is the same molecule at a quarter of the spacing).
 constexpr size_t kBuckyN = 64, kBuckyFineN = 4 * (kBuckyN - 1) + 1;
+
+// Each surface's true closest-point distance (deviation.h) at o.samples points uniform
+// by area: MC and FlyingEdges on their triangles, BT on its exact surface, the kernel's
+// exact reconstruction on its own surface, the BT mesh's flat triangles.
+struct DeviationReport {
+  std::string field;
+  double voxel = 1, seconds = 0;
+  long long referencePoints = 0;
+  int seed = 3;  // the BT seeds' subdivisions: seed and seed + 1
+  deviation::Stats mc, fe, exact, flat;
+  std::array<deviation::Stats, 2> bt;
+};
+
+DeviationReport MeasureDeviation(const Options& o, const fields::Field& field, vtkImageData* image, vtkPolyData* mc,
+                                 vtkPolyData* fe, vtkPolyData* btMesh, const btv_bt* btv, vtkBTIsosurface* bt,
+                                 double iso) {
+  std::printf("measuring each surface's distance to the true %s surface (--no-deviation skips it)...\n",
+              field.name.c_str());
+  std::fflush(stdout);
+  DeviationReport r;
+  r.field = field.name;
+  double h[3], b[6];
+  image->GetSpacing(h);
+  image->GetBounds(b);
+  r.voxel = h[0];
+  const auto t0 = Clock::now();
+  std::unique_ptr<deviation::SurfaceDistance> truth;
+  if (o.input.empty() && o.field.empty()) {
+    vtkSmartPointer<vtkImageData> fine = Bucky(kBuckyFineN);
+    fine->SetSpacing(0.25, 0.25, 0.25);
+    truth = std::make_unique<deviation::SurfaceDistance>(field, fine, 0.25);
+  } else {
+    truth = std::make_unique<deviation::SurfaceDistance>(field, fields::Vec3{b[0], b[2], b[4]},
+                                                         fields::Vec3{b[1], b[3], b[5]}, h[0] / 4);
+  }
+  auto measure = [&](const std::vector<fields::Vec3>& pts) { return deviation::Summarize(truth->Distances(pts)); };
+  r.mc = measure(deviation::SampleTriangles(mc, o.samples, 1));
+  r.fe = measure(deviation::SampleTriangles(fe, o.samples, 1));
+  // The BT surface seeded from meshes of s and s + 1 subdivisions, s = max(3, the
+  // displayed mesh's): a seed must resolve the surface (btvol::sampling), which one
+  // subdivision does not where it ripples within a cube. Both seeds sample the same
+  // surface, so their figures agree up to sampling noise.
+  r.seed = std::max(3, o.subdivisions);
+  for (int i = 0; i < 2; i++) r.bt[size_t(i)] = measure(SurfaceSamples(btv, nullptr, iso, r.seed + i, o.samples));
+  btv_reconstruction* rec = Reconstruct(image, bt);
+  if (rec) r.exact = measure(SurfaceSamples(btv, rec, iso, r.seed, o.samples));
+  btv_reconstruction_free(rec);
+  r.flat = measure(deviation::SampleTriangles(btMesh, o.samples, 1));
+  r.referencePoints = static_cast<long long>(truth->ReferencePoints());
+  r.seconds = Ms(t0) / 1000;
+  return r;
+}
+
+// "mean M, max X voxel": a surface's figures for the image.
+std::string DistanceCaption(const deviation::Stats& d, double voxel) {
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "distance to the true surface: mean %.3g, max %.3g voxel", d.mean / voxel,
+                d.max / voxel);
+  return buf;
+}
+
+// Prints the report; true when the --check rules hold.
+bool PrintDeviation(const DeviationReport& r, const Options& o, const std::string& kernelName) {
+  const double h = r.voxel;
+  const deviation::Stats &dMC = r.mc, &dExact = r.exact;
+  const auto& dBT = r.bt;
+  std::printf("deviation from the true %s surface: closest-point distance in voxels (h = %.4g), %zu points "
+              "uniform by area on each surface (%lld reference points, %.1f s):\n",
+              r.field.c_str(), h, o.samples, r.referencePoints, r.seconds);
+  std::printf("  BT and the exact reconstruction: %s\n", kernelName.c_str());
+  std::printf("  %-30s %10s %10s %10s %10s\n", "surface", "mean", "RMS", "p95", "max");
+  auto row = [&](const std::string& name, const deviation::Stats& d) {
+    std::printf("  %-30s %10.4g %10.4g %10.4g %10.4g\n", name.c_str(), d.mean / h, d.rms / h, d.p95 / h, d.max / h);
+  };
+  row("MC (vtkMarchingCubes)", dMC);
+  row("FlyingEdges", r.fe);
+  row("BT exact surface", dBT[0]);
+  if (dExact.points) row("exact kernel reconstruction", dExact);
+  row("BT mesh, flat triangles", r.flat);
+  std::printf("  BT/MC: mean %.3f, RMS %.3f, p95 %.3f, max %.3f\n", dBT[0].mean / dMC.mean, dBT[0].rms / dMC.rms,
+              dBT[0].p95 / dMC.p95, dBT[0].max / dMC.max);
+  if (dExact.points)
+    std::printf("  BT/exact reconstruction: mean %.3f, RMS %.3f, max %.3f\n", dBT[0].mean / dExact.mean,
+                dBT[0].rms / dExact.rms, dBT[0].max / dExact.max);
+  auto spread = [&](double deviation::Stats::*m) {
+    double lo = INFINITY, hi = 0;
+    for (const auto& d : dBT) {
+      lo = std::min(lo, d.*m);
+      hi = std::max(hi, d.*m);
+    }
+    return lo > 0 ? (hi - lo) / lo : 0.0;
+  };
+  const double spreadMean = spread(&deviation::Stats::mean), spreadRms = spread(&deviation::Stats::rms);
+  std::printf("  BT seeded from meshes of %d and %d subdivisions: mean %.4g %.4g (spread %.2f%%), RMS %.4g %.4g "
+              "(spread %.2f%%)\n",
+              r.seed, r.seed + 1, dBT[0].mean / h, dBT[1].mean / h, 100 * spreadMean, dBT[0].rms / h,
+              dBT[1].rms / h, 100 * spreadRms);
+  bool ok = dBT[0].mean <= o.checkMeanRatio * dMC.mean && dBT[0].max < dMC.max && spreadMean <= 0.02;
+  std::string exactRule;
+  if (o.checkExactRatio > 0) {
+    ok = ok && dExact.points && dBT[0].mean <= o.checkExactRatio * dExact.mean;
+    char buf[96];
+    std::snprintf(buf, sizeof buf, ", BT mean <= %g of the exact reconstruction's", o.checkExactRatio);
+    exactRule = buf;
+  }
+  std::printf("  required: BT mean <= %g of MC's, BT max < MC's, the two seeds' means within 2%%%s: %s\n",
+              o.checkMeanRatio, exactRule.c_str(), ok ? "met" : "NOT met");
+  return ok;
+}
 
 int Run(const Options& o) {
   // ---- the volume
@@ -747,6 +857,12 @@ int Run(const Options& o) {
               static_cast<long long>(btMesh->GetNumberOfPolys()), kernelName.c_str(), o.subdivisions);
   if (btMesh->GetNumberOfPolys() == 0 || mc->GetOutput()->GetNumberOfPolys() == 0)
     throw std::runtime_error("empty surface: is the iso value inside the data range?");
+  if (o.check && !field) throw std::runtime_error("--check needs a known truth: --field or the embedded default");
+  if (o.check && !o.deviation) throw std::runtime_error("--check needs the deviation (drop --no-deviation)");
+  // Measured before the image, whose captions show the figures.
+  std::optional<DeviationReport> dev;
+  if (field && o.deviation)
+    dev = MeasureDeviation(o, *field, image, mc->GetOutput(), fe->GetOutput(), btMesh, btv, bt, iso);
 
   // ---- the side-by-side image
   double msRender = 0, msVtkRender = 0;
@@ -815,7 +931,12 @@ int Run(const Options& o) {
       }
     }
     label += " (" + kernelName + ")";
-    msVtkRender = RenderSideBySide(mc->GetOutput(), rgba, cam, label, o.output);
+    std::string mcLabel = "vtkMarchingCubes (trilinear)";
+    if (dev) {
+      mcLabel += "\n" + DistanceCaption(dev->mc, dev->voxel);
+      label += "\n" + DistanceCaption(dev->bt[0], dev->voxel);
+    }
+    msVtkRender = RenderSideBySide(mc->GetOutput(), rgba, cam, mcLabel, label, o.output);
     std::printf("image: %s (%dx%d: MC left, BT right)\n", o.output.c_str(), 2 * o.width, o.height);
   }
 
@@ -827,94 +948,12 @@ int Run(const Options& o) {
   std::printf("\n");
 
   // ---- deviation from the true surface
-  if (!field) {
-    if (o.check) throw std::runtime_error("--check needs a known truth: --field or the embedded default");
-    return 0;
-  }
-  if (!o.deviation) {
-    if (o.check) throw std::runtime_error("--check needs the deviation (drop --no-deviation)");
-    return 0;
-  }
+  if (!dev) return 0;
   if (o.check && !gpuOk) {
     std::printf("the GPU image is outside the CPU parity bound\n");
     return 1;
   }
-  std::printf("measuring each surface's distance to the true %s surface (--no-deviation skips it)...\n",
-              field->name.c_str());
-  std::fflush(stdout);
-  // True closest-point distances (deviation.h) at o.samples points spread uniformly by
-  // area over each surface: MC and FlyingEdges on their triangles, BT on its exact
-  // surface, the kernel's exact reconstruction on its own surface.
-  double h[3], b[6];
-  image->GetSpacing(h);
-  image->GetBounds(b);
-  t0 = Clock::now();
-  std::unique_ptr<deviation::SurfaceDistance> truth;
-  if (o.input.empty() && o.field.empty()) {
-    vtkSmartPointer<vtkImageData> fine = Bucky(kBuckyFineN);
-    fine->SetSpacing(0.25, 0.25, 0.25);
-    truth = std::make_unique<deviation::SurfaceDistance>(*field, fine, 0.25);
-  } else {
-    truth = std::make_unique<deviation::SurfaceDistance>(*field, fields::Vec3{b[0], b[2], b[4]},
-                                                         fields::Vec3{b[1], b[3], b[5]}, h[0] / 4);
-  }
-  auto measure = [&](const std::vector<fields::Vec3>& pts) { return deviation::Summarize(truth->Distances(pts)); };
-  const deviation::Stats dMC = measure(deviation::SampleTriangles(mc->GetOutput(), o.samples, 1));
-  const deviation::Stats dFE = measure(deviation::SampleTriangles(fe->GetOutput(), o.samples, 1));
-  // The BT surface seeded from meshes of s and s + 1 subdivisions, s = max(3, the
-  // displayed mesh's): a seed must resolve the surface (btvol::sampling), which one
-  // subdivision does not where it ripples within a cube. Both seeds sample the same
-  // surface, so their figures agree up to sampling noise.
-  const int seed = std::max(3, o.subdivisions);
-  std::array<deviation::Stats, 2> dBT;
-  for (int i = 0; i < 2; i++) dBT[size_t(i)] = measure(SurfaceSamples(btv, nullptr, iso, seed + i, o.samples));
-  btv_reconstruction* rec = Reconstruct(image, bt);
-  deviation::Stats dExact;
-  if (rec) dExact = measure(SurfaceSamples(btv, rec, iso, seed, o.samples));
-  btv_reconstruction_free(rec);
-  const deviation::Stats dFlat = measure(deviation::SampleTriangles(btMesh, o.samples, 1));
-  std::printf("deviation from the true %s surface: closest-point distance in voxels (h = %.4g), %zu points "
-              "uniform by area on each surface (%lld reference points, %.1f s):\n",
-              field->name.c_str(), h[0], o.samples, static_cast<long long>(truth->ReferencePoints()), Ms(t0) / 1000);
-  std::printf("  BT and the exact reconstruction: %s\n", kernelName.c_str());
-  std::printf("  %-30s %10s %10s %10s %10s\n", "surface", "mean", "RMS", "p95", "max");
-  auto row = [&](const std::string& name, const deviation::Stats& d) {
-    std::printf("  %-30s %10.4g %10.4g %10.4g %10.4g\n", name.c_str(), d.mean / h[0], d.rms / h[0], d.p95 / h[0],
-                d.max / h[0]);
-  };
-  row("MC (vtkMarchingCubes)", dMC);
-  row("FlyingEdges", dFE);
-  row("BT exact surface", dBT[0]);
-  if (dExact.points) row("exact kernel reconstruction", dExact);
-  row("BT mesh, flat triangles", dFlat);
-  std::printf("  BT/MC: mean %.3f, RMS %.3f, p95 %.3f, max %.3f\n", dBT[0].mean / dMC.mean, dBT[0].rms / dMC.rms,
-              dBT[0].p95 / dMC.p95, dBT[0].max / dMC.max);
-  if (dExact.points)
-    std::printf("  BT/exact reconstruction: mean %.3f, RMS %.3f, max %.3f\n", dBT[0].mean / dExact.mean,
-                dBT[0].rms / dExact.rms, dBT[0].max / dExact.max);
-  auto spread = [&](double deviation::Stats::*m) {
-    double lo = INFINITY, hi = 0;
-    for (const auto& d : dBT) {
-      lo = std::min(lo, d.*m);
-      hi = std::max(hi, d.*m);
-    }
-    return lo > 0 ? (hi - lo) / lo : 0.0;
-  };
-  const double spreadMean = spread(&deviation::Stats::mean), spreadRms = spread(&deviation::Stats::rms);
-  std::printf("  BT seeded from meshes of %d and %d subdivisions: mean %.4g %.4g (spread %.2f%%), RMS %.4g %.4g "
-              "(spread %.2f%%)\n",
-              seed, seed + 1, dBT[0].mean / h[0], dBT[1].mean / h[0], 100 * spreadMean, dBT[0].rms / h[0],
-              dBT[1].rms / h[0], 100 * spreadRms);
-  bool ok = dBT[0].mean <= o.checkMeanRatio * dMC.mean && dBT[0].max < dMC.max && spreadMean <= 0.02;
-  std::string exactRule;
-  if (o.checkExactRatio > 0) {
-    ok = ok && dExact.points && dBT[0].mean <= o.checkExactRatio * dExact.mean;
-    char buf[96];
-    std::snprintf(buf, sizeof buf, ", BT mean <= %g of the exact reconstruction's", o.checkExactRatio);
-    exactRule = buf;
-  }
-  std::printf("  required: BT mean <= %g of MC's, BT max < MC's, the two seeds' means within 2%%%s: %s\n",
-              o.checkMeanRatio, exactRule.c_str(), ok ? "met" : "NOT met");
+  const bool ok = PrintDeviation(*dev, o, kernelName);
   return (o.check && !ok) ? 1 : 0;
 }
 
