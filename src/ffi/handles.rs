@@ -241,6 +241,15 @@ c_enum!(btv_method {
     OnDemand
 });
 c_enum!(btv_precision { F32, F16 });
+/// A `btv_boundary` value as the boundary rule.
+pub(crate) fn boundary_of(v: u32) -> Result<Boundary, FfiError> {
+    Ok(match btv_boundary::from_c(v, "boundary")? {
+        btv_boundary::Clamp => Boundary::Clamp,
+        btv_boundary::Zero => Boundary::Zero,
+        btv_boundary::Mirror => Boundary::Mirror,
+    })
+}
+
 fn fit_mode_of(v: u32) -> Result<FitMode, FfiError> {
     Ok(match btv_fit_mode::from_c(v, "fit mode")? {
         btv_fit_mode::LeastSquares => FitMode::LeastSquares,
@@ -553,11 +562,7 @@ pub extern "C" fn btv_convolve(
         } else {
             let o = arg(options, "options")?;
             ConvolveOptions {
-                boundary: match btv_boundary::from_c(o.boundary, "boundary")? {
-                    btv_boundary::Clamp => Boundary::Clamp,
-                    btv_boundary::Zero => Boundary::Zero,
-                    btv_boundary::Mirror => Boundary::Mirror,
-                },
+                boundary: boundary_of(o.boundary)?,
                 method: match btv_method::from_c(o.method, "method")? {
                     btv_method::Lattice | btv_method::OnDemand => ConvolveMethod::Lattice,
                     btv_method::Separable => ConvolveMethod::Separable,

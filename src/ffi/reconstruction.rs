@@ -1,12 +1,13 @@
 //! The C ABI's exact kernel reconstruction of a sampled volume: the continuous field a
 //! BT Volume approximates, to evaluate and to sample (`btv_mesh_sample_surface`).
 
-use super::value_gradient_at;
-use super::{arg, boundary, btv_boundary, btv_filter, btv_status, btv_volume, give, out, take};
+use super::handles::boundary_of;
+use super::{
+    arg, boundary, btv_filter, btv_status, btv_volume, give, out, take, value_gradient_at,
+};
 use crate::btvolume::WorldTransform;
 use crate::error::invalid;
 use crate::reconstruction::Reconstruction;
-use crate::volume::Boundary;
 
 /// The exact reconstruction `f(x) = sum_n v[n] h(x - n)` of a sampled volume with a
 /// separable kernel (for the prefiltered B-spline, of the prefiltered coefficients):
@@ -36,17 +37,13 @@ pub extern "C" fn btv_reconstruction_new(
         out(out_reconstruction, "out_reconstruction")?;
         let v = &arg(volume, "volume")?.inner;
         let f = &arg(filter, "filter")?.inner;
-        let rule = match btv_boundary::from_c(boundary_rule, "boundary")? {
-            btv_boundary::Clamp => Boundary::Clamp,
-            btv_boundary::Zero => Boundary::Zero,
-            btv_boundary::Mirror => Boundary::Mirror,
-        };
-        let inner = Reconstruction::of_kernel(v, f.kernel(), rule)?.ok_or_else(|| {
-            invalid(format!(
-                "the {} kernel has no separable reconstruction to evaluate",
-                f.kernel().name()
-            ))
-        })?;
+        let inner = Reconstruction::of_kernel(v, f.kernel(), boundary_of(boundary_rule)?)?
+            .ok_or_else(|| {
+                invalid(format!(
+                    "the {} kernel has no separable reconstruction to evaluate",
+                    f.kernel().name()
+                ))
+            })?;
         give(
             out_reconstruction,
             btv_reconstruction {
