@@ -2,8 +2,8 @@
 
 use super::extra::mesh_in_box;
 use super::{
-    arg, boundary, btv_bt, btv_reconstruction, btv_status, check_optional_out, give, out,
-    slice_mut, take, FfiError,
+    arg, boundary, btv_bt, btv_reconstruction, btv_status, check_optional_out, give,
+    optional_slice_mut, out, slice_mut, take, FfiError,
 };
 use crate::error::invalid;
 use crate::mesh::Mesh;
@@ -83,21 +83,8 @@ pub extern "C" fn btv_mesh_copy(
         let m = &arg(mesh, "mesh")?.inner;
         let nv = 3 * m.positions.len();
         let p = slice_mut(positions, positions_len, nv, "positions")?;
-        let nd = if normals.is_null() {
-            None
-        } else {
-            Some(slice_mut(normals, normals_len, nv, "normals")?)
-        };
-        let td = if triangles.is_null() {
-            None
-        } else {
-            Some(slice_mut(
-                triangles,
-                triangles_len,
-                3 * m.triangles.len(),
-                "triangles",
-            )?)
-        };
+        let nd = optional_slice_mut(normals, normals_len, nv, "normals")?;
+        let td = optional_slice_mut(triangles, triangles_len, 3 * m.triangles.len(), "triangles")?;
         p.copy_from_slice(m.positions.as_flattened());
         if let Some(d) = nd {
             d.copy_from_slice(m.normals.as_flattened());
@@ -191,11 +178,7 @@ pub extern "C" fn btv_mesh_sample_surface(
             .checked_mul(3)
             .ok_or(FfiError::Lib(crate::Error::TooLarge("n".into())))?;
         let p = slice_mut(positions, positions_len, need, "positions")?;
-        let nd = if normals.is_null() {
-            None
-        } else {
-            Some(slice_mut(normals, normals_len, need, "normals")?)
-        };
+        let nd = optional_slice_mut(normals, normals_len, need, "normals")?;
         let s = sample_isosurface(b, m, iso, surface, n, seed)?;
         p.copy_from_slice(s.positions.as_flattened());
         if let Some(d) = nd {

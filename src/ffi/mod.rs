@@ -313,6 +313,20 @@ pub(crate) fn slice_mut<'a, T>(
     Ok(unsafe { std::slice::from_raw_parts_mut(p, need) })
 }
 
+/// [`slice_mut`] for an optional output: None when `p` is NULL.
+pub(crate) fn optional_slice_mut<'a, T>(
+    p: *mut T,
+    len: usize,
+    need: usize,
+    name: &'static str,
+) -> Result<Option<&'a mut [T]>, FfiError> {
+    if p.is_null() {
+        Ok(None)
+    } else {
+        slice_mut(p, len, need, name).map(Some)
+    }
+}
+
 /// Three doubles from an optional caller array, `default` when NULL.
 pub(crate) fn vec3_or(
     p: *const f64,
@@ -340,11 +354,7 @@ pub(crate) fn value_gradient_at(
     if p.iter().any(|x| !x.is_finite()) {
         return Err(crate::error::invalid("point must be finite").into());
     }
-    let g = if gradient.is_null() {
-        None
-    } else {
-        Some(slice_mut(gradient, 3, 3, "gradient")?)
-    };
+    let g = optional_slice_mut(gradient, 3, 3, "gradient")?;
     let (gv, f) = eval([p[0], p[1], p[2]]);
     if let Some(g) = g {
         g.copy_from_slice(&gv);

@@ -1,7 +1,8 @@
 //! The C ABI's cameras, iso levels and the CPU renderer.
 
 use super::progress::with_progress;
-use super::{arg, boundary, btv_bt, btv_status, out, slice, slice_mut, FfiError};
+use super::FfiError;
+use super::{arg, boundary, btv_bt, btv_status, optional_slice_mut, out, slice, slice_mut};
 use crate::error::invalid;
 use crate::render::{render_cpu_into_with_progress, Camera, IsoLevel, Projection, RenderOptions};
 
@@ -203,11 +204,7 @@ impl FrameArgs<'_> {
         options.validate()?;
         let n = camera.width as usize * camera.height as usize;
         let rgba = slice_mut(rgba, rgba_len, 4 * n, "rgba")?;
-        let depth = if depth.is_null() {
-            None
-        } else {
-            Some(slice_mut(depth, depth_len, n, "depth")?)
-        };
+        let depth = optional_slice_mut(depth, depth_len, n, "depth")?;
         Ok(Self {
             camera,
             levels,
