@@ -993,7 +993,7 @@ enum btv_status btv_mesh_copy(const struct btv_mesh *mesh,
 /**
  * Samples `n` points uniformly by area on the BT Volume's exact isosurface `iso`,
  * seeded from `mesh` (extracted from the same BT Volume and iso): the same as
- * `btv_mesh_sample_surface` with `BTV_SURFACE_BT`.
+ * `btv_mesh_sample_surface` with a NULL reconstruction.
  */
 enum btv_status btv_mesh_sample(const struct btv_bt *bt,
                                 const struct btv_mesh *mesh,
@@ -1009,18 +1009,20 @@ enum btv_status btv_mesh_sample(const struct btv_bt *bt,
  * Samples `n` points uniformly by area on the isosurface `iso` of the BT Volume's
  * exact surface or, when `reconstruction` is not NULL, of that kernel reconstruction
  * (of the volume the BT Volume was convolved from), seeded from `mesh` (extracted
- * from the same BT Volume and iso): points picked on the triangles by area, projected onto the exact surface (to
- * 1e-9 voxel) and kept with the probability that makes them uniform over the
- * surface's own area, whatever the mesh's subdivision. Deterministic for a given
- * `seed`. Writes 3 doubles per point to `positions` and, unless NULL, the unit
- * normals of the sampled field to `normals`. A deviation measured at these points is
- * a figure of the surface, not of the mesh.
+ * from the same BT Volume and iso). The triangles are refined onto the surface first,
+ * then points are picked on them by area and projected onto it (to 1e-9 voxel), so
+ * they are uniform over the surface's own area wherever the mesh resolves it (3
+ * subdivisions resolve the test fields; a coarser mesh under-samples ripples finer
+ * than its triangles). Deterministic for a given `seed`. Writes 3 doubles per point
+ * to `positions` and, unless NULL, the unit normals of the sampled field to
+ * `normals`. A deviation measured at these points is a figure of the surface, not of
+ * the mesh.
  *
  * Errors: NULL_POINTER (bt, mesh, positions); INVALID_ARGUMENT (empty mesh, n = 0,
  * NaN/Inf iso, an iso other than the one the mesh was extracted at, a reconstruction
  * of another grid than the BT Volume's, a mesh whose points do not reach the level);
- * BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or the refined triangles, about 80
- * bytes each, exceed the memory limit).
+ * BUFFER_TOO_SMALL; TOO_LARGE (3 n overflows, or about 120 bytes per point and 30
+ * per mesh vertex or triangle exceed the memory limit).
  */
 enum btv_status btv_mesh_sample_surface(const struct btv_bt *bt,
                                         const struct btv_mesh *mesh,

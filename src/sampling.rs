@@ -102,8 +102,13 @@ pub fn sample_isosurface(
             "the mesh is of iso {level}, not {iso}: sample the mesh of the level you ask for"
         )));
     }
-    // The result: 48 bytes per point.
-    check_memory(n.saturating_mul(48), "the surface samples")?;
+    // Per point: its pick (16 bytes), its draw (56) and the result (48); per mesh vertex
+    // its projection (32), per triangle its refined areas (24).
+    let bytes = n
+        .saturating_mul(120)
+        .saturating_add(mesh.positions.len().saturating_mul(32))
+        .saturating_add(mesh.triangles.len().saturating_mul(24));
+    check_memory(bytes, "the surface samples")?;
     let view = bt.active(&[iso])?;
     let spacing = bt.transform().spacing;
     let field: Box<Field<'_>> = match surface {
