@@ -569,6 +569,40 @@ typedef struct btv_bt_info {
  */
 typedef int32_t (*btv_progress_fn)(double fraction, void *user_data);
 
+/**
+ * A colour table over a value range for `btv_render_cpu_colored`: entry
+ * `floor((v - range[0]) / (range[1] - range[0]) * n_colors)`, clamped to the table,
+ * as vtkLookupTable picks it (so the same table and range give VTK's colours).
+ */
+typedef struct btv_color_map {
+  /**
+   * `3 * n_colors` floats: RGB entries in [0, 1], from `range[0]` to `range[1]`.
+   */
+  const float *colors;
+  /**
+   * Number of entries, 1..=65536.
+   */
+  size_t n_colors;
+  /**
+   * Values of the first entry's lower edge and the last entry's upper edge
+   * (finite, `range[0] < range[1]`).
+   */
+  double range[2];
+  /**
+   * Colour of NaN values, RGB in [0, 1].
+   */
+  float nan_color[3];
+} btv_color_map;
+
+/**
+ * The scalar at each hit of `btv_render_cpu_colored`: write to `values[i]` the scalar
+ * at world point `(points[3i], points[3i+1], points[3i+2])` for every `i < n`. Return
+ * 0 to go on, non-zero to stop the render (it then returns BTV_STATUS_CANCELLED).
+ * It is called with the hits of a band of rows at a time, one call at a time, from
+ * btvol's worker threads (not necessarily the calling thread).
+ */
+typedef int32_t (*btv_hit_scalar_fn)(const double *points, size_t n, double *values, void *user_data);
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -1125,6 +1159,31 @@ enum btv_status btv_render_cpu(const struct btv_bt *bt,
                                size_t rgba_len,
                                float *depth,
                                size_t depth_len);
+
+/**
+ * `btv_render_cpu` with every surface coloured by a scalar at each hit: each hit's
+ * colour is `map`'s colour of the value `scalar` gives at the hit's world position
+ * (for example the distance to a reference surface); opacity, shading and
+ * supersampling are those of `btv_render_cpu`, whose progress callback applies too.
+ *
+ * Errors: those of `btv_render_cpu`; NULL_POINTER (map, map->colors, scalar);
+ * INVALID_ARGUMENT (map: 0 or more than 65536 entries, an entry or the NaN colour
+ * outside [0, 1], a range that is not finite or has range[0] >= range[1]);
+ * CANCELLED (scalar returned non-zero, or the progress callback cancelled; the
+ * buffers are then partly drawn).
+ */
+enum btv_status btv_render_cpu_colored(const struct btv_bt *bt,
+                                       const struct btv_camera *camera,
+                                       const struct btv_iso_level *levels,
+                                       size_t n_levels,
+                                       const struct btv_render_options *options,
+                                       const struct btv_color_map *map,
+                                       btv_hit_scalar_fn scalar,
+                                       void *user_data,
+                                       uint8_t *rgba,
+                                       size_t rgba_len,
+                                       float *depth,
+                                       size_t depth_len);
 
 /**
  * Makes the continuous field that `btv_volume_new_synthetic(kind, n)` samples (`kind`:

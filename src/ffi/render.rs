@@ -3,8 +3,14 @@
 use super::progress::with_progress;
 use super::FfiError;
 use super::{arg, boundary, btv_bt, btv_status, optional_slice_mut, out, slice, slice_mut};
+use std::ffi::c_void;
+use std::sync::Mutex;
+
 use crate::error::invalid;
-use crate::render::{render_cpu_into_with_progress, Camera, IsoLevel, Projection, RenderOptions};
+use crate::render::{
+    render_cpu_colored_into, render_cpu_into_with_progress, Camera, ColorMap, HitColoring,
+    IsoLevel, Projection, RenderOptions,
+};
 
 /// Camera projection.
 #[repr(C)]
@@ -256,6 +262,110 @@ pub extern "C" fn btv_render_cpu(
         with_progress(|p| {
             Ok(render_cpu_into_with_progress(
                 b, &camera, &levels, &options, rgba, depth, p,
+            )?)
+        })
+    })
+}
+
+/// A colour table over a value range for `btv_render_cpu_colored`: entry
+/// `floor((v - range[0]) / (range[1] - range[0]) * n_colors)`, clamped to the table,
+/// as vtkLookupTable picks it (so the same table and range give VTK's colours).
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct btv_color_map {
+    /// `3 * n_colors` floats: RGB entries in [0, 1], from `range[0]` to `range[1]`.
+    pub colors: *const f32,
+    /// Number of entries, 1..=65536.
+    pub n_colors: usize,
+    /// Values of the first entry's lower edge and the last entry's upper edge
+    /// (finite, `range[0] < range[1]`).
+    pub range: [f64; 2],
+    /// Colour of NaN values, RGB in [0, 1].
+    pub nan_color: [f32; 3],
+}
+
+/// The scalar at each hit of `btv_render_cpu_colored`: write to `values[i]` the scalar
+/// at world point `(points[3i], points[3i+1], points[3i+2])` for every `i < n`. Return
+/// 0 to go on, non-zero to stop the render (it then returns BTV_STATUS_CANCELLED).
+/// It is called with the hits of a band of rows at a time, one call at a time, from
+/// btvol's worker threads (not necessarily the calling thread).
+pub type btv_hit_scalar_fn = Option<
+    unsafe extern "C" fn(points: *const f64, n: usize, values: *mut f64, user_data: *mut c_void) -> i32,
+>;
+
+/// `btv_render_cpu` with every surface coloured by a scalar at each hit: each hit's
+/// colour is `map`'s colour of the value `scalar` gives at the hit's world position
+/// (for example the distance to a reference surface); opacity, shading and
+/// supersampling are those of `btv_render_cpu`, whose progress callback applies too.
+///
+/// Errors: those of `btv_render_cpu`; NULL_POINTER (map, map->colors, scalar);
+/// INVALID_ARGUMENT (map: 0 or more than 65536 entries, an entry or the NaN colour
+/// outside [0, 1], a range that is not finite or has range[0] >= range[1]);
+/// CANCELLED (scalar returned non-zero, or the progress callback cancelled; the
+/// buffers are then partly drawn).
+#[no_mangle]
+#[allow(clippy::too_many_arguments)]
+pub extern "C" fn btv_render_cpu_colored(
+    bt: *const btv_bt,
+    camera: *const btv_camera,
+    levels: *const btv_iso_level,
+    n_levels: usize,
+    options: *const btv_render_options,
+    map: *const btv_color_map,
+    scalar: btv_hit_scalar_fn,
+    user_data: *mut c_void,
+    rgba: *mut u8,
+    rgba_len: usize,
+    depth: *mut f32,
+    depth_len: usize,
+) -> btv_status {
+    boundary(|| {
+        let b = &arg(bt, "bt")?.inner;
+        let m = arg(map, "map")?;
+        let n = m.n_colors;
+        if n == 0 || n > crate::render::color::MAX_COLOR_MAP_ENTRIES {
+            return Err(invalid(format!("map has {n} entries, 1..=65536 are allowed")).into());
+        }
+        let rgb = slice(m.colors, 3 * n, "map->colors")?;
+        let map = ColorMap {
+            colors: rgb.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+            range: m.range,
+            nan_color: m.nan_color,
+        };
+        map.validate()?;
+        let scalar = scalar.ok_or(FfiError::Null("scalar"))?;
+        let f = FrameArgs::new(
+            camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len,
+        )?;
+        let FrameArgs {
+            camera,
+            levels,
+            options,
+            rgba,
+            depth,
+        } = f;
+        // One call at a time: the caller's function need not be thread-safe.
+        let one_at_a_time = Mutex::new(user_data as usize);
+        let hit_scalar = |points: &[[f64; 3]], values: &mut [f64]| {
+            let user = one_at_a_time.lock().unwrap_or_else(|e| e.into_inner());
+            // SAFETY: `points` holds 3 * len contiguous f64 and `values` len writable
+            // f64; the caller promises `scalar` reads and writes only those.
+            unsafe {
+                scalar(
+                    points.as_ptr().cast(),
+                    points.len(),
+                    values.as_mut_ptr(),
+                    *user as *mut c_void,
+                ) == 0
+            }
+        };
+        let coloring = HitColoring {
+            map: &map,
+            scalar: &hit_scalar,
+        };
+        with_progress(|p| {
+            Ok(render_cpu_colored_into(
+                b, &camera, &levels, &options, &coloring, rgba, depth, p,
             )?)
         })
     })

@@ -2,6 +2,7 @@
 //! images, and the CPU ray tracer (the reference every other renderer is compared to).
 
 pub mod camera;
+pub mod color;
 pub mod cpu;
 #[cfg(feature = "gpu")]
 pub mod gpu;
@@ -10,8 +11,10 @@ pub mod trace;
 use crate::error::{invalid, Error, Result};
 pub use crate::reconstruction::Normals;
 pub use camera::{Camera, Projection, Ray};
+pub use color::{ColorMap, HitColoring, HitScalar};
 pub use cpu::{
-    render_cpu, render_cpu_into, render_cpu_into_with_progress, render_cpu_with_progress,
+    render_cpu, render_cpu_colored, render_cpu_colored_into, render_cpu_into,
+    render_cpu_into_with_progress, render_cpu_with_progress,
 };
 pub use trace::{trace, Hit, PreparedTrace};
 

@@ -529,6 +529,20 @@ static void test_bt(void) {
 
 enum { W = 64, H = 48 };
 
+/* The hit scalar of btv_render_cpu_colored: the hit's z; counts calls and points. */
+struct calls {
+  size_t calls, points;
+  int stop;
+};
+static int z_of_hit(const double *p, size_t n, double *v, void *user) {
+  struct calls *c = (struct calls *)user;
+  size_t i;
+  for (i = 0; i < n; i++) v[i] = p[3 * i + 2];
+  c->calls++;
+  c->points += n;
+  return c->stop;
+}
+
 static void test_render(void) {
   btv_volume *vol = sphere_volume(12);
   btv_kernel_desc d = desc_of(BTV_KERNEL_TYPE_CATMULL_ROM);
@@ -583,6 +597,40 @@ static void test_render(void) {
   EXPECT_OK(btv_render_cpu(bt, &cam, NULL, 0, NULL, rgba, sizeof rgba, NULL, 0));
   CHECK(rgba[0] == 255 && rgba[4 * (W * H / 2 + W / 2)] == 255);
   levels[0].opacity = 1.0f;
+
+  /* Coloured by a scalar at each hit: z below / above the sphere's centre (5.5). */
+  {
+    static uint8_t plain[4 * W * H];
+    const float rgb[6] = {0.9f, 0.1f, 0.1f, 0.1f, 0.1f, 0.9f};
+    const btv_color_map two = {rgb, 2, {4.5, 6.5}, {0.0f, 1.0f, 0.0f}};
+    const btv_color_map one = {levels[3].color, 1, {0.0, 1.0}, {0.0f, 0.0f, 0.0f}};
+    size_t red = 0, blue = 0, other = 0;
+    struct calls c = {0, 0, 0};
+    EXPECT_OK(btv_render_cpu_colored(bt, &cam, &levels[3], 1, &ro, &two, z_of_hit, &c, rgba,
+                                     sizeof rgba, depth, W * H));
+    for (i = 0; i < W * H; i++) {
+      const uint8_t *p = rgba + 4 * i;
+      if (!isfinite(depth[i])) continue;
+      if (p[0] > 2 * p[2]) red++;
+      else if (p[2] > 2 * p[0]) blue++;
+      else other++;
+    }
+    CHECK(red > hits / 10 && blue > hits / 10 && other == 0);
+    CHECK(c.points == hits && c.calls >= 1);
+    /* A one-entry map in the level's colour is the plain render, byte for byte. */
+    EXPECT_OK(btv_render_cpu(bt, &cam, &levels[3], 1, &ro, plain, sizeof plain, NULL, 0));
+    EXPECT_OK(btv_render_cpu_colored(bt, &cam, &levels[3], 1, &ro, &one, z_of_hit, &c, rgba,
+                                     sizeof rgba, NULL, 0));
+    CHECK(memcmp(plain, rgba, sizeof rgba) == 0);
+    EXPECT_STATUS(NULLP, btv_render_cpu_colored(bt, &cam, &levels[3], 1, &ro, NULL, z_of_hit, &c,
+                                                rgba, sizeof rgba, NULL, 0));
+    EXPECT_STATUS(NULLP, btv_render_cpu_colored(bt, &cam, &levels[3], 1, &ro, &two, NULL, &c, rgba,
+                                                sizeof rgba, NULL, 0));
+    c.stop = 1;
+    EXPECT_STATUS(BTV_STATUS_CANCELLED,
+                  btv_render_cpu_colored(bt, &cam, &levels[3], 1, &ro, &two, z_of_hit, &c, rgba,
+                                         sizeof rgba, NULL, 0));
+  }
 
   /* camera_frame errors. */
   EXPECT_STATUS(NULLP, btv_camera_frame(NULL, dir, up, 0, W, H, &cam));

@@ -609,6 +609,29 @@ static btv_status gpu_render(const void *t, const btv_camera *c, const btv_iso_l
   return btv_gpu_render((const btv_gpu_renderer *)t, c, l, n, o, rgba, rl, d, dl);
 }
 
+/* btv_render_cpu_colored with a good map and scalar: the render cases apply to it too. */
+static const float g_map_rgb[6] = {0.1f, 0.2f, 0.9f, 0.9f, 0.2f, 0.1f};
+static const btv_color_map g_map = {g_map_rgb, 2, {0.0, 10.0}, {0.5f, 0.5f, 0.5f}};
+static int z_scalar(const double *p, size_t n, double *v, void *u) {
+  size_t i;
+  (void)u;
+  for (i = 0; i < n; i++) v[i] = p[3 * i + 2];
+  return 0;
+}
+static int stop_scalar(const double *p, size_t n, double *v, void *u) {
+  (void)p;
+  (void)n;
+  (void)v;
+  (void)u;
+  return 1;
+}
+static btv_status colored_render(const void *t, const btv_camera *c, const btv_iso_level *l,
+                                 size_t n, const btv_render_options *o, uint8_t *rgba, size_t rl,
+                                 float *d, size_t dl) {
+  return btv_render_cpu_colored((const btv_bt *)t, c, l, n, o, &g_map, z_scalar, NULL, rgba, rl,
+                                d, dl);
+}
+
 #define R(fn, cam, lv, n, opt, rl, dl) \
   fn(target, cam, lv, n, opt, (uint8_t *)BUF, rl, (float *)BUF2, dl)
 
@@ -754,6 +777,32 @@ static void rendering(void) {
   CASE(btv_render_cpu, OK, btv_render_cpu(g_bt, &g_cam, &g_level, 1, NULL, (uint8_t *)BUF,
                                           4 * (size_t)g_cam.width * g_cam.height, NULL, 0));
   render_cases("btv_render_cpu", cpu_render, g_bt);
+  render_cases("btv_render_cpu_colored", colored_render, g_bt);
+  {
+    const size_t px = (size_t)g_cam.width * g_cam.height;
+    btv_color_map m;
+    const float over[6] = {0.1f, 0.2f, 0.9f, 1.5f, 0.2f, 0.1f}, nan6[6] = {NAN, 0, 0, 0, 0, 0};
+#define COLORED(map, fn) \
+  btv_render_cpu_colored(g_bt, &g_cam, &g_level, 1, NULL, map, fn, NULL, (uint8_t *)BUF, 4 * px, \
+                         (float *)BUF2, px)
+#define MAP(field, value) (m = g_map, m.field = (value), &m)
+    CASE(btv_render_cpu_colored, OK, COLORED(&g_map, z_scalar));
+    CASE(btv_render_cpu_colored, NULLP, COLORED(NULL, z_scalar));
+    CASE(btv_render_cpu_colored, NULLP, COLORED(&g_map, NULL));
+    CASE(btv_render_cpu_colored, NULLP, COLORED(MAP(colors, NULL), z_scalar));
+    CASE(btv_render_cpu_colored, INVAL, COLORED(MAP(n_colors, 0), z_scalar));
+    CASE(btv_render_cpu_colored, INVAL, COLORED(MAP(n_colors, 65537), z_scalar));
+    CASE(btv_render_cpu_colored, INVAL, COLORED(MAP(n_colors, SIZE_MAX / 2), z_scalar));
+    CASE(btv_render_cpu_colored, INVAL, COLORED(MAP(colors, over), z_scalar));
+    CASE(btv_render_cpu_colored, INVAL, COLORED(MAP(colors, nan6), z_scalar));
+    CASE(btv_render_cpu_colored, INVAL, COLORED(MAP(range[0], 10.0), z_scalar));
+    CASE(btv_render_cpu_colored, INVAL, COLORED(MAP(range[1], NAN), z_scalar));
+    CASE(btv_render_cpu_colored, INVAL, COLORED(MAP(range[0], -INFINITY), z_scalar));
+    CASE(btv_render_cpu_colored, INVAL, COLORED(MAP(nan_color[1], -1.0f), z_scalar));
+    CASE(btv_render_cpu_colored, BTV_STATUS_CANCELLED, COLORED(&g_map, stop_scalar));
+#undef MAP
+#undef COLORED
+  }
   /* The CPU renderer writes straight into the caller's buffers: no limit applies. */
   btv_set_memory_limit(1024);
   CASE(btv_render_cpu, OK, btv_render_cpu(g_bt, &g_cam, &g_level, 1, NULL, (uint8_t *)BUF,
