@@ -3,9 +3,10 @@
 set(BTVOL_DEMO_VTK_MODULES
   VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::CommonMisc VTK::FiltersCore
   VTK::IOImage VTK::IOLegacy VTK::IOXML VTK::ImagingCore
-  VTK::RenderingCore VTK::RenderingOpenGL2 VTK::RenderingFreeType VTK::InteractionStyle)
+  VTK::RenderingCore VTK::RenderingOpenGL2 VTK::RenderingFreeType VTK::RenderingAnnotation
+  VTK::InteractionStyle)
 
-add_executable(btvol_demo btvol_demo.cxx fields.h deviation.h)
+add_executable(btvol_demo btvol_demo.cxx fields.h deviation.h layout.h)
 target_compile_features(btvol_demo PRIVATE cxx_std_17)
 target_compile_options(btvol_demo PRIVATE -Wall -Wextra)
 target_link_libraries(btvol_demo PRIVATE vtkBTIsosurface btvol::btvol ${BTVOL_DEMO_VTK_MODULES})
@@ -17,7 +18,7 @@ target_compile_options(btvol_deviation_test PRIVATE -Wall -Wextra)
 target_link_libraries(btvol_deviation_test PRIVATE VTK::CommonCore VTK::CommonDataModel VTK::FiltersCore)
 vtk_module_autoinit(TARGETS btvol_deviation_test MODULES VTK::CommonCore VTK::CommonDataModel VTK::FiltersCore)
 
-add_executable(btvol_png_check png_check.cxx)
+add_executable(btvol_png_check png_check.cxx layout.h)
 target_compile_features(btvol_png_check PRIVATE cxx_std_17)
 target_link_libraries(btvol_png_check PRIVATE VTK::CommonCore VTK::CommonDataModel VTK::IOImage)
 
@@ -25,21 +26,23 @@ target_link_libraries(btvol_png_check PRIVATE VTK::CommonCore VTK::CommonDataMod
 set(WITH_X bash "${PROJECT_SOURCE_DIR}/scripts/with-xvfb.sh")
 set(OUT "${CMAKE_CURRENT_BINARY_DIR}")
 
-# The embedded default, rendered side by side; then both halves must show the surface.
+# The embedded default, rendered side by side, coloured by each surface's distance to
+# the truth; then both halves must show the surface, the colour bar and both insets.
 # --check against the bucky's true field (btv_synthetic_field): BT's mean distance at
 # most 0.05 of MC's (measured 0.030, times 1.3 rounded up to 0.05), max below MC's.
 add_test(NAME demo_default
   COMMAND ${WITH_X} $<TARGET_FILE:btvol_demo> --output "${OUT}/demo_default.png" --check
     --check-mean-ratio 0.05)
 set_tests_properties(demo_default PROPERTIES LABELS "demo" FIXTURES_SETUP demo_png TIMEOUT 300)
-add_test(NAME demo_png_halves COMMAND btvol_png_check "${OUT}/demo_default.png")
+add_test(NAME demo_png_halves COMMAND btvol_png_check "${OUT}/demo_default.png" --colorbar --inset)
 set_tests_properties(demo_png_halves PROPERTIES LABELS "demo" FIXTURES_REQUIRED demo_png)
 # The same with a perspective camera (vtkCamera view angle = btv_camera fov).
 add_test(NAME demo_perspective
   COMMAND ${WITH_X} $<TARGET_FILE:btvol_demo> --field torus --perspective --view -1,-0.3,-0.9
     --samples 1000 --output "${OUT}/demo_perspective.png")
 set_tests_properties(demo_perspective PROPERTIES LABELS "demo" FIXTURES_SETUP demo_png_persp TIMEOUT 300)
-add_test(NAME demo_perspective_png_halves COMMAND btvol_png_check "${OUT}/demo_perspective.png")
+add_test(NAME demo_perspective_png_halves COMMAND btvol_png_check "${OUT}/demo_perspective.png" --colorbar
+  --inset)
 set_tests_properties(demo_perspective_png_halves PROPERTIES LABELS "demo"
   FIXTURES_REQUIRED demo_png_persp)
 # The BT half on the GPU (lavapipe in CI, where BTVOL_REQUIRE_GPU=1 makes a missing
@@ -50,6 +53,22 @@ add_test(NAME demo_gpu
 set_tests_properties(demo_gpu PROPERTIES LABELS "demo;gpu" FIXTURES_SETUP demo_png_gpu TIMEOUT 300)
 add_test(NAME demo_gpu_png_halves COMMAND btvol_png_check "${OUT}/demo_gpu.png")
 set_tests_properties(demo_gpu_png_halves PROPERTIES LABELS "demo;gpu" FIXTURES_REQUIRED demo_png_gpu)
+# The checker itself: the GPU image is in one colour, without a colour bar or insets.
+add_test(NAME demo_png_check_finds_no_colorbar COMMAND btvol_png_check "${OUT}/demo_gpu.png" --colorbar)
+add_test(NAME demo_png_check_finds_no_inset COMMAND btvol_png_check "${OUT}/demo_gpu.png" --inset)
+set_tests_properties(demo_png_check_finds_no_colorbar demo_png_check_finds_no_inset PROPERTIES
+  LABELS "demo;gpu" FIXTURES_REQUIRED demo_png_gpu WILL_FAIL TRUE)
+
+# A real volume (the CT head, where installed): no truth is known, so the colours show
+# the distance between the two surfaces; the bar and insets are there too.
+set(BTVOL_CT "/usr/share/doc/invesalius-examples/examples/Cranium.inv3")
+if(EXISTS "${BTVOL_CT}")
+  add_test(NAME demo_ct_head
+    COMMAND ${WITH_X} $<TARGET_FILE:btvol_demo> "${BTVOL_CT}" --iso 300 --output "${OUT}/demo_ct_head.png")
+  set_tests_properties(demo_ct_head PROPERTIES LABELS "demo" FIXTURES_SETUP demo_png_ct TIMEOUT 300)
+  add_test(NAME demo_ct_head_png COMMAND btvol_png_check "${OUT}/demo_ct_head.png" --colorbar --inset)
+  set_tests_properties(demo_ct_head_png PROPERTIES LABELS "demo" FIXTURES_REQUIRED demo_png_ct)
+endif()
 
 # Every reader: write a small torus in each format, read it back and check the surfaces
 # against the analytic torus (a wrong spacing or origin fails --check).

@@ -1,7 +1,9 @@
 // btvol_demo: vtkMarchingCubes / vtkFlyingEdges3D next to btvol's exact BT isosurface on
 // the same volume and iso value, rendered with the same camera into one side-by-side
-// PNG, with timings and, for the analytic test fields, each surface's distance to the
-// true isosurface.
+// PNG, with timings and, where the truth is known (the embedded default, --field),
+// each surface's distance to the true isosurface. Both surfaces are coloured by that
+// distance on one scale (for a file: by the distance between them), with a colour bar
+// and zoomed insets (layout.h).
 //
 //   btvol_demo                          the embedded default (C60 "bucky", 64^3, iso 50)
 //   btvol_demo head.nii.gz --iso 80     a volume read by VTK (.vti .mhd .mha .nrrd .nhdr
@@ -15,9 +17,11 @@
 #include "btvol.h"
 #include "deviation.h"
 #include "fields.h"
+#include "layout.h"
 #include "vtkBTIsosurface.h"
 
 #include <vtkActor.h>
+#include <vtkActor2D.h>
 #include <vtkAlgorithm.h>
 #include <vtkCamera.h>
 #include <vtkCellArray.h>
@@ -27,9 +31,11 @@
 #include <vtkDoubleArray.h>
 #include <vtkFlyingEdges3D.h>
 #include <vtkFloatArray.h>
+#include <vtkGenericCell.h>
 #include <vtkImageActor.h>
 #include <vtkImageData.h>
 #include <vtkImageReader2.h>
+#include <vtkLookupTable.h>
 #include <vtkMarchingCubes.h>
 #include <vtkMatrix4x4.h>
 #include <vtkMetaImageReader.h>
@@ -43,10 +49,14 @@
 #include <vtkPoints.h>
 #include <vtkPolyData.h>
 #include <vtkPolyDataMapper.h>
+#include <vtkPolyDataMapper2D.h>
 #include <vtkProperty.h>
+#include <vtkProperty2D.h>
 #include <vtkRenderWindow.h>
 #include <vtkRenderer.h>
+#include <vtkScalarBarActor.h>
 #include <vtkSmartPointer.h>
+#include <vtkStaticCellLocator.h>
 #include <vtkStructuredPointsReader.h>
 #include <vtkStructuredPointsWriter.h>
 #include <vtkTextActor.h>
@@ -64,11 +74,14 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <thread>
+#include <unordered_map>
 #include <vector>
 
 namespace {
@@ -104,6 +117,10 @@ whose true field (btv_synthetic_field) gives each surface's deviation as for --f
   --view X,Y,Z        view direction (default -1,-0.65,-0.5); up is +z
   --perspective       perspective camera (default orthographic)
   --samples N         points per surface for the deviation, uniform by area (default 20000)
+  --color C           distance (default): both surfaces coloured by their distance to
+                      the true surface (one scale, colour bar below), or, for a file,
+                      to each other; with a zoomed inset where MC is furthest off;
+                      surface: one colour (the default with --gpu or --no-deviation)
   --no-render         skip rendering (no X display needed)
   --no-deviation      skip the deviation from the true surface (about 10 s on the
                       embedded default, 20-45 s on Marschner-Lobb)
@@ -129,7 +146,7 @@ double Ms(Clock::time_point since) {
 
 struct Options {
   std::string input, output = "btvol_demo.png", rawType, field, kernel = "prefiltered-bspline";
-  std::string saveVolume, fit = "interpolate", boundary = "clamp";
+  std::string saveVolume, fit = "interpolate", boundary = "clamp", color;
   std::array<int, 3> dims{0, 0, 0};
   std::array<double, 3> spacing{1, 1, 1}, origin{0, 0, 0};
   std::array<double, 3> view{-1.0, -0.65, -0.5};
@@ -225,6 +242,10 @@ Options Parse(int argc, char** argv) {
         throw std::runtime_error("--check-exact-ratio must be >= 1");
     } else if (a == "--no-deviation") {
       o.deviation = false;
+    } else if (a == "--color") {
+      o.color = next();
+      if (o.color != "distance" && o.color != "surface")
+        throw std::runtime_error("--color must be distance or surface");
     } else if (a == "--gpu") {
       o.gpu = true;
     } else if (a == "--save-volume") {
@@ -239,6 +260,9 @@ Options Parse(int argc, char** argv) {
   }
   if (o.width < 16 || o.height < 16) throw std::runtime_error("--size must be at least 16x16");
   if (o.gpu && !o.render) throw std::runtime_error("--gpu renders the BT half: it cannot go with --no-render");
+  if (o.gpu && o.color == "distance")
+    throw std::runtime_error("--color distance is drawn by the CPU renderer: it cannot go with --gpu");
+  if (o.color.empty()) o.color = (o.gpu || !o.deviation) ? "surface" : "distance";
   return o;
 }
 
@@ -561,6 +585,8 @@ btv_reconstruction* Reconstruct(vtkImageData* image, vtkBTIsosurface* filter) {
 
 const double kBackground[3] = {0.09, 0.10, 0.13};
 const float kSurface[3] = {0.85f, 0.72f, 0.45f};
+// The inset shows this many voxels from top to bottom.
+constexpr double kInsetVoxels = 10;
 
 void SetCamera(vtkCamera* c, const btv_camera& cam) {
   c->SetPosition(cam.eye[0], cam.eye[1], cam.eye[2]);
@@ -578,7 +604,7 @@ void SetCamera(vtkCamera* c, const btv_camera& cam) {
 vtkSmartPointer<vtkTextActor> Label(const std::string& big, const std::string& small, int height) {
   auto t = vtkSmartPointer<vtkTextActor>::New();
   t->SetInput((big + "\n" + small).c_str());
-  t->GetTextProperty()->SetFontSize(22);
+  t->GetTextProperty()->SetFontSize(std::max(12, height / 34));
   t->GetTextProperty()->SetColor(1, 1, 1);
   t->GetTextProperty()->SetVerticalJustificationToTop();
   t->GetPositionCoordinate()->SetCoordinateSystemToViewport();  // not the whole window
@@ -586,19 +612,349 @@ vtkSmartPointer<vtkTextActor> Label(const std::string& big, const std::string& s
   return t;
 }
 
-// Renders the MC mesh (left) and the BT image (right) in one window and writes the PNG.
-double RenderSideBySide(vtkPolyData* mc, const std::vector<uint8_t>& btRgba, const btv_camera& cam,
-                        const std::string& mcCaption, const std::string& btCaption, const std::string& path) {
+// The camera's view basis (btvol's: forward, right, up) and where a world point lands
+// in its image: pixel (x, y) from the top left, and the distance along its ray as
+// btvol's depth measures it. False behind the eye.
+struct View {
+  fields::Vec3 f, r, u;
+  explicit View(const btv_camera& c) {
+    auto norm = [](fields::Vec3 v) {
+      const double n = std::sqrt(deviation::Dot(v, v));
+      return fields::Vec3{v[0] / n, v[1] / n, v[2] / n};
+    };
+    auto cross = [](const fields::Vec3& a, const fields::Vec3& b) {
+      return fields::Vec3{a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+    };
+    f = norm({c.target[0] - c.eye[0], c.target[1] - c.eye[1], c.target[2] - c.eye[2]});
+    r = norm(cross(f, {c.up[0], c.up[1], c.up[2]}));
+    u = cross(r, f);
+  }
+  bool Project(const btv_camera& c, const fields::Vec3& p, double* x, double* y, double* depth) const {
+    const fields::Vec3 v{p[0] - c.eye[0], p[1] - c.eye[1], p[2] - c.eye[2]};
+    const double z = deviation::Dot(v, f), aspect = double(c.width) / double(c.height);
+    double s = 0.5 * c.ortho_height, nx, ny;
+    if (c.projection == BTV_PROJECTION_ORTHOGRAPHIC) {
+      nx = deviation::Dot(v, r) / (s * aspect);
+      ny = deviation::Dot(v, u) / s;
+      *depth = z;
+    } else {
+      if (z <= 0) return false;
+      s = std::tan(0.5 * c.fov_y_degrees * M_PI / 180);
+      nx = deviation::Dot(v, r) / (z * s * aspect);
+      ny = deviation::Dot(v, u) / (z * s);
+      *depth = std::sqrt(deviation::Dot(v, v));
+    }
+    *x = 0.5 * (nx + 1) * c.width;
+    *y = 0.5 * (1 - ny) * c.height;
+    return true;
+  }
+  // World size of one pixel at distance `depth`.
+  double PixelSize(const btv_camera& c, double depth) const {
+    if (c.projection == BTV_PROJECTION_ORTHOGRAPHIC) return c.ortho_height / c.height;
+    return 2 * depth * std::tan(0.5 * c.fov_y_degrees * M_PI / 180) / c.height;
+  }
+};
+
+// The camera of a half's inset: the same direction, `kInsetVoxels` voxels high
+// around `focus`, the inset's size.
+btv_camera InsetCamera(const btv_camera& cam, const fields::Vec3& focus, double voxel, int w, int h) {
+  btv_camera c = cam;
+  const View v(cam);
+  const double height = kInsetVoxels * voxel;
+  const double back = cam.projection == BTV_PROJECTION_ORTHOGRAPHIC
+                          ? std::sqrt((cam.eye[0] - cam.target[0]) * (cam.eye[0] - cam.target[0]) +
+                                      (cam.eye[1] - cam.target[1]) * (cam.eye[1] - cam.target[1]) +
+                                      (cam.eye[2] - cam.target[2]) * (cam.eye[2] - cam.target[2]))
+                          : 0.5 * height / std::tan(0.5 * cam.fov_y_degrees * M_PI / 180);
+  for (int a = 0; a < 3; a++) {
+    c.target[a] = focus[size_t(a)];
+    c.eye[a] = focus[size_t(a)] - back * v.f[size_t(a)];
+  }
+  c.ortho_height = height;
+  c.width = uint32_t(w);
+  c.height = uint32_t(h);
+  return c;
+}
+
+// What the image colours by distance: the shared scale, VTK's lookup table of btvol's
+// colour table, the MC surface with its distances (voxels) as point scalars, the BT
+// hits' distance, and the inset's focus.
+struct DistanceColors {
+  std::string title;
+  double voxel = 1, top = 1;
+  std::vector<float> table = layout::ColorTable();
+  vtkSmartPointer<vtkLookupTable> lut;
+  vtkSmartPointer<vtkPolyData> mc;
+  int subdivisions = 0;  // linear subdivisions of the MC triangles the distances are at
+  std::function<std::vector<double>(const std::vector<fields::Vec3>&)> btDistance;  // voxels
+  std::string error;  // set by the hit scalar when btDistance throws
+  double hitMs = 0;   // time spent in btDistance during renders
+};
+
+// The distance of each BT hit (btv_render_cpu_colored's scalar), in voxels.
+int HitDistance(const double* p, size_t n, double* v, void* user) {
+  auto* dc = static_cast<DistanceColors*>(user);
+  try {
+    const auto t0 = Clock::now();
+    std::vector<fields::Vec3> pts(n);
+    for (size_t i = 0; i < n; i++) pts[i] = {p[3 * i], p[3 * i + 1], p[3 * i + 2]};
+    const std::vector<double> d = dc->btDistance(pts);
+    std::copy(d.begin(), d.end(), v);
+    dc->hitMs += Ms(t0);  // one call at a time (btv_render_cpu_colored)
+    return 0;
+  } catch (const std::exception& e) {
+    dc->error = e.what();
+    return 1;
+  }
+}
+
+// 1, 2, 2.5 or 5 times a power of ten, at least x.
+double NiceCeil(double x) {
+  if (!(x > 0)) return 1;
+  const double p = std::pow(10.0, std::floor(std::log10(x)));
+  for (double m : {1.0, 2.0, 2.5, 5.0, 10.0})
+    if (m * p >= x * (1 - 1e-12)) return m * p;
+  return 10 * p;
+}
+
+// `pd`'s triangles each split into 4 by their edge midpoints, `levels` times (flat:
+// the same surface), the point normals interpolated. Unlike vtkLinearSubdivisionFilter
+// it takes non-manifold meshes (marching cubes makes some on real data).
+vtkSmartPointer<vtkPolyData> SplitTriangles(vtkPolyData* pd, int levels) {
+  auto out = vtkSmartPointer<vtkPolyData>::New();
+  out->DeepCopy(pd);
+  for (int level = 0; level < levels; level++) {
+    vtkPoints* pts = out->GetPoints();
+    vtkDataArray* normals = out->GetPointData()->GetNormals();
+    vtkNew<vtkPoints> newPts;
+    newPts->SetDataTypeToDouble();
+    newPts->DeepCopy(pts);
+    vtkNew<vtkFloatArray> newNormals;
+    newNormals->SetNumberOfComponents(3);
+    newNormals->SetName(normals ? normals->GetName() : "Normals");
+    if (normals) newNormals->DeepCopy(normals);
+    std::unordered_map<uint64_t, vtkIdType> midpoints;
+    auto midpoint = [&](vtkIdType a, vtkIdType b) {
+      const uint64_t key = (uint64_t(std::min(a, b)) << 32) | uint64_t(std::max(a, b));
+      auto [it, fresh] = midpoints.emplace(key, 0);
+      if (fresh) {
+        double pa[3], pb[3];
+        pts->GetPoint(a, pa);
+        pts->GetPoint(b, pb);
+        it->second = newPts->InsertNextPoint(0.5 * (pa[0] + pb[0]), 0.5 * (pa[1] + pb[1]), 0.5 * (pa[2] + pb[2]));
+        if (normals) {
+          double na[3], nb[3], n[3];
+          normals->GetTuple(a, na);
+          normals->GetTuple(b, nb);
+          for (int c = 0; c < 3; c++) n[c] = na[c] + nb[c];
+          const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+          for (double& c : n) c = len > 0 ? c / len : 0;
+          newNormals->InsertNextTuple(n);
+        }
+      }
+      return it->second;
+    };
+    vtkNew<vtkCellArray> tris;
+    auto it = vtk::TakeSmartPointer(out->GetPolys()->NewIterator());
+    for (it->GoToFirstCell(); !it->IsDoneWithTraversal(); it->GoToNextCell()) {
+      vtkIdType n;
+      const vtkIdType* v;
+      it->GetCurrentCell(n, v);
+      if (n != 3) continue;
+      const vtkIdType a = v[0], b = v[1], c = v[2];
+      const vtkIdType ab = midpoint(a, b), bc = midpoint(b, c), ca = midpoint(c, a);
+      for (const std::array<vtkIdType, 3>& t :
+           {std::array<vtkIdType, 3>{a, ab, ca}, {ab, b, bc}, {ca, bc, c}, {ab, bc, ca}})
+        tris->InsertNextCell(3, t.data());
+    }
+    auto next = vtkSmartPointer<vtkPolyData>::New();
+    next->SetPoints(newPts);
+    next->SetPolys(tris);
+    if (normals) next->GetPointData()->SetNormals(newNormals);
+    out = next;
+  }
+  return out;
+}
+
+// The distance colouring: `mcDistance` gives the distance (world units) of points on
+// MC's triangles, `btDistance` of BT hits. MC's triangles are split linearly (flat,
+// so still MC's surface) at most twice while they stay under `maxTriangles`, so the
+// colour follows the error inside each facet; the scale tops at MC's 99th
+// percentile, rounded up.
+DistanceColors MakeDistanceColors(vtkPolyData* mc, double voxel, const std::string& title, long long maxTriangles,
+                                  const std::function<std::vector<double>(const std::vector<fields::Vec3>&)>& mcDistance,
+                                  std::function<std::vector<double>(const std::vector<fields::Vec3>&)> btDistance) {
+  DistanceColors dc;
+  dc.title = title;
+  dc.voxel = voxel;
+  long long tris = mc->GetNumberOfPolys();
+  while (dc.subdivisions < 2 && tris * 4 <= maxTriangles) {
+    tris *= 4;
+    dc.subdivisions++;
+  }
+  dc.mc = SplitTriangles(mc, dc.subdivisions);
+  std::vector<fields::Vec3> pts(size_t(dc.mc->GetNumberOfPoints()));
+  for (size_t i = 0; i < pts.size(); i++) dc.mc->GetPoint(vtkIdType(i), pts[i].data());
+  std::vector<double> d = mcDistance(pts);
+  vtkNew<vtkFloatArray> a;
+  a->SetName("distance (voxels)");
+  a->SetNumberOfTuples(vtkIdType(d.size()));
+  for (size_t i = 0; i < d.size(); i++) a->SetValue(vtkIdType(i), float(d[i] / voxel));
+  dc.mc->GetPointData()->SetScalars(a);
+  std::sort(d.begin(), d.end());
+  dc.top = NiceCeil(d.empty() ? voxel : d[size_t(0.99 * double(d.size() - 1))] / voxel);
+  dc.btDistance = [f = std::move(btDistance), voxel](const std::vector<fields::Vec3>& p) {
+    std::vector<double> v = f(p);
+    for (double& x : v) x /= voxel;
+    return v;
+  };
+  dc.lut = vtkSmartPointer<vtkLookupTable>::New();
+  dc.lut->SetNumberOfTableValues(layout::kColors);
+  for (int i = 0; i < layout::kColors; i++)
+    dc.lut->SetTableValue(i, dc.table[size_t(3 * i)], dc.table[size_t(3 * i + 1)], dc.table[size_t(3 * i + 2)], 1.0);
+  dc.lut->SetTableRange(0, dc.top);
+  dc.lut->SetNanColor(0.5, 0.5, 0.5, 1);
+  return dc;
+}
+
+// The inset's focus: among the visible points of MC's (split) surface in its worst
+// tenth by distance, the one nearest the image centre (the single worst point tends to
+// sit on a thin rim of real data); away from the captions, the inset itself and the
+// volume's faces (where the surfaces part only because of the boundary rule). False
+// where none is visible.
+bool InsetFocus(const DistanceColors& dc, const btv_camera& cam, const std::vector<float>& depth,
+                const double* volumeBounds, fields::Vec3* focus) {
+  vtkDataArray* d = dc.mc->GetPointData()->GetScalars();
+  std::vector<vtkIdType> order(size_t(dc.mc->GetNumberOfPoints()));
+  for (size_t i = 0; i < order.size(); i++) order[i] = vtkIdType(i);
+  const size_t worst = std::max<size_t>(1, order.size() / 10);
+  std::partial_sort(order.begin(), order.begin() + std::ptrdiff_t(worst), order.end(),
+                    [&](vtkIdType a, vtkIdType b) { return d->GetTuple1(a) > d->GetTuple1(b); });
+  const View view(cam);
   const int w = int(cam.width), h = int(cam.height);
+  const layout::Rect inset = layout::Inset(w, h, 0);
+  double best = INFINITY;
+  for (size_t k = 0; k < worst; k++) {
+    fields::Vec3 p;
+    dc.mc->GetPoint(order[k], p.data());
+    bool nearFace = false;
+    for (int a = 0; a < 3; a++)
+      nearFace = nearFace || p[size_t(a)] < volumeBounds[2 * a] + 2 * dc.voxel ||
+                 p[size_t(a)] > volumeBounds[2 * a + 1] - 2 * dc.voxel;
+    if (nearFace) continue;
+    double x = 0, y = 0, t = 0;
+    if (!view.Project(cam, p, &x, &y, &t)) continue;
+    const double half = 0.5 * kInsetVoxels * dc.voxel / view.PixelSize(cam, t);  // the marked square
+    if (x < half || y < h / 5 + half || x >= w - half || y >= h - half) continue;
+    if (x + half >= inset.x0 - 4 && y + half >= inset.y0 - 4) continue;
+    const float seen = depth[size_t(int(y)) * size_t(w) + size_t(int(x))];
+    const double centre = std::hypot(x - 0.5 * w, y - 0.5 * h);
+    if (std::isfinite(seen) && t <= seen + 0.5 * dc.voxel && centre < best) {
+      best = centre;
+      *focus = p;
+    }
+  }
+  return std::isfinite(best);
+}
+
+// A white rectangle outline in window pixels (y from the top), for the overlay.
+vtkSmartPointer<vtkActor2D> Frame(const layout::Rect& r, int windowHeight, double width = 2) {
+  vtkNew<vtkPoints> pts;
+  const double y0 = windowHeight - r.y0 - 0.5, y1 = windowHeight - r.y1 + 0.5;
+  const double x0 = r.x0 + 0.5, x1 = r.x1 - 0.5;
+  pts->InsertNextPoint(x0, y0, 0);
+  pts->InsertNextPoint(x1, y0, 0);
+  pts->InsertNextPoint(x1, y1, 0);
+  pts->InsertNextPoint(x0, y1, 0);
+  vtkNew<vtkCellArray> line;
+  const vtkIdType ids[5] = {0, 1, 2, 3, 0};
+  line->InsertNextCell(5, ids);
+  vtkNew<vtkPolyData> pd;
+  pd->SetPoints(pts);
+  pd->SetLines(line);
+  vtkNew<vtkPolyDataMapper2D> m;
+  m->SetInputData(pd);
+  auto a = vtkSmartPointer<vtkActor2D>::New();
+  a->SetMapper(m);
+  a->GetProperty()->SetColor(1, 1, 1);
+  a->GetProperty()->SetLineWidth(float(width));
+  return a;
+}
+
+// An RGBA image (top row first) as a VTK image actor (VTK's rows go bottom-up).
+vtkSmartPointer<vtkImageActor> ImageActor(const std::vector<uint8_t>& rgba, int w, int h) {
+  vtkNew<vtkUnsignedCharArray> px;
+  px->SetNumberOfComponents(3);
+  px->SetNumberOfTuples(vtkIdType(w) * h);
+  uint8_t* dst = px->GetPointer(0);
+  for (int y = 0; y < h; y++)
+    for (int x = 0; x < w; x++)
+      for (int c = 0; c < 3; c++) dst[3 * (size_t(y) * w + x) + c] = rgba[4 * (size_t(h - 1 - y) * w + x) + c];
+  vtkNew<vtkImageData> img;
+  img->SetDimensions(w, h, 1);
+  img->GetPointData()->SetScalars(px);
+  auto a = vtkSmartPointer<vtkImageActor>::New();
+  a->SetInputData(img);
+  a->InterpolateOff();
+  return a;
+}
+
+// A renderer that shows a w x h image pixel for pixel.
+vtkSmartPointer<vtkRenderer> ImageRenderer(const std::vector<uint8_t>& rgba, int w, int h) {
+  auto r = vtkSmartPointer<vtkRenderer>::New();
+  r->SetBackground(kBackground[0], kBackground[1], kBackground[2]);
+  r->AddActor(ImageActor(rgba, w, h));
+  vtkCamera* c = r->GetActiveCamera();
+  c->ParallelProjectionOn();
+  c->SetFocalPoint(0.5 * w - 0.5, 0.5 * h - 0.5, 0);
+  c->SetPosition(0.5 * w - 0.5, 0.5 * h - 0.5, 10);
+  c->SetViewUp(0, 1, 0);
+  c->SetParallelScale(0.5 * h);
+  r->ResetCameraClippingRange();
+  return r;
+}
+
+// Normalised viewport of a window rectangle (y from the top).
+void SetViewport(vtkRenderer* r, const layout::Rect& px, int W, int H) {
+  r->SetViewport(double(px.x0) / W, double(H - px.y1) / H, double(px.x1) / W, double(H - px.y0) / H);
+}
+
+// What the side-by-side image shows besides the two surfaces.
+struct Picture {
+  std::string mcCaption, btCaption;
+  const DistanceColors* colors = nullptr;  // null: surfaces in the level colour, no bar
+  bool inset = false;
+  btv_camera insetCamera{};
+  std::vector<uint8_t> btInset;  // the BT inset image (insetCamera's size)
+  layout::Rect marked{};         // the region the insets show, in a half's pixels
+};
+
+// Renders the MC mesh (left) and the BT image (right) in one window, with the insets,
+// the marked region and the colour bar, and writes the PNG.
+double RenderSideBySide(vtkPolyData* mc, const std::vector<uint8_t>& btRgba, const btv_camera& cam,
+                        const Picture& pic, const std::string& path) {
+  const int w = int(cam.width), h = int(cam.height), lh = layout::LegendHeight(h);
+  const int W = 2 * w, H = h + lh;
   vtkNew<vtkRenderWindow> win;
   win->SetOffScreenRendering(1);
   win->SetMultiSamples(0);  // the BT half has one ray per pixel: no antialiasing on either side
-  win->SetSize(2 * w, h);
+  win->SetSize(W, H);
+  win->SetNumberOfLayers(2);
 
-  // Left: VTK's MC mesh, lit like btvol's renderer (Blinn-Phong headlight, same factors).
+  // Left: VTK's MC mesh, lit like btvol's renderer (Blinn-Phong headlight, same factors),
+  // coloured through the lookup table by its distances where the picture has them.
   vtkNew<vtkPolyDataMapper> mapper;
-  mapper->SetInputData(mc);
-  mapper->ScalarVisibilityOff();
+  if (pic.colors) {
+    mapper->SetInputData(pic.colors->mc);
+    mapper->SetLookupTable(pic.colors->lut);
+    mapper->SetScalarRange(0, pic.colors->top);
+    mapper->SetColorModeToMapScalars();
+    mapper->ScalarVisibilityOn();
+    mapper->InterpolateScalarsBeforeMappingOn();
+  } else {
+    mapper->SetInputData(mc);
+    mapper->ScalarVisibilityOff();
+  }
   vtkNew<vtkActor> actor;
   actor->SetMapper(mapper);
   vtkProperty* p = actor->GetProperty();
@@ -611,41 +967,92 @@ double RenderSideBySide(vtkPolyData* mc, const std::vector<uint8_t>& btRgba, con
   p->SetSpecularPower(40);
   p->SetInterpolationToPhong();
   vtkNew<vtkRenderer> left;
-  left->SetViewport(0, 0, 0.5, 1);
+  SetViewport(left, {0, 0, w, h}, W, H);
   left->SetBackground(kBackground[0], kBackground[1], kBackground[2]);
   left->AddActor(actor);
-  left->AddViewProp(Label("MC", mcCaption, h));
+  left->AddViewProp(Label("MC", pic.mcCaption, h));
   SetCamera(left->GetActiveCamera(), cam);
   left->ResetCameraClippingRange();
   win->AddRenderer(left);
 
-  // Right: btvol's CPU ray-traced image, pixel for pixel (rows flipped: VTK is bottom-up).
-  vtkNew<vtkUnsignedCharArray> px;
-  px->SetNumberOfComponents(3);
-  px->SetNumberOfTuples(vtkIdType(w) * h);
-  uint8_t* dst = px->GetPointer(0);
-  for (int y = 0; y < h; y++)
-    for (int x = 0; x < w; x++)
-      for (int c = 0; c < 3; c++) dst[3 * (size_t(y) * w + x) + c] = btRgba[4 * (size_t(h - 1 - y) * w + x) + c];
-  vtkNew<vtkImageData> img;
-  img->SetDimensions(w, h, 1);
-  img->GetPointData()->SetScalars(px);
-  vtkNew<vtkImageActor> imageActor;
-  imageActor->SetInputData(img);
-  imageActor->InterpolateOff();
-  vtkNew<vtkRenderer> right;
-  right->SetViewport(0.5, 0, 1, 1);
-  right->SetBackground(kBackground[0], kBackground[1], kBackground[2]);
-  right->AddActor(imageActor);
-  right->AddViewProp(Label("BT", btCaption, h));
-  vtkCamera* rc = right->GetActiveCamera();
-  rc->ParallelProjectionOn();
-  rc->SetFocalPoint(0.5 * w - 0.5, 0.5 * h - 0.5, 0);
-  rc->SetPosition(0.5 * w - 0.5, 0.5 * h - 0.5, 10);
-  rc->SetViewUp(0, 1, 0);
-  rc->SetParallelScale(0.5 * h);
-  right->ResetCameraClippingRange();
+  // Right: btvol's ray-traced image, pixel for pixel.
+  vtkSmartPointer<vtkRenderer> right = ImageRenderer(btRgba, w, h);
+  SetViewport(right, {w, 0, W, h}, W, H);
+  right->AddViewProp(Label("BT", pic.btCaption, h));
   win->AddRenderer(right);
+
+  // The legend strip, with the colour bar.
+  vtkNew<vtkRenderer> legend;
+  SetViewport(legend, {0, h, W, H}, W, H);
+  legend->SetBackground(kBackground[0], kBackground[1], kBackground[2]);
+  vtkNew<vtkScalarBarActor> bar;
+  vtkNew<vtkTextActor> title;
+  if (pic.colors) {
+    const layout::Rect b = layout::ColorBar(w, h);
+    bar->SetLookupTable(pic.colors->lut);
+    bar->SetOrientationToHorizontal();
+    bar->SetNumberOfLabels(6);
+    bar->SetLabelFormat("%.3g");
+    bar->UnconstrainedFontSizeOn();
+    bar->GetLabelTextProperty()->SetFontSize(std::max(10, h / 48));
+    vtkTextProperty* labels = bar->GetLabelTextProperty();
+    labels->SetColor(1, 1, 1);
+    labels->BoldOff();
+    labels->ItalicOff();
+    labels->ShadowOff();
+    // The title on its own line above the bar (the bar's own title shares the labels' row).
+    title->SetInput(pic.colors->title.c_str());
+    title->GetTextProperty()->SetFontSize(std::max(12, h / 40));
+    title->GetTextProperty()->SetColor(1, 1, 1);
+    title->GetTextProperty()->SetJustificationToCentered();
+    title->GetTextProperty()->SetVerticalJustificationToTop();
+    title->GetPositionCoordinate()->SetCoordinateSystemToViewport();
+    title->GetPositionCoordinate()->SetValue(w, lh - layout::ColorBar(w, h).y0 + h);  // the bar box's top
+    legend->AddViewProp(title);
+    bar->GetPositionCoordinate()->SetCoordinateSystemToViewport();
+    bar->GetPositionCoordinate()->SetValue(b.x0, H - b.y1);
+    bar->GetPosition2Coordinate()->SetCoordinateSystemToViewport();
+    bar->GetPosition2Coordinate()->SetValue(b.x1 - b.x0, b.y1 - b.y0);
+    bar->SetMaximumWidthInPixels(b.x1 - b.x0);
+    bar->SetMaximumHeightInPixels(b.y1 - b.y0);
+    legend->AddViewProp(bar);
+  }
+  win->AddRenderer(legend);
+
+  // The insets (layer 1, cleared to the background) and the overlay with the frames.
+  vtkNew<vtkRenderer> overlay;
+  overlay->SetLayer(1);
+  overlay->SetViewport(0, 0, 1, 1);
+  vtkNew<vtkRenderer> mcInset;
+  vtkSmartPointer<vtkRenderer> btInset;
+  if (pic.inset) {
+    const int iw = int(pic.insetCamera.width), ih = int(pic.insetCamera.height);
+    for (int side = 0; side < 2; side++) {
+      const layout::Rect r = layout::Inset(w, h, side);
+      const layout::Rect inner{r.x0 + 2, r.y0 + 2, r.x0 + 2 + iw, r.y0 + 2 + ih};
+      vtkRenderer* ren = nullptr;
+      if (side == 0) {
+        ren = mcInset;
+        ren->SetBackground(kBackground[0], kBackground[1], kBackground[2]);
+        ren->AddActor(actor);
+        SetCamera(ren->GetActiveCamera(), pic.insetCamera);
+        ren->ResetCameraClippingRange();
+      } else {
+        btInset = ImageRenderer(pic.btInset, iw, ih);
+        ren = btInset;
+      }
+      ren->SetLayer(1);
+      ren->SetPreserveColorBuffer(0);
+      SetViewport(ren, inner, W, H);
+      win->AddRenderer(ren);
+      overlay->AddViewProp(Frame(r, H));
+      layout::Rect m = pic.marked;
+      m.x0 += side * w;
+      m.x1 += side * w;
+      overlay->AddViewProp(Frame(m, H, 1.5));
+    }
+  }
+  win->AddRenderer(overlay);
 
   auto t0 = Clock::now();
   win->Render();
@@ -679,29 +1086,35 @@ struct DeviationReport {
   std::array<deviation::Stats, 2> bt;
 };
 
-DeviationReport MeasureDeviation(const Options& o, const fields::Field& field, vtkImageData* image, vtkPolyData* mc,
-                                 vtkPolyData* fe, vtkPolyData* btMesh, const btv_bt* btv, vtkBTIsosurface* bt,
-                                 double iso) {
+// The true surface of `field` around `image` (the embedded default's from its fine
+// grid), for the deviation and the distance colouring.
+std::unique_ptr<deviation::SurfaceDistance> TrueSurface(const Options& o, const fields::Field& field,
+                                                        vtkImageData* image) {
+  double h[3], b[6];
+  image->GetSpacing(h);
+  image->GetBounds(b);
+  if (o.input.empty() && o.field.empty()) {
+    vtkSmartPointer<vtkImageData> fine = Bucky(kBuckyFineN);
+    fine->SetSpacing(0.25, 0.25, 0.25);
+    return std::make_unique<deviation::SurfaceDistance>(field, fine, 0.25);
+  }
+  return std::make_unique<deviation::SurfaceDistance>(field, fields::Vec3{b[0], b[2], b[4]},
+                                                      fields::Vec3{b[1], b[3], b[5]}, h[0] / 4);
+}
+
+DeviationReport MeasureDeviation(const Options& o, const deviation::SurfaceDistance& truth,
+                                 const fields::Field& field, vtkImageData* image, vtkPolyData* mc, vtkPolyData* fe,
+                                 vtkPolyData* btMesh, const btv_bt* btv, vtkBTIsosurface* bt, double iso) {
   std::printf("measuring each surface's distance to the true %s surface (--no-deviation skips it)...\n",
               field.name.c_str());
   std::fflush(stdout);
   DeviationReport r;
   r.field = field.name;
-  double h[3], b[6];
+  double h[3];
   image->GetSpacing(h);
-  image->GetBounds(b);
   r.voxel = h[0];
   const auto t0 = Clock::now();
-  std::unique_ptr<deviation::SurfaceDistance> truth;
-  if (o.input.empty() && o.field.empty()) {
-    vtkSmartPointer<vtkImageData> fine = Bucky(kBuckyFineN);
-    fine->SetSpacing(0.25, 0.25, 0.25);
-    truth = std::make_unique<deviation::SurfaceDistance>(field, fine, 0.25);
-  } else {
-    truth = std::make_unique<deviation::SurfaceDistance>(field, fields::Vec3{b[0], b[2], b[4]},
-                                                         fields::Vec3{b[1], b[3], b[5]}, h[0] / 4);
-  }
-  auto measure = [&](const std::vector<fields::Vec3>& pts) { return deviation::Summarize(truth->Distances(pts)); };
+  auto measure = [&](const std::vector<fields::Vec3>& pts) { return deviation::Summarize(truth.Distances(pts)); };
   r.mc = measure(deviation::SampleTriangles(mc, o.samples, 1));
   r.fe = measure(deviation::SampleTriangles(fe, o.samples, 1));
   // The BT surface seeded from meshes of s and s + 1 subdivisions, s = max(3, the
@@ -714,9 +1127,50 @@ DeviationReport MeasureDeviation(const Options& o, const fields::Field& field, v
   if (rec) r.exact = measure(SurfaceSamples(btv, rec, iso, r.seed, o.samples));
   btv_reconstruction_free(rec);
   r.flat = measure(deviation::SampleTriangles(btMesh, o.samples, 1));
-  r.referencePoints = static_cast<long long>(truth->ReferencePoints());
+  r.referencePoints = static_cast<long long>(truth.ReferencePoints());
   r.seconds = Ms(t0) / 1000;
   return r;
+}
+
+// First-order distance |f - iso| / |grad f| of the BT field at each point (world units),
+// on every core.
+std::vector<double> FirstOrderDistances(const btv_bt* btv, double iso, const std::vector<fields::Vec3>& p) {
+  std::vector<double> out(p.size());
+  std::vector<btv_status> status(std::max(1u, std::thread::hardware_concurrency()), BTV_STATUS_OK);
+  std::vector<std::thread> pool;
+  for (size_t t = 0; t < status.size(); t++)
+    pool.emplace_back([&, t]() {
+      for (size_t i = t; i < p.size(); i += status.size()) {
+        double v = 0, g[3];
+        const btv_status s = btv_bt_value_gradient(btv, p[i].data(), &v, g);
+        if (s != BTV_STATUS_OK) status[t] = s;
+        const double n = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+        out[i] = n > 0 ? std::fabs(v - iso) / n : 0.0;
+      }
+    });
+  for (auto& th : pool) th.join();
+  for (btv_status s : status) Check(s, "btv_bt_value_gradient");
+  return out;
+}
+
+// The exact distance from each point to a mesh's triangles (world units), on every core.
+std::vector<double> DistancesToMesh(vtkStaticCellLocator* cells, const std::vector<fields::Vec3>& p) {
+  std::vector<double> out(p.size());
+  const size_t threads = std::max(1u, std::thread::hardware_concurrency());
+  std::vector<std::thread> pool;
+  for (size_t t = 0; t < threads; t++)
+    pool.emplace_back([&, t]() {
+      vtkNew<vtkGenericCell> cell;
+      for (size_t i = t; i < p.size(); i += threads) {
+        double closest[3], d2 = 0;
+        vtkIdType id;
+        int sub;
+        cells->FindClosestPoint(p[i].data(), closest, cell, id, sub, d2);
+        out[i] = std::sqrt(d2);
+      }
+    });
+  for (auto& th : pool) th.join();
+  return out;
 }
 
 // "mean M, max X voxel": a surface's figures for the image.
@@ -859,10 +1313,19 @@ int Run(const Options& o) {
     throw std::runtime_error("empty surface: is the iso value inside the data range?");
   if (o.check && !field) throw std::runtime_error("--check needs a known truth: --field or the embedded default");
   if (o.check && !o.deviation) throw std::runtime_error("--check needs the deviation (drop --no-deviation)");
+  // The true surface, where one is known: for the deviation and the colours.
+  const bool colorByDistance = o.render && o.color == "distance";
+  std::unique_ptr<deviation::SurfaceDistance> truth;
+  if (field && (o.deviation || colorByDistance)) {
+    const auto t1 = Clock::now();
+    truth = TrueSurface(o, *field, image);
+    std::printf("true %s surface: %lld reference points (%.1f s)\n", field->name.c_str(),
+                static_cast<long long>(truth->ReferencePoints()), Ms(t1) / 1000);
+  }
   // Measured before the image, whose captions show the figures.
   std::optional<DeviationReport> dev;
-  if (field && o.deviation)
-    dev = MeasureDeviation(o, *field, image, mc->GetOutput(), fe->GetOutput(), btMesh, btv, bt, iso);
+  if (truth && o.deviation)
+    dev = MeasureDeviation(o, *truth, *field, image, mc->GetOutput(), fe->GetOutput(), btMesh, btv, bt, iso);
 
   // ---- the side-by-side image
   double msRender = 0, msVtkRender = 0;
@@ -895,12 +1358,59 @@ int Run(const Options& o) {
     } else {
       for (int a = 0; a < 3; a++) cam.eye[a] = cam.target[a] + zoom * (cam.eye[a] - cam.target[a]);
     }
+    double spacing[3];
+    image->GetSpacing(spacing);
+    const double voxel = spacing[0];
+
+    // The colours: each surface's distance to the truth; with no truth, to the other
+    // surface (MC's points: first-order distance |f - iso| / |grad f| of the BT field;
+    // BT's hits: the exact distance to MC's triangles).
+    std::optional<DistanceColors> colors;
+    vtkNew<vtkStaticCellLocator> mcCells;
+    const auto tColors = Clock::now();
+    if (colorByDistance) {
+      std::printf("colouring both surfaces by their distance to the %s surface (--color surface skips it)...\n",
+                  truth ? "true" : "other");
+      std::fflush(stdout);
+    }
+    if (colorByDistance && truth) {
+      auto d = [&](const std::vector<fields::Vec3>& p) { return truth->Distances(p); };
+      colors = MakeDistanceColors(mc->GetOutput(), voxel, "distance to the true surface (voxels)", 1500000, d, d);
+    } else if (colorByDistance) {
+      mcCells->SetDataSet(mc->GetOutput());
+      mcCells->BuildLocator();
+      auto toBt = [&](const std::vector<fields::Vec3>& p) { return FirstOrderDistances(btv, iso, p); };
+      auto toMc = [&](const std::vector<fields::Vec3>& p) { return DistancesToMesh(mcCells, p); };
+      colors = MakeDistanceColors(mc->GetOutput(), voxel,
+                                  "distance between the MC and BT surfaces (voxels): no true surface is known",
+                                  3000000, toBt, toMc);
+    }
+    const double msMcColors = Ms(tColors);
+
     btv_iso_level level{iso, {kSurface[0], kSurface[1], kSurface[2]}, 1.0f};
     btv_render_options ro{{float(kBackground[0]), float(kBackground[1]), float(kBackground[2]), 1.0f}, 1};
     std::vector<uint8_t> rgba(4 * size_t(o.width) * size_t(o.height));
+    std::vector<float> depth(size_t(o.width) * size_t(o.height));
+    auto renderBt = [&](const btv_camera& c, std::vector<uint8_t>& px, std::vector<float>* dp) {
+      if (colors) {
+        btv_color_map map{colors->table.data(), size_t(layout::kColors), {0.0, colors->top}, {0.5f, 0.5f, 0.5f}};
+        const btv_status st =
+            btv_render_cpu_colored(btv, &c, &level, 1, &ro, &map, HitDistance, &*colors, px.data(), px.size(),
+                                   dp ? dp->data() : nullptr, dp ? dp->size() : 0);
+        if (!colors->error.empty()) throw std::runtime_error("distance of the BT hits: " + colors->error);
+        Check(st, "btv_render_cpu_colored");
+      } else {
+        Check(btv_render_cpu(btv, &c, &level, 1, &ro, px.data(), px.size(), dp ? dp->data() : nullptr,
+                             dp ? dp->size() : 0),
+              "btv_render_cpu");
+      }
+    };
     t0 = Clock::now();
-    Check(btv_render_cpu(btv, &cam, &level, 1, &ro, rgba.data(), rgba.size(), nullptr, 0), "btv_render_cpu");
+    renderBt(cam, rgba, &depth);
     msRender = Ms(t0);
+    // The renderer's own time: without the distances the colours ask for.
+    const double msColorHits = colors ? colors->hitMs : 0;
+    msRender -= msColorHits;
     std::string label = "btvol exact isosurface";
     if (o.gpu) {
       std::vector<uint8_t> gpu(rgba.size());
@@ -930,14 +1440,49 @@ int Run(const Options& o) {
         label += " on the GPU";
       }
     }
-    label += " (" + kernelName + ")";
-    std::string mcLabel = "vtkMarchingCubes (trilinear)";
-    if (dev) {
-      mcLabel += "\n" + DistanceCaption(dev->mc, dev->voxel);
-      label += "\n" + DistanceCaption(dev->bt[0], dev->voxel);
+
+    // The zoomed inset: the same view around the visible point where MC is furthest off.
+    Picture pic;
+    pic.colors = colors ? &*colors : nullptr;
+    fields::Vec3 focus;
+    if (colors && InsetFocus(*colors, cam, depth, vb, &focus)) {
+      const layout::Rect r = layout::Inset(o.width, o.height, 0);
+      pic.insetCamera = InsetCamera(cam, focus, voxel, r.x1 - r.x0 - 4, r.y1 - r.y0 - 4);
+      pic.btInset.resize(4 * size_t(pic.insetCamera.width) * pic.insetCamera.height);
+      renderBt(pic.insetCamera, pic.btInset, nullptr);
+      const View view(cam);
+      double x = 0, y = 0, t = 0;
+      view.Project(cam, focus, &x, &y, &t);
+      const double hh = 0.5 * kInsetVoxels * voxel / view.PixelSize(cam, t);
+      const double hw = hh * double(pic.insetCamera.width) / double(pic.insetCamera.height);
+      pic.marked = {int(std::lround(x - hw)), int(std::lround(y - hh)), int(std::lround(x + hw)),
+                    int(std::lround(y + hh))};
+      pic.inset = true;
+      std::printf("inset: %g voxels high around (%.4g, %.4g, %.4g), where MC is among its furthest tenth from the %s "
+                  "surface\n",
+                  kInsetVoxels, focus[0], focus[1], focus[2], truth ? "true" : "BT");
     }
-    msVtkRender = RenderSideBySide(mc->GetOutput(), rgba, cam, mcLabel, label, o.output);
-    std::printf("image: %s (%dx%d: MC left, BT right)\n", o.output.c_str(), 2 * o.width, o.height);
+    if (colors)
+      std::printf("colours: %s, 0 to %g; MC at its points after %d linear subdivisions (%lld points), BT at "
+                  "each hit; %.1f s (%.1f s of it for the BT hits, inset included)\n",
+                  colors->title.c_str(), colors->top, colors->subdivisions,
+                  static_cast<long long>(colors->mc->GetNumberOfPoints()), (msMcColors + colors->hitMs) / 1000,
+                  colors->hitMs / 1000);
+
+    char buf[256];
+    std::snprintf(buf, sizeof buf, "vtkMarchingCubes (trilinear): %lld triangles in %.0f ms",
+                  static_cast<long long>(mc->GetOutput()->GetNumberOfPolys()), msMC);
+    pic.mcCaption = buf;
+    std::snprintf(buf, sizeof buf, " (%s)\nconvolve %.0f ms, exact ray-cubic roots %.0f ms (%s), no mesh",
+                  kernelName.c_str(), 1000 * bt->GetConvolveTime(), msRender, renderedOn.c_str());
+    pic.btCaption = label + buf;
+    if (dev) {
+      pic.mcCaption += "\n" + DistanceCaption(dev->mc, dev->voxel);
+      pic.btCaption += "\n" + DistanceCaption(dev->bt[0], dev->voxel);
+    }
+    msVtkRender = RenderSideBySide(mc->GetOutput(), rgba, cam, pic, o.output);
+    std::printf("image: %s (%dx%d: MC left, BT right, legend below)\n", o.output.c_str(), 2 * o.width,
+                o.height + layout::LegendHeight(o.height));
   }
 
   std::printf("timings (ms): MC %.1f, FlyingEdges %.1f, BT convolve %.1f, BT mesh %.1f", msMC, msFE,

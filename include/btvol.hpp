@@ -16,6 +16,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <exception>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -370,6 +371,44 @@ class BtVolume {
       return btv_render_cpu(get(), &camera, levels.data(), levels.size(), options, rgba, rgba_len,
                             depth, depth_len);
     });
+  }
+  /// Renders like render_cpu with every surface coloured by a scalar at each hit:
+  /// `colors` holds 3 floats (RGB in [0, 1]) per entry of a table over `range`, looked up
+  /// as vtkLookupTable does; `scalar(points, n, values)` writes values[i] for the world
+  /// point (points[3i], points[3i+1], points[3i+2]), i < n. It is called with a batch of
+  /// hits at a time, one call at a time, from btvol's worker threads; an exception it
+  /// throws stops the render and is rethrown here.
+  template <class F>
+  Image render_cpu_colored(const btv_camera& camera, const std::vector<btv_iso_level>& levels,
+                           const std::vector<float>& colors, std::array<double, 2> range,
+                           const F& scalar, const btv_render_options* options = nullptr,
+                           bool with_depth = false) const {
+    struct Call {
+      const F* f;
+      std::exception_ptr error;
+    } call{&scalar, nullptr};
+    auto hit_scalar = [](const double* p, size_t n, double* v, void* user) -> int {
+      auto* c = static_cast<Call*>(user);
+      try {
+        (*c->f)(p, n, v);
+        return 0;
+      } catch (...) {
+        c->error = std::current_exception();
+        return 1;
+      }
+    };
+    const btv_color_map map{colors.data(), colors.size() / 3, {range[0], range[1]},
+                            {0.5f, 0.5f, 0.5f}};
+    try {
+      return detail::render_image(camera, with_depth, [&](uint8_t* rgba, size_t rgba_len,
+                                                          float* depth, size_t depth_len) {
+        return btv_render_cpu_colored(get(), &camera, levels.data(), levels.size(), options, &map,
+                                      hit_scalar, &call, rgba, rgba_len, depth, depth_len);
+      });
+    } catch (const Error&) {
+      if (call.error) std::rethrow_exception(call.error);
+      throw;
+    }
   }
   /// Writes a .btv file atomically; `options` NULL to write it as it is.
   void save(const std::string& path, const btv_save_options* options = nullptr) const {

@@ -24,7 +24,15 @@ fn ml_bt() -> BtVolume {
 
 fn camera(bt: &BtVolume, perspective: bool, w: u32, h: u32) -> Camera {
     let (lo, hi) = bt.world_bounds();
-    Camera::framing(lo, hi, [-0.6, 0.5, -0.7], [0.0, 0.0, 1.0], perspective, w, h)
+    Camera::framing(
+        lo,
+        hi,
+        [-0.6, 0.5, -0.7],
+        [0.0, 0.0, 1.0],
+        perspective,
+        w,
+        h,
+    )
 }
 
 #[test]
@@ -57,7 +65,10 @@ fn color_map_lookup_is_vtk_lookup_table_rule() {
 
     for (bad, what) in [
         (ColorMap::from_stops(&stops, 8, [1.0, 1.0]), "empty range"),
-        (ColorMap::from_stops(&stops, 8, [f64::NAN, 1.0]), "NaN range"),
+        (
+            ColorMap::from_stops(&stops, 8, [f64::NAN, 1.0]),
+            "NaN range",
+        ),
         (ColorMap::from_stops(&stops, 0, [0.0, 1.0]), "no entries"),
         (ColorMap::from_stops(&stops[..1], 8, [0.0, 1.0]), "one stop"),
         (
@@ -135,7 +146,10 @@ fn each_pixel_is_the_map_of_the_scalar_at_its_hit() {
         assert!(hits > 1000, "{hits} hits");
         assert!(colours.len() >= 12, "{} colours used", colours.len());
         for p in asked.iter() {
-            assert!((bt.value(*p) - iso).abs() < 1e-6, "{p:?} is off the surface");
+            assert!(
+                (bt.value(*p) - iso).abs() < 1e-6,
+                "{p:?} is off the surface"
+            );
         }
     }
 }

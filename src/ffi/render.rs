@@ -290,7 +290,12 @@ pub struct btv_color_map {
 /// It is called with the hits of a band of rows at a time, one call at a time, from
 /// btvol's worker threads (not necessarily the calling thread).
 pub type btv_hit_scalar_fn = Option<
-    unsafe extern "C" fn(points: *const f64, n: usize, values: *mut f64, user_data: *mut c_void) -> i32,
+    unsafe extern "C" fn(
+        points: *const f64,
+        n: usize,
+        values: *mut f64,
+        user_data: *mut c_void,
+    ) -> i32,
 >;
 
 /// `btv_render_cpu` with every surface coloured by a scalar at each hit: each hit's

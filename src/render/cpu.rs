@@ -7,8 +7,8 @@ use crate::btvolume::BtVolume;
 use crate::error::{check_memory, invalid, try_filled, Error, Result};
 use crate::progress::Progress;
 use crate::render::camera::RayGenerator;
-use crate::render::trace::{Hit, PreparedTrace};
 use crate::render::color::HitColoring;
+use crate::render::trace::{Hit, PreparedTrace};
 use crate::render::{shade, trace, validate_levels, Camera, Image, IsoLevel, Ray, RenderOptions};
 
 /// Rows per parallel job. Every pixel is computed on its own, so the image does not
@@ -84,7 +84,10 @@ impl Composite {
         let lv = &levels[hit.level];
         if lv.opacity > 0.0 {
             let g = bt.shading_gradient(hit.position, hit.gradient, opts.normals);
-            self.add(lv.opacity as f64, shade(g, ray.dir, lv.color, &opts.shading));
+            self.add(
+                lv.opacity as f64,
+                shade(g, ray.dir, lv.color, &opts.shading),
+            );
         }
         self.alpha < OPAQUE
     }
@@ -219,7 +222,16 @@ pub fn render_cpu_colored_into(
     depth: Option<&mut [f32]>,
     progress: &Progress,
 ) -> Result<()> {
-    render_into(bt, camera, levels, opts, Some(coloring), rgba, depth, progress)
+    render_into(
+        bt,
+        camera,
+        levels,
+        opts,
+        Some(coloring),
+        rgba,
+        depth,
+        progress,
+    )
 }
 
 /// The one render loop: bands of rows in parallel, each plain or coloured by a scalar.

@@ -123,6 +123,35 @@ int main() {
     CHECK(hits > 100 && img.rgba.size() == 4 * 80 * 60);
     check_gpu(bt, cam, levels, img, 0.5);
 
+    // Coloured by a scalar at each hit: a one-entry table in the level's colour is the
+    // plain image; a two-entry table splits the surface at z = 0; a throw comes back.
+    {
+      const std::vector<float> same{0.2f, 0.5f, 0.9f}, split{0.9f, 0.1f, 0.1f, 0.1f, 0.1f, 0.9f};
+      size_t asked = 0;
+      auto z = [&asked](const double* p, size_t count, double* v) {
+        for (size_t i = 0; i < count; i++) v[i] = p[3 * i + 2];
+        asked += count;
+      };
+      auto one = bt.render_cpu_colored(cam, levels, same, {0.0, 1.0}, z, nullptr, true);
+      CHECK(one.rgba == img.rgba && one.depth == img.depth);
+      CHECK(asked == hits);
+      auto two = bt.render_cpu_colored(cam, levels, split, {-1.0, 1.0}, z);
+      size_t red = 0, blue = 0;
+      for (size_t i = 0; i < two.rgba.size(); i += 4) {
+        red += two.rgba[i] > 2 * two.rgba[i + 2] ? 1 : 0;
+        blue += two.rgba[i + 2] > 2 * two.rgba[i] && two.rgba[i] < 200 ? 1 : 0;
+      }
+      CHECK(red > hits / 10 && blue > hits / 10);
+      bool rethrown = false;
+      try {
+        bt.render_cpu_colored(cam, levels, split, {-1.0, 1.0},
+                              [](const double*, size_t, double*) { throw std::runtime_error("no scalar"); });
+      } catch (const std::runtime_error& e) {
+        rethrown = std::string(e.what()) == "no scalar";
+      }
+      CHECK(rethrown);
+    }
+
     // On demand: the same image; the cache can be inspected and bounded.
     auto opts = btvol::convolve_options(BTV_BOUNDARY_CLAMP, BTV_METHOD_ON_DEMAND);
     auto lazy = btvol::BtVolume::convolve(vol, moved, opts);
