@@ -287,24 +287,20 @@ fn colored_renders_do_not_depend_on_the_thread_count() {
         scalar: &scalar,
     };
     let cam = camera(&bt, true, 90, 70);
-    let images: Vec<_> = [1, 2, 3]
+    let images: Vec<_> = pools()
         .iter()
-        .map(|&n| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
+        .map(|pool| {
+            pool.install(|| {
+                render_cpu_colored(
+                    &bt,
+                    &cam,
+                    &levels,
+                    &RenderOptions::default(),
+                    &coloring,
+                    &Progress::none(),
+                )
                 .unwrap()
-                .install(|| {
-                    render_cpu_colored(
-                        &bt,
-                        &cam,
-                        &levels,
-                        &RenderOptions::default(),
-                        &coloring,
-                        &Progress::none(),
-                    )
-                    .unwrap()
-                })
+            })
         })
         .collect();
     assert!(images[0] == images[1] && images[0] == images[2]);

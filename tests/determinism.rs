@@ -2,21 +2,12 @@
 //! results from run to run and for any rayon thread count (1, 2 and 3 threads, each
 //! in its own pool, every result computed twice).
 
+mod common;
+
 use btvol::mesh::{extract_mesh, MeshOptions};
 use btvol::render::{Camera, IsoLevel, RenderOptions};
 use btvol::*;
-
-fn pools() -> Vec<rayon::ThreadPool> {
-    [1, 2, 3]
-        .iter()
-        .map(|&n| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .unwrap()
-        })
-        .collect()
-}
+use common::pools;
 
 /// Runs `f` twice in every pool and checks every result equals the first.
 fn same_everywhere<T: PartialEq + Send>(what: &str, f: impl Fn() -> T + Sync) -> T {

@@ -247,23 +247,42 @@ pub extern "C" fn btv_render_cpu(
     depth_len: usize,
 ) -> btv_status {
     boundary(|| {
-        let b = &arg(bt, "bt")?.inner;
-        let f = FrameArgs::new(
-            camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len,
-        )?;
-        // Straight into the caller's buffers: no image-sized allocation here.
-        let FrameArgs {
-            camera,
-            levels,
-            options,
-            rgba,
-            depth,
-        } = f;
-        with_progress(|p| {
-            Ok(render_cpu_into_with_progress(
-                b, &camera, &levels, &options, rgba, depth, p,
-            )?)
-        })
+        cpu_frame(
+            bt, camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len, None,
+        )
+    })
+}
+
+/// `btv_render_cpu`, plain or coloured: the frame's arguments checked, then rendered
+/// straight into the caller's buffers (no image-sized allocation here).
+#[allow(clippy::too_many_arguments)]
+fn cpu_frame(
+    bt: *const btv_bt,
+    camera: *const btv_camera,
+    levels: *const btv_iso_level,
+    n_levels: usize,
+    options: *const btv_render_options,
+    rgba: *mut u8,
+    rgba_len: usize,
+    depth: *mut f32,
+    depth_len: usize,
+    coloring: Option<&HitColoring<'_>>,
+) -> Result<(), FfiError> {
+    let b = &arg(bt, "bt")?.inner;
+    let FrameArgs {
+        camera,
+        levels,
+        options,
+        rgba,
+        depth,
+    } = FrameArgs::new(
+        camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len,
+    )?;
+    with_progress(|p| {
+        Ok(match coloring {
+            None => render_cpu_into_with_progress(b, &camera, &levels, &options, rgba, depth, p),
+            Some(c) => render_cpu_colored_into(b, &camera, &levels, &options, c, rgba, depth, p),
+        }?)
     })
 }
 
@@ -325,7 +344,7 @@ pub extern "C" fn btv_render_cpu_colored(
     depth_len: usize,
 ) -> btv_status {
     boundary(|| {
-        let b = &arg(bt, "bt")?.inner;
+        arg(bt, "bt")?;
         let m = arg(map, "map")?;
         let n = m.n_colors;
         if n == 0 || n > crate::render::color::MAX_COLOR_MAP_ENTRIES {
@@ -339,16 +358,6 @@ pub extern "C" fn btv_render_cpu_colored(
         };
         map.validate()?;
         let scalar = scalar.ok_or(FfiError::Null("scalar"))?;
-        let f = FrameArgs::new(
-            camera, levels, n_levels, options, rgba, rgba_len, depth, depth_len,
-        )?;
-        let FrameArgs {
-            camera,
-            levels,
-            options,
-            rgba,
-            depth,
-        } = f;
         // One call at a time: the caller's function need not be thread-safe.
         let one_at_a_time = Mutex::new(user_data as usize);
         let hit_scalar = |points: &[[f64; 3]], values: &mut [f64]| {
@@ -368,10 +377,17 @@ pub extern "C" fn btv_render_cpu_colored(
             map: &map,
             scalar: &hit_scalar,
         };
-        with_progress(|p| {
-            Ok(render_cpu_colored_into(
-                b, &camera, &levels, &options, &coloring, rgba, depth, p,
-            )?)
-        })
+        cpu_frame(
+            bt,
+            camera,
+            levels,
+            n_levels,
+            options,
+            rgba,
+            rgba_len,
+            depth,
+            depth_len,
+            Some(&coloring),
+        )
     })
 }

@@ -123,3 +123,16 @@ pub fn exact_reconstruction(vol: &SampledVolume, k: &Kernel, x: [f64; 3], b: Bou
     }
     acc
 }
+
+/// Rayon pools of 1, 2 and 3 threads, for results that must not depend on the count.
+pub fn pools() -> Vec<rayon::ThreadPool> {
+    [1, 2, 3]
+        .iter()
+        .map(|&n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        })
+        .collect()
+}
