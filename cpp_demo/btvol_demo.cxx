@@ -105,9 +105,10 @@ whose true field (btv_synthetic_field) gives each surface's deviation as for --f
                       marschner-lobb (41^3); prints each surface's deviation. With an
                       INPUT: the true field of that file (e.g. one --save-volume wrote)
   --n N               samples per axis of --field
-  --kernel K          prefiltered-bspline (default) | catmull-rom | bspline | tent | box |
+  --kernel K          prefiltered-bspline (default: btvol's, as every kernel option's) |
+                      catmull-rom | bspline | tent | box |
                       mitchell | gaussian | lanczos
-  --sigma S --radius R   gaussian sigma / support, lanczos lobes
+  --sigma S --radius R   gaussian sigma / support, lanczos lobes (default 1, 3)
   --fit F             kernel fit: interpolate (default) | least-squares
   --boundary B        convolution boundary: clamp (default) | zero | mirror
   --refinement R      BT cubes per voxel edge, 1..4 (default 1)
@@ -144,15 +145,27 @@ double Ms(Clock::time_point since) {
   return std::chrono::duration<double, std::milli>(Clock::now() - since).count();
 }
 
+// btvol's defaults (btv_get_defaults): what the CLI, the viewer, the VTK filter and the
+// ParaView plugin start from too.
+const btv_defaults& Defaults() {
+  static const btv_defaults d = [] {
+    btv_defaults x{};
+    btv_get_defaults(&x);
+    return x;
+  }();
+  return d;
+}
+
 struct Options {
-  std::string input, output = "btvol_demo.png", rawType, field, kernel = "prefiltered-bspline";
-  std::string saveVolume, fit = "interpolate", boundary = "clamp", color;
+  // The kernel options start from btvol's defaults (Parse).
+  std::string input, output = "btvol_demo.png", rawType, field, kernel;
+  std::string saveVolume, fit, boundary, color;
   std::array<int, 3> dims{0, 0, 0};
   std::array<double, 3> spacing{1, 1, 1}, origin{0, 0, 0};
   std::array<double, 3> view{-1.0, -0.65, -0.5};
   bool haveIso = false, render = true, deviation = true, check = false, perspective = false, gpu = false;
-  double iso = 0, sigma = 1.0, checkMeanRatio = 0.25, checkExactRatio = 0;
-  int radius = 2, refinement = 1, subdivisions = 1, n = 0, width = 800, height = 600;
+  double iso = 0, sigma = 0, checkMeanRatio = 0.25, checkExactRatio = 0;
+  int radius = 0, refinement = 0, subdivisions = 0, n = 0, width = 800, height = 600;
   size_t samples = 20000;
 };
 
@@ -178,6 +191,14 @@ std::array<T, N> ParseList(const std::string& s, char sep = ',') {
 
 Options Parse(int argc, char** argv) {
   Options o;
+  const btv_defaults& d = Defaults();
+  o.kernel = kKernelNames[d.kernel.kind];
+  o.sigma = d.kernel.sigma;
+  o.radius = int(d.kernel.radius);
+  o.fit = kFitNames[d.kernel.fit];
+  o.boundary = kBoundaryNames[d.boundary];
+  o.refinement = int(d.kernel.refinement);
+  o.subdivisions = int(d.mesh_subdivisions);
   for (int i = 1; i < argc; i++) {
     std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -302,15 +323,16 @@ bool RenderGpu(const btv_bt* btv, const btv_camera& cam, const btv_iso_level& le
   return true;
 }
 
+// Kernel names of --kernel, indexed by btv_kernel_type (= vtkBTIsosurface::KernelTypes).
+const char* const kKernelNames[] = {"box", "tent", "bspline", "prefiltered-bspline", "catmull-rom", "mitchell",
+                                    "gaussian", "lanczos"};
+// --fit and --boundary names, indexed by btv_fit_mode and btv_boundary.
+const char* const kFitNames[] = {"least-squares", "interpolate"};
+const char* const kBoundaryNames[] = {"clamp", "zero", "mirror"};
+
 int KernelType(const std::string& k) {
-  if (k == "box") return vtkBTIsosurface::BOX;
-  if (k == "tent") return vtkBTIsosurface::TENT;
-  if (k == "bspline") return vtkBTIsosurface::CUBIC_BSPLINE;
-  if (k == "prefiltered-bspline") return vtkBTIsosurface::PREFILTERED_BSPLINE;
-  if (k == "catmull-rom") return vtkBTIsosurface::CATMULL_ROM;
-  if (k == "mitchell") return vtkBTIsosurface::MITCHELL_NETRAVALI;
-  if (k == "gaussian") return vtkBTIsosurface::GAUSSIAN;
-  if (k == "lanczos") return vtkBTIsosurface::LANCZOS;
+  for (int i = 0; i < 8; i++)
+    if (k == kKernelNames[i]) return i;
   throw std::runtime_error("unknown kernel " + k + " (see --help)");
 }
 
@@ -583,8 +605,9 @@ btv_reconstruction* Reconstruct(vtkImageData* image, vtkBTIsosurface* filter) {
 
 // ---- rendering -------------------------------------------------------------------------
 
-const double kBackground[3] = {0.09, 0.10, 0.13};
-const float kSurface[3] = {0.85f, 0.72f, 0.45f};
+// The surface and background colours: btvol's defaults.
+const float* const kSurface = Defaults().surface_color;
+const float* const kBackground = Defaults().background;
 // The inset shows this many voxels from top to bottom.
 constexpr double kInsetVoxels = 10;
 
@@ -1292,13 +1315,13 @@ int Run(const Options& o) {
   bt->SetSigma(o.sigma);
   bt->SetRadius(o.radius);
   bt->SetRefinement(o.refinement);
-  if (o.fit == "interpolate") bt->SetFitMode(vtkBTIsosurface::INTERPOLATE);
-  else if (o.fit == "least-squares") bt->SetFitMode(vtkBTIsosurface::LEAST_SQUARES);
-  else throw std::runtime_error("--fit must be interpolate or least-squares");
-  if (o.boundary == "clamp") bt->SetBoundaryMode(vtkBTIsosurface::CLAMP);
-  else if (o.boundary == "zero") bt->SetBoundaryMode(vtkBTIsosurface::ZERO);
-  else if (o.boundary == "mirror") bt->SetBoundaryMode(vtkBTIsosurface::MIRROR);
-  else throw std::runtime_error("--boundary must be clamp, zero or mirror");
+  auto index = [](const std::string& name, const char* const* names, int n, const char* what) {
+    for (int i = 0; i < n; i++)
+      if (name == names[i]) return i;
+    throw std::runtime_error(std::string(what));
+  };
+  bt->SetFitMode(index(o.fit, kFitNames, 2, "--fit must be interpolate or least-squares"));
+  bt->SetBoundaryMode(index(o.boundary, kBoundaryNames, 3, "--boundary must be clamp, zero or mirror"));
   bt->SetMeshSubdivisions(o.subdivisions);
   bt->Update();
   const btv_bt* btv = bt->GetBTVolume();

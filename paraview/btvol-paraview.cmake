@@ -111,8 +111,8 @@ btvol_pv_test(paraview_wavelet_mpi2 SETUP pv_wavelet_mpi2 PROCESSORS 2
 btvol_pv_test(paraview_wavelet_mpi2_merge REQUIRES "pv_wavelet;pv_wavelet_mpi2"
   COMMAND ${_pv_run} --no-x ${_pv_check} merge "${_pv_out}/wavelet.vtp" "${_pv_out}/wavelet-mpi2.vtp")
 
-# The embedded default (bucky 64^3, iso 50) with the plugin's defaults (Catmull-Rom, 2 mesh
-# subdivisions), rendered under Xvfb.
+# The embedded default (bucky 64^3, iso 50) with the plugin's defaults (btvol's, from
+# btv_get_defaults: the prefiltered B-spline, 1 mesh subdivision), rendered under Xvfb.
 btvol_pv_test(paraview_bucky SETUP pv_bucky
   COMMAND ${_pv_run} ${_pv_script} --output "${_pv_out}/bucky.vtp" --save-input "${_pv_out}/bucky.vti"
     --screenshot "${_pv_out}/bucky.png" --summary "${_pv_out}/bucky.json")

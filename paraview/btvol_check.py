@@ -46,6 +46,11 @@ class KernelDesc(ctypes.Structure):  # btv_kernel_desc
                 ("refinement", ctypes.c_uint32)]
 
 
+class Defaults(ctypes.Structure):  # btv_defaults
+    _fields_ = [("kernel", KernelDesc), ("boundary", ctypes.c_uint32), ("mesh_subdivisions", ctypes.c_uint32),
+                ("surface_color", ctypes.c_float * 3), ("background", ctypes.c_float * 3)]
+
+
 class ConvolveOptions(ctypes.Structure):  # btv_convolve_options
     _fields_ = [("boundary", ctypes.c_uint32), ("method", ctypes.c_uint32), ("precision", ctypes.c_uint32)]
 
@@ -93,6 +98,7 @@ def capi_mesh(args):
     lib.btv_mesh_extract.argtypes = [P, ctypes.c_double, ctypes.c_uint32, ctypes.POINTER(P)]
     lib.btv_mesh_counts.argtypes = [P, ctypes.POINTER(ctypes.c_size_t), ctypes.POINTER(ctypes.c_size_t)]
     lib.btv_mesh_copy.argtypes = [P, P, ctypes.c_size_t, P, ctypes.c_size_t, P, ctypes.c_size_t]
+    lib.btv_get_defaults.argtypes = [ctypes.POINTER(Defaults)]
     for f in ("btv_volume_free", "btv_filter_free", "btv_bt_free", "btv_mesh_free"):
         getattr(lib, f).argtypes = [P]
 
@@ -117,15 +123,22 @@ def capi_mesh(args):
     vol, flt, bt = P(), P(), P()
     ok(lib.btv_volume_new(dtype, data.ctypes.data, data.size, dims[0], dims[1], dims[2],
                           spacing.ctypes.data, origin.ctypes.data, ctypes.byref(vol)), "btv_volume_new")
-    desc = KernelDesc(KERNELS.index(args.kernel), args.b, args.c, args.sigma, args.radius,
-                      FITS.index(args.fit), args.refinement)
+    # Options left out are btvol's defaults, as the plugin's are.
+    d = Defaults()
+    ok(lib.btv_get_defaults(ctypes.byref(d)), "btv_get_defaults")
+    k = d.kernel
+    pick = lambda given, default: default if given is None else given
+    desc = KernelDesc(KERNELS.index(args.kernel) if args.kernel else k.kind, pick(args.b, k.b), pick(args.c, k.c),
+                      pick(args.sigma, k.sigma), pick(args.radius, k.radius),
+                      FITS.index(args.fit) if args.fit else k.fit, pick(args.refinement, k.refinement))
+    subdivisions = pick(args.subdivisions, d.mesh_subdivisions)
     ok(lib.btv_filter_new(ctypes.byref(desc), ctypes.byref(flt)), "btv_filter_new")
     opts = ConvolveOptions(0, 0, 0)  # clamp, lattice, f32: what vtkBTIsosurface uses
     ok(lib.btv_convolve(vol, flt, ctypes.byref(opts), ctypes.byref(bt)), "btv_convolve")
     pos, nor, tri, base = [], [], [], 0
     for iso in args.iso:
         m = P()
-        ok(lib.btv_mesh_extract(bt, iso, args.subdivisions, ctypes.byref(m)), "btv_mesh_extract")
+        ok(lib.btv_mesh_extract(bt, iso, subdivisions, ctypes.byref(m)), "btv_mesh_extract")
         nv, nt = ctypes.c_size_t(), ctypes.c_size_t()
         ok(lib.btv_mesh_counts(m, ctypes.byref(nv), ctypes.byref(nt)), "btv_mesh_counts")
         p = np.zeros((nv.value, 3))
@@ -256,14 +269,14 @@ def main(argv):
     c.add_argument("--lib", required=True, help="libbtvol.so")
     c.add_argument("--array")
     c.add_argument("--iso", type=float, nargs="+", required=True)
-    c.add_argument("--kernel", choices=KERNELS, default="catmull-rom")
-    c.add_argument("--sigma", type=float, default=1.0)
-    c.add_argument("--radius", type=int, default=2)
-    c.add_argument("--b", type=float, default=1.0 / 3.0)
-    c.add_argument("--c", type=float, default=1.0 / 3.0)
-    c.add_argument("--fit", choices=FITS, default="interpolate")
-    c.add_argument("--refinement", type=int, default=1)
-    c.add_argument("--subdivisions", type=int, default=2)
+    c.add_argument("--kernel", choices=KERNELS, help="default: btvol's (btv_get_defaults), as the plugin's")
+    c.add_argument("--sigma", type=float)
+    c.add_argument("--radius", type=int)
+    c.add_argument("--b", type=float)
+    c.add_argument("--c", type=float)
+    c.add_argument("--fit", choices=FITS)
+    c.add_argument("--refinement", type=int)
+    c.add_argument("--subdivisions", type=int)
     c.add_argument("--tol", type=float, default=1e-5, help="voxels")
     m = sub.add_parser("merge")
     m.add_argument("serial")

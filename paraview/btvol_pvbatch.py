@@ -73,14 +73,15 @@ def parse_args(argv):
     p.add_argument("--array", help="point array to contour (default: the input's active scalars)")
     p.add_argument("--iso", type=float, nargs="+", help="iso values (default: 50 for bucky, 157 for the wavelet, "
                    "0.5 for Marschner-Lobb, the middle of the range otherwise)")
-    p.add_argument("--kernel", choices=sorted(KERNELS), default="catmull-rom")
-    p.add_argument("--sigma", type=float, default=1.0, help="Gaussian sigma (voxels)")
-    p.add_argument("--radius", type=int, default=2, help="Gaussian radius / Lanczos lobes")
-    p.add_argument("--b", type=float, default=1.0 / 3.0, help="Mitchell-Netravali B")
-    p.add_argument("--c", type=float, default=1.0 / 3.0, help="Mitchell-Netravali C")
-    p.add_argument("--fit", choices=sorted(FITS), default="interpolate")
-    p.add_argument("--refinement", type=int, default=1)
-    p.add_argument("--subdivisions", type=int, default=2, help="mesh cells per BT cube edge")
+    # Options left out keep the plugin's defaults (btvol's, from btv_get_defaults).
+    p.add_argument("--kernel", choices=sorted(KERNELS), help="default: the plugin's")
+    p.add_argument("--sigma", type=float, help="Gaussian sigma (voxels)")
+    p.add_argument("--radius", type=int, help="Gaussian radius / Lanczos lobes")
+    p.add_argument("--b", type=float, help="Mitchell-Netravali B")
+    p.add_argument("--c", type=float, help="Mitchell-Netravali C")
+    p.add_argument("--fit", choices=sorted(FITS))
+    p.add_argument("--refinement", type=int)
+    p.add_argument("--subdivisions", type=int, help="mesh cells per BT cube edge")
     p.add_argument("--plugin", default=default_plugin(), help="path of BTVol.so")
     p.add_argument("--output", help="write the gathered surface to this .vtp")
     p.add_argument("--save-input", help="write the input volume to this .vti (one process only)")
@@ -141,14 +142,12 @@ def main(argv):
     bt = BTIsosurface(Input=src)
     bt.ContourBy = ["POINTS", array]
     bt.Isosurfaces = isos
-    bt.Kernel = KERNELS[args.kernel]
-    bt.Sigma = args.sigma
-    bt.Radius = args.radius
-    bt.B = args.b
-    bt.C = args.c
-    bt.FitMode = FITS[args.fit]
-    bt.Refinement = args.refinement
-    bt.MeshSubdivisions = args.subdivisions
+    for prop, value in (("Kernel", KERNELS.get(args.kernel)), ("Sigma", args.sigma),
+                        ("Radius", args.radius), ("B", args.b), ("C", args.c),
+                        ("FitMode", FITS.get(args.fit)), ("Refinement", args.refinement),
+                        ("MeshSubdivisions", args.subdivisions)):
+        if value is not None:
+            setattr(bt, prop, value)
     start = time.perf_counter()
     bt.UpdatePipeline()
     seconds = time.perf_counter() - start
@@ -157,7 +156,7 @@ def main(argv):
         "input": what,
         "array": array,
         "iso": isos,
-        "kernel": args.kernel,
+        "kernel": args.kernel or "default",
         "ranks": ranks,
         "points": info.GetNumberOfPoints(),
         "triangles": info.GetNumberOfCells(),

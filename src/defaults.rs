@@ -38,6 +38,13 @@ pub const LANCZOS_LOBES: usize = 3;
 pub const MITCHELL_BC: (f64, f64) = (1.0 / 3.0, 1.0 / 3.0);
 /// Surface colour of the first iso level (linear RGB in [0, 1]).
 pub const SURFACE_COLOR: [f32; 3] = [0.93, 0.89, 0.80];
+/// Background of the front ends' images (`btvol render`, the viewer, the demo, the C
+/// ABI's `btv_get_defaults`): a dark grey the surface colour stands out on.
+/// [`RenderOptions::default`](crate::render::RenderOptions) keeps white, the neutral
+/// choice of a library call.
+pub const BACKGROUND: [f32; 3] = [28.0 / 255.0, 31.0 / 255.0, 36.0 / 255.0];
+/// [`BACKGROUND`] as `#RRGGBB` (the CLI's `--background` default).
+pub const BACKGROUND_HEX: &str = "#1c1f24";
 /// Brick edge of on-demand BT Volumes, in BT cubes (`cargo bench --bench scale`).
 pub const BRICK_CUBES: usize = crate::ondemand::DEFAULT_BRICK_CUBES;
 

@@ -102,15 +102,6 @@ int DirectDType(vtkDataArray* a)
 //------------------------------------------------------------------------------
 vtkBTIsosurface::vtkBTIsosurface()
   : ContourValues(vtkContourValues::New())
-  , KernelType(PREFILTERED_BSPLINE)
-  , Sigma(1.0)
-  , Radius(2)
-  , B(1.0 / 3.0)
-  , C(1.0 / 3.0)
-  , FitMode(INTERPOLATE)
-  , Refinement(1)
-  , MeshSubdivisions(2)
-  , BoundaryMode(CLAMP)
   , PrefilterGhostLevels(12)
   , ArrayComponent(0)
   , ComputeNormals(1)
@@ -120,6 +111,18 @@ vtkBTIsosurface::vtkBTIsosurface()
   , BT(nullptr)
   , BTKey(new Key)
 {
+  // btvol's defaults, shared with its CLI, viewer and demo.
+  btv_defaults d{};
+  btv_get_defaults(&d);
+  this->KernelType = static_cast<int>(d.kernel.kind);
+  this->Sigma = d.kernel.sigma;
+  this->Radius = static_cast<int>(d.kernel.radius);
+  this->B = d.kernel.b;
+  this->C = d.kernel.c;
+  this->FitMode = static_cast<int>(d.kernel.fit);
+  this->Refinement = static_cast<int>(d.kernel.refinement);
+  this->MeshSubdivisions = static_cast<int>(d.mesh_subdivisions);
+  this->BoundaryMode = static_cast<int>(d.boundary);
   // By default process the active point scalars.
   this->SetInputArrayToProcess(
     0, 0, 0, vtkDataObject::FIELD_ASSOCIATION_POINTS, vtkDataSetAttributes::SCALARS);

@@ -84,8 +84,9 @@ public:
 
   ///@{
   /**
-   * The reconstruction kernel (default PREFILTERED_BSPLINE: interpolates the samples,
-   * O(h^4); CATMULL_ROM is cheaper to build, CUBIC_BSPLINE smooths).
+   * The reconstruction kernel (default: btvol's, from btv_get_defaults, like every
+   * default of this filter: PREFILTERED_BSPLINE, which interpolates the samples with
+   * O(h^4) accuracy; CATMULL_ROM is cheaper to build, CUBIC_BSPLINE smooths).
    */
   vtkSetClampMacro(KernelType, int, BOX, LANCZOS);
   vtkGetMacro(KernelType, int);
@@ -106,7 +107,7 @@ public:
 
   ///@{
   /**
-   * Gaussian support radius or Lanczos lobes, in voxels, 1..16 (default 2).
+   * Gaussian support radius or Lanczos lobes, in voxels, 1..16 (default 3).
    */
   vtkSetClampMacro(Radius, int, 1, 16);
   vtkGetMacro(Radius, int);
@@ -150,7 +151,7 @@ public:
 
   ///@{
   /**
-   * Mesh cells per BT cube edge, 1..8 (default 2): more gives smaller triangles (the
+   * Mesh cells per BT cube edge, 1..8 (default 1): more gives smaller triangles (the
    * vertices lie on the exact surface at any setting; the flat triangles between them
    * come closer to it as 1/subdivisions^2).
    */

@@ -4,6 +4,7 @@
 // triangles turn counter-clockwise around them, several iso values give all their
 // surfaces, and the BT Volume is reused when only the iso values change. Pieces (as in
 // distributed runs) add up to the serial surface.
+#include "btvol.h"
 #include "vtkBTIsosurface.h"
 
 #include <vtkCallbackCommand.h>
@@ -171,6 +172,17 @@ static void CheckPieces(vtkAlgorithm* producer, int kernel, double iso, int piec
 }
 
 int main() {
+  // A new filter starts from btvol's defaults (btv_get_defaults), as the CLI does.
+  {
+    btv_defaults d{};
+    CHECK(btv_get_defaults(&d) == BTV_STATUS_OK);
+    vtkNew<vtkBTIsosurface> f;
+    CHECK(f->GetKernelType() == int(d.kernel.kind) && f->GetFitMode() == int(d.kernel.fit));
+    CHECK(f->GetRefinement() == int(d.kernel.refinement) && f->GetRadius() == int(d.kernel.radius));
+    CHECK(f->GetSigma() == d.kernel.sigma && f->GetB() == d.kernel.b && f->GetC() == d.kernel.c);
+    CHECK(f->GetMeshSubdivisions() == int(d.mesh_subdivisions) && f->GetBoundaryMode() == int(d.boundary));
+    CHECK(f->GetKernelType() == vtkBTIsosurface::PREFILTERED_BSPLINE);
+  }
   // Doubles: two iso values, then reuse of the BT Volume when only they change.
   {
     vtkNew<vtkDoubleArray> a;

@@ -55,7 +55,7 @@
       </DoubleVectorProperty>
 
       <IntVectorProperty name="KernelType" label="Kernel" command="SetKernelType"
-        number_of_elements="1" default_values="4">
+        number_of_elements="1" default_values="3">
         <EnumerationDomain name="enum">
           <Entry value="0" text="Box" />
           <Entry value="1" text="Tent" />
@@ -67,11 +67,12 @@
           <Entry value="7" text="Lanczos" />
         </EnumerationDomain>
         <Documentation>
-          The reconstruction kernel. Catmull-Rom (default here) interpolates the samples
-          and needs exactly 2 ghost layers in parallel; the prefiltered B-spline also
-          interpolates, O(h^4), but its recursive prefilter reaches further: it asks for
-          2 + PrefilterGhostLevels layers and matches the serial surface to
-          (2 - sqrt(3))^PrefilterGhostLevels of the value range.
+          The reconstruction kernel. The prefiltered B-spline (btvol's default, as in its
+          command line and viewer) interpolates the samples with O(h^4) accuracy; its
+          recursive prefilter reaches far: in parallel it asks for 2 +
+          PrefilterGhostLevels ghost layers and matches the serial surface to
+          (2 - sqrt(3))^PrefilterGhostLevels of the value range. Catmull-Rom also
+          interpolates and needs exactly 2 ghost layers.
         </Documentation>
       </IntVectorProperty>
 
@@ -86,7 +87,7 @@
       </DoubleVectorProperty>
 
       <IntVectorProperty name="Radius" command="SetRadius" number_of_elements="1"
-        default_values="2">
+        default_values="3">
         <IntRangeDomain name="range" min="1" max="16" />
         <Hints>
           <PropertyWidgetDecorator type="GenericDecorator" mode="visibility"
@@ -132,7 +133,7 @@
       </IntVectorProperty>
 
       <IntVectorProperty name="MeshSubdivisions" command="SetMeshSubdivisions"
-        number_of_elements="1" default_values="2">
+        number_of_elements="1" default_values="1">
         <IntRangeDomain name="range" min="1" max="8" />
         <Documentation>
           Mesh cells per BT cube edge: more gives smaller triangles (their vertices lie

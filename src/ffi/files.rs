@@ -116,14 +116,16 @@ pub struct btv_read_options {
     /// own folder (an absolute path, `..`, a symbolic link leading out). Off by
     /// default: a hostile header could otherwise make btvol read any file.
     pub allow_outside_dir: i32,
-    /// The array of a `.npz` file to read (NUL-terminated, without `.npy`), or NULL
-    /// for the first.
+    /// The array to read (NUL-terminated), or NULL: of a `.npz` file (without `.npy`;
+    /// NULL: the first), or the point array of a `.vti` file (NULL: its active
+    /// scalars, else its first one-component point array).
     pub npz_array: *const c_char,
 }
 
 /// Reads a volume file into a new volume with the readers and limits of the command
 /// line, choosing the reader by the extension: `.nrrd` `.nhdr` `.mha` `.mhd` `.nii`
-/// `.nii.gz` `.npy` `.npz` `.dx` `.inv3` `.vtk` (legacy structured points). Each
+/// `.nii.gz` `.npy` `.npz` `.dx` `.inv3` `.vtk` (legacy structured points) `.vti`
+/// (VTK XML image data). Each
 /// sample is placed where the file says (flipped and permuted axes are reordered; see
 /// README "Where the voxels go").
 ///

@@ -34,6 +34,7 @@ macro_rules! c_enum {
 }
 
 mod cache;
+mod defaults;
 mod extra;
 mod files;
 mod gpu;
@@ -51,6 +52,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use crate::error::Error;
 
 pub use cache::*;
+pub use defaults::*;
 pub use extra::*;
 pub use files::*;
 pub use gpu::*;

@@ -11,6 +11,8 @@
 //! | NumPy (`.npy`, `.npz`) | yes | `.npy` | [`npy`] |
 //! | OpenDX regular grid (`.dx`, ASCII) | yes | no | [`dx`] |
 //! | InVesalius project (`.inv3`) | yes | no | [`inv3`] |
+//! | VTK legacy structured points (`.vtk`) | yes | no | [`vtk`] |
+//! | VTK XML image data (`.vti`: ascii, base64, appended raw or base64, zlib) | yes | yes | [`vti`] |
 //!
 //! Every reader returns samples x fastest (`[[z, y, x]]`) with spacing and origin
 //! filled in. Orientation (rotations, axis flips) is not kept: the grid axes are taken
@@ -55,6 +57,7 @@ pub mod npy;
 pub mod nrrd;
 mod place;
 pub mod raw;
+pub mod vti;
 pub mod vtk;
 
 pub use btv::{decode, encode, load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
@@ -145,8 +148,9 @@ pub struct ReadOptions {
     /// Layout of a headerless raw file. When set, the file is read as raw whatever
     /// its extension; a `.raw` file needs it.
     pub raw: Option<RawSpec>,
-    /// Name of the array to read from a `.npz` file (without `.npy`); the first
-    /// array when None.
+    /// Name of the array to read: from a `.npz` file (without `.npy`; the first
+    /// array when None), or the point array of a `.vti` file (its active scalars, else
+    /// its first one-component point array, when None).
     pub npz_array: Option<String>,
     /// Let a detached header (`.nhdr`, `.mhd`) name a data file outside its own
     /// directory (an absolute path, `..`, a symbolic link leading out). Off by default:
@@ -162,8 +166,8 @@ pub struct WriteOptions {
     pub dtype: DType,
     /// Byte order (raw, NRRD, MetaImage; `.npy` always writes little endian).
     pub endian: Endian,
-    /// Compress the data: gzip for NRRD, zlib for MetaImage. Raw and `.npy` files
-    /// are never compressed.
+    /// Compress the data: gzip for NRRD, zlib for MetaImage and `.vti`. Raw and
+    /// `.npy` files are never compressed.
     pub compress: bool,
 }
 
@@ -188,6 +192,8 @@ pub enum Format {
     Inv3,
     /// VTK legacy structured points (`.vtk`).
     Vtk,
+    /// VTK XML image data.
+    Vti,
 }
 
 impl Format {
@@ -212,6 +218,8 @@ impl Format {
             Format::Inv3
         } else if ext(".vtk") {
             Format::Vtk
+        } else if ext(".vti") {
+            Format::Vti
         } else if ext(".raw") {
             Format::Raw
         } else {
@@ -240,9 +248,10 @@ pub fn read_volume(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Sampled
         Some(Format::Dx) => dx::read_dx(path),
         Some(Format::Inv3) => inv3::read_inv3(path),
         Some(Format::Vtk) => vtk::read_vtk(path),
+        Some(Format::Vti) => vti::read_vti(path, opts.npz_array.as_deref()),
         None => Err(Error::Unsupported(format!(
             "{}: unknown volume file extension (known: .raw .nrrd .nhdr .mha .mhd .nii \
-             .nii.gz .npy .npz .dx .inv3 .vtk)",
+             .nii.gz .npy .npz .dx .inv3 .vtk .vti)",
             path.display()
         ))),
     }
@@ -250,7 +259,8 @@ pub fn read_volume(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Sampled
 
 /// Writes a volume, choosing the writer by the file's extension: `.raw` (samples
 /// only), `.nrrd` / `.nhdr` (NRRD; `.nhdr` writes its data beside it), `.mha` /
-/// `.mhd` (MetaImage; `.mhd` writes its data beside it), `.npy`.
+/// `.mhd` (MetaImage; `.mhd` writes its data beside it), `.npy`, `.vti` (VTK XML
+/// image data, appended raw; zlib with [`WriteOptions::compress`]).
 pub fn write_volume(
     path: impl AsRef<Path>,
     volume: &SampledVolume,
@@ -262,8 +272,9 @@ pub fn write_volume(
         Some(Format::Nrrd) => nrrd::write_nrrd(path, volume, opts),
         Some(Format::MetaImage) => metaimage::write_metaimage(path, volume, opts),
         Some(Format::Npy) => npy::write_npy(path, volume, opts.dtype),
+        Some(Format::Vti) => vti::write_vti(path, volume, opts),
         _ => Err(Error::Unsupported(format!(
-            "{}: no writer for this extension (known: .raw .nrrd .nhdr .mha .mhd .npy)",
+            "{}: no writer for this extension (known: .raw .nrrd .nhdr .mha .mhd .npy .vti)",
             path.display()
         ))),
     }

@@ -209,7 +209,10 @@ impl Default for ViewerOptions {
 }
 
 /// Background colour of the surface view.
-pub const BACKGROUND: [f32; 4] = [0.11, 0.12, 0.14, 1.0];
+pub const BACKGROUND: [f32; 4] = {
+    let [r, g, b] = crate::defaults::BACKGROUND;
+    [r, g, b, 1.0]
+};
 
 /// Default colours of iso levels 1..=4.
 pub const LEVEL_COLORS: [[f32; 3]; MAX_LEVELS] = [

@@ -876,6 +876,17 @@ static void test_misc(void) {
   CHECK(strcmp(btv_status_name(BTV_STATUS_INTERNAL), "BTV_STATUS_INTERNAL") == 0);
   /* Statuses have fixed values. */
   CHECK(BTV_STATUS_OK == 0 && BTV_STATUS_BUFFER_TOO_SMALL == 4 && BTV_STATUS_INTERNAL == 10);
+  /* btvol's defaults: the prefiltered B-spline, interpolating, refinement 1, clamp. */
+  {
+    btv_defaults d;
+    memset(&d, 0xff, sizeof d);
+    EXPECT_OK(btv_get_defaults(&d));
+    CHECK(d.kernel.kind == BTV_KERNEL_TYPE_PREFILTERED_BSPLINE && d.kernel.fit == BTV_FIT_MODE_INTERPOLATE);
+    CHECK(d.kernel.refinement == 1 && d.boundary == BTV_BOUNDARY_CLAMP && d.mesh_subdivisions == 1);
+    CHECK(d.kernel.sigma > 0 && d.kernel.radius >= 1 && fabs(d.kernel.b - 1.0 / 3.0) < 1e-12);
+    CHECK(d.surface_color[0] > d.background[0] && d.background[2] < 0.5f);
+    EXPECT_STATUS(NULLP, btv_get_defaults(NULL));
+  }
   /* free(NULL) is a no-op for every handle. */
   btv_volume_free(NULL);
   btv_filter_free(NULL);

@@ -291,6 +291,8 @@ static void basics(void) {
   const char *m = btv_last_error_message();
   size_t limit = 0;
   CASE_TRUE(btv_last_error_message, m != NULL);
+  CASE(btv_get_defaults, OK, btv_get_defaults((btv_defaults *)BUF));
+  CASE(btv_get_defaults, NULLP, btv_get_defaults(NULL));
   CASE_TRUE(btv_version, btv_version() != NULL && btv_version()[0] != '\0');
   CASE_TRUE(btv_status_name, strcmp(btv_status_name(OK), "BTV_STATUS_OK") == 0);
   CASE_TRUE(btv_status_name,

@@ -80,12 +80,16 @@ pub enum RawEndian {
 #[derive(clap::Args, Clone, Debug)]
 pub struct InputArgs {
     /// Input: a .btv file or a volume (.nrrd .nhdr .mha .mhd .nii .nii.gz .npy .npz
-    /// .dx .inv3 .vtk, or raw with --raw-dims). Default: the embedded synthetic bucky 64^3.
+    /// .dx .inv3 .vtk .vti, or raw with --raw-dims). Default: the embedded synthetic bucky 64^3.
     pub input: Option<PathBuf>,
     /// Use an embedded synthetic volume instead of a file: bucky or ml, optionally
     /// with its samples per edge (`ml:24`) [default size: 64].
     #[arg(long, value_name = "NAME[:N]", value_parser = parse_synthetic, conflicts_with = "input", help_heading = "Input")]
     pub synthetic: Option<(Synthetic, Option<usize>)>,
+    /// The array to read: of a .npz file (default: the first), or the point array of
+    /// a .vti file (default: its active scalars).
+    #[arg(long, value_name = "NAME", help_heading = "Input")]
+    pub array: Option<String>,
     /// Read INPUT as headerless raw samples of this many samples per axis (x fastest).
     #[arg(long, value_name = "NX,NY,NZ", value_parser = parse_dims, help_heading = "Input")]
     pub raw_dims: Option<[usize; 3]>,
@@ -450,7 +454,7 @@ impl InputArgs {
             path,
             &ReadOptions {
                 raw,
-                npz_array: None,
+                npz_array: self.array.clone(),
                 allow_outside_dir: self.allow_detached_outside,
             },
         );
@@ -749,6 +753,14 @@ pub fn resolve_isos(bt: &BtVolume, meta: &BtvMeta, choices: &[IsoChoice]) -> Vec
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_default_background_is_the_library_default() {
+        assert_eq!(
+            parse_color(btvol::defaults::BACKGROUND_HEX),
+            Ok(btvol::defaults::BACKGROUND)
+        );
+    }
 
     #[test]
     fn parsers() {

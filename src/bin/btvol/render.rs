@@ -91,7 +91,7 @@ pub struct ViewArgs {
     #[arg(long, default_value_t = 1, help_heading = "View")]
     pub supersample: u32,
     /// Background colour.
-    #[arg(long, value_name = "#RRGGBB", default_value = "#ffffff", value_parser = parse_color, help_heading = "View")]
+    #[arg(long, value_name = "#RRGGBB", default_value = btvol::defaults::BACKGROUND_HEX, value_parser = parse_color, help_heading = "View")]
     pub background: [f32; 3],
 }
 
