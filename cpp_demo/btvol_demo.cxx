@@ -156,6 +156,13 @@ const btv_defaults& Defaults() {
   return d;
 }
 
+// Kernel names of --kernel, indexed by btv_kernel_type (= vtkBTIsosurface::KernelTypes).
+const char* const kKernelNames[] = {"box", "tent", "bspline", "prefiltered-bspline", "catmull-rom", "mitchell",
+                                    "gaussian", "lanczos"};
+// --fit and --boundary names, indexed by btv_fit_mode and btv_boundary.
+const char* const kFitNames[] = {"least-squares", "interpolate"};
+const char* const kBoundaryNames[] = {"clamp", "zero", "mirror"};
+
 struct Options {
   // The kernel options start from btvol's defaults (Parse).
   std::string input, output = "btvol_demo.png", rawType, field, kernel;
@@ -322,13 +329,6 @@ bool RenderGpu(const btv_bt* btv, const btv_camera& cam, const btv_iso_level& le
   Check(btv_gpu_renderer_drawn_tets(r, &out.drawnTets), "btv_gpu_renderer_drawn_tets");
   return true;
 }
-
-// Kernel names of --kernel, indexed by btv_kernel_type (= vtkBTIsosurface::KernelTypes).
-const char* const kKernelNames[] = {"box", "tent", "bspline", "prefiltered-bspline", "catmull-rom", "mitchell",
-                                    "gaussian", "lanczos"};
-// --fit and --boundary names, indexed by btv_fit_mode and btv_boundary.
-const char* const kFitNames[] = {"least-squares", "interpolate"};
-const char* const kBoundaryNames[] = {"clamp", "zero", "mirror"};
 
 int KernelType(const std::string& k) {
   for (int i = 0; i < 8; i++)

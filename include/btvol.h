@@ -331,6 +331,68 @@ typedef struct btv_cache_stats {
 } btv_cache_stats;
 
 /**
+ * A kernel and how to fit it. Fields a kernel does not use are ignored.
+ */
+typedef struct btv_kernel_desc {
+  /**
+   * Which kernel: a `btv_kernel_type` value.
+   */
+  uint32_t kind;
+  /**
+   * Mitchell-Netravali B.
+   */
+  double b;
+  /**
+   * Mitchell-Netravali C.
+   */
+  double c;
+  /**
+   * Gaussian standard deviation (voxels).
+   */
+  double sigma;
+  /**
+   * Gaussian radius or Lanczos lobes (voxels, 1..=16).
+   */
+  uint32_t radius;
+  /**
+   * A `btv_fit_mode` value.
+   */
+  uint32_t fit;
+  /**
+   * Cubes per voxel edge, 1..=4 (0 means 1).
+   */
+  uint32_t refinement;
+} btv_kernel_desc;
+
+/**
+ * The library's defaults.
+ */
+typedef struct btv_defaults {
+  /**
+   * The reconstruction kernel, its fit and refinement; `b`, `c`, `sigma` and
+   * `radius` hold the defaults of the kernels that take them (Mitchell-Netravali B
+   * and C, the Gaussian's sigma and radius, which is also the Lanczos lobes).
+   */
+  struct btv_kernel_desc kernel;
+  /**
+   * Samples outside the volume: a `btv_boundary` value.
+   */
+  uint32_t boundary;
+  /**
+   * Mesh cells per BT cube edge (`btv_mesh_extract`'s `subdivisions`).
+   */
+  uint32_t mesh_subdivisions;
+  /**
+   * Colour of the first iso level, RGB in [0, 1].
+   */
+  float surface_color[3];
+  /**
+   * Background of the front ends' images, RGB in [0, 1].
+   */
+  float background[3];
+} btv_defaults;
+
+/**
  * How a .btv file is written (pass NULL for the defaults: the volume's precision,
  * no culling).
  */
@@ -374,8 +436,9 @@ typedef struct btv_read_options {
    */
   int32_t allow_outside_dir;
   /**
-   * The array of a `.npz` file to read (NUL-terminated, without `.npy`), or NULL
-   * for the first.
+   * The array to read (NUL-terminated), or NULL: of a `.npz` file (without `.npy`;
+   * NULL: the first), or the point array of a `.vti` file (NULL: its active
+   * scalars, else its first one-component point array).
    */
   const char *npz_array;
 } btv_read_options;
@@ -449,40 +512,6 @@ typedef struct btv_render_options {
    */
   uint32_t supersample;
 } btv_render_options;
-
-/**
- * A kernel and how to fit it. Fields a kernel does not use are ignored.
- */
-typedef struct btv_kernel_desc {
-  /**
-   * Which kernel: a `btv_kernel_type` value.
-   */
-  uint32_t kind;
-  /**
-   * Mitchell-Netravali B.
-   */
-  double b;
-  /**
-   * Mitchell-Netravali C.
-   */
-  double c;
-  /**
-   * Gaussian standard deviation (voxels).
-   */
-  double sigma;
-  /**
-   * Gaussian radius or Lanczos lobes (voxels, 1..=16).
-   */
-  uint32_t radius;
-  /**
-   * A `btv_fit_mode` value.
-   */
-  uint32_t fit;
-  /**
-   * Cubes per voxel edge, 1..=4 (0 means 1).
-   */
-  uint32_t refinement;
-} btv_kernel_desc;
 
 /**
  * A function of world coordinates for least-squares fitting. Called from several
@@ -660,6 +689,14 @@ enum btv_status btv_bt_set_cache_budget(const struct btv_bt *bt, size_t bytes);
 enum btv_status btv_bt_get_cache_stats(const struct btv_bt *bt, struct btv_cache_stats *stats);
 
 /**
+ * Fills `out` with the library's defaults (those of the CLI and the viewer): a
+ * front end that starts from them looks and measures like the rest of btvol.
+ *
+ * Errors: NULL_POINTER (out).
+ */
+enum btv_status btv_get_defaults(struct btv_defaults *out_defaults);
+
+/**
  * Like `btv_mesh_extract`, but only the triangles inside the cubes `c` with
  * `cube_min[a] <= c[a] < cube_max[a]` on every axis `a` (BT cube indices: voxel index
  * times the refinement; `cube_min` and `cube_max` point to 3 values each). Each
@@ -712,7 +749,8 @@ enum btv_status btv_bt_load(const char *path, struct btv_bt **out_bt);
 /**
  * Reads a volume file into a new volume with the readers and limits of the command
  * line, choosing the reader by the extension: `.nrrd` `.nhdr` `.mha` `.mhd` `.nii`
- * `.nii.gz` `.npy` `.npz` `.dx` `.inv3` `.vtk` (legacy structured points). Each
+ * `.nii.gz` `.npy` `.npz` `.dx` `.inv3` `.vtk` (legacy structured points) `.vti`
+ * (VTK XML image data). Each
  * sample is placed where the file says (flipped and permuted axes are reordered; see
  * README "Where the voxels go").
  *

@@ -52,6 +52,14 @@ inline void check(btv_status s) {
 /// The library version, e.g. "0.1.0".
 inline std::string version() { return btv_version(); }
 
+/// btvol's defaults (kernel, fit, refinement, mesh subdivisions, colours): what its CLI,
+/// viewer, VTK filter and ParaView plugin start from.
+inline btv_defaults defaults() {
+  btv_defaults d{};
+  check(btv_get_defaults(&d));
+  return d;
+}
+
 /// Most bytes one btvol call may allocate (process-wide); 0 restores the default (the
 /// machine's memory). Larger requests throw Error with BTV_STATUS_TOO_LARGE.
 inline void set_memory_limit(size_t bytes) { check(btv_set_memory_limit(bytes)); }

@@ -1014,3 +1014,52 @@ fn ctrl_c_stops_long_work_cleanly() {
         assert!(left.is_empty(), "{args:?} left {left:?}");
     }
 }
+
+#[test]
+fn vti_inputs_pick_their_array_and_renders_default_to_the_library_background() {
+    let dir = tempfile::tempdir().unwrap();
+    // An ASCII .vti with two point arrays: "ramp" (x) active, "flat" (all 7).
+    let (n, mut ramp, mut flat) = (8, String::new(), String::new());
+    for _row in 0..n * n {
+        for i in 0..n {
+            ramp.push_str(&format!("{i} "));
+            flat.push_str("7 ");
+        }
+    }
+    let vti = dir.path().join("two.vti");
+    std::fs::write(
+        &vti,
+        format!(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=\"1.0\">\n\
+             <ImageData WholeExtent=\"0 7 0 7 0 7\" Origin=\"0 0 0\" Spacing=\"1 1 1\">\n\
+             <Piece Extent=\"0 7 0 7 0 7\"><PointData Scalars=\"ramp\">\n\
+             <DataArray type=\"Float32\" Name=\"flat\" format=\"ascii\">{flat}</DataArray>\n\
+             <DataArray type=\"Float32\" Name=\"ramp\" format=\"ascii\">{ramp}</DataArray>\n\
+             </PointData></Piece></ImageData></VTKFile>\n"
+        ),
+    )
+    .unwrap();
+    let info = ok(&["info", s(&vti)]);
+    assert!(info.contains("8x8x8"), "{info}");
+    assert!(info.contains("[0, 7]"), "the active scalars (ramp): {info}");
+    let info = ok(&["info", s(&vti), "--array", "flat"]);
+    assert!(info.contains("[7, 7]"), "the array named: {info}");
+    let err = fails(&["info", s(&vti), "--array", "none"]);
+    assert!(err.contains("no point array 'none'"), "{err}");
+
+    // No --background: btvol::defaults::BACKGROUND, as the viewer and the demo.
+    let png = dir.path().join("ramp.png");
+    ok(&[
+        "render",
+        s(&vti),
+        "--iso",
+        "3.5",
+        "--size",
+        "64x48",
+        "-o",
+        s(&png),
+    ]);
+    let (_, _, rgba) = btvol::render::read_png(&png).unwrap();
+    let bg = btvol::defaults::BACKGROUND.map(|c| (c * 255.0).round() as u8);
+    assert_eq!(&rgba[..3], &bg, "corner is the default background");
+}

@@ -16,9 +16,9 @@ fn the_c_abi_gives_the_library_defaults() {
     use btvol::defaults as d;
     let c = c_defaults();
     assert_eq!(c.kernel.kind, 3, "prefiltered B-spline");
-    assert_eq!(d::KERNEL, btvol::Kernel::PrefilteredBSpline);
+    assert!(matches!(d::KERNEL, btvol::Kernel::PrefilteredBSpline));
     assert_eq!(c.kernel.fit, 1, "interpolate");
-    assert_eq!(d::FIT, btvol::FitMode::Interpolate);
+    assert!(matches!(d::FIT, btvol::FitMode::Interpolate));
     assert_eq!(c.kernel.refinement as usize, d::REFINEMENT);
     assert_eq!(c.kernel.sigma, d::GAUSSIAN_SIGMA);
     assert_eq!(c.kernel.radius as usize, d::GAUSSIAN_RADIUS);

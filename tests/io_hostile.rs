@@ -499,6 +499,18 @@ fn mutated_files_never_panic_hang_or_overallocate() {
         s.bit_flips(t, 1000, 118);
         s.numbers(t, 250);
     });
+    // VTK XML image data as vtkXMLImageDataWriter makes it: zlib blocks appended raw,
+    // and inline base64 (the closing tags may be cut, so not every prefix fails).
+    for (name, seed) in [("tiny.vti", 119), ("tiny-base64.vti", 120)] {
+        let t = target(name, fixture(name), DEFLATED, false, |b| {
+            vti::decode_vti("v.vti", b, None).map(drop)
+        });
+        run(&t, &|s, t| {
+            s.truncations(t);
+            s.bit_flips(t, 1000, seed);
+            s.numbers(t, 400);
+        });
+    }
     let bt = btv_fixture();
     let t = target("small.btv", bt, PLAIN, true, |b| btv::decode(b).map(drop));
     run(&t, &|s, t| {

@@ -22,7 +22,11 @@ fn python() -> &'static str {
 
 /// Runs a VTK Python script; None (after a message) where python3-vtk9 is missing.
 fn vtk_python(script: &str, args: &[&str]) -> Option<String> {
-    let out = Command::new(python()).arg("-c").arg(script).args(args).output();
+    let out = Command::new(python())
+        .arg("-c")
+        .arg(script)
+        .args(args)
+        .output();
     match out {
         Ok(o) if o.status.success() => Some(String::from_utf8_lossy(&o.stdout).into_owned()),
         Ok(o) => {
@@ -80,8 +84,7 @@ print("ok")
 "#;
 
 fn sample(v: &SampledVolume, x: usize, y: usize, z: usize) -> f32 {
-    let [nx, ny, _] = v.dims();
-    v.data()[x + nx * (y + ny * z)]
+    v.data()[[z, y, x]]
 }
 
 #[test]
@@ -115,7 +118,11 @@ fn files_vtk_writes_read_with_their_samples_and_placement() {
             assert_eq!(t.spacing, [0.5, 0.25, 2.0], "{name}");
             let flipped = flip == "flip";
             // Index (2, -1, 3) lies at origin + D diag(spacing) index.
-            let x0 = if flipped { 1.0 - 0.5 * 7.0 } else { 1.0 + 0.5 * 2.0 };
+            let x0 = if flipped {
+                1.0 - 0.5 * 7.0
+            } else {
+                1.0 + 0.5 * 2.0
+            };
             assert_eq!(t.origin, [x0, 2.0 - 0.25, 3.0 + 2.0 * 3.0], "{name}");
             for (x, y, z) in [(0, 0, 0), (5, 0, 0), (1, 4, 2), (5, 5, 3)] {
                 let i = if flipped { 5 - x } else { x };
@@ -173,15 +180,17 @@ fn btvol_writes_vti_that_vtk_and_btvol_read_back() {
         origin: [-1.5, 0.25, 7.0],
         spacing: [0.5, 1.25, 0.75],
     };
-    let vol = SampledVolume::from_fn([5, 4, 3], t, |p| (p[0] * 3.0 + p[1] * 7.0 - p[2]).round())
-        .unwrap();
+    let vol =
+        SampledVolume::from_fn([5, 4, 3], t, |p| (p[0] * 3.0 + p[1] * 7.0 - p[2]).round()).unwrap();
     for (compress, dtype, endian) in [
         (false, DType::F32, Endian::Little),
         (true, DType::F32, Endian::Little),
         (true, DType::I16, Endian::Big),
         (false, DType::F64, Endian::Big),
     ] {
-        let path = dir.path().join(format!("out-{compress}-{dtype:?}-{endian:?}.vti"));
+        let path = dir
+            .path()
+            .join(format!("out-{compress}-{dtype:?}-{endian:?}.vti"));
         let opts = WriteOptions {
             dtype,
             endian,
@@ -200,7 +209,9 @@ fn btvol_writes_vti_that_vtk_and_btvol_read_back() {
         let (lo, hi) = vol
             .data()
             .iter()
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
         let want = [
             5.0,
             4.0,
@@ -213,7 +224,7 @@ fn btvol_writes_vti_that_vtk_and_btvol_read_back() {
             7.0,
             lo as f64,
             hi as f64,
-            vol.data()[7] as f64,
+            vol.data().iter().nth(7).copied().unwrap() as f64,
         ];
         assert_eq!(got, want, "VTK reads {}", path.display());
     }
@@ -242,7 +253,13 @@ fn broken_vti_files_are_clear_errors() {
             read_volume(&p, &ReadOptions::default())
         };
         // Truncated anywhere: an error naming the file, never a panic.
-        for cut in [10, text_end - 1, text_end + 3, text_end + 12, bytes.len() - 40] {
+        for cut in [
+            10,
+            text_end - 1,
+            text_end + 3,
+            text_end + 12,
+            bytes.len() - 40,
+        ] {
             let r = write("cut.vti", &bytes[..cut]);
             assert!(r.is_err(), "cut at {cut}: {r:?}");
             assert!(r.unwrap_err().to_string().contains("cut.vti"));
@@ -264,19 +281,29 @@ fn broken_vti_files_are_clear_errors() {
              <Piece Extent=\"0 1 0 1 0 0\"><PointData>{array}</PointData></Piece></ImageData></VTKFile>"
         )
     };
-    let ok = text("ascii.vti", &wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3 4</DataArray>"))
-        .unwrap();
-    assert_eq!(ok.data(), &[1.0, 2.0, 3.0, 4.0]);
+    let ok = text(
+        "ascii.vti",
+        &wrap(
+            "",
+            "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3 4</DataArray>",
+        ),
+    )
+    .unwrap();
+    assert_eq!(
+        ok.data().iter().copied().collect::<Vec<_>>(),
+        [1.0, 2.0, 3.0, 4.0]
+    );
     for (name, body, want) in [
-        ("few.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3</DataArray>"), "ends after"),
+        ("few.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3</DataArray>"), "samples"),
         ("nan.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 nan 3 4</DataArray>"), "finite"),
         ("vec.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" NumberOfComponents=\"3\" format=\"ascii\">1 2 3</DataArray>"), "one-component"),
-        ("b64.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"binary\">!!!!</DataArray>"), "base64"),
+        ("b64.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"binary\">!!!!!!!!!!!!!!!!</DataArray>"), "base64"),
         ("spacing.vti", wrap("Spacing=\"0 1 1\"", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3 4</DataArray>"), "spacing"),
         ("rotated.vti", wrap("Direction=\"0.8 -0.6 0 0.6 0.8 0 0 0 1\"", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3 4</DataArray>"), "rotated"),
         ("appended.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"appended\" offset=\"0\"/>"), "AppendedData"),
         ("poly.vti", "<VTKFile type=\"PolyData\"></VTKFile>".to_string(), "ImageData"),
-        ("xml.vti", "<VTKFile type=\"ImageData\"><ImageData".to_string(), "ImageData"),
+        ("xml.vti", "<VTKFile type=\"ImageData\"><ImageData".to_string(), "malformed XML"),
+        ("noimage.vti", "<VTKFile type=\"ImageData\"></VTKFile>".to_string(), "no ImageData"),
         ("empty.vti", String::new(), "VTKFile"),
     ] {
         let r = text(name, &body);

@@ -2,7 +2,9 @@
 //! it (the VTK filter, the ParaView plugin, the demo) start from the same kernel, fit,
 //! refinement, mesh size and colours as the CLI and the viewer.
 
-use super::{boundary, btv_boundary, btv_fit_mode, btv_kernel_desc, btv_kernel_type, btv_status, out};
+use super::{
+    boundary, btv_boundary, btv_fit_mode, btv_kernel_desc, btv_kernel_type, btv_status, out,
+};
 use crate::defaults as d;
 use crate::{Boundary, FitMode, Kernel};
 
@@ -24,9 +26,9 @@ pub struct btv_defaults {
     pub background: [f32; 3],
 }
 
-/// The C kernel type of a kernel.
-fn kernel_type(k: Kernel) -> btv_kernel_type {
-    match k {
+/// The C kernel type of a built-in kernel (None for a custom one).
+fn kernel_type(k: &Kernel) -> Option<btv_kernel_type> {
+    Some(match k {
         Kernel::Box => btv_kernel_type::Box,
         Kernel::Tent => btv_kernel_type::Tent,
         Kernel::CubicBSpline => btv_kernel_type::CubicBspline,
@@ -35,7 +37,8 @@ fn kernel_type(k: Kernel) -> btv_kernel_type {
         Kernel::MitchellNetravali { .. } => btv_kernel_type::MitchellNetravali,
         Kernel::Gaussian { .. } => btv_kernel_type::Gaussian,
         Kernel::Lanczos { .. } => btv_kernel_type::Lanczos,
-    }
+        Kernel::Custom { .. } => return None,
+    })
 }
 
 /// The defaults as the C ABI spells them.
@@ -43,7 +46,8 @@ pub(crate) fn defaults() -> btv_defaults {
     const _: () = assert!(d::GAUSSIAN_RADIUS == d::LANCZOS_LOBES, "one radius field");
     btv_defaults {
         kernel: btv_kernel_desc {
-            kind: kernel_type(d::KERNEL) as u32,
+            // The default kernel is a built-in one (tests/defaults.rs).
+            kind: kernel_type(&d::KERNEL).map_or(btv_kernel_type::PrefilteredBspline, |k| k) as u32,
             b: d::MITCHELL_BC.0,
             c: d::MITCHELL_BC.1,
             sigma: d::GAUSSIAN_SIGMA,

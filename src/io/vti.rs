@@ -17,12 +17,12 @@ use std::path::Path;
 use base64::engine::general_purpose::STANDARD;
 use base64::Engine as _;
 use quick_xml::events::{BytesStart, Event};
-use quick_xml::Reader;
+use quick_xml::{Reader, XmlVersion};
 
 use super::{
-    bad, byte_count, check_samples_memory, decode_samples, finish_placed_volume,
-    inflate_bounded, parse_ascii_samples, read_file, sample_count, unsupported, write_atomic,
-    DType, Endian, WriteOptions,
+    bad, byte_count, check_samples_memory, decode_samples, finish_placed_volume, inflate_bounded,
+    parse_ascii_samples, read_file, sample_count, unsupported, write_atomic, DType, Endian,
+    WriteOptions,
 };
 use crate::error::Result;
 use crate::volume::SampledVolume;
@@ -82,9 +82,9 @@ fn attributes<'a>(name: &str, e: &'a BytesStart<'_>) -> Result<Vec<(String, Cow<
     e.attributes()
         .map(|a| {
             let a = a.map_err(|err| bad(name, format!("malformed XML attribute: {err}")))?;
-            let key = String::from_utf8_lossy(a.key.as_ref()).into_owned();
+            let key = a.key.as_ref().to_string();
             let value = a
-                .unescape_value()
+                .normalized_value(XmlVersion::default())
                 .map_err(|err| bad(name, format!("malformed XML attribute {key}: {err}")))?;
             Ok((key, value))
         })
@@ -92,7 +92,11 @@ fn attributes<'a>(name: &str, e: &'a BytesStart<'_>) -> Result<Vec<(String, Cow<
 }
 
 /// `n` numbers of attribute `what`.
-fn numbers<T: std::str::FromStr, const N: usize>(name: &str, what: &str, v: &str) -> Result<[T; N]> {
+fn numbers<T: std::str::FromStr, const N: usize>(
+    name: &str,
+    what: &str,
+    v: &str,
+) -> Result<[T; N]> {
     let parts: Vec<T> = v
         .split_ascii_whitespace()
         .map(|t| t.parse::<T>())
@@ -128,9 +132,14 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
             _ => (None, false),
         };
         if let Some(e) = start {
-            let tag = String::from_utf8_lossy(e.name().as_ref()).into_owned();
+            let tag = e.name().as_ref().to_string();
             let attrs = attributes(name, e)?;
-            let get = |k: &str| attrs.iter().find(|(key, _)| key == k).map(|(_, v)| v.as_ref());
+            let get = |k: &str| {
+                attrs
+                    .iter()
+                    .find(|(key, _)| key == k)
+                    .map(|(_, v)| v.as_ref())
+            };
             match tag.as_str() {
                 "VTKFile" => {
                     saw_file = true;
@@ -235,8 +244,8 @@ fn parse_header(name: &str, bytes: &[u8]) -> Result<Header> {
                 }
             }
             Event::End(e) => match e.name().as_ref() {
-                b"DataArray" => in_array = false,
-                b"PointData" => in_point_data = false,
+                "DataArray" => in_array = false,
+                "PointData" => in_point_data = false,
                 _ => {}
             },
             Event::Eof => break,
@@ -304,10 +313,12 @@ pub fn decode_vti(name: &str, bytes: &[u8], array: Option<&str>) -> Result<Sampl
             decode_samples(name, &data, n, dtype, h.endian())?
         }
         "appended" => {
-            let (encoding, start) = h
-                .appended
-                .as_ref()
-                .ok_or_else(|| bad(name, format!("{what} is appended but there is no AppendedData")))?;
+            let (encoding, start) = h.appended.as_ref().ok_or_else(|| {
+                bad(
+                    name,
+                    format!("{what} is appended but there is no AppendedData"),
+                )
+            })?;
             let rest = &bytes[*start..];
             let at = pick.offset.min(rest.len());
             let blob = match encoding.as_str() {
@@ -414,8 +425,12 @@ impl Header {
         let want = byte_count(name, n, dtype)?;
         check_samples_memory(name, n)?;
         let w = self.word();
-        let short =
-            |got: usize, need: usize| bad(name, format!("{what}: the data ends after {got} of {need} bytes"));
+        let short = |got: usize, need: usize| {
+            bad(
+                name,
+                format!("{what}: the data ends after {got} of {need} bytes"),
+            )
+        };
         let (head, body): (Vec<u8>, Cow<'_, [u8]>) = match blob {
             Blob::Raw(b) => {
                 if b.len() < w {
@@ -434,23 +449,40 @@ impl Header {
                         .decode(s)
                         .map_err(|e| bad(name, format!("{what}: bad base64: {e}")))
                 };
-                // VTK encodes the header apart from the data: ceil(bytes / 3) * 4
-                // characters each.
+                // A header encoded apart from its data (as VTK does for appended and
+                // compressed data) ends in base64 padding unless its length is a
+                // multiple of 3, where both ways give the same characters; inline
+                // uncompressed data has header and data encoded together.
                 let chars = |bytes: usize| bytes.div_ceil(3).saturating_mul(4);
                 let first = text
                     .get(..chars(w))
                     .ok_or_else(|| short(text.len() * 3 / 4, w))?;
-                let words = self.header_words(self.header_int(&decode(first)?, 0));
-                let hc = chars(words.saturating_mul(w));
-                let head = text
+                let hb = self
+                    .header_words(self.header_int(&decode(first)?, 0))
+                    .saturating_mul(w);
+                let hc = chars(hb);
+                let head_text = text
                     .get(..hc)
-                    .ok_or_else(|| short(text.len() * 3 / 4, words * w))?;
-                let head = decode(head)?;
+                    .ok_or_else(|| short(text.len() * 3 / 4, hb))?;
+                let apart = hb.is_multiple_of(3) || head_text.ends_with('=');
+                let mut head = decode(head_text)?;
+                head.truncate(hb);
                 let stored = self.stored_bytes(name, what, &head)?;
-                let body = text
-                    .get(hc..hc.saturating_add(chars(stored)))
-                    .ok_or_else(|| short(text.len().saturating_sub(hc) * 3 / 4, stored))?;
-                (head, Cow::Owned(decode(body)?))
+                let body = if apart {
+                    let t = text
+                        .get(hc..hc.saturating_add(chars(stored)))
+                        .ok_or_else(|| short(text.len().saturating_sub(hc) * 3 / 4, stored))?;
+                    decode(t)?
+                } else {
+                    let all = hb.saturating_add(stored);
+                    let t = text
+                        .get(..chars(all))
+                        .ok_or_else(|| short(text.len() * 3 / 4, all))?;
+                    let mut b = decode(t)?;
+                    b.drain(..hb.min(b.len()));
+                    b
+                };
+                (head, Cow::Owned(body))
             }
         };
         if !self.compressed {
@@ -486,10 +518,20 @@ impl Header {
         let mut at = 0usize;
         for k in 0..blocks {
             let c = usize::try_from(self.header_int(&head, 3 + k)).unwrap_or(usize::MAX);
-            let end = at.checked_add(c).filter(|&e| e <= body.len()).ok_or_else(|| {
-                bad(name, format!("{what}: compressed block {k} runs past the data"))
-            })?;
-            let size = if k + 1 == blocks && last != 0 { last } else { block_size };
+            let end = at
+                .checked_add(c)
+                .filter(|&e| e <= body.len())
+                .ok_or_else(|| {
+                    bad(
+                        name,
+                        format!("{what}: compressed block {k} runs past the data"),
+                    )
+                })?;
+            let size = if k + 1 == blocks && last != 0 {
+                last
+            } else {
+                block_size
+            };
             let decoder = flate2::read::ZlibDecoder::new(&body[at..end]);
             out.extend_from_slice(&inflate_bounded(name, decoder, c, size as usize)?);
             at = end;
@@ -514,7 +556,12 @@ pub fn write_vti(path: &Path, volume: &SampledVolume, opts: &WriteOptions) -> Re
         let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
         z.write_all(&data)?;
         let compressed = z.finish()?;
-        for v in [1, data.len() as u64, data.len() as u64, compressed.len() as u64] {
+        for v in [
+            1,
+            data.len() as u64,
+            data.len() as u64,
+            compressed.len() as u64,
+        ] {
             block.extend_from_slice(&word(v));
         }
         block.extend_from_slice(&compressed);
@@ -535,7 +582,9 @@ pub fn write_vti(path: &Path, volume: &SampledVolume, opts: &WriteOptions) -> Re
     let (lo, hi) = volume
         .data()
         .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     let header = format!(
         "<?xml version=\"1.0\"?>\n\
          <VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"{}\" header_type=\"UInt64\"{}>\n\

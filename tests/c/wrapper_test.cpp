@@ -101,6 +101,11 @@ int main() {
     CHECK(vol.range()[1] > 9.0);
     CHECK(vol.samples().size() == n * n * n);
 
+    // The library's defaults make a filter as they are.
+    const btv_defaults d = btvol::defaults();
+    CHECK(d.kernel.kind == BTV_KERNEL_TYPE_PREFILTERED_BSPLINE && d.mesh_subdivisions == 1);
+    CHECK(btvol::Filter(d.kernel).get() != nullptr);
+
     btvol::Filter cr(btvol::kernel(BTV_KERNEL_TYPE_CATMULL_ROM, 2));
     CHECK(cr.error().rms < 0.01);
     // Moves transfer ownership; the moved-from handle is empty.
