@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Runs every btvol test: formatting, clippy, the header check, cargo tests, then the
 # CMake build (C/C++ API tests, vtkBTIsosurface, btvol_demo) and ctest under a private Xvfb,
-# then the C/C++ API tests under ASan + UBSan (build-sanitize/, ctest -L sanitize).
+# then the C/C++ API tests under ASan + UBSan (build-sanitize/, ctest -L sanitize), then the
+# Python module (python/, scripts/test-python.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -34,3 +35,5 @@ cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DBTVOL_SANITIZE=
   -DBTVOL_WITH_VTK=OFF -DBTVOL_WITH_PARAVIEW=OFF -DBTVOL_CARGO_TARGET_DIR="$target_dir"
 cmake --build build-sanitize -j "$(nproc)"
 ctest --test-dir build-sanitize -L sanitize --output-on-failure
+# The Python module: built by maturin, tested with pytest against the command line.
+bash scripts/test-python.sh

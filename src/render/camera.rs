@@ -225,6 +225,19 @@ impl Camera {
         }
     }
 
+    /// Magnifies the view `factor` times (> 0) about the target: an orthographic
+    /// camera's height shrinks, a perspective eye moves closer.
+    pub fn zoom(&mut self, factor: f64) {
+        match &mut self.projection {
+            Projection::Orthographic { height } => *height /= factor,
+            Projection::Perspective { .. } => {
+                for k in 0..3 {
+                    self.eye[k] = self.target[k] + (self.eye[k] - self.target[k]) / factor;
+                }
+            }
+        }
+    }
+
     /// A camera looking along `view_dir` that frames the box `(lo, hi)` with a small margin.
     #[must_use]
     pub fn framing(

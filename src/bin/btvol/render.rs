@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use btvol::render::{Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS};
+use btvol::render::{Camera, Image, IsoLevel, RenderOptions, MAX_LEVELS};
 use btvol::{render::render_cpu_with_progress, BtVolume};
 
 use btvol::IsoChoice;
@@ -116,14 +116,7 @@ impl ViewArgs {
         let (lo, hi) = bt.active_bounds(isos)?.unwrap_or_else(|| bt.world_bounds());
         let [w, h] = self.size;
         let mut cam = Camera::framing(lo, hi, self.view, up, self.perspective, w, h);
-        match &mut cam.projection {
-            Projection::Orthographic { height } => *height /= self.zoom,
-            Projection::Perspective { .. } => {
-                for k in 0..3 {
-                    cam.eye[k] = cam.target[k] + (cam.eye[k] - cam.target[k]) / self.zoom;
-                }
-            }
-        }
+        cam.zoom(self.zoom);
         cam.validate()?;
         Ok(cam)
     }
