@@ -16,7 +16,7 @@ use winit::window::{Window, WindowId};
 use super::view::{self, ViewState};
 use super::{
     first_iso, first_levels, load, FrameInfo, KernelChoice, Loaded, RenderPath, Renderer,
-    RendererChoice, ViewerOptions, ViewerSource, BACKGROUND, LEVEL_COLORS,
+    RendererChoice, ViewerOptions, ViewerSource, BACKGROUND,
 };
 use crate::btvolume::BtVolume;
 use crate::error::{Error, Result};
@@ -26,6 +26,9 @@ use crate::render::{Camera, Image, IsoLevel, MAX_LEVELS};
 
 /// Width of the side panel in points.
 const PANEL_WIDTH: f32 = 270.0;
+
+/// Room the opacity slider leaves for its value and label, in points.
+const OPACITY_LABEL: f32 = 100.0;
 
 /// The view counts as moving for this long after the last change (coarse images on slow paths).
 const STILL: Duration = Duration::from_millis(150);
@@ -905,10 +908,13 @@ impl App {
                 if ui.color_edit_button_srgb(&mut c).changed() {
                     l.color = super::srgb8_to_color(c);
                 }
-                ui.add(egui::Slider::new(&mut l.opacity, 0.0..=1.0).text("opacity"));
+                // Before the slider, which takes the width left: never clipped by the
+                // panel's edge.
                 if n > 1 && ui.small_button("x").on_hover_text("remove").clicked() {
                     remove = Some(i);
                 }
+                ui.spacing_mut().slider_width = (ui.available_width() - OPACITY_LABEL).max(40.0);
+                ui.add(egui::Slider::new(&mut l.opacity, 0.0..=1.0).text("opacity"));
             });
         }
         if let Some(i) = remove {
@@ -917,16 +923,16 @@ impl App {
         }
         if !self.levels.is_empty()
             && self.levels.len() < MAX_LEVELS
-            && ui.button("add level").clicked()
+            && ui
+                .button("add level")
+                .on_hover_text("a see-through surface outside the others")
+                .clicked()
         {
-            let last = self.levels[self.levels.len() - 1].value;
-            let v = (last + 0.15 * (range[1] - range[0])).min(range[1]);
-            self.levels.push(IsoLevel {
-                value: v,
-                color: LEVEL_COLORS[self.levels.len()],
-                opacity: 0.5,
-            });
-            self.selected = self.levels.len() - 1;
+            if let Some(l) = &self.loaded {
+                self.levels
+                    .push(super::added_level(&l.bt, &self.levels, range));
+                self.selected = self.levels.len() - 1;
+            }
         }
         ui.separator();
 

@@ -349,6 +349,45 @@ pub fn first_levels(iso: f64) -> Vec<IsoLevel> {
     vec![IsoLevel::opaque(iso, LEVEL_COLORS[0])]
 }
 
+/// The level "add level" makes: a see-through surface outside the ones shown, so that
+/// it is seen in front of them. Outside is where the volume's box corners are: towards
+/// lower values when they lie below the existing levels (density-like data: CT, MRI,
+/// the bucky), towards higher ones otherwise; 15% of `range` beyond the outermost level,
+/// kept inside `range`.
+#[must_use]
+pub fn added_level(bt: &BtVolume, levels: &[IsoLevel], range: [f64; 2]) -> IsoLevel {
+    let (lo, hi) = bt.world_bounds();
+    // Just inside the box's corners.
+    let corners: f64 = (0..8)
+        .map(|i| {
+            let at = |a: usize| {
+                let t = if i >> a & 1 == 1 { 0.999 } else { 0.001 };
+                lo[a] + t * (hi[a] - lo[a])
+            };
+            bt.value([at(0), at(1), at(2)])
+        })
+        .sum::<f64>()
+        / 8.0;
+    let values = levels.iter().map(|l| l.value);
+    let (min, max) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    });
+    let step = 0.15 * (range[1] - range[0]);
+    let value = if levels.is_empty() {
+        0.5 * (range[0] + range[1])
+    } else if corners < min {
+        // Outside lies below: the new surface encloses the others.
+        (min - step).max(range[0] + 0.5 * (min - range[0]))
+    } else {
+        (max + step).min(range[1] - 0.5 * (range[1] - max))
+    };
+    IsoLevel {
+        value,
+        color: LEVEL_COLORS[levels.len().min(MAX_LEVELS - 1)],
+        opacity: 0.5,
+    }
+}
+
 /// Which renderer made an image.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RenderPath {
@@ -722,6 +761,44 @@ pub fn bench(opts: &ViewerOptions, frames: usize) -> Result<Vec<String>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A ball: |p - c| on a 9^3 grid, so higher values lie outside (or, negated,
+    /// inside, like density).
+    fn ball(sign: f64) -> BtVolume {
+        crate::fit::fit(
+            &|p| sign * ((p[0] - 4.0).powi(2) + (p[1] - 4.2).powi(2) + (p[2] - 3.9).powi(2)).sqrt(),
+            &crate::fit::Grid {
+                transform: crate::WorldTransform::default(),
+                voxels: [8, 8, 8],
+            },
+            &crate::fit::FitOptions::default(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn an_added_level_lies_outside_the_shown_ones_and_is_see_through() {
+        let range = [-10.0, 10.0];
+        // Density-like (higher inside): the new surface has a lower value.
+        let density = ball(-1.0);
+        let shown = [IsoLevel::opaque(-2.0, LEVEL_COLORS[0])];
+        let added = added_level(&density, &shown, range);
+        assert!(added.value < -2.0 && added.value >= range[0], "{added:?}");
+        assert_eq!((added.opacity, added.color), (0.5, LEVEL_COLORS[1]));
+        // Distance-like (higher outside): a higher value, beyond the outermost level.
+        let distance = ball(1.0);
+        let shown = [
+            IsoLevel::opaque(2.0, LEVEL_COLORS[0]),
+            IsoLevel::opaque(3.0, LEVEL_COLORS[1]),
+        ];
+        let added = added_level(&distance, &shown, range);
+        assert!((added.value - 6.0).abs() < 1e-12, "{added:?}");
+        assert_eq!(added.color, LEVEL_COLORS[2]);
+        // Near the end of the range it stays inside it (the corners lie at about -6.8).
+        let shown = [IsoLevel::opaque(-6.5, LEVEL_COLORS[0])];
+        let added = added_level(&density, &shown, [-7.5, 0.0]);
+        assert!(added.value < -6.5 && added.value > -7.5, "{added:?}");
+    }
 
     #[test]
     fn the_colour_swatch_shows_the_rendered_colour() {
