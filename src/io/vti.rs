@@ -338,6 +338,7 @@ pub fn decode_vti(name: &str, bytes: &[u8], array: Option<&str>) -> Result<Sampl
         }
         other => return Err(bad(name, format!("{what}: format '{other}'"))),
     };
+    super::check_spacing(name, "Spacing", h.spacing)?;
     let steps: [[f64; 3]; 3] = std::array::from_fn(|a| {
         // Direction is row-major: column a is the world direction of index axis a.
         std::array::from_fn(|k| h.direction[3 * k + a] * h.spacing[a])
@@ -457,8 +458,12 @@ impl Header {
                 let first = text
                     .get(..chars(w))
                     .ok_or_else(|| short(text.len() * 3 / 4, w))?;
+                let first = decode(first)?;
+                if first.len() < w {
+                    return Err(short(first.len(), w));
+                }
                 let hb = self
-                    .header_words(self.header_int(&decode(first)?, 0))
+                    .header_words(self.header_int(&first, 0))
                     .saturating_mul(w);
                 let hc = chars(hb);
                 let head_text = text
@@ -466,6 +471,9 @@ impl Header {
                     .ok_or_else(|| short(text.len() * 3 / 4, hb))?;
                 let apart = hb.is_multiple_of(3) || head_text.ends_with('=');
                 let mut head = decode(head_text)?;
+                if head.len() < hb {
+                    return Err(short(head.len(), hb));
+                }
                 head.truncate(hb);
                 let stored = self.stored_bytes(name, what, &head)?;
                 let body = if apart {
