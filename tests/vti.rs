@@ -303,7 +303,7 @@ fn broken_vti_files_are_clear_errors() {
         ("appended.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"appended\" offset=\"0\"/>"), "AppendedData"),
         ("negative.vti", wrap("Spacing=\"-1 1 1\"", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3 4</DataArray>"), "Spacing"),
         // A UInt64 header whose base64 ends early (7 bytes): short, not a panic.
-        ("header.vti", format!(
+        ("header.vti", String::from(
             "<VTKFile type=\"ImageData\" version=\"1.0\" header_type=\"UInt64\"><ImageData WholeExtent=\"0 1 0 1 0 0\">\
              <Piece Extent=\"0 1 0 1 0 0\"><PointData><DataArray type=\"Float32\" Name=\"a\" format=\"binary\">\
              AAAAAAAAAA==AAAAAAAAAAAAAAAAAAAAAAAAAAAA</DataArray></PointData></Piece></ImageData></VTKFile>"), "ends after"),
