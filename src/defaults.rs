@@ -38,6 +38,17 @@ pub const LANCZOS_LOBES: usize = 3;
 pub const MITCHELL_BC: (f64, f64) = (1.0 / 3.0, 1.0 / 3.0);
 /// Surface colour of the first iso level (linear RGB in [0, 1]).
 pub const SURFACE_COLOR: [f32; 3] = [0.93, 0.89, 0.80];
+/// Colours of the iso levels of `btvol render` and the Python module, in the order
+/// given (the first is [`SURFACE_COLOR`]).
+pub const LEVEL_COLORS: [[f32; 3]; crate::render::MAX_LEVELS] = [
+    SURFACE_COLOR,
+    [0.90, 0.40, 0.32],
+    [0.35, 0.58, 0.95],
+    [0.45, 0.80, 0.45],
+];
+/// Opacity of a level left unset when several are drawn: all but the highest value
+/// are see-through (in density-like data higher values lie inside).
+pub const SEE_THROUGH: f32 = 0.4;
 /// Background of the front ends' images (`btvol render`, the viewer, the demo, the C
 /// ABI's `btv_get_defaults`): a dark grey the surface colour stands out on.
 /// [`RenderOptions::default`](crate::render::RenderOptions) keeps white, the neutral

@@ -106,12 +106,12 @@ def _levels(levels):
     if np.isscalar(levels):
         levels = [levels]
     out = []
-    palette = [tuple(defaults["surface_color"]), (0.90, 0.40, 0.32), (0.35, 0.58, 0.95),
-               (0.45, 0.80, 0.45)]
+    palette = [tuple(c) for c in defaults["level_colors"]]
     top = max(float(lv if np.isscalar(lv) else lv[0]) for lv in levels) if levels else 0.0
     for i, lv in enumerate(levels):
         if np.isscalar(lv):
-            out.append((float(lv), palette[i % len(palette)], 1.0 if float(lv) == top else 0.4))
+            opacity = 1.0 if float(lv) == top else defaults["see_through"]
+            out.append((float(lv), palette[i % len(palette)], opacity))
         else:
             value, color, opacity = (tuple(lv) + (1.0,))[:3]
             out.append((float(value), tuple(float(x) for x in color), float(opacity)))

@@ -444,6 +444,12 @@ fn defaults<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     out.set_item("gaussian_radius", d::GAUSSIAN_RADIUS)?;
     out.set_item("mitchell_bc", d::MITCHELL_BC)?;
     out.set_item("surface_color", d::SURFACE_COLOR.map(f64::from).to_vec())?;
+    let levels: Vec<Vec<f64>> = d::LEVEL_COLORS
+        .iter()
+        .map(|c| c.map(f64::from).to_vec())
+        .collect();
+    out.set_item("level_colors", levels)?;
+    out.set_item("see_through", f64::from(d::SEE_THROUGH))?;
     out.set_item("background", d::BACKGROUND.map(f64::from).to_vec())?;
     Ok(out)
 }

@@ -75,6 +75,11 @@ def test_render_and_mesh_equal_the_command_line(tmp_path):
     subprocess.run([CLI, "render", str(tmp_path / "s.npy"), "--iso", "60", "--size", "96x72", "-o",
                     str(png)], check=True, capture_output=True)
     assert np.array_equal(read_png(png), rgba), "the CLI's image, byte for byte"
+    # Two levels: the same palette and see-through rule (btvol::defaults).
+    rgba2, _ = bt.render([40.0, 60.0], (96, 72))
+    subprocess.run([CLI, "render", str(tmp_path / "s.npy"), "--iso", "40", "--iso", "60", "--size",
+                    "96x72", "-o", str(png)], check=True, capture_output=True)
+    assert np.array_equal(read_png(png), rgba2), "two levels: the CLI's image"
     # Meshes: the CLI's OBJ, vertex for vertex and face for face (both in VTK's
     # orientation), every vertex on the surface.
     v, f, n = bt.mesh(60.0)

@@ -57,17 +57,7 @@ pub fn parse_size(s: &str) -> std::result::Result<[u32; 2], String> {
     Ok([p(w).ok_or_else(bad)?, p(h).ok_or_else(bad)?])
 }
 
-/// Default colours of the levels, in the order given.
-const PALETTE: [[f32; 3]; MAX_LEVELS] = [
-    btvol::defaults::SURFACE_COLOR,
-    [0.90, 0.40, 0.32],
-    [0.35, 0.58, 0.95],
-    [0.45, 0.80, 0.45],
-];
-
-/// Opacity of a level left unset when several are drawn: all but the highest value
-/// are see-through (in density-like data higher values lie inside).
-const SEE_THROUGH: f32 = 0.4;
+use btvol::defaults::{LEVEL_COLORS as PALETTE, SEE_THROUGH};
 
 /// Camera and image options.
 #[derive(clap::Args, Clone, Debug)]
