@@ -37,25 +37,47 @@ endif()
 
 # ---- the Rust library ---------------------------------------------------------------
 find_program(CARGO_EXECUTABLE cargo HINTS "$ENV{HOME}/.cargo/bin" REQUIRED)
-set(BTVOL_LIBRARY
+set(BTVOL_CARGO_LIBRARY
   "${BTVOL_CARGO_TARGET_DIR}/${_btvol_profile_dir}/${CMAKE_SHARED_LIBRARY_PREFIX}btvol${CMAKE_SHARED_LIBRARY_SUFFIX}")
+set(BTVOL_CARGO_STATIC_LIBRARY
+  "${BTVOL_CARGO_TARGET_DIR}/${_btvol_profile_dir}/${CMAKE_STATIC_LIBRARY_PREFIX}btvol${CMAKE_STATIC_LIBRARY_SUFFIX}")
+# The cdylib's SONAME is libbtvol.so.<major> (build.rs). cargo leaves one file,
+# libbtvol.so; the build tree stages it under the names an installed C library has
+# (libbtvol.so.0.1.0, libbtvol.so.0 -> it, libbtvol.so -> libbtvol.so.0) in btvol-lib/,
+# so that programs linked here find it by its SONAME through their RUNPATH.
+set(BTVOL_SOVERSION ${PROJECT_VERSION_MAJOR})
+set(BTVOL_LIB_DIR "${CMAKE_BINARY_DIR}/btvol-lib")
+set(BTVOL_SO_REAL "libbtvol.so.${PROJECT_VERSION}")
+set(BTVOL_SO_NAME "libbtvol.so.${BTVOL_SOVERSION}")
+set(BTVOL_LIBRARY "${BTVOL_LIB_DIR}/libbtvol.so")
+set(BTVOL_STATIC_LIBRARY "${BTVOL_LIB_DIR}/libbtvol.a")
+# What the static library needs from the system (rustc --print native-static-libs).
+set(BTVOL_STATIC_LINK_LIBS gcc_s util rt pthread m dl c)
 # cargo decides itself what is out of date, so it runs on every build (a no-op when current).
 add_custom_target(btvol_cargo ALL
   COMMAND ${CMAKE_COMMAND} -E env "CARGO_TARGET_DIR=${BTVOL_CARGO_TARGET_DIR}"
           "${CARGO_EXECUTABLE}" build --profile ${BTVOL_CARGO_PROFILE} --lib
+  COMMAND ${CMAKE_COMMAND} -E make_directory "${BTVOL_LIB_DIR}"
+  COMMAND ${CMAKE_COMMAND} -E copy_if_different "${BTVOL_CARGO_LIBRARY}" "${BTVOL_LIB_DIR}/${BTVOL_SO_REAL}"
+  COMMAND ${CMAKE_COMMAND} -E create_symlink "${BTVOL_SO_REAL}" "${BTVOL_LIB_DIR}/${BTVOL_SO_NAME}"
+  COMMAND ${CMAKE_COMMAND} -E create_symlink "${BTVOL_SO_NAME}" "${BTVOL_LIBRARY}"
+  COMMAND ${CMAKE_COMMAND} -E copy_if_different "${BTVOL_CARGO_STATIC_LIBRARY}" "${BTVOL_STATIC_LIBRARY}"
   WORKING_DIRECTORY "${CMAKE_CURRENT_SOURCE_DIR}"
-  BYPRODUCTS "${BTVOL_LIBRARY}"
-  COMMENT "cargo build --profile ${BTVOL_CARGO_PROFILE} --lib (CARGO_TARGET_DIR=${BTVOL_CARGO_TARGET_DIR})"
+  BYPRODUCTS "${BTVOL_LIB_DIR}/${BTVOL_SO_REAL}" "${BTVOL_LIB_DIR}/${BTVOL_SO_NAME}" "${BTVOL_LIBRARY}"
+             "${BTVOL_STATIC_LIBRARY}"
+  COMMENT "cargo build --profile ${BTVOL_CARGO_PROFILE} --lib (CARGO_TARGET_DIR=${BTVOL_CARGO_TARGET_DIR}), staged in btvol-lib/"
   USES_TERMINAL
   VERBATIM)
 
 add_library(btvol::btvol SHARED IMPORTED GLOBAL)
 set_target_properties(btvol::btvol PROPERTIES
-  IMPORTED_LOCATION "${BTVOL_LIBRARY}"
-  # The cdylib has no SONAME: link it by name so dependents do not record its absolute path.
-  IMPORTED_NO_SONAME TRUE
+  IMPORTED_LOCATION "${BTVOL_LIB_DIR}/${BTVOL_SO_REAL}"
+  IMPORTED_SONAME "${BTVOL_SO_NAME}"
   INTERFACE_INCLUDE_DIRECTORIES "${CMAKE_CURRENT_SOURCE_DIR}/include")
 add_dependencies(btvol::btvol btvol_cargo)
+
+# ---- install: libraries, headers, btvolConfig.cmake, btvol.pc (cmake/install.cmake) ----
+include(cmake/install.cmake)
 
 # ---- tests, filter, demo -------------------------------------------------------------
 enable_testing()

@@ -18,7 +18,7 @@ endif()
 
 get_filename_component(BTVOL_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/.." ABSOLUTE)
 set(BTVOL_LIBRARY "${BTVOL_SOURCE_DIR}/target/release/libbtvol.so" CACHE FILEPATH
-  "The btvol cdylib (cargo build --release --lib)")
+  "The btvol library: the root build's build/btvol-lib/libbtvol.so, or an installed one")
 
 # ---- ParaView ------------------------------------------------------------------------
 if(NOT ParaView_DIR)
@@ -90,11 +90,45 @@ endif()
 add_library(btvol::btvol SHARED IMPORTED GLOBAL)
 set_target_properties(btvol::btvol PROPERTIES
   IMPORTED_LOCATION "${BTVOL_LIBRARY}"
-  IMPORTED_NO_SONAME TRUE
   INTERFACE_INCLUDE_DIRECTORIES "${BTVOL_SOURCE_DIR}/include")
+# The library's SONAME (libbtvol.so.0, build.rs) is what the plugin records.
+if(EXISTS "${BTVOL_LIBRARY}")
+  execute_process(COMMAND readelf -d "${BTVOL_LIBRARY}" OUTPUT_VARIABLE _dyn ERROR_QUIET)
+  string(REGEX MATCH "Library soname: \\[([^]]+)\\]" _m "${_dyn}")
+  if(CMAKE_MATCH_1)
+    set_target_properties(btvol::btvol PROPERTIES IMPORTED_SONAME "${CMAKE_MATCH_1}")
+  else()
+    set_target_properties(btvol::btvol PROPERTIES IMPORTED_NO_SONAME TRUE)
+  endif()
+endif()
 
-# The plugin (lib/paraview-5.11/plugins/BTVol/ of this build tree) finds libbtvol.so (no
-# SONAME: linked by name) through its RUNPATH, which CMake fills with the cdylib's folder.
+# In this build tree the plugin (lib/paraview-5.11/plugins/BTVol/) finds libbtvol.so.0
+# through a RUNPATH CMake fills with the library's folder. Installed (`cmake --install`,
+# or the root project's install, which runs this one's), the plugin and its module
+# library sit in <libdir>/paraview-5.11/plugins/BTVol/ and find each other and
+# <libdir>/libbtvol.so.0 through the RUNPATH paraview_plugin_build gives installed
+# plugins ($ORIGIN and $ORIGIN/../../../): nothing installed points into a build tree.
+
+# The GUI's extras: the help pages (ParaView turns BTVol.xml's <Documentation> into HTML
+# with xmlpatterns and into a Qt help file with qhelpgenerator, embedded in the plugin)
+# and the menu icon (a Qt resource). They need Qt5's development files, which
+# paraview-dev does not bring (scripts/install-deps.sh installs them); without them the
+# plugin is built without help and icon, which pvbatch does not use anyway.
+find_package(Qt5 QUIET COMPONENTS Core Help)
+find_program(BTVOL_XMLPATTERNS NAMES xmlpatterns-qt5 xmlpatterns DOC "Qt5's xmlpatterns")
+if(Qt5Core_FOUND AND Qt5Help_FOUND AND BTVOL_XMLPATTERNS AND PARAVIEW_USE_QT)
+  set(BTVOL_PARAVIEW_GUI_EXTRAS ON)
+  message(STATUS "btvol: building the plugin with its help pages and icon (Qt ${Qt5Core_VERSION})")
+else()
+  set(BTVOL_PARAVIEW_GUI_EXTRAS OFF)
+  message(WARNING "btvol: Qt5 Core/Help or xmlpatterns not found (Debian: qtbase5-dev "
+    "qttools5-dev qtxmlpatterns5-dev-tools): the plugin is built without its help pages and icon")
+endif()
+if(BTVOL_PARAVIEW_GUI_EXTRAS)
+  set(_btvol_pv_docs_off OFF)
+else()
+  set(_btvol_pv_docs_off ON)
+endif()
 
 paraview_plugin_scan(
   PLUGIN_FILES "${CMAKE_CURRENT_SOURCE_DIR}/BTVol/paraview.plugin"
@@ -103,6 +137,7 @@ paraview_plugin_scan(
 paraview_plugin_build(
   PLUGINS ${plugins}
   RUNTIME_DESTINATION bin
-  LIBRARY_DESTINATION lib
+  LIBRARY_DESTINATION "${CMAKE_INSTALL_LIBDIR}"
   LIBRARY_SUBDIRECTORY "paraview-${ParaView_VERSION_MAJOR}.${ParaView_VERSION_MINOR}/plugins"
-  DISABLE_XML_DOCUMENTATION ON)
+  INSTALL_HEADERS OFF
+  DISABLE_XML_DOCUMENTATION ${_btvol_pv_docs_off})

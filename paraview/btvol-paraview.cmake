@@ -64,10 +64,21 @@ ExternalProject_Add(btvol_paraview
     "-DParaView_DIR=${BTVOL_PARAVIEW_DIR}"
     "-DBTVOL_LIBRARY=${BTVOL_LIBRARY}"
     "-DBTVOL_PARAVIEW_PYTHON_ROOT=${BTVOL_DEPS_DIR}/python3-paraview"
+    "-DCMAKE_INSTALL_LIBDIR=${CMAKE_INSTALL_LIBDIR}"
   INSTALL_COMMAND ""
   BUILD_ALWAYS TRUE # the plugin compiles ../vtk/vtkBTIsosurface.cxx: let its make decide
   BUILD_BYPRODUCTS "${BTVOL_PARAVIEW_PLUGIN}"
   DEPENDS btvol_cargo)
+
+# `cmake --install build` installs the plugin too (component `paraview`) into
+# <prefix>/<libdir>/paraview-5.11/plugins/BTVol/, next to <libdir>/libbtvol.so.0, which it
+# finds through $ORIGIN: load it with PV_PLUGIN_PATH=<that folder> or Tools > Manage Plugins.
+install(CODE "
+  execute_process(COMMAND \"${CMAKE_COMMAND}\" --install \"${CMAKE_BINARY_DIR}/paraview\"
+    --prefix \"\${CMAKE_INSTALL_PREFIX}\" RESULT_VARIABLE _btvol_pv_rc)
+  if(_btvol_pv_rc)
+    message(FATAL_ERROR \"btvol: installing the ParaView plugin failed (\${_btvol_pv_rc})\")
+  endif()" COMPONENT paraview)
 
 # ---- tests -----------------------------------------------------------------------------
 # scripts/pvbatch.sh finds ParaView's Python modules, starts Xvfb for screenshots and runs
@@ -128,3 +139,42 @@ btvol_pv_test(paraview_bucky_mpi2_merge REQUIRES "pv_bucky;pv_bucky_mpi2"
   COMMAND ${_pv_run} --no-x ${_pv_check} merge "${_pv_out}/bucky.vtp" "${_pv_out}/bucky-mpi2.vtp")
 btvol_pv_test(paraview_bucky_mpi2_png REQUIRES "pv_bucky;pv_bucky_mpi2"
   COMMAND ${_pv_run} --no-x ${_pv_check} image "${_pv_out}/bucky-mpi2.png" --like "${_pv_out}/bucky.png")
+
+# The installed plugin: `cmake --install` (components btvol and paraview) into a fresh
+# prefix; the plugin's RUNPATH must not name the build tree; pvbatch loads it from
+# PV_PLUGIN_PATH alone (no BTVOL_PARAVIEW_PLUGIN, no --plugin) and meshes the bucky
+# default; the GUI (scripts/paraview-gui.sh, under Xvfb) loads it the same way, shows the
+# surface and opens btvol's help page from the Properties panel's "?"; the help pages
+# hold every property's documentation.
+set(_pv_prefix "${CMAKE_BINARY_DIR}/paraview-install-test")
+set(_pv_installed "${_pv_prefix}/${CMAKE_INSTALL_LIBDIR}/paraview-5.11/plugins/BTVol")
+add_test(NAME paraview_install COMMAND bash -c "set -e
+  rm -rf '${_pv_prefix}'
+  for c in btvol paraview; do '${CMAKE_COMMAND}' --install '${CMAKE_BINARY_DIR}' --prefix '${_pv_prefix}' --component $c; done
+  for f in '${_pv_installed}/BTVol.so' '${_pv_installed}/libvtkBTIsosurface.so'; do
+    rp=$(readelf -d \"$f\" | grep -E 'R(UN)?PATH' || true)
+    echo \"$f: $rp\"
+    case \"$rp\" in *'${CMAKE_BINARY_DIR}'*|*'${PROJECT_SOURCE_DIR}'/target*) echo 'RUNPATH names the build tree' >&2; exit 1 ;; esac
+  done
+  lib=$(ldd '${_pv_installed}/BTVol.so' | grep 'libbtvol.so.0 => ' | sed 's/.*=> //; s/ (.*//')
+  echo "BTVol.so loads $lib"
+  [ "$(realpath "$lib")" = "$(realpath '${_pv_prefix}/${CMAKE_INSTALL_LIBDIR}/libbtvol.so.0')" ] || { echo 'the plugin does not load the installed libbtvol.so.0' >&2; exit 1; }")
+set_tests_properties(paraview_install PROPERTIES LABELS "paraview;install" FIXTURES_SETUP pv_install TIMEOUT 300)
+add_test(NAME paraview_installed_pvbatch
+  COMMAND ${_pv_run} --no-x ${_pv_script} --no-screenshot --output "${_pv_out}/installed.vtp")
+set_tests_properties(paraview_installed_pvbatch PROPERTIES LABELS "paraview;install"
+  FIXTURES_REQUIRED pv_install TIMEOUT 180
+  # No fallback to the build tree's plugin: a BTVOL_PARAVIEW_PLUGIN that is not there.
+  ENVIRONMENT "PV_PLUGIN_PATH=${_pv_installed};BTVOL_PARAVIEW_PLUGIN=${_pv_prefix}/none/BTVol.so;BTVOL_DEPS_DIR=${BTVOL_DEPS_DIR}")
+btvol_pv_test(paraview_installed_capi REQUIRES "pv_bucky;pv_install"
+  COMMAND ${_pv_run} --no-x ${_pv_check} capi "${_pv_out}/bucky.vti" "${_pv_out}/installed.vtp"
+    --lib "${_pv_prefix}/${CMAKE_INSTALL_LIBDIR}/libbtvol.so.0" --iso 50)
+set_tests_properties(paraview_installed_capi PROPERTIES DEPENDS paraview_installed_pvbatch)
+btvol_pv_test(paraview_help
+  COMMAND ${_pv_run} --no-x ${_pv_check} help "${CMAKE_BINARY_DIR}/paraview/BTVol/paraview_help"
+    "${PROJECT_SOURCE_DIR}/paraview/BTVol/BTVol.xml")
+btvol_pv_test(paraview_gui SETUP pv_gui REQUIRES pv_install
+  COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/paraview-gui.sh" "${_pv_installed}" "${_pv_out}/gui")
+btvol_pv_test(paraview_gui_check REQUIRES pv_gui
+  COMMAND ${_pv_run} --no-x ${_pv_check} gui "${_pv_out}/gui/gui.json"
+    "${_pv_out}/gui/paraview-gui.png" "${_pv_out}/gui/paraview-help.png")

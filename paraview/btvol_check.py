@@ -20,11 +20,25 @@
       The screenshot shows the surface: at least --min-fraction (default 0.02) of the
       pixels differ from the background (the corner pixel's colour); with --like, it
       looks like the reference (at most 0.5% of the pixels differ by more than 8 levels).
+
+  gui SUMMARY.json GUI.png HELP.png
+      The ParaView GUI run of scripts/paraview-gui.sh: the installed plugin's proxies were
+      there, the surface has points, the render view of GUI.png shows it, and HELP.png
+      (the help window the Properties panel's "?" opened) is a page, not a blank window.
+
+  help HTML_DIR BTVol.xml
+      The plugin's help pages (generated from BTVol.xml into HTML_DIR and embedded in the
+      plugin): one page per proxy, with its label and every property's documentation.
 """
 
 import argparse
 import ctypes
+import html
+import json
+import os
+import re
 import sys
+import xml.etree.ElementTree as ET
 
 import numpy as np
 from vtkmodules.util.numpy_support import vtk_to_numpy
@@ -260,6 +274,52 @@ def mode_image(args):
             check(off <= 0.005, "looks like %s (%.3f%% of the pixels differ by > 8)" % (args.like, 100 * off))
 
 
+def mode_gui(args):
+    with open(args.summary) as f:
+        summary = json.loads(f.read())
+    print("%s: %s" % (args.summary, summary))
+    check(summary.get("plugin") is True, "the GUI had BT Isosurface and BT Synthetic Volume")
+    check(summary.get("points", 0) > 1000, "the surface has points")
+    px, w, hgt = read_png(args.gui)
+    # The render view: right of the docks, below the toolbars (ParaView's default layout).
+    view = px.reshape(hgt, w, 3)[hgt // 5: hgt * 9 // 10, w // 4: w * 95 // 100].reshape(-1, 3)
+    frac = float(np.mean(np.abs(view - view[0]).sum(axis=1) > 30))
+    check(frac >= 0.05, "the render view shows the surface (%.1f%% of its pixels)" % (100 * frac))
+    hp, hw, hh = read_png(args.help)
+    spread = float(np.mean(np.abs(hp - np.median(hp, axis=0)).sum(axis=1) > 60))
+    check(hw >= 400 and hh >= 300 and spread > 0.02,
+          "the help window (%dx%d) shows a page (%.1f%% text and figure pixels)" % (hw, hh, 100 * spread))
+
+
+def page_text(path):
+    with open(path, encoding="utf-8") as f:
+        text = re.sub(r"<[^>]+>", " ", f.read())
+    return " ".join(html.unescape(text).split())
+
+
+def mode_help(args):
+    root = ET.parse(args.xml).getroot()
+    for group in root.iter("ProxyGroup"):
+        for proxy in group:
+            if proxy.tag != "SourceProxy":
+                continue
+            page = os.path.join(args.html_dir, "%s.%s.html" % (group.get("name"), proxy.get("name")))
+            if not os.path.exists(page):
+                check(False, "a help page %s" % page)
+                continue
+            text = page_text(page)
+            check(proxy.get("label") in text, "%s names %s" % (os.path.basename(page), proxy.get("label")))
+            docs = [proxy.find("Documentation")] + [e.find("Documentation") for e in proxy
+                                                    if e.tag.endswith("Property")]
+            for e, d in zip([proxy] + [e for e in proxy if e.tag.endswith("Property")], docs):
+                if d is None:
+                    check(False, "%s of %s has documentation" % (e.get("name"), proxy.get("name")))
+                    continue
+                want = " ".join((d.text or "").split())
+                check(want in text, "%s: the documentation of %s" % (os.path.basename(page), e.get("name")))
+            print("%s: %d documented properties" % (page, len(docs) - 1))
+
+
 def main(argv):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="mode", required=True)
@@ -287,8 +347,16 @@ def main(argv):
     i.add_argument("png")
     i.add_argument("--min-fraction", type=float, default=0.02)
     i.add_argument("--like", help="a reference PNG it must look like")
+    g = sub.add_parser("gui")
+    g.add_argument("summary")
+    g.add_argument("gui")
+    g.add_argument("help")
+    h = sub.add_parser("help")
+    h.add_argument("html_dir")
+    h.add_argument("xml")
     args = p.parse_args(argv)
-    {"capi": mode_capi, "merge": mode_merge, "image": mode_image}[args.mode](args)
+    {"capi": mode_capi, "merge": mode_merge, "image": mode_image, "gui": mode_gui,
+     "help": mode_help}[args.mode](args)
     if failures:
         print("%d check(s) failed" % len(failures))
         sys.exit(1)

@@ -82,7 +82,8 @@ def parse_args(argv):
     p.add_argument("--fit", choices=sorted(FITS))
     p.add_argument("--refinement", type=int)
     p.add_argument("--subdivisions", type=int, help="mesh cells per BT cube edge")
-    p.add_argument("--plugin", default=default_plugin(), help="path of BTVol.so")
+    p.add_argument("--plugin", help="path of BTVol.so (default: the one ParaView loaded from "
+                   "PV_PLUGIN_PATH, else $BTVOL_PARAVIEW_PLUGIN or the build tree's)")
     p.add_argument("--output", help="write the gathered surface to this .vtp")
     p.add_argument("--save-input", help="write the input volume to this .vti (one process only)")
     p.add_argument("--screenshot", default="btvol_pvbatch.png", help="PNG to save (default %(default)s)")
@@ -97,10 +98,16 @@ def parse_args(argv):
 
 def main(argv):
     args = parse_args(argv)
-    if not args.plugin or not os.path.exists(args.plugin):
-        sys.exit("btvol_pvbatch: BTVol.so not found (build it with CMake, or pass --plugin / set "
-                 "BTVOL_PARAVIEW_PLUGIN)")
-    LoadPlugin(args.plugin, ns=globals())  # on every rank (the "server" of pvbatch)
+    import paraview.simple as pvs
+    if args.plugin is None and hasattr(pvs, "BTIsosurface"):
+        # Loaded at start-up from PV_PLUGIN_PATH (an installed plugin), on every rank.
+        globals().update(BTIsosurface=pvs.BTIsosurface, BTSyntheticVolume=pvs.BTSyntheticVolume)
+    else:
+        plugin = args.plugin or default_plugin()
+        if not plugin or not os.path.exists(plugin):
+            sys.exit("btvol_pvbatch: BTVol.so not found (build it with CMake, or pass --plugin, set "
+                     "BTVOL_PARAVIEW_PLUGIN or PV_PLUGIN_PATH)")
+        LoadPlugin(plugin, ns=globals())  # on every rank (the "server" of pvbatch)
     ranks = servermanager.vtkProcessModule.GetProcessModule().GetNumberOfLocalPartitions()
 
     # ---- input -------------------------------------------------------------------------

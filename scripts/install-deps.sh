@@ -11,6 +11,9 @@ pkgs+=(python3-nibabel) # tests/orientation.rs checks NIfTI placement against ni
 pkgs+=(python3-venv python3-pip) # scripts/test-python.sh: a venv for maturin and pytest (PyPI)
 # ParaView 5.11 (the plugin in paraview/, pvbatch, mpiexec) and numpy for its test scripts.
 pkgs+=(paraview paraview-dev python3-numpy openmpi-bin)
+# The plugin's help pages and icon (Qt help file, Qt resource; paraview/CMakeLists.txt),
+# ParaView's SVG icons in the GUI test (scripts/paraview-gui.sh).
+pkgs+=(qtbase5-dev qttools5-dev qtxmlpatterns5-dev-tools libqt5svg5)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

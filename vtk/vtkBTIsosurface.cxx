@@ -345,9 +345,27 @@ int vtkBTIsosurface::RequestData(
     return 0;
   }
   vtkDataArray* scalars = this->GetInputArrayToProcess(0, inputVector);
+  // No array chosen (an empty name, as ParaView's Python sets before the input has
+  // updated): the active point scalars, as vtkAlgorithm's default selection would take.
+  vtkInformation* selected = this->GetInputArrayInformation(0);
+  const char* chosen = selected && selected->Has(vtkDataObject::FIELD_NAME())
+    ? selected->Get(vtkDataObject::FIELD_NAME())
+    : nullptr;
+  if (!scalars && (!chosen || !*chosen))
+  {
+    scalars = input->GetPointData()->GetScalars();
+  }
   if (!scalars)
   {
-    vtkErrorMacro(<< "the input has no point scalars to contour");
+    if (chosen && *chosen)
+    {
+      vtkErrorMacro(<< "the input has no point array named \"" << chosen << "\" to contour");
+    }
+    else
+    {
+      vtkErrorMacro(<< "the input has no active point scalars to contour: choose an array "
+                       "(SetInputArrayToProcess, or Contour By in ParaView)");
+    }
     return 1;
   }
   const int comp = this->ArrayComponent;

@@ -213,6 +213,23 @@ int main() {
     f->Update();
     CHECK(f->GetConvolveTime() > 0.0);
   }
+  // The array to contour: an empty name (ParaView's Python before the input updated)
+  // takes the active point scalars; a name that is not there is an error, no output.
+  {
+    vtkNew<vtkDoubleArray> a;
+    auto img = Image(a, 1, 1.0, false);
+    vtkNew<vtkBTIsosurface> f;
+    f->SetInputData(img);
+    f->SetValue(0, 2.0);
+    f->SetInputArrayToProcess(0, 0, 0, vtkDataObject::FIELD_ASSOCIATION_POINTS, "");
+    f->Update();
+    CheckSurfaces(f, {2.0}, 1.0, 0.03);
+    f->SetInputArrayToProcess(0, 0, 0, vtkDataObject::FIELD_ASSOCIATION_POINTS, "no-such-array");
+    f->GlobalWarningDisplayOff();
+    f->Update();
+    f->GlobalWarningDisplayOn();
+    CHECK(f->GetOutput()->GetNumberOfPoints() == 0);
+  }
   // Scalar types passed as they are (u8, i16, f32) and converted (int32), and a
   // component of a 2-component array. Integer samples are rounded: looser tolerance.
   {

@@ -8,7 +8,7 @@
         B-spline, prefiltered B-spline, Mitchell-Netravali, Gaussian, Lanczos...) as a BT
         Volume (cubic Bezier tetrahedra, Kloetzli et al. 2008) and extracts its
         isosurfaces as triangles whose vertices lie on the exact surface, with normals
-        from the exact gradient. In parallel each rank asks for ghost layers as wide as
+        continuous across the tetrahedra (the gradient of the kernel reconstruction). In parallel each rank asks for ghost layers as wide as
         the kernel and meshes only its own cells, so the ranks' surfaces add up to the
         serial one.
       </Documentation>
@@ -204,7 +204,7 @@
       </PropertyGroup>
 
       <Hints>
-        <ShowInMenu category="btvol" />
+        <ShowInMenu category="btvol" icon=":/BTVol/Icons/btvol.svg" />
       </Hints>
     </SourceProxy>
   </ProxyGroup>
@@ -231,7 +231,7 @@
         <Documentation>Samples per axis.</Documentation>
       </IntVectorProperty>
       <Hints>
-        <ShowInMenu category="btvol" />
+        <ShowInMenu category="btvol" icon=":/BTVol/Icons/btvol.svg" />
       </Hints>
     </SourceProxy>
   </ProxyGroup>

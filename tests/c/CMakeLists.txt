@@ -64,3 +64,14 @@ if(BTVOL_PRLIMIT AND NOT BTVOL_SANITIZE)
   add_test(NAME alloc_limit COMMAND ${BTVOL_PRLIMIT} --as=2147483648 $<TARGET_FILE:btvol_alloc_test>)
   set_tests_properties(alloc_limit PROPERTIES LABELS "c;hostile" ENVIRONMENT "BTVOL_TEST_NO_GPU=1")
 endif()
+
+# The installed package (cmake --install): a consumer project with find_package(btvol)
+# and with pkg-config, from a fresh, moved prefix (tests/consumer/run.cmake).
+if(NOT BTVOL_SANITIZE)
+  add_test(NAME install_consumer COMMAND ${CMAKE_COMMAND}
+    "-DBUILD_DIR=${CMAKE_BINARY_DIR}" "-DSOURCE_DIR=${PROJECT_SOURCE_DIR}"
+    "-DWORK=${CMAKE_BINARY_DIR}/install-test" "-DVERSION=${PROJECT_VERSION}"
+    "-DCC=${CMAKE_C_COMPILER}" -P "${PROJECT_SOURCE_DIR}/tests/consumer/run.cmake")
+  set_tests_properties(install_consumer PROPERTIES LABELS "c;install" TIMEOUT 600
+    ENVIRONMENT "BTVOL_TEST_NO_GPU=1")
+endif()

@@ -1,0 +1,106 @@
+# ctest `install_consumer`: installs btvol from the build tree into a fresh prefix, moves
+# the prefix (the package must not depend on where it was installed), then builds and runs
+# a consumer project with find_package(btvol) (shared and static) and one with pkg-config,
+# and checks the installed library: SONAME libbtvol.so.0, no RPATH/RUNPATH, nothing that
+# points into the build tree.
+#   cmake -DBUILD_DIR=... -DSOURCE_DIR=... -DWORK=... -DVERSION=... -DCC=... -P run.cmake
+foreach(v BUILD_DIR SOURCE_DIR WORK VERSION CC)
+  if(NOT DEFINED ${v})
+    message(FATAL_ERROR "run.cmake: -D${v}= is required")
+  endif()
+endforeach()
+
+function(run)
+  execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0)
+    string(JOIN " " cmd ${ARGN})
+    message(FATAL_ERROR "FAILED (${rc}): ${cmd}\n${out}\n${err}")
+  endif()
+  set(run_out "${out}" PARENT_SCOPE)
+endfunction()
+# expect("what it checks" CONDITION...): the condition as if() takes it.
+function(expect what)
+  if(NOT (${ARGN}))
+    message(FATAL_ERROR "FAILED: ${what}")
+  endif()
+  message(STATUS "ok: ${what}")
+endfunction()
+
+file(REMOVE_RECURSE "${WORK}")
+set(installed "${WORK}/installed")
+set(prefix "${WORK}/prefix")
+run(${CMAKE_COMMAND} --install "${BUILD_DIR}" --prefix "${installed}" --component btvol)
+# Moved after installing: every path in the package must be relative to itself.
+file(RENAME "${installed}" "${prefix}")
+
+file(GLOB_RECURSE real "${prefix}/lib*/libbtvol.so.${VERSION}")
+expect("the installed libbtvol.so.${VERSION}" real)
+get_filename_component(libdir "${real}" DIRECTORY)
+foreach(f libbtvol.so.0 libbtvol.so)
+  set(is_link FALSE)
+  if(IS_SYMLINK "${libdir}/${f}")
+    set(is_link TRUE)
+  endif()
+  expect("${f} is a symlink" is_link)
+endforeach()
+file(READ_SYMLINK "${libdir}/libbtvol.so.0" target)
+string(COMPARE EQUAL "${target}" "libbtvol.so.${VERSION}" same)
+expect("libbtvol.so.0 -> libbtvol.so.${VERSION}" same)
+foreach(f "${libdir}/libbtvol.a" "${prefix}/include/btvol.h" "${prefix}/include/btvol.hpp"
+          "${libdir}/cmake/btvol/btvolConfig.cmake" "${libdir}/cmake/btvol/btvolConfigVersion.cmake"
+          "${libdir}/pkgconfig/btvol.pc")
+  set(there FALSE)
+  if(EXISTS "${f}")
+    set(there TRUE)
+  endif()
+  file(RELATIVE_PATH rel "${prefix}" "${f}")
+  expect("installed ${rel}" there)
+endforeach()
+
+run(readelf -d "${real}")
+string(FIND "${run_out}" "Library soname: [libbtvol.so.0]" at)
+expect("SONAME libbtvol.so.0" at GREATER -1)
+string(REGEX MATCH "R(UN)?PATH" rpath "${run_out}")
+expect("no RPATH or RUNPATH in the installed library" NOT rpath)
+foreach(f "${libdir}/cmake/btvol/btvolConfig.cmake" "${libdir}/pkgconfig/btvol.pc")
+  file(READ "${f}" text)
+  string(FIND "${text}" "${BUILD_DIR}" at_build)
+  string(FIND "${text}" "${WORK}" at_work)
+  get_filename_component(name "${f}" NAME)
+  expect("${name} names no absolute path" at_build EQUAL -1 AND at_work EQUAL -1)
+endforeach()
+
+# find_package(btvol) from the moved prefix.
+set(cb "${WORK}/consumer-cmake")
+run(${CMAKE_COMMAND} -S "${SOURCE_DIR}/tests/consumer" -B "${cb}" -DCMAKE_BUILD_TYPE=Release
+    "-DCMAKE_PREFIX_PATH=${prefix}" "-DCMAKE_C_COMPILER=${CC}")
+string(FIND "${run_out}" "btvol ${VERSION} from ${libdir}/cmake/btvol" at)
+expect("find_package(btvol) found ${VERSION} in the moved prefix" at GREATER -1)
+run(${CMAKE_COMMAND} --build "${cb}")
+foreach(exe consumer_c consumer_cpp consumer_static)
+  run("${cb}/${exe}" "${VERSION}")
+  string(STRIP "${run_out}" line)
+  message(STATUS "${exe}: ${line}")
+endforeach()
+run(ldd "${cb}/consumer_c")
+string(FIND "${run_out}" "libbtvol.so.0 => ${libdir}/libbtvol.so.0" at)
+expect("consumer_c loads libbtvol.so.0 from the prefix" at GREATER -1)
+run(readelf -d "${cb}/consumer_static")
+string(FIND "${run_out}" "libbtvol" at)
+expect("consumer_static needs no libbtvol.so" at EQUAL -1)
+
+# pkg-config, as a Makefile would use it.
+set(ENV{PKG_CONFIG_PATH} "${libdir}/pkgconfig")
+run(pkg-config --modversion btvol)
+string(STRIP "${run_out}" pc_version)
+string(COMPARE EQUAL "${pc_version}" "${VERSION}" same)
+expect("pkg-config --modversion btvol = ${VERSION}" same)
+run(pkg-config --cflags --libs btvol)
+string(STRIP "${run_out}" flags)
+separate_arguments(flags UNIX_COMMAND "${flags}")
+run("${CC}" -std=c99 -Wall -Werror "${SOURCE_DIR}/tests/consumer/consumer.c" ${flags} -lm
+    -o "${WORK}/consumer_pkgconfig")
+set(ENV{LD_LIBRARY_PATH} "${libdir}")
+run("${WORK}/consumer_pkgconfig" "${VERSION}")
+string(STRIP "${run_out}" line)
+message(STATUS "consumer_pkgconfig: ${line}")
