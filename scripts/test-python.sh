@@ -14,6 +14,10 @@ if [ ! -x "$venv/bin/python" ]; then
   "$py" -m venv --system-site-packages "$venv"
 fi
 "$venv/bin/python" -m pip install -q --disable-pip-version-check "maturin>=1.5,<2" "pytest>=7"
+# pyvista for its round trip: 0.42, the last that takes Debian's VTK 9.1 (newer ones want
+# a VTK >= 9.3 wheel), without its dependencies' VTK wheel.
+"$venv/bin/python" -m pip install -q --disable-pip-version-check --no-deps "pyvista==0.42.3" \
+  "scooby>=0.5" "pooch>=1.6" "platformdirs>=2.5"
 export CARGO_TARGET_DIR="$root/target/python"
 # The crate is its own workspace: format and lint it here (test-all covers the root one).
 cargo fmt --manifest-path python/Cargo.toml -- --check

@@ -53,15 +53,52 @@ def _from_vtk(data, array):
     extent = data.GetExtent()
     spacing = tuple(data.GetSpacing())
     origin = tuple(o + s * e for o, s, e in zip(data.GetOrigin(), spacing, extent[0::2]))
+    direction = None
     if hasattr(data, "GetDirectionMatrix"):
         m = data.GetDirectionMatrix()
-        if any(m.GetElement(r, c) != (1.0 if r == c else 0.0) for r in range(3) for c in range(3)):
-            raise NotImplementedError("image data with a direction matrix (btvol places "
-                                      "axis-aligned grids only)")
-    return vtk_to_numpy(arr).reshape(nz, ny, nx), spacing, origin
+        direction = [[m.GetElement(r, c) for c in range(3)] for r in range(3)]
+    return vtk_to_numpy(arr).reshape(nz, ny, nx), spacing, origin, direction
 
 
-def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), *, kernel=None, fit=None,
+def _placed(a, spacing, origin, direction):
+    """The samples, spacing and origin of a grid whose index axes run along `direction`'s
+    columns (world = origin + D diag(spacing) index, as VTK's image data and NRRD's
+    space directions), placed as btvol stores grids: index axes along the world axes,
+    increasing. Flipped and permuted axes are reversed and transposed (every voxel keeps
+    its world position: a copy of the samples); rotated grids are refused, never placed
+    elsewhere."""
+    d = np.asarray(direction, dtype=np.float64)
+    if d.shape != (3, 3) or not np.all(np.isfinite(d)):
+        raise ValueError("direction must be a finite 3x3 matrix (its columns are the index "
+                         "axes' world directions), got %r" % (direction,))
+    if np.array_equal(d, np.eye(3)):
+        return a, spacing, origin
+    world = np.argmax(np.abs(d), axis=0)  # the world axis of each index axis
+    sign = np.sign(d[world, [0, 1, 2]])
+    off = d.copy()
+    off[world, [0, 1, 2]] = 0.0
+    if (sorted(world) != [0, 1, 2] or np.abs(np.abs(d[world, [0, 1, 2]]) - 1.0).max() > 1e-6
+            or np.abs(off).max() > 1e-6):
+        raise NotImplementedError(
+            "direction %s rotates the grid against the world axes: btvol places axis-aligned "
+            "grids only (flips and axis permutations are placed; resample rotated data "
+            "first)" % d.tolist())
+    if not a.flags.c_contiguous and a.flags.f_contiguous:
+        a = a.T  # (x, y, z) memory read as (z, y, x)
+    new_spacing, new_origin = [0.0] * 3, list(origin)
+    for ax in range(3):
+        n = a.shape[2 - ax]  # numpy's (z, y, x): index axis ax is numpy axis 2 - ax
+        w = world[ax]
+        new_spacing[w] = spacing[ax]
+        if sign[ax] < 0:  # reversed: the lowest world coordinate is the last sample's
+            new_origin[w] = origin[w] - spacing[ax] * (n - 1)
+            a = np.flip(a, axis=2 - ax)
+    index_of_world = np.argsort(world)  # the index axis along each world axis
+    a = np.transpose(a, [2 - index_of_world[2 - r] for r in range(3)])
+    return np.ascontiguousarray(a), tuple(new_spacing), tuple(new_origin)
+
+
+def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), direction=None, *, kernel=None, fit=None,
              refinement=None, boundary="clamp", precision="f32", storage="lattice", sigma=None,
              radius=None, b=None, c=None, array=None):
     """The BT Volume of sampled data convolved with a reconstruction kernel.
@@ -69,7 +106,11 @@ def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), *, kernel=No
     data: a 3-D numpy array (C order: (z, y, x); Fortran order: (x, y, z)) of uint8,
     uint16, int16, uint32, int32, float32 or float64 (other numeric dtypes are converted
     to float32), or a vtkImageData / pyvista.ImageData (its active point scalars, or
-    the point array named by `array`; its spacing and origin are used).
+    the point array named by `array`; its spacing, origin and direction matrix are used).
+    direction: the 3x3 matrix whose columns are the world directions of the index axes
+    (x, y, z), as VTK's and NRRD's (world = origin + D diag(spacing) index); flips and
+    axis permutations are placed by reordering a copy of the samples (btvol's grids run
+    along the world axes), rotations raise NotImplementedError.
     kernel: "prefiltered-bspline" (default), "catmull-rom", "cubic-bspline", "tent",
     "box", "mitchell-netravali" (b, c), "gaussian" (sigma, radius), "lanczos" (radius
     lobes). fit: "interpolate" (default) or "least-squares". refinement: BT cubes per
@@ -78,10 +119,16 @@ def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), *, kernel=No
     The samples are read once into btvol's float32 volume (no other copy).
     """
     if hasattr(data, "GetPointData") and hasattr(data, "GetDimensions"):
-        data, spacing, origin = _from_vtk(data, array)
+        data, spacing, origin, vtk_direction = _from_vtk(data, array)
+        direction = vtk_direction if direction is None else direction
     a = np.asarray(data)
     if a.ndim != 3:
         raise ValueError("a volume is a 3-D array, got %d dimensions" % a.ndim)
+    if direction is not None:
+        if len(spacing) != 3 or len(origin) != 3:
+            raise ValueError("spacing and origin are 3 numbers each")
+        a, spacing, origin = _placed(a, [float(v) for v in spacing],
+                                     [float(v) for v in origin], direction)
     if a.dtype.byteorder not in ("=", "|") or a.dtype.type not in _DTYPES:
         if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
             raise ValueError("samples of dtype %s are not numbers" % a.dtype)
@@ -145,24 +192,63 @@ def _render(self, levels, size=(800, 600), *, view=(-1.0, -0.8, -0.6), up=None,
                             tuple(float(x) for x in bg), int(supersample))
 
 
+def _isos(iso):
+    """A list of finite iso values from a number or a sequence of numbers."""
+    isos = [float(v) for v in (np.atleast_1d(iso) if not np.isscalar(iso) else [iso])]
+    if not isos:
+        raise ValueError("no iso value given")
+    return isos
+
+
 def _mesh(self, iso, subdivisions=None):
-    """The isosurface `iso` as a triangle mesh with every vertex on the exact surface:
-    (vertices (n, 3) float64, faces (m, 3) uint32, normals (n, 3) float64), world
-    coordinates, faces counter-clockwise around the normals (which point towards lower
-    values, as vtkFlyingEdges3D's). subdivisions: mesh cells per BT cube edge (1..8)."""
+    """The isosurface `iso` (a value, or a sequence of values: their meshes in one) as a
+    triangle mesh with every vertex on the exact surface: (vertices (n, 3) float64,
+    faces (m, 3) uint32, normals (n, 3) float64), world coordinates, faces
+    counter-clockwise around the normals (which point towards lower values, as
+    vtkFlyingEdges3D's). subdivisions: mesh cells per BT cube edge (1..8)."""
+    return _meshes(self, iso, subdivisions)[:3]
+
+
+def _meshes(self, iso, subdivisions):
+    """(vertices, faces, normals, the iso value of each vertex) of every level in `iso`."""
     s = subdivisions if subdivisions is not None else defaults["mesh_subdivisions"]
-    v, f, n = BtVolume._mesh(self, float(iso), int(s))
-    # btvol's meshes face higher values; VTK's (and btvol's files) face lower ones.
-    return v, np.ascontiguousarray(f[:, [0, 2, 1]]), -n
+    vs, fs, ns, levels, offset = [], [], [], [], 0
+    for level in _isos(iso):
+        v, f, n = BtVolume._mesh(self, level, int(s))
+        # btvol's meshes face higher values; VTK's (and btvol's files) face lower ones.
+        vs.append(v)
+        fs.append(f[:, [0, 2, 1]] + np.uint32(offset))
+        ns.append(-n)
+        levels.append(np.full(len(v), level))
+        offset += len(v)
+    return (np.concatenate(vs), np.ascontiguousarray(np.concatenate(fs), dtype=np.uint32),
+            np.concatenate(ns), np.concatenate(levels))
+
+
+def _sample_surface(self, iso, n, *, seed=0, subdivisions=None):
+    """`n` points uniform by area on the exact isosurface `iso`, and their unit normals
+    pointing towards lower values (as the mesh's): ((n, 3) float64, (n, 3) float64).
+    Deterministic for a given `seed` (any thread count); seeded from a mesh of
+    `subdivisions` (default: the mesh default) whose triangles are refined onto the
+    surface, so the points are exact roots, not mesh points."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError("n must be a positive integer, got %r" % (n,))
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError("seed must be a non-negative integer, got %r" % (seed,))
+    s = subdivisions if subdivisions is not None else defaults["mesh_subdivisions"]
+    p, normals = BtVolume._sample_surface(self, float(iso), int(n), int(seed), int(s))
+    return p, -normals
 
 
 def _to_vtk(self, iso, subdivisions=None):
-    """The mesh of `iso` as a vtkPolyData with point "Normals" (needs VTK)."""
+    """The mesh of `iso` (a value or a sequence of values) as a vtkPolyData with point
+    "Normals" (towards lower values) and the point scalars "iso", each vertex's level
+    (needs VTK)."""
     from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray  # noqa
     from vtkmodules.vtkCommonCore import vtkPoints  # noqa: PLC0415
     from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData  # noqa: PLC0415
 
-    v, f, n = _mesh(self, iso, subdivisions)
+    v, f, n, levels = _meshes(self, iso, subdivisions)
     points = vtkPoints()
     points.SetData(numpy_to_vtk(v, deep=True))
     cells = vtkCellArray()
@@ -175,18 +261,23 @@ def _to_vtk(self, iso, subdivisions=None):
     normals = numpy_to_vtk(n, deep=True)
     normals.SetName("Normals")
     pd.GetPointData().SetNormals(normals)
+    scalars = numpy_to_vtk(levels, deep=True)
+    scalars.SetName("iso")
+    pd.GetPointData().SetScalars(scalars)
     return pd
 
 
 def _to_pyvista(self, iso, subdivisions=None):
-    """The mesh of `iso` as a pyvista.PolyData with point "Normals" (needs pyvista)."""
+    """The mesh of `iso` (a value or a sequence of values) as a pyvista.PolyData with
+    point "Normals" and "iso", as `to_vtk` (needs pyvista)."""
     import pyvista  # noqa: PLC0415
 
     return pyvista.wrap(_to_vtk(self, iso, subdivisions))
 
 
-# The Rust methods (_render, _mesh) take every argument; these give the defaults.
+# The Rust methods (_render, _mesh, _sample_surface) take every argument; these give the defaults.
 BtVolume.render = _render
 BtVolume.mesh = _mesh
+BtVolume.sample_surface = _sample_surface
 BtVolume.to_vtk = _to_vtk
 BtVolume.to_pyvista = _to_pyvista

@@ -23,6 +23,7 @@ use pyo3::types::PyDict;
 use btvol::io::{load_btv, save_btv, BtvMeta, SaveOptions};
 use btvol::mesh::{extract_mesh_box_with_progress, MeshOptions};
 use btvol::render::{render_cpu_with_progress, Camera, IsoLevel, RenderOptions, MAX_LEVELS};
+use btvol::sampling::sample_surface;
 use btvol::{
     convolve::convolve_with_progress, Boundary, BtFilter, BtVolume, ConvolveOptions, Error,
     FilterOptions, FitMode, Kernel, Precision, Progress, SampledVolume, Storage, WorldTransform,
@@ -243,6 +244,8 @@ type MeshArrays<'py> = (
     Bound<'py, PyArray2<u32>>,
     Bound<'py, PyArray2<f64>>,
 );
+/// Surface samples: positions (n, 3) and unit normals (n, 3).
+type SampleArrays<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
 /// RGBA (h, w, 4) and depth (h, w).
 type ImageArrays<'py> = (Bound<'py, PyArray3<u8>>, Bound<'py, PyArray2<f32>>);
 
@@ -344,6 +347,35 @@ impl PyBtVolume {
             rows(&m.positions).into_pyarray(py),
             faces.into_pyarray(py),
             rows(&m.normals).into_pyarray(py),
+        ))
+    }
+
+    /// `n` points uniform by area on the exact isosurface `iso` and their unit normals
+    /// (the field's gradient direction), seeded from a mesh of `subdivisions`:
+    /// ((n, 3), (n, 3)); see `btvol.BtVolume.sample_surface`.
+    #[pyo3(name = "_sample_surface", signature = (iso, n, seed, subdivisions))]
+    fn sample_surface<'py>(
+        &self,
+        py: Python<'py>,
+        iso: f64,
+        n: usize,
+        seed: u64,
+        subdivisions: usize,
+    ) -> PyResult<SampleArrays<'py>> {
+        let opts = MeshOptions {
+            subdivisions,
+            ..MeshOptions::default()
+        };
+        let cubes = self.bt.dims().cubes;
+        let samples = run_cancellable(py, |p| {
+            let mesh = extract_mesh_box_with_progress(&self.bt, iso, &opts, [0; 3], cubes, p)?;
+            p.stage().check()?;
+            sample_surface(&self.bt, &mesh, iso, n, seed)
+        })?;
+        let rows = |v: &[[f64; 3]]| Array2::from_shape_fn((v.len(), 3), |(i, k)| v[i][k]);
+        Ok((
+            rows(&samples.positions).into_pyarray(py),
+            rows(&samples.normals).into_pyarray(py),
         ))
     }
 

@@ -296,3 +296,117 @@ def test_the_example_makes_the_mc_vs_bt_picture(tmp_path):
     for half in (img[:, : w // 2], img[:, w // 2:]):
         fg = (np.abs(half[..., :3].astype(int) - half[0, 0, :3].astype(int)).max(axis=2) > 24).mean()
         assert fg > 0.1, fg
+
+
+def test_sample_surface_points_on_the_exact_surface():
+    bt = btvol.convolve(sphere(20))
+    p, n = bt.sample_surface(60.0, 4000, seed=7)
+    assert p.shape == (4000, 3) and n.shape == (4000, 3)
+    v, g = bt.value_gradient(p)
+    assert np.abs(v - 60.0).max() < 1e-6  # exact roots (Newton's tolerance), not mesh points
+    # Unit normals towards lower values, as the mesh's: minus the exact BT gradient.
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-12)
+    cos = -(n * g).sum(axis=1) / np.linalg.norm(g, axis=1)
+    assert cos.min() > 0.9999
+    # Uniform by area on the sphere of radius 6 around (9.3, 10.1, 8.7): the points'
+    # mean is the centre, each octant gets its eighth and (Archimedes) the height along
+    # any axis is uniform; counts of 500 +- 4.5 binomial standard deviations (21).
+    c = np.array([9.3, 10.1, 8.7])
+    assert np.abs(np.linalg.norm(p - c, axis=1) - 6.0).max() < 0.05
+    assert np.linalg.norm(p.mean(axis=0) - c) < 0.15
+    octant = ((p - c) > 0) @ np.array([1, 2, 4])
+    for counts in [np.bincount(octant, minlength=8)] + [
+            np.histogram((p[:, a] - c[a]) / 6.0, bins=8, range=(-1.0, 1.0))[0] for a in range(3)]:
+        assert counts.min() > 405 and counts.max() < 595, counts
+    # Deterministic for a seed, another seed gives other points.
+    p2, _ = bt.sample_surface(60.0, 4000, seed=7)
+    assert np.array_equal(p, p2)
+    p3, _ = bt.sample_surface(60.0, 4000, seed=8)
+    assert not np.array_equal(p, p3)
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ValueError, match="n must be"):
+            bt.sample_surface(60.0, bad)
+    with pytest.raises(ValueError):
+        bt.sample_surface(1e9, 10)  # outside the value range
+    with pytest.raises(ValueError):
+        bt.sample_surface(float("nan"), 10)
+
+
+def test_several_levels_in_one_mesh():
+    bt = btvol.convolve(sphere(20))
+    single = [bt.mesh(iso) for iso in (40.0, 60.0)]
+    v, f, n = bt.mesh([40.0, 60.0])
+    assert len(v) == sum(len(m[0]) for m in single) and len(f) == sum(len(m[1]) for m in single)
+    assert np.array_equal(v[: len(single[0][0])], single[0][0])
+    assert np.array_equal(f[len(single[0][1]):], single[1][1] + len(single[0][0]))
+    assert f.dtype == np.uint32 and f.max() == len(v) - 1
+    pd = bt.to_vtk([40.0, 60.0])
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    levels = vtk_to_numpy(pd.GetPointData().GetArray("iso"))
+    assert sorted(set(levels.tolist())) == [40.0, 60.0]
+    assert (levels == 40.0).sum() == len(single[0][0])
+    with pytest.raises(ValueError, match="no iso"):
+        bt.mesh([])
+
+
+def test_pyvista_round_trip():
+    pv = pytest.importorskip("pyvista")
+    vol = sphere(14)
+    grid = pv.ImageData(dimensions=(14, 14, 14), spacing=(0.5, 0.25, 1.0), origin=(1.0, -2.0, 0.5))
+    grid.point_data["d"] = vol.ravel()  # x fastest, as numpy's C order (z, y, x)
+    bt = btvol.convolve(grid)
+    ref = btvol.convolve(vol, spacing=(0.5, 0.25, 1.0), origin=(1.0, -2.0, 0.5))
+    p = np.array([[3.2, -0.4, 6.1], [4.0, 0.0, 9.0]])
+    assert np.array_equal(bt.value(p), ref.value(p))
+    mesh = bt.to_pyvista(50.0)
+    v, f, n = ref.mesh(50.0)
+    assert isinstance(mesh, pv.PolyData)
+    assert mesh.n_points == len(v) and mesh.n_cells == len(f)
+    assert np.array_equal(np.asarray(mesh.points), v)
+    assert np.array_equal(np.asarray(mesh.point_data["Normals"]), n)
+    assert np.array_equal(mesh.faces.reshape(-1, 4)[:, 1:], f)
+    assert mesh.bounds[1] <= 1.0 + 0.5 * 13 + 1e-9
+
+
+def test_direction_flips_and_permutations_are_placed():
+    # Index axes (i, j, k) along world (-y, +z, -x): world = origin + D diag(spacing) index.
+    d = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    spacing, origin = np.array([0.5, 0.25, 1.0]), np.array([3.0, 4.0, -1.0])
+    n = (16, 18, 14)  # samples along i, j, k
+    k, j, i = np.meshgrid(*(np.arange(m) for m in n[::-1]), indexing="ij")
+    idx = np.stack([i, j, k], axis=-1).astype(np.float64)
+    world = origin + (idx * spacing) @ d.T
+    c = world.reshape(-1, 3).mean(axis=0) + np.array([0.1, -0.2, 0.05])
+    vol = np.linalg.norm(world - c, axis=-1) * 10.0  # (k, j, i): numpy's C order
+    bt = btvol.convolve(vol, spacing, origin, d, kernel="catmull-rom")
+    lo, hi = world.reshape(-1, 3).min(axis=0), world.reshape(-1, 3).max(axis=0)
+    assert np.allclose(bt.info["bounds"][0], lo) and np.allclose(bt.info["bounds"][1], hi)
+    assert np.allclose(bt.info["spacing"], [1.0, 0.5, 0.25])  # world x, y, z: k, i, j
+    # The same field sampled on btvol's own (axis-aligned) grid gives the same volume.
+    axes = [np.arange(lo[a], hi[a] + 1e-9, bt.info["spacing"][a]) for a in range(3)]
+    zz, yy, xx = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
+    ref_vol = np.linalg.norm(np.stack([xx, yy, zz], axis=-1) - c, axis=-1) * 10.0
+    ref = btvol.convolve(ref_vol, bt.info["spacing"], lo, kernel="catmull-rom")
+    q = c + np.array([[1.0, 0.5, -0.5], [0.0, 0.0, 1.5], [-2.0, 0.3, 0.2]])
+    assert np.allclose(bt.value(q), ref.value(q), atol=1e-9)
+    assert np.allclose(bt.value(q), np.linalg.norm(q - c, axis=1) * 10.0, rtol=0.02)
+    # Fortran order (x fastest as (i, j, k)) places the same way.
+    fbt = btvol.convolve(np.asfortranarray(vol.T), spacing, origin, d, kernel="catmull-rom")
+    assert np.array_equal(fbt.value(q), bt.value(q))
+    # The same through vtkImageData's direction matrix.
+    vtkdm = pytest.importorskip("vtkmodules.vtkCommonDataModel")
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+
+    img = vtkdm.vtkImageData()
+    img.SetDimensions(*n)
+    img.SetSpacing(*spacing)
+    img.SetOrigin(*origin)
+    img.SetDirectionMatrix(*d.ravel())
+    img.GetPointData().SetScalars(numpy_to_vtk(vol.ravel(), deep=1))
+    assert np.array_equal(btvol.convolve(img, kernel="catmull-rom").value(q), bt.value(q))
+    rot = np.array([[np.cos(0.3), -np.sin(0.3), 0.0], [np.sin(0.3), np.cos(0.3), 0.0], [0, 0, 1]])
+    with pytest.raises(NotImplementedError, match="rotates"):
+        btvol.convolve(vol, spacing, origin, rot)
+    with pytest.raises(ValueError, match="3x3"):
+        btvol.convolve(vol, spacing, origin, [[1, 0], [0, 1]])
