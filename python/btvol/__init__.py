@@ -14,7 +14,10 @@ VTK filter and ParaView plugin.
 Axis order: a C-ordered array is numpy's (z, y, x), so x varies fastest in memory, as
 in VTK's image data; a Fortran-ordered array is read as (x, y, z) (the same memory).
 Spacing, origin and every point are (x, y, z) in world units. Long calls release the
-GIL; Ctrl-C (KeyboardInterrupt) stops them, keeping nothing. Errors are ValueError
+GIL; Ctrl-C (KeyboardInterrupt) stops them, keeping nothing. They take progress=f:
+f(fraction) is called on the calling thread with 0, then as the work goes on (at most
+every 50 ms), then 1; returning False stops the call (btvol.Cancelled), and an exception
+f raises stops it and is raised. Errors are ValueError
 (bad arguments), MemoryError (beyond btvol's limits), OSError (files),
 btvol.FormatError (malformed files, a ValueError) and NotImplementedError.
 """
@@ -24,9 +27,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import _btvol
-from ._btvol import BtVolume, FormatError, __version__, load
+from ._btvol import BtVolume, Cancelled, FormatError, __version__, load
 
-__all__ = ["BtVolume", "FormatError", "convolve", "load", "defaults", "__version__"]
+__all__ = ["BtVolume", "Cancelled", "FormatError", "convolve", "load", "defaults", "__version__"]
 
 #: The library's defaults (kernel, fit, refinement, mesh subdivisions, colours):
 #: the same as btvol's command line, viewer, VTK filter and ParaView plugin.
@@ -100,7 +103,7 @@ def _placed(a, spacing, origin, direction):
 
 def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), direction=None, *, kernel=None, fit=None,
              refinement=None, boundary="clamp", precision="f32", storage="lattice", sigma=None,
-             radius=None, b=None, c=None, array=None):
+             radius=None, b=None, c=None, array=None, progress=None):
     """The BT Volume of sampled data convolved with a reconstruction kernel.
 
     data: a 3-D numpy array (C order: (z, y, x); Fortran order: (x, y, z)) of uint8,
@@ -143,7 +146,7 @@ def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), direction=No
         float(sigma if sigma is not None else d["gaussian_sigma"]),
         int(radius if radius is not None else d["gaussian_radius"]),
         float(b if b is not None else d["mitchell_bc"][0]),
-        float(c if c is not None else d["mitchell_bc"][1]))
+        float(c if c is not None else d["mitchell_bc"][1]), progress)
 
 
 def _levels(levels):
@@ -166,7 +169,7 @@ def _levels(levels):
 
 
 def _render(self, levels, size=(800, 600), *, view=(-1.0, -0.8, -0.6), up=None,
-            perspective=False, zoom=1.0, background=None, supersample=1):
+            perspective=False, zoom=1.0, background=None, supersample=1, progress=None):
     """Renders the isosurfaces with the CPU ray tracer (exact ray-cubic roots).
 
     levels: an iso value, or a list of values or (value, (r, g, b), opacity) tuples
@@ -189,7 +192,7 @@ def _render(self, levels, size=(800, 600), *, view=(-1.0, -0.8, -0.6), up=None,
     w, h = size
     return BtVolume._render(self, _levels(levels), int(w), int(h), view,
                             [float(x) for x in up], bool(perspective), float(zoom),
-                            tuple(float(x) for x in bg), int(supersample))
+                            tuple(float(x) for x in bg), int(supersample), progress)
 
 
 def _isos(iso):
@@ -200,21 +203,29 @@ def _isos(iso):
     return isos
 
 
-def _mesh(self, iso, subdivisions=None):
+def _mesh(self, iso, subdivisions=None, *, progress=None):
     """The isosurface `iso` (a value, or a sequence of values: their meshes in one) as a
     triangle mesh with every vertex on the exact surface: (vertices (n, 3) float64,
     faces (m, 3) uint32, normals (n, 3) float64), world coordinates, faces
     counter-clockwise around the normals (which point towards lower values, as
     vtkFlyingEdges3D's). subdivisions: mesh cells per BT cube edge (1..8)."""
-    return _meshes(self, iso, subdivisions)[:3]
+    return _meshes(self, iso, subdivisions, progress)[:3]
 
 
-def _meshes(self, iso, subdivisions):
+def _part(progress, i, k):
+    """`progress` for the i-th of k equal parts of a call, or None."""
+    if progress is None:
+        return None
+    return lambda f: progress((i + f) / k)
+
+
+def _meshes(self, iso, subdivisions, progress=None):
     """(vertices, faces, normals, the iso value of each vertex) of every level in `iso`."""
     s = subdivisions if subdivisions is not None else defaults["mesh_subdivisions"]
     vs, fs, ns, levels, offset = [], [], [], [], 0
-    for level in _isos(iso):
-        v, f, n = BtVolume._mesh(self, level, int(s))
+    isos = _isos(iso)
+    for i, level in enumerate(isos):
+        v, f, n = BtVolume._mesh(self, level, int(s), _part(progress, i, len(isos)))
         # btvol's meshes face higher values; VTK's (and btvol's files) face lower ones.
         vs.append(v)
         fs.append(f[:, [0, 2, 1]] + np.uint32(offset))
@@ -225,7 +236,7 @@ def _meshes(self, iso, subdivisions):
             np.concatenate(ns), np.concatenate(levels))
 
 
-def _sample_surface(self, iso, n, *, seed=0, subdivisions=None):
+def _sample_surface(self, iso, n, *, seed=0, subdivisions=None, progress=None):
     """`n` points uniform by area on the exact isosurface `iso`, and their unit normals
     pointing towards lower values (as the mesh's): ((n, 3) float64, (n, 3) float64).
     Deterministic for a given `seed` (any thread count); seeded from a mesh of
@@ -236,11 +247,11 @@ def _sample_surface(self, iso, n, *, seed=0, subdivisions=None):
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError("seed must be a non-negative integer, got %r" % (seed,))
     s = subdivisions if subdivisions is not None else defaults["mesh_subdivisions"]
-    p, normals = BtVolume._sample_surface(self, float(iso), int(n), int(seed), int(s))
+    p, normals = BtVolume._sample_surface(self, float(iso), int(n), int(seed), int(s), progress)
     return p, -normals
 
 
-def _to_vtk(self, iso, subdivisions=None):
+def _to_vtk(self, iso, subdivisions=None, *, progress=None):
     """The mesh of `iso` (a value or a sequence of values) as a vtkPolyData with point
     "Normals" (towards lower values) and the point scalars "iso", each vertex's level
     (needs VTK)."""
@@ -248,7 +259,7 @@ def _to_vtk(self, iso, subdivisions=None):
     from vtkmodules.vtkCommonCore import vtkPoints  # noqa: PLC0415
     from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData  # noqa: PLC0415
 
-    v, f, n, levels = _meshes(self, iso, subdivisions)
+    v, f, n, levels = _meshes(self, iso, subdivisions, progress)
     points = vtkPoints()
     points.SetData(numpy_to_vtk(v, deep=True))
     cells = vtkCellArray()
@@ -267,12 +278,12 @@ def _to_vtk(self, iso, subdivisions=None):
     return pd
 
 
-def _to_pyvista(self, iso, subdivisions=None):
+def _to_pyvista(self, iso, subdivisions=None, *, progress=None):
     """The mesh of `iso` (a value or a sequence of values) as a pyvista.PolyData with
     point "Normals" and "iso", as `to_vtk` (needs pyvista)."""
     import pyvista  # noqa: PLC0415
 
-    return pyvista.wrap(_to_vtk(self, iso, subdivisions))
+    return pyvista.wrap(_to_vtk(self, iso, subdivisions, progress=progress))
 
 
 # The Rust methods (_render, _mesh, _sample_surface) take every argument; these give the defaults.

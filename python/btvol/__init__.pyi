@@ -1,7 +1,7 @@
 """Type hints of the btvol module (see btvol/__init__.py for the documentation)."""
 
 from os import PathLike
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -10,6 +10,9 @@ __version__: str
 defaults: Dict[str, Any]
 
 class FormatError(ValueError): ...
+class Cancelled(Exception): ...
+
+Progress = Optional[Callable[[float], Optional[bool]]]
 
 Level = Union[float, Tuple[float, Tuple[float, float, float]], Tuple[float, Tuple[float, float, float], float]]
 
@@ -20,7 +23,7 @@ class BtVolume:
     def value_gradient(
         self, points: npt.ArrayLike
     ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
-    def save(self, path: Union[str, PathLike[str]]) -> None: ...
+    def save(self, path: Union[str, PathLike[str]], progress: Progress = ...) -> None: ...
     def render(
         self,
         levels: Union[Level, Sequence[Level]],
@@ -32,16 +35,37 @@ class BtVolume:
         zoom: float = ...,
         background: Optional[Sequence[float]] = ...,
         supersample: int = ...,
+        progress: Progress = ...,
     ) -> Tuple[npt.NDArray[np.uint8], npt.NDArray[np.float32]]: ...
     def mesh(
-        self, iso: Union[float, Sequence[float]], subdivisions: Optional[int] = ...
+        self,
+        iso: Union[float, Sequence[float]],
+        subdivisions: Optional[int] = ...,
+        *,
+        progress: Progress = ...,
     ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.uint32], npt.NDArray[np.float64]]: ...
     def sample_surface(
-        self, iso: float, n: int, *, seed: int = ..., subdivisions: Optional[int] = ...
+        self,
+        iso: float,
+        n: int,
+        *,
+        seed: int = ...,
+        subdivisions: Optional[int] = ...,
+        progress: Progress = ...,
     ) -> Tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
-    def to_vtk(self, iso: Union[float, Sequence[float]], subdivisions: Optional[int] = ...) -> Any: ...
+    def to_vtk(
+        self,
+        iso: Union[float, Sequence[float]],
+        subdivisions: Optional[int] = ...,
+        *,
+        progress: Progress = ...,
+    ) -> Any: ...
     def to_pyvista(
-        self, iso: Union[float, Sequence[float]], subdivisions: Optional[int] = ...
+        self,
+        iso: Union[float, Sequence[float]],
+        subdivisions: Optional[int] = ...,
+        *,
+        progress: Progress = ...,
     ) -> Any: ...
 
 def convolve(
@@ -61,5 +85,6 @@ def convolve(
     b: Optional[float] = ...,
     c: Optional[float] = ...,
     array: Optional[str] = ...,
+    progress: Progress = ...,
 ) -> BtVolume: ...
-def load(path: Union[str, PathLike[str]]) -> BtVolume: ...
+def load(path: Union[str, PathLike[str]], progress: Progress = ...) -> BtVolume: ...

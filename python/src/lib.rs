@@ -5,7 +5,7 @@
 //! thread checks for signals every 50 ms: Ctrl-C (KeyboardInterrupt) cancels it through
 //! btvol's `Progress`, and nothing it made is kept.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Duration;
 
 use numpy::ndarray::{Array2, Array3};
@@ -36,6 +36,13 @@ pyo3::create_exception!(
     "A file's contents are not what its format promises."
 );
 
+pyo3::create_exception!(
+    _btvol,
+    Cancelled,
+    pyo3::exceptions::PyException,
+    "A long call stopped because its progress callback returned False."
+);
+
 /// btvol's error as the Python exception a user expects.
 fn py_err(e: Error) -> PyErr {
     let msg = e.to_string();
@@ -50,16 +57,73 @@ fn py_err(e: Error) -> PyErr {
     }
 }
 
+/// The Python side of a long call's progress: the callable it reports to and what it
+/// answered.
+struct Reporter {
+    callback: Option<Py<PyAny>>,
+    reported: f64,
+    /// The callable returned False.
+    refused: bool,
+    /// A signal (Ctrl-C) or the callable raised.
+    raised: Option<PyErr>,
+}
+
+impl Reporter {
+    /// Tells the callable the fraction `f` when it moved; false once the call is to stop.
+    fn tell(&mut self, py: Python<'_>, f: f64) -> bool {
+        if self.refused || self.raised.is_some() {
+            return false;
+        }
+        let Some(cb) = &self.callback else {
+            return true;
+        };
+        if f == self.reported {
+            return true;
+        }
+        self.reported = f;
+        match cb.bind(py).call1((f,)) {
+            Ok(r)
+                if r.is_instance_of::<pyo3::types::PyBool>() && !r.is_truthy().unwrap_or(true) =>
+            {
+                self.refused = true;
+                false
+            }
+            Ok(_) => true,
+            Err(e) => {
+                self.raised = Some(e);
+                false
+            }
+        }
+    }
+}
+
 /// Runs `work` without the GIL on a worker thread; the calling thread checks for
 /// signals meanwhile and cancels `work`'s progress when one raises (the exception,
-/// e.g. KeyboardInterrupt, is what the call then raises).
+/// e.g. KeyboardInterrupt, is what the call then raises). `report`, a Python callable
+/// or None, is called on the calling thread with the fraction done (0 first, then as it
+/// grows, at most every 50 ms, 1 at the end); returning False cancels (`btvol.Cancelled`),
+/// and an exception it raises cancels the call and is what the call raises.
 fn run_cancellable<T: Send>(
     py: Python<'_>,
+    report: Option<&Bound<'_, PyAny>>,
     work: impl FnOnce(&Progress) -> btvol::Result<T> + Send,
 ) -> PyResult<T> {
-    let progress = Progress::none();
+    let fraction = AtomicU64::new(0f64.to_bits());
+    let record = |f: f64| {
+        fraction.store(f.to_bits(), Ordering::Relaxed);
+        true
+    };
+    let progress = Progress::new(&record);
     let done = AtomicBool::new(false);
-    let mut signal: Option<PyErr> = None;
+    let mut reporter = Reporter {
+        callback: report.filter(|r| !r.is_none()).map(|r| r.clone().unbind()),
+        reported: f64::NAN,
+        refused: false,
+        raised: None,
+    };
+    if !reporter.tell(py, 0.0) {
+        progress.cancel();
+    }
     let result = py.allow_threads(|| {
         std::thread::scope(|s| {
             let worker = s.spawn(|| {
@@ -69,24 +133,42 @@ fn run_cancellable<T: Send>(
             });
             while !done.load(Ordering::Acquire) {
                 std::thread::park_timeout(Duration::from_millis(50));
-                if signal.is_none() {
-                    if let Err(e) = Python::with_gil(|py| py.check_signals()) {
-                        signal = Some(e);
-                        progress.cancel();
+                if progress.is_cancelled() {
+                    continue;
+                }
+                let go_on = Python::with_gil(|py| match py.check_signals() {
+                    Err(e) => {
+                        reporter.raised = Some(e);
+                        false
                     }
+                    Ok(()) => reporter.tell(py, f64::from_bits(fraction.load(Ordering::Relaxed))),
+                });
+                if !go_on {
+                    progress.cancel();
                 }
             }
             worker.join()
         })
     });
-    if let Some(e) = signal {
+    let result = match result {
+        Ok(r) => r,
+        Err(_) => {
+            return Err(PyRuntimeError::new_err(
+                "btvol: internal error (a worker panicked)",
+            ))
+        }
+    };
+    if result.is_ok() {
+        reporter.tell(py, 1.0);
+    }
+    if let Some(e) = reporter.raised {
         return Err(e);
     }
     match result {
-        Ok(r) => r.map_err(py_err),
-        Err(_) => Err(PyRuntimeError::new_err(
-            "btvol: internal error (a worker panicked)",
+        Err(Error::Cancelled) if reporter.refused => Err(Cancelled::new_err(
+            "cancelled: the progress callback returned False",
         )),
+        r => r.map_err(py_err),
     }
 }
 
@@ -131,7 +213,7 @@ fn volume_from<T: btvol::volume::Sample + numpy::Element>(
 
 /// Convolves a 3-D numpy array (see `btvol.convolve`).
 #[pyfunction]
-#[pyo3(signature = (array, spacing, origin, kernel, fit, refinement, boundary, precision, storage, sigma, radius, b, c))]
+#[pyo3(signature = (array, spacing, origin, kernel, fit, refinement, boundary, precision, storage, sigma, radius, b, c, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn convolve(
     py: Python<'_>,
@@ -148,6 +230,7 @@ fn convolve(
     radius: usize,
     b: f64,
     c: f64,
+    progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<PyBtVolume> {
     let transform = WorldTransform {
         spacing: three(spacing, "spacing")?,
@@ -218,7 +301,7 @@ fn convolve(
         storage,
         ..ConvolveOptions::default()
     };
-    let (bt, filter) = run_cancellable(py, |p| {
+    let (bt, filter) = run_cancellable(py, progress.as_ref(), |p| {
         let filter = BtFilter::new_with_progress(kernel, FilterOptions { fit, refinement }, p)?;
         let bt = convolve_with_progress(&volume, &filter, &opts, p)?;
         Ok((bt, filter))
@@ -231,8 +314,13 @@ fn convolve(
 
 /// Loads a `.btv` file.
 #[pyfunction]
-fn load(py: Python<'_>, path: std::path::PathBuf) -> PyResult<PyBtVolume> {
-    let (bt, meta) = run_cancellable(py, |_| load_btv(&path))?;
+#[pyo3(signature = (path, progress=None))]
+fn load(
+    py: Python<'_>,
+    path: std::path::PathBuf,
+    progress: Option<Bound<'_, PyAny>>,
+) -> PyResult<PyBtVolume> {
+    let (bt, meta) = run_cancellable(py, progress.as_ref(), |_| load_btv(&path))?;
     Ok(PyBtVolume { bt, meta })
 }
 
@@ -318,27 +406,34 @@ impl PyBtVolume {
     }
 
     /// Writes a `.btv` file (atomically).
-    fn save(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
-        run_cancellable(py, |_| {
+    #[pyo3(signature = (path, progress=None))]
+    fn save(
+        &self,
+        py: Python<'_>,
+        path: std::path::PathBuf,
+        progress: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        run_cancellable(py, progress.as_ref(), |_| {
             save_btv(&path, &self.bt, &self.meta, &SaveOptions::default())
         })
     }
 
     /// The mesh of the isosurface `iso`: (vertices (n, 3), faces (m, 3) uint32,
     /// normals (n, 3)), vertices on the exact surface (see `btvol.BtVolume.mesh`).
-    #[pyo3(name = "_mesh", signature = (iso, subdivisions))]
+    #[pyo3(name = "_mesh", signature = (iso, subdivisions, progress=None))]
     fn mesh<'py>(
         &self,
         py: Python<'py>,
         iso: f64,
         subdivisions: usize,
+        progress: Option<Bound<'py, PyAny>>,
     ) -> PyResult<MeshArrays<'py>> {
         let opts = MeshOptions {
             subdivisions,
             ..MeshOptions::default()
         };
         let cubes = self.bt.dims().cubes;
-        let m = run_cancellable(py, |p| {
+        let m = run_cancellable(py, progress.as_ref(), |p| {
             extract_mesh_box_with_progress(&self.bt, iso, &opts, [0; 3], cubes, p)
         })?;
         let rows = |v: &[[f64; 3]]| Array2::from_shape_fn((v.len(), 3), |(i, k)| v[i][k]);
@@ -353,7 +448,7 @@ impl PyBtVolume {
     /// `n` points uniform by area on the exact isosurface `iso` and their unit normals
     /// (the field's gradient direction), seeded from a mesh of `subdivisions`:
     /// ((n, 3), (n, 3)); see `btvol.BtVolume.sample_surface`.
-    #[pyo3(name = "_sample_surface", signature = (iso, n, seed, subdivisions))]
+    #[pyo3(name = "_sample_surface", signature = (iso, n, seed, subdivisions, progress=None))]
     fn sample_surface<'py>(
         &self,
         py: Python<'py>,
@@ -361,13 +456,14 @@ impl PyBtVolume {
         n: usize,
         seed: u64,
         subdivisions: usize,
+        progress: Option<Bound<'py, PyAny>>,
     ) -> PyResult<SampleArrays<'py>> {
         let opts = MeshOptions {
             subdivisions,
             ..MeshOptions::default()
         };
         let cubes = self.bt.dims().cubes;
-        let samples = run_cancellable(py, |p| {
+        let samples = run_cancellable(py, progress.as_ref(), |p| {
             let mesh = extract_mesh_box_with_progress(&self.bt, iso, &opts, [0; 3], cubes, p)?;
             p.stage().check()?;
             sample_surface(&self.bt, &mesh, iso, n, seed)
@@ -381,7 +477,7 @@ impl PyBtVolume {
 
     /// Renders with the CPU ray tracer: (h, w, 4) uint8 RGBA and (h, w) float32 depth
     /// (see `btvol.BtVolume.render`).
-    #[pyo3(name = "_render", signature = (levels, width, height, view, up, perspective, zoom, background, supersample))]
+    #[pyo3(name = "_render", signature = (levels, width, height, view, up, perspective, zoom, background, supersample, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn render<'py>(
         &self,
@@ -395,6 +491,7 @@ impl PyBtVolume {
         zoom: f64,
         background: (f32, f32, f32, f32),
         supersample: u32,
+        progress: Option<Bound<'py, PyAny>>,
     ) -> PyResult<ImageArrays<'py>> {
         if levels.len() > MAX_LEVELS {
             return Err(PyValueError::new_err(format!(
@@ -416,8 +513,8 @@ impl PyBtVolume {
         // Framed as `btvol render` frames it: the box of the cubes the surfaces pass.
         let isos: Vec<f64> = levels.iter().map(|l| l.value).collect();
         let bt = &self.bt;
-        let (lo, hi) =
-            run_cancellable(py, |_| bt.active_bounds(&isos))?.unwrap_or_else(|| bt.world_bounds());
+        let (lo, hi) = run_cancellable(py, None, |_| bt.active_bounds(&isos))?
+            .unwrap_or_else(|| bt.world_bounds());
         let mut camera = Camera::framing(
             lo,
             hi,
@@ -435,7 +532,7 @@ impl PyBtVolume {
             supersample,
             ..RenderOptions::default()
         };
-        let img = run_cancellable(py, |p| {
+        let img = run_cancellable(py, progress.as_ref(), |p| {
             render_cpu_with_progress(&self.bt, &camera, &levels, &opts, p)
         })?;
         let (w, h) = (img.width as usize, img.height as usize);
@@ -493,6 +590,7 @@ fn _btvol(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(defaults, m)?)?;
     m.add_class::<PyBtVolume>()?;
     m.add("FormatError", m.py().get_type::<FormatError>())?;
+    m.add("Cancelled", m.py().get_type::<Cancelled>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

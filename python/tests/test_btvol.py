@@ -410,3 +410,55 @@ def test_direction_flips_and_permutations_are_placed():
         btvol.convolve(vol, spacing, origin, rot)
     with pytest.raises(ValueError, match="3x3"):
         btvol.convolve(vol, spacing, origin, [[1, 0], [0, 1]])
+
+
+def test_progress_reports_and_cancels():
+    seen = []
+    bt = btvol.convolve(sphere(64), kernel="gaussian", radius=4, refinement=2, progress=seen.append)
+    assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen), seen
+    assert all(0.0 <= f <= 1.0 for f in seen)
+    for call in (lambda p: bt.mesh([40.0, 60.0], progress=p),
+                 lambda p: bt.render(60.0, (160, 120), progress=p),
+                 lambda p: bt.sample_surface(60.0, 100, progress=p)):
+        seen = []
+        call(seen.append)
+        assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen), seen
+    # False stops the call: btvol.Cancelled, nothing returned.
+    with pytest.raises(btvol.Cancelled, match="progress callback"):
+        btvol.convolve(sphere(96), kernel="gaussian", radius=6, refinement=3,
+                       progress=lambda f: f < 0.05)
+    with pytest.raises(btvol.Cancelled):
+        bt.mesh(60.0, progress=lambda f: False)
+    # An exception the callback raises stops the call and comes back.
+    def boom(f):
+        if f > 0.0:
+            raise RuntimeError("stop here")
+
+    start = time.perf_counter()
+    with pytest.raises(RuntimeError, match="stop here"):
+        btvol.convolve(sphere(96), kernel="gaussian", radius=6, refinement=3, progress=boom)
+    assert time.perf_counter() - start < 3.0
+    # None is no callback; other truthy or None returns go on.
+    btvol.convolve(sphere(12), progress=None)
+    bt.mesh(60.0, progress=lambda f: None)
+
+
+def test_no_numpy_copy_of_supported_arrays():
+    # Supported dtypes in C or Fortran order, or any strides, are read by the Rust side
+    # in place (tracemalloc sees numpy's allocations, not Rust's): no copy in numpy.
+    # Unsupported ones (float16 here) are converted once to float32, as documented.
+    import tracemalloc
+
+    base = sphere(40, np.int16)
+    cases = {"C": base, "F": np.asfortranarray(base), "strided": np.zeros((40, 40, 80), np.int16)[:, :, ::2]}
+    for name, a in cases.items():
+        tracemalloc.start()
+        btvol.convolve(a, kernel="tent", storage="on-demand")
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak < a.nbytes / 10, (name, peak, a.nbytes)
+    tracemalloc.start()
+    btvol.convolve(base.astype(np.float16), kernel="tent", storage="on-demand")
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak >= base.size * 4, peak  # the float32 conversion
