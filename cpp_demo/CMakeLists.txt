@@ -100,6 +100,19 @@ foreach(case "dx;/usr/share/dx/samples/data/watermolecule.dx;0.3"
   endif()
 endforeach()
 
+# A DICOM series (RLE Lossless, written by pydicom: tests/data/make-dicom-series.py) read
+# through btv_volume_read from its directory: the bone ball at 500 HU on both sides.
+find_program(BTVOL_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(BTVOL_PYTHON3)
+  set(_dicom_dir "${CMAKE_BINARY_DIR}/dicom-series")
+  add_test(NAME demo_dicom_series COMMAND ${CMAKE_COMMAND} -E env bash -c
+    "rm -rf '${_dicom_dir}' && mkdir -p '${_dicom_dir}' && '${BTVOL_PYTHON3}' '${PROJECT_SOURCE_DIR}/tests/data/make-dicom-series.py' '${_dicom_dir}' --rle")
+  set_tests_properties(demo_dicom_series PROPERTIES LABELS "demo;readers" FIXTURES_SETUP dicom)
+  add_test(NAME demo_read_dicom_btvol COMMAND btvol_demo "${_dicom_dir}" --iso 500 --no-render)
+  set_tests_properties(demo_read_dicom_btvol PROPERTIES LABELS "demo;readers" FIXTURES_REQUIRED dicom
+    PASS_REGULAR_EXPRESSION "24x20x9" FAIL_REGULAR_EXPRESSION "BT 0 triangles|MC 0 triangles")
+endif()
+
 # The closest-point distance of deviation.h against closed-form distances (to 1e-6 voxel).
 add_test(NAME deviation_distance_closed_form COMMAND btvol_deviation_test)
 set_tests_properties(deviation_distance_closed_form PROPERTIES LABELS "deviation" TIMEOUT 300)

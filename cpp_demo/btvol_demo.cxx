@@ -9,7 +9,7 @@
 //   btvol_demo head.nii.gz --iso 80     a volume read by VTK (.vti .mhd .mha .nrrd .nhdr
 //                                       .vtk .nii .nii.gz, or .raw with --dims/--type) or,
 //                                       where VTK has no reader, by btvol (.npy .npz .dx
-//                                       .inv3)
+//                                       .inv3, DICOM series)
 //   btvol_demo --field torus --check    an analytic field; fail unless BT beats MC
 //
 // Run `btvol_demo --help` for every option. Rendering needs an X display (Debian's VTK
@@ -82,6 +82,7 @@
 #include <string>
 #include <thread>
 #include <unordered_map>
+#include <filesystem>
 #include <vector>
 
 namespace {
@@ -89,7 +90,8 @@ namespace {
 const char* kUsage = R"(usage: btvol_demo [INPUT] [options]
 
 INPUT is read by extension: .vti .mhd .mha .nrrd .nhdr .vtk .nii .nii.gz (VTK's readers),
-.npy .npz .dx .inv3 (btvol's, through btv_volume_read), or .raw
+.npy .npz .dx .inv3 and DICOM series (a directory, or a .dcm file of the series: btvol's,
+through btv_volume_read), or .raw
 (with --dims and --type). Without INPUT (and without --field) the embedded default is
 used: the synthetic C60 "bucky" density, 64^3, iso 50 (atoms and bonds; 100: atoms),
 whose true field (btv_synthetic_field) gives each surface's deviation as for --field.
@@ -437,7 +439,11 @@ vtkSmartPointer<vtkImageData> ReadWithBtvol(const std::string& f) {
 vtkSmartPointer<vtkImageData> Read(const Options& o) {
   const std::string& f = o.input;
   vtkSmartPointer<vtkAlgorithm> reader;
-  if (EndsWith(f, ".npy") || EndsWith(f, ".npz") || EndsWith(f, ".dx") || EndsWith(f, ".inv3")) {
+  // btvol's readers where VTK has none, and for DICOM series: vtkDICOMImageReader
+  // ignores Image Orientation (Patient) and Rescale Slope per slice; btvol sorts the
+  // slices by position and places them (LPS).
+  if (EndsWith(f, ".npy") || EndsWith(f, ".npz") || EndsWith(f, ".dx") || EndsWith(f, ".inv3") ||
+      EndsWith(f, ".dcm") || std::filesystem::is_directory(f)) {
     return ReadWithBtvol(f);
   }
   if (EndsWith(f, ".vti")) {

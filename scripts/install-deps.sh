@@ -8,6 +8,7 @@ pkgs=(cmake g++ pkg-config libvtk9-dev xvfb xauth mesa-vulkan-drivers libvulkan1
       invesalius-examples dxsamples mricron-data) # real volumes for tests/io.rs
 pkgs+=(python3-vtk9) # tests/cli.rs reads the .vtp meshes back with VTK's reader
 pkgs+=(python3-nibabel) # tests/orientation.rs checks NIfTI placement against nibabel
+pkgs+=(python3-pydicom) # tests/dicom.rs and the demo's ctest read series pydicom writes
 pkgs+=(python3-venv python3-pip) # scripts/test-python.sh: a venv for maturin and pytest (PyPI)
 # ParaView 5.11 (the plugin in paraview/, pvbatch, mpiexec) and numpy for its test scripts.
 pkgs+=(paraview paraview-dev python3-numpy openmpi-bin)

@@ -125,13 +125,15 @@ pub struct btv_read_options {
 /// Reads a volume file into a new volume with the readers and limits of the command
 /// line, choosing the reader by the extension: `.nrrd` `.nhdr` `.mha` `.mhd` `.nii`
 /// `.nii.gz` `.npy` `.npz` `.dx` `.inv3` `.vtk` (legacy structured points) `.vti`
-/// (VTK XML image data). Each
+/// (VTK XML image data), a DICOM series (its directory, or one of its files: `.dcm` or
+/// any file that starts like DICOM; sorted by Image Position, Rescale Slope/Intercept
+/// applied, LPS world). Each
 /// sample is placed where the file says (flipped and permuted axes are reordered; see
 /// README "Where the voxels go").
 ///
 /// Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path or npz_array not UTF-8,
 /// a headerless `.raw` file: use `btv_volume_new` with its layout); IO (missing file,
-/// a FIFO, device or folder); FORMAT (malformed, truncated or corrupt files, bad
+/// a FIFO or device); FORMAT (malformed, truncated or corrupt files, bad
 /// spacings); UNSUPPORTED (unknown extension, rotated grids, detached data outside the
 /// folder without `allow_outside_dir`); TOO_LARGE (beyond 2^32 samples or the memory
 /// limit, checked before the samples are read).

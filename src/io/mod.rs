@@ -13,11 +13,12 @@
 //! | InVesalius project (`.inv3`) | yes | no | [`inv3`] |
 //! | VTK legacy structured points (`.vtk`) | yes | no | [`vtk`] |
 //! | VTK XML image data (`.vti`: ascii, base64, appended raw or base64, zlib) | yes | yes | [`vti`] |
+//! | DICOM series (a directory, or a `.dcm` file of the series) | yes | no | `dicom` |
 //!
 //! Every reader returns samples x fastest (`[[z, y, x]]`) with spacing and origin
-//! filled in. Orientation (rotations, axis flips) is not kept: the grid axes are taken
-//! as the world axes, the origin is the file's origin and the spacing its (absolute)
-//! step per axis.
+//! filled in, placed where the file puts them ([`finish_placed_volume`]): axes the file
+//! flips or permutes against the world axes are reordered so that every voxel keeps
+//! its world position; grids rotated against the world axes are refused.
 //!
 //! Readers never panic and never allocate more than the file justifies: declared
 //! sizes are checked against the file's length (or, for compressed data, against the
@@ -49,6 +50,7 @@ use crate::error::{
 use crate::volume::SampledVolume;
 
 pub mod btv;
+mod dicom;
 pub mod dx;
 pub mod inv3;
 pub mod metaimage;
@@ -194,6 +196,9 @@ pub enum Format {
     Vtk,
     /// VTK XML image data.
     Vti,
+    /// A DICOM series: a directory, or one file of the series (`.dcm`, or any name
+    /// whose contents start like DICOM).
+    Dicom,
 }
 
 impl Format {
@@ -220,6 +225,8 @@ impl Format {
             Format::Vtk
         } else if ext(".vti") {
             Format::Vti
+        } else if ext(".dcm") || ext(".dicom") {
+            Format::Dicom
         } else if ext(".raw") {
             Format::Raw
         } else {
@@ -235,6 +242,9 @@ pub fn read_volume(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Sampled
     if let Some(spec) = &opts.raw {
         return raw::read_raw(path, spec);
     }
+    if path.is_dir() {
+        return dicom::read_dicom(path, opts);
+    }
     match Format::from_path(path) {
         Some(Format::Raw) => Err(Error::InvalidArgument(format!(
             "{}: a raw file needs a RawSpec (ReadOptions::raw) giving its layout",
@@ -249,9 +259,12 @@ pub fn read_volume(path: impl AsRef<Path>, opts: &ReadOptions) -> Result<Sampled
         Some(Format::Inv3) => inv3::read_inv3(path),
         Some(Format::Vtk) => vtk::read_vtk(path),
         Some(Format::Vti) => vti::read_vti(path, opts.npz_array.as_deref()),
+        Some(Format::Dicom) => dicom::read_dicom(path, opts),
+        None if dicom::is_dicom_file(path) => dicom::read_dicom(path, opts),
         None => Err(Error::Unsupported(format!(
             "{}: unknown volume file extension (known: .raw .nrrd .nhdr .mha .mhd .nii \
-             .nii.gz .npy .npz .dx .inv3 .vtk .vti)",
+             .nii.gz .npy .npz .dx .inv3 .vtk .vti .dcm, a DICOM file or a directory of \
+             DICOM files)",
             path.display()
         ))),
     }

@@ -80,7 +80,8 @@ pub enum RawEndian {
 #[derive(clap::Args, Clone, Debug)]
 pub struct InputArgs {
     /// Input: a .btv file or a volume (.nrrd .nhdr .mha .mhd .nii .nii.gz .npy .npz
-    /// .dx .inv3 .vtk .vti, or raw with --raw-dims). Default: the embedded synthetic bucky 64^3.
+    /// .dx .inv3 .vtk .vti, a DICOM series: its directory or one of its files, or raw
+    /// with --raw-dims). Default: the embedded synthetic bucky 64^3.
     pub input: Option<PathBuf>,
     /// Use an embedded synthetic volume instead of a file: bucky or ml, optionally
     /// with its samples per edge (`ml:24`) [default size: 64].
