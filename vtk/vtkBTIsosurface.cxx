@@ -26,6 +26,7 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -409,11 +410,6 @@ int vtkBTIsosurface::RequestData(
     auto start = std::chrono::steady_clock::now();
     btv_bt_free(this->BT);
     this->BT = nullptr;
-    vtkMatrix3x3* dir = input->GetDirectionMatrix();
-    if (dir && !dir->IsIdentity())
-    {
-      vtkWarningMacro(<< "the input's direction matrix is ignored");
-    }
     const int* e = key.Extent.data();
     const size_t nx = static_cast<size_t>(e[1] - e[0] + 1);
     const size_t ny = static_cast<size_t>(e[3] - e[2] + 1);
@@ -573,6 +569,33 @@ int vtkBTIsosurface::RequestData(
   scalarArray->SetNumberOfTuples(this->ComputeScalars ? nPoints : 0);
   vtkNew<vtkIdTypeArray> conn;
   conn->SetNumberOfTuples(static_cast<vtkIdType>(3 * totalTriangles));
+  // The image's direction matrix D (VTK 9: world = origin + D * (spacing * ijk)): the
+  // BT Volume is made on the axis-aligned grid (origin + spacing * ijk), where the
+  // kernel's reconstruction is the same function of ijk, and its mesh is mapped to the
+  // world: points p -> origin + D (p - origin), normals by D^-T (renormalised), and
+  // the winding kept counter-clockwise around them when D mirrors (det < 0).
+  double dir[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+  if (vtkMatrix3x3* d = input->GetDirectionMatrix())
+  {
+    std::copy_n(d->GetData(), 9, dir);
+  }
+  const bool directed = !std::equal(dir, dir + 9, std::array<double, 9>{ 1, 0, 0, 0, 1, 0, 0, 0, 1 }.begin());
+  double normalMap[9];
+  std::copy_n(dir, 9, normalMap);
+  const double det = vtkMatrix3x3::Determinant(dir);
+  if (directed)
+  {
+    if (!(std::abs(det) > 1e-12) || !std::isfinite(det))
+    {
+      vtkErrorMacro(<< "the input's direction matrix is singular (determinant " << det << ")");
+      return 1;
+    }
+    vtkMatrix3x3::Invert(dir, normalMap);
+    vtkMatrix3x3::Transpose(normalMap, normalMap);
+  }
+  const bool mirrored = det < 0.0;
+  double imageOrigin[3];
+  input->GetOrigin(imageOrigin);
   std::vector<double> normals;
   std::vector<uint32_t> triangles;
   size_t base = 0, cell = 0;
@@ -591,12 +614,38 @@ int vtkBTIsosurface::RequestData(
     {
       return fail("btv_mesh_copy", s);
     }
+    if (directed)
+    {
+      double* p = pointArray->GetPointer(3 * base);
+      for (size_t i = 0; i < surf.Vertices; i++, p += 3)
+      {
+        const double q[3] = { p[0] - imageOrigin[0], p[1] - imageOrigin[1], p[2] - imageOrigin[2] };
+        for (int r = 0; r < 3; r++)
+        {
+          p[r] = imageOrigin[r] + dir[3 * r] * q[0] + dir[3 * r + 1] * q[1] + dir[3 * r + 2] * q[2];
+        }
+        double* n = normals.data() + 3 * i;
+        double m[3];
+        for (int r = 0; r < 3; r++)
+        {
+          m[r] = normalMap[3 * r] * n[0] + normalMap[3 * r + 1] * n[1] + normalMap[3 * r + 2] * n[2];
+        }
+        const double len = std::sqrt(m[0] * m[0] + m[1] * m[1] + m[2] * m[2]);
+        for (int r = 0; r < 3; r++)
+        {
+          n[r] = len > 0.0 ? m[r] / len : 0.0;
+        }
+      }
+    }
+    // btvol's triangles turn counter-clockwise around its normals (towards higher
+    // values); VTK's normals point the other way, so the winding flips, unless D mirrors.
+    const int second = mirrored ? 1 : 2, third = mirrored ? 2 : 1;
     vtkIdType* dst = conn->GetPointer(3 * cell);
     for (size_t t = 0; t < surf.Triangles; t++)
     {
       dst[3 * t] = static_cast<vtkIdType>(base + triangles[3 * t]);
-      dst[3 * t + 1] = static_cast<vtkIdType>(base + triangles[3 * t + 2]);
-      dst[3 * t + 2] = static_cast<vtkIdType>(base + triangles[3 * t + 1]);
+      dst[3 * t + 1] = static_cast<vtkIdType>(base + triangles[3 * t + second]);
+      dst[3 * t + 2] = static_cast<vtkIdType>(base + triangles[3 * t + third]);
     }
     if (this->ComputeNormals)
     {

@@ -10,8 +10,10 @@
  * chosen kernel (Catmull-Rom, prefiltered B-spline, Gaussian...).
  *
  * Input: vtkImageData with point scalars of any type (the active scalars, or the
- * array set with SetInputArrayToProcess; component ArrayComponent). Spacing and
- * origin are respected, the direction matrix is ignored. Output: vtkPolyData with
+ * array set with SetInputArrayToProcess; component ArrayComponent). Spacing, origin
+ * and the direction matrix (rotations and mirrors too) are respected: the surface is
+ * reconstructed on the image's index grid and mapped to world space (GetBTVolume() is
+ * that axis-aligned BT Volume). Output: vtkPolyData with
  * triangles, double-precision points, point normals "Normals" (pointing towards
  * lower values, as in vtkMarchingCubes) and optionally the iso value as point scalars.
  * Several iso values give all their surfaces in one output.

@@ -230,6 +230,66 @@ int main() {
     f->GlobalWarningDisplayOn();
     CHECK(f->GetOutput()->GetNumberOfPoints() == 0);
   }
+  // A direction matrix (a rotation about z, and the same mirrored in x): the mesh is
+  // in world space on the sphere around the field's world centre, normals point
+  // towards lower values (the centre), triangles turn counter-clockwise around them.
+  for (double mirror : {1.0, -1.0}) {
+    auto img = vtkSmartPointer<vtkImageData>::New();
+    img->SetExtent(0, 23, -4, 23, 2, 21);
+    img->SetSpacing(0.5, 0.4, 0.6);
+    img->SetOrigin(3.0, -2.0, 1.0);
+    const double co = std::cos(0.5), si = std::sin(0.5);
+    img->SetDirectionMatrix(co * mirror, -si, 0.0, si * mirror, co, 0.0, 0.0, 0.0, 1.0);
+    double c[3];
+    img->TransformContinuousIndexToPhysicalPoint(11.5, 9.5, 11.5, c);
+    vtkNew<vtkDoubleArray> a;
+    a->SetName("distance");
+    a->SetNumberOfTuples(img->GetNumberOfPoints());
+    for (vtkIdType i = 0; i < img->GetNumberOfPoints(); i++) {
+      double p[3];
+      img->GetPoint(i, p);
+      a->SetValue(i, std::sqrt(vtkMath::Distance2BetweenPoints(p, c)));
+    }
+    img->GetPointData()->SetScalars(a);
+    vtkNew<vtkBTIsosurface> f;
+    f->SetInputData(img);
+    f->SetValue(0, 3.0);
+    f->Update();
+    vtkPolyData* out = f->GetOutput();
+    CHECK(out->GetNumberOfPoints() > 500);
+    double worst = 0.0;
+    int inward = 0, ccw = 0;
+    vtkDataArray* normals = out->GetPointData()->GetNormals();
+    for (vtkIdType i = 0; i < out->GetNumberOfPoints(); i++) {
+      double p[3], n[3], r[3];
+      out->GetPoint(i, p);
+      normals->GetTuple(i, n);
+      worst = std::max(worst, std::abs(std::sqrt(vtkMath::Distance2BetweenPoints(p, c)) - 3.0));
+      vtkMath::Subtract(p, c, r);
+      inward += vtkMath::Dot(n, r) < 0.0;
+    }
+    auto it = vtk::TakeSmartPointer(out->GetPolys()->NewIterator());
+    for (it->GoToFirstCell(); !it->IsDoneWithTraversal(); it->GoToNextCell()) {
+      const vtkIdType* ids;
+      vtkIdType npts;
+      it->GetCurrentCell(npts, ids);
+      double p0[3], p1[3], p2[3], e1[3], e2[3], g[3], n[3];
+      out->GetPoint(ids[0], p0);
+      out->GetPoint(ids[1], p1);
+      out->GetPoint(ids[2], p2);
+      normals->GetTuple(ids[0], n);
+      vtkMath::Subtract(p1, p0, e1);
+      vtkMath::Subtract(p2, p0, e2);
+      vtkMath::Cross(e1, e2, g);
+      ccw += vtkMath::Dot(g, n) > 0.0;
+    }
+    std::printf("direction (mirror %g): worst |r - 3| %.4f, %d of %lld normals inward, %d of %lld ccw\n",
+                mirror, worst, inward, static_cast<long long>(out->GetNumberOfPoints()), ccw,
+                static_cast<long long>(out->GetNumberOfCells()));
+    CHECK(worst < 0.02);
+    CHECK(inward == out->GetNumberOfPoints());
+    CHECK(ccw >= out->GetNumberOfCells() - 2);
+  }
   // Scalar types passed as they are (u8, i16, f32) and converted (int32), and a
   // component of a 2-component array. Integer samples are rounded: looser tolerance.
   {
