@@ -38,8 +38,8 @@ pub const LANCZOS_LOBES: usize = 3;
 pub const MITCHELL_BC: (f64, f64) = (1.0 / 3.0, 1.0 / 3.0);
 /// Surface colour of the first iso level (linear RGB in [0, 1]).
 pub const SURFACE_COLOR: [f32; 3] = [0.93, 0.89, 0.80];
-/// Colours of the iso levels of `btvol render` and the Python module, in the order
-/// given (the first is [`SURFACE_COLOR`]).
+/// Colours of the iso levels of `btvol render`, the viewer and the Python module, in
+/// the order given (the first is [`SURFACE_COLOR`]).
 pub const LEVEL_COLORS: [[f32; 3]; crate::render::MAX_LEVELS] = [
     SURFACE_COLOR,
     [0.90, 0.40, 0.32],
@@ -47,7 +47,8 @@ pub const LEVEL_COLORS: [[f32; 3]; crate::render::MAX_LEVELS] = [
     [0.45, 0.80, 0.45],
 ];
 /// Opacity of a level left unset when several are drawn: all but the highest value
-/// are see-through (in density-like data higher values lie inside).
+/// are see-through (in density-like data higher values lie inside); also the opacity
+/// of a level the viewer adds.
 pub const SEE_THROUGH: f32 = 0.4;
 /// Background of the front ends' images (`btvol render`, the viewer, the demo, the C
 /// ABI's `btv_get_defaults`): a dark grey the surface colour stands out on.

@@ -214,13 +214,9 @@ pub const BACKGROUND: [f32; 4] = {
     [r, g, b, 1.0]
 };
 
-/// Default colours of iso levels 1..=4.
-pub const LEVEL_COLORS: [[f32; 3]; MAX_LEVELS] = [
-    crate::defaults::SURFACE_COLOR,
-    [0.35, 0.62, 0.95],
-    [0.45, 0.85, 0.45],
-    [0.9, 0.35, 0.4],
-];
+/// Default colours of iso levels 1..=4: the palette of `btvol render` and the Python
+/// module ([`crate::defaults::LEVEL_COLORS`]).
+pub const LEVEL_COLORS: [[f32; 3]; MAX_LEVELS] = crate::defaults::LEVEL_COLORS;
 
 /// The render options of the viewer (the CPU renderer's defaults on [`BACKGROUND`]).
 #[must_use]
@@ -384,7 +380,7 @@ pub fn added_level(bt: &BtVolume, levels: &[IsoLevel], range: [f64; 2]) -> IsoLe
     IsoLevel {
         value,
         color: LEVEL_COLORS[levels.len().min(MAX_LEVELS - 1)],
-        opacity: 0.5,
+        opacity: crate::defaults::SEE_THROUGH,
     }
 }
 
@@ -784,7 +780,10 @@ mod tests {
         let shown = [IsoLevel::opaque(-2.0, LEVEL_COLORS[0])];
         let added = added_level(&density, &shown, range);
         assert!(added.value < -2.0 && added.value >= range[0], "{added:?}");
-        assert_eq!((added.opacity, added.color), (0.5, LEVEL_COLORS[1]));
+        assert_eq!(
+            (added.opacity, added.color),
+            (crate::defaults::SEE_THROUGH, LEVEL_COLORS[1])
+        );
         // Distance-like (higher outside): a higher value, beyond the outermost level.
         let distance = ball(1.0);
         let shown = [
