@@ -193,28 +193,28 @@ fn write_series(dir: &Path, slices: &[SliceSpec], prefix: &str) -> Vec<PathBuf> 
         .collect()
 }
 
-/// The value of the stored-and-rescaled field `hu` at every voxel's world position.
-fn assert_matches_field(v: &SampledVolume) {
+/// Every voxel of `v` equals `field` at its world position within `tol`.
+fn assert_matches(v: &SampledVolume, field: fn([f64; 3]) -> f64, tol: f64, what: &str) {
     let t = v.transform();
     let d = v.dims();
     for z in 0..d[2] {
         for y in 0..d[1] {
             for x in 0..d[0] {
-                let p = [
-                    t.origin[0] + x as f64 * t.spacing[0],
-                    t.origin[1] + y as f64 * t.spacing[1],
-                    t.origin[2] + z as f64 * t.spacing[2],
-                ];
-                // Stored (hu + 1024) / 2 rounded, times 2, minus 1024: within 1 HU.
-                let want = hu(p);
-                let got = f64::from(v.data()[[z, y, x]]);
+                let p: [f64; 3] =
+                    std::array::from_fn(|a| t.origin[a] + [x, y, z][a] as f64 * t.spacing[a]);
+                let (got, want) = (f64::from(v.data()[[z, y, x]]), field(p));
                 assert!(
-                    (got - want).abs() <= 1.0,
-                    "voxel ({x}, {y}, {z}) at {p:?}: {got}, field {want}"
+                    (got - want).abs() <= tol,
+                    "{what}: voxel ({x}, {y}, {z}) at {p:?}: {got}, field {want}"
                 );
             }
         }
     }
+}
+
+/// [`hu`] as stored ((hu + 1024) / 2 rounded) and rescaled (x 2 - 1024): within 1 HU.
+fn assert_matches_field(v: &SampledVolume) {
+    assert_matches(v, hu, 1.0, "dicom-rs series");
 }
 
 const AXIAL: ([f64; 3], [f64; 3]) = ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
@@ -369,6 +369,17 @@ fn series_btvol_cannot_read_as_one_volume_are_clear_errors() {
     write_series(dir.path(), &s, "");
     let e = read_err(dir.path()).to_string();
     assert!(e.contains("off the line"), "{e}");
+    // A slice whose header is unusable is skipped, and named when the rest fails.
+    let dir = tempfile::tempdir().unwrap();
+    let files = write_series(dir.path(), &base(), "");
+    let mut obj = dicom_object::open_file(&files[4]).unwrap();
+    obj.remove_element(tags::PIXEL_SPACING);
+    obj.write_to_file(&files[4]).unwrap();
+    let e = read_err(dir.path()).to_string();
+    assert!(
+        e.contains("1 DICOM file skipped") && e.contains("no Pixel Spacing"),
+        "{e}"
+    );
     // One slice.
     let dir = tempfile::tempdir().unwrap();
     write_series(dir.path(), &base()[..1], "");
@@ -597,23 +608,6 @@ fn series_written_by_pydicom_are_read_exactly() {
             "{flags:?}: {:?}",
             t.origin
         );
-        let d = v.dims();
-        for z in 0..d[2] {
-            for y in 0..d[1] {
-                for x in 0..d[0] {
-                    let p = [
-                        t.origin[0] + x as f64 * t.spacing[0],
-                        t.origin[1] + y as f64 * t.spacing[1],
-                        t.origin[2] + z as f64 * t.spacing[2],
-                    ];
-                    let got = f64::from(v.data()[[z, y, x]]);
-                    assert_eq!(
-                        got,
-                        pydicom_hu(p),
-                        "{flags:?} voxel ({x}, {y}, {z}) at {p:?}"
-                    );
-                }
-            }
-        }
+        assert_matches(&v, pydicom_hu, 0.0, &format!("pydicom series {flags:?}"));
     }
 }

@@ -85,21 +85,46 @@ pub(crate) fn read_dicom(path: &Path, opts: &ReadOptions) -> Result<SampledVolum
         (dir, Some(first.series))
     };
     let mut slices = Vec::new();
+    // DICOM files whose header btvol could not use: named in any error that follows
+    // (a slice of the series among them would explain a gap).
+    let mut skipped: Vec<Error> = Vec::new();
     for file in series_candidates(&dir, opts)? {
         // A file that is not DICOM, or not an image, is not part of any series.
-        if let Ok(Some(s)) = read_header(&file) {
-            if wanted.as_ref().is_none_or(|w| *w == s.series) {
-                slices.push(s);
-            }
+        match read_header(&file) {
+            Ok(Some(s)) if wanted.as_ref().is_none_or(|w| *w == s.series) => slices.push(s),
+            Ok(_) => {}
+            Err(e) if is_dicom_file(&file) => skipped.push(e),
+            Err(_) => {}
         }
     }
-    if slices.is_empty() {
-        return Err(bad(&name, "no DICOM images found"));
+    let result = if slices.is_empty() {
+        Err(bad(&name, "no DICOM images found"))
+    } else if wanted.is_none() {
+        one_series(&name, &slices).and_then(|()| read_slices(&name, slices))
+    } else {
+        read_slices(&name, slices)
+    };
+    result.map_err(|e| match skipped.first() {
+        None => e,
+        Some(first) => with_note(
+            e,
+            &format!(
+                " ({} DICOM file{} skipped, e.g. {first})",
+                skipped.len(),
+                if skipped.len() == 1 { "" } else { "s" }
+            ),
+        ),
+    })
+}
+
+/// `e` with `note` appended to its message (same kind).
+fn with_note(e: Error, note: &str) -> Error {
+    match e {
+        Error::InvalidArgument(m) => Error::InvalidArgument(m + note),
+        Error::Format(m) => Error::Format(m + note),
+        Error::Unsupported(m) => Error::Unsupported(m + note),
+        other => other,
     }
-    if wanted.is_none() {
-        one_series(&name, &slices)?;
-    }
-    read_slices(&name, slices)
 }
 
 /// The regular files of `dir` that may be slices, in name order.
