@@ -3,7 +3,9 @@
 #   lib/libbtvol.a, include/btvol.h and btvol.hpp,
 #   lib/cmake/btvol/btvolConfig.cmake + btvolConfigVersion.cmake (find_package(btvol):
 #     btvol::btvol, the shared library, and btvol::btvol_static),
-#   lib/pkgconfig/btvol.pc (pkg-config --cflags --libs btvol; --static for libbtvol.a).
+#   lib/pkgconfig/btvol.pc (pkg-config --cflags --libs btvol; the static library needs
+#     -l:libbtvol.a, or -Wl,-Bstatic -lbtvol -Wl,-Bdynamic, and pkg-config --static's
+#     Libs.private).
 # Paths in both files are relative to where they are installed, so the prefix can move.
 # The shared library has no RUNPATH (it needs only the C runtime), so nothing installed
 # points into the build tree. Included by the root CMakeLists.txt after the staging above.
@@ -35,6 +37,11 @@ install(FILES "${CMAKE_BINARY_DIR}/cmake/btvolConfig.cmake"
 
 # pkg-config: prefix from the .pc file's own folder (${pcfiledir}), as relocatable as
 # the CMake package.
+if(IS_ABSOLUTE "${CMAKE_INSTALL_LIBDIR}" OR IS_ABSOLUTE "${CMAKE_INSTALL_INCLUDEDIR}")
+  message(FATAL_ERROR "btvol: CMAKE_INSTALL_LIBDIR and CMAKE_INSTALL_INCLUDEDIR must be "
+    "relative to the prefix (the package is relocatable), got ${CMAKE_INSTALL_LIBDIR} and "
+    "${CMAKE_INSTALL_INCLUDEDIR}")
+endif()
 file(RELATIVE_PATH BTVOL_PC_TO_PREFIX "/p/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/p")
 string(REGEX REPLACE "/$" "" BTVOL_PC_TO_PREFIX "${BTVOL_PC_TO_PREFIX}")
 list(TRANSFORM BTVOL_STATIC_LINK_LIBS PREPEND "-l" OUTPUT_VARIABLE _btvol_static_flags)

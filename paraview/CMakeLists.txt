@@ -5,7 +5,9 @@
 # ExternalProject because Debian's VTK 9.1 (the demo) and ParaView's bundled VTK 9.2 both
 # define the VTK:: targets and cannot be found in one CMake project.
 #
-#   cmake -S paraview -B build-pv -DBTVOL_LIBRARY=$PWD/target/release/libbtvol.so && cmake --build build-pv
+#   cmake -S paraview -B build-pv -DBTVOL_LIBRARY=$PWD/build/btvol-lib/libbtvol.so && cmake --build build-pv
+# (the library as the root build stages it, with its SONAME file libbtvol.so.0 beside it,
+# or an installed one: <prefix>/lib/libbtvol.so)
 cmake_minimum_required(VERSION 3.18)
 project(btvol_paraview VERSION 0.1.0 LANGUAGES C CXX)
 include(GNUInstallDirs)
@@ -17,7 +19,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 get_filename_component(BTVOL_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}/.." ABSOLUTE)
-set(BTVOL_LIBRARY "${BTVOL_SOURCE_DIR}/target/release/libbtvol.so" CACHE FILEPATH
+set(BTVOL_LIBRARY "${BTVOL_SOURCE_DIR}/build/btvol-lib/libbtvol.so" CACHE FILEPATH
   "The btvol library: the root build's build/btvol-lib/libbtvol.so, or an installed one")
 
 # ---- ParaView ------------------------------------------------------------------------

@@ -52,7 +52,8 @@ endif()
 message(STATUS "btvol: ParaView found (${BTVOL_PARAVIEW_DIR}): building the BTVol plugin in paraview/")
 
 include(ExternalProject)
-set(BTVOL_PARAVIEW_PLUGIN "${CMAKE_BINARY_DIR}/paraview/lib/paraview-5.11/plugins/BTVol/BTVol.so")
+set(BTVOL_PARAVIEW_PLUGIN
+  "${CMAKE_BINARY_DIR}/paraview/${CMAKE_INSTALL_LIBDIR}/paraview-5.11/plugins/BTVol/BTVol.so")
 ExternalProject_Add(btvol_paraview
   SOURCE_DIR "${PROJECT_SOURCE_DIR}/paraview"
   BINARY_DIR "${CMAKE_BINARY_DIR}/paraview"
@@ -170,11 +171,21 @@ btvol_pv_test(paraview_installed_capi REQUIRES "pv_bucky;pv_install"
   COMMAND ${_pv_run} --no-x ${_pv_check} capi "${_pv_out}/bucky.vti" "${_pv_out}/installed.vtp"
     --lib "${_pv_prefix}/${CMAKE_INSTALL_LIBDIR}/libbtvol.so.0" --iso 50)
 set_tests_properties(paraview_installed_capi PROPERTIES DEPENDS paraview_installed_pvbatch)
-btvol_pv_test(paraview_help
-  COMMAND ${_pv_run} --no-x ${_pv_check} help "${CMAKE_BINARY_DIR}/paraview/BTVol/paraview_help"
-    "${PROJECT_SOURCE_DIR}/paraview/BTVol/BTVol.xml")
-btvol_pv_test(paraview_gui SETUP pv_gui REQUIRES pv_install
-  COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/paraview-gui.sh" "${_pv_installed}" "${_pv_out}/gui")
-btvol_pv_test(paraview_gui_check REQUIRES pv_gui
-  COMMAND ${_pv_run} --no-x ${_pv_check} gui "${_pv_out}/gui/gui.json"
-    "${_pv_out}/gui/paraview-gui.png" "${_pv_out}/gui/paraview-help.png")
+# The help pages and the GUI's "?" exist only when the plugin was built with Qt5's dev
+# files (paraview/CMakeLists.txt decides the same way); otherwise these say they skip.
+find_package(Qt5 QUIET COMPONENTS Core Help)
+find_program(BTVOL_XMLPATTERNS NAMES xmlpatterns-qt5 xmlpatterns DOC "Qt5's xmlpatterns")
+if(Qt5Core_FOUND AND Qt5Help_FOUND AND BTVOL_XMLPATTERNS)
+  btvol_pv_test(paraview_help
+    COMMAND ${_pv_run} --no-x ${_pv_check} help "${CMAKE_BINARY_DIR}/paraview/BTVol/paraview_help"
+      "${PROJECT_SOURCE_DIR}/paraview/BTVol/BTVol.xml")
+  btvol_pv_test(paraview_gui SETUP pv_gui REQUIRES pv_install
+    COMMAND bash "${PROJECT_SOURCE_DIR}/scripts/paraview-gui.sh" "${_pv_installed}" "${_pv_out}/gui")
+  btvol_pv_test(paraview_gui_check REQUIRES pv_gui
+    COMMAND ${_pv_run} --no-x ${_pv_check} gui "${_pv_out}/gui/gui.json"
+      "${_pv_out}/gui/paraview-gui.png" "${_pv_out}/gui/paraview-help.png")
+else()
+  add_test(NAME paraview_help COMMAND ${CMAKE_COMMAND} -E echo
+    "SKIPPED: the plugin has no help pages without Qt5's dev files (qtbase5-dev qttools5-dev qtxmlpatterns5-dev-tools)")
+  set_tests_properties(paraview_help PROPERTIES LABELS "paraview" SKIP_REGULAR_EXPRESSION "SKIPPED:")
+endif()

@@ -56,9 +56,11 @@ def default_plugin():
     if env:
         return env
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    import glob  # noqa: PLC0415
     for build in ("build", "build-pv"):
-        p = os.path.join(root, build, "paraview", "lib", "paraview-5.11", "plugins", "BTVol", "BTVol.so")
-        if os.path.exists(p):
+        # <libdir> is lib, or lib/<multiarch> for a /usr prefix.
+        for p in sorted(glob.glob(os.path.join(root, build, "paraview", "lib*", "**", "paraview-5.11",
+                                               "plugins", "BTVol", "BTVol.so"), recursive=True)):
             return p
     return None
 

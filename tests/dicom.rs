@@ -362,7 +362,19 @@ fn series_btvol_cannot_read_as_one_volume_are_clear_errors() {
         matches!(e, Error::Unsupported(_)) && e.to_string().contains("rotated"),
         "{e}"
     );
-    // A gantry tilt: slices offset sideways along the stack.
+    // A gantry tilt: every slice shifted sideways by the same step.
+    let dir = tempfile::tempdir().unwrap();
+    write_series(
+        dir.path(),
+        &ct_series("1.2.3.15", AXIAL.0, AXIAL.1, [0.0; 3], [0.0, 0.35, 2.0], 6),
+        "",
+    );
+    let e = read_err(dir.path());
+    assert!(
+        matches!(e, Error::Unsupported(_)) && e.to_string().contains("gantry tilt"),
+        "{e}"
+    );
+    // One slice offset sideways from the line of the others.
     let dir = tempfile::tempdir().unwrap();
     let mut s = base();
     s[5].position[1] += 0.8;

@@ -55,12 +55,13 @@ def _from_vtk(data, array):
     nx, ny, nz = data.GetDimensions()
     extent = data.GetExtent()
     spacing = tuple(data.GetSpacing())
-    origin = tuple(o + s * e for o, s, e in zip(data.GetOrigin(), spacing, extent[0::2]))
-    direction = None
+    direction = np.eye(3)
     if hasattr(data, "GetDirectionMatrix"):
         m = data.GetDirectionMatrix()
-        direction = [[m.GetElement(r, c) for c in range(3)] for r in range(3)]
-    return vtk_to_numpy(arr).reshape(nz, ny, nx), spacing, origin, direction
+        direction = np.array([[m.GetElement(r, c) for c in range(3)] for r in range(3)])
+    # VTK: point ijk at origin + D (spacing * ijk); the first point is the extent's minimum.
+    first = np.asarray(data.GetOrigin()) + direction @ (np.asarray(spacing) * extent[0::2])
+    return vtk_to_numpy(arr).reshape(nz, ny, nx), spacing, tuple(first), direction
 
 
 def _placed(a, spacing, origin, direction):

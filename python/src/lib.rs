@@ -57,6 +57,20 @@ fn py_err(e: Error) -> PyErr {
     }
 }
 
+/// Runs one step of a long call with a progress of its own that reports into `[a, b]`
+/// of `outer` and stops once `outer` is cancelled.
+fn in_part<T>(
+    outer: &Progress,
+    a: f64,
+    b: f64,
+    work: impl FnOnce(&Progress) -> btvol::Result<T>,
+) -> btvol::Result<T> {
+    let forward = |f: f64| outer.stage().sub(a, b).report(f).is_ok();
+    let r = work(&Progress::new(&forward));
+    outer.stage().check()?;
+    r
+}
+
 /// The Python side of a long call's progress: the callable it reports to and what it
 /// answered.
 struct Reporter {
@@ -302,8 +316,12 @@ fn convolve(
         ..ConvolveOptions::default()
     };
     let (bt, filter) = run_cancellable(py, progress.as_ref(), |p| {
-        let filter = BtFilter::new_with_progress(kernel, FilterOptions { fit, refinement }, p)?;
-        let bt = convolve_with_progress(&volume, &filter, &opts, p)?;
+        let filter = in_part(p, 0.0, 0.1, |p| {
+            BtFilter::new_with_progress(kernel, FilterOptions { fit, refinement }, p)
+        })?;
+        let bt = in_part(p, 0.1, 1.0, |p| {
+            convolve_with_progress(&volume, &filter, &opts, p)
+        })?;
         Ok((bt, filter))
     })?;
     Ok(PyBtVolume {
@@ -320,7 +338,13 @@ fn load(
     path: std::path::PathBuf,
     progress: Option<Bound<'_, PyAny>>,
 ) -> PyResult<PyBtVolume> {
-    let (bt, meta) = run_cancellable(py, progress.as_ref(), |_| load_btv(&path))?;
+    // Reports 0 and 1 only; a False at 0 (or a cancel during the read) keeps nothing.
+    let (bt, meta) = run_cancellable(py, progress.as_ref(), |p| {
+        p.stage().check()?;
+        let loaded = load_btv(&path)?;
+        p.stage().check()?;
+        Ok(loaded)
+    })?;
     Ok(PyBtVolume { bt, meta })
 }
 
@@ -413,7 +437,9 @@ impl PyBtVolume {
         path: std::path::PathBuf,
         progress: Option<Bound<'_, PyAny>>,
     ) -> PyResult<()> {
-        run_cancellable(py, progress.as_ref(), |_| {
+        // Reports 0 and 1 only; a False at 0 writes nothing (the write itself is atomic).
+        run_cancellable(py, progress.as_ref(), |p| {
+            p.stage().check()?;
             save_btv(&path, &self.bt, &self.meta, &SaveOptions::default())
         })
     }
@@ -464,9 +490,12 @@ impl PyBtVolume {
         };
         let cubes = self.bt.dims().cubes;
         let samples = run_cancellable(py, progress.as_ref(), |p| {
-            let mesh = extract_mesh_box_with_progress(&self.bt, iso, &opts, [0; 3], cubes, p)?;
-            p.stage().check()?;
-            sample_surface(&self.bt, &mesh, iso, n, seed)
+            let mesh = in_part(p, 0.0, 0.9, |p| {
+                extract_mesh_box_with_progress(&self.bt, iso, &opts, [0; 3], cubes, p)
+            })?;
+            let samples = sample_surface(&self.bt, &mesh, iso, n, seed)?;
+            p.stage().check()?; // cancelled while sampling: nothing is returned
+            Ok(samples)
         })?;
         let rows = |v: &[[f64; 3]]| Array2::from_shape_fn((v.len(), 3), |(i, k)| v[i][k]);
         Ok((

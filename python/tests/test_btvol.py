@@ -405,6 +405,15 @@ def test_direction_flips_and_permutations_are_placed():
     img.SetDirectionMatrix(*d.ravel())
     img.GetPointData().SetScalars(numpy_to_vtk(vol.ravel(), deep=1))
     assert np.array_equal(btvol.convolve(img, kernel="catmull-rom").value(q), bt.value(q))
+    # An extent that does not start at 0: its first point is origin + D (spacing * min).
+    shifted = vtkdm.vtkImageData()
+    shifted.SetExtent(3, 3 + n[0] - 1, -2, -2 + n[1] - 1, 5, 5 + n[2] - 1)
+    shifted.SetSpacing(*spacing)
+    shifted.SetOrigin(*(origin - d @ (spacing * np.array([3, -2, 5]))))
+    shifted.SetDirectionMatrix(*d.ravel())
+    shifted.GetPointData().SetScalars(numpy_to_vtk(vol.ravel(), deep=1))
+    assert np.allclose(btvol.convolve(shifted, kernel="catmull-rom").value(q), bt.value(q),
+                       atol=1e-9)
     rot = np.array([[np.cos(0.3), -np.sin(0.3), 0.0], [np.sin(0.3), np.cos(0.3), 0.0], [0, 0, 1]])
     with pytest.raises(NotImplementedError, match="rotates"):
         btvol.convolve(vol, spacing, origin, rot)
@@ -416,6 +425,7 @@ def test_progress_reports_and_cancels():
     seen = []
     bt = btvol.convolve(sphere(64), kernel="gaussian", radius=4, refinement=2, progress=seen.append)
     assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen), seen
+    first = seen
     assert all(0.0 <= f <= 1.0 for f in seen)
     for call in (lambda p: bt.mesh([40.0, 60.0], progress=p),
                  lambda p: bt.render(60.0, (160, 120), progress=p),
@@ -423,6 +433,14 @@ def test_progress_reports_and_cancels():
         seen = []
         call(seen.append)
         assert seen[0] == 0.0 and seen[-1] == 1.0 and seen == sorted(seen), seen
+    # The convolution itself reports (the filter is the first tenth), and a False
+    # there stops it.
+    assert any(0.2 < f < 0.99 for f in first), first
+    with pytest.raises(btvol.Cancelled):
+        btvol.convolve(sphere(96), kernel="gaussian", radius=6, refinement=3,
+                       progress=lambda f: f < 0.3)
+    with pytest.raises(btvol.Cancelled):
+        bt.save("/nonexistent-dir/never.btv", progress=lambda f: False)
     # False stops the call: btvol.Cancelled, nothing returned.
     with pytest.raises(btvol.Cancelled, match="progress callback"):
         btvol.convolve(sphere(96), kernel="gaussian", radius=6, refinement=3,

@@ -16,8 +16,8 @@
 //! x towards the patient's left, y posterior, z superior, in mm); the placement is
 //! [`super::finish_placed_volume`]'s (flipped and permuted axes reordered, rotated
 //! grids refused). Transfer syntaxes: native (implicit and explicit VR, either
-//! endian), deflate, RLE lossless, JPEG baseline, extended and lossless; JPEG 2000 and
-//! JPEG-LS are refused with their names.
+//! endian), RLE lossless, JPEG baseline, extended and lossless; JPEG 2000, JPEG-LS and
+//! deflated data sets are refused with their names.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
@@ -191,10 +191,16 @@ fn one_series(name: &str, slices: &[Slice]) -> Result<()> {
 /// after [`check_lengths`], without panicking on hostile input.
 fn parse(path: &Path, header_only: bool) -> Result<DefaultDicomObject> {
     let name = path.display().to_string();
+    // 132 bytes first: a large file beside the series is not read to be refused.
+    if !is_dicom_file(path) {
+        return Err(bad(
+            &name,
+            "not a DICOM file (no DICM after the 128-byte preamble)",
+        ));
+    }
     let bytes = super::read_file(path)?;
     let body = match bytes.get(128..132) {
         Some(b"DICM") => &bytes[128..],
-        _ if bytes.starts_with(b"DICM") => &bytes[..],
         _ => {
             return Err(bad(
                 &name,
@@ -542,6 +548,20 @@ fn read_slices(name: &str, mut slices: Vec<Slice>) -> Result<SampledVolume> {
     let p0 = slices[0].position;
     let step: [f64; 3] =
         std::array::from_fn(|a| (slices[n - 1].position[a] - p0[a]) / (n - 1) as f64);
+    // Along the normal: a stack sheared against its slices (gantry tilt) is no grid
+    // btvol places.
+    let sideways = norm(std::array::from_fn(|a| step[a] - mean_gap * normal[a]));
+    if sideways > GAP_TOLERANCE * mean_gap {
+        return Err(super::unsupported(
+            name,
+            format!(
+                "the slices are sheared against their planes by {:.2} degrees (a gantry \
+                 tilt): btvol reads stacks whose slices follow their normal (resample the \
+                 series first)",
+                sideways.atan2(mean_gap).to_degrees()
+            ),
+        ));
+    }
     for (k, s) in slices.iter().enumerate() {
         let off = norm(std::array::from_fn(|a| {
             s.position[a] - (p0[a] + k as f64 * step[a])
