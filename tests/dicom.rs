@@ -427,6 +427,60 @@ fn series_btvol_cannot_read_as_one_volume_are_clear_errors() {
     assert!(matches!(e, Error::Format(_)), "{e:?}");
 }
 
+/// Inserts a private element (0009,1010) of VR UN with an undefined length (as
+/// anonymisers leave them) holding one item with `inner` (explicit VR little endian
+/// bytes), before the Series Instance UID.
+fn with_private_un_sequence(file: &Path, inner: &[u8]) {
+    let mut b = std::fs::read(file).unwrap();
+    let at = b
+        .windows(6)
+        .position(|w| w == b"\x20\x00\x0e\x00UI")
+        .expect("(0020,000E) in the file");
+    let mut el = Vec::new();
+    el.extend_from_slice(&[0x09, 0x00, 0x10, 0x00, b'L', b'O', 4, 0]);
+    el.extend_from_slice(b"PRIV");
+    el.extend_from_slice(&[
+        0x09, 0x00, 0x10, 0x10, b'U', b'N', 0, 0, 0xFF, 0xFF, 0xFF, 0xFF,
+    ]);
+    el.extend_from_slice(&[0xFE, 0xFF, 0x00, 0xE0, 0xFF, 0xFF, 0xFF, 0xFF]);
+    el.extend_from_slice(inner);
+    el.extend_from_slice(&[0xFE, 0xFF, 0x0D, 0xE0, 0, 0, 0, 0]);
+    el.extend_from_slice(&[0xFE, 0xFF, 0xDD, 0xE0, 0, 0, 0, 0]);
+    b.splice(at..at, el);
+    std::fs::write(file, b).unwrap();
+}
+
+#[test]
+fn undefined_length_private_elements_are_read_and_checked() {
+    let series = ct_series("1.2.3.16", AXIAL.0, AXIAL.1, [0.0; 3], [0.0, 0.0, 2.0], 4);
+    let dir = tempfile::tempdir().unwrap();
+    let files = write_series(dir.path(), &series, "");
+    let plain = read_volume(dir.path(), &ReadOptions::default()).unwrap();
+    // (0009,1011) LO "abcd" inside: read as dicom-rs reads it, the same volume (slices
+    // 0 and 2 are explicit VR).
+    with_private_un_sequence(
+        &files[0],
+        &[
+            0x09, 0x00, 0x11, 0x10, b'L', b'O', 4, 0, b'a', b'b', b'c', b'd',
+        ],
+    );
+    let v = read_volume(dir.path(), &ReadOptions::default()).unwrap();
+    assert_eq!(v.data(), plain.data());
+    // A length inside it that the file cannot hold is refused before dicom-rs sees it.
+    let dir = tempfile::tempdir().unwrap();
+    let files = write_series(dir.path(), &series, "");
+    with_private_un_sequence(
+        &files[2],
+        &[
+            0x09, 0x00, 0x11, 0x10, b'O', b'B', 0, 0, 0x00, 0xFF, 0xFF, 0x7F,
+        ],
+    );
+    let e = read_volume(&files[2], &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("(0009,1011) declares 2147483392 bytes"), "{e}");
+}
+
 #[cfg(unix)]
 #[test]
 fn directories_are_read_safely() {

@@ -316,18 +316,9 @@ fn check_lengths(name: &str, b: &[u8]) -> Result<()> {
             if SHORT.iter().any(|s| &s[..] == vr) {
                 (u32::from(u16_at(pos + 6, little)?), 8, false)
             } else {
+                // An undefined length on another VR (UN after anonymisation, say) is
+                // a sequence to dicom-rs, read on in the same syntax: walked into below.
                 let len = u32_at(pos + 8, little)?;
-                if len == UNDEFINED && vr != b"SQ" && (group, element) != (0x7FE0, 0x0010) {
-                    // dicom-rs parses it as an implicit-VR sequence inside explicit data.
-                    return Err(super::unsupported(
-                        name,
-                        format!(
-                            "element ({group:04X},{element:04X}) of VR {} has an undefined \
-                             length (a private sequence btvol does not read)",
-                            escape_vr(vr)
-                        ),
-                    ));
-                }
                 (len, 12, vr == b"SQ")
             }
         } else {
@@ -627,19 +618,6 @@ fn decode_slice(s: &Slice, out: &mut [f32]) -> Result<()> {
     }
     out.copy_from_slice(&v);
     Ok(())
-}
-
-/// Two bytes of a VR field as text for messages.
-fn escape_vr(vr: &[u8]) -> String {
-    vr.iter()
-        .map(|&c| {
-            if c.is_ascii_alphanumeric() {
-                char::from(c).to_string()
-            } else {
-                format!("\\x{c:02x}")
-            }
-        })
-        .collect()
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
