@@ -284,6 +284,14 @@ fn flipped_and_permuted_orientations_are_placed() {
     }
 }
 
+/// `e` is an `Unsupported` error whose message says `what`.
+fn assert_unsupported(e: &Error, what: &str) {
+    assert!(
+        matches!(e, Error::Unsupported(_)) && e.to_string().contains(what),
+        "{e}"
+    );
+}
+
 fn read_err(dir: &Path) -> Error {
     read_volume(dir, &ReadOptions::default()).unwrap_err()
 }
@@ -358,10 +366,7 @@ fn series_btvol_cannot_read_as_one_volume_are_clear_errors() {
         "",
     );
     let e = read_err(dir.path());
-    assert!(
-        matches!(e, Error::Unsupported(_)) && e.to_string().contains("rotated"),
-        "{e}"
-    );
+    assert_unsupported(&e, "rotated");
     // A gantry tilt: every slice shifted sideways by the same step.
     let dir = tempfile::tempdir().unwrap();
     write_series(
@@ -370,10 +375,7 @@ fn series_btvol_cannot_read_as_one_volume_are_clear_errors() {
         "",
     );
     let e = read_err(dir.path());
-    assert!(
-        matches!(e, Error::Unsupported(_)) && e.to_string().contains("gantry tilt"),
-        "{e}"
-    );
+    assert_unsupported(&e, "gantry tilt");
     // One slice offset sideways from the line of the others.
     let dir = tempfile::tempdir().unwrap();
     let mut s = base();
@@ -412,10 +414,7 @@ fn series_btvol_cannot_read_as_one_volume_are_clear_errors() {
     s[0].frames = Some(8);
     let files = write_series(dir.path(), &s[..1], "");
     let e = read_volume(&files[0], &ReadOptions::default()).unwrap_err();
-    assert!(
-        matches!(e, Error::Unsupported(_)) && e.to_string().contains("multi-frame"),
-        "{e}"
-    );
+    assert_unsupported(&e, "multi-frame");
     // No DICOM images at all; a truncated file named directly is a format error.
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("a.txt"), "text").unwrap();
