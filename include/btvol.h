@@ -759,7 +759,7 @@ enum btv_status btv_bt_load(const char *path, struct btv_bt **out_bt);
  * Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path or npz_array not UTF-8,
  * a headerless `.raw` file: use `btv_volume_new` with its layout); IO (missing file,
  * a FIFO or device); FORMAT (malformed, truncated or corrupt files, bad
- * spacings); UNSUPPORTED (unknown extension, rotated grids, detached data outside the
+ * spacings, sheared grids); UNSUPPORTED (unknown extension, detached data outside the
  * folder without `allow_outside_dir`); TOO_LARGE (beyond 2^32 samples or the memory
  * limit, checked before the samples are read).
  *
@@ -773,13 +773,46 @@ enum btv_status btv_volume_read(const char *path,
 /**
  * Writes the volume's spacing and the world position of sample (0, 0, 0) (3 doubles
  * each) to the given pointers; either may be NULL. Sample `(i, j, k)` lies at
- * `origin + spacing * (i, j, k)` per axis.
+ * `origin + D * (spacing * (i, j, k))`, with `D` the direction matrix
+ * (`btv_volume_get_direction`; the identity for axis-aligned grids).
  *
  * Errors: NULL_POINTER (volume).
  */
 enum btv_status btv_volume_get_transform(const struct btv_volume *volume,
                                          double *spacing,
                                          double *origin);
+
+/**
+ * Writes the volume's direction matrix (9 doubles, row-major: column `a` is the world
+ * direction of index axis `a`, as `vtkImageData::GetDirectionMatrix`) to `direction`.
+ * The identity for axis-aligned grids; readers fill it from the file (NRRD `space
+ * directions`, MetaImage `TransformMatrix`, NIfTI sform/qform, DICOM Image
+ * Orientation, VTK `Direction`).
+ *
+ * Errors: NULL_POINTER (volume, direction).
+ */
+enum btv_status btv_volume_get_direction(const struct btv_volume *volume, double *direction);
+
+/**
+ * Sets the volume's direction matrix (9 doubles, row-major, as
+ * `btv_volume_get_direction`). A BT Volume convolved from the volume carries it:
+ * renderers, meshes and value queries then work in world space. The matrix must be
+ * orthonormal (a rotation, possibly with a reflection) to 1e-4 (float rounding); it is
+ * made exactly orthonormal. On error the volume is unchanged.
+ *
+ * Errors: NULL_POINTER (volume, direction); INVALID_ARGUMENT (NaN/Inf, singular,
+ * sheared or scaled matrices).
+ */
+enum btv_status btv_volume_set_direction(struct btv_volume *volume, const double *direction);
+
+/**
+ * Writes the BT Volume's direction matrix (9 doubles, row-major, as
+ * `btv_volume_get_direction`): the one of the volume it was convolved from, or of the
+ * `.btv` file it was loaded from.
+ *
+ * Errors: NULL_POINTER (bt, direction).
+ */
+enum btv_status btv_bt_get_direction(const struct btv_bt *bt, double *direction);
 
 /**
  * Opens the first GPU adapter (Vulkan, else GL; software adapters such as Mesa's

@@ -210,7 +210,20 @@ class Volume {
     check(btv_volume_read(path.c_str(), &o, &v));
     return Volume(v);
   }
-  /// Spacing per axis; sample (i, j, k) lies at origin() + spacing() * (i, j, k).
+  /// Direction matrix, row-major (column a: the world direction of index axis a);
+  /// the identity for axis-aligned grids.
+  std::array<double, 9> direction() const {
+    std::array<double, 9> d{};
+    check(btv_volume_get_direction(get(), d.data()));
+    return d;
+  }
+  /// Sets the direction matrix (orthonormal to 1e-4; made exact). Throws on a sheared,
+  /// singular or non-finite matrix, leaving the volume unchanged.
+  void set_direction(const std::array<double, 9>& d) {
+    check(btv_volume_set_direction(get(), d.data()));
+  }
+  /// Spacing per axis; sample (i, j, k) lies at origin() + D * (spacing() * (i, j, k)),
+  /// D = direction().
   std::array<double, 3> spacing() const {
     std::array<double, 3> s{};
     check(btv_volume_get_transform(get(), s.data(), nullptr));
@@ -348,6 +361,12 @@ class BtVolume {
     btv_bt_info i{};
     check(btv_bt_get_info(get(), &i));
     return i;
+  }
+  /// Direction matrix, row-major (that of the volume it was convolved from).
+  std::array<double, 9> direction() const {
+    std::array<double, 9> d{};
+    check(btv_bt_get_direction(get(), d.data()));
+    return d;
   }
   /// Sets the brick cache budget of an on-demand BT Volume (BTV_METHOD_ON_DEMAND).
   void set_cache_budget(size_t bytes) const { check(btv_bt_set_cache_budget(get(), bytes)); }

@@ -94,7 +94,8 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> 
     let b = to_world(c + tet_vertex(h, corner[1]));
     let d = to_world(c + tet_vertex(h, corner[2]));
     let opp = to_world(c + tet_vertex(h, face));
-    if (dot(cross(b - a, d - a), opp - a) > 0.0) {
+    // In a mirrored frame (right.w = 1) the projection reverses the winding.
+    if ((dot(cross(b - a, d - a), opp - a) > 0.0) != (frame.right.w > 0.5)) {
         let t = corner[1];
         corner[1] = corner[2];
         corner[2] = t;

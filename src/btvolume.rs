@@ -12,6 +12,7 @@ use crate::lattice::LatticeDims;
 use crate::ondemand::{Brick, CacheStats, OnDemand};
 use crate::progress::Stage;
 use crate::reconstruction::{Normals, Reconstruction};
+pub use crate::transform::{WorldTransform, MAX_COORD, MIN_SPACING};
 
 /// Storage precision of the ordinates.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -83,82 +84,6 @@ impl Ordinates {
             Ordinates::F32(v) => v.len() * 4,
             Ordinates::F16(v) => v.len() * 2,
         }
-    }
-}
-
-/// Affine map from the BT Volume's voxel coordinates to world coordinates:
-/// `world = origin + spacing * voxel` per axis.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct WorldTransform {
-    /// World position of voxel coordinate (0, 0, 0).
-    pub origin: [f64; 3],
-    /// World size of one voxel along each axis (positive).
-    pub spacing: [f64; 3],
-}
-
-impl Default for WorldTransform {
-    fn default() -> Self {
-        Self {
-            origin: [0.0; 3],
-            spacing: [1.0; 3],
-        }
-    }
-}
-
-/// Smallest spacing a [`WorldTransform`] accepts (smaller ones make NaN of world
-/// coordinates).
-pub const MIN_SPACING: f64 = 1e-30;
-/// Largest spacing and origin magnitude a [`WorldTransform`] accepts.
-pub const MAX_COORD: f64 = 1e30;
-
-impl WorldTransform {
-    /// Checks that the spacing is within [`MIN_SPACING`]..=[`MAX_COORD`] and the
-    /// origin finite and at most [`MAX_COORD`] in magnitude. The one check of
-    /// transforms, for every constructor and every file.
-    pub fn validate(&self) -> Result<()> {
-        if self
-            .origin
-            .iter()
-            .any(|v| !(-MAX_COORD..=MAX_COORD).contains(v))
-        {
-            return Err(invalid(format!(
-                "origin {:?} must be finite, at most {MAX_COORD:e} in magnitude",
-                self.origin
-            )));
-        }
-        if self
-            .spacing
-            .iter()
-            .any(|v| !(MIN_SPACING..=MAX_COORD).contains(v))
-        {
-            return Err(invalid(format!(
-                "spacing {:?} must be finite and positive, within {MIN_SPACING:e}..={MAX_COORD:e}",
-                self.spacing
-            )));
-        }
-        Ok(())
-    }
-
-    /// World point of voxel coordinates `v`.
-    #[inline]
-    #[must_use]
-    pub fn to_world(&self, v: [f64; 3]) -> [f64; 3] {
-        [
-            self.origin[0] + self.spacing[0] * v[0],
-            self.origin[1] + self.spacing[1] * v[1],
-            self.origin[2] + self.spacing[2] * v[2],
-        ]
-    }
-
-    /// Voxel coordinates of world point `w`.
-    #[inline]
-    #[must_use]
-    pub fn to_voxel(&self, w: [f64; 3]) -> [f64; 3] {
-        [
-            (w[0] - self.origin[0]) / self.spacing[0],
-            (w[1] - self.origin[1]) / self.spacing[1],
-            (w[2] - self.origin[2]) / self.spacing[2],
-        ]
     }
 }
 
@@ -600,8 +525,7 @@ impl BtVolume {
         match (normals, &self.reconstruction) {
             (Normals::Reconstruction, Some(r)) => {
                 let (_, g) = r.value_gradient_voxel(self.transform.to_voxel(world));
-                let s = self.transform.spacing;
-                [g[0] / s[0], g[1] / s[1], g[2] / s[2]]
+                self.transform.gradient_to_world(g)
             }
             _ => bt_gradient,
         }
@@ -686,9 +610,7 @@ impl BtVolume {
     /// World-space bounding box (min corner, max corner).
     #[must_use]
     pub fn world_bounds(&self) -> ([f64; 3], [f64; 3]) {
-        let a = self.transform.to_world([0.0; 3]);
-        let b = self.transform.to_world(self.extent_voxels());
-        (a, b)
+        self.transform.world_box([0.0; 3], self.extent_voxels())
     }
 
     /// Smallest and largest ordinate: bounds every value of the field (on demand: a
@@ -805,8 +727,7 @@ impl BtVolume {
     #[must_use]
     pub fn value_gradient(&self, world: [f64; 3]) -> (f64, [f64; 3]) {
         let (v, g) = self.value_gradient_voxel(self.transform.to_voxel(world));
-        let s = self.transform.spacing;
-        (v, [g[0] / s[0], g[1] / s[1], g[2] / s[2]])
+        (v, self.transform.gradient_to_world(g))
     }
 
     /// [`Self::value_gradient`] reading through `view` (made by [`Self::active`]).
@@ -822,8 +743,7 @@ impl BtVolume {
             crate::lattice::barycentric(f, h),
         );
         let r = self.refinement as f64;
-        let s = self.transform.spacing;
-        (val, [g[0] * r / s[0], g[1] * r / s[1], g[2] * r / s[2]])
+        (val, self.transform.gradient_to_world(g.map(|v| v * r)))
     }
 
     /// A copy in another precision.
@@ -880,9 +800,8 @@ impl BtVolume {
     pub fn active_bounds(&self, isos: &[f64]) -> Result<Option<([f64; 3], [f64; 3])>> {
         let to_world = |lo: [usize; 3], hi: [usize; 3]| {
             let r = self.refinement as f64;
-            let a = self.transform.to_world(lo.map(|v| v as f64 / r));
-            let b = self.transform.to_world(hi.map(|v| v as f64 / r));
-            (a, b)
+            self.transform
+                .world_box(lo.map(|v| v as f64 / r), hi.map(|v| v as f64 / r))
         };
         if let Store::OnDemand(od) = &self.storage {
             return Ok(od.active_box(isos)?.map(|(lo, hi)| to_world(lo, hi)));

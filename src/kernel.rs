@@ -292,6 +292,7 @@ impl BtFilter {
             transform: WorldTransform {
                 origin: [-(r as f64); 3],
                 spacing: [1.0; 3],
+                ..Default::default()
             },
             voxels: [2 * r; 3],
         };

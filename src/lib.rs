@@ -25,6 +25,7 @@ pub mod lattice;
 pub mod ondemand;
 pub mod progress;
 pub mod reconstruction;
+pub mod transform;
 pub mod volume;
 
 pub use btvolume::{BtVolume, KeptLevels, Ordinates, Precision, WorldTransform};

@@ -372,11 +372,7 @@ fn edge_vertex(
         pa[2] + t * (pb[2] - pa[2]),
     ];
     let world = tr.to_world([cube_pt[0] / r, cube_pt[1] / r, cube_pt[2] / r]);
-    let gw = [
-        g[0] * r / tr.spacing[0],
-        g[1] * r / tr.spacing[1],
-        g[2] * r / tr.spacing[2],
-    ];
+    let gw = tr.gradient_to_world(g.map(|v| v * r));
     (world, normalize(bt.shading_gradient(world, gw, normals)))
 }
 

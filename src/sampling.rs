@@ -124,7 +124,7 @@ pub fn sample_isosurface(
             }
             Box::new(move |p| {
                 let (v, g) = r.value_gradient_voxel(bt.transform().to_voxel(p));
-                (v, std::array::from_fn(|k| g[k] / spacing[k]))
+                (v, bt.transform().gradient_to_world(g))
             })
         }
     };

@@ -220,6 +220,13 @@ impl SampledVolume {
         self.transform
     }
 
+    /// Replaces the voxel-to-world transform (checked as by [`WorldTransform::validate`]).
+    pub fn set_transform(&mut self, t: WorldTransform) -> Result<()> {
+        t.validate()?;
+        self.transform = t;
+        Ok(())
+    }
+
     /// Sample at `(x, y, z)`, with the boundary rule outside the grid.
     #[inline]
     #[must_use]

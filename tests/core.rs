@@ -195,6 +195,7 @@ fn least_squares_fit_of_a_cubic_is_exact() {
         transform: WorldTransform {
             origin: [-2.0, -1.0, 0.5],
             spacing: [0.5, 0.75, 1.0],
+            ..Default::default()
         },
         voxels: [5, 4, 3],
     };

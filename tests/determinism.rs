@@ -81,6 +81,7 @@ fn fits_are_bit_identical_for_any_thread_count() {
         transform: WorldTransform {
             origin: [-1.0, 0.5, 0.0],
             spacing: [0.4, 0.5, 0.3],
+            ..Default::default()
         },
         voxels: [7, 6, 5],
     };

@@ -350,7 +350,6 @@ fn series_btvol_cannot_read_as_one_volume_are_clear_errors() {
     );
     let v = read_volume(&other_files[0], &ReadOptions::default()).unwrap();
     assert_eq!(v.dims(), [20, 16, 5]);
-    // A rotated grid is refused, not placed elsewhere.
     let dir = tempfile::tempdir().unwrap();
     let (cs, sn) = (0.5f64.cos(), 0.5f64.sin());
     write_series(
@@ -365,8 +364,17 @@ fn series_btvol_cannot_read_as_one_volume_are_clear_errors() {
         ),
         "",
     );
-    let e = read_err(dir.path());
-    assert_unsupported(&e, "rotated");
+    // A rotated grid keeps its slices in order, with a direction matrix.
+    let v = read_volume(dir.path(), &ReadOptions::default()).unwrap();
+    let d = v.transform().direction;
+    for (a, want) in [[cs, sn, 0.0], [-sn, cs, 0.0], [0.0, 0.0, 1.0]]
+        .iter()
+        .enumerate()
+    {
+        for r in 0..3 {
+            assert!((d[r][a] - want[r]).abs() < 1e-6, "{d:?}");
+        }
+    }
     // A gantry tilt: every slice shifted sideways by the same step.
     let dir = tempfile::tempdir().unwrap();
     write_series(

@@ -353,3 +353,55 @@ fn gpu_volume_split_into_slabs_renders_like_one_slab_and_the_cpu() {
         );
     }
 }
+
+/// A rotated, and a rotated and mirrored, volume (anisotropic spacing): the GPU works
+/// in the grid frame (the camera carried there, faces turned for the mirror) and must
+/// give the CPU's image of the world-space volume.
+#[test]
+fn gpu_matches_cpu_on_rotated_and_mirrored_volumes() {
+    let Some(ctx) = gpu() else { return };
+    let (s, c) = 0.8f64.sin_cos();
+    // About (0, 0, 1) then about (1, 0, 0).
+    let rz = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+    let rx = [[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]];
+    let rot: [[f64; 3]; 3] =
+        std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| rx[i][k] * rz[k][j]).sum()));
+    let mut mirror = rot;
+    for row in &mut mirror {
+        row[2] = -row[2];
+    }
+    let bucky = convolved(btvol::synthetic::bucky(32).unwrap(), Kernel::CatmullRom);
+    let levels = vec![
+        IsoLevel {
+            value: 20.0,
+            color: [0.3, 0.6, 1.0],
+            opacity: 0.35,
+        },
+        IsoLevel::opaque(120.0, [1.0, 0.8, 0.3]),
+    ];
+    for (name, d) in [("rotated", rot), ("mirrored", mirror)] {
+        let mut bt = bucky.clone();
+        bt.set_transform(WorldTransform {
+            origin: [4.0, -2.0, 7.0],
+            spacing: [1.0, 0.8, 1.25],
+            direction: d,
+        })
+        .unwrap();
+        for persp in [false, true] {
+            let (lo, hi) = bt.world_bounds();
+            let cam = Camera::framing(lo, hi, [0.3, -0.45, -1.0], [0.0, 1.0, 0.0], persp, 200, 160);
+            let opts = RenderOptions::default();
+            let cpu = render_cpu(&bt, &cam, &levels, &opts).unwrap();
+            let mut r = GpuRenderer::new(&ctx, &bt).unwrap();
+            let gpu = r.render(&cam, &levels, &opts).unwrap();
+            let cos_at = |i: usize| {
+                let w = cam.width as usize;
+                let ray = cam.ray((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+                let (_, g) = bt.value_gradient(ray.at(cpu.depth[i] as f64));
+                let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+                (g[0] * ray.dir[0] + g[1] * ray.dir[1] + g[2] * ray.dir[2]) / gn.max(1e-300)
+            };
+            assert_parity(&format!("{name} persp={persp}"), &cpu, &gpu, &cos_at);
+        }
+    }
+}

@@ -76,6 +76,7 @@ fn test_volume(dims: [usize; 3], seed: u64) -> SampledVolume {
         WorldTransform {
             origin: [-1.5, 2.25, 100.0],
             spacing: [0.5, 0.957, 1.25],
+            ..Default::default()
         },
     )
     .unwrap()
@@ -250,6 +251,7 @@ fn small_positive_volume() -> SampledVolume {
         WorldTransform {
             origin: [0.5, -7.0, 3.25],
             spacing: [0.3, 0.6, 2.0],
+            ..Default::default()
         },
     )
     .unwrap()
@@ -659,7 +661,7 @@ fn bad_headers_give_clear_errors() {
         ),
         (
             "NRRD0004\ntype: float\ndimension: 3\nsizes: 1 1 1\nspace directions: (1,1,0) (0,1,0) (0,0,1)\nendian: little\nencoding: raw\n\n0000",
-            "rotated",
+            "not orthonormal",
             "a.nrrd",
         ),
         (
@@ -690,9 +692,12 @@ fn bad_headers_give_clear_errors() {
         assert!(e.contains(needle) && e.contains(name), "{text:?}: {e}");
     }
     let m = "ObjectType = Image\nNDims = 3\nDimSize = 1 1 1\nElementType = MET_FLOAT\n\
-             TransformMatrix = 0.8 0.6 0 -0.6 0.8 0 0 0 1\nElementDataFile = LOCAL\n0000";
+             TransformMatrix = 0.8 0.6 0 0 1 0 0 0 1\nElementDataFile = LOCAL\n0000";
     let e = metaimage::decode_metaimage("r.mha", m.as_bytes(), None).unwrap_err();
-    assert!(matches!(e, Error::Unsupported(_)) && e.to_string().contains("r.mha"));
+    assert!(
+        e.to_string().contains("r.mha") && e.to_string().contains("not orthonormal"),
+        "{e}"
+    );
     let e = metaimage::decode_metaimage("r.mha", b"hello world", None).unwrap_err();
     assert!(e.to_string().contains("r.mha"), "{e}");
     // Wrong magic everywhere.
@@ -823,7 +828,15 @@ fn unsupported_features_are_reported() {
         let e = r.unwrap_err();
         assert!(matches!(e, Error::Unsupported(_)), "{e}");
     };
-    // DX: binary data, a rotated grid, cell-centred data.
+    // DX: a sheared grid is an error naming the field.
+    let dx = std::fs::read_to_string(data("tiny.dx")).unwrap();
+    let e = dx::decode_dx(
+        "r.dx",
+        dx.replace("delta 0.1 0 0", "delta 0.1 0.1 0").as_bytes(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("not orthonormal"), "{e}");
+    // DX: binary data, cell-centred data.
     let dx = std::fs::read_to_string(data("tiny.dx")).unwrap();
     unsupported(dx::decode_dx(
         "b.dx",
@@ -832,10 +845,6 @@ fn unsupported_features_are_reported() {
             "rank 0 items 24 binary data follows",
         )
         .as_bytes(),
-    ));
-    unsupported(dx::decode_dx(
-        "r.dx",
-        dx.replace("delta 0.1 0 0", "delta 0.1 0.1 0").as_bytes(),
     ));
     unsupported(dx::decode_dx(
         "c.dx",
@@ -895,6 +904,7 @@ fn random_bt(cubes: [usize; 3], refinement: usize, seed: u64, p: Precision) -> B
     let t = WorldTransform {
         origin: [1.0, -2.0, 0.5],
         spacing: [0.5, 0.25, 2.0],
+        ..Default::default()
     };
     BtVolume::from_lattice(cubes, refinement, ord, t, p).unwrap()
 }
@@ -1257,7 +1267,7 @@ fn btv_malformed_bytes_are_errors() {
     assert!(matches!(e, Error::Format(_)) && e.to_string().contains("magic"));
     // Future version: a clear error even with a valid checksum.
     let mut b = good.clone();
-    b[8..12].copy_from_slice(&2u32.to_le_bytes());
+    b[8..12].copy_from_slice(&3u32.to_le_bytes());
     fix_header_crc(&mut b);
     let e = decode(&b).unwrap_err();
     assert!(

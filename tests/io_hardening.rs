@@ -570,7 +570,14 @@ fn control_bytes_from_files_are_escaped_in_messages() {
 
 #[test]
 fn transforms_must_be_within_sane_bounds() {
-    let t = |origin: [f64; 3], spacing: [f64; 3]| WorldTransform { origin, spacing }.validate();
+    let t = |origin: [f64; 3], spacing: [f64; 3]| {
+        WorldTransform {
+            origin,
+            spacing,
+            ..Default::default()
+        }
+        .validate()
+    };
     for s in [5e-324, 1e-31, 1e31, 0.0, -1.0, f64::NAN, f64::INFINITY] {
         assert!(t([0.0; 3], [1.0, s, 1.0]).is_err(), "spacing {s}");
     }

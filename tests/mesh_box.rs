@@ -120,6 +120,7 @@ fn pieces_with_ghost_layers_give_the_serial_surface() {
                 let t = WorldTransform {
                     origin,
                     spacing: [1.0; 3],
+                    ..Default::default()
                 };
                 let piece = SampledVolume::from_slice(&data, dims, t).unwrap();
                 let bt = bt_of(&piece, kernel.clone(), refinement);

@@ -1,8 +1,9 @@
 //! Voxels land where the file puts them: flipped and permuted grids in NIfTI (sform,
 //! qform with qfac, checked against nibabel's affine on files nibabel writes), NRRD
 //! `space directions`, MetaImage `TransformMatrix` and OpenDX deltas are reordered so
-//! that every sample keeps its world position; meshes come out in world space; rotated
-//! grids and spacings that make no sense are errors naming the field.
+//! that every sample keeps its world position; rotated grids (NIfTI, NRRD, MetaImage)
+//! keep their samples and get a direction matrix; meshes come out in world space;
+//! sheared grids and spacings that make no sense are errors naming the field.
 
 use std::path::Path;
 use std::process::Command;
@@ -15,8 +16,9 @@ use btvol::{convolve, BtFilter, ConvolveOptions, FilterOptions, Kernel, SampledV
 fn sample_at(v: &SampledVolume, p: [f64; 3]) -> f32 {
     let t = v.transform();
     let d = v.dims();
+    let voxel = t.to_voxel(p);
     let m: [usize; 3] = std::array::from_fn(|k| {
-        let x = (p[k] - t.origin[k]) / t.spacing[k];
+        let x = voxel[k];
         let r = x.round();
         assert!(
             (x - r).abs() < 1e-4,
@@ -50,7 +52,7 @@ fn python(dir: &Path, body: &str) -> String {
 
 /// NIfTI files written by nibabel: every voxel's value at the world position nibabel's
 /// affine gives it (the MNI template's x flip, a permuted and flipped sform, a
-/// qform-only file with qfac = -1); a rotated one is refused.
+/// qform-only file with qfac = -1, a rotated sform, a rotated qform with qfac = -1).
 #[test]
 fn nifti_voxels_sit_where_nibabel_puts_them() {
     let dir = tempfile::tempdir().unwrap();
@@ -89,7 +91,9 @@ for _ in range(20):
     w = img.affine @ np.array([*idx, 1.0])
     print(real, float(vol[idx]), *w[:3])
 c, s = np.cos(0.5), np.sin(0.5)
-nib.save(nib.Nifti1Image(data, np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])), "rot.nii")
+save("rot.nii", np.array([[1.5 * c, -s, 0, 3], [1.5 * s, c, 0, -7], [0, 0, 2, 11], [0, 0, 0, 1.0]]))
+# Rotated about x with z flipped (qfac = -1 in the qform).
+save("rotq.nii", np.array([[1, 0, 0, 0], [0, c, s, 0], [0, s, -c, 0], [0, 0, 0, 1.0]]), sform=False)
 "#,
     );
     let mut checked = 0;
@@ -102,7 +106,7 @@ nib.save(nib.Nifti1Image(data, np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 
         assert_eq!(sample_at(&v, p), value, "{line}");
         checked += 1;
     }
-    assert_eq!(checked, 35);
+    assert_eq!(checked, 45);
     // The atlas spans x in [-90, 90] (it was placed at [90, 270] before).
     let atlas = read_volume(
         "/usr/share/mricron/templates/AICHAmc.nii.gz",
@@ -113,9 +117,12 @@ nib.save(nib.Nifti1Image(data, np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 
     // x = 90 - 2 i over 10 voxels: the grid spans [72, 90], not [90, 108].
     let mni = read_volume(dir.path().join("mni.nii"), &ReadOptions::default()).unwrap();
     assert_eq!(mni.transform().origin[0], 72.0);
-    let e = read_volume(dir.path().join("rot.nii"), &ReadOptions::default()).unwrap_err();
-    assert!(e.to_string().contains("rotated grid"), "{e}");
-    assert!(e.to_string().contains("sform"), "{e}");
+    let rot = read_volume(dir.path().join("rot.nii"), &ReadOptions::default()).unwrap();
+    let t = rot.transform();
+    assert!(!t.is_axis_aligned() && !t.is_mirrored(), "{t:?}");
+    assert_eq!(rot.dims(), [10, 12, 8]);
+    let rotq = read_volume(dir.path().join("rotq.nii"), &ReadOptions::default()).unwrap();
+    assert!(rotq.transform().is_mirrored(), "{:?}", rotq.transform());
 }
 
 /// The issue's NRRD: directions (-1,0,0), (0,-1,0), (0,0,2) and origin (10,20,30); a
@@ -159,11 +166,43 @@ fn a_flipped_nrrd_places_its_blob_and_mesh_at_the_true_centre() {
     for (k, want) in [5.0, 10.0, 50.0].into_iter().enumerate() {
         assert!((c[k] - want).abs() < 0.05, "mesh centroid {c:?}");
     }
-    // Rotated directions and spacings that make no sense are errors naming the field.
+    // The same blob on a rotated grid: index axes 0, 1 turned about z (its samples
+    // stay in file order, with a direction matrix); the blob's centre, index
+    // (5, 10, 10), lies at (10, 20, 30) + 5 (0.8, 0.6, 0) + 10 (-0.6, 0.8, 0) + 10 (0, 0, 2).
+    let h = format!(
+        "NRRD0004\ntype: float\ndimension: 3\nspace: left-posterior-superior\n\
+         sizes: {nx} {ny} {nz}\nspace directions: (0.8,0.6,0) (-0.6,0.8,0) (0,0,2)\n\
+         space origin: (10,20,30)\nendian: little\nencoding: raw\n\n"
+    );
+    let mut b = h.into_bytes();
+    b.extend_from_slice(&data);
+    std::fs::write(&path, &b).unwrap();
+    let v = read_volume(&path, &ReadOptions::default()).unwrap();
+    let centre = [8.0, 31.0, 50.0];
+    assert_eq!(sample_at(&v, centre), 0.0);
+    let bt = convolve(&v, &f, &ConvolveOptions::default()).unwrap();
+    let mesh = extract_mesh(&bt, 3.0, &MeshOptions::default()).unwrap();
+    let n = mesh.positions.len() as f64;
+    let c: [f64; 3] = std::array::from_fn(|k| mesh.positions.iter().map(|p| p[k]).sum::<f64>() / n);
+    for k in 0..3 {
+        assert!(
+            (c[k] - centre[k]).abs() < 0.05,
+            "rotated mesh centroid {c:?}"
+        );
+    }
+    // Every vertex on the sphere of radius 3 about the true centre.
+    for p in &mesh.positions {
+        let r = (0..3)
+            .map(|k| (p[k] - centre[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!((r - 3.0).abs() < 0.1, "vertex {p:?} at radius {r}");
+    }
+    // Sheared directions and spacings that make no sense are errors naming the field.
     let cases = [
         (
-            "space directions: (0.8,0.6,0) (-0.6,0.8,0) (0,0,1)",
-            "rotated grid",
+            "space directions: (0.8,0.6,0) (0,1,0) (0,0,1)",
+            "not orthonormal",
         ),
         ("spacings: nan 1 1", "spacings"),
         ("spacings: -1 1 1", "spacings"),
@@ -265,6 +304,26 @@ fn metaimage_and_dx_axes_are_reordered_in_place() {
     let mut rb = r.into_bytes();
     rb.extend_from_slice(&raw);
     std::fs::write(&mha, &rb).unwrap();
+    // Rotated: index axis a runs along row a of the matrix, so sample (x, y, z) lies at
+    // the offset + 2x (0.8, 0.6, 0) + 0.5y (-0.6, 0.8, 0) + 3z (0, 0, 1).
+    let v = read_volume(&mha, &ReadOptions::default()).unwrap();
+    assert_eq!(v.dims(), [nx, ny, nz]);
+    for z in 0..nz {
+        for y in 0..ny {
+            for x in 0..nx {
+                let (x2, y5) = (2.0 * x as f64, 0.5 * y as f64);
+                let w = [
+                    1.0 + 0.8 * x2 - 0.6 * y5,
+                    2.0 + 0.6 * x2 + 0.8 * y5,
+                    3.0 + 3.0 * z as f64,
+                ];
+                assert_eq!(sample_at(&v, w), value(x, y, z));
+            }
+        }
+    }
+    // A sheared matrix is an error naming the field.
+    let sheared = String::from_utf8_lossy(&rb).replace("0.8 0.6 0 -0.6 0.8 0", "0.8 0.6 0 0 1 0");
+    std::fs::write(&mha, sheared.as_bytes()).unwrap();
     let e = read_volume(&mha, &ReadOptions::default()).unwrap_err();
     assert!(e.to_string().contains("TransformMatrix"), "{e}");
 }

@@ -34,6 +34,7 @@ fn unit_grid(n: usize) -> Grid {
         transform: WorldTransform {
             origin: [0.0; 3],
             spacing: [1.0; 3],
+            ..Default::default()
         },
         voxels: [n; 3],
     }

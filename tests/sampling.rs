@@ -21,6 +21,7 @@ fn sphere_distance_bt(spacing: [f64; 3]) -> BtVolume {
     let t = WorldTransform {
         origin: [0.0; 3],
         spacing,
+        ..Default::default()
     };
     let vol = SampledVolume::from_fn([22; 3], t, |p| {
         (0..3)

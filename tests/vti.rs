@@ -60,6 +60,8 @@ img.SetSpacing(0.5, 0.25, 2.0)
 img.SetOrigin(1.0, 2.0, 3.0)
 if flip == "flip":
     img.SetDirectionMatrix(-1, 0, 0, 0, 1, 0, 0, 0, 1)
+if flip == "rot":
+    img.SetDirectionMatrix(0.8, 0, 0.6, 0, 1, 0, 0.6, 0, -0.8)
 k, j, i = np.meshgrid(np.arange(4), np.arange(6), np.arange(6), indexing="ij")
 f = (i + 10 * j + 100 * k).astype(dtype).ravel()
 g = numpy_to_vtk(2 * f, deep=1)
@@ -80,11 +82,53 @@ else:
 {"UInt32": w.SetHeaderTypeToUInt32, "UInt64": w.SetHeaderTypeToUInt64}[header]()
 {"little": w.SetByteOrderToLittleEndian, "big": w.SetByteOrderToBigEndian}[order]()
 assert w.Write() == 1
+if flip == "rot":
+    # Where VTK puts a few samples: value and world point.
+    for ijk in [(2, -1, 3), (7, 4, 6), (3, 0, 5), (6, 2, 4)]:
+        n = (ijk[0] - 2) + 6 * (ijk[1] + 1) + 36 * (ijk[2] - 3)
+        p = [0.0, 0.0, 0.0]
+        img.TransformIndexToPhysicalPoint(ijk, p)
+        print(f[n], *p)
 print("ok")
 "#;
 
 fn sample(v: &SampledVolume, x: usize, y: usize, z: usize) -> f32 {
     v.data()[[z, y, x]]
+}
+
+/// A rotated and mirrored Direction: btvol's samples sit at the world points VTK's
+/// `TransformIndexToPhysicalPoint` gives them.
+#[test]
+fn a_rotated_vti_puts_its_samples_where_vtk_does() {
+    let dir = tempfile::tempdir().unwrap();
+    for (mode, comp) in [("ascii", "none"), ("appended", "zlib")] {
+        let path = dir.path().join(format!("rot-{mode}.vti"));
+        let p = path.to_str().unwrap();
+        let Some(out) = vtk_python(
+            WRITE,
+            &[p, mode, "raw", comp, "UInt64", "little", "float32", "rot"],
+        ) else {
+            return;
+        };
+        let v = read_volume(&path, &ReadOptions::default()).unwrap();
+        let t = v.transform();
+        assert!(t.is_mirrored(), "{t:?}");
+        let mut n = 0;
+        for line in out.lines().filter(|l| *l != "ok") {
+            let f: Vec<f64> = line
+                .split_whitespace()
+                .map(|x| x.parse().unwrap())
+                .collect();
+            let m = t.to_voxel([f[1], f[2], f[3]]);
+            let i = m.map(|c| {
+                assert!((c - c.round()).abs() < 1e-9, "{line}: voxel {m:?}");
+                c.round() as usize
+            });
+            assert_eq!(sample(&v, i[0], i[1], i[2]) as f64, f[0], "{line}");
+            n += 1;
+        }
+        assert_eq!(n, 4);
+    }
 }
 
 #[test]
@@ -179,6 +223,7 @@ fn btvol_writes_vti_that_vtk_and_btvol_read_back() {
     let t = WorldTransform {
         origin: [-1.5, 0.25, 7.0],
         spacing: [0.5, 1.25, 0.75],
+        ..Default::default()
     };
     let vol =
         SampledVolume::from_fn([5, 4, 3], t, |p| (p[0] * 3.0 + p[1] * 7.0 - p[2]).round()).unwrap();
@@ -299,7 +344,7 @@ fn broken_vti_files_are_clear_errors() {
         ("vec.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" NumberOfComponents=\"3\" format=\"ascii\">1 2 3</DataArray>"), "one-component"),
         ("b64.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"binary\">!!!!!!!!!!!!!!!!</DataArray>"), "base64"),
         ("spacing.vti", wrap("Spacing=\"0 1 1\"", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3 4</DataArray>"), "spacing"),
-        ("rotated.vti", wrap("Direction=\"0.8 -0.6 0 0.6 0.8 0 0 0 1\"", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3 4</DataArray>"), "rotated"),
+        ("sheared.vti", wrap("Direction=\"1 0.5 0 0 1 0 0 0 1\"", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3 4</DataArray>"), "not orthonormal"),
         ("appended.vti", wrap("", "<DataArray type=\"Float32\" Name=\"a\" format=\"appended\" offset=\"0\"/>"), "AppendedData"),
         ("negative.vti", wrap("Spacing=\"-1 1 1\"", "<DataArray type=\"Float32\" Name=\"a\" format=\"ascii\">1 2 3 4</DataArray>"), "Spacing"),
         // A UInt64 header whose base64 ends early (7 bytes): short, not a panic.

@@ -249,6 +249,7 @@ fn convolve(
     let transform = WorldTransform {
         spacing: three(spacing, "spacing")?,
         origin: three(origin, "origin")?,
+        ..Default::default()
     };
     let arr: &Bound<'_, numpy::PyUntypedArray> = array.downcast()?;
     if arr.ndim() != 3 {

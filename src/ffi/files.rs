@@ -2,11 +2,12 @@
 
 use std::ffi::c_char;
 
-use super::{arg, boundary, btv_status, check_optional_out, give, out, slice_mut, FfiError};
+use super::{arg, boundary, btv_status, check_optional_out, give, out, slice, slice_mut, FfiError};
 use crate::btvolume::Precision;
 use crate::error::invalid;
 use crate::ffi::handles::{btv_bt, btv_precision, btv_volume};
 use crate::io::btv::{load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
+use crate::transform::orthonormalize;
 
 /// How a .btv file is written (pass NULL for the defaults: the volume's precision,
 /// no culling).
@@ -134,7 +135,7 @@ pub struct btv_read_options {
 /// Errors: NULL_POINTER (path, out); INVALID_ARGUMENT (path or npz_array not UTF-8,
 /// a headerless `.raw` file: use `btv_volume_new` with its layout); IO (missing file,
 /// a FIFO or device); FORMAT (malformed, truncated or corrupt files, bad
-/// spacings); UNSUPPORTED (unknown extension, rotated grids, detached data outside the
+/// spacings, sheared grids); UNSUPPORTED (unknown extension, detached data outside the
 /// folder without `allow_outside_dir`); TOO_LARGE (beyond 2^32 samples or the memory
 /// limit, checked before the samples are read).
 ///
@@ -164,7 +165,8 @@ pub unsafe extern "C" fn btv_volume_read(
 
 /// Writes the volume's spacing and the world position of sample (0, 0, 0) (3 doubles
 /// each) to the given pointers; either may be NULL. Sample `(i, j, k)` lies at
-/// `origin + spacing * (i, j, k)` per axis.
+/// `origin + D * (spacing * (i, j, k))`, with `D` the direction matrix
+/// (`btv_volume_get_direction`; the identity for axis-aligned grids).
 ///
 /// Errors: NULL_POINTER (volume).
 #[no_mangle]
@@ -187,5 +189,70 @@ pub extern "C" fn btv_volume_get_transform(
             }
         }
         Ok(())
+    })
+}
+
+/// Writes a direction matrix (9 doubles, row-major like VTK's `GetDirectionMatrix`:
+/// column `a` is the world direction of index axis `a`) to `direction`.
+fn write_direction(direction: *mut f64, d: &[[f64; 3]; 3]) -> Result<(), FfiError> {
+    let o = slice_mut(direction, 9, 9, "direction")?;
+    for (dst, src) in o.iter_mut().zip(d.iter().flatten()) {
+        *dst = *src;
+    }
+    Ok(())
+}
+
+/// Writes the volume's direction matrix (9 doubles, row-major: column `a` is the world
+/// direction of index axis `a`, as `vtkImageData::GetDirectionMatrix`) to `direction`.
+/// The identity for axis-aligned grids; readers fill it from the file (NRRD `space
+/// directions`, MetaImage `TransformMatrix`, NIfTI sform/qform, DICOM Image
+/// Orientation, VTK `Direction`).
+///
+/// Errors: NULL_POINTER (volume, direction).
+#[no_mangle]
+pub extern "C" fn btv_volume_get_direction(
+    volume: *const btv_volume,
+    direction: *mut f64,
+) -> btv_status {
+    boundary(|| {
+        let v = &arg(volume, "volume")?.inner;
+        write_direction(direction, &v.transform().direction)
+    })
+}
+
+/// Sets the volume's direction matrix (9 doubles, row-major, as
+/// `btv_volume_get_direction`). A BT Volume convolved from the volume carries it:
+/// renderers, meshes and value queries then work in world space. The matrix must be
+/// orthonormal (a rotation, possibly with a reflection) to 1e-4 (float rounding); it is
+/// made exactly orthonormal. On error the volume is unchanged.
+///
+/// Errors: NULL_POINTER (volume, direction); INVALID_ARGUMENT (NaN/Inf, singular,
+/// sheared or scaled matrices).
+#[no_mangle]
+pub extern "C" fn btv_volume_set_direction(
+    volume: *mut btv_volume,
+    direction: *const f64,
+) -> btv_status {
+    boundary(|| {
+        let v = &mut out(volume, "volume")?.inner;
+        let d = slice(direction, 9, "direction")?;
+        let m: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| d[3 * r + c]));
+        let mut t = v.transform();
+        t.direction = orthonormalize(m, "direction")?;
+        v.set_transform(t)?;
+        Ok(())
+    })
+}
+
+/// Writes the BT Volume's direction matrix (9 doubles, row-major, as
+/// `btv_volume_get_direction`): the one of the volume it was convolved from, or of the
+/// `.btv` file it was loaded from.
+///
+/// Errors: NULL_POINTER (bt, direction).
+#[no_mangle]
+pub extern "C" fn btv_bt_get_direction(bt: *const btv_bt, direction: *mut f64) -> btv_status {
+    boundary(|| {
+        let b = &arg(bt, "bt")?.inner;
+        write_direction(direction, &b.transform().direction)
     })
 }

@@ -287,6 +287,7 @@ fn transform_of(origin: *const f64, spacing: *const f64) -> Result<WorldTransfor
     let t = WorldTransform {
         origin: vec3_or(origin, [0.0; 3], "origin")?,
         spacing: vec3_or(spacing, [1.0; 3], "spacing")?,
+        ..Default::default()
     };
     t.validate()?;
     Ok(t)

@@ -166,7 +166,7 @@ pub extern "C" fn btv_mesh_sample_surface(
             let r = arg(reconstruction, "reconstruction")?;
             if r.transform != b.transform() {
                 return Err(invalid(
-                    "the reconstruction's spacing and origin are not the BT Volume's: \
+                    "the reconstruction's spacing, origin and direction are not the BT Volume's: \
                      reconstruct the volume the BT Volume was convolved from",
                 )
                 .into());

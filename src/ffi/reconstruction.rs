@@ -69,7 +69,7 @@ pub extern "C" fn btv_reconstruction_value_gradient(
         let r = arg(reconstruction, "reconstruction")?;
         value_gradient_at(point, value, gradient, |p| {
             let (f, g) = r.inner.value_gradient_voxel(r.transform.to_voxel(p));
-            (std::array::from_fn(|k| g[k] / r.transform.spacing[k]), f)
+            (r.transform.gradient_to_world(g), f)
         })
     })
 }

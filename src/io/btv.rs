@@ -34,8 +34,11 @@ use crate::lattice::LatticeDims;
 
 /// The 8 magic bytes that open every `.btv` file.
 pub const MAGIC: [u8; 8] = *b"BTVOL\0\0\0";
-/// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The format version this build writes (it reads this one and version 1, whose
+/// volumes are axis-aligned).
+pub const VERSION: u32 = 2;
+/// Bytes of the direction matrix at the end of a version 2 metadata block.
+const DIRECTION_BYTES: usize = 72;
 /// Bytes of the fixed part of the header (before the metadata block).
 pub const FIXED_HEADER_BYTES: usize = 152;
 /// Largest metadata block accepted.
@@ -247,6 +250,9 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
     put_str(&mut meta_block, &meta.kernel)?;
     put_str(&mut meta_block, &meta.fit_mode)?;
     put_str(&mut meta_block, &meta.source)?;
+    for v in bt.transform().direction.iter().flatten() {
+        meta_block.extend_from_slice(&v.to_le_bytes());
+    }
     if meta_block.len() > MAX_META_BYTES {
         return Err(Error::InvalidArgument(format!(
             "metadata of {} bytes exceeds the {MAX_META_BYTES} allowed",
@@ -384,7 +390,7 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
         return Err(fmt_err(format!("truncated: {len} bytes")));
     }
     let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
-    if version != VERSION {
+    if version != VERSION && version != 1 {
         return Err(fmt_err(if version > VERSION {
             format!("format version {version} is newer than this btvol reads ({VERSION}); upgrade btvol")
         } else {
@@ -469,7 +475,7 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
             "macrocell size {macrocell} is not in 1..={MAX_MACROCELL}"
         )));
     }
-    let transform = WorldTransform { origin, spacing };
+    let mut transform = WorldTransform::axis_aligned(origin, spacing);
     transform.validate().map_err(fmt_err)?;
     if flags & FLAG_WINDOW == 0 && (lo != 0.0 || hi != 0.0) {
         return Err(fmt_err(format!(
@@ -564,6 +570,15 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
     let kernel = get_str(m, &mut at, "kernel")?;
     let fit_mode = get_str(m, &mut at, "fit mode")?;
     let source = get_str(m, &mut at, "source")?;
+    if version >= 2 {
+        if m.len() < at + DIRECTION_BYTES {
+            return Err(fmt_err("metadata block ends before the direction matrix"));
+        }
+        let mut dr = Rd { b: m, at };
+        transform.direction = std::array::from_fn(|_| std::array::from_fn(|_| dr.f64()));
+        at += DIRECTION_BYTES;
+        transform.validate().map_err(fmt_err)?;
+    }
     if at != m.len() {
         return Err(fmt_err(format!(
             "{} stray bytes after the metadata",

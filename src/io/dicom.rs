@@ -14,8 +14,8 @@
 //! that says so. Pixel values go through the Modality LUT (Rescale Slope and
 //! Intercept: Hounsfield units for CT). The world is DICOM's patient coordinates (LPS:
 //! x towards the patient's left, y posterior, z superior, in mm); the placement is
-//! [`super::finish_placed_volume`]'s (flipped and permuted axes reordered, rotated
-//! grids refused). Transfer syntaxes: native (implicit and explicit VR, either
+//! [`super::finish_placed_volume`]'s (flipped and permuted axes reordered, oblique
+//! slices kept with a direction matrix). Transfer syntaxes: native (implicit and explicit VR, either
 //! endian), RLE lossless, JPEG baseline, extended and lossless; JPEG 2000, JPEG-LS and
 //! deflated data sets are refused with their names.
 

@@ -7,7 +7,8 @@
 //! DX stores grid data with the **last** count varying fastest (`n2`, i.e. z); the
 //! reader reorders it to x fastest. Counts are taken as (x, y, z); each delta is the
 //! world step along its count's axis: axis-aligned, possibly flipped or permuted (the
-//! samples are reordered so that every voxel keeps its place), never rotated.
+//! samples are reordered so that every voxel keeps its place), or rotated (kept with
+//! a direction matrix).
 
 use std::path::Path;
 

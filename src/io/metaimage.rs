@@ -6,7 +6,7 @@
 //! (zlib), `HeaderSize` (-1: data at the end of the data file), `BinaryData = False`
 //! (ASCII samples). `TransformMatrix` (the direction of index axis `a` as values
 //! `3a..3a+3`, as ITK writes it) may flip or permute the axes: the samples are
-//! reordered so that every voxel keeps its place; rotated grids are refused. World
+//! reordered so that every voxel keeps its place; rotated grids get a direction matrix. World
 //! coordinates are the file's (LPS for ITK's files; `AnatomicalOrientation` is not
 //! read).
 

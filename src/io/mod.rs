@@ -18,7 +18,8 @@
 //! Every reader returns samples x fastest (`[[z, y, x]]`) with spacing and origin
 //! filled in, placed where the file puts them ([`finish_placed_volume`]): axes the file
 //! flips or permutes against the world axes are reordered so that every voxel keeps
-//! its world position; grids rotated against the world axes are refused.
+//! its world position; grids rotated against the world axes keep their sample order
+//! and get a direction matrix (`WorldTransform::direction`); sheared grids are refused.
 //!
 //! Readers never panic and never allocate more than the file justifies: declared
 //! sizes are checked against the file's length (or, for compressed data, against the

@@ -7,7 +7,8 @@
 //! `qform_code > 0`, else `pixdim[1..=3]` along the axes from 0. World coordinates are
 //! NIfTI's RAS+ (x to the right, y anterior, z superior; LPS tools such as ITK show x
 //! and y negated). Flipped and permuted axes are reordered so that every voxel keeps
-//! its place (the MNI templates' sform has -2 on x); rotated grids are refused.
+//! its place (the MNI templates' sform has -2 on x); rotated grids get a direction
+//! matrix.
 //! Volumes with more than three dimensions must have size 1 beyond the third.
 
 use std::io::Read;

@@ -2,7 +2,7 @@
 //! header's blank line, or `.nhdr` naming a `data file`. Encodings raw, gzip and
 //! ascii; every scalar type of [`DType`]; `spacings` (positive) or `space
 //! directions` (axis-aligned, possibly flipped or permuted: the samples are reordered
-//! so that every voxel keeps its place; rotated grids are refused); `space origin`;
+//! so that every voxel keeps its place; rotated grids get a direction matrix); `space origin`;
 //! `endian`; `line skip` and `byte skip` (-1 for raw). Three dimensions only. World
 //! coordinates are the file's `space` (for `left-posterior-superior`, LPS as in ITK and
 //! Slicer's files; for `right-anterior-superior`, RAS), unchanged.

@@ -198,8 +198,8 @@ pub(crate) fn parse_f64_token(name: &str, tok: &[u8]) -> Result<f64> {
 /// Builds the volume from x-fastest samples in the file's index order, where index
 /// `i` lies at `origin + sum_a i[a] * steps[a]` in world space (`steps[a]`: the world
 /// step along index axis `a`, from the header field `what`): flipped and permuted axes
-/// are reordered so that every voxel keeps its world position; rotated grids are
-/// refused (see [`place::place`]).
+/// are reordered so that every voxel keeps its world position; rotated grids get a
+/// direction matrix (see [`place::place`]).
 pub(crate) fn finish_placed_volume(
     name: &str,
     what: &str,
@@ -209,7 +209,12 @@ pub(crate) fn finish_placed_volume(
     origin: [f64; 3],
 ) -> Result<SampledVolume> {
     let p = place::place(name, what, values, dims, steps, origin)?;
-    finish_volume(name, p.values, p.dims, p.spacing, p.origin)
+    let transform = WorldTransform {
+        origin: p.origin,
+        spacing: p.spacing,
+        direction: p.direction,
+    };
+    finish_transformed(name, p.values, p.dims, transform)
 }
 
 /// Fails naming `field` unless every spacing lies in `MIN_SPACING..=MAX_COORD` (the
@@ -241,6 +246,21 @@ pub(crate) fn finish_volume(
     spacing: [f64; 3],
     origin: [f64; 3],
 ) -> Result<SampledVolume> {
+    finish_transformed(
+        name,
+        values,
+        dims,
+        WorldTransform::axis_aligned(origin, spacing),
+    )
+}
+
+/// [`finish_volume`] with any transform.
+fn finish_transformed(
+    name: &str,
+    values: Vec<f32>,
+    dims: [usize; 3],
+    transform: WorldTransform,
+) -> Result<SampledVolume> {
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {
         let x = i % dims[0];
         let y = (i / dims[0]) % dims[1];
@@ -253,7 +273,6 @@ pub(crate) fn finish_volume(
             ),
         ));
     }
-    let transform = WorldTransform { origin, spacing };
     transform.validate().map_err(|e| bad(name, e))?;
     let arr = ndarray::Array3::from_shape_vec((dims[2], dims[1], dims[0]), values)
         .map_err(|e| bad(name, e))?;

@@ -642,11 +642,7 @@ fn trace_typed<S: Cubes, C: Cull>(
     let o = tr.to_voxel(ray.origin);
     let cr = CubeRay::new(
         [o[0] * r, o[1] * r, o[2] * r],
-        [
-            ray.dir[0] / tr.spacing[0] * r,
-            ray.dir[1] / tr.spacing[1] * r,
-            ray.dir[2] / tr.spacing[2] * r,
-        ],
+        tr.vector_to_voxel(ray.dir).map(|v| v * r),
     );
     let dims = bt.dims();
     let cubes = dims.cubes;
@@ -956,11 +952,7 @@ impl<S: Cubes, C: Cull> Tracer<'_, S, C> {
             t,
             level,
             position: self.world.at(t),
-            gradient: [
-                g[0] * r / tr.spacing[0],
-                g[1] * r / tr.spacing[1],
-                g[2] * r / tr.spacing[2],
-            ],
+            gradient: tr.gradient_to_world(g.map(|v| v * r)),
         }
     }
 }

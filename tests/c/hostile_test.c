@@ -1018,6 +1018,45 @@ static void volume_files(const char *dir) {
       CASE_TRUE(btv_volume_get_transform, sp[0] == 1.0 && sp[2] == 1.0 && org[1] == 0.0);
       CASE(btv_volume_get_transform, INVAL,
            btv_volume_get_transform(v, (double *)((char *)g_buf + 1), NULL));
+      {
+        /* A rotation about z by 90 degrees with y flipped: a reflection. */
+        const double mirror[9] = {0, 1, 0, 1, 0, 0, 0, 0, 1};
+        const double shear[9] = {1, 0.5, 0, 0, 1, 0, 0, 0, 1};
+        const double nan9[9] = {NAN, 0, 0, 0, 1, 0, 0, 0, 1};
+        const double zero9[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+        double d[9];
+        btv_volume *tv = NULL;
+        btv_bt *tb = NULL;
+        CASE(btv_volume_get_direction, NULLP, btv_volume_get_direction(NULL, d));
+        CASE(btv_volume_get_direction, NULLP, btv_volume_get_direction(v, NULL));
+        CASE(btv_volume_get_direction, INVAL,
+             btv_volume_get_direction(v, (double *)((char *)g_buf + 1)));
+        CASE(btv_volume_get_direction, OK, btv_volume_get_direction(v, d));
+        CASE_TRUE(btv_volume_get_direction, d[0] == 1 && d[1] == 0 && d[4] == 1 && d[8] == 1);
+        CASE(btv_volume_set_direction, NULLP, btv_volume_set_direction(NULL, mirror));
+        CASE(btv_volume_set_direction, NULLP, btv_volume_set_direction(v, NULL));
+        CASE(btv_volume_set_direction, INVAL, btv_volume_set_direction(v, shear));
+        CASE(btv_volume_set_direction, INVAL, btv_volume_set_direction(v, nan9));
+        CASE(btv_volume_set_direction, INVAL, btv_volume_set_direction(v, zero9));
+        /* Refused matrices leave the volume as it was. */
+        CASE(btv_volume_get_direction, OK, btv_volume_get_direction(v, d));
+        CASE_TRUE(btv_volume_set_direction, d[0] == 1 && d[1] == 0 && d[4] == 1);
+        if (btv_volume_new(BTV_DTYPE_F32, g_samples, NV, NX, NY, NZ, NULL, NULL, &tv) == OK) {
+          CASE(btv_volume_set_direction, OK, btv_volume_set_direction(tv, mirror));
+          if (btv_convolve(tv, g_tent, NULL, &tb) == OK) {
+            CASE(btv_bt_get_direction, NULLP, btv_bt_get_direction(NULL, d));
+            CASE(btv_bt_get_direction, NULLP, btv_bt_get_direction(tb, NULL));
+            CASE(btv_bt_get_direction, OK, btv_bt_get_direction(tb, d));
+            CASE_TRUE(btv_bt_get_direction, d[1] == 1 && d[3] == 1 && d[0] == 0 && d[8] == 1);
+          } else {
+            g_skipped++;
+          }
+        } else {
+          g_skipped++;
+        }
+        btv_bt_free(tb);
+        btv_volume_free(tv);
+      }
     } else {
       g_skipped++;
     }

@@ -492,7 +492,11 @@ impl InputArgs {
         let data = vol.data().slice(ndarray::s![z0..z1, y0..y1, x0..x1]);
         Ok(SampledVolume::from_array(
             data,
-            WorldTransform { origin, spacing },
+            WorldTransform {
+                origin,
+                spacing,
+                ..Default::default()
+            },
         )?)
     }
 

@@ -22,7 +22,7 @@
 
 use std::sync::mpsc;
 
-use crate::btvolume::{BtVolume, KeptLevels, Ordinates};
+use crate::btvolume::{BtVolume, KeptLevels, Ordinates, WorldTransform};
 use crate::error::{check_memory, invalid, Error, Result};
 use crate::lattice::LatticeDims;
 use crate::reconstruction::{Normals, Profile, Reconstruction};
@@ -527,6 +527,10 @@ pub struct GpuRenderer {
     /// The slabs' draw arguments, 16 bytes each, read back after culling.
     args_readback: wgpu::Buffer,
     base: FrameUniforms,
+    /// The volume's transform: the renderer works in its grid frame (the camera is
+    /// mapped there, so the shaders see an axis-aligned grid).
+    transform: WorldTransform,
+    /// Bounds of the volume in the grid frame.
     bounds: ([f64; 3], [f64; 3]),
     culled_for: Option<Vec<f64>>,
     drawn: u32,
@@ -683,7 +687,8 @@ impl GpuRenderer {
             slabs,
             args_readback,
             base,
-            bounds: bt.world_bounds(),
+            transform: t,
+            bounds: t.grid_frame().world_box([0.0; 3], bt.extent_voxels()),
             culled_for: None,
             drawn: 0,
             targets: None,
@@ -890,7 +895,20 @@ impl GpuRenderer {
         levels: &[IsoLevel],
         opts: &RenderOptions,
     ) {
+        // The camera in the grid frame: a rotation (and reflection) of the whole scene
+        // changes no pixel, since the light is the headlight.
         let (r, up, f) = cam.basis();
+        let tr = &self.transform;
+        let (eye, r, up, f) = if tr.is_axis_aligned() {
+            (cam.eye, r, up, f)
+        } else {
+            (
+                tr.to_grid_frame(cam.eye),
+                tr.unrotate(r),
+                tr.unrotate(up),
+                tr.unrotate(f),
+            )
+        };
         let aspect = cam.width as f64 / cam.height as f64;
         let (kind, hw, hh) = match cam.projection {
             Projection::Orthographic { height } => (0.0, 0.5 * height * aspect, 0.5 * height),
@@ -909,7 +927,7 @@ impl GpuRenderer {
                 if k & 2 == 0 { lo[1] } else { hi[1] },
                 if k & 4 == 0 { lo[2] } else { hi[2] },
             ];
-            let d = sub(c, cam.eye);
+            let d = sub(c, eye);
             near = near.min(dot(d, f));
             far = far.max(if kind == 0.0 {
                 dot(d, f)
@@ -925,8 +943,9 @@ impl GpuRenderer {
         }
         far += 1e-3 * span;
         let v4 = |a: [f64; 3], w: f64| [a[0] as f32, a[1] as f32, a[2] as f32, w as f32];
-        u.eye = v4(cam.eye, 0.0);
-        u.right = v4(r, 0.0);
+        u.eye = v4(eye, 0.0);
+        // right.w = 1: the grid frame is mirrored, so outward faces turn the other way.
+        u.right = v4(r, if tr.is_mirrored() { 1.0 } else { 0.0 });
         u.up = v4(up, 0.0);
         u.forward = v4(f, 0.0);
         u.proj = [kind as f32, hw as f32, hh as f32, u.proj[3]];
@@ -951,7 +970,7 @@ impl GpuRenderer {
             0
         };
         // world -> clip, rows of the matrix then transposed to columns.
-        let e = cam.eye;
+        let e = eye;
         let rows: [[f64; 4]; 4] = if kind == 0.0 {
             let zs = 1.0 / (far - near);
             [
