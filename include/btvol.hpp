@@ -220,7 +220,7 @@ class Volume {
   /// Sets the direction matrix (orthonormal to 1e-4; made exact). Throws on a sheared,
   /// singular or non-finite matrix, leaving the volume unchanged.
   void set_direction(const std::array<double, 9>& d) {
-    check(btv_volume_set_direction(get(), d.data()));
+    check(btv_volume_set_direction(p_.get(), d.data()));
   }
   /// Spacing per axis; sample (i, j, k) lies at origin() + D * (spacing() * (i, j, k)),
   /// D = direction().

@@ -1063,3 +1063,66 @@ fn vti_inputs_pick_their_array_and_renders_default_to_the_library_background() {
     let bg = btvol::defaults::BACKGROUND.map(|c| (c * 255.0).round() as u8);
     assert_eq!(&rgba[..3], &bg, "corner is the default background");
 }
+
+/// A rotated (and mirrored) NRRD: `info` names the direction, `convolve` keeps it in
+/// the .btv, and the mesh `mesh` writes lies on the world-space surface; `render`
+/// shows it.
+#[test]
+fn a_rotated_volume_is_meshed_and_rendered_in_world_space() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut vol = btvol::synthetic::marschner_lobb_volume(24).unwrap();
+    let (s8, c8) = 0.6f64.sin_cos();
+    let mut t = vol.transform();
+    t.origin = [10.0, -5.0, 2.0];
+    t.direction = [[c8, 0.0, s8], [0.0, 1.0, 0.0], [s8, 0.0, -c8]];
+    vol.set_transform(t).unwrap();
+    let nrrd = dir.path().join("rot.nrrd");
+    io::write_volume(&nrrd, &vol, &WriteOptions::default()).unwrap();
+    let info = ok(&["info", s(&nrrd)]);
+    assert!(info.contains("direction: index axes run along"), "{info}");
+    assert!(info.contains("mirrored"), "{info}");
+    let btv = dir.path().join("rot.btv");
+    ok(&["convolve", s(&nrrd), "-o", s(&btv)]);
+    let (bt, _) = io::load_btv(&btv).unwrap();
+    let d = bt.transform().direction;
+    for r in 0..3 {
+        for c in 0..3 {
+            assert!((d[r][c] - t.direction[r][c]).abs() < 1e-12, "{d:?}");
+        }
+    }
+    let ply = dir.path().join("rot.ply");
+    ok(&["mesh", s(&btv), "--iso", "0.5", "-o", s(&ply)]);
+    let m = read_ply(&ply);
+    assert!(m.positions.len() > 1000);
+    check_on_surface(&m, &bt, 0.5, "rotated PLY");
+    // The same surface from the axis-aligned grid, carried into world space by hand.
+    let mut abt = bt.clone();
+    abt.set_transform(t.grid_frame()).unwrap();
+    let c = |pts: &[[f64; 3]]| -> [f64; 3] {
+        std::array::from_fn(|k| pts.iter().map(|p| p[k]).sum::<f64>() / pts.len() as f64)
+    };
+    let am = btvol::mesh::extract_mesh(&abt, 0.5, &Default::default()).unwrap();
+    let want = t.to_world(t.grid_frame().to_voxel(c(&am.positions)));
+    let got = c(&m.positions);
+    for k in 0..3 {
+        assert!(
+            (got[k] - want[k]).abs() < 1e-4,
+            "centroid {got:?}, want {want:?}"
+        );
+    }
+    let png = dir.path().join("rot.png");
+    ok(&[
+        "render",
+        s(&btv),
+        "--iso",
+        "0.5",
+        "-o",
+        s(&png),
+        "--size",
+        "160x120",
+    ]);
+    let (_, _, rgba) = btvol::render::read_png(&png).unwrap();
+    let c = coverage(&rgba, [rgba[0], rgba[1], rgba[2]]);
+    assert!(c > 0.03, "the rotated surface covers only {c} of the image");
+    std::fs::copy(&png, "/tmp/rot-cli.png").ok();
+}

@@ -234,3 +234,36 @@ fn btv_files_keep_the_direction_and_version_1_files_load_axis_aligned() {
     v3[8..12].copy_from_slice(&3u32.to_le_bytes());
     assert!(decode(&v3).unwrap_err().to_string().contains("newer"));
 }
+
+#[test]
+fn writers_keep_the_direction_matrix() {
+    let mut vol = synthetic::bucky(6).unwrap();
+    let mut d = rotation([0.3, -1.0, 0.4], 1.1);
+    for row in &mut d {
+        row[0] = -row[0];
+    }
+    vol.set_transform(WorldTransform {
+        origin: [1.5, -2.0, 3.25],
+        spacing: [0.5, 1.0, 2.0],
+        direction: d,
+    })
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["v.nrrd", "v.nhdr", "v.mha", "v.mhd", "v.vti"] {
+        let p = dir.path().join(name);
+        io::write_volume(&p, &vol, &io::WriteOptions::default()).unwrap();
+        let back = io::read_volume(&p, &io::ReadOptions::default()).unwrap();
+        assert_eq!(back.data(), vol.data(), "{name}");
+        let (a, b) = (back.transform(), vol.transform());
+        assert_eq!((a.origin, a.spacing), (b.origin, b.spacing), "{name}");
+        for r in 0..3 {
+            for c in 0..3 {
+                assert!(
+                    (a.direction[r][c] - b.direction[r][c]).abs() < 1e-12,
+                    "{name}: {a:?}"
+                );
+            }
+        }
+        assert!(a.is_mirrored(), "{name}");
+    }
+}

@@ -69,24 +69,22 @@ def _placed(a, spacing, origin, direction):
     columns (world = origin + D diag(spacing) index, as VTK's image data and NRRD's
     space directions), placed as btvol stores grids: index axes along the world axes,
     increasing. Flipped and permuted axes are reversed and transposed (every voxel keeps
-    its world position: a copy of the samples); rotated grids are refused, never placed
-    elsewhere."""
+    its world position: a copy of the samples). Returns (samples, spacing, origin,
+    direction): direction is None for those, or the matrix of a rotated grid, which
+    keeps its samples and goes to btvol with its direction matrix."""
     d = np.asarray(direction, dtype=np.float64)
     if d.shape != (3, 3) or not np.all(np.isfinite(d)):
         raise ValueError("direction must be a finite 3x3 matrix (its columns are the index "
                          "axes' world directions), got %r" % (direction,))
     if np.array_equal(d, np.eye(3)):
-        return a, spacing, origin
+        return a, spacing, origin, None
     world = np.argmax(np.abs(d), axis=0)  # the world axis of each index axis
     sign = np.sign(d[world, [0, 1, 2]])
     off = d.copy()
     off[world, [0, 1, 2]] = 0.0
     if (sorted(world) != [0, 1, 2] or np.abs(np.abs(d[world, [0, 1, 2]]) - 1.0).max() > 1e-6
             or np.abs(off).max() > 1e-6):
-        raise NotImplementedError(
-            "direction %s rotates the grid against the world axes: btvol places axis-aligned "
-            "grids only (flips and axis permutations are placed; resample rotated data "
-            "first)" % d.tolist())
+        return a, spacing, origin, [float(v) for v in d.ravel()]
     if not a.flags.c_contiguous and a.flags.f_contiguous:
         a = a.T  # (x, y, z) memory read as (z, y, x)
     new_spacing, new_origin = [0.0] * 3, list(origin)
@@ -99,7 +97,7 @@ def _placed(a, spacing, origin, direction):
             a = np.flip(a, axis=2 - ax)
     index_of_world = np.argsort(world)  # the index axis along each world axis
     a = np.transpose(a, [2 - index_of_world[2 - r] for r in range(3)])
-    return np.ascontiguousarray(a), tuple(new_spacing), tuple(new_origin)
+    return np.ascontiguousarray(a), tuple(new_spacing), tuple(new_origin), None
 
 
 def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), direction=None, *, kernel=None, fit=None,
@@ -114,7 +112,9 @@ def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), direction=No
     direction: the 3x3 matrix whose columns are the world directions of the index axes
     (x, y, z), as VTK's and NRRD's (world = origin + D diag(spacing) index); flips and
     axis permutations are placed by reordering a copy of the samples (btvol's grids run
-    along the world axes), rotations raise NotImplementedError.
+    along the world axes); a rotation (orthonormal to 1e-4, possibly with a reflection)
+    is kept as the BT Volume's direction matrix (`info["direction"]`), so renders, meshes
+    and values are in world space; sheared or singular matrices raise ValueError.
     kernel: "prefiltered-bspline" (default), "catmull-rom", "cubic-bspline", "tent",
     "box", "mitchell-netravali" (b, c), "gaussian" (sigma, radius), "lanczos" (radius
     lobes). fit: "interpolate" (default) or "least-squares". refinement: BT cubes per
@@ -128,11 +128,12 @@ def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), direction=No
     a = np.asarray(data)
     if a.ndim != 3:
         raise ValueError("a volume is a 3-D array, got %d dimensions" % a.ndim)
+    rotation = None
     if direction is not None:
         if len(spacing) != 3 or len(origin) != 3:
             raise ValueError("spacing and origin are 3 numbers each")
-        a, spacing, origin = _placed(a, [float(v) for v in spacing],
-                                     [float(v) for v in origin], direction)
+        a, spacing, origin, rotation = _placed(a, [float(v) for v in spacing],
+                                               [float(v) for v in origin], direction)
     if a.dtype.byteorder not in ("=", "|") or a.dtype.type not in _DTYPES:
         if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
             raise ValueError("samples of dtype %s are not numbers" % a.dtype)
@@ -147,7 +148,7 @@ def convolve(data, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), direction=No
         float(sigma if sigma is not None else d["gaussian_sigma"]),
         int(radius if radius is not None else d["gaussian_radius"]),
         float(b if b is not None else d["mitchell_bc"][0]),
-        float(c if c is not None else d["mitchell_bc"][1]), progress)
+        float(c if c is not None else d["mitchell_bc"][1]), progress, rotation)
 
 
 def _levels(levels):

@@ -227,7 +227,7 @@ fn volume_from<T: btvol::volume::Sample + numpy::Element>(
 
 /// Convolves a 3-D numpy array (see `btvol.convolve`).
 #[pyfunction]
-#[pyo3(signature = (array, spacing, origin, kernel, fit, refinement, boundary, precision, storage, sigma, radius, b, c, progress=None))]
+#[pyo3(signature = (array, spacing, origin, kernel, fit, refinement, boundary, precision, storage, sigma, radius, b, c, progress=None, direction=None))]
 #[allow(clippy::too_many_arguments)]
 fn convolve(
     py: Python<'_>,
@@ -245,11 +245,26 @@ fn convolve(
     b: f64,
     c: f64,
     progress: Option<Bound<'_, PyAny>>,
+    direction: Option<Vec<f64>>,
 ) -> PyResult<PyBtVolume> {
+    let direction = match direction {
+        None => btvol::transform::IDENTITY,
+        Some(d) if d.len() == 9 => btvol::transform::orthonormalize(
+            std::array::from_fn(|r| std::array::from_fn(|c| d[3 * r + c])),
+            "direction",
+        )
+        .map_err(py_err)?,
+        Some(d) => {
+            return Err(PyValueError::new_err(format!(
+                "direction has {} values, 9 are needed",
+                d.len()
+            )))
+        }
+    };
     let transform = WorldTransform {
         spacing: three(spacing, "spacing")?,
         origin: three(origin, "origin")?,
-        ..Default::default()
+        direction,
     };
     let arr: &Bound<'_, numpy::PyUntypedArray> = array.downcast()?;
     if arr.ndim() != 3 {
@@ -398,6 +413,7 @@ impl PyBtVolume {
         d.set_item("refinement", self.bt.refinement())?;
         d.set_item("spacing", t.spacing.to_vec())?;
         d.set_item("origin", t.origin.to_vec())?;
+        d.set_item("direction", t.direction.map(|r| r.to_vec()).to_vec())?;
         d.set_item("bounds", (lo.to_vec(), hi.to_vec()))?;
         d.set_item("value_range", self.bt.value_range().map(f64::from).to_vec())?;
         d.set_item("kernel", &self.meta.kernel)?;

@@ -414,11 +414,49 @@ def test_direction_flips_and_permutations_are_placed():
     shifted.GetPointData().SetScalars(numpy_to_vtk(vol.ravel(), deep=1))
     assert np.allclose(btvol.convolve(shifted, kernel="catmull-rom").value(q), bt.value(q),
                        atol=1e-9)
-    rot = np.array([[np.cos(0.3), -np.sin(0.3), 0.0], [np.sin(0.3), np.cos(0.3), 0.0], [0, 0, 1]])
-    with pytest.raises(NotImplementedError, match="rotates"):
-        btvol.convolve(vol, spacing, origin, rot)
+    assert np.array_equal(bt.info["direction"], np.eye(3))
     with pytest.raises(ValueError, match="3x3"):
         btvol.convolve(vol, spacing, origin, [[1, 0], [0, 1]])
+
+
+def test_a_rotated_direction_is_kept_and_values_are_in_world_space():
+    # Rotated about z, with index axis k mirrored: the field is a distance from c.
+    a = 0.3
+    d = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, -1.0]])
+    spacing, origin = np.array([0.5, 0.4, 0.6]), np.array([3.0, 4.0, -1.0])
+    n = (16, 18, 14)
+    k, j, i = np.meshgrid(*(np.arange(m) for m in n[::-1]), indexing="ij")
+    idx = np.stack([i, j, k], axis=-1).astype(np.float64)
+    world = origin + (idx * spacing) @ d.T
+    c = world.reshape(-1, 3).mean(axis=0)
+    vol = np.linalg.norm(world - c, axis=-1) * 10.0
+    bt = btvol.convolve(vol, spacing, origin, d, kernel="catmull-rom")
+    assert np.allclose(bt.info["direction"], d, atol=1e-12)
+    q = c + np.array([[1.0, 0.5, -0.5], [0.0, 0.0, 1.5], [-1.2, 0.3, 0.2]])
+    assert np.allclose(bt.value(q), np.linalg.norm(q - c, axis=1) * 10.0, rtol=0.02)
+    # The mesh of the sphere of radius 1.5 about c, in world space; normals towards
+    # lower values (inward, as VTK's) with the triangles counter-clockwise around them.
+    v, f, nrm = bt.mesh(15.0)
+    r = np.linalg.norm(v - c, axis=1)
+    assert len(v) > 100 and np.abs(r - 1.5).max() < 0.05
+    assert (np.einsum("ij,ij->i", nrm, v - c) < 0).all()
+    face = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    assert (np.einsum("ij,ij->i", face, nrm[f[:, 0]]) > 0).mean() > 0.99
+    # vtkImageData with the same direction matrix gives the same volume.
+    vtkdm = pytest.importorskip("vtkmodules.vtkCommonDataModel")
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+
+    img = vtkdm.vtkImageData()
+    img.SetDimensions(*n)
+    img.SetSpacing(*spacing)
+    img.SetOrigin(*origin)
+    img.SetDirectionMatrix(*d.ravel())
+    img.GetPointData().SetScalars(numpy_to_vtk(vol.ravel(), deep=1))
+    assert np.array_equal(btvol.convolve(img, kernel="catmull-rom").value(q), bt.value(q))
+    sheared = d.copy()
+    sheared[0, 1] += 0.3
+    with pytest.raises(ValueError, match="orthonormal"):
+        btvol.convolve(vol, spacing, origin, sheared)
 
 
 def test_progress_reports_and_cancels():

@@ -293,7 +293,12 @@ fn header_text(volume: &SampledVolume, opts: &WriteOptions, data: &str, csize: u
     h += &format!("DimSize = {nx} {ny} {nz}\n");
     h += &format!("ElementSpacing = {:?} {:?} {:?}\n", s[0], s[1], s[2]);
     h += &format!("Offset = {:?} {:?} {:?}\n", o[0], o[1], o[2]);
-    h += "TransformMatrix = 1 0 0 0 1 0 0 0 1\n";
+    // ITK's layout: the direction of index axis a as values 3a..3a+3.
+    let d = t.direction;
+    let m: Vec<String> = (0..3)
+        .flat_map(|a| (0..3).map(move |r| super::vti::fmt_entry(d[r][a])))
+        .collect();
+    h += &format!("TransformMatrix = {}\n", m.join(" "));
     h += &format!("ElementType = {}\n", type_name(opts.dtype));
     h += &format!(
         "BinaryData = True\nBinaryDataByteOrderMSB = {}\n",

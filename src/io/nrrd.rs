@@ -451,10 +451,22 @@ fn header_text(volume: &SampledVolume, opts: &WriteOptions, data_file: Option<&s
     h += &format!("type: {}\n", type_name(opts.dtype));
     h += "dimension: 3\nspace dimension: 3\n";
     h += &format!("sizes: {nx} {ny} {nz}\n");
-    h += &format!(
-        "space directions: ({:?},0,0) (0,{:?},0) (0,0,{:?})\n",
-        s[0], s[1], s[2]
-    );
+    if t.is_axis_aligned() {
+        h += &format!(
+            "space directions: ({:?},0,0) (0,{:?},0) (0,0,{:?})\n",
+            s[0], s[1], s[2]
+        );
+    } else {
+        // Column a of the direction matrix times the spacing along index axis a.
+        let d = t.direction;
+        let v: Vec<String> = (0..3)
+            .map(|a| {
+                let c = [d[0][a] * s[a], d[1][a] * s[a], d[2][a] * s[a]];
+                format!("({:?},{:?},{:?})", c[0], c[1], c[2])
+            })
+            .collect();
+        h += &format!("space directions: {}\n", v.join(" "));
+    }
     h += &format!("space origin: ({:?},{:?},{:?})\n", o[0], o[1], o[2]);
     h += "kinds: space space space\n";
     h += match opts.endian {

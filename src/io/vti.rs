@@ -548,9 +548,25 @@ impl Header {
     }
 }
 
+/// VTK's `Direction` attribute: the matrix row-major, `1 0 0 0 1 0 0 0 1` for the
+/// identity.
+fn direction_text(d: &[[f64; 3]; 3]) -> String {
+    let words: Vec<String> = d.iter().flatten().map(|v| fmt_entry(*v)).collect();
+    words.join(" ")
+}
+
+/// A direction entry: `0`, `1`, `-1` as integers (as VTK writes them), else in full.
+pub(crate) fn fmt_entry(v: f64) -> String {
+    if v == v.trunc() && v.abs() <= 1.0 {
+        format!("{}", v as i64)
+    } else {
+        format!("{v:?}")
+    }
+}
+
 /// Writes `volume` as a `.vti` file: `Float32` samples (or `opts.dtype`) in one raw
 /// appended block, zlib-compressed when `opts.compress`, little endian unless
-/// `opts.endian` says otherwise; `UInt64` headers.
+/// `opts.endian` says otherwise; `UInt64` headers, and the volume's direction matrix.
 pub fn write_vti(path: &Path, volume: &SampledVolume, opts: &WriteOptions) -> Result<()> {
     let t = volume.transform();
     let [nx, ny, nz] = volume.dims();
@@ -597,7 +613,7 @@ pub fn write_vti(path: &Path, volume: &SampledVolume, opts: &WriteOptions) -> Re
         "<?xml version=\"1.0\"?>\n\
          <VTKFile type=\"ImageData\" version=\"1.0\" byte_order=\"{}\" header_type=\"UInt64\"{}>\n\
          \x20 <ImageData WholeExtent=\"0 {} 0 {} 0 {}\" Origin=\"{:?} {:?} {:?}\" Spacing=\"{:?} {:?} {:?}\" \
-         Direction=\"1 0 0 0 1 0 0 0 1\">\n\
+         Direction=\"{}\">\n\
          \x20   <Piece Extent=\"0 {} 0 {} 0 {}\">\n\
          \x20     <PointData Scalars=\"samples\">\n\
          \x20       <DataArray type=\"{type_name}\" Name=\"samples\" format=\"appended\" \
@@ -619,6 +635,7 @@ pub fn write_vti(path: &Path, volume: &SampledVolume, opts: &WriteOptions) -> Re
         t.spacing[0],
         t.spacing[1],
         t.spacing[2],
+        direction_text(&t.direction),
         nx - 1,
         ny - 1,
         nz - 1,

@@ -218,6 +218,17 @@ int main() {
       // Sample 0 is the file's x = 2, at world 4 - 2 * 2 = 0.
       CHECK((read.origin() == std::array<double, 3>{0.0, 0.0, 0.0}));
       CHECK((read.spacing() == std::array<double, 3>{2.0, 1.0, 1.0}));
+      CHECK((read.direction() == std::array<double, 9>{1, 0, 0, 0, 1, 0, 0, 0, 1}));
+      // A rotation (about z by 90 degrees, y mirrored) goes through convolve into the
+      // BT Volume; a sheared matrix throws and changes nothing.
+      const std::array<double, 9> mirror{0, 1, 0, 1, 0, 0, 0, 0, 1};
+      read.set_direction(mirror);
+      CHECK(read.direction() == mirror);
+      CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT,
+                   read.set_direction({1, 0.5, 0, 0, 1, 0, 0, 0, 1}));
+      CHECK(read.direction() == mirror);
+      auto rbt = btvol::BtVolume::convolve(read, btvol::Filter(btvol::kernel(BTV_KERNEL_TYPE_TENT)));
+      CHECK(rbt.direction() == mirror);
       std::remove(path.c_str());
       CHECK_THROWS(BTV_STATUS_IO, btvol::Volume::read(path));
     }

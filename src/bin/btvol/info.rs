@@ -111,6 +111,9 @@ fn print_bt(bt: &BtVolume, meta: &BtvMeta) {
     );
     outln!("lattice: {} ordinates", dims3(d.points()));
     outln!("spacing: {:?}, origin: {:?}", t.spacing, t.origin);
+    if !t.is_axis_aligned() {
+        outln!("{}", direction_line(&t));
+    }
     let (lo, hi) = bt.world_bounds();
     outln!("world bounds: {lo:?} .. {hi:?}");
     let [vlo, vhi] = bt.value_range();
@@ -217,6 +220,9 @@ pub fn run(a: &Args) -> Res<()> {
                 t.spacing,
                 t.origin
             );
+            if !t.is_axis_aligned() {
+                outln!("{}", direction_line(&t));
+            }
             print_levels(&Histogram::of_samples(&vol, HISTOGRAM_BINS), "the samples");
             let (bt, meta, took) =
                 convolve_volume(&vol, &name, &a.kernel, Precision::F32, a.kernel.storage())?;
@@ -232,4 +238,17 @@ pub fn run(a: &Args) -> Res<()> {
         }
     }
     Ok(())
+}
+
+/// The direction matrix of a rotated grid, as the world directions of its index axes.
+fn direction_line(t: &btvol::WorldTransform) -> String {
+    let d = t.direction;
+    let axis = |a: usize| format!("({:.6}, {:.6}, {:.6})", d[0][a], d[1][a], d[2][a]);
+    format!(
+        "direction: index axes run along {} {} {}{} (a rotated grid)",
+        axis(0),
+        axis(1),
+        axis(2),
+        if t.is_mirrored() { ", mirrored" } else { "" }
+    )
 }
