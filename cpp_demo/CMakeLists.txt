@@ -110,7 +110,7 @@ if(BTVOL_PYTHON3)
   set_tests_properties(demo_dicom_series PROPERTIES LABELS "demo;readers" FIXTURES_SETUP dicom)
   add_test(NAME demo_read_dicom_btvol COMMAND btvol_demo "${_dicom_dir}" --iso 500 --no-render)
   set_tests_properties(demo_read_dicom_btvol PROPERTIES LABELS "demo;readers" FIXTURES_REQUIRED dicom
-    PASS_REGULAR_EXPRESSION "24x20x9" FAIL_REGULAR_EXPRESSION "BT 0 triangles|MC 0 triangles")
+    PASS_REGULAR_EXPRESSION "24x20x9" FAIL_REGULAR_EXPRESSION "BT 0 \\(|MC 0 triangles|ERR\\|")
 endif()
 
 # The closest-point distance of deviation.h against closed-form distances (to 1e-6 voxel).

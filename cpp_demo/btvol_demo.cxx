@@ -37,6 +37,7 @@
 #include <vtkImageReader2.h>
 #include <vtkLookupTable.h>
 #include <vtkMarchingCubes.h>
+#include <vtkMatrix3x3.h>
 #include <vtkMatrix4x4.h>
 #include <vtkMetaImageReader.h>
 #include <vtkMetaImageWriter.h>
@@ -422,6 +423,8 @@ vtkSmartPointer<vtkImageData> ReadWithBtvol(const std::string& f) {
   if ((s = btv_volume_info(v, dims, nullptr)) != BTV_STATUS_OK) fail("btv_volume_info", s);
   if ((s = btv_volume_get_transform(v, spacing, origin)) != BTV_STATUS_OK)
     fail("btv_volume_get_transform", s);
+  double direction[9];
+  if ((s = btv_volume_get_direction(v, direction)) != BTV_STATUS_OK) fail("btv_volume_get_direction", s);
   vtkNew<vtkFloatArray> a;
   a->SetName("samples");
   a->SetNumberOfTuples(vtkIdType(dims[0] * dims[1] * dims[2]));
@@ -432,6 +435,9 @@ vtkSmartPointer<vtkImageData> ReadWithBtvol(const std::string& f) {
   img->SetDimensions(int(dims[0]), int(dims[1]), int(dims[2]));
   img->SetSpacing(spacing);
   img->SetOrigin(origin);
+  // An oblique series keeps its direction matrix: VTK 9's contour filters and the BT
+  // filter both place their surfaces in world space with it.
+  img->SetDirectionMatrix(direction);
   img->GetPointData()->SetScalars(a);
   return img;
 }
@@ -580,14 +586,27 @@ btv_reconstruction* Reconstruct(vtkImageData* image, vtkBTIsosurface* filter) {
   image->GetSpacing(sp);
   image->GetOrigin(org);
   const int* e = image->GetExtent();
-  for (int a = 0; a < 3; a++) org[a] += sp[a] * e[2 * a];
+  // The first sample's world position, and the direction the filter's BT Volume has
+  // (the reconstruction must lie where the BT Volume does).
+  double dir[9], placed[9];
+  std::copy_n(image->GetDirectionMatrix()->GetData(), 9, dir);
+  double bt_dir[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  if (filter->GetBTVolume() && btv_bt_get_direction(filter->GetBTVolume(), placed) == BTV_STATUS_OK)
+    std::copy_n(placed, 9, bt_dir);
+  const bool rotated = !std::equal(bt_dir, bt_dir + 9, std::array<double, 9>{1, 0, 0, 0, 1, 0, 0, 0, 1}.begin());
+  double first[3];
+  for (int a = 0; a < 3; a++) {
+    first[a] = org[a];
+    for (int b = 0; b < 3; b++) first[a] += (rotated ? dir[3 * a + b] : double(a == b)) * sp[b] * e[2 * b];
+  }
   vtkDataArray* scalars = image->GetPointData()->GetScalars();
   std::vector<double> values(static_cast<size_t>(scalars->GetNumberOfTuples()));
   for (size_t i = 0; i < values.size(); i++) values[i] = scalars->GetComponent(vtkIdType(i), 0);
   btv_volume* vol = nullptr;
   Check(btv_volume_new(BTV_DTYPE_F64, values.data(), values.size(), size_t(d[0]), size_t(d[1]), size_t(d[2]), sp,
-                       org, &vol),
+                       first, &vol),
         "btv_volume_new");
+  if (rotated) Check(btv_volume_set_direction(vol, bt_dir), "btv_volume_set_direction");
   btv_kernel_desc desc{};
   desc.kind = uint32_t(filter->GetKernelType());
   desc.b = filter->GetB();

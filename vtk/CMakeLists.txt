@@ -11,6 +11,6 @@ target_link_libraries(vtkBTIsosurface PUBLIC
 target_compile_options(vtkBTIsosurface PRIVATE -Wall -Wextra)
 
 add_executable(vtkBTIsosurfaceTest vtkBTIsosurfaceTest.cxx)
-target_link_libraries(vtkBTIsosurfaceTest PRIVATE vtkBTIsosurface VTK::ImagingCore)
+target_link_libraries(vtkBTIsosurfaceTest PRIVATE vtkBTIsosurface VTK::ImagingCore VTK::FiltersCore)
 add_test(NAME vtk_filter COMMAND vtkBTIsosurfaceTest)
 set_tests_properties(vtk_filter PROPERTIES LABELS "vtk")

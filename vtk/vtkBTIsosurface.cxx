@@ -64,6 +64,25 @@ double Seconds(std::chrono::steady_clock::time_point since)
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
 }
 
+// Whether btvol takes the direction matrix `d` (row-major) itself: a rotation, possibly
+// with a reflection, other than the identity (btv_volume_set_direction accepts it to
+// 1e-4). Sheared or scaled matrices are applied to the mesh by the filter.
+bool BtvolPlaces(const double d[9])
+{
+  bool identity = true, orthonormal = true;
+  for (int a = 0; a < 3; a++)
+  {
+    for (int b = 0; b < 3; b++)
+    {
+      const double want = a == b ? 1.0 : 0.0;
+      identity = identity && d[3 * a + b] == want;
+      const double dot = d[a] * d[b] + d[3 + a] * d[3 + b] + d[6 + a] * d[6 + b];
+      orthonormal = orthonormal && std::abs(dot - want) <= 1e-5;
+    }
+  }
+  return !identity && orthonormal;
+}
+
 // Owns a btvol handle for the scope of RequestData.
 template <class T, void (*Free)(T*)>
 struct Owned
@@ -421,12 +440,23 @@ int vtkBTIsosurface::RequestData(
       vtkErrorMacro(<< "the scalars do not match the image extent");
       return 0;
     }
-    // World position of sample (i, j, k) = origin + spacing * (extent minimum + (i, j, k)).
+    // World position of sample (i, j, k) = origin + D * (spacing * (extent minimum +
+    // (i, j, k))). An orthonormal D goes to btvol (btv_volume_set_direction), which then
+    // renders and meshes in world space; any other D is applied to the mesh (below).
+    const bool placed = BtvolPlaces(key.Direction.data());
     double origin[3], spacing[3];
     for (int a = 0; a < 3; a++)
     {
       spacing[a] = key.Spacing[a];
-      origin[a] = key.Origin[a] + spacing[a] * e[2 * a];
+    }
+    for (int a = 0; a < 3; a++)
+    {
+      origin[a] = key.Origin[a];
+      for (int b = 0; b < 3; b++)
+      {
+        const double d = placed ? key.Direction[3 * a + b] : (a == b ? 1.0 : 0.0);
+        origin[a] += d * spacing[b] * e[2 * b];
+      }
     }
     Owned<btv_volume, btv_volume_free> vol;
     btv_status s;
@@ -449,6 +479,10 @@ int vtkBTIsosurface::RequestData(
     if (s != BTV_STATUS_OK)
     {
       return fail("btv_volume_new", s);
+    }
+    if (placed && (s = btv_volume_set_direction(vol.P, key.Direction.data())) != BTV_STATUS_OK)
+    {
+      return fail("btv_volume_set_direction", s);
     }
     btv_kernel_desc desc{};
     desc.kind = static_cast<uint32_t>(this->KernelType);
@@ -569,17 +603,19 @@ int vtkBTIsosurface::RequestData(
   scalarArray->SetNumberOfTuples(this->ComputeScalars ? nPoints : 0);
   vtkNew<vtkIdTypeArray> conn;
   conn->SetNumberOfTuples(static_cast<vtkIdType>(3 * totalTriangles));
-  // The image's direction matrix D (VTK 9: world = origin + D * (spacing * ijk)): the
-  // BT Volume is made on the axis-aligned grid (origin + spacing * ijk), where the
-  // kernel's reconstruction is the same function of ijk, and its mesh is mapped to the
-  // world: points p -> origin + D (p - origin), normals by D^-T (renormalised), and
-  // the winding kept counter-clockwise around them when D mirrors (det < 0).
+  // The image's direction matrix D (VTK 9: world = origin + D * (spacing * ijk)). An
+  // orthonormal D is the BT Volume's own (its mesh is in world space already). Any
+  // other (sheared) D: the BT Volume is made on the axis-aligned grid (origin + spacing
+  // * ijk), where the kernel's reconstruction is the same function of ijk, and its mesh
+  // is mapped to the world: points p -> origin + D (p - origin), normals by D^-T
+  // (renormalised), and the winding kept counter-clockwise around them when D mirrors.
   double dir[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
   if (vtkMatrix3x3* d = input->GetDirectionMatrix())
   {
     std::copy_n(d->GetData(), 9, dir);
   }
-  const bool directed = !std::equal(dir, dir + 9, std::array<double, 9>{ 1, 0, 0, 0, 1, 0, 0, 0, 1 }.begin());
+  const bool directed = !BtvolPlaces(dir) &&
+    !std::equal(dir, dir + 9, std::array<double, 9>{ 1, 0, 0, 0, 1, 0, 0, 0, 1 }.begin());
   double normalMap[9];
   std::copy_n(dir, 9, normalMap);
   const double det = vtkMatrix3x3::Determinant(dir);
@@ -593,7 +629,7 @@ int vtkBTIsosurface::RequestData(
     vtkMatrix3x3::Invert(dir, normalMap);
     vtkMatrix3x3::Transpose(normalMap, normalMap);
   }
-  const bool mirrored = det < 0.0;
+  const bool mirrored = directed && det < 0.0;
   double imageOrigin[3];
   input->GetOrigin(imageOrigin);
   std::vector<double> normals;

@@ -11,9 +11,11 @@
  *
  * Input: vtkImageData with point scalars of any type (the active scalars, or the
  * array set with SetInputArrayToProcess; component ArrayComponent). Spacing, origin
- * and the direction matrix (rotations and mirrors too) are respected: the surface is
- * reconstructed on the image's index grid and mapped to world space (GetBTVolume() is
- * that axis-aligned BT Volume). Output: vtkPolyData with
+ * and the direction matrix are respected: the surface is reconstructed on the image's
+ * index grid, where the kernel is applied, and lies in world space. A rotation (with
+ * or without a mirror) is the BT Volume's own direction matrix (GetBTVolume() renders
+ * and meshes in world space); any other matrix (sheared) is applied to the mesh, and
+ * GetBTVolume() is then the axis-aligned BT Volume. Output: vtkPolyData with
  * triangles, double-precision points, point normals "Normals" (pointing towards
  * lower values, as in vtkMarchingCubes) and optionally the iso value as point scalars.
  * Several iso values give all their surfaces in one output.

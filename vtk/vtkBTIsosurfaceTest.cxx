@@ -17,6 +17,8 @@
 #include <vtkImageData.h>
 #include <vtkIntArray.h>
 #include <vtkMath.h>
+#include <vtkFlyingEdges3D.h>
+#include <vtkMatrix3x3.h>
 #include <vtkRTAnalyticSource.h>
 #include <vtkStaticPointLocator.h>
 #include <vtkTrivialProducer.h>
@@ -233,13 +235,19 @@ int main() {
   // A direction matrix (a rotation about z, and the same mirrored in x): the mesh is
   // in world space on the sphere around the field's world centre, normals point
   // towards lower values (the centre), triangles turn counter-clockwise around them.
-  for (double mirror : {1.0, -1.0}) {
+  // A rotation is the BT Volume's own (btv_volume_set_direction); a sheared matrix
+  // (shear 0.3) is applied to the mesh by the filter: both come out the same way.
+  for (double mirror : {1.0, -1.0, 0.0}) {
     auto img = vtkSmartPointer<vtkImageData>::New();
     img->SetExtent(0, 23, -4, 23, 2, 21);
     img->SetSpacing(0.5, 0.4, 0.6);
     img->SetOrigin(3.0, -2.0, 1.0);
     const double co = std::cos(0.5), si = std::sin(0.5);
-    img->SetDirectionMatrix(co * mirror, -si, 0.0, si * mirror, co, 0.0, 0.0, 0.0, 1.0);
+    if (mirror == 0.0) {
+      img->SetDirectionMatrix(1.0, 0.3, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+    } else {
+      img->SetDirectionMatrix(co * mirror, -si, 0.0, si * mirror, co, 0.0, 0.0, 0.0, 1.0);
+    }
     double c[3];
     img->TransformContinuousIndexToPhysicalPoint(11.5, 9.5, 11.5, c);
     vtkNew<vtkDoubleArray> a;
@@ -289,6 +297,36 @@ int main() {
     CHECK(worst < 0.02);
     CHECK(inward == out->GetNumberOfPoints());
     CHECK(ccw >= out->GetNumberOfCells() - 2);
+    // vtkFlyingEdges3D on the same image (VTK 9 places it with the direction matrix)
+    // puts its surface at the same place: centroids within 0.01 of each other.
+    vtkNew<vtkFlyingEdges3D> fe;
+    fe->SetInputData(img);
+    fe->SetValue(0, 3.0);
+    fe->Update();
+    double cb[3] = {0, 0, 0}, cf[3] = {0, 0, 0};
+    vtkPolyData* feOut = fe->GetOutput();
+    for (vtkIdType i = 0; i < out->GetNumberOfPoints(); i++) {
+      double p[3];
+      out->GetPoint(i, p);
+      for (int k = 0; k < 3; k++) cb[k] += p[k] / double(out->GetNumberOfPoints());
+    }
+    for (vtkIdType i = 0; i < feOut->GetNumberOfPoints(); i++) {
+      double p[3];
+      feOut->GetPoint(i, p);
+      for (int k = 0; k < 3; k++) cf[k] += p[k] / double(feOut->GetNumberOfPoints());
+    }
+    std::printf("direction (mirror %g): BT centroid (%.4f %.4f %.4f), FlyingEdges (%.4f %.4f %.4f), true (%.4f %.4f %.4f)\n",
+                mirror, cb[0], cb[1], cb[2], cf[0], cf[1], cf[2], c[0], c[1], c[2]);
+    CHECK(feOut->GetNumberOfPoints() > 500);
+    CHECK(std::sqrt(vtkMath::Distance2BetweenPoints(cb, cf)) < 0.01);
+    CHECK(std::sqrt(vtkMath::Distance2BetweenPoints(cb, c)) < 0.01);
+    // The BT Volume carries a rotation; a sheared matrix stays with the filter.
+    double d[9];
+    CHECK(btv_bt_get_direction(f->GetBTVolume(), d) == BTV_STATUS_OK);
+    const double* m = img->GetDirectionMatrix()->GetData();
+    bool same = true;
+    for (int i = 0; i < 9; i++) same = same && std::abs(d[i] - m[i]) < 1e-12;
+    CHECK(same == (mirror != 0.0));
   }
   // Scalar types passed as they are (u8, i16, f32) and converted (int32), and a
   // component of a 2-component array. Integer samples are rounded: looser tolerance.
