@@ -1126,3 +1126,36 @@ fn a_rotated_volume_is_meshed_and_rendered_in_world_space() {
     assert!(c > 0.03, "the rotated surface covers only {c} of the image");
     std::fs::copy(&png, "/tmp/rot-cli.png").ok();
 }
+
+/// `convolve --store samples`: a file of ~4 B per voxel that renders exactly as the
+/// volume itself (on demand, with the samples' shading normals), where the lattice
+/// file shades with the BT gradient; culling options are refused with it.
+#[test]
+fn a_samples_btv_renders_like_its_volume() {
+    let dir = tempfile::tempdir().unwrap();
+    let nrrd = ml_nrrd(dir.path());
+    let btv = dir.path().join("s.btv");
+    let out = ok(&["convolve", s(&nrrd), "-o", s(&btv), "--store", "samples"]);
+    assert!(out.contains("the 24x24x24 samples and the recipe"), "{out}");
+    let size = std::fs::metadata(&btv).unwrap().len();
+    assert!(size < 4 * 24 * 24 * 24 + 1000, "{size} bytes");
+    let render = |input: &Path, png: &str| {
+        let p = dir.path().join(png);
+        ok(&["render", s(input), "--iso", "0.5", "--size", "96x72", "-o", s(&p)]);
+        btvol::render::read_png(&p).unwrap().2
+    };
+    assert_eq!(render(&btv, "a.png"), render(&nrrd, "b.png"));
+    let info = ok(&["info", s(&btv)]);
+    assert!(info.contains("on demand"), "{info}");
+    let e = fails(&[
+        "convolve",
+        s(&nrrd),
+        "-o",
+        s(&btv),
+        "--store",
+        "samples",
+        "--cull-window",
+        "0,1",
+    ]);
+    assert!(e.contains("holds no ordinates"), "{e}");
+}

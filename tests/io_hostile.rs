@@ -806,9 +806,9 @@ fn wrong_magic_and_future_versions_are_errors() {
     });
     // .btv: a future version and a wrong magic.
     let mut b = btv_fixture();
-    b[8..12].copy_from_slice(&2u32.to_le_bytes());
+    b[8..12].copy_from_slice(&3u32.to_le_bytes());
     fix_btv_header_crc(&mut b);
-    let e = fails_fast(".btv version 2", &b, |b| btv::decode(b).map(drop));
+    let e = fails_fast(".btv version 3", &b, |b| btv::decode(b).map(drop));
     assert!(e.to_string().contains("newer"), "{e}");
     let mut b = btv_fixture();
     b[0] ^= 0xff;

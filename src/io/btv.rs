@@ -49,7 +49,10 @@ pub const MAX_MACROCELL: usize = 4096;
 const FLAG_WINDOW: u32 = 1;
 const FLAG_FLAT: u32 = 2;
 const FLAG_KERNEL_ERROR: u32 = 4;
-const KNOWN_FLAGS: u32 = FLAG_WINDOW | FLAG_FLAT | FLAG_KERNEL_ERROR;
+/// The payload is the samples and the metadata ends with their recipe
+/// (`super::btv_samples`).
+pub(super) const FLAG_SAMPLES: u32 = 8;
+const KNOWN_FLAGS: u32 = FLAG_WINDOW | FLAG_FLAT | FLAG_KERNEL_ERROR | FLAG_SAMPLES;
 
 /// Where a BT Volume came from: stored in the file's metadata block.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -152,6 +155,129 @@ fn put_str(out: &mut Vec<u8>, s: &str) -> Result<()> {
     Ok(())
 }
 
+/// The metadata block: kernel error, the three strings, the direction matrix, then
+/// `extra` (a samples file's recipe).
+pub(super) fn meta_block(meta: &BtvMeta, t: &WorldTransform, extra: &[u8]) -> Result<Vec<u8>> {
+    let mut block = Vec::new();
+    let ke = meta.kernel_error.unwrap_or(KernelError {
+        max_abs: 0.0,
+        rms: 0.0,
+        peak: 0.0,
+    });
+    for v in [ke.max_abs, ke.rms, ke.peak] {
+        block.extend_from_slice(&v.to_le_bytes());
+    }
+    put_str(&mut block, &meta.kernel)?;
+    put_str(&mut block, &meta.fit_mode)?;
+    put_str(&mut block, &meta.source)?;
+    for v in t.direction.iter().flatten() {
+        block.extend_from_slice(&v.to_le_bytes());
+    }
+    block.extend_from_slice(extra);
+    if block.len() > MAX_META_BYTES {
+        return Err(Error::InvalidArgument(format!(
+            "metadata of {} bytes exceeds the {MAX_META_BYTES} allowed",
+            block.len()
+        )));
+    }
+    Ok(block)
+}
+
+/// The fixed header's fields (docs/btv-format.md).
+pub(super) struct Header {
+    pub flags: u32,
+    pub cubes: [usize; 3],
+    pub refinement: u32,
+    pub prec_code: u32,
+    pub macrocell: u32,
+    pub transform: WorldTransform,
+    pub window: [f64; 2],
+    pub threshold: f64,
+    pub payload_len: usize,
+    pub stored: usize,
+    pub flat: usize,
+}
+
+/// The fixed header, the metadata block and the header CRC, in a buffer with room for
+/// the payload and its CRC. The kernel-error flag comes from `meta`.
+pub(super) fn write_header(h: &Header, meta: &BtvMeta, meta_block: &[u8]) -> Result<Vec<u8>> {
+    let flags = h.flags
+        | if meta.kernel_error.is_some() {
+            FLAG_KERNEL_ERROR
+        } else {
+            0
+        };
+    let mut out = try_with_capacity(
+        FIXED_HEADER_BYTES + meta_block.len() + 8 + h.payload_len,
+        "the .btv file",
+    )?;
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.extend_from_slice(&flags.to_le_bytes());
+    for v in h.cubes {
+        out.extend_from_slice(&(v as u64).to_le_bytes());
+    }
+    out.extend_from_slice(&h.refinement.to_le_bytes());
+    out.extend_from_slice(&h.prec_code.to_le_bytes());
+    out.extend_from_slice(&h.macrocell.to_le_bytes());
+    out.extend_from_slice(&(meta_block.len() as u32).to_le_bytes());
+    let t = &h.transform;
+    for v in t.origin.iter().chain(t.spacing.iter()) {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in [h.window[0], h.window[1], h.threshold] {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in [h.payload_len, h.stored, h.flat] {
+        out.extend_from_slice(&(v as u64).to_le_bytes());
+    }
+    debug_assert_eq!(out.len(), FIXED_HEADER_BYTES);
+    out.extend_from_slice(meta_block);
+    let hcrc = crc32fast::hash(&out);
+    out.extend_from_slice(&hcrc.to_le_bytes());
+    Ok(out)
+}
+
+/// Parses the metadata block `m` of a file of `version`: the metadata, with the
+/// direction matrix (version 2) set in `transform`, and where the block's fixed part
+/// ends (a samples file's recipe follows).
+pub(super) fn parse_meta(
+    m: &[u8],
+    version: u32,
+    flags: u32,
+    transform: &mut WorldTransform,
+) -> Result<(BtvMeta, usize)> {
+    if m.len() < 24 {
+        return Err(fmt_err("metadata block too short"));
+    }
+    let mut mr = Rd { b: m, at: 0 };
+    let ke = KernelError {
+        max_abs: mr.f64(),
+        rms: mr.f64(),
+        peak: mr.f64(),
+    };
+    let mut at = 24;
+    let kernel = get_str(m, &mut at, "kernel")?;
+    let fit_mode = get_str(m, &mut at, "fit mode")?;
+    let source = get_str(m, &mut at, "source")?;
+    if version >= 2 {
+        if m.len() < at + DIRECTION_BYTES {
+            return Err(fmt_err("metadata block ends before the direction matrix"));
+        }
+        let mut dr = Rd { b: m, at };
+        transform.direction = std::array::from_fn(|_| std::array::from_fn(|_| dr.f64()));
+        at += DIRECTION_BYTES;
+        transform.validate().map_err(fmt_err)?;
+    }
+    let meta = BtvMeta {
+        kernel,
+        fit_mode,
+        kernel_error: (flags & FLAG_KERNEL_ERROR != 0).then_some(ke),
+        source,
+    };
+    Ok((meta, at))
+}
+
 /// Encodes a BT Volume as `.btv` bytes.
 pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u8>> {
     if let Some(w) = opts.cull {
@@ -238,27 +364,7 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
         Precision::F16 => (1u32, 2usize),
     };
 
-    let mut meta_block = Vec::new();
-    let ke = meta.kernel_error.unwrap_or(KernelError {
-        max_abs: 0.0,
-        rms: 0.0,
-        peak: 0.0,
-    });
-    for v in [ke.max_abs, ke.rms, ke.peak] {
-        meta_block.extend_from_slice(&v.to_le_bytes());
-    }
-    put_str(&mut meta_block, &meta.kernel)?;
-    put_str(&mut meta_block, &meta.fit_mode)?;
-    put_str(&mut meta_block, &meta.source)?;
-    for v in bt.transform().direction.iter().flatten() {
-        meta_block.extend_from_slice(&v.to_le_bytes());
-    }
-    if meta_block.len() > MAX_META_BYTES {
-        return Err(Error::InvalidArgument(format!(
-            "metadata of {} bytes exceeds the {MAX_META_BYTES} allowed",
-            meta_block.len()
-        )));
-    }
+    let meta_block = meta_block(meta, &bt.transform(), &[])?;
 
     let macro_ranges = bt.macro_ranges();
     let payload_len =
@@ -270,38 +376,24 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
     if opts.flat_threshold.is_some() {
         flags |= FLAG_FLAT;
     }
-    if meta.kernel_error.is_some() {
-        flags |= FLAG_KERNEL_ERROR;
-    }
-    let t = bt.transform();
     let w = opts.cull.unwrap_or(CullWindow { lo: 0.0, hi: 0.0 });
-    let mut out = try_with_capacity(
-        FIXED_HEADER_BYTES + meta_block.len() + 8 + payload_len,
-        "the .btv file",
+    let mut out = write_header(
+        &Header {
+            flags,
+            cubes: c,
+            refinement: bt.refinement() as u32,
+            prec_code,
+            macrocell: bt.macrocell_size() as u32,
+            transform: bt.transform(),
+            window: [w.lo, w.hi],
+            threshold: opts.flat_threshold.unwrap_or(0.0) as f64,
+            payload_len,
+            stored: nstored,
+            flat: means.len(),
+        },
+        meta,
+        &meta_block,
     )?;
-    out.extend_from_slice(&MAGIC);
-    out.extend_from_slice(&VERSION.to_le_bytes());
-    out.extend_from_slice(&flags.to_le_bytes());
-    for v in c {
-        out.extend_from_slice(&(v as u64).to_le_bytes());
-    }
-    out.extend_from_slice(&(bt.refinement() as u32).to_le_bytes());
-    out.extend_from_slice(&prec_code.to_le_bytes());
-    out.extend_from_slice(&(bt.macrocell_size() as u32).to_le_bytes());
-    out.extend_from_slice(&(meta_block.len() as u32).to_le_bytes());
-    for v in t.origin.iter().chain(t.spacing.iter()) {
-        out.extend_from_slice(&v.to_le_bytes());
-    }
-    out.extend_from_slice(&w.lo.to_le_bytes());
-    out.extend_from_slice(&w.hi.to_le_bytes());
-    out.extend_from_slice(&(opts.flat_threshold.unwrap_or(0.0) as f64).to_le_bytes());
-    out.extend_from_slice(&(payload_len as u64).to_le_bytes());
-    out.extend_from_slice(&(nstored as u64).to_le_bytes());
-    out.extend_from_slice(&(means.len() as u64).to_le_bytes());
-    debug_assert_eq!(out.len(), FIXED_HEADER_BYTES);
-    out.extend_from_slice(&meta_block);
-    let hcrc = crc32fast::hash(&out);
-    out.extend_from_slice(&hcrc.to_le_bytes());
 
     let pstart = out.len();
     for r in macro_ranges.iter().chain(ranges.iter()) {
@@ -331,9 +423,9 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
 }
 
 /// Little-endian field reader over a validated slice.
-struct Rd<'a> {
-    b: &'a [u8],
-    at: usize,
+pub(super) struct Rd<'a> {
+    pub b: &'a [u8],
+    pub at: usize,
 }
 
 impl Rd<'_> {
@@ -359,7 +451,7 @@ impl Rd<'_> {
     }
 }
 
-fn fmt_err(msg: impl std::fmt::Display) -> Error {
+pub(super) fn fmt_err(msg: impl std::fmt::Display) -> Error {
     Error::Format(escape(&format!(".btv: {msg}")))
 }
 
@@ -377,6 +469,30 @@ fn get_str(m: &[u8], at: &mut usize, what: &str) -> Result<String> {
         .ok_or_else(|| fmt_err(format!("metadata string '{what}' runs past the block")))?;
     *at += n;
     String::from_utf8(s.to_vec()).map_err(|_| fmt_err(format!("metadata '{what}' is not UTF-8")))
+}
+
+/// The payload of a file whose header CRC ends at `hend + 4`, once the file's length
+/// is the header's plus `payload_len` plus its CRC, and that CRC matches.
+pub(super) fn check_payload(bytes: &[u8], hend: usize, payload_len: u64) -> Result<&[u8]> {
+    let len = bytes.len();
+    let pstart = hend + 4;
+    let total = usize::try_from(payload_len)
+        .ok()
+        .and_then(|p| pstart.checked_add(p))
+        .and_then(|v| v.checked_add(4));
+    if total != Some(len) {
+        return Err(fmt_err(format!(
+            "file has {len} bytes, the header implies {}",
+            total.map_or("too many".into(), |t| t.to_string())
+        )));
+    }
+    let pe = len - 4;
+    let payload = &bytes[pstart..pe];
+    let pcrc = u32::from_le_bytes([bytes[pe], bytes[pe + 1], bytes[pe + 2], bytes[pe + 3]]);
+    if crc32fast::hash(payload) != pcrc {
+        return Err(fmt_err("payload checksum mismatch (corrupt file)"));
+    }
+    Ok(payload)
 }
 
 /// Decodes `.btv` bytes. Every malformed input gives [`Error::Format`] or
@@ -505,6 +621,28 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
         None
     };
     let culled = window.is_some() || flat.is_some();
+    if flags & FLAG_SAMPLES != 0 {
+        if version < 2 || culled {
+            return Err(fmt_err(
+                "a samples file (flag bit 3) must be version 2 and not culled",
+            ));
+        }
+        return super::btv_samples::decode_samples(
+            bytes,
+            super::btv_samples::SamplesHeader {
+                version,
+                flags,
+                cubes,
+                refinement: refinement as usize,
+                precision,
+                transform,
+                hend,
+                payload_len,
+                stored: nstored_decl,
+                flat: nflat_decl,
+            },
+        );
+    }
     let md = [
         cubes[0].div_ceil(macrocell),
         cubes[1].div_ceil(macrocell),
@@ -537,60 +675,17 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
             expect.map_or("overflowing".into(), |e| e.to_string())
         )));
     }
-    let payload_len = payload_len as usize;
-    let pstart = hend + 4;
-    let total = pstart
-        .checked_add(payload_len)
-        .and_then(|v| v.checked_add(4));
-    if total != Some(len) {
-        return Err(fmt_err(format!(
-            "file has {len} bytes, the header implies {}",
-            total.map_or("too many".into(), |t| t.to_string())
-        )));
-    }
-    let payload = &bytes[pstart..pstart + payload_len];
-    let pe = pstart + payload_len;
-    let pcrc = u32::from_le_bytes([bytes[pe], bytes[pe + 1], bytes[pe + 2], bytes[pe + 3]]);
-    if crc32fast::hash(payload) != pcrc {
-        return Err(fmt_err("payload checksum mismatch (corrupt file)"));
-    }
+    let payload = check_payload(bytes, hend, payload_len)?;
 
     // Metadata.
     let m = &bytes[FIXED_HEADER_BYTES..hend];
-    if m.len() < 24 {
-        return Err(fmt_err("metadata block too short"));
-    }
-    let mut mr = Rd { b: m, at: 0 };
-    let ke = KernelError {
-        max_abs: mr.f64(),
-        rms: mr.f64(),
-        peak: mr.f64(),
-    };
-    let mut at = 24;
-    let kernel = get_str(m, &mut at, "kernel")?;
-    let fit_mode = get_str(m, &mut at, "fit mode")?;
-    let source = get_str(m, &mut at, "source")?;
-    if version >= 2 {
-        if m.len() < at + DIRECTION_BYTES {
-            return Err(fmt_err("metadata block ends before the direction matrix"));
-        }
-        let mut dr = Rd { b: m, at };
-        transform.direction = std::array::from_fn(|_| std::array::from_fn(|_| dr.f64()));
-        at += DIRECTION_BYTES;
-        transform.validate().map_err(fmt_err)?;
-    }
+    let (meta, at) = parse_meta(m, version, flags, &mut transform)?;
     if at != m.len() {
         return Err(fmt_err(format!(
             "{} stray bytes after the metadata",
             m.len() - at
         )));
     }
-    let meta = BtvMeta {
-        kernel,
-        fit_mode,
-        kernel_error: (flags & FLAG_KERNEL_ERROR != 0).then_some(ke),
-        source,
-    };
 
     // Range tables.
     let mut pr = Rd { b: payload, at: 0 };

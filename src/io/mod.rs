@@ -45,6 +45,7 @@ use crate::error::{Error, Result};
 use crate::volume::SampledVolume;
 
 pub mod btv;
+pub mod btv_samples;
 mod dicom;
 pub mod dx;
 mod files;
@@ -60,6 +61,7 @@ pub mod vti;
 pub mod vtk;
 
 pub use btv::{decode, encode, load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
+pub use btv_samples::{encode_samples, save_btv_samples, Recipe};
 pub(crate) use files::*;
 pub use files::{is_btv_file, read_file, write_atomic};
 pub use raw::RawSpec;

@@ -21,6 +21,16 @@ pub enum PrecisionName {
     F16,
 }
 
+/// What a .btv file holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StoreName {
+    /// Every ordinate (about 110 B per voxel; loads without convolving).
+    Lattice,
+    /// The samples and the recipe (4 B per voxel): loaded on demand, convolving where
+    /// a surface can be, with the samples' smooth shading normals.
+    Samples,
+}
+
 /// Convolve a volume with a reconstruction kernel into a BT Volume (.btv).
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -42,6 +52,9 @@ pub struct Args {
     /// Also drop cubes whose range is narrower than T, stored as their mean (lossy).
     #[arg(long, value_name = "T", help_heading = "Storage")]
     flat_threshold: Option<f32>,
+    /// What the file holds: every ordinate, or the samples and the recipe.
+    #[arg(long, value_enum, default_value = "lattice", help_heading = "Storage")]
+    store: StoreName,
 }
 
 /// Runs the subcommand.
@@ -65,10 +78,14 @@ pub fn run(a: &Args) -> Res<()> {
         PrecisionName::F32 => Precision::F32,
         PrecisionName::F16 => Precision::F16,
     };
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let source = format!("{name} (btvol {})", args.join(" "));
+    if a.store == StoreName::Samples {
+        return store_samples(a, &vol, source, precision);
+    }
     let (bt, mut meta, took) =
         convolve_volume(&vol, &name, &a.kernel, precision, btvol::Storage::Lattice)?;
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    meta.source = format!("{name} (btvol {})", args.join(" "));
+    meta.source = source;
     outln!(
         "convolved {} samples with {} ({}, refinement {}) in {}",
         dims3(vol.dims()),
@@ -104,6 +121,44 @@ pub fn run(a: &Args) -> Res<()> {
         mb(size),
         size as f64 / voxels(&bt),
         bt.bytes_per_voxel()
+    );
+    Ok(())
+}
+
+/// `--store samples`: the samples and the recipe, nothing convolved now.
+fn store_samples(
+    a: &Args,
+    vol: &btvol::SampledVolume,
+    source: String,
+    precision: Precision,
+) -> Res<()> {
+    if a.cull_window.is_some() || a.flat_threshold.is_some() {
+        return Err(
+            "--cull-window and --flat-threshold drop ordinates of a lattice file; a samples \
+             file (--store samples) holds no ordinates"
+                .into(),
+        );
+    }
+    let filter = a.kernel.filter()?;
+    let opts = a.kernel.convolve_options(precision, btvol::Storage::on_demand());
+    let recipe = io::Recipe::new(&filter, &opts);
+    let meta = io::BtvMeta::from_filter(&filter, source);
+    let t = Instant::now();
+    io::save_btv_samples(&a.output, vol, &recipe, &meta)
+        .map_err(|e| format!("{}: {e}", a.output.display()))?;
+    let size = std::fs::metadata(&a.output)?.len() as usize;
+    let n = vol.data().len();
+    outln!(
+        "wrote {} in {}: the {} samples and the recipe ({}, {}, refinement {}), {:.2} MB \
+         ({:.1} B per voxel); loaded on demand",
+        a.output.display(),
+        secs(t.elapsed()),
+        dims3(vol.dims()),
+        meta.kernel,
+        meta.fit_mode,
+        filter.options().refinement,
+        mb(size),
+        size as f64 / n as f64
     );
     Ok(())
 }
