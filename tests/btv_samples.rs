@@ -6,7 +6,7 @@
 mod common;
 
 use btvol::io::btv::{decode, FIXED_HEADER_BYTES};
-use btvol::io::{encode_samples, save_btv_samples, BtvMeta, Recipe};
+use btvol::io::{encode_btv_samples, save_btv_samples, BtvMeta, Recipe};
 use btvol::mesh::{extract_mesh, MeshOptions};
 use btvol::render::{render_cpu, Camera, IsoLevel, RenderOptions};
 use btvol::*;
@@ -53,8 +53,18 @@ fn samples_files_load_as_the_same_bt_volume() {
         ..BtvMeta::default()
     };
     let cases = [
-        recipe(Kernel::CatmullRom, FitMode::LeastSquares, 1, Boundary::Clamp),
-        recipe(Kernel::PrefilteredBSpline, FitMode::Interpolate, 1, Boundary::Mirror),
+        recipe(
+            Kernel::CatmullRom,
+            FitMode::LeastSquares,
+            1,
+            Boundary::Clamp,
+        ),
+        recipe(
+            Kernel::PrefilteredBSpline,
+            FitMode::Interpolate,
+            1,
+            Boundary::Mirror,
+        ),
         recipe(
             Kernel::Gaussian {
                 sigma: 0.8,
@@ -70,13 +80,22 @@ fn samples_files_load_as_the_same_bt_volume() {
             2,
             Boundary::Clamp,
         ),
-        recipe(Kernel::Lanczos { a: 2 }, FitMode::Interpolate, 1, Boundary::Clamp),
+        recipe(
+            Kernel::Lanczos { a: 2 },
+            FitMode::Interpolate,
+            1,
+            Boundary::Clamp,
+        ),
         recipe(Kernel::Tent, FitMode::Interpolate, 1, Boundary::Clamp),
     ];
     for r in &cases {
-        let bytes = encode_samples(&vol, r, &meta).unwrap();
+        let bytes = encode_btv_samples(&vol, r, &meta).unwrap();
         // Header, metadata and CRCs, then 4 bytes per sample.
-        assert!(bytes.len() < 4 * vol.data().len() + 600, "{} bytes", bytes.len());
+        assert!(
+            bytes.len() < 4 * vol.data().len() + 600,
+            "{} bytes",
+            bytes.len()
+        );
         let (bt, back) = decode(&bytes).unwrap();
         assert_eq!(back.source, meta.source);
         assert!(bt.is_on_demand());
@@ -101,7 +120,10 @@ fn samples_files_load_as_the_same_bt_volume() {
             render_cpu(&want, &cam, &levels, &opts).unwrap().rgba
         );
         let m = extract_mesh(&bt, 60.0, &MeshOptions::default()).unwrap();
-        assert_eq!(m, extract_mesh(&want, 60.0, &MeshOptions::default()).unwrap());
+        assert_eq!(
+            m,
+            extract_mesh(&want, 60.0, &MeshOptions::default()).unwrap()
+        );
     }
     // A file on disk.
     let dir = tempfile::tempdir().unwrap();
@@ -115,8 +137,12 @@ fn samples_files_load_as_the_same_bt_volume() {
         f: std::sync::Arc::new(|p: [f64; 3]| (1.0 - p[0].abs()).max(0.0)),
         radius: 1,
     };
-    let e = encode_samples(&vol, &recipe(custom, FitMode::Interpolate, 1, Boundary::Clamp), &meta)
-        .unwrap_err();
+    let e = encode_btv_samples(
+        &vol,
+        &recipe(custom, FitMode::Interpolate, 1, Boundary::Clamp),
+        &meta,
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("store the lattice"), "{e}");
 }
 
@@ -140,8 +166,13 @@ fn fix_payload_crc(b: &mut [u8]) {
 #[test]
 fn corrupt_samples_files_are_clear_errors() {
     let vol = synthetic::bucky(8).unwrap();
-    let r = recipe(Kernel::CatmullRom, FitMode::LeastSquares, 1, Boundary::Clamp);
-    let good = encode_samples(&vol, &r, &BtvMeta::default()).unwrap();
+    let r = recipe(
+        Kernel::CatmullRom,
+        FitMode::LeastSquares,
+        1,
+        Boundary::Clamp,
+    );
+    let good = encode_btv_samples(&vol, &r, &BtvMeta::default()).unwrap();
     let meta_len = u32::from_le_bytes(good[52..56].try_into().unwrap()) as usize;
     let recipe_at = FIXED_HEADER_BYTES + meta_len - 40;
     let err = |b: &[u8]| decode(b).map(|_| ()).unwrap_err().to_string();

@@ -1141,7 +1141,16 @@ fn a_samples_btv_renders_like_its_volume() {
     assert!(size < 4 * 24 * 24 * 24 + 1000, "{size} bytes");
     let render = |input: &Path, png: &str| {
         let p = dir.path().join(png);
-        ok(&["render", s(input), "--iso", "0.5", "--size", "96x72", "-o", s(&p)]);
+        ok(&[
+            "render",
+            s(input),
+            "--iso",
+            "0.5",
+            "--size",
+            "96x72",
+            "-o",
+            s(&p),
+        ]);
         btvol::render::read_png(&p).unwrap().2
     };
     assert_eq!(render(&btv, "a.png"), render(&nrrd, "b.png"));

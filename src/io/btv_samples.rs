@@ -11,8 +11,7 @@ use std::io::Write;
 use std::path::Path;
 
 use super::btv::{
-    check_payload, fmt_err, meta_block, parse_meta, write_header, BtvMeta, Header, Rd,
-    FLAG_SAMPLES,
+    check_payload, fmt_err, meta_block, parse_meta, write_header, BtvMeta, Header, Rd, FLAG_SAMPLES,
 };
 use super::{io_err, write_atomic};
 use crate::btvolume::{BtVolume, Precision, WorldTransform, DEFAULT_MACROCELL};
@@ -163,7 +162,11 @@ impl Recipe {
 }
 
 /// Encodes `volume`'s samples and `recipe` as `.btv` bytes (a samples file).
-pub fn encode_samples(volume: &SampledVolume, recipe: &Recipe, meta: &BtvMeta) -> Result<Vec<u8>> {
+pub fn encode_btv_samples(
+    volume: &SampledVolume,
+    recipe: &Recipe,
+    meta: &BtvMeta,
+) -> Result<Vec<u8>> {
     let r = recipe.filter.refinement;
     let dims = volume.dims();
     if dims.iter().any(|&n| n < 2) {
@@ -205,7 +208,7 @@ pub fn encode_samples(volume: &SampledVolume, recipe: &Recipe, meta: &BtvMeta) -
     Ok(out)
 }
 
-/// Writes a samples `.btv` file atomically (see [`encode_samples`]).
+/// Writes a samples `.btv` file atomically (see [`encode_btv_samples`]).
 pub fn save_btv_samples(
     path: impl AsRef<Path>,
     volume: &SampledVolume,
@@ -213,7 +216,7 @@ pub fn save_btv_samples(
     meta: &BtvMeta,
 ) -> Result<()> {
     let path = path.as_ref();
-    let bytes = encode_samples(volume, recipe, meta)?;
+    let bytes = encode_btv_samples(volume, recipe, meta)?;
     write_atomic(path, |w: &mut dyn Write| {
         w.write_all(&bytes).map_err(|e| io_err(path, e))
     })
@@ -272,8 +275,8 @@ pub(super) fn decode_samples(bytes: &[u8], h: SamplesHeader) -> Result<(BtVolume
     if let Some(i) = values.iter().position(|v| !v.is_finite()) {
         return Err(fmt_err(format!("sample {i} is {} (not finite)", values[i])));
     }
-    let arr = ndarray::Array3::from_shape_vec((dims[2], dims[1], dims[0]), values)
-        .map_err(fmt_err)?;
+    let arr =
+        ndarray::Array3::from_shape_vec((dims[2], dims[1], dims[0]), values).map_err(fmt_err)?;
     let volume = SampledVolume::from_f32_array(arr, transform).map_err(fmt_err)?;
     // A recipe a file cannot hold (bad kernel parameters) is the file's fault.
     let bt = recipe.make(&volume).map_err(|e| match e {

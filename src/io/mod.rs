@@ -61,7 +61,7 @@ pub mod vti;
 pub mod vtk;
 
 pub use btv::{decode, encode, load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
-pub use btv_samples::{encode_samples, save_btv_samples, Recipe};
+pub use btv_samples::{encode_btv_samples, save_btv_samples, Recipe};
 pub(crate) use files::*;
 pub use files::{is_btv_file, read_file, write_atomic};
 pub use raw::RawSpec;

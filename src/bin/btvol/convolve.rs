@@ -140,7 +140,9 @@ fn store_samples(
         );
     }
     let filter = a.kernel.filter()?;
-    let opts = a.kernel.convolve_options(precision, btvol::Storage::on_demand());
+    let opts = a
+        .kernel
+        .convolve_options(precision, btvol::Storage::on_demand());
     let recipe = io::Recipe::new(&filter, &opts);
     let meta = io::BtvMeta::from_filter(&filter, source);
     let t = Instant::now();
