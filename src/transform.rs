@@ -110,6 +110,21 @@ pub fn orthonormalize(d: [[f64; 3]; 3], what: &str) -> Result<[[f64; 3]; 3]> {
     Ok(std::array::from_fn(|r| std::array::from_fn(|a| c[a][r])))
 }
 
+/// The rotation by `angle` radians about `axis` (any non-zero length), as a direction
+/// matrix.
+#[must_use]
+pub fn rotation(axis: [f64; 3], angle: f64) -> [[f64; 3]; 3] {
+    let n = dot(axis, axis).sqrt();
+    let [x, y, z] = axis.map(|v| v / n);
+    let (s, c) = angle.sin_cos();
+    let t = 1.0 - c;
+    [
+        [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
+        [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
+        [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
+    ]
+}
+
 impl WorldTransform {
     /// An axis-aligned transform (identity direction).
     #[must_use]
@@ -226,21 +241,11 @@ impl WorldTransform {
     #[inline]
     #[must_use]
     pub fn to_voxel(&self, w: [f64; 3]) -> [f64; 3] {
-        let d = [
+        self.vector_to_voxel([
             w[0] - self.origin[0],
             w[1] - self.origin[1],
             w[2] - self.origin[2],
-        ];
-        let d = if self.is_axis_aligned() {
-            d
-        } else {
-            self.unrotate(d)
-        };
-        [
-            d[0] / self.spacing[0],
-            d[1] / self.spacing[1],
-            d[2] / self.spacing[2],
-        ]
+        ])
     }
 
     /// A world point in the grid frame ([`Self::grid_frame`]): `origin + D^T (w -
@@ -312,18 +317,6 @@ impl WorldTransform {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn rotation(axis: [f64; 3], angle: f64) -> [[f64; 3]; 3] {
-        let n = dot(axis, axis).sqrt();
-        let [x, y, z] = axis.map(|v| v / n);
-        let (s, c) = angle.sin_cos();
-        let t = 1.0 - c;
-        [
-            [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
-            [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
-            [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
-        ]
-    }
 
     #[test]
     fn maps_are_inverse_and_identity_is_the_plain_affine_map() {

@@ -10,20 +10,8 @@ use btvol::io::btv::{decode, encode, BtvMeta, SaveOptions, FIXED_HEADER_BYTES};
 use btvol::mesh::{extract_mesh, MeshOptions};
 use btvol::render::{render_cpu, Camera, Image, IsoLevel, RenderOptions};
 use btvol::sampling::sample_surface;
+use btvol::transform::rotation;
 use btvol::*;
-
-/// A rotation by `angle` about `axis`.
-fn rotation(axis: [f64; 3], angle: f64) -> [[f64; 3]; 3] {
-    let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt();
-    let [x, y, z] = axis.map(|v| v / n);
-    let (s, c) = angle.sin_cos();
-    let t = 1.0 - c;
-    [
-        [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
-        [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
-        [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
-    ]
-}
 
 /// The bucky ball with anisotropic spacing, and the same samples rotated, and rotated
 /// with index axis 1 mirrored.

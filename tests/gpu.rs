@@ -133,6 +133,18 @@ fn assert_parity(name: &str, cpu: &Image, gpu: &Image, cos_at: &dyn Fn(usize) ->
     assert!(worst < 1e-3, "{name}: depth difference {worst}");
 }
 
+/// Per pixel, the cosine between the ray and the field's gradient at the CPU hit
+/// (grazing rays have |cos| near 0).
+fn cos_at_hits<'a>(bt: &'a BtVolume, cam: &'a Camera, cpu: &'a Image) -> impl Fn(usize) -> f64 + 'a {
+    move |i: usize| {
+        let w = cam.width as usize;
+        let ray = cam.ray((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+        let (_, g) = bt.value_gradient(ray.at(cpu.depth[i] as f64));
+        let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        (g[0] * ray.dir[0] + g[1] * ray.dir[1] + g[2] * ray.dir[2]) / gn.max(1e-300)
+    }
+}
+
 #[test]
 fn gpu_matches_cpu_on_spheres_and_synthetic_volumes() {
     let Some(ctx) = gpu() else { return };
@@ -184,14 +196,7 @@ fn gpu_matches_cpu_on_spheres_and_synthetic_volumes() {
         let cpu = render_cpu(bt, &cam, &levels, &opts).unwrap();
         let mut r = GpuRenderer::new(&ctx, bt).unwrap();
         let gpu = r.render(&cam, &levels, &opts).unwrap();
-        let cos_at = |i: usize| {
-            let w = cam.width as usize;
-            let ray = cam.ray((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-            let (_, g) = bt.value_gradient(ray.at(cpu.depth[i] as f64));
-            let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-            (g[0] * ray.dir[0] + g[1] * ray.dir[1] + g[2] * ray.dir[2]) / gn.max(1e-300)
-        };
-        assert_parity(name, &cpu, &gpu, &cos_at);
+        assert_parity(name, &cpu, &gpu, &cos_at_hits(bt, &cam, &cpu));
     }
 }
 
@@ -327,13 +332,7 @@ fn gpu_volume_split_into_slabs_renders_like_one_slab_and_the_cpu() {
                 differ * 1000 <= one.rgba.len() / 4,
                 "{name}: {differ} pixels differ"
             );
-            let cos_at = |i: usize| {
-                let w = cam.width as usize;
-                let ray = cam.ray((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-                let (_, g) = bt.value_gradient(ray.at(cpu.depth[i] as f64));
-                let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-                (g[0] * ray.dir[0] + g[1] * ray.dir[1] + g[2] * ray.dir[2]) / gn.max(1e-300)
-            };
+            let cos_at = cos_at_hits(&bt, &cam, &cpu);
             assert_parity(&format!("{name} vs one slab"), &one, &img, &cos_at);
             assert_parity(&format!("{name} vs CPU"), &cpu, &img, &cos_at);
         }
@@ -394,14 +393,7 @@ fn gpu_matches_cpu_on_rotated_and_mirrored_volumes() {
             let cpu = render_cpu(&bt, &cam, &levels, &opts).unwrap();
             let mut r = GpuRenderer::new(&ctx, &bt).unwrap();
             let gpu = r.render(&cam, &levels, &opts).unwrap();
-            let cos_at = |i: usize| {
-                let w = cam.width as usize;
-                let ray = cam.ray((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-                let (_, g) = bt.value_gradient(ray.at(cpu.depth[i] as f64));
-                let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-                (g[0] * ray.dir[0] + g[1] * ray.dir[1] + g[2] * ray.dir[2]) / gn.max(1e-300)
-            };
-            assert_parity(&format!("{name} persp={persp}"), &cpu, &gpu, &cos_at);
+            assert_parity(&format!("{name} persp={persp}"), &cpu, &gpu, &cos_at_hits(&bt, &cam, &cpu));
         }
     }
 }

@@ -20,7 +20,7 @@ use pyo3::exceptions::{
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use btvol::io::{load_btv, save_btv, BtvMeta, SaveOptions};
+use btvol::io::{load_btv, save_btv, save_btv_samples, BtvMeta, Recipe, SaveOptions};
 use btvol::mesh::{extract_mesh_box_with_progress, MeshOptions};
 use btvol::render::{render_cpu_with_progress, Camera, IsoLevel, RenderOptions, MAX_LEVELS};
 use btvol::sampling::sample_surface;
@@ -340,9 +340,11 @@ fn convolve(
         })?;
         Ok((bt, filter))
     })?;
+    let recipe = Recipe::new(&filter, &opts);
     Ok(PyBtVolume {
         bt,
         meta: BtvMeta::from_filter(&filter, format!("python: {name}")),
+        samples: Some(std::sync::Arc::new((volume, recipe))),
     })
 }
 
@@ -361,7 +363,11 @@ fn load(
         p.stage().check()?;
         Ok(loaded)
     })?;
-    Ok(PyBtVolume { bt, meta })
+    Ok(PyBtVolume {
+        bt,
+        meta,
+        samples: None,
+    })
 }
 
 /// Values (n,) and gradients (n, 3).
@@ -382,6 +388,9 @@ type ImageArrays<'py> = (Bound<'py, PyArray3<u8>>, Bound<'py, PyArray2<f32>>);
 struct PyBtVolume {
     bt: BtVolume,
     meta: BtvMeta,
+    /// The samples and the recipe of a convolved volume (None when loaded from a
+    /// file): what `save(store="samples")` writes.
+    samples: Option<std::sync::Arc<(SampledVolume, Recipe)>>,
 }
 
 /// Points as a list of [x, y, z] from an (n, 3) array.
@@ -446,18 +455,38 @@ impl PyBtVolume {
         Ok((v.into_pyarray(py), g.into_pyarray(py)))
     }
 
-    /// Writes a `.btv` file (atomically).
-    #[pyo3(signature = (path, progress=None))]
+    /// Writes a `.btv` file (atomically): every ordinate (`store="lattice"`), or the
+    /// samples and the recipe (`store="samples"`, about 4 bytes per voxel; loaded on
+    /// demand, with the same ordinates).
+    #[pyo3(signature = (path, progress=None, store="lattice"))]
     fn save(
         &self,
         py: Python<'_>,
         path: std::path::PathBuf,
         progress: Option<Bound<'_, PyAny>>,
+        store: &str,
     ) -> PyResult<()> {
+        let samples = match store {
+            "lattice" => None,
+            "samples" => Some(self.samples.clone().ok_or_else(|| {
+                PyValueError::new_err(
+                    "this BT Volume was loaded from a .btv file and holds no samples: save it \
+                     with store=\"lattice\", or convolve the volume again",
+                )
+            })?),
+            s => {
+                return Err(PyValueError::new_err(format!(
+                    "store '{s}' (lattice, samples)"
+                )))
+            }
+        };
         // Reports 0 and 1 only; a False at 0 writes nothing (the write itself is atomic).
         run_cancellable(py, progress.as_ref(), |p| {
             p.stage().check()?;
-            save_btv(&path, &self.bt, &self.meta, &SaveOptions::default())
+            match &samples {
+                Some(s) => save_btv_samples(&path, &s.0, &s.1, &self.meta),
+                None => save_btv(&path, &self.bt, &self.meta, &SaveOptions::default()),
+            }
         })
     }
 

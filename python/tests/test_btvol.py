@@ -167,6 +167,23 @@ def test_save_load_and_defaults(tmp_path):
     (tmp_path / "bad.btv").write_bytes(b"BTVOL\0\0\0garbage")
     with pytest.raises(btvol.FormatError):
         btvol.load(str(tmp_path / "bad.btv"))
+    # The samples and the recipe: a small file, the same field (on demand), the same
+    # image; a loaded BT Volume has no samples to store.
+    vol = sphere(20)
+    full = btvol.convolve(vol, kernel="catmull-rom", fit="least-squares", boundary="mirror")
+    small = tmp_path / "samples.btv"
+    full.save(small, store="samples")
+    assert small.stat().st_size < 4 * vol.size + 1000
+    full.save(tmp_path / "lattice.btv")
+    assert small.stat().st_size * 10 < (tmp_path / "lattice.btv").stat().st_size
+    back = btvol.load(small)
+    q = np.array([[4.0, 5.0, 4.5], [10.2, 9.7, 11.1]])
+    assert np.array_equal(back.value(q), full.value(q))
+    assert np.array_equal(back.render(45.0, (48, 40))[0], full.render(45.0, (48, 40))[0])
+    with pytest.raises(ValueError, match="holds no samples"):
+        back.save(tmp_path / "again.btv", store="samples")
+    with pytest.raises(ValueError, match="store"):
+        full.save(tmp_path / "x.btv", store="zip")
 
 
 def test_bad_input_is_a_clear_exception():
@@ -369,6 +386,21 @@ def test_pyvista_round_trip():
     assert mesh.bounds[1] <= 1.0 + 0.5 * 13 + 1e-9
 
 
+def _vtk_image(vol, n, spacing, origin, d):
+    """A vtkImageData of `vol` ((k, j, i) C order, `n` samples along i, j, k) with a
+    direction matrix."""
+    vtkdm = pytest.importorskip("vtkmodules.vtkCommonDataModel")
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+
+    img = vtkdm.vtkImageData()
+    img.SetDimensions(*n)
+    img.SetSpacing(*spacing)
+    img.SetOrigin(*origin)
+    img.SetDirectionMatrix(*np.asarray(d).ravel())
+    img.GetPointData().SetScalars(numpy_to_vtk(vol.ravel(), deep=1))
+    return img
+
+
 def test_direction_flips_and_permutations_are_placed():
     # Index axes (i, j, k) along world (-y, +z, -x): world = origin + D diag(spacing) index.
     d = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -395,16 +427,11 @@ def test_direction_flips_and_permutations_are_placed():
     fbt = btvol.convolve(np.asfortranarray(vol.T), spacing, origin, d, kernel="catmull-rom")
     assert np.array_equal(fbt.value(q), bt.value(q))
     # The same through vtkImageData's direction matrix.
+    img = _vtk_image(vol, n, spacing, origin, d)
+    assert np.array_equal(btvol.convolve(img, kernel="catmull-rom").value(q), bt.value(q))
     vtkdm = pytest.importorskip("vtkmodules.vtkCommonDataModel")
     from vtkmodules.util.numpy_support import numpy_to_vtk
 
-    img = vtkdm.vtkImageData()
-    img.SetDimensions(*n)
-    img.SetSpacing(*spacing)
-    img.SetOrigin(*origin)
-    img.SetDirectionMatrix(*d.ravel())
-    img.GetPointData().SetScalars(numpy_to_vtk(vol.ravel(), deep=1))
-    assert np.array_equal(btvol.convolve(img, kernel="catmull-rom").value(q), bt.value(q))
     # An extent that does not start at 0: its first point is origin + D (spacing * min).
     shifted = vtkdm.vtkImageData()
     shifted.SetExtent(3, 3 + n[0] - 1, -2, -2 + n[1] - 1, 5, 5 + n[2] - 1)
@@ -443,15 +470,7 @@ def test_a_rotated_direction_is_kept_and_values_are_in_world_space():
     face = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
     assert (np.einsum("ij,ij->i", face, nrm[f[:, 0]]) > 0).mean() > 0.99
     # vtkImageData with the same direction matrix gives the same volume.
-    vtkdm = pytest.importorskip("vtkmodules.vtkCommonDataModel")
-    from vtkmodules.util.numpy_support import numpy_to_vtk
-
-    img = vtkdm.vtkImageData()
-    img.SetDimensions(*n)
-    img.SetSpacing(*spacing)
-    img.SetOrigin(*origin)
-    img.SetDirectionMatrix(*d.ravel())
-    img.GetPointData().SetScalars(numpy_to_vtk(vol.ravel(), deep=1))
+    img = _vtk_image(vol, n, spacing, origin, d)
     assert np.array_equal(btvol.convolve(img, kernel="catmull-rom").value(q), bt.value(q))
     sheared = d.copy()
     sheared[0, 1] += 0.3

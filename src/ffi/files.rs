@@ -5,8 +5,11 @@ use std::ffi::c_char;
 use super::{arg, boundary, btv_status, check_optional_out, give, out, slice, slice_mut, FfiError};
 use crate::btvolume::Precision;
 use crate::error::invalid;
-use crate::ffi::handles::{btv_bt, btv_precision, btv_volume};
+use crate::ffi::handles::{
+    btv_bt, btv_convolve_options, btv_filter, btv_precision, btv_volume, convolve_options_of,
+};
 use crate::io::btv::{load_btv, save_btv, BtvMeta, CullWindow, SaveOptions};
+use crate::io::btv_samples::{save_btv_samples, Recipe};
 use crate::transform::orthonormalize;
 
 /// How a .btv file is written (pass NULL for the defaults: the volume's precision,
@@ -38,6 +41,37 @@ fn c_str<'a>(p: *const c_char, name: &'static str) -> Result<&'a str, FfiError> 
     let s = unsafe { std::ffi::CStr::from_ptr(p) };
     s.to_str()
         .map_err(|_| FfiError::Status(btv_status::InvalidArgument, format!("{name} is not UTF-8")))
+}
+
+/// Writes the samples of `volume` and the recipe of its BT Volume (`filter`, and
+/// `options` or NULL for the defaults: the boundary, the precision) to `path` as a
+/// samples `.btv` file, atomically: about 4 bytes per voxel, where `btv_bt_save` writes
+/// every ordinate (~110). `btv_bt_load` gives the BT Volume on demand, with the
+/// ordinates `btv_convolve` of the same arguments gives.
+///
+/// Errors: NULL_POINTER (volume, filter, path); INVALID_ARGUMENT (path not UTF-8, bad
+/// options, a filter from `btv_filter_new_custom`: a function cannot be stored, a
+/// volume with fewer than 2 samples along an axis); IO (missing folder, no space...). On
+/// any error an existing file at `path` is left as it was.
+///
+/// # Safety
+/// `path` must be a NUL-terminated string.
+#[no_mangle]
+pub unsafe extern "C" fn btv_save_samples(
+    volume: *const btv_volume,
+    filter: *const btv_filter,
+    options: *const btv_convolve_options,
+    path: *const c_char,
+) -> btv_status {
+    boundary(|| {
+        let v = &arg(volume, "volume")?.inner;
+        let f = &arg(filter, "filter")?.inner;
+        let opts = convolve_options_of(options)?;
+        let path = c_str(path, "path")?;
+        let meta = BtvMeta::from_filter(f, "btv_save_samples");
+        save_btv_samples(path, v, &Recipe::new(f, &opts), &meta)?;
+        Ok(())
+    })
 }
 
 /// Writes a BT Volume to `path` (a .btv file), atomically: a temporary file in the same

@@ -558,27 +558,34 @@ pub extern "C" fn btv_convolve(
         out(out_bt, "out_bt")?;
         let v = &arg(volume, "volume")?.inner;
         let f = &arg(filter, "filter")?.inner;
-        let o = if options.is_null() {
-            ConvolveOptions::default()
-        } else {
-            let o = arg(options, "options")?;
-            ConvolveOptions {
-                boundary: boundary_of(o.boundary)?,
-                method: match btv_method::from_c(o.method, "method")? {
-                    btv_method::Lattice | btv_method::OnDemand => ConvolveMethod::Lattice,
-                    btv_method::Separable => ConvolveMethod::Separable,
-                    btv_method::Reference => ConvolveMethod::Reference,
-                },
-                storage: match btv_method::from_c(o.method, "method")? {
-                    btv_method::OnDemand => crate::Storage::on_demand(),
-                    _ => crate::Storage::Lattice,
-                },
-                precision: precision_of(btv_precision::from_c(o.precision, "precision")?),
-                ..ConvolveOptions::default()
-            }
-        };
+        let o = convolve_options_of(options)?;
         let inner = with_progress(|p| Ok(convolve_with_progress(v, f, &o, p)?))?;
         give(out_bt, btv_bt { inner })
+    })
+}
+
+/// The convolution options a caller passed (NULL: the defaults).
+pub(crate) fn convolve_options_of(
+    options: *const btv_convolve_options,
+) -> Result<ConvolveOptions, FfiError> {
+    if options.is_null() {
+        return Ok(ConvolveOptions::default());
+    }
+    let o = arg(options, "options")?;
+    let method = btv_method::from_c(o.method, "method")?;
+    Ok(ConvolveOptions {
+        boundary: boundary_of(o.boundary)?,
+        method: match method {
+            btv_method::Lattice | btv_method::OnDemand => ConvolveMethod::Lattice,
+            btv_method::Separable => ConvolveMethod::Separable,
+            btv_method::Reference => ConvolveMethod::Reference,
+        },
+        storage: match method {
+            btv_method::OnDemand => crate::Storage::on_demand(),
+            _ => crate::Storage::Lattice,
+        },
+        precision: precision_of(btv_precision::from_c(o.precision, "precision")?),
+        ..ConvolveOptions::default()
     })
 }
 

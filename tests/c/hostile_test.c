@@ -1162,6 +1162,33 @@ static void files(void) {
   btv_volume_free(hv);
   CASE_TRUE(btv_bt_save, saved != NULL && saved_len > 0 && file_equals(good, saved, saved_len));
 
+  /* Samples files: the samples and the recipe; they load on demand with the ordinates
+   * btv_convolve gives. */
+  {
+    char sfile[160];
+    btv_convolve_options sbad = {99, BTV_METHOD_LATTICE, BTV_PRECISION_F32};
+    btv_bt *sbt = NULL;
+    double p[3] = {1.3, 2.2, 1.7}, a = 0, b = 1;
+    snprintf(sfile, sizeof sfile, "%s/samples.btv", dir);
+    CASE(btv_save_samples, NULLP, btv_save_samples(NULL, g_tent, NULL, sfile));
+    CASE(btv_save_samples, NULLP, btv_save_samples(g_vol, NULL, NULL, sfile));
+    CASE(btv_save_samples, NULLP, btv_save_samples(g_vol, g_tent, NULL, NULL));
+    CASE(btv_save_samples, INVAL, btv_save_samples(g_vol, g_tent, &sbad, sfile));
+    CASE(btv_save_samples, INVAL, btv_save_samples(g_vol, g_custom, NULL, sfile));
+    CASE(btv_save_samples, INVAL, btv_save_samples(g_vol, g_tent, NULL, not_utf8));
+    CASE(btv_save_samples, IOERR, btv_save_samples(g_vol, g_tent, NULL, missing));
+    CASE(btv_save_samples, OK, btv_save_samples(g_vol, g_tent, NULL, sfile));
+    if (btv_bt_load(sfile, &sbt) == OK) {
+      CASE(btv_bt_value, OK, btv_bt_value(sbt, p, &a));
+      CASE(btv_bt_value, OK, btv_bt_value(g_bt, p, &b));
+      CASE_TRUE(btv_save_samples, a == b);
+    } else {
+      g_failures++;
+      fprintf(stderr, "btv_bt_load of a samples file failed: %s\n", btv_last_error_message());
+    }
+    btv_bt_free(sbt);
+  }
+
   CASE(btv_bt_load, NULLP, btv_bt_load(NULL, &o_bt));
   CASE(btv_bt_load, NULLP, btv_bt_load(good, NULL));
   CASE(btv_bt_load, OK, btv_bt_load(good, &o_bt));

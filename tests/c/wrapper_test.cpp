@@ -233,6 +233,16 @@ int main() {
       CHECK_THROWS(BTV_STATUS_IO, btvol::Volume::read(path));
     }
 
+    // A samples .btv: the same field, on demand.
+    {
+      const std::string spath = "btvol_wrapper_samples.btv";
+      btvol::save_samples(vol, moved, spath);
+      auto sbt = btvol::BtVolume::load(spath);
+      std::remove(spath.c_str());
+      CHECK(sbt.value({0.0, 0.0, 1.5}) == btvol::BtVolume::convolve(vol, moved).value({0.0, 0.0, 1.5}));
+      CHECK_THROWS(BTV_STATUS_IO, btvol::save_samples(vol, moved, "no/such/folder/x.btv"));
+    }
+
     // A .btv round trip gives the same field; a missing file throws IO.
     const std::string path = "btvol_wrapper_test.btv";
     bt.save(path);
