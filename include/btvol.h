@@ -393,6 +393,24 @@ typedef struct btv_defaults {
 } btv_defaults;
 
 /**
+ * Convolution options (pass NULL for the defaults: clamp, lattice, f32).
+ */
+typedef struct btv_convolve_options {
+  /**
+   * Boundary rule: a `btv_boundary` value.
+   */
+  uint32_t boundary;
+  /**
+   * Algorithm: a `btv_method` value.
+   */
+  uint32_t method;
+  /**
+   * Result precision: a `btv_precision` value.
+   */
+  uint32_t precision;
+} btv_convolve_options;
+
+/**
  * How a .btv file is written (pass NULL for the defaults: the volume's precision,
  * no culling).
  */
@@ -518,24 +536,6 @@ typedef struct btv_render_options {
  * threads at once: it must be thread-safe. It must return finite values.
  */
 typedef double (*btv_function)(void *user, double x, double y, double z);
-
-/**
- * Convolution options (pass NULL for the defaults: clamp, lattice, f32).
- */
-typedef struct btv_convolve_options {
-  /**
-   * Boundary rule: a `btv_boundary` value.
-   */
-  uint32_t boundary;
-  /**
-   * Algorithm: a `btv_method` value.
-   */
-  uint32_t method;
-  /**
-   * Result precision: a `btv_precision` value.
-   */
-  uint32_t precision;
-} btv_convolve_options;
 
 /**
  * Read-only facts about a BT Volume.
@@ -716,6 +716,26 @@ enum btv_status btv_mesh_extract_box(const struct btv_bt *bt,
                                      const size_t *cube_min,
                                      const size_t *cube_max,
                                      struct btv_mesh **out_mesh);
+
+/**
+ * Writes the samples of `volume` and the recipe of its BT Volume (`filter`, and
+ * `options` or NULL for the defaults: the boundary, the precision) to `path` as a
+ * samples `.btv` file, atomically: about 4 bytes per voxel, where `btv_bt_save` writes
+ * every ordinate (~110). `btv_bt_load` gives the BT Volume on demand, with the
+ * ordinates `btv_convolve` of the same arguments gives.
+ *
+ * Errors: NULL_POINTER (volume, filter, path); INVALID_ARGUMENT (path not UTF-8, bad
+ * options, a filter from `btv_filter_new_custom`: a function cannot be stored, a
+ * volume with fewer than 2 samples along an axis); IO (missing folder, no space...). On
+ * any error an existing file at `path` is left as it was.
+ *
+ * # Safety
+ * `path` must be a NUL-terminated string.
+ */
+enum btv_status btv_save_samples(const struct btv_volume *volume,
+                                 const struct btv_filter *filter,
+                                 const struct btv_convolve_options *options,
+                                 const char *path);
 
 /**
  * Writes a BT Volume to `path` (a .btv file), atomically: a temporary file in the same

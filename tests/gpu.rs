@@ -135,7 +135,11 @@ fn assert_parity(name: &str, cpu: &Image, gpu: &Image, cos_at: &dyn Fn(usize) ->
 
 /// Per pixel, the cosine between the ray and the field's gradient at the CPU hit
 /// (grazing rays have |cos| near 0).
-fn cos_at_hits<'a>(bt: &'a BtVolume, cam: &'a Camera, cpu: &'a Image) -> impl Fn(usize) -> f64 + 'a {
+fn cos_at_hits<'a>(
+    bt: &'a BtVolume,
+    cam: &'a Camera,
+    cpu: &'a Image,
+) -> impl Fn(usize) -> f64 + 'a {
     move |i: usize| {
         let w = cam.width as usize;
         let ray = cam.ray((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
@@ -393,7 +397,12 @@ fn gpu_matches_cpu_on_rotated_and_mirrored_volumes() {
             let cpu = render_cpu(&bt, &cam, &levels, &opts).unwrap();
             let mut r = GpuRenderer::new(&ctx, &bt).unwrap();
             let gpu = r.render(&cam, &levels, &opts).unwrap();
-            assert_parity(&format!("{name} persp={persp}"), &cpu, &gpu, &cos_at_hits(&bt, &cam, &cpu));
+            assert_parity(
+                &format!("{name} persp={persp}"),
+                &cpu,
+                &gpu,
+                &cos_at_hits(&bt, &cam, &cpu),
+            );
         }
     }
 }
