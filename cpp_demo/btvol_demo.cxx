@@ -496,7 +496,8 @@ vtkSmartPointer<vtkImageData> Read(const Options& o) {
     throw std::runtime_error("no point scalars read from " + f);
   if (auto* nifti = vtkNIFTIImageReader::SafeDownCast(reader)) {
     // NIfTI keeps the position in the sform/qform matrix, not in the image origin. Take its
-    // translation; a rotation is ignored (like the direction matrix of every input).
+    // translation; VTK's reader leaves a rotation out of the image (btvol's own reader,
+    // `btvol render file.nii`, keeps it as the direction matrix).
     vtkMatrix4x4* m = nifti->GetSFormMatrix() ? nifti->GetSFormMatrix() : nifti->GetQFormMatrix();
     if (m) {
       bool rotated = false;
@@ -546,10 +547,14 @@ void Save(vtkImageData* img, const std::string& f) {
     for (size_t i = 0; i < v.size(); i++) v[i] = static_cast<float>(s->GetComponent(vtkIdType(i), 0));
     std::ofstream out(f, std::ios::binary);
     if (EndsWith(f, ".nrrd")) {
+      // Index axis a runs along column a of the direction matrix, one spacing per step.
+      const double* dm = img->GetDirectionMatrix()->GetData();
       out.precision(17);
       out << "NRRD0004\ntype: float\ndimension: 3\nspace dimension: 3\nsizes: " << d[0] << " " << d[1] << " "
-          << d[2] << "\nspace directions: (" << sp[0] << ",0,0) (0," << sp[1] << ",0) (0,0," << sp[2]
-          << ")\nspace origin: (" << org[0] << "," << org[1] << "," << org[2]
+          << d[2] << "\nspace directions:";
+      for (int a = 0; a < 3; a++)
+        out << " (" << dm[a] * sp[a] << "," << dm[3 + a] * sp[a] << "," << dm[6 + a] * sp[a] << ")";
+      out << "\nspace origin: (" << org[0] << "," << org[1] << "," << org[2]
           << ")\nendian: little\nencoding: raw\n\n";
     }
     out.write(reinterpret_cast<const char*>(v.data()), std::streamsize(v.size() * sizeof(float)));
@@ -606,7 +611,7 @@ btv_reconstruction* Reconstruct(vtkImageData* image, vtkBTIsosurface* filter) {
   Check(btv_volume_new(BTV_DTYPE_F64, values.data(), values.size(), size_t(d[0]), size_t(d[1]), size_t(d[2]), sp,
                        first, &vol),
         "btv_volume_new");
-  if (rotated) Check(btv_volume_set_direction(vol, bt_dir), "btv_volume_set_direction");
+  if (rotated) Check(btv_volume_set_direction(vol, dir), "btv_volume_set_direction");
   btv_kernel_desc desc{};
   desc.kind = uint32_t(filter->GetKernelType());
   desc.b = filter->GetB();

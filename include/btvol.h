@@ -722,7 +722,9 @@ enum btv_status btv_mesh_extract_box(const struct btv_bt *bt,
  * `options` or NULL for the defaults: the boundary, the precision) to `path` as a
  * samples `.btv` file, atomically: about 4 bytes per voxel, where `btv_bt_save` writes
  * every ordinate (~110). `btv_bt_load` gives the BT Volume on demand, with the
- * ordinates `btv_convolve` of the same arguments gives.
+ * ordinates `btv_convolve` of the same arguments gives with BTV_METHOD_LATTICE or
+ * BTV_METHOD_ON_DEMAND (the separable and reference methods differ by rounding; the
+ * method is not stored).
  *
  * Errors: NULL_POINTER (volume, filter, path); INVALID_ARGUMENT (path not UTF-8, bad
  * options, a filter from `btv_filter_new_custom`: a function cannot be stored, a

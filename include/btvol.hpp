@@ -454,15 +454,16 @@ class BtVolume {
   detail::Owned<btv_bt, btv_bt_free> p_;
 };
 
-/// A GPU adapter and device, shared by renderers and reused across frames.
 /// Writes `volume`'s samples and the recipe of its BT Volume (`filter`, `options`) as a
 /// samples .btv file (about 4 bytes per voxel); BtVolume::load gives the BT Volume on
-/// demand, as BtVolume::convolve of the same arguments.
+/// demand, as BtVolume::convolve of the same arguments with the lattice or on-demand
+/// method.
 inline void save_samples(const Volume& volume, const Filter& filter, const std::string& path,
                          const btv_convolve_options& options = convolve_options()) {
   check(btv_save_samples(volume.get(), filter.get(), &options, path.c_str()));
 }
 
+/// A GPU adapter and device, shared by renderers and reused across frames.
 class GpuContext {
  public:
   /// Opens the first adapter (Vulkan, else GL; software ones such as lavapipe count).

@@ -25,7 +25,7 @@ pub const IDENTITY: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0
 /// `D^T D - I`) a stored direction matrix may be: rounding of a matrix computed in
 /// f64, not of one read from a float header (readers pass those through
 /// [`orthonormalize`] first).
-const ORTHONORMAL_TOLERANCE: f64 = 1e-9;
+pub const ORTHONORMAL_TOLERANCE: f64 = 1e-9;
 
 /// How far from orthonormal a direction matrix from a file or a caller may be before
 /// [`orthonormalize`] refuses it: float headers round to about 1e-7, a sheared grid is
@@ -78,12 +78,18 @@ fn orthonormality_error(d: &[[f64; 3]; 3]) -> f64 {
     worst
 }
 
-/// `d` made exactly orthonormal (Gram-Schmidt on its columns in index order), after
-/// checking that it is within [`NEAR_ORTHONORMAL_TOLERANCE`] of orthonormal. `what`
+/// `d` made orthonormal (Gram-Schmidt on its columns in index order, unless it already
+/// is to [`ORTHONORMAL_TOLERANCE`]), after checking that it is within
+/// [`NEAR_ORTHONORMAL_TOLERANCE`] of orthonormal. `what`
 /// names the field in the error (e.g. "space directions"). The identity (or any
 /// signed permutation) comes back unchanged.
 pub fn orthonormalize(d: [[f64; 3]; 3], what: &str) -> Result<[[f64; 3]; 3]> {
     let err = orthonormality_error(&d);
+    // Already orthonormal (to f64 rounding): unchanged, so that a matrix read back
+    // from btvol passes through bit for bit.
+    if err <= ORTHONORMAL_TOLERANCE {
+        return Ok(d);
+    }
     if err > NEAR_ORTHONORMAL_TOLERANCE {
         return Err(invalid(format!(
             "{what}: the direction matrix {d:?} is not orthonormal (off by {err:.3e}; \
@@ -373,6 +379,10 @@ mod tests {
         let o = orthonormalize(r, "f").unwrap();
         assert!(orthonormality_error(&o) < 1e-15);
         assert_eq!(orthonormalize(IDENTITY, "f").unwrap(), IDENTITY);
+        // A matrix that is orthonormal to rounding passes through bit for bit.
+        let exact = rotation([1.0, -2.0, 0.5], 0.7);
+        assert_eq!(orthonormalize(exact, "f").unwrap(), exact);
+        assert_eq!(orthonormalize(o, "f").unwrap(), o);
         let flip = [[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]];
         assert_eq!(orthonormalize(flip, "f").unwrap(), flip);
     }

@@ -230,6 +230,14 @@ fn corrupt_samples_files_are_clear_errors() {
     b[40..44].copy_from_slice(&2u32.to_le_bytes());
     fix_header_crc(&mut b);
     assert!(err(&b).contains("whole voxels") || err(&b).contains("refinement"));
+    // A samples file's BT Volume may exceed the 2^32 points of a lattice file (it is
+    // made on demand): 600^3 cubes pass the size check and fail on the sample count.
+    let mut b = good.clone();
+    for a in 0..3 {
+        b[16 + 8 * a..24 + 8 * a].copy_from_slice(&600u64.to_le_bytes());
+    }
+    fix_header_crc(&mut b);
+    assert!(err(&b).contains("declares"), "{}", err(&b));
     // Huge declared cube counts: refused before anything is allocated.
     let mut b = good.clone();
     b[16..24].copy_from_slice(&(1u64 << 40).to_le_bytes());

@@ -1081,6 +1081,14 @@ fn a_rotated_volume_is_meshed_and_rendered_in_world_space() {
     let info = ok(&["info", s(&nrrd)]);
     assert!(info.contains("direction: index axes run along"), "{info}");
     assert!(info.contains("mirrored"), "{info}");
+    // A crop keeps the grid's direction, its first sample where the grid puts it.
+    let crop = ok(&["info", s(&nrrd), "--crop", "2,3,4,20,20,20"]);
+    let first = t.to_world([2.0, 3.0, 4.0]);
+    assert!(crop.contains("direction: index axes run along"), "{crop}");
+    assert!(
+        crop.contains(&format!("origin {first:?}")),
+        "{first:?}: {crop}"
+    );
     let btv = dir.path().join("rot.btv");
     ok(&["convolve", s(&nrrd), "-o", s(&btv)]);
     let (bt, _) = io::load_btv(&btv).unwrap();

@@ -232,7 +232,7 @@ fn writers_keep_the_direction_matrix() {
     }
     vol.set_transform(WorldTransform {
         origin: [1.5, -2.0, 3.25],
-        spacing: [0.5, 1.0, 2.0],
+        spacing: [0.3, 1.1, 2.7],
         direction: d,
     })
     .unwrap();
@@ -243,7 +243,11 @@ fn writers_keep_the_direction_matrix() {
         let back = io::read_volume(&p, &io::ReadOptions::default()).unwrap();
         assert_eq!(back.data(), vol.data(), "{name}");
         let (a, b) = (back.transform(), vol.transform());
-        assert_eq!((a.origin, a.spacing), (b.origin, b.spacing), "{name}");
+        assert_eq!(a.origin, b.origin, "{name}");
+        for k in 0..3 {
+            // NRRD and MetaImage store D * spacing: the length comes back to rounding.
+            assert!((a.spacing[k] - b.spacing[k]).abs() < 1e-14, "{name}: {a:?}");
+        }
         for r in 0..3 {
             for c in 0..3 {
                 assert!(

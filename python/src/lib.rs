@@ -457,7 +457,8 @@ impl PyBtVolume {
 
     /// Writes a `.btv` file (atomically): every ordinate (`store="lattice"`), or the
     /// samples and the recipe (`store="samples"`, about 4 bytes per voxel; loaded on
-    /// demand, with the same ordinates).
+    /// demand, with the ordinates of the lattice method). A volume from `convolve`
+    /// keeps its float32 samples for this (4 bytes per voxel while it lives).
     #[pyo3(signature = (path, progress=None, store="lattice"))]
     fn save(
         &self,

@@ -47,7 +47,9 @@ fn c_str<'a>(p: *const c_char, name: &'static str) -> Result<&'a str, FfiError> 
 /// `options` or NULL for the defaults: the boundary, the precision) to `path` as a
 /// samples `.btv` file, atomically: about 4 bytes per voxel, where `btv_bt_save` writes
 /// every ordinate (~110). `btv_bt_load` gives the BT Volume on demand, with the
-/// ordinates `btv_convolve` of the same arguments gives.
+/// ordinates `btv_convolve` of the same arguments gives with BTV_METHOD_LATTICE or
+/// BTV_METHOD_ON_DEMAND (the separable and reference methods differ by rounding; the
+/// method is not stored).
 ///
 /// Errors: NULL_POINTER (volume, filter, path); INVALID_ARGUMENT (path not UTF-8, bad
 /// options, a filter from `btv_filter_new_custom`: a function cannot be stored, a

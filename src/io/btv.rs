@@ -34,8 +34,9 @@ use crate::lattice::LatticeDims;
 
 /// The 8 magic bytes that open every `.btv` file.
 pub const MAGIC: [u8; 8] = *b"BTVOL\0\0\0";
-/// The format version this build writes (it reads this one and version 1, whose
-/// volumes are axis-aligned).
+/// The newest format version this build writes and reads. It writes version 1 (which
+/// older builds read too) for axis-aligned lattice files, version 2 for a rotated grid
+/// (the direction matrix) or a samples file.
 pub const VERSION: u32 = 2;
 /// Bytes of the direction matrix at the end of a version 2 metadata block.
 const DIRECTION_BYTES: usize = 72;
@@ -155,9 +156,24 @@ fn put_str(out: &mut Vec<u8>, s: &str) -> Result<()> {
     Ok(())
 }
 
-/// The metadata block: kernel error, the three strings, the direction matrix, then
-/// `extra` (a samples file's recipe).
-pub(super) fn meta_block(meta: &BtvMeta, t: &WorldTransform, extra: &[u8]) -> Result<Vec<u8>> {
+/// The version a file of this transform is written in: 1 for axis-aligned lattice files,
+/// else 2.
+pub(super) fn version_for(t: &WorldTransform, samples: bool) -> u32 {
+    if !samples && t.is_axis_aligned() {
+        1
+    } else {
+        VERSION
+    }
+}
+
+/// The metadata block: kernel error, the three strings, the direction matrix (version
+/// 2), then `extra` (a samples file's recipe).
+pub(super) fn meta_block(
+    meta: &BtvMeta,
+    t: &WorldTransform,
+    version: u32,
+    extra: &[u8],
+) -> Result<Vec<u8>> {
     let mut block = Vec::new();
     let ke = meta.kernel_error.unwrap_or(KernelError {
         max_abs: 0.0,
@@ -170,8 +186,10 @@ pub(super) fn meta_block(meta: &BtvMeta, t: &WorldTransform, extra: &[u8]) -> Re
     put_str(&mut block, &meta.kernel)?;
     put_str(&mut block, &meta.fit_mode)?;
     put_str(&mut block, &meta.source)?;
-    for v in t.direction.iter().flatten() {
-        block.extend_from_slice(&v.to_le_bytes());
+    if version >= 2 {
+        for v in t.direction.iter().flatten() {
+            block.extend_from_slice(&v.to_le_bytes());
+        }
     }
     block.extend_from_slice(extra);
     if block.len() > MAX_META_BYTES {
@@ -185,6 +203,7 @@ pub(super) fn meta_block(meta: &BtvMeta, t: &WorldTransform, extra: &[u8]) -> Re
 
 /// The fixed header's fields (docs/btv-format.md).
 pub(super) struct Header {
+    pub version: u32,
     pub flags: u32,
     pub cubes: [usize; 3],
     pub refinement: u32,
@@ -212,7 +231,7 @@ pub(super) fn write_header(h: &Header, meta: &BtvMeta, meta_block: &[u8]) -> Res
         "the .btv file",
     )?;
     out.extend_from_slice(&MAGIC);
-    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.extend_from_slice(&h.version.to_le_bytes());
     out.extend_from_slice(&flags.to_le_bytes());
     for v in h.cubes {
         out.extend_from_slice(&(v as u64).to_le_bytes());
@@ -364,7 +383,8 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
         Precision::F16 => (1u32, 2usize),
     };
 
-    let meta_block = meta_block(meta, &bt.transform(), &[])?;
+    let version = version_for(&bt.transform(), false);
+    let meta_block = meta_block(meta, &bt.transform(), version, &[])?;
 
     let macro_ranges = bt.macro_ranges();
     let payload_len =
@@ -379,6 +399,7 @@ pub fn encode(bt: &BtVolume, meta: &BtvMeta, opts: &SaveOptions) -> Result<Vec<u
     let w = opts.cull.unwrap_or(CullWindow { lo: 0.0, hi: 0.0 });
     let mut out = write_header(
         &Header {
+            version,
             flags,
             cubes: c,
             refinement: bt.refinement() as u32,
@@ -576,7 +597,13 @@ pub fn decode(bytes: &[u8]) -> Result<(BtVolume, BtvMeta)> {
             ".btv: cube counts {cubes:?} overflow"
         )));
     };
-    let npoints = checked_product(&[px, py, pz], MAX_LATTICE_VALUES, ".btv lattice")?;
+    // A samples file's BT Volume is made on demand, whose lattice may be larger.
+    let limit = if flags & FLAG_SAMPLES != 0 {
+        crate::ondemand::MAX_POINTS
+    } else {
+        MAX_LATTICE_VALUES
+    };
+    let npoints = checked_product(&[px, py, pz], limit, ".btv lattice")?;
     let ncubes = cubes[0] * cubes[1] * cubes[2];
     if !(1..=16).contains(&refinement) {
         return Err(fmt_err(format!("refinement {refinement} is not in 1..=16")));

@@ -5,13 +5,15 @@
 //! ordinates only where a surface can be, with the same ordinates, bit for bit, as
 //! convolving the samples again (the same deterministic filter and convolution), and the
 //! shading normals of the samples (a lattice file has no samples and shades with the BT
-//! gradient).
+//! gradient). Loading fits the recipe's filter again: a large radius at refinement 4 with
+//! least squares takes seconds, as `btvol convolve` with those options does.
 
 use std::io::Write;
 use std::path::Path;
 
 use super::btv::{
-    check_payload, fmt_err, meta_block, parse_meta, write_header, BtvMeta, Header, Rd, FLAG_SAMPLES,
+    check_payload, fmt_err, meta_block, parse_meta, version_for, write_header, BtvMeta, Header, Rd,
+    FLAG_SAMPLES,
 };
 use super::{io_err, write_atomic};
 use crate::btvolume::{BtVolume, Precision, WorldTransform, DEFAULT_MACROCELL};
@@ -19,6 +21,7 @@ use crate::convolve::{convolve, ConvolveOptions, ShadingFilter, Storage};
 use crate::error::{invalid, try_with_capacity, Error, Result};
 use crate::fit::FitMode;
 use crate::kernel::{BtFilter, FilterOptions, Kernel};
+use crate::lattice::LatticeDims;
 use crate::volume::{Boundary, SampledVolume};
 
 /// Bytes of the recipe at the end of a samples file's metadata block.
@@ -40,8 +43,10 @@ pub struct Recipe {
 }
 
 impl Recipe {
-    /// The recipe of convolving with `filter` and `opts` (the method and storage do not
-    /// change the ordinates).
+    /// The recipe of convolving with `filter` and `opts`. Loading convolves by the
+    /// lattice method, on demand (the ordinates of [`crate::ConvolveMethod::Lattice`],
+    /// whole or on demand; the separable and reference methods differ by rounding).
+    /// `opts.method` and `opts.storage` are not stored.
     #[must_use]
     pub fn new(filter: &BtFilter, opts: &ConvolveOptions) -> Self {
         Self {
@@ -118,6 +123,18 @@ impl Recipe {
         let code = r.u32();
         let (a, c) = (r.f64(), r.f64());
         let (n, fit, refinement, boundary, shading) = (r.u32(), r.u32(), r.u32(), r.u32(), r.u32());
+        // Parameters a kernel does not have are 0 (docs/btv-format.md).
+        let uses = match code {
+            5 => (true, true, false),
+            6 => (true, false, true),
+            7 => (false, false, true),
+            _ => (false, false, false),
+        };
+        if (!uses.0 && a != 0.0) || (!uses.1 && c != 0.0) || (!uses.2 && n != 0) {
+            return Err(fmt_err(format!(
+                "the recipe gives kernel {code} parameters it does not have"
+            )));
+        }
         let kernel = match code {
             0 => Kernel::Box,
             1 => Kernel::Tent,
@@ -168,18 +185,26 @@ pub fn encode_btv_samples(
     meta: &BtvMeta,
 ) -> Result<Vec<u8>> {
     let r = recipe.filter.refinement;
+    recipe.kernel.validate()?;
+    if !(1..=4).contains(&r) {
+        return Err(invalid(format!("filter refinement {r} must be in 1..=4")));
+    }
     let dims = volume.dims();
     if dims.iter().any(|&n| n < 2) {
         return Err(invalid(format!(
             "a volume of {dims:?} samples has no cubes to store"
         )));
     }
+    // What loading makes: an on-demand BT Volume of these cubes.
     let cubes = dims.map(|n| (n - 1) * r);
+    LatticeDims::checked_within(cubes, crate::ondemand::MAX_POINTS, "the samples file")?;
     let t = volume.transform();
-    let block = meta_block(meta, &t, &recipe.encode()?)?;
+    let version = version_for(&t, true);
+    let block = meta_block(meta, &t, version, &recipe.encode()?)?;
     let n = volume.data().len();
     let mut out = write_header(
         &Header {
+            version,
             flags: FLAG_SAMPLES,
             cubes,
             refinement: r as u32,

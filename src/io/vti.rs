@@ -1,6 +1,7 @@
 //! VTK XML image data (`.vti`), as `vtkXMLImageDataWriter` writes it: `ImageData`
-//! with `WholeExtent`, `Origin`, `Spacing` and an optional `Direction` (axis-aligned,
-//! possibly flipped or permuted: see [`super::place`]), one `Piece`, and a
+//! with `WholeExtent`, `Origin`, `Spacing` and an optional `Direction` (flipped or
+//! permuted axes reordered, a rotation kept as the direction matrix: see
+//! [`super::place`]), one `Piece`, and a
 //! one-component point `DataArray` of any numeric type, its data `ascii`, inline
 //! `binary` (base64) or `appended` (raw or base64), uncompressed or compressed with
 //! `vtkZLibDataCompressor`, with `UInt32` or `UInt64` headers, in either byte order.

@@ -1,7 +1,7 @@
 //! VTK's legacy `.vtk` files with `DATASET STRUCTURED_POINTS`, ASCII or BINARY (big
 //! endian, as VTK writes them): `DIMENSIONS`, `SPACING` (or `ASPECT_RATIO`), `ORIGIN`,
-//! an optional `DIRECTION` (axis-aligned, possibly flipped or permuted: see
-//! [`super::place`]) and the first one-component `SCALARS` array of `POINT_DATA`
+//! an optional `DIRECTION` (flipped or permuted axes reordered, a rotation kept as the
+//! direction matrix: see [`super::place`]) and the first one-component `SCALARS` array of `POINT_DATA`
 //! (`unsigned_char`, `char`, `unsigned_short`, `short`, `unsigned_int`, `int`,
 //! `float`, `double`) or one-component `COLOR_SCALARS` (as VTK writes unsigned char
 //! data). Other datasets, cell data and vectors are refused.

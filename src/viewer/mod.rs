@@ -353,14 +353,17 @@ pub fn first_levels(iso: f64) -> Vec<IsoLevel> {
 #[must_use]
 pub fn added_level(bt: &BtVolume, levels: &[IsoLevel], range: [f64; 2]) -> IsoLevel {
     let (lo, hi) = bt.world_bounds();
-    // Just inside the box's corners.
+    let (tr, extent) = (bt.transform(), bt.extent_voxels());
+    // Just inside the grid's corners (of a rotated grid: its own, not its world box's).
     let corners: f64 = (0..8)
         .map(|i| {
-            let at = |a: usize| {
-                let t = if i >> a & 1 == 1 { 0.999 } else { 0.001 };
-                lo[a] + t * (hi[a] - lo[a])
+            let f = |a: usize| if i >> a & 1 == 1 { 0.999 } else { 0.001 };
+            let p = if tr.is_axis_aligned() {
+                std::array::from_fn(|a| lo[a] + f(a) * (hi[a] - lo[a]))
+            } else {
+                tr.to_world(std::array::from_fn(|a| f(a) * extent[a]))
             };
-            bt.value([at(0), at(1), at(2)])
+            bt.value(p)
         })
         .sum::<f64>()
         / 8.0;

@@ -218,7 +218,7 @@ pub struct KernelArgs {
     pub kernel: KernelName,
     /// Where shading normals come from: the kernel's gradient, a smooth Gaussian of the
     /// samples (as smooth as marching cubes'), or the BT field's own gradient (always,
-    /// for a .btv input: it keeps no samples).
+    /// for a lattice .btv input: it keeps no samples).
     #[arg(
         long,
         value_enum,
@@ -482,21 +482,17 @@ impl InputArgs {
             )
             .into());
         }
-        let t = vol.transform();
-        let spacing = self.spacing.unwrap_or(t.spacing);
-        let origin = [
-            t.origin[0] + spacing[0] * x0 as f64,
-            t.origin[1] + spacing[1] * y0 as f64,
-            t.origin[2] + spacing[2] * z0 as f64,
-        ];
+        // The new spacing, then the crop's first sample where that grid puts it (along
+        // the volume's own axes: a rotated grid stays rotated).
+        let t = WorldTransform {
+            spacing: self.spacing.unwrap_or(vol.transform().spacing),
+            ..vol.transform()
+        };
+        let origin = t.to_world([x0 as f64, y0 as f64, z0 as f64]);
         let data = vol.data().slice(ndarray::s![z0..z1, y0..y1, x0..x1]);
         Ok(SampledVolume::from_array(
             data,
-            WorldTransform {
-                origin,
-                spacing,
-                ..Default::default()
-            },
+            WorldTransform { origin, ..t },
         )?)
     }
 

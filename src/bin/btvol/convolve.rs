@@ -132,6 +132,13 @@ fn store_samples(
     source: String,
     precision: Precision,
 ) -> Res<()> {
+    if a.kernel.method != crate::common::MethodName::Lattice {
+        return Err(
+            "a samples file (--store samples) is convolved by the lattice method when it is \
+             loaded; --method applies to lattice files"
+                .into(),
+        );
+    }
     if a.cull_window.is_some() || a.flat_threshold.is_some() {
         return Err(
             "--cull-window and --flat-threshold drop ordinates of a lattice file; a samples \

@@ -244,11 +244,15 @@ pub fn run(a: &Args) -> Res<()> {
 fn direction_line(t: &btvol::WorldTransform) -> String {
     let d = t.direction;
     let axis = |a: usize| format!("({:.6}, {:.6}, {:.6})", d[0][a], d[1][a], d[2][a]);
+    let kind = if t.is_mirrored() {
+        "a mirrored, possibly also rotated, grid"
+    } else {
+        "a rotated grid"
+    };
     format!(
-        "direction: index axes run along {} {} {}{} (a rotated grid)",
+        "direction: index axes run along {} {} {} ({kind})",
         axis(0),
         axis(1),
-        axis(2),
-        if t.is_mirrored() { ", mirrored" } else { "" }
+        axis(2)
     )
 }
