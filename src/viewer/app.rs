@@ -1,43 +1,42 @@
-//! The window: winit event loop, wgpu surface, egui side panel, the surface view, and the
-//! worker threads that render images and convolve volumes.
+//! The window: the winit event loop, the App's state, and the surface view with its
+//! mouse input. Submodules: `gfx` (wgpu surface, egui renderer, redraw), `panels`
+//! (side panel, keys), `worker` (render and load threads).
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, Sender};
+use std::sync::mpsc::{self, Receiver};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use winit::application::ApplicationHandler;
-use winit::dpi::PhysicalSize;
 use winit::event::{StartCause, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop, OwnedDisplayHandle};
-use winit::window::{Window, WindowId};
+use winit::window::WindowId;
 
-use super::view::{self, ViewState};
+use super::view::ViewState;
 use super::{
-    first_iso, first_levels, load, FrameInfo, KernelChoice, Loaded, RenderPath, Renderer,
-    RendererChoice, ViewerOptions, ViewerSource, BACKGROUND,
+    first_iso, first_levels, FrameInfo, KernelChoice, Loaded, RenderPath, ViewerOptions,
+    ViewerSource, BACKGROUND,
 };
-use crate::btvolume::BtVolume;
 use crate::error::{Error, Result};
-use crate::progress::Progress;
-use crate::render::gpu::GpuContext;
-use crate::render::{Camera, Image, IsoLevel, MAX_LEVELS};
+use crate::render::{Image, IsoLevel};
+
+mod gfx;
+mod panels;
+mod worker;
+
+use gfx::Gfx;
+use panels::{color32, fonts};
+use worker::{spawn_load, Job, Key, Waker, Worker};
 
 /// Width of the side panel in points.
 const PANEL_WIDTH: f32 = 270.0;
-
-/// Room the opacity slider leaves for its value and label, in points.
-const OPACITY_LABEL: f32 = 100.0;
 
 /// The view counts as moving for this long after the last change (coarse images on slow paths).
 const STILL: Duration = Duration::from_millis(150);
 
 /// Full frames slower than this make the path progressive (the CPU path always is).
 const SLOW_FRAME_MS: f64 = 60.0;
-
-/// Wakes the event loop from another thread.
-type Waker = Arc<dyn Fn() + Send + Sync>;
 
 /// The one user event: "something finished, have a look".
 #[derive(Debug, Clone, Copy)]
@@ -62,148 +61,6 @@ pub(super) fn run(source: ViewerSource, opts: ViewerOptions) -> Result<()> {
         Some(e) => Err(e),
         None => Ok(()),
     }
-}
-
-/// What an image shows: the BT Volume generation, the full-resolution camera, the levels.
-#[derive(Clone, Debug, PartialEq)]
-struct Key {
-    generation: u64,
-    camera: Camera,
-    levels: Vec<IsoLevel>,
-}
-
-struct Job {
-    key: Key,
-    full: bool,
-    bt: Arc<BtVolume>,
-    /// When this key was first wanted (for the latency figure).
-    since: Instant,
-}
-
-struct Done {
-    key: Key,
-    full: bool,
-    since: Instant,
-    path: RenderPath,
-    result: Result<(Image, usize)>,
-    ms: f64,
-}
-
-/// The render worker: renders the jobs it is sent, newest first, wakes the loop after
-/// each. A CPU render stops early once `stale` is set (the view moved on).
-fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> Worker {
-    let (job_tx, job_rx) = mpsc::channel::<Job>();
-    let (done_tx, done_rx) = mpsc::channel();
-    let stale = Arc::new(AtomicBool::new(false));
-    let stale_flag = stale.clone();
-    let thread = std::thread::Builder::new()
-        .name("btvol view render".into())
-        .spawn(move || {
-            let mut current: Option<(u64, Renderer)> = None;
-            while let Ok(mut job) = job_rx.recv() {
-                while let Ok(newer) = job_rx.try_recv() {
-                    job = newer;
-                }
-                if current
-                    .as_ref()
-                    .is_none_or(|(g, _)| *g != job.key.generation)
-                {
-                    drop(current.take()); // free the old upload first
-                    current = Some((job.key.generation, Renderer::new(ctx.as_ref(), &job.bt)));
-                }
-                let (_, r) = current.as_mut().expect("set above");
-                let camera = if job.full {
-                    job.key.camera
-                } else {
-                    view::scaled(&job.key.camera, view::COARSE)
-                };
-                let t0 = Instant::now();
-                stale_flag.store(false, Ordering::Relaxed);
-                let go_on = |_: f64| !stale_flag.load(Ordering::Relaxed);
-                let result = r.render(&job.bt, &camera, &job.key.levels, &Progress::new(&go_on));
-                let done = Done {
-                    path: r.path(),
-                    ms: t0.elapsed().as_secs_f64() * 1e3,
-                    key: job.key,
-                    full: job.full,
-                    since: job.since,
-                    result,
-                };
-                if done_tx.send(done).is_err() {
-                    break;
-                }
-                waker();
-            }
-        })
-        .expect("spawn the render thread");
-    Worker {
-        jobs: Some(job_tx),
-        done: done_rx,
-        stale,
-        thread: Some(thread),
-    }
-}
-
-/// The render thread and its channels.
-struct Worker {
-    jobs: Option<Sender<Job>>,
-    done: Receiver<Done>,
-    /// Set to stop the CPU render in flight (reset by the worker per job).
-    stale: Arc<AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl Drop for Worker {
-    /// Stops the thread (after the job it is on) and waits for it, so that no GPU work
-    /// outlives the window and the display connection.
-    fn drop(&mut self) {
-        self.jobs = None;
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-/// Reads and convolves on a thread, with progress in `progress` (f64 bits); stops
-/// once `cancel` is set (a newer request replaced it).
-fn spawn_load(
-    source: ViewerSource,
-    kernel: KernelChoice,
-    progress: Arc<AtomicU64>,
-    cancel: Arc<AtomicBool>,
-    waker: Waker,
-) -> Receiver<Result<Loaded>> {
-    let (tx, rx) = mpsc::channel();
-    progress.store(0f64.to_bits(), Ordering::Relaxed);
-    std::thread::Builder::new()
-        .name("btvol view convolve".into())
-        .spawn(move || {
-            let last = Mutex::new(Instant::now());
-            let report = |f: f64| {
-                progress.store(f.to_bits(), Ordering::Relaxed);
-                if let Ok(mut t) = last.lock() {
-                    if t.elapsed() > Duration::from_millis(50) {
-                        *t = Instant::now();
-                        waker();
-                    }
-                }
-                !cancel.load(Ordering::Relaxed)
-            };
-            let r = load(&source, kernel, &Progress::new(&report));
-            let _ = tx.send(r);
-            waker();
-        })
-        .expect("spawn the convolution thread");
-    rx
-}
-
-struct Gfx {
-    window: Arc<Window>,
-    surface: wgpu::Surface<'static>,
-    config: wgpu::SurfaceConfiguration,
-    ctx: GpuContext,
-    egui_renderer: egui_wgpu::Renderer,
-    egui_state: egui_winit::State,
 }
 
 /// The image on screen.
@@ -320,116 +177,6 @@ impl App {
             shots: 0,
             status: String::new(),
         }
-    }
-
-    fn init_graphics(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
-        let [w, h] = self.opts.size;
-        let attrs = Window::default_attributes()
-            .with_title(format!("btvol view - {}", self.source.name()))
-            .with_inner_size(PhysicalSize::new(w + PANEL_WIDTH as u32, h));
-        let window = Arc::new(
-            event_loop
-                .create_window(attrs)
-                .map_err(|e| Error::Unsupported(format!("cannot create the window: {e}")))?,
-        );
-        let sf = window.scale_factor();
-        if sf != 1.0 {
-            let _ = window.request_inner_size(PhysicalSize::new(
-                w + (PANEL_WIDTH as f64 * sf).round() as u32,
-                h,
-            ));
-        }
-        let backends =
-            wgpu::Backends::from_env().unwrap_or(wgpu::Backends::VULKAN | wgpu::Backends::GL);
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends,
-            ..wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(
-                self.display.clone(),
-            ))
-        });
-        let surface = instance
-            .create_surface(window.clone())
-            .map_err(|e| Error::NoAdapter(format!("cannot create a wgpu surface: {e}")))?;
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            compatible_surface: Some(&surface),
-            ..Default::default()
-        }))
-        .map_err(|e| Error::NoAdapter(format!("no GPU adapter can present to the window: {e}")))?;
-        let ctx = GpuContext::from_adapter(&adapter)?;
-        self.adapter = ctx.adapter_name();
-        let needs =
-            wgpu::DownlevelFlags::COMPUTE_SHADERS | wgpu::DownlevelFlags::INDIRECT_EXECUTION;
-        eprintln!("btvol view: window on {}", self.adapter);
-        let bt_ctx = if self.opts.renderer == RendererChoice::Cpu {
-            None
-        } else if !adapter.get_downlevel_capabilities().flags.contains(needs) {
-            eprintln!(
-                "btvol view: {} has no compute shaders or indirect draws; using the CPU renderer",
-                self.adapter
-            );
-            None
-        } else {
-            Some(ctx.clone()).filter(|c| self.opts.renderer.wants_gpu(c))
-        };
-        self.path = Some(if bt_ctx.is_some() {
-            RenderPath::Gpu
-        } else {
-            RenderPath::Cpu
-        });
-        self.worker = Some(spawn_renderer(bt_ctx, self.waker.clone()));
-
-        let caps = surface.get_capabilities(&adapter);
-        let format = caps
-            .formats
-            .iter()
-            .copied()
-            .find(|f| !f.is_srgb())
-            .or_else(|| caps.formats.first().copied())
-            .ok_or_else(|| Error::NoAdapter("the surface offers no format".into()))?;
-        let size = window.inner_size();
-        let config = wgpu::SurfaceConfiguration {
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            format,
-            width: size.width.max(1),
-            height: size.height.max(1),
-            present_mode: wgpu::PresentMode::AutoVsync,
-            desired_maximum_frame_latency: 2,
-            alpha_mode: caps
-                .alpha_modes
-                .first()
-                .copied()
-                .unwrap_or(wgpu::CompositeAlphaMode::Auto),
-            view_formats: vec![],
-            color_space: wgpu::SurfaceColorSpace::Auto,
-        };
-        surface.configure(ctx.device(), &config);
-        let egui_renderer = egui_wgpu::Renderer::new(
-            ctx.device(),
-            format,
-            egui_wgpu::RendererOptions {
-                dithering: false,
-                ..Default::default()
-            },
-        );
-        let egui_state = egui_winit::State::new(
-            self.egui.clone(),
-            egui::ViewportId::ROOT,
-            &window,
-            Some(sf as f32),
-            window.theme(),
-            Some(ctx.device().limits().max_texture_dimension_2d as usize),
-        );
-        window.request_redraw();
-        self.gfx = Some(Gfx {
-            window,
-            surface,
-            config,
-            ctx,
-            egui_renderer,
-            egui_state,
-        });
-        Ok(())
     }
 
     fn fail(&mut self, event_loop: &ActiveEventLoop, e: Error) {
@@ -770,311 +517,6 @@ impl App {
             ui.ctx().request_repaint_after(Duration::from_millis(100));
         }
     }
-
-    fn keys(&mut self, ui: &mut egui::Ui) {
-        if ui.ctx().text_edit_focused() {
-            return;
-        }
-        use egui::Key as K;
-        // Every press in order (several may come in one late frame; key repeats count).
-        let pressed: Vec<K> = ui.input(|i| {
-            i.events
-                .iter()
-                .filter_map(|e| match *e {
-                    egui::Event::Key {
-                        key, pressed: true, ..
-                    } => Some(key),
-                    _ => None,
-                })
-                .collect()
-        });
-        let range = self.value_range();
-        for k in pressed {
-            match k {
-                K::Q | K::Escape => self.quit = true,
-                K::R => {
-                    if let Some(v) = &mut self.view {
-                        v.reset();
-                    }
-                }
-                K::P => {
-                    if let Some(v) = &mut self.view {
-                        v.toggle_projection();
-                    }
-                }
-                K::S => self.screenshot = true,
-                K::Plus | K::Equals | K::Minus | K::PageUp | K::PageDown => {
-                    // 1% of the value range, 10% with Page Up / Page Down.
-                    let big = matches!(k, K::PageUp | K::PageDown);
-                    let step = (range[1] - range[0]) * if big { 0.1 } else { 0.01 };
-                    let sign = if matches!(k, K::Minus | K::PageDown) {
-                        -1.0
-                    } else {
-                        1.0
-                    };
-                    if let Some(l) = self.levels.get_mut(self.selected) {
-                        l.value = (l.value + sign * step).clamp(range[0], range[1]);
-                    }
-                }
-                K::Num1 | K::Num2 | K::Num3 | K::Num4 => {
-                    let i = match k {
-                        K::Num1 => 0,
-                        K::Num2 => 1,
-                        K::Num3 => 2,
-                        _ => 3,
-                    };
-                    if i < self.levels.len() {
-                        self.selected = i;
-                    }
-                }
-                _ => {}
-            }
-        }
-    }
-
-    fn value_range(&self) -> [f64; 2] {
-        self.loaded.as_ref().map_or([0.0, 1.0], |l| {
-            let [lo, hi] = l.bt.value_range();
-            if hi > lo {
-                [lo as f64, hi as f64]
-            } else {
-                [lo as f64, lo as f64 + 1.0]
-            }
-        })
-    }
-
-    fn side_panel(&mut self, ui: &mut egui::Ui) {
-        ui.heading("btvol view");
-        ui.label(self.source.name());
-        if let Some(l) = &self.loaded {
-            let d = l.bt.dims().cubes;
-            ui.label(format!(
-                "{} x {} x {} cubes (refinement {}), {:.1} MB",
-                d[0],
-                d[1],
-                d[2],
-                l.bt.refinement(),
-                l.bt.memory_bytes() as f64 / 1e6
-            ));
-        }
-        ui.separator();
-
-        // Kernel and re-convolution.
-        let can_convolve = self.loaded.as_ref().is_some_and(|l| l.volume.is_some());
-        let mut choice = self.loading.unwrap_or(self.kernel);
-        ui.add_enabled_ui(can_convolve && self.loading.is_none(), |ui| {
-            egui::ComboBox::from_label("kernel")
-                .selected_text(if can_convolve || self.loaded.is_none() {
-                    choice.label().to_string()
-                } else {
-                    self.loaded
-                        .as_ref()
-                        .map_or(String::new(), |l| l.kernel.clone())
-                })
-                .show_ui(ui, |ui| {
-                    for k in KernelChoice::all() {
-                        ui.selectable_value(&mut choice, k, k.label());
-                    }
-                });
-        });
-        if choice != self.kernel && self.loading.is_none() {
-            self.start_convolution(choice);
-        }
-        if let Some(k) = self.loading {
-            let p = f64::from_bits(self.progress.load(Ordering::Relaxed));
-            ui.add(
-                egui::ProgressBar::new(p as f32)
-                    .text(format!("convolving ({})", k.label()))
-                    .show_percentage(),
-            );
-        }
-        ui.separator();
-
-        // Iso levels.
-        let range = self.value_range();
-        ui.label("iso levels (+/- and PgUp/PgDn move the selected one, 1-4 select)");
-        let mut remove = None;
-        let n = self.levels.len();
-        for (i, l) in self.levels.iter_mut().enumerate() {
-            ui.horizontal(|ui| {
-                ui.radio_value(&mut self.selected, i, format!("{}", i + 1));
-                ui.add(egui::Slider::new(&mut l.value, range[0]..=range[1]));
-            });
-            ui.horizontal(|ui| {
-                // The renderer writes colours as sRGB bytes: the swatch shows those bytes
-                // (egui's `rgb` picker would take them as linear). Written back only
-                // when edited.
-                let mut c = super::color_to_srgb8(l.color);
-                if ui.color_edit_button_srgb(&mut c).changed() {
-                    l.color = super::srgb8_to_color(c);
-                }
-                // Before the slider, which takes the width left: never clipped by the
-                // panel's edge.
-                if n > 1 && ui.small_button("x").on_hover_text("remove").clicked() {
-                    remove = Some(i);
-                }
-                ui.spacing_mut().slider_width = (ui.available_width() - OPACITY_LABEL).max(40.0);
-                ui.add(egui::Slider::new(&mut l.opacity, 0.0..=1.0).text("opacity"));
-            });
-        }
-        if let Some(i) = remove {
-            self.levels.remove(i);
-            self.selected = self.selected.min(self.levels.len().saturating_sub(1));
-        }
-        if !self.levels.is_empty()
-            && self.levels.len() < MAX_LEVELS
-            && ui
-                .button("add level")
-                .on_hover_text("a see-through surface outside the others")
-                .clicked()
-        {
-            if let Some(l) = &self.loaded {
-                self.levels
-                    .push(super::added_level(&l.bt, &self.levels, range));
-                self.selected = self.levels.len() - 1;
-            }
-        }
-        ui.separator();
-
-        // View.
-        ui.horizontal(|ui| {
-            if let Some(v) = &mut self.view {
-                let mut persp = v.is_perspective();
-                if ui.checkbox(&mut persp, "perspective (P)").changed() {
-                    v.toggle_projection();
-                }
-                if ui.button("reset (R)").clicked() {
-                    v.reset();
-                }
-            }
-            if ui.button("PNG (S)").clicked() {
-                self.screenshot = true;
-            }
-        });
-        ui.separator();
-
-        // Figures.
-        let path = match self.path {
-            Some(RenderPath::Gpu) => format!("GPU: {}", self.adapter),
-            Some(RenderPath::Cpu) => "CPU ray tracer".to_string(),
-            None => "-".to_string(),
-        };
-        ui.label(path);
-        if let Some(f) = &self.figures {
-            ui.label(format!(
-                "frame {:.1} ms ({}), coarse {:.1} ms",
-                self.last_full_ms,
-                if f.full { "full" } else { "1/4 res" },
-                self.coarse_ms
-            ));
-            ui.label(format!("input to image {:.1} ms", f.latency_ms));
-            ui.label(format!(
-                "tets drawn {} of {} ({:.1}% culled)",
-                f.tets,
-                f.total_tets,
-                100.0 * f.culled()
-            ));
-        }
-        if !self.status.is_empty() {
-            ui.label(&self.status);
-        }
-        ui.separator();
-        ui.small("left drag orbit, right/middle drag pan, wheel zoom; R reset, P projection, S PNG, Q/Esc quit");
-    }
-
-    fn redraw(&mut self, event_loop: &ActiveEventLoop) {
-        let Some(gfx) = &mut self.gfx else { return };
-        let raw = gfx.egui_state.take_egui_input(&gfx.window);
-        let ctx = self.egui.clone();
-        let out = ctx.run_ui(raw, |ui| self.ui(ui));
-        let Some(gfx) = &mut self.gfx else { return };
-        gfx.egui_state
-            .handle_platform_output(&gfx.window, out.platform_output);
-        let ppp = out.pixels_per_point;
-        let prims = ctx.tessellate(out.shapes, ppp);
-        let mut deltas = out.textures_delta;
-        let (device, queue) = (gfx.ctx.device(), gfx.ctx.queue());
-        for (id, list) in deltas.set.drain() {
-            for d in list {
-                gfx.egui_renderer.update_texture(device, queue, id, &d);
-            }
-        }
-        let screen = egui_wgpu::ScreenDescriptor {
-            size_in_pixels: [gfx.config.width, gfx.config.height],
-            pixels_per_point: ppp,
-        };
-        let mut enc = device.create_command_encoder(&Default::default());
-        let mut cmds = gfx
-            .egui_renderer
-            .update_buffers(device, queue, &mut enc, &prims, &screen);
-        let frame = match gfx.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(f) => Some(f),
-            wgpu::CurrentSurfaceTexture::Suboptimal(f) => {
-                gfx.surface.configure(device, &gfx.config);
-                Some(f)
-            }
-            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
-                gfx.surface.configure(device, &gfx.config);
-                gfx.window.request_redraw();
-                None
-            }
-            _ => None,
-        };
-        if let Some(frame) = &frame {
-            let view = frame.texture.create_view(&Default::default());
-            let pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("egui"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                ..Default::default()
-            });
-            gfx.egui_renderer
-                .render(&mut pass.forget_lifetime(), &prims, &screen);
-        }
-        cmds.push(enc.finish());
-        queue.submit(cmds);
-        let presented = frame.is_some();
-        if let Some(frame) = frame {
-            queue.present(frame);
-        }
-        for id in deltas.free.drain() {
-            gfx.egui_renderer.free_texture(&id);
-        }
-        if presented {
-            if let Some((mut info, since)) = self.to_print.take() {
-                // From the input that asked for this image to its presentation.
-                info.latency_ms = since.elapsed().as_secs_f64() * 1e3;
-                if let Some(f) = &mut self.figures {
-                    // Known only now: one more redraw shows it in the panel.
-                    f.latency_ms = info.latency_ms;
-                    gfx.window.request_redraw();
-                }
-                if self.opts.print_frames {
-                    println!("{}", info.line());
-                }
-            }
-        }
-        // egui's own repaint wishes (animations, tooltips).
-        if let Some(vo) = out.viewport_output.get(&egui::ViewportId::ROOT) {
-            let d = vo.repaint_delay;
-            if d.is_zero() {
-                gfx.window.request_redraw();
-            } else if d < Duration::from_secs(3600) {
-                let at = Instant::now() + d;
-                event_loop.set_control_flow(ControlFlow::WaitUntil(at));
-            }
-        }
-        if self.quit {
-            event_loop.exit();
-        }
-    }
 }
 
 impl ApplicationHandler<Wake> for App {
@@ -1128,43 +570,4 @@ impl ApplicationHandler<Wake> for App {
             }
         }
     }
-}
-
-fn color32(c: [f32; 4]) -> egui::Color32 {
-    let b = |v: f32| (v * 255.0).round().clamp(0.0, 255.0) as u8;
-    egui::Color32::from_rgba_premultiplied(b(c[0]), b(c[1]), b(c[2]), b(c[3]))
-}
-
-/// egui's default fonts (Ubuntu Light, Hack, the egui icons) from epaint_default_fonts.
-fn fonts() -> egui::FontDefinitions {
-    use egui::{FontData, FontFamily, FontTweak};
-    let mut f = egui::FontDefinitions::empty();
-    let mut add = |name: &str, data: FontData| {
-        f.font_data.insert(name.to_owned(), Arc::new(data));
-    };
-    add(
-        "Hack",
-        FontData::from_static(epaint_default_fonts::HACK_REGULAR),
-    );
-    add(
-        "Ubuntu-Light",
-        FontData::from_static(epaint_default_fonts::UBUNTU_LIGHT),
-    );
-    add(
-        "egui-icons",
-        FontData::from_static(epaint_default_fonts::EGUI_ICONS).tweak(FontTweak {
-            scale: 0.9,
-            ..Default::default()
-        }),
-    );
-    let fam = |names: &[&str]| names.iter().map(|s| (*s).to_owned()).collect::<Vec<_>>();
-    f.families.insert(
-        FontFamily::Monospace,
-        fam(&["Hack", "Ubuntu-Light", "egui-icons"]),
-    );
-    f.families.insert(
-        FontFamily::Proportional,
-        fam(&["Ubuntu-Light", "egui-icons"]),
-    );
-    f
 }
