@@ -15,6 +15,10 @@
 //! | VTK XML image data (`.vti`: ascii, base64, appended raw or base64, zlib) | yes | yes | [`vti`] |
 //! | DICOM series (a directory, or a `.dcm` file of the series) | yes | no | `dicom` |
 //!
+//! Triangle meshes (isosurfaces from [`crate::mesh`]) are written as `.ply`, `.obj`,
+//! `.stl` or `.vtp` by [`write_mesh`] ([`mesh_files`]), oriented as VTK's contour
+//! filters orient them.
+//!
 //! Every reader returns samples x fastest (`[[z, y, x]]`) with spacing and origin
 //! filled in, placed where the file puts them ([`finish_placed_volume`]): axes the file
 //! flips or permutes against the world axes are reordered so that every voxel keeps
@@ -50,6 +54,7 @@ mod dicom;
 pub mod dx;
 mod files;
 pub mod inv3;
+pub mod mesh_files;
 pub mod metaimage;
 pub mod nifti;
 pub mod npy;
@@ -64,6 +69,7 @@ pub use btv::{decode, encode, load_btv, save_btv, BtvMeta, CullWindow, SaveOptio
 pub use btv_samples::{encode_btv_samples, save_btv_samples, Recipe};
 pub(crate) use files::*;
 pub use files::{is_btv_file, read_file, write_atomic};
+pub use mesh_files::{write_mesh, MeshFormat, MESH_EXTENSIONS};
 pub use raw::RawSpec;
 pub(crate) use samples::*;
 

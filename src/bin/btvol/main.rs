@@ -17,7 +17,6 @@ mod common;
 mod convolve;
 mod info;
 mod mesh;
-mod meshio;
 mod render;
 mod view;
 

@@ -3,13 +3,13 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use btvol::io::{write_mesh, MeshFormat, MESH_EXTENSIONS};
 use btvol::mesh::{extract_mesh_box_with_progress, Mesh, MeshOptions};
 use btvol::IsoChoice;
 
 use crate::common::{
     parse_iso_choice, resolve_isos, secs, spinner, with_bar, InputArgs, KernelArgs, Res, SizeArg,
 };
-use crate::meshio::{write_mesh, MeshFormat};
 
 /// Extract isosurfaces as a triangle mesh whose vertices lie on the exact surface.
 #[derive(clap::Args, Debug)]
@@ -37,7 +37,12 @@ pub struct Args {
 
 /// Runs the subcommand.
 pub fn run(a: &Args) -> Res<()> {
-    let format = MeshFormat::from_path(&a.output)?;
+    let format = MeshFormat::from_path(&a.output).ok_or_else(|| {
+        format!(
+            "{}: unknown mesh file extension (known: {MESH_EXTENSIONS})",
+            a.output.display()
+        )
+    })?;
     let (bt, meta) = a.input.with_size(&a.size).load_bt(&a.kernel)?;
     let isos = resolve_isos(&bt, &meta, &a.iso);
     let opts = MeshOptions {

@@ -8,10 +8,10 @@
 use std::io::Write;
 use std::path::Path;
 
-use btvol::mesh::Mesh;
 use flate2::{write::ZlibEncoder, Compression};
 
-use crate::common::Res;
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
 
 /// Mesh file formats.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -29,24 +29,47 @@ pub enum MeshFormat {
 }
 
 impl MeshFormat {
-    /// The format a file name's extension names.
-    pub fn from_path(path: &Path) -> Res<MeshFormat> {
+    /// Every format, in the order of [`MESH_EXTENSIONS`] (a function: cbindgen would
+    /// export the type into the C header for an associated constant).
+    #[must_use]
+    pub fn all() -> [MeshFormat; 4] {
+        [
+            MeshFormat::Ply,
+            MeshFormat::Obj,
+            MeshFormat::Stl,
+            MeshFormat::Vtp,
+        ]
+    }
+
+    /// The format a file name's extension names (case-insensitive), if any.
+    #[must_use]
+    pub fn from_path(path: &Path) -> Option<MeshFormat> {
         let ext = path
             .extension()
             .map(|e| e.to_string_lossy().to_ascii_lowercase());
         match ext.as_deref() {
-            Some("ply") => Ok(MeshFormat::Ply),
-            Some("obj") => Ok(MeshFormat::Obj),
-            Some("stl") => Ok(MeshFormat::Stl),
-            Some("vtp") => Ok(MeshFormat::Vtp),
-            _ => Err(format!(
-                "{}: unknown mesh file extension (known: .ply .obj .stl .vtp)",
-                path.display()
-            )
-            .into()),
+            Some("ply") => Some(MeshFormat::Ply),
+            Some("obj") => Some(MeshFormat::Obj),
+            Some("stl") => Some(MeshFormat::Stl),
+            Some("vtp") => Some(MeshFormat::Vtp),
+            _ => None,
+        }
+    }
+
+    /// The file name extension, without the dot.
+    #[must_use]
+    pub fn extension(self) -> &'static str {
+        match self {
+            MeshFormat::Ply => "ply",
+            MeshFormat::Obj => "obj",
+            MeshFormat::Stl => "stl",
+            MeshFormat::Vtp => "vtp",
         }
     }
 }
+
+/// The mesh file extensions, as listed in messages.
+pub const MESH_EXTENSIONS: &str = ".ply .obj .stl .vtp";
 
 /// The surfaces of one file, joined and oriented as VTK orients them.
 struct Joined {
@@ -59,7 +82,7 @@ struct Joined {
     parts: Vec<(f64, usize)>,
 }
 
-fn join(parts: &[(f64, Mesh)]) -> Res<Joined> {
+fn join(parts: &[(f64, Mesh)]) -> Result<Joined> {
     let mut j = Joined {
         positions: vec![],
         normals: vec![],
@@ -71,7 +94,9 @@ fn join(parts: &[(f64, Mesh)]) -> Res<Joined> {
         let base = u32::try_from(j.positions.len())
             .ok()
             .filter(|b| b.checked_add(m.positions.len() as u32).is_some())
-            .ok_or("the surfaces have more than 2^32 vertices together")?;
+            .ok_or_else(|| {
+                Error::TooLarge("the surfaces have more than 2^32 vertices together".into())
+            })?;
         j.parts.push((*iso, j.triangles.len()));
         j.positions.extend_from_slice(&m.positions);
         j.normals
@@ -87,10 +112,10 @@ fn join(parts: &[(f64, Mesh)]) -> Res<Joined> {
 }
 
 /// Writes the surfaces `parts` (iso level, mesh) to `path` in `format`, atomically
-/// (see `btvol::io::write_atomic`).
-pub fn write_mesh(path: &Path, parts: &[(f64, Mesh)], format: MeshFormat) -> Res<()> {
+/// ([`write_atomic`](super::write_atomic)).
+pub fn write_mesh(path: &Path, parts: &[(f64, Mesh)], format: MeshFormat) -> Result<()> {
     let j = join(parts)?;
-    btvol::io::write_atomic(path, |mut w: &mut dyn Write| {
+    super::write_atomic(path, |mut w: &mut dyn Write| {
         match format {
             MeshFormat::Ply => write_ply(&mut w, &j),
             MeshFormat::Obj => write_obj(&mut w, &j),
@@ -98,13 +123,12 @@ pub fn write_mesh(path: &Path, parts: &[(f64, Mesh)], format: MeshFormat) -> Res
             MeshFormat::Vtp => write_vtp(&mut w, &j),
         }
         .map_err(|e| {
-            btvol::Error::Io(std::io::Error::new(
+            Error::Io(std::io::Error::new(
                 e.kind(),
                 format!("{}: {e}", path.display()),
             ))
         })
-    })?;
-    Ok(())
+    })
 }
 
 fn write_ply(w: &mut impl Write, m: &Joined) -> std::io::Result<()> {
@@ -322,6 +346,102 @@ mod tests {
         assert_eq!(j.normals[4], [0.0, 0.0, -1.0]);
         assert_eq!(j.iso, [1.0, 1.0, 1.0, 2.0, 2.0, 2.0]);
         assert_eq!(j.parts, [(1.0, 0), (2.0, 1)]);
+    }
+
+    /// The isosurface 2.5 of |p - c| on a 6^3 grid (a small closed sphere).
+    fn sphere() -> Mesh {
+        let bt = crate::fit::fit(
+            &|p| ((p[0] - 3.0).powi(2) + (p[1] - 3.1).powi(2) + (p[2] - 2.9).powi(2)).sqrt(),
+            &crate::fit::Grid {
+                transform: crate::WorldTransform::default(),
+                voxels: [6, 6, 6],
+            },
+            &crate::fit::FitOptions::default(),
+        )
+        .unwrap();
+        crate::mesh::extract_mesh(&bt, 2.5, &crate::mesh::MeshOptions::default()).unwrap()
+    }
+
+    #[test]
+    fn every_format_round_trips_counts_and_positions() {
+        let m = sphere();
+        let (nv, nt) = (m.positions.len(), m.triangles.len());
+        assert!(nt > 100, "{nt} triangles");
+        let dir = tempfile::tempdir().unwrap();
+        for format in MeshFormat::all() {
+            let path = dir.path().join(format!("s.{}", format.extension()));
+            assert_eq!(MeshFormat::from_path(&path), Some(format));
+            write_mesh(&path, &[(2.5, m.clone())], format).unwrap();
+            let b = std::fs::read(&path).unwrap();
+            let f = |o: usize| f32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+            match format {
+                MeshFormat::Ply => {
+                    let end = b"end_header\n";
+                    let h = b.windows(end.len()).position(|w| w == end).unwrap() + end.len();
+                    let header = std::str::from_utf8(&b[..h]).unwrap();
+                    assert!(header.contains(&format!("element vertex {nv}\n")));
+                    assert!(header.contains(&format!("element face {nt}\n")));
+                    assert_eq!(b.len(), h + 24 * nv + 13 * nt);
+                    for (k, p) in m.positions.iter().enumerate() {
+                        let o = h + 24 * k;
+                        assert_eq!([f(o), f(o + 4), f(o + 8)], p.map(|v| v as f32));
+                    }
+                    // The first triangle, flipped to VTK's orientation.
+                    let t = m.triangles[0];
+                    let o = h + 24 * nv;
+                    let i = |o: usize| i32::from_le_bytes(b[o..o + 4].try_into().unwrap());
+                    assert_eq!(b[o], 3);
+                    assert_eq!(
+                        [i(o + 1), i(o + 5), i(o + 9)],
+                        [t[0], t[2], t[1]].map(|v| v as i32)
+                    );
+                }
+                MeshFormat::Obj => {
+                    let text = String::from_utf8(b).unwrap();
+                    let count = |p: &str| text.lines().filter(|l| l.starts_with(p)).count();
+                    assert_eq!((count("v "), count("vn "), count("f ")), (nv, nv, nt));
+                    let first: Vec<f64> = text.lines().find(|l| l.starts_with("v ")).unwrap()[2..]
+                        .split(' ')
+                        .map(|v| v.parse().unwrap())
+                        .collect();
+                    assert_eq!(first, m.positions[0]);
+                }
+                MeshFormat::Stl => {
+                    let n = u32::from_le_bytes(b[80..84].try_into().unwrap()) as usize;
+                    assert_eq!((n, b.len()), (nt, 84 + 50 * nt));
+                    let a = m.positions[m.triangles[0][0] as usize];
+                    assert_eq!([f(96), f(100), f(104)], a.map(|v| v as f32));
+                }
+                MeshFormat::Vtp => {
+                    let text = String::from_utf8_lossy(&b);
+                    assert!(text.contains(&format!(
+                        "NumberOfPoints=\"{nv}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" \
+                         NumberOfStrips=\"0\" NumberOfPolys=\"{nt}\""
+                    )));
+                    // The first array (normals) decompresses to 3 floats per point.
+                    let start = text.find("<AppendedData encoding=\"raw\">\n   _").unwrap() + 34;
+                    let u = |k: usize| {
+                        u64::from_le_bytes(b[start + 8 * k..start + 8 * k + 8].try_into().unwrap())
+                    };
+                    let blocks = u(0) as usize;
+                    let mut out = Vec::new();
+                    let mut at = start + 8 * (3 + blocks);
+                    for k in 0..blocks {
+                        let len = u(3 + k) as usize;
+                        let mut z = flate2::read::ZlibDecoder::new(&b[at..at + len]);
+                        std::io::Read::read_to_end(&mut z, &mut out).unwrap();
+                        at += len;
+                    }
+                    assert_eq!(out.len(), 12 * nv);
+                    let n0 = f32::from_le_bytes(out[0..4].try_into().unwrap());
+                    assert_eq!(n0, -m.normals[0][0] as f32);
+                }
+            }
+        }
+        // An unknown extension names no format; an unwritable path is an error.
+        assert_eq!(MeshFormat::from_path(Path::new("a.xyz")), None);
+        let bad = dir.path().join("missing").join("s.ply");
+        assert!(write_mesh(&bad, &[(2.5, m)], MeshFormat::Ply).is_err());
     }
 
     #[test]
