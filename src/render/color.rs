@@ -116,3 +116,129 @@ impl std::fmt::Debug for HitColoring<'_> {
             .finish_non_exhaustive()
     }
 }
+
+/// The named colour maps, defined once here for every interface.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum NamedColorMap {
+    /// matplotlib's perceptually uniform viridis (dark blue to yellow).
+    #[default]
+    Viridis,
+    /// Moreland's diverging cool-to-warm map, ParaView's default "Cool to Warm" (blue,
+    /// light grey, red).
+    CoolWarm,
+}
+
+/// Entries of the tables [`NamedColorMap::color_map`] makes (VTK's default size).
+pub const NAMED_MAP_ENTRIES: usize = 256;
+
+/// viridis at 10 evenly spaced points (the `viridis(10)` hex values of matplotlib
+/// and R), sRGB in [0, 1].
+pub const VIRIDIS_STOPS: [[f32; 3]; 10] = rgb8([
+    [68, 1, 84],
+    [72, 40, 120],
+    [62, 73, 137],
+    [49, 104, 142],
+    [38, 130, 142],
+    [31, 158, 137],
+    [53, 183, 121],
+    [110, 206, 88],
+    [181, 222, 43],
+    [253, 231, 37],
+]);
+
+/// Moreland's cool-to-warm table at 33 evenly spaced points (his "CoolWarmUChar33",
+/// interpolated in Msh space; ParaView's "Cool to Warm" has the same ends and middle).
+pub const COOL_WARM_STOPS: [[f32; 3]; 33] = rgb8([
+    [59, 76, 192],
+    [68, 90, 204],
+    [77, 104, 215],
+    [87, 117, 225],
+    [98, 130, 234],
+    [108, 142, 241],
+    [119, 154, 247],
+    [130, 165, 251],
+    [141, 176, 254],
+    [152, 185, 255],
+    [163, 194, 255],
+    [174, 201, 253],
+    [184, 208, 249],
+    [194, 213, 244],
+    [204, 217, 238],
+    [213, 219, 230],
+    [221, 221, 221],
+    [229, 216, 209],
+    [236, 211, 197],
+    [241, 204, 185],
+    [245, 196, 173],
+    [247, 187, 160],
+    [247, 177, 148],
+    [247, 166, 135],
+    [244, 154, 123],
+    [241, 141, 111],
+    [236, 127, 99],
+    [229, 112, 88],
+    [222, 96, 77],
+    [213, 80, 66],
+    [203, 62, 56],
+    [192, 40, 47],
+    [180, 4, 38],
+]);
+
+const fn rgb8<const N: usize>(c: [[u8; 3]; N]) -> [[f32; 3]; N] {
+    let mut out = [[0.0; 3]; N];
+    let mut i = 0;
+    while i < N {
+        let mut k = 0;
+        while k < 3 {
+            out[i][k] = c[i][k] as f32 / 255.0;
+            k += 1;
+        }
+        i += 1;
+    }
+    out
+}
+
+impl NamedColorMap {
+    /// Every map (a function, not an associated constant: cbindgen would export the
+    /// type into the C header for one).
+    #[must_use]
+    pub fn all() -> [NamedColorMap; 2] {
+        [NamedColorMap::Viridis, NamedColorMap::CoolWarm]
+    }
+
+    /// `viridis` or `cool-warm`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            NamedColorMap::Viridis => "viridis",
+            NamedColorMap::CoolWarm => "cool-warm",
+        }
+    }
+
+    /// The map of a [`NamedColorMap::name`].
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<NamedColorMap> {
+        Self::all().into_iter().find(|m| m.name() == name)
+    }
+
+    /// The evenly spaced stops of the map.
+    #[must_use]
+    pub fn stops(self) -> &'static [[f32; 3]] {
+        match self {
+            NamedColorMap::Viridis => &VIRIDIS_STOPS,
+            NamedColorMap::CoolWarm => &COOL_WARM_STOPS,
+        }
+    }
+
+    /// The map as a [`NAMED_MAP_ENTRIES`]-entry table over `range` (a degenerate range
+    /// `[v, v]` is widened to `[v - 0.5, v + 0.5]`).
+    pub fn color_map(self, range: [f64; 2]) -> Result<ColorMap> {
+        let [lo, hi] = range;
+        let range = if lo == hi {
+            [lo - 0.5, hi + 0.5]
+        } else {
+            range
+        };
+        ColorMap::from_stops(self.stops(), NAMED_MAP_ENTRIES, range)
+    }
+}

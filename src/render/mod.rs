@@ -3,6 +3,7 @@
 
 pub mod camera;
 pub mod color;
+pub mod colorize;
 pub mod cpu;
 #[cfg(feature = "gpu")]
 pub mod gpu;
@@ -11,7 +12,8 @@ pub mod trace;
 use crate::error::{invalid, Error, Result};
 pub use crate::reconstruction::Normals;
 pub use camera::{Camera, Projection, Ray};
-pub use color::{ColorMap, HitColoring, HitScalar};
+pub use color::{ColorMap, HitColoring, HitScalar, NamedColorMap};
+pub use colorize::{colorize, ColorSource, Colorized};
 pub use cpu::{
     render_cpu, render_cpu_colored, render_cpu_colored_into, render_cpu_into,
     render_cpu_into_with_progress, render_cpu_with_progress,

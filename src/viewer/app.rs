@@ -1,6 +1,7 @@
 //! The window: the winit event loop, the App's state, and the surface view with its
 //! mouse input. Submodules: `gfx` (wgpu surface, egui renderer, redraw), `panels`
-//! (side panel, keys), `worker` (render and load threads).
+//! (side panel, keys), `worker` (render, load and export threads), `actions`
+//! (colouring, export, open), `overlays` (scalar bar, axes).
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -21,10 +22,13 @@ use super::{
 use crate::error::{Error, Result};
 use crate::render::{Image, IsoLevel};
 
+mod actions;
 mod gfx;
+mod overlays;
 mod panels;
 mod worker;
 
+use actions::{Actions, Colors};
 use gfx::Gfx;
 use panels::{color32, fonts};
 use worker::{spawn_load, Job, Key, Waker, Worker};
@@ -115,6 +119,15 @@ struct App {
     screenshot: bool,
     shots: u32,
     status: String,
+    /// The status is an error (shown in red).
+    status_error: bool,
+
+    // Colouring, overlays, export, open.
+    colors: Colors,
+    axes: bool,
+    /// Where the scalar bar and the axes were last drawn (window pixels).
+    overlays: [Option<[u32; 4]>; 2],
+    actions: Actions,
 }
 
 impl App {
@@ -128,6 +141,9 @@ impl App {
         egui.set_fonts(fonts());
         egui.set_visuals(egui::Visuals::dark());
         let kernel = opts.kernel;
+        let colors = Colors::new(opts.color_by, opts.colormap, opts.color_file.as_deref());
+        let actions = Actions::new(opts.export_path.as_deref());
+        let axes = opts.axes;
         let progress = Arc::new(AtomicU64::new(0));
         let load_cancel = Arc::new(AtomicBool::new(false));
         let load_rx = spawn_load(
@@ -176,7 +192,18 @@ impl App {
             screenshot: false,
             shots: 0,
             status: String::new(),
+            status_error: false,
+            colors,
+            axes,
+            overlays: [None, None],
+            actions,
         }
+    }
+
+    /// Shows `msg` in the side panel (in red for an error).
+    fn set_status(&mut self, msg: String, error: bool) {
+        self.status = msg;
+        self.status_error = error;
     }
 
     fn fail(&mut self, event_loop: &ActiveEventLoop, e: Error) {
@@ -192,6 +219,19 @@ impl App {
                     self.load_rx = None;
                     if let Some(k) = self.loading.take() {
                         self.kernel = k;
+                    }
+                    if let Some(src) = self.actions.opening.take() {
+                        // An opened file replaces the shown volume, its view and levels.
+                        self.source = src;
+                        self.opts.iso = None;
+                        self.loaded = None;
+                        self.view = None;
+                        self.levels.clear();
+                        self.selected = 0;
+                        if let Some(g) = &self.gfx {
+                            g.window
+                                .set_title(&format!("btvol view - {}", self.source.name()));
+                        }
                     }
                     self.generation += 1;
                     let bt = l.bt.clone();
@@ -209,7 +249,7 @@ impl App {
                         l.kernel,
                         l.ms
                     );
-                    self.status = format!("{} in {:.0} ms", l.kernel, l.ms);
+                    self.set_status(format!("{} in {:.0} ms", l.kernel, l.ms), false);
                     // Keep the samples of the first load for re-convolution.
                     let volume = l
                         .volume
@@ -220,20 +260,26 @@ impl App {
                 Ok(Err(e)) => {
                     self.load_rx = None;
                     self.loading = None;
-                    if self.loaded.is_none() {
+                    let loaded = self.loaded.is_some();
+                    if let Some(src) = self.actions.opening.take().filter(|_| loaded) {
+                        eprintln!("btvol view: cannot open {}: {e}", src.name());
+                        self.set_status(format!("cannot open {}: {e}", src.name()), true);
+                    } else if self.loaded.is_none() {
                         self.error = Some(e);
                         self.quit = true;
                     } else {
-                        self.status = format!("convolution failed: {e}");
+                        self.set_status(format!("convolution failed: {e}"), true);
                     }
                 }
                 Err(mpsc::TryRecvError::Empty) => {}
                 Err(mpsc::TryRecvError::Disconnected) => {
                     self.load_rx = None;
                     self.loading = None;
+                    self.actions.opening = None;
                 }
             }
         }
+        self.poll_actions();
         let mut done = Vec::new();
         if let Some(w) = &self.worker {
             while let Ok(d) = w.done.try_recv() {
@@ -244,7 +290,9 @@ impl App {
             self.in_flight = None;
             self.path = Some(d.path);
             match d.result {
-                Ok((img, tets)) => {
+                Ok(frame) => {
+                    let (img, tets) = (frame.image, frame.tets);
+                    self.colors.range = frame.color_range;
                     let options = if d.full {
                         egui::TextureOptions::NEAREST
                     } else {
@@ -279,6 +327,12 @@ impl App {
                         latency_ms: 0.0,
                         tets,
                         total_tets,
+                        color: d
+                            .key
+                            .color
+                            .zip(frame.color_range)
+                            .map(|((k, m), r)| (k, m, r)),
+                        overlays: self.overlays,
                     };
                     if d.full {
                         self.last_full_ms = d.ms;
@@ -295,7 +349,7 @@ impl App {
                 }
                 // The view moved on while this render ran.
                 Err(Error::Cancelled) => {}
-                Err(e) => self.status = format!("render failed: {e}"),
+                Err(e) => self.set_status(format!("render failed: {e}"), true),
             }
         }
     }
@@ -356,6 +410,7 @@ impl App {
             key: key.clone(),
             full,
             bt: l.bt.clone(),
+            coloring: self.colors.coloring(),
             since: self.wanted_since,
         };
         if let Some(tx) = self.worker.as_ref().and_then(|w| w.jobs.as_ref()) {
@@ -479,6 +534,32 @@ impl App {
                 ui.painter()
                     .image(t.id(), img_rect, uv, egui::Color32::WHITE);
             }
+            // Overlays, in window pixels for the frame lines.
+            let px_rect = |r: egui::Rect| {
+                let (a, b) = ((r.min * ppp).round(), (r.max * ppp).round());
+                [
+                    a.x as u32,
+                    a.y as u32,
+                    (b.x - a.x) as u32,
+                    (b.y - a.y) as u32,
+                ]
+            };
+            let coloured = self.shown.as_ref().and_then(|s| s.key.color);
+            self.overlays[0] = match (coloured, self.colors.range) {
+                (Some((_, map)), Some(range)) => {
+                    let name = self.colors.quantity();
+                    let r = overlays::scalar_bar(ui.painter(), rect, map, range, &name);
+                    Some(px_rect(r.intersect(rect)))
+                }
+                _ => None,
+            };
+            self.overlays[1] = match (&self.view, self.axes) {
+                (Some(v), true) => {
+                    let r = overlays::axes(ui.painter(), rect, &v.camera);
+                    Some(px_rect(r.intersect(rect)))
+                }
+                _ => None,
+            };
             if self.loaded.is_none() {
                 let p = f64::from_bits(self.progress.load(Ordering::Relaxed));
                 ui.put(
@@ -490,12 +571,22 @@ impl App {
             }
         });
         self.keys(ui);
+        self.browser_window(&ui.ctx().clone());
+        self.read_array_if_needed();
+        if self.actions.export_auto && !self.levels.is_empty() {
+            self.actions.export_path =
+                super::export_path(&self.source, &self.levels, &self.opts.screenshot_dir)
+                    .display()
+                    .to_string();
+        }
         // The image the view needs now.
         if let (Some(view), true) = (&self.view, self.loaded.is_some()) {
+            let color = self.colors.coloring().map(|c| (self.colors.kind, c.map));
             let key = Key {
                 generation: self.generation,
                 camera: view.camera,
                 levels: self.levels.clone(),
+                color,
             };
             if self.wanted.as_ref() != Some(&key) {
                 self.wanted = Some(key);
@@ -513,7 +604,7 @@ impl App {
         if self.screenshot {
             self.take_screenshot();
         }
-        if self.loading.is_some() {
+        if self.loading.is_some() || self.actions.exporting() {
             ui.ctx().request_repaint_after(Duration::from_millis(100));
         }
     }
@@ -563,6 +654,12 @@ impl ApplicationHandler<Wake> for App {
                 gfx.window.request_redraw();
             }
             WindowEvent::RedrawRequested => self.redraw(event_loop),
+            WindowEvent::DroppedFile(path) => {
+                self.open_file(path);
+                if let Some(g) = &self.gfx {
+                    g.window.request_redraw();
+                }
+            }
             _ => {
                 if resp.repaint {
                     gfx.window.request_redraw();

@@ -15,11 +15,18 @@
 //! levels and the figures, so that scripts and tests can reproduce the image with
 //! [`render_cpu`].
 //!
+//! Colouring by depth or by a second volume is a post-pass over the image, the same for
+//! both renderers ([`crate::render::colorize`], see [`render_frame`]); the scalar bar
+//! and the orientation axes are drawn over the view by egui.
+//!
 //! Controls: left drag orbits, right or middle drag pans, the wheel zooms; keys `R`
 //! reset the view, `P` toggles orthographic / perspective, `S` writes the current image
 //! as PNG (and prints its path), `+` / `=` and `-` move the selected iso level by 1% of
-//! the value range (`Page Up` / `Page Down`: 10%), `1`..`4` select a level, `Q` /
-//! `Escape` quit.
+//! the value range (`Page Up` / `Page Down`: 10%), `1`..`4` select a level, `C` cycles
+//! the colouring (levels, depth, the second array), `M` the colour map, `A` toggles
+//! the axes, `E` exports the mesh of the levels (to the path of the side panel), `O`
+//! opens the file browser (files can also be dropped onto the window), `Q` / `Escape`
+//! quit.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -30,9 +37,11 @@ use crate::convolve::{convolve_with_progress, ConvolveOptions};
 use crate::error::{Error, Result};
 use crate::kernel::{BtFilter, FilterOptions, Kernel};
 use crate::progress::Progress;
+use crate::render::colorize::white_levels;
 use crate::render::gpu::{GpuContext, GpuRenderer};
 use crate::render::{
-    render_cpu_with_progress, Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS,
+    colorize, render_cpu_with_progress, Camera, ColorSource, Image, IsoLevel, NamedColorMap,
+    Projection, RenderOptions, MAX_LEVELS,
 };
 use crate::volume::SampledVolume;
 
@@ -174,6 +183,91 @@ impl RendererChoice {
     }
 }
 
+/// What the surface is coloured by.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ColorKind {
+    /// The levels' own colours.
+    #[default]
+    Levels,
+    /// Distance to the camera (the image's depth), the map over the visible hits.
+    Depth,
+    /// A second volume's value at each hit ([`ViewerOptions::color_file`]), the map
+    /// over its value range.
+    Array,
+}
+
+impl ColorKind {
+    /// `levels`, `depth` or `array` (the `color_by` field of a frame line).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            ColorKind::Levels => "levels",
+            ColorKind::Depth => "depth",
+            ColorKind::Array => "array",
+        }
+    }
+}
+
+/// A colour-mapped frame: the map, and the second volume for [`ColorKind::Array`]
+/// (None: coloured by depth).
+#[derive(Clone, Debug)]
+pub struct Coloring {
+    /// The colour map.
+    pub map: NamedColorMap,
+    /// The second volume, with its value range.
+    pub array: Option<(Arc<SampledVolume>, [f64; 2])>,
+}
+
+/// One rendered frame of the viewer.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    /// The image shown.
+    pub image: Image,
+    /// Tetrahedra drawn (GPU) or active (CPU).
+    pub tets: usize,
+    /// The value range of the colour map, when coloured.
+    pub color_range: Option<[f64; 2]>,
+}
+
+/// Renders a frame: with a [`Coloring`], the levels are drawn white and the image is
+/// coloured by [`colorize`] (the map over the visible depths, or over the array's range).
+pub fn render_frame(
+    renderer: &mut Renderer,
+    bt: &BtVolume,
+    camera: &Camera,
+    levels: &[IsoLevel],
+    coloring: Option<&Coloring>,
+    progress: &Progress,
+) -> Result<Frame> {
+    let Some(c) = coloring else {
+        let (image, tets) = renderer.render(bt, camera, levels, progress)?;
+        return Ok(Frame {
+            image,
+            tets,
+            color_range: None,
+        });
+    };
+    let (mut image, tets) = renderer.render(bt, camera, &white_levels(levels), progress)?;
+    let (source, range) = match &c.array {
+        Some((v, r)) => (ColorSource::Array(v), Some(*r)),
+        None => (ColorSource::Depth, None),
+    };
+    let out = colorize(&image, camera, &source, c.map, range)?;
+    image.rgba = out.rgba;
+    Ok(Frame {
+        image,
+        tets,
+        color_range: Some(out.range),
+    })
+}
+
+/// Reads the second volume of [`ColorKind::Array`], with its value range.
+pub fn read_color_array(path: &std::path::Path) -> Result<(Arc<SampledVolume>, [f64; 2])> {
+    let v = crate::io::read_volume(path, &crate::io::ReadOptions::default())?;
+    let [lo, hi] = v.range();
+    Ok((Arc::new(v), [lo as f64, hi as f64]))
+}
+
 /// Options of [`run`] and [`render_headless`].
 #[derive(Clone, Debug)]
 pub struct ViewerOptions {
@@ -192,6 +286,16 @@ pub struct ViewerOptions {
     pub print_frames: bool,
     /// Folder of the `S` screenshots.
     pub screenshot_dir: PathBuf,
+    /// What the surface is coloured by first.
+    pub color_by: ColorKind,
+    /// The second volume of [`ColorKind::Array`] (same world space as the shown one).
+    pub color_file: Option<PathBuf>,
+    /// The colour map.
+    pub colormap: NamedColorMap,
+    /// Draw the orientation axes.
+    pub axes: bool,
+    /// The path the mesh export writes (None: next to the source, see [`export_path`]).
+    pub export_path: Option<PathBuf>,
 }
 
 impl Default for ViewerOptions {
@@ -204,6 +308,11 @@ impl Default for ViewerOptions {
             perspective: false,
             print_frames: true,
             screenshot_dir: PathBuf::from("."),
+            color_by: ColorKind::Levels,
+            color_file: None,
+            colormap: NamedColorMap::default(),
+            axes: true,
+            export_path: None,
         }
     }
 }
@@ -337,6 +446,44 @@ pub fn color_to_srgb8(c: [f32; 3]) -> [u8; 3] {
 #[must_use]
 pub fn srgb8_to_color(c: [u8; 3]) -> [f32; 3] {
     c.map(|v| v as f32 / 255.0)
+}
+
+/// The default path of the mesh export: next to a file source (in `dir` for other
+/// sources), `<name>_iso<value>[_<value>...].vtp`.
+#[must_use]
+pub fn export_path(source: &ViewerSource, levels: &[IsoLevel], dir: &std::path::Path) -> PathBuf {
+    let (folder, stem) = match source {
+        ViewerSource::File(p) => {
+            let name = p
+                .file_name()
+                .map_or("volume".into(), |n| n.to_string_lossy());
+            // Strip the volume extension (two parts for .nii.gz).
+            let stem = name
+                .strip_suffix(".gz")
+                .unwrap_or(&name)
+                .rsplit_once('.')
+                .map_or(name.to_string(), |(s, _)| s.to_string());
+            let folder = p.parent().map_or(PathBuf::from("."), |d| d.to_path_buf());
+            (folder, stem)
+        }
+        ViewerSource::Default => (dir.to_path_buf(), "bucky".to_string()),
+        ViewerSource::Volume(_, n) | ViewerSource::Bt(_, n) => {
+            let n: String = n
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+                .collect();
+            (dir.to_path_buf(), n)
+        }
+    };
+    let values: Vec<String> = levels
+        .iter()
+        .map(|l| {
+            let v = format!("{:.4}", l.value);
+            let v = v.trim_end_matches('0').trim_end_matches('.');
+            v.to_string()
+        })
+        .collect();
+    folder.join(format!("{stem}_iso{}.vtp", values.join("_")))
 }
 
 /// The iso levels the viewer starts with.
@@ -530,6 +677,12 @@ pub struct FrameInfo {
     pub tets: usize,
     /// Tetrahedra in the volume.
     pub total_tets: usize,
+    /// How the image is coloured: kind, map and the map's value range (None: by the
+    /// levels' colours). With a colouring, the levels are drawn white first.
+    pub color: Option<(ColorKind, NamedColorMap, [f64; 2])>,
+    /// Where the scalar bar and the orientation axes are drawn over the view, in window
+    /// pixels as `rect` (None: not drawn).
+    pub overlays: [Option<[u32; 4]>; 2],
 }
 
 impl FrameInfo {
@@ -563,10 +716,25 @@ impl FrameInfo {
             })
             .collect();
         let b = BACKGROUND;
+        let mut extra = String::new();
+        if let Some((kind, map, r)) = self.color {
+            extra += &format!(
+                " color_by={} colormap={} color_range={},{}",
+                kind.name(),
+                map.name(),
+                r[0],
+                r[1]
+            );
+        }
+        for (name, r) in ["bar", "axes"].iter().zip(self.overlays) {
+            if let Some(r) = r {
+                extra += &format!(" {name}={},{},{},{}", r[0], r[1], r[2], r[3]);
+            }
+        }
         format!(
             "frame={} res={} path={} rect={},{},{},{} size={}x{} eye={} target={} up={} \
              projection={proj} levels={} background={},{},{},{} render_ms={:.2} latency_ms={:.2} \
-             tets={} total_tets={} culled={:.4}",
+             tets={} total_tets={} culled={:.4}{extra}",
             self.frame,
             if self.full { "full" } else { "coarse" },
             self.path.name(),
@@ -597,6 +765,20 @@ impl FrameInfo {
     pub fn field<'a>(line: &'a str, key: &str) -> Option<&'a str> {
         line.split(' ')
             .find_map(|kv| kv.strip_prefix(key)?.strip_prefix('='))
+    }
+
+    /// A comma-separated field of a `frame` line as `N` numbers (`rect`, `bar`,
+    /// `axes`, `color_range`).
+    #[must_use]
+    pub fn parse_numbers<T: std::str::FromStr, const N: usize>(
+        line: &str,
+        key: &str,
+    ) -> Option<[T; N]> {
+        let v: Vec<T> = Self::field(line, key)?
+            .split(',')
+            .map(|s| s.parse().ok())
+            .collect::<Option<_>>()?;
+        v.try_into().ok()
     }
 
     /// The full-resolution camera of a `frame` line.
@@ -669,8 +851,16 @@ pub fn render_headless(source: ViewerSource, opts: ViewerOptions) -> Result<Imag
     let mut renderer = Renderer::new(ctx.as_ref(), bt);
     let view = ViewState::new(bt, opts.size, opts.perspective);
     let levels = first_levels(first_iso(&source, bt, opts.iso));
+    let coloring = headless_coloring(&opts)?;
     let t0 = Instant::now();
-    let (img, tets) = renderer.render(bt, &view.camera, &levels, &Progress::none())?;
+    let frame = render_frame(
+        &mut renderer,
+        bt,
+        &view.camera,
+        &levels,
+        coloring.as_ref(),
+        &Progress::none(),
+    )?;
     let info = FrameInfo {
         frame: 1,
         full: true,
@@ -680,13 +870,39 @@ pub fn render_headless(source: ViewerSource, opts: ViewerOptions) -> Result<Imag
         levels,
         render_ms: t0.elapsed().as_secs_f64() * 1e3,
         latency_ms: 0.0,
-        tets,
+        tets: frame.tets,
         total_tets: 6 * bt.dims().cube_count(),
+        color: coloring
+            .as_ref()
+            .zip(frame.color_range)
+            .map(|(c, r)| (opts.color_by, c.map, r)),
+        overlays: [None, None],
     };
     if opts.print_frames {
         println!("{}", info.line());
     }
-    Ok(img)
+    Ok(frame.image)
+}
+
+/// The colouring of [`ViewerOptions::color_by`] (the array read now).
+fn headless_coloring(opts: &ViewerOptions) -> Result<Option<Coloring>> {
+    Ok(match opts.color_by {
+        ColorKind::Levels => None,
+        ColorKind::Depth => Some(Coloring {
+            map: opts.colormap,
+            array: None,
+        }),
+        ColorKind::Array => {
+            let path = opts
+                .color_file
+                .as_ref()
+                .ok_or_else(|| crate::error::invalid("colouring by an array needs its file"))?;
+            Some(Coloring {
+                map: opts.colormap,
+                array: Some(read_color_array(path)?),
+            })
+        }
+    })
 }
 
 /// Opens the viewer window and runs until it is closed (`Q`, `Escape` or the window's
@@ -841,6 +1057,28 @@ mod tests {
     }
 
     #[test]
+    fn the_export_path_lies_next_to_the_source() {
+        let levels = [
+            IsoLevel::opaque(50.0, LEVEL_COLORS[0]),
+            IsoLevel::opaque(-0.125, LEVEL_COLORS[1]),
+        ];
+        let dir = std::path::Path::new("/shots");
+        let f = ViewerSource::File(PathBuf::from("/data/ct/head.nii.gz"));
+        assert_eq!(
+            export_path(&f, &levels[..1], dir),
+            PathBuf::from("/data/ct/head_iso50.vtp")
+        );
+        assert_eq!(
+            export_path(&f, &levels, dir),
+            PathBuf::from("/data/ct/head_iso50_-0.125.vtp")
+        );
+        assert_eq!(
+            export_path(&ViewerSource::Default, &levels[..1], dir),
+            PathBuf::from("/shots/bucky_iso50.vtp")
+        );
+    }
+
+    #[test]
     fn frame_lines_round_trip() {
         let bt = crate::fit::fit(
             &|p| p[0] + p[1] * p[2],
@@ -870,12 +1108,25 @@ mod tests {
                 latency_ms: 2.0,
                 tets: 10,
                 total_tets: 100,
+                color: Some((ColorKind::Depth, NamedColorMap::CoolWarm, [0.5, 2.25])),
+                overlays: [Some([5, 6, 7, 8]), None],
             };
             let line = info.line();
             assert_eq!(FrameInfo::parse_camera(&line), Some(info.camera));
             assert_eq!(FrameInfo::parse_levels(&line), Some(levels));
             assert_eq!(FrameInfo::field(&line, "culled"), Some("0.9000"));
             assert_eq!(FrameInfo::field(&line, "rect"), Some("1,2,321,123"));
+            assert_eq!(FrameInfo::field(&line, "color_by"), Some("depth"));
+            assert_eq!(FrameInfo::field(&line, "colormap"), Some("cool-warm"));
+            assert_eq!(
+                FrameInfo::parse_numbers(&line, "color_range"),
+                Some([0.5, 2.25])
+            );
+            assert_eq!(
+                FrameInfo::parse_numbers(&line, "bar"),
+                Some([5u32, 6, 7, 8])
+            );
+            assert_eq!(FrameInfo::field(&line, "axes"), None);
         }
     }
 }

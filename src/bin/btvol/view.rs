@@ -14,7 +14,8 @@ use crate::render::parse_size;
 /// Controls: left drag orbit, right/middle drag pan, wheel zoom, R reset view,
 /// P orthographic/perspective, S save PNG (path printed), + / = and - move the selected
 /// iso level by 1% of the range (Page Up / Page Down: 10%), 1-4 select a level,
-/// Q / Escape quit.
+/// C colouring (levels, depth, array), M colour map, A axes, E export the mesh (path
+/// printed), O open a file (or drop one on the window), Q / Escape quit.
 #[derive(clap::Args, Debug)]
 #[cfg_attr(not(feature = "viewer"), allow(dead_code))]
 pub struct Args {
@@ -40,6 +41,21 @@ pub struct Args {
     /// Folder of the S screenshots (btvol-view-NNN.png).
     #[arg(long, value_name = "DIR", default_value = ".")]
     screenshot_dir: PathBuf,
+    /// Colour the surface by `depth` (distance to the camera) or by the values of a
+    /// second volume FILE at each hit (same world space; sampled trilinearly); `levels`:
+    /// the levels' colours. C cycles in the window.
+    #[arg(long, value_name = "depth|FILE")]
+    color_by: Option<String>,
+    /// Colour map of --color-by (M cycles in the window).
+    #[arg(long, value_enum, default_value = "viridis")]
+    colormap: ColormapName,
+    /// Hide the orientation axes (A toggles).
+    #[arg(long)]
+    no_axes: bool,
+    /// Path of the mesh export (E, or the side panel): .vtp, .ply, .obj or .stl.
+    /// Default: next to the input, NAME_isoVALUE.vtp.
+    #[arg(long, value_name = "OUT.{vtp,ply,obj,stl}")]
+    export_mesh: Option<PathBuf>,
     /// Do not print a `frame` line (camera, levels, timings) after each new image.
     #[arg(long)]
     quiet: bool,
@@ -74,6 +90,16 @@ enum ViewKernel {
     Tent,
 }
 
+/// Colour maps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+#[cfg_attr(not(feature = "viewer"), allow(dead_code))]
+enum ColormapName {
+    /// Perceptually uniform, dark blue to yellow (matplotlib's viridis).
+    Viridis,
+    /// Diverging blue - grey - red (ParaView's default "Cool to Warm").
+    CoolWarm,
+}
+
 /// Renderer choices.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 #[cfg_attr(not(feature = "viewer"), allow(dead_code))]
@@ -90,7 +116,10 @@ enum RendererName {
 pub fn run(a: &Args) -> Res<()> {
     use std::sync::Arc;
 
-    use btvol::viewer::{self, KernelChoice, RendererChoice, ViewerOptions, ViewerSource};
+    use btvol::render::NamedColorMap;
+    use btvol::viewer::{
+        self, ColorKind, KernelChoice, RendererChoice, ViewerOptions, ViewerSource,
+    };
 
     use crate::common::{Input, Synthetic, DEFAULT_SIZE};
 
@@ -113,7 +142,32 @@ pub fn run(a: &Args) -> Res<()> {
         perspective: a.perspective,
         print_frames: !a.quiet,
         screenshot_dir: a.screenshot_dir.clone(),
+        color_by: match a.color_by.as_deref() {
+            None | Some("levels") => ColorKind::Levels,
+            Some("depth") => ColorKind::Depth,
+            Some(_) => ColorKind::Array,
+        },
+        color_file: a
+            .color_by
+            .as_deref()
+            .filter(|v| !matches!(*v, "levels" | "depth"))
+            .map(PathBuf::from),
+        colormap: match a.colormap {
+            ColormapName::Viridis => NamedColorMap::Viridis,
+            ColormapName::CoolWarm => NamedColorMap::CoolWarm,
+        },
+        axes: !a.no_axes,
+        export_path: a.export_mesh.clone(),
     };
+    if let Some(f) = &opts.color_file {
+        if !f.exists() {
+            return Err(format!(
+                "--color-by {}: no such file (give depth, levels or a volume file)",
+                f.display()
+            )
+            .into());
+        }
+    }
     if let Some(frames) = a.bench {
         for line in viewer::bench(&opts, frames as usize)? {
             outln!("{line}");

@@ -202,6 +202,8 @@ impl App {
             if let Some((mut info, since)) = self.to_print.take() {
                 // From the input that asked for this image to its presentation.
                 info.latency_ms = since.elapsed().as_secs_f64() * 1e3;
+                // The overlays drawn with this image.
+                info.overlays = self.overlays;
                 if let Some(f) = &mut self.figures {
                     // Known only now: one more redraw shows it in the panel.
                     f.latency_ms = info.latency_ms;

@@ -43,6 +43,11 @@ impl App {
                     }
                 }
                 K::S => self.screenshot = true,
+                K::C => self.colors.cycle(),
+                K::M => self.colors.cycle_map(),
+                K::A => self.axes = !self.axes,
+                K::E => self.start_export(),
+                K::O => self.show_browser(),
                 K::Plus | K::Equals | K::Minus | K::PageUp | K::PageDown => {
                     // 1% of the value range, 10% with Page Up / Page Down.
                     let big = matches!(k, K::PageUp | K::PageDown);
@@ -122,9 +127,13 @@ impl App {
         }
         if let Some(k) = self.loading {
             let p = f64::from_bits(self.progress.load(Ordering::Relaxed));
+            let what = match &self.actions.opening {
+                Some(src) => format!("opening {}", src.name()),
+                None => format!("convolving ({})", k.label()),
+            };
             ui.add(
                 egui::ProgressBar::new(p as f32)
-                    .text(format!("convolving ({})", k.label()))
+                    .text(what)
                     .show_percentage(),
             );
         }
@@ -191,6 +200,9 @@ impl App {
                 self.screenshot = true;
             }
         });
+        ui.checkbox(&mut self.axes, "orientation axes (A)");
+        ui.separator();
+        self.actions_panel(ui);
         ui.separator();
 
         // Figures.
@@ -215,11 +227,16 @@ impl App {
                 100.0 * f.culled()
             ));
         }
-        if !self.status.is_empty() {
+        if self.status_error {
+            ui.colored_label(egui::Color32::from_rgb(255, 110, 110), &self.status);
+        } else if !self.status.is_empty() {
             ui.label(&self.status);
         }
         ui.separator();
-        ui.small("left drag orbit, right/middle drag pan, wheel zoom; R reset, P projection, S PNG, Q/Esc quit");
+        ui.small(
+            "left drag orbit, right/middle drag pan, wheel zoom; R reset, P projection, S PNG, \
+             C colouring, M map, A axes, E export, O open (or drop a file), Q/Esc quit",
+        );
     }
 }
 

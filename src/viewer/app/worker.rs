@@ -1,18 +1,24 @@
 //! The viewer's background threads: the render worker and its jobs, and the loader
 //! that reads and convolves volumes.
 
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, Sender};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::super::view;
-use super::super::{load, KernelChoice, Loaded, RenderPath, Renderer, ViewerSource};
+use super::super::{
+    load, render_frame, ColorKind, Coloring, Frame, KernelChoice, Loaded, RenderPath, Renderer,
+    ViewerSource,
+};
 use crate::btvolume::BtVolume;
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::io::{write_mesh, MeshFormat, MESH_EXTENSIONS};
+use crate::mesh::{extract_mesh_box_with_progress, MeshOptions};
 use crate::progress::Progress;
 use crate::render::gpu::GpuContext;
-use crate::render::{Camera, Image, IsoLevel};
+use crate::render::{Camera, IsoLevel, NamedColorMap};
 
 /// Wakes the event loop from another thread.
 pub(super) type Waker = Arc<dyn Fn() + Send + Sync>;
@@ -23,12 +29,15 @@ pub(super) struct Key {
     pub(super) generation: u64,
     pub(super) camera: Camera,
     pub(super) levels: Vec<IsoLevel>,
+    /// The colouring (None: the levels' colours).
+    pub(super) color: Option<(ColorKind, NamedColorMap)>,
 }
 
 pub(super) struct Job {
     pub(super) key: Key,
     pub(super) full: bool,
     pub(super) bt: Arc<BtVolume>,
+    pub(super) coloring: Option<Coloring>,
     /// When this key was first wanted (for the latency figure).
     pub(super) since: Instant,
 }
@@ -38,7 +47,7 @@ pub(super) struct Done {
     pub(super) full: bool,
     pub(super) since: Instant,
     pub(super) path: RenderPath,
-    pub(super) result: Result<(Image, usize)>,
+    pub(super) result: Result<Frame>,
     pub(super) ms: f64,
 }
 
@@ -73,7 +82,14 @@ pub(super) fn spawn_renderer(ctx: Option<GpuContext>, waker: Waker) -> Worker {
                 let t0 = Instant::now();
                 stale_flag.store(false, Ordering::Relaxed);
                 let go_on = |_: f64| !stale_flag.load(Ordering::Relaxed);
-                let result = r.render(&job.bt, &camera, &job.key.levels, &Progress::new(&go_on));
+                let result = render_frame(
+                    r,
+                    &job.bt,
+                    &camera,
+                    &job.key.levels,
+                    job.coloring.as_ref(),
+                    &Progress::new(&go_on),
+                );
                 let done = Done {
                     path: r.path(),
                     ms: t0.elapsed().as_secs_f64() * 1e3,
@@ -126,10 +142,24 @@ pub(super) fn spawn_load(
     cancel: Arc<AtomicBool>,
     waker: Waker,
 ) -> Receiver<Result<Loaded>> {
+    spawn_task("convolve", progress, cancel, waker, move |p| {
+        load(&source, kernel, p)
+    })
+}
+
+/// Runs `task` on a thread named `name`, with its progress in `progress` (f64 bits)
+/// and the loop woken at most every 50 ms and at the end; stops once `cancel` is set.
+pub(super) fn spawn_task<T: Send + 'static>(
+    name: &str,
+    progress: Arc<AtomicU64>,
+    cancel: Arc<AtomicBool>,
+    waker: Waker,
+    task: impl FnOnce(&Progress) -> Result<T> + Send + 'static,
+) -> Receiver<Result<T>> {
     let (tx, rx) = mpsc::channel();
     progress.store(0f64.to_bits(), Ordering::Relaxed);
-    std::thread::Builder::new()
-        .name("btvol view convolve".into())
+    let spawned = std::thread::Builder::new()
+        .name(format!("btvol view {name}"))
         .spawn(move || {
             let last = Mutex::new(Instant::now());
             let report = |f: f64| {
@@ -142,10 +172,54 @@ pub(super) fn spawn_load(
                 }
                 !cancel.load(Ordering::Relaxed)
             };
-            let r = load(&source, kernel, &Progress::new(&report));
-            let _ = tx.send(r);
+            let _ = tx.send(task(&Progress::new(&report)));
             waker();
-        })
-        .expect("spawn the convolution thread");
+        });
+    if let Err(e) = spawned {
+        // The receiver reports the disconnection; say why on stderr.
+        eprintln!("btvol view: cannot start the {name} thread: {e}");
+    }
     rx
+}
+
+/// Extracts the mesh of each of `isos` (default [`MeshOptions`]) and writes them to
+/// `path` in the format its extension names; gives the path and the triangle count.
+pub(super) fn export_mesh(
+    bt: &BtVolume,
+    isos: &[f64],
+    path: &Path,
+    progress: &Progress,
+) -> Result<(PathBuf, usize)> {
+    let format = MeshFormat::from_path(path).ok_or_else(|| {
+        Error::InvalidArgument(format!(
+            "{}: unknown mesh file extension (known: {MESH_EXTENSIONS})",
+            path.display()
+        ))
+    })?;
+    let opts = MeshOptions::default();
+    let mut parts = Vec::with_capacity(isos.len());
+    let n = isos.len().max(1) as f64;
+    for (k, &iso) in isos.iter().enumerate() {
+        let part = |f: f64| {
+            progress
+                .stage()
+                .sub(k as f64 / n, (k as f64 + 1.0) / n)
+                .report(f)
+                .is_ok()
+        };
+        let mesh = extract_mesh_box_with_progress(
+            bt,
+            iso,
+            &opts,
+            [0; 3],
+            bt.dims().cubes,
+            &Progress::new(&part),
+        )?;
+        parts.push((iso, mesh));
+    }
+    write_mesh(path, &parts, format)?;
+    Ok((
+        path.to_path_buf(),
+        parts.iter().map(|(_, m)| m.triangles.len()).sum(),
+    ))
 }
