@@ -21,7 +21,10 @@ use std::sync::mpsc::{self, Receiver};
 use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
-use btvol::render::{read_png, render_cpu, Camera, Image, IsoLevel};
+use btvol::render::colorize::{scalar_range, white_levels};
+use btvol::render::{
+    colorize, read_png, render_cpu, Camera, ColorSource, Image, IsoLevel, NamedColorMap,
+};
 use btvol::viewer::{self, FrameInfo, KernelChoice, ViewState, ViewerSource};
 use btvol::BtVolume;
 
@@ -194,11 +197,18 @@ struct Viewer {
 }
 
 impl Viewer {
+    /// The viewer without the orientation axes (the view shows the image alone).
     fn start(x: &Xvfb, args: &[&str]) -> Viewer {
         Self::start_with_env(x, args, &[])
     }
 
     fn start_with_env(x: &Xvfb, args: &[&str], env: &[(&str, &str)]) -> Viewer {
+        let args: Vec<&str> = ["--no-axes"].iter().chain(args).copied().collect();
+        Self::start_with_overlays(x, &args, env)
+    }
+
+    /// The viewer with its overlays (axes on unless `args` say otherwise).
+    fn start_with_overlays(x: &Xvfb, args: &[&str], env: &[(&str, &str)]) -> Viewer {
         let size = format!("{}x{}", SIZE[0], SIZE[1]);
         let mut child = x
             .cmd(BIN)
@@ -497,9 +507,20 @@ fn cpu_image(camera: &Camera, levels: &[IsoLevel]) -> Image {
 /// Compares the view in the window with render_cpu of the frame line's camera and
 /// levels, retrying a few times while the presentation may lag behind the line.
 fn assert_window_matches(x: &Xvfb, v: &Viewer, line: &str, what: &str) -> Vec<[u8; 3]> {
+    assert_window_shows(x, v, default_bt(), line, what)
+}
+
+/// [`assert_window_matches`] for the volume `bt`.
+fn assert_window_shows(
+    x: &Xvfb,
+    v: &Viewer,
+    bt: &BtVolume,
+    line: &str,
+    what: &str,
+) -> Vec<[u8; 3]> {
     let cam = FrameInfo::parse_camera(line).unwrap();
     let levels = FrameInfo::parse_levels(line).unwrap();
-    let cpu = cpu_image(&cam, &levels);
+    let cpu = render_cpu(bt, &cam, &levels, &viewer::render_options()).unwrap();
     assert!(
         cpu.hit_count() > cpu.depth.len() / 20,
         "{what}: surface too small"
@@ -814,4 +835,343 @@ fn view_rejects_bad_arguments_in_one_line() {
         let first = err.lines().next().unwrap_or("");
         assert!(first.starts_with("btvol: error: "), "{args:?}: {err}");
     }
+}
+
+/// `shot` with the pixels inside the window rectangles `masks` (overlays drawn over
+/// the view) taken from `expected`, so that the rest can be compared.
+fn masked(shot: &[[u8; 3]], expected: &Image, line: &str, masks: &[[u32; 4]]) -> Vec<[u8; 3]> {
+    let r: [u32; 4] = FrameInfo::parse_numbers(line, "rect").unwrap();
+    let w = r[2] as usize;
+    let mut out = shot.to_vec();
+    for (i, p) in out.iter_mut().enumerate() {
+        let (x, y) = ((i % w) as u32 + r[0], (i / w) as u32 + r[1]);
+        if masks
+            .iter()
+            .any(|m| x >= m[0] && x < m[0] + m[2] && y >= m[1] && y < m[1] + m[3])
+        {
+            p.copy_from_slice(&expected.rgba[4 * i..4 * i + 3]);
+        }
+    }
+    out
+}
+
+/// True when some pixel of `shot` inside the window rectangle `m` is within `tol` of `c`.
+fn has_color(shot: &[[u8; 3]], line: &str, m: [u32; 4], c: [u8; 3], tol: u8) -> bool {
+    let r: [u32; 4] = FrameInfo::parse_numbers(line, "rect").unwrap();
+    (m[1]..m[1] + m[3]).any(|y| {
+        (m[0]..m[0] + m[2]).any(|x| {
+            let i = ((y - r[1]) * r[2] + (x - r[0])) as usize;
+            (0..3).all(|k| shot[i][k].abs_diff(c[k]) <= tol)
+        })
+    })
+}
+
+/// The depth-coloured image of a frame line: render_cpu with white levels, coloured by
+/// the library's post-pass over the line's colour range.
+fn depth_colored(line: &str, map: NamedColorMap) -> Image {
+    let cam = FrameInfo::parse_camera(line).unwrap();
+    let levels = white_levels(&FrameInfo::parse_levels(line).unwrap());
+    let mut img = cpu_image(&cam, &levels);
+    let range: [f64; 2] = FrameInfo::parse_numbers(line, "color_range").unwrap();
+    let depths: Vec<f64> = img.depth.iter().map(|&d| d as f64).collect();
+    let visible = scalar_range(&depths).unwrap();
+    assert!(
+        (0..2).all(|k| (range[k] - visible[k]).abs() <= 1e-4 * visible[1]),
+        "colour range {range:?}, visible depths {visible:?}"
+    );
+    img.rgba = colorize(&img, &cam, &ColorSource::Depth, map, Some(range))
+        .unwrap()
+        .rgba;
+    img
+}
+
+#[test]
+fn depth_colouring_matches_the_post_pass_with_a_scalar_bar_and_axes() {
+    if !tools_or_skip() {
+        return;
+    }
+    let _g = serial();
+    let x = Xvfb::start();
+    let args = [
+        "--renderer",
+        "cpu",
+        "--color-by",
+        "depth",
+        "--colormap",
+        "cool-warm",
+    ];
+    let mut v = Viewer::start_with_overlays(&x, &args, &[]);
+    let (line, _) = v.next_full_frame();
+    assert_eq!(FrameInfo::field(&line, "color_by"), Some("depth"));
+    assert_eq!(FrameInfo::field(&line, "colormap"), Some("cool-warm"));
+    let expected = depth_colored(&line, NamedColorMap::CoolWarm);
+    let cam = FrameInfo::parse_camera(&line).unwrap();
+    let plain = cpu_image(&cam, &FrameInfo::parse_levels(&line).unwrap());
+    // The bar and the axes are drawn over the view, where the frame line says.
+    let mut found = None;
+    for _ in 0..10 {
+        v.settle(Duration::from_millis(300));
+        let shot = view_region(&capture(&x, &v.window), &line);
+        let bar: [u32; 4] = FrameInfo::parse_numbers(&line, "bar").expect("a scalar bar");
+        let axes: [u32; 4] = FrameInfo::parse_numbers(&line, "axes").expect("axes");
+        let d = diff(&masked(&shot, &expected, &line, &[bar, axes]), &expected);
+        eprintln!(
+            "depth colouring: mean diff {:.3}/255, {:.2}% within",
+            d.mean,
+            100.0 * d.within
+        );
+        if passes(&d) {
+            found = Some((shot, bar, axes));
+            break;
+        }
+    }
+    let (shot, bar, axes) = found.expect("the window shows the depth-coloured image");
+    // Discrimination: the levels' own colours do not pass.
+    let d = diff(&masked(&shot, &plain, &line, &[bar, axes]), &plain);
+    assert!(fails_by_far(&d), "the uncoloured image would pass");
+    // The bar shows both ends of the map; the axes are red, green and blue.
+    let ends = NamedColorMap::CoolWarm.stops();
+    for c in [ends[0], ends[ends.len() - 1]] {
+        let c8 = viewer::color_to_srgb8(c);
+        assert!(has_color(&shot, &line, bar, c8, 12), "bar lacks {c8:?}");
+    }
+    for c in [[235, 70, 70], [70, 205, 70], [90, 130, 255]] {
+        assert!(has_color(&shot, &line, axes, c, 40), "axes lack {c:?}");
+    }
+    // C (no second array): back to the levels' colours, no bar; A hides the axes.
+    v.key(&x, "c");
+    let back = v.wait_full_frame("no colouring", |l| {
+        FrameInfo::field(l, "color_by").is_none()
+    });
+    assert_eq!(FrameInfo::field(&back, "bar"), None);
+    v.key(&x, "a");
+    std::thread::sleep(Duration::from_millis(300));
+    assert_window_matches(&x, &v, &back, "levels' colours after C and A");
+    v.quit_with(&x, "q");
+}
+
+/// Triangle and vertex counts of a binary PLY of one surface, checking its layout.
+fn ply_counts(path: &Path) -> (usize, usize) {
+    let b = std::fs::read(path).unwrap();
+    let end = b"end_header\n";
+    let h = b.windows(end.len()).position(|w| w == end).unwrap() + end.len();
+    let header = std::str::from_utf8(&b[..h]).unwrap();
+    assert!(header.starts_with("ply\nformat binary_little_endian 1.0\n"));
+    let count = |el: &str| -> usize {
+        header
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("element {el} ")))
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (nv, nf) = (count("vertex"), count("face"));
+    assert_eq!(b.len(), h + 24 * nv + 13 * nf, "PLY size");
+    (nv, nf)
+}
+
+#[test]
+fn export_key_writes_the_mesh_of_the_shown_level() {
+    if !tools_or_skip() {
+        return;
+    }
+    let _g = serial();
+    let x = Xvfb::start();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("ml.ply");
+    let args = [
+        "--synthetic",
+        "ml:24",
+        "--iso",
+        "0.5",
+        "--renderer",
+        "cpu",
+        "--export-mesh",
+        out.to_str().unwrap(),
+    ];
+    let mut v = Viewer::start(&x, &args);
+    v.next_full_frame();
+    v.key(&x, "e");
+    let t0 = Instant::now();
+    let (path, tris) = loop {
+        let l = v
+            .lines
+            .recv_timeout(Duration::from_secs(60))
+            .expect("an exported line");
+        if let Some(rest) = l.strip_prefix("exported: ") {
+            let (p, n) = rest.rsplit_once(" triangles=").unwrap();
+            break (PathBuf::from(p), n.parse::<usize>().unwrap());
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60));
+    };
+    assert_eq!(path, out);
+    let vol = btvol::synthetic::marschner_lobb_volume(24).unwrap();
+    let bt =
+        viewer::convolve_volume(&vol, KernelChoice::default(), &btvol::Progress::none()).unwrap();
+    let mesh = btvol::mesh::extract_mesh(&bt, 0.5, &btvol::mesh::MeshOptions::default()).unwrap();
+    assert!(mesh.triangles.len() > 1000);
+    assert_eq!(tris, mesh.triangles.len());
+    assert_eq!(
+        ply_counts(&out),
+        (mesh.positions.len(), mesh.triangles.len())
+    );
+    v.quit_with(&x, "q");
+}
+
+#[test]
+fn headless_colours_by_a_second_array() {
+    // `--color-by FILE`: the value of a second volume (here x on the same grid) at
+    // each hit, through the CLI, equal to the library's post-pass of render_cpu.
+    let hardware = btvol::render::gpu::GpuContext::new().is_ok_and(|c| !c.is_software());
+    let dir = tempfile::tempdir().unwrap();
+    let vol = btvol::synthetic::marschner_lobb_volume(24).unwrap();
+    let ramp = btvol::SampledVolume::from_fn(vol.dims(), vol.transform(), |p| p[0]).unwrap();
+    let array = dir.path().join("x.nrrd");
+    btvol::io::write_volume(&array, &ramp, &btvol::io::WriteOptions::default()).unwrap();
+    // What the viewer reads back (the file's own transform and samples).
+    let ramp = btvol::io::read_volume(&array, &btvol::io::ReadOptions::default()).unwrap();
+    let out = dir.path().join("ml.png");
+    let res = Command::new(BIN)
+        .args([
+            "view",
+            "--synthetic",
+            "ml:24",
+            "--iso",
+            "0.5",
+            "--size",
+            "160x120",
+        ])
+        .args([
+            "--color-by",
+            array.to_str().unwrap(),
+            "--colormap",
+            "viridis",
+        ])
+        .args(["--headless", out.to_str().unwrap()])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env("XDG_RUNTIME_DIR", runtime_dir())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&res.stdout);
+    eprintln!("{stdout}{}", String::from_utf8_lossy(&res.stderr));
+    assert!(res.status.success());
+    let line = stdout.lines().find(|l| l.starts_with("frame=")).unwrap();
+    assert_eq!(FrameInfo::field(line, "color_by"), Some("array"));
+    let [lo, hi] = ramp.range();
+    let range: [f64; 2] = FrameInfo::parse_numbers(line, "color_range").unwrap();
+    assert_eq!(range, [lo as f64, hi as f64]);
+    let bt =
+        viewer::convolve_volume(&vol, KernelChoice::default(), &btvol::Progress::none()).unwrap();
+    let cam = FrameInfo::parse_camera(line).unwrap();
+    let levels = white_levels(&FrameInfo::parse_levels(line).unwrap());
+    let cpu = render_cpu(&bt, &cam, &levels, &viewer::render_options()).unwrap();
+    let want = colorize(
+        &cpu,
+        &cam,
+        &ColorSource::Array(&ramp),
+        NamedColorMap::Viridis,
+        Some(range),
+    )
+    .unwrap();
+    let (_, _, rgba) = read_png(&out).unwrap();
+    if hardware {
+        let mean = rgba
+            .iter()
+            .zip(&want.rgba)
+            .map(|(a, b)| a.abs_diff(*b) as f64)
+            .sum::<f64>()
+            / rgba.len() as f64;
+        assert!(mean <= 1.0, "GPU image vs the post-pass: mean {mean}/255");
+    } else {
+        assert_eq!(
+            rgba, want.rgba,
+            "the CPU path's PNG is the post-pass of render_cpu"
+        );
+    }
+    // Not the plain render, and not depth colouring.
+    assert_ne!(
+        want.rgba,
+        render_cpu(
+            &bt,
+            &cam,
+            &FrameInfo::parse_levels(line).unwrap(),
+            &viewer::render_options()
+        )
+        .unwrap()
+        .rgba
+    );
+    let by_depth = colorize(
+        &cpu,
+        &cam,
+        &ColorSource::Depth,
+        NamedColorMap::Viridis,
+        None,
+    )
+    .unwrap();
+    assert_ne!(want.rgba, by_depth.rgba);
+}
+
+/// Types `path` into the file browser (O) and presses Return.
+fn open_in_browser(x: &Xvfb, v: &Viewer, path: &Path) {
+    v.key(x, "o");
+    std::thread::sleep(Duration::from_millis(500));
+    // The path field of the browser window, which opens at the window's top left.
+    x.xdotool(&[
+        "mousemove",
+        "--window",
+        &v.window,
+        "190",
+        "50",
+        "click",
+        "1",
+    ]);
+    std::thread::sleep(Duration::from_millis(200));
+    x.xdotool(&["key", "ctrl+a"]);
+    x.xdotool(&["type", "--delay", "10", path.to_str().unwrap()]);
+    x.xdotool(&["key", "Return"]);
+}
+
+#[test]
+fn open_in_the_file_browser_loads_a_file_and_survives_a_bad_one() {
+    if !tools_or_skip() {
+        return;
+    }
+    let _g = serial();
+    let x = Xvfb::start();
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.nrrd");
+    std::fs::write(&bad, "not a volume\n").unwrap();
+    let good = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tiny.nrrd");
+    let mut v = Viewer::start(&x, &["--renderer", "cpu"]);
+    let (first, _) = v.next_full_frame();
+    let window = v.window.clone();
+    let title = || x.xdotool(&["getwindowname", &window]);
+    assert!(title().ends_with("synthetic bucky 64^3"), "{}", title());
+    // A file that fails to read: the viewer goes on showing the old volume.
+    open_in_browser(&x, &v, &bad);
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(v.child.try_wait().unwrap().is_none(), "the viewer exited");
+    assert!(title().ends_with("synthetic bucky 64^3"));
+    assert_window_matches(&x, &v, &first, "after a bad file");
+    // A good one replaces it, with its own initial view and Otsu level.
+    open_in_browser(&x, &v, &good);
+    let tiny = viewer::load(
+        &ViewerSource::File(good.clone()),
+        KernelChoice::default(),
+        &btvol::Progress::none(),
+    )
+    .unwrap();
+    let want = ViewState::new(&tiny.bt, SIZE, false).camera;
+    let line = v.wait_full_frame("the opened file's view", |l| {
+        FrameInfo::parse_camera(l) == Some(want)
+    });
+    assert_eq!(
+        iso_of(&line),
+        btvol::iso::default_iso(&tiny.bt),
+        "Otsu's level of the new volume"
+    );
+    assert!(title().ends_with("tiny.nrrd"), "{}", title());
+    assert_window_shows(&x, &v, &tiny.bt, &line, "the opened file");
+    v.quit_with(&x, "q");
 }

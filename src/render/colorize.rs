@@ -287,8 +287,14 @@ mod tests {
             // Farther pixels lie further along the map: the table index grows with
             // depth (flat lighting: each pixel's colour is the map's).
             let img = render_cpu(&bt, &cam, &levels, &flat()).unwrap();
-            let c = colorize(&img, &cam, &ColorSource::Depth, NamedColorMap::Viridis, None)
-                .unwrap();
+            let c = colorize(
+                &img,
+                &cam,
+                &ColorSource::Depth,
+                NamedColorMap::Viridis,
+                None,
+            )
+            .unwrap();
             let mut lit: Vec<(f64, usize)> = (0..depths.len())
                 .filter(|&i| depths[i].is_finite())
                 .map(|i| {
