@@ -828,6 +828,14 @@ fn view_rejects_bad_arguments_in_one_line() {
         &["view", "--size", "0x10", "--headless", "x.png"][..],
         &["view", "--kernel", "nope"][..],
         &["view", "/nonexistent/volume.nrrd", "--headless", "x.png"][..],
+        &[
+            "view",
+            "--color-by",
+            "/nonexistent/x.nrrd",
+            "--headless",
+            "x.png",
+        ][..],
+        &["view", "--colormap", "jet"][..],
     ] {
         let res = Command::new(BIN).args(args).output().unwrap();
         let err = String::from_utf8_lossy(&res.stderr);
