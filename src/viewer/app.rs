@@ -260,8 +260,9 @@ impl App {
                 Ok(Err(e)) => {
                     self.load_rx = None;
                     self.loading = None;
-                    let loaded = self.loaded.is_some();
-                    if let Some(src) = self.actions.opening.take().filter(|_| loaded) {
+                    // A file that fails to open leaves the viewer as it was (with nothing
+                    // shown when the first load was replaced before it finished).
+                    if let Some(src) = self.actions.opening.take() {
                         eprintln!("btvol view: cannot open {}: {e}", src.name());
                         self.set_status(format!("cannot open {}: {e}", src.name()), true);
                     } else if self.loaded.is_none() {
@@ -331,7 +332,7 @@ impl App {
                             .key
                             .color
                             .zip(frame.color_range)
-                            .map(|((k, m), r)| (k, m, r)),
+                            .map(|((k, m, _), r)| (k, m, r)),
                         overlays: self.overlays,
                     };
                     if d.full {
@@ -546,7 +547,7 @@ impl App {
             };
             let coloured = self.shown.as_ref().and_then(|s| s.key.color);
             self.overlays[0] = match (coloured, self.colors.range) {
-                (Some((_, map)), Some(range)) => {
+                (Some((_, map, _)), Some(range)) => {
                     let name = self.colors.quantity();
                     let r = overlays::scalar_bar(ui.painter(), rect, map, range, &name);
                     Some(px_rect(r.intersect(rect)))
@@ -560,12 +561,20 @@ impl App {
                 }
                 _ => None,
             };
-            if self.loaded.is_none() {
+            if self.loaded.is_none() && self.loading.is_none() {
+                ui.put(
+                    egui::Rect::from_center_size(rect.center(), egui::vec2(360.0, 40.0)),
+                    egui::Label::new(format!("{} (O opens a file)", self.status)),
+                );
+            } else if self.loaded.is_none() {
                 let p = f64::from_bits(self.progress.load(Ordering::Relaxed));
                 ui.put(
                     egui::Rect::from_center_size(rect.center(), egui::vec2(300.0, 20.0)),
                     egui::ProgressBar::new(p as f32)
-                        .text(format!("convolving {}", self.source.name()))
+                        .text(format!(
+                            "convolving {}",
+                            self.actions.opening.as_ref().unwrap_or(&self.source).name()
+                        ))
                         .show_percentage(),
                 );
             }
@@ -581,7 +590,8 @@ impl App {
         }
         // The image the view needs now.
         if let (Some(view), true) = (&self.view, self.loaded.is_some()) {
-            let color = self.colors.coloring().map(|c| (self.colors.kind, c.map));
+            let c = &self.colors;
+            let color = c.coloring().map(|k| (c.kind, k.map, c.generation));
             let key = Key {
                 generation: self.generation,
                 camera: view.camera,

@@ -23,8 +23,12 @@ pub(super) struct Colors {
     pub(super) map: NamedColorMap,
     /// The second volume, once read, with its file name.
     pub(super) array: Option<(Array, String)>,
-    /// The second volume's file (the side panel edits it).
+    /// The second volume's file as the side panel edits it.
     pub(super) file: String,
+    /// The file to read (set on Enter or leaving the field; cleared when it fails).
+    requested: String,
+    /// Counts the arrays read (part of the image's key).
+    pub(super) generation: u64,
     reading: Option<(Receiver<Result<Array>>, String)>,
     /// The map's range in the image shown.
     pub(super) range: Option<[f64; 2]>,
@@ -72,6 +76,8 @@ impl Colors {
             map,
             array: None,
             file: file.map_or(String::new(), |p| p.display().to_string()),
+            requested: file.map_or(String::new(), |p| p.display().to_string()),
+            generation: 0,
             reading: None,
             range: None,
         }
@@ -103,7 +109,7 @@ impl Colors {
 
     /// The next colouring of the `C` key: levels, depth, the array (when one is given).
     pub(super) fn cycle(&mut self) {
-        let has_array = self.array.is_some() || !self.file.is_empty();
+        let has_array = self.array.is_some() || !self.requested.is_empty();
         self.kind = match self.kind {
             ColorKind::Levels => ColorKind::Depth,
             ColorKind::Depth if has_array => ColorKind::Array,
@@ -120,10 +126,10 @@ impl Colors {
 }
 
 impl App {
-    /// Starts reading the second volume of [`Colors::file`] when it is not read yet.
+    /// Starts reading the requested second volume when it is not read yet.
     pub(super) fn read_array_if_needed(&mut self) {
         let c = &mut self.colors;
-        let file = c.file.trim().to_string();
+        let file = c.requested.clone();
         let have = c.array.as_ref().map(|(_, n)| n) == Some(&file)
             || c.reading.as_ref().map(|(_, n)| n) == Some(&file);
         if c.kind != ColorKind::Array || file.is_empty() || have {
@@ -222,12 +228,13 @@ impl App {
                                 a.1[0], a.1[1]
                             );
                             self.colors.array = Some((a, name));
+                            self.colors.generation += 1;
                         }
                         Err(e) => {
                             eprintln!("btvol view: cannot read the colouring array: {e}");
                             self.set_status(format!("cannot read {name}: {e}"), true);
                             self.colors.kind = ColorKind::Levels;
-                            self.colors.file.clear();
+                            self.colors.requested.clear();
                         }
                     }
                 }
@@ -259,7 +266,12 @@ impl App {
         if c.kind == ColorKind::Array {
             ui.horizontal(|ui| {
                 ui.label("array");
-                ui.add(egui::TextEdit::singleline(&mut c.file).hint_text("second volume file"));
+                let r = ui.add(
+                    egui::TextEdit::singleline(&mut c.file).hint_text("second volume file, Enter"),
+                );
+                if r.lost_focus() {
+                    c.requested = c.file.trim().to_string();
+                }
             });
             if c.reading.is_some() {
                 ui.label("reading the array...");

@@ -29,8 +29,8 @@ pub(super) struct Key {
     pub(super) generation: u64,
     pub(super) camera: Camera,
     pub(super) levels: Vec<IsoLevel>,
-    /// The colouring (None: the levels' colours).
-    pub(super) color: Option<(ColorKind, NamedColorMap)>,
+    /// The colouring (None: the levels' colours), with the generation of its array.
+    pub(super) color: Option<(ColorKind, NamedColorMap, u64)>,
 }
 
 pub(super) struct Job {
