@@ -20,13 +20,10 @@ use btvol::io::{self, DType, ReadOptions, WriteOptions};
 use btvol::render::{render_cpu, Camera, IsoLevel, RenderOptions};
 use btvol::*;
 
-const SIZE: (u32, u32) = (800, 600);
+mod common;
+use common::load_average;
 
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "?".into())
-}
+const SIZE: (u32, u32) = (800, 600);
 
 /// Peak resident memory of this process, bytes.
 fn peak_rss() -> usize {

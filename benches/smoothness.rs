@@ -10,14 +10,13 @@
 //! VTK leaves its column empty. Meshes at subdivisions 1 (about marching cubes' size).
 
 use std::path::Path;
-use std::process::Command;
 
-use btvol::io::{self, ReadOptions, WriteOptions};
+use btvol::io::{self, ReadOptions};
 use btvol::mesh::{extract_mesh, MeshOptions};
 use btvol::*;
 
 mod common;
-use common::secs;
+use common::{flying_edges, load_average, secs};
 
 struct Dataset {
     name: &'static str,
@@ -63,41 +62,6 @@ fn variants() -> Vec<(&'static str, Kernel, FitMode, ShadingFilter, Normals)> {
         ("cubic b-spline LS, BT normals", bs.clone(), ls, same, bt),
         ("cubic b-spline LS, kernel normals", bs, ls, same, rec),
     ]
-}
-
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "?".into())
-}
-
-/// vtkFlyingEdges3D's (triangles, turning rate, seconds), or None without VTK.
-fn flying_edges(vol: &SampledVolume, iso: f64, dir: &Path) -> Option<(usize, f64, f64)> {
-    let mhd = dir.join("volume.mhd");
-    io::write_volume(
-        &mhd,
-        vol,
-        &WriteOptions {
-            dtype: io::DType::F32,
-            ..WriteOptions::default()
-        },
-    )
-    .ok()?;
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/vtk_turning_rate.py");
-    let out = Command::new("/usr/bin/python3")
-        .args([script, mhd.to_str()?, &iso.to_string()])
-        .output()
-        .ok()?;
-    if !out.status.success() {
-        eprintln!("vtkFlyingEdges3D: {}", String::from_utf8_lossy(&out.stderr));
-        return None;
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let v: Vec<f64> = text
-        .split_whitespace()
-        .filter_map(|t| t.parse().ok())
-        .collect();
-    (v.len() == 3).then(|| (v[0] as usize, v[1], v[2]))
 }
 
 fn main() {

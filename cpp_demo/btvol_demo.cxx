@@ -115,8 +115,10 @@ whose true field (btv_synthetic_field) gives each surface's deviation as for --f
   --fit F             kernel fit: interpolate (default) | least-squares
   --boundary B        convolution boundary: clamp (default) | zero | mirror
   --refinement R      BT cubes per voxel edge, 1..4 (default 1)
-  --subdivisions S    BT mesh cells per cube edge, 1..8 (default 1: about 3x the
-                      triangles of MC; the BT half of the image is ray traced, not meshed)
+  --subdivisions S    BT mesh: 0 (default) error-driven, about MC's triangles refined
+                      to btvol's mesh tolerance; 1..8 uniform, S cells per cube edge
+                      (about 3 S^2 x MC's triangles); the BT half of the image is ray
+                      traced, not meshed
   --size WxH          size of each half (default 800x600)
   --view X,Y,Z        view direction (default -1,-0.65,-0.5); up is +z
   --perspective       perspective camera (default orthographic)
@@ -1358,10 +1360,13 @@ int Run(const Options& o) {
   if (!btv) throw std::runtime_error("vtkBTIsosurface failed (see the error above)");
   vtkPolyData* btMesh = bt->GetOutput();
   const std::string kernelName = o.kernel + ", refinement " + std::to_string(o.refinement);
-  std::printf("surfaces: MC %lld triangles, FlyingEdges %lld, BT %lld (%s, %d subdivisions)\n",
+  const std::string meshing = o.subdivisions == 0
+    ? "error-driven, tolerance " + std::to_string(bt->GetMeshTolerance()) + " voxel"
+    : std::to_string(o.subdivisions) + " subdivisions";
+  std::printf("surfaces: MC %lld triangles, FlyingEdges %lld, BT %lld (%s, %s)\n",
               static_cast<long long>(mc->GetOutput()->GetNumberOfPolys()),
               static_cast<long long>(fe->GetOutput()->GetNumberOfPolys()),
-              static_cast<long long>(btMesh->GetNumberOfPolys()), kernelName.c_str(), o.subdivisions);
+              static_cast<long long>(btMesh->GetNumberOfPolys()), kernelName.c_str(), meshing.c_str());
   if (btMesh->GetNumberOfPolys() == 0 || mc->GetOutput()->GetNumberOfPolys() == 0)
     throw std::runtime_error("empty surface: is the iso value inside the data range?");
   if (o.check && !field) throw std::runtime_error("--check needs a known truth: --field or the embedded default");

@@ -379,7 +379,8 @@ typedef struct btv_defaults {
    */
   uint32_t boundary;
   /**
-   * Mesh cells per BT cube edge (`btv_mesh_extract`'s `subdivisions`).
+   * `btv_mesh_extract`'s `subdivisions`: 0, error-driven meshes (to
+   * `mesh_tolerance`), or mesh cells per BT cube edge for uniform meshes.
    */
   uint32_t mesh_subdivisions;
   /**
@@ -390,6 +391,11 @@ typedef struct btv_defaults {
    * Background of the front ends' images, RGB in [0, 1].
    */
   float background[3];
+  /**
+   * Error-driven meshes: how far, in voxels, the flat triangles may stay from the
+   * exact surface (`btv_mesh_extract_tolerance`).
+   */
+  double mesh_tolerance;
 } btv_defaults;
 
 /**
@@ -716,6 +722,24 @@ enum btv_status btv_mesh_extract_box(const struct btv_bt *bt,
                                      const size_t *cube_min,
                                      const size_t *cube_max,
                                      struct btv_mesh **out_mesh);
+
+/**
+ * Like `btv_mesh_extract_box`, for error-driven meshes of any `tolerance`: the
+ * flat triangles stay within `tolerance` voxels (the smallest sample spacing) of the
+ * exact surface at their edge midpoints and centres, refined where they do not
+ * (`btv_defaults.mesh_tolerance` is the default). `cube_min` and `cube_max` may both
+ * be NULL for the whole volume.
+ *
+ * Errors: NULL_POINTER (bt, out; one of cube_min and cube_max without the other);
+ * INVALID_ARGUMENT (NaN/Inf iso, tolerance not a positive finite number, a box as in
+ * `btv_mesh_extract_box`); TOO_LARGE (as `btv_mesh_extract`).
+ */
+enum btv_status btv_mesh_extract_tolerance(const struct btv_bt *bt,
+                                           double iso,
+                                           double tolerance,
+                                           const size_t *cube_min,
+                                           const size_t *cube_max,
+                                           struct btv_mesh **out_mesh);
 
 /**
  * Writes the samples of `volume` and the recipe of its BT Volume (`filter`, and
@@ -1084,8 +1108,11 @@ void btv_bt_free(struct btv_bt *bt);
 
 /**
  * Extracts the isosurface `iso` as a triangle mesh whose vertices lie on the exact
- * surface; `subdivisions` fine cells per cube edge (0 for the default,
- * `btvol::defaults::MESH_SUBDIVISIONS` = 1; max 8).
+ * surface. `subdivisions` 0 (the default): an error-driven mesh, about marching
+ * cubes' triangles refined where they leave the surface by more than
+ * `btv_defaults.mesh_tolerance` voxels (`btv_mesh_extract_tolerance` for another
+ * tolerance); 1..8: a uniform mesh of marching tetrahedra on that many cells per cube
+ * edge (about 3 subdivisions^2 times marching cubes' triangles).
  *
  * Errors: NULL_POINTER (bt, out); INVALID_ARGUMENT (NaN/Inf iso, subdivisions > 8);
  * TOO_LARGE (the mesh would have more than `UINT32_MAX / 3` triangles, or more than

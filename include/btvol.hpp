@@ -520,7 +520,8 @@ class GpuRenderer {
 /// A triangle mesh of an exact isosurface.
 class Mesh {
  public:
-  /// Extracts the isosurface `iso`; `subdivisions` 0 for the default.
+  /// Extracts the isosurface `iso`; `subdivisions` 0 for the default (error-driven),
+  /// 1..8 for a uniform mesh.
   static Mesh extract(const BtVolume& bt, double iso, uint32_t subdivisions = 0) {
     btv_mesh* m = nullptr;
     check(btv_mesh_extract(bt.get(), iso, subdivisions, &m));
@@ -531,6 +532,13 @@ class Mesh {
                           std::array<size_t, 3> cube_max, uint32_t subdivisions = 0) {
     btv_mesh* m = nullptr;
     check(btv_mesh_extract_box(bt.get(), iso, subdivisions, cube_min.data(), cube_max.data(), &m));
+    return Mesh(m);
+  }
+  /// An error-driven mesh whose flat triangles stay within `tolerance` voxels of the
+  /// exact surface (the default mesh is this at `defaults().mesh_tolerance`).
+  static Mesh extract_tolerance(const BtVolume& bt, double iso, double tolerance) {
+    btv_mesh* m = nullptr;
+    check(btv_mesh_extract_tolerance(bt.get(), iso, tolerance, nullptr, nullptr, &m));
     return Mesh(m);
   }
   size_t vertex_count() const {

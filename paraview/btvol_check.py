@@ -62,7 +62,8 @@ class KernelDesc(ctypes.Structure):  # btv_kernel_desc
 
 class Defaults(ctypes.Structure):  # btv_defaults
     _fields_ = [("kernel", KernelDesc), ("boundary", ctypes.c_uint32), ("mesh_subdivisions", ctypes.c_uint32),
-                ("surface_color", ctypes.c_float * 3), ("background", ctypes.c_float * 3)]
+                ("surface_color", ctypes.c_float * 3), ("background", ctypes.c_float * 3),
+                ("mesh_tolerance", ctypes.c_double)]
 
 
 class ConvolveOptions(ctypes.Structure):  # btv_convolve_options

@@ -195,6 +195,40 @@ impl ActiveCubes<'_> {
     }
 }
 
+impl ActiveCubes<'_> {
+    /// The field's values at the 8 corners of cube `c` (its corner ordinates; corner
+    /// `i` at offset bit 0 = x, bit 1 = y, bit 2 = z), read as
+    /// [`Self::tet_coefficients`] reads.
+    pub(crate) fn corner_values(&self, dims: &LatticeDims, c: [usize; 3]) -> [f64; 8] {
+        let at = |d: &LatticeDims, c: [usize; 3], i: usize| {
+            d.index([
+                3 * (c[0] + (i & 1)),
+                3 * (c[1] + (i >> 1 & 1)),
+                3 * (c[2] + (i >> 2 & 1)),
+            ])
+        };
+        match self {
+            ActiveCubes::Lattice { ordinates, .. } => {
+                std::array::from_fn(|i| ordinates.get(at(dims, c, i)))
+            }
+            ActiveCubes::Bricks { od, bricks } => {
+                let (bi, l) = od.brick_of(c);
+                let s = od.size();
+                let held;
+                let b = match bricks.get(bi).and_then(Option::as_ref) {
+                    Some(b) if b.is_made(l[0] + s * (l[1] + s * l[2])) => b,
+                    _ => {
+                        held = od.brick(bi, crate::ondemand::Want::All);
+                        &held
+                    }
+                };
+                let bd = LatticeDims { cubes: [s; 3] };
+                std::array::from_fn(|i| b.ordinates.get(at(&bd, l, i)))
+            }
+        }
+    }
+}
+
 /// One bit per cube of `cube_range` (x fastest, 64 cubes per parallel job), set where
 /// the cube's range holds one of `isos`.
 pub(crate) fn level_bits(cube_range: &[[f32; 2]], isos: &[f64]) -> Vec<u64> {

@@ -26,8 +26,12 @@ pub const REFINEMENT: usize = 1;
 pub const SHADING: ShadingFilter = ShadingFilter::Smooth;
 /// [`SHADING`]'s name on the command line (`btvol --shading`).
 pub const SHADING_NAME: &str = "smooth";
-/// Fine mesh cells per BT cube edge: about 3x marching cubes' triangles.
-pub const MESH_SUBDIVISIONS: usize = 1;
+/// Meshes: 0, error-driven (about marching cubes' triangles, refined where they leave
+/// the exact surface by more than [`MESH_TOLERANCE`]); 1..=8 for uniform meshes.
+pub const MESH_SUBDIVISIONS: usize = 0;
+/// Error-driven meshes: the largest distance, in voxels, of the flat triangles from
+/// the exact surface at their edge midpoints and centres.
+pub const MESH_TOLERANCE: f64 = 0.05;
 /// Gaussian kernel: standard deviation and support radius, in voxels.
 pub const GAUSSIAN_SIGMA: f64 = 1.0;
 /// Gaussian kernel support radius, in voxels.

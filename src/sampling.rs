@@ -65,7 +65,7 @@ pub fn sample_surface(
 }
 
 /// A field's value and world gradient at a world point.
-type Field<'a> = dyn Fn([f64; 3]) -> (f64, [f64; 3]) + Sync + 'a;
+pub(crate) type Field<'a> = dyn Fn([f64; 3]) -> (f64, [f64; 3]) + Sync + 'a;
 
 /// A sample: position and unit normal.
 type Point = ([f64; 3], [f64; 3]);
@@ -294,7 +294,7 @@ fn triangle_area([a, b, c]: [[f64; 3]; 3]) -> f64 {
 /// Newton does not settle (a crease of a C0 field, a near-flat gradient), bisection
 /// between the last points seen on either side. None when neither reaches the level
 /// within `reach` of `start` (Newton stops as soon as it leaves that ball).
-fn project_onto_level(
+pub(crate) fn project_onto_level(
     field: &Field<'_>,
     start: [f64; 3],
     iso: f64,

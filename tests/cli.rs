@@ -1176,3 +1176,52 @@ fn a_samples_btv_renders_like_its_volume() {
     ]);
     assert!(e.contains("holds no ordinates"), "{e}");
 }
+
+#[test]
+fn meshes_are_error_driven_to_the_tolerance_or_uniform() {
+    let dir = tempfile::tempdir().unwrap();
+    let count = |extra: &[&str]| {
+        let out = dir.path().join("m.ply");
+        let mut args = vec![
+            "mesh",
+            "--synthetic",
+            "bucky:32",
+            "--iso",
+            "50",
+            "-o",
+            s(&out),
+        ];
+        args.extend_from_slice(extra);
+        let text = ok(&args);
+        assert!(text.contains("triangles"), "{text}");
+        read_ply(&out)
+    };
+    let default = count(&[]);
+    let fine = count(&["--tolerance", "0.0125"]);
+    let uniform = count(&["--subdivisions", "1"]);
+    let (d, f, u) = (
+        default.triangles.len(),
+        fine.triangles.len(),
+        uniform.triangles.len(),
+    );
+    assert!(d > 100 && f > d, "default {d}, finer tolerance {f}");
+    // Uniform meshes have about 3x the error-driven mesh's (marching cubes') size.
+    assert!(u > 2 * d, "uniform {u}, error-driven {d}");
+    let bt = {
+        let vol = btvol::synthetic::bucky(32).unwrap();
+        let filter =
+            btvol::BtFilter::new(btvol::defaults::KERNEL, btvol::FilterOptions::default()).unwrap();
+        btvol::convolve(&vol, &filter, &btvol::ConvolveOptions::default()).unwrap()
+    };
+    check_on_surface(&fine, &bt, 50.0, "fine.ply");
+    let bad = dir.path().join("bad.ply");
+    let err = fails(&[
+        "mesh",
+        "--synthetic",
+        "bucky:32",
+        "-o",
+        s(&bad),
+        "--tolerance=-1",
+    ]);
+    assert!(err.contains("tolerance") && !bad.exists(), "{err}");
+}

@@ -24,6 +24,7 @@ fn the_c_abi_gives_the_library_defaults() {
     assert_eq!(c.kernel.radius as usize, d::GAUSSIAN_RADIUS);
     assert_eq!((c.kernel.b, c.kernel.c), d::MITCHELL_BC);
     assert_eq!(c.mesh_subdivisions as usize, d::MESH_SUBDIVISIONS);
+    assert_eq!(c.mesh_tolerance, d::MESH_TOLERANCE);
     assert_eq!(c.boundary, 0, "clamp");
     assert_eq!(c.surface_color, d::SURFACE_COLOR);
     assert_eq!(c.background, d::BACKGROUND);
@@ -60,6 +61,7 @@ fn the_paraview_plugin_defaults_are_the_library_defaults() {
     assert_eq!(int("Refinement"), c.kernel.refinement);
     assert_eq!(int("Radius"), c.kernel.radius);
     assert_eq!(int("MeshSubdivisions"), c.mesh_subdivisions);
+    assert_eq!(real("MeshTolerance"), c.mesh_tolerance);
     assert_eq!(int("BoundaryMode"), c.boundary);
     assert_eq!(real("Sigma"), c.kernel.sigma);
     assert!((real("B") - c.kernel.b).abs() < 1e-15);

@@ -142,6 +142,7 @@ vtkBTIsosurface::vtkBTIsosurface()
   this->FitMode = static_cast<int>(d.kernel.fit);
   this->Refinement = static_cast<int>(d.kernel.refinement);
   this->MeshSubdivisions = static_cast<int>(d.mesh_subdivisions);
+  this->MeshTolerance = d.mesh_tolerance;
   this->BoundaryMode = static_cast<int>(d.boundary);
   // By default process the active point scalars.
   this->SetInputArrayToProcess(
@@ -569,8 +570,16 @@ int vtkBTIsosurface::RequestData(
     {
       const double lo = 0.2 + 0.75 * static_cast<double>(c) / static_cast<double>(nIsos);
       ProgressScope progress(this, lo, lo + 0.75 / static_cast<double>(nIsos));
-      s = whole ? btv_mesh_extract(this->BT, iso, sub, &m)
-                : btv_mesh_extract_box(this->BT, iso, sub, cubeMin, cubeMax, &m);
+      if (sub == 0)
+      {
+        s = btv_mesh_extract_tolerance(this->BT, iso, this->MeshTolerance,
+          whole ? nullptr : cubeMin, whole ? nullptr : cubeMax, &m);
+      }
+      else
+      {
+        s = whole ? btv_mesh_extract(this->BT, iso, sub, &m)
+                  : btv_mesh_extract_box(this->BT, iso, sub, cubeMin, cubeMax, &m);
+      }
     }
     meshes.emplace_back(m, btv_mesh_free);
     Surface surf{ iso, 0, 0 };
@@ -729,6 +738,7 @@ void vtkBTIsosurface::PrintSelf(ostream& os, vtkIndent indent)
   os << indent << "FitMode: " << this->FitMode << "\n";
   os << indent << "Refinement: " << this->Refinement << "\n";
   os << indent << "MeshSubdivisions: " << this->MeshSubdivisions << "\n";
+  os << indent << "MeshTolerance: " << this->MeshTolerance << "\n";
   os << indent << "BoundaryMode: " << this->BoundaryMode << "\n";
   os << indent << "PrefilterGhostLevels: " << this->PrefilterGhostLevels << "\n";
   os << indent << "ArrayComponent: " << this->ArrayComponent << "\n";

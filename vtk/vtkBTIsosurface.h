@@ -155,12 +155,24 @@ public:
 
   ///@{
   /**
-   * Mesh cells per BT cube edge, 1..8 (default 1): more gives smaller triangles (the
-   * vertices lie on the exact surface at any setting; the flat triangles between them
-   * come closer to it as 1/subdivisions^2).
+   * Meshes: 0 (the default), error-driven: about marching cubes' triangles, refined
+   * where the flat triangles leave the exact surface by more than MeshTolerance;
+   * 1..8, uniform: marching tetrahedra on that many cells per BT cube edge (about
+   * 3 subdivisions^2 times marching cubes' triangles). The vertices lie on the exact
+   * surface at any setting.
    */
-  vtkSetClampMacro(MeshSubdivisions, int, 1, 8);
+  vtkSetClampMacro(MeshSubdivisions, int, 0, 8);
   vtkGetMacro(MeshSubdivisions, int);
+  ///@}
+
+  ///@{
+  /**
+   * Error-driven meshes (MeshSubdivisions 0): how far, in voxels, the flat triangles
+   * may stay from the exact surface at their edge midpoints and centres (default
+   * btvol's, btv_defaults.mesh_tolerance).
+   */
+  vtkSetClampMacro(MeshTolerance, double, 1e-4, 10.0);
+  vtkGetMacro(MeshTolerance, double);
   ///@}
 
   /**
@@ -258,6 +270,7 @@ protected:
   int FitMode;
   int Refinement;
   int MeshSubdivisions;
+  double MeshTolerance;
   int BoundaryMode;
   int PrefilterGhostLevels;
   int ArrayComponent;

@@ -183,6 +183,7 @@ int main() {
     CHECK(f->GetRefinement() == int(d.kernel.refinement) && f->GetRadius() == int(d.kernel.radius));
     CHECK(f->GetSigma() == d.kernel.sigma && f->GetB() == d.kernel.b && f->GetC() == d.kernel.c);
     CHECK(f->GetMeshSubdivisions() == int(d.mesh_subdivisions) && f->GetBoundaryMode() == int(d.boundary));
+    CHECK(f->GetMeshTolerance() == d.mesh_tolerance);
     CHECK(f->GetKernelType() == vtkBTIsosurface::PREFILTERED_BSPLINE);
   }
   // Doubles: two iso values, then reuse of the BT Volume when only they change.

@@ -2,7 +2,11 @@
 //! (the paper's 64^3 volumes with one and three iso levels, one camera) and timing.
 #![allow(dead_code)]
 
+use std::path::Path;
+use std::process::Command;
 use std::time::Instant;
+
+use btvol::io::{self, WriteOptions};
 
 use btvol::render::{Camera, IsoLevel};
 use btvol::*;
@@ -81,4 +85,40 @@ pub fn scenes(w: u32, h: u32) -> Vec<Scene> {
         }
     })
     .collect()
+}
+
+/// The load average (1, 5, 15 minutes), printed with every figure.
+pub fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "?".into())
+}
+
+/// vtkFlyingEdges3D's (triangles, turning rate, seconds), or None without VTK.
+pub fn flying_edges(vol: &SampledVolume, iso: f64, dir: &Path) -> Option<(usize, f64, f64)> {
+    let mhd = dir.join("volume.mhd");
+    io::write_volume(
+        &mhd,
+        vol,
+        &WriteOptions {
+            dtype: io::DType::F32,
+            ..WriteOptions::default()
+        },
+    )
+    .ok()?;
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/vtk_turning_rate.py");
+    let out = Command::new("/usr/bin/python3")
+        .args([script, mhd.to_str()?, &iso.to_string()])
+        .output()
+        .ok()?;
+    if !out.status.success() {
+        eprintln!("vtkFlyingEdges3D: {}", String::from_utf8_lossy(&out.stderr));
+        return None;
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let v: Vec<f64> = text
+        .split_whitespace()
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    (v.len() == 3).then(|| (v[0] as usize, v[1], v[2]))
 }

@@ -133,13 +133,24 @@
       </IntVectorProperty>
 
       <IntVectorProperty name="MeshSubdivisions" command="SetMeshSubdivisions"
-        number_of_elements="1" default_values="1">
-        <IntRangeDomain name="range" min="1" max="8" />
+        number_of_elements="1" default_values="0">
+        <IntRangeDomain name="range" min="0" max="8" />
         <Documentation>
-          Mesh cells per BT cube edge: more gives smaller triangles (their vertices lie
-          on the exact surface at any setting).
+          0: error-driven meshes (about marching cubes' triangles, refined where they
+          leave the exact surface by more than MeshTolerance); 1..8: uniform meshes of
+          that many cells per BT cube edge. The vertices lie on the exact surface at
+          any setting.
         </Documentation>
       </IntVectorProperty>
+
+      <DoubleVectorProperty name="MeshTolerance" command="SetMeshTolerance"
+        number_of_elements="1" default_values="0.05">
+        <DoubleRangeDomain name="range" min="0.0001" max="10" />
+        <Documentation>
+          Error-driven meshes: how far, in voxels, the flat triangles may stay from the
+          exact surface; smaller gives more triangles.
+        </Documentation>
+      </DoubleVectorProperty>
 
       <IntVectorProperty name="BoundaryMode" command="SetBoundaryMode" number_of_elements="1"
         default_values="0" panel_visibility="advanced">
@@ -199,6 +210,7 @@
       </PropertyGroup>
       <PropertyGroup label="Mesh">
         <Property name="MeshSubdivisions" />
+        <Property name="MeshTolerance" />
         <Property name="ComputeNormals" />
         <Property name="ComputeScalars" />
       </PropertyGroup>

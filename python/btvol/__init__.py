@@ -205,13 +205,16 @@ def _isos(iso):
     return isos
 
 
-def _mesh(self, iso, subdivisions=None, *, progress=None):
+def _mesh(self, iso, subdivisions=None, *, tolerance=None, progress=None):
     """The isosurface `iso` (a value, or a sequence of values: their meshes in one) as a
     triangle mesh with every vertex on the exact surface: (vertices (n, 3) float64,
     faces (m, 3) uint32, normals (n, 3) float64), world coordinates, faces
     counter-clockwise around the normals (which point towards lower values, as
-    vtkFlyingEdges3D's). subdivisions: mesh cells per BT cube edge (1..8)."""
-    return _meshes(self, iso, subdivisions, progress)[:3]
+    vtkFlyingEdges3D's). By default an error-driven mesh (about marching cubes'
+    triangles, refined where the flat triangles leave the surface by more than
+    `tolerance` voxels, default defaults["mesh_tolerance"]); subdivisions 1..8: a
+    uniform mesh of that many cells per BT cube edge instead."""
+    return _meshes(self, iso, subdivisions, progress, tolerance)[:3]
 
 
 def _part(progress, i, k):
@@ -221,13 +224,14 @@ def _part(progress, i, k):
     return lambda f: progress((i + f) / k)
 
 
-def _meshes(self, iso, subdivisions, progress=None):
+def _meshes(self, iso, subdivisions, progress=None, tolerance=None):
     """(vertices, faces, normals, the iso value of each vertex) of every level in `iso`."""
     s = subdivisions if subdivisions is not None else defaults["mesh_subdivisions"]
+    tol = float(tolerance) if tolerance is not None else defaults["mesh_tolerance"]
     vs, fs, ns, levels, offset = [], [], [], [], 0
     isos = _isos(iso)
     for i, level in enumerate(isos):
-        v, f, n = BtVolume._mesh(self, level, int(s), _part(progress, i, len(isos)))
+        v, f, n = BtVolume._mesh(self, level, int(s), tol, _part(progress, i, len(isos)))
         # btvol's meshes face higher values; VTK's (and btvol's files) face lower ones.
         vs.append(v)
         fs.append(f[:, [0, 2, 1]] + np.uint32(offset))
@@ -253,7 +257,7 @@ def _sample_surface(self, iso, n, *, seed=0, subdivisions=None, progress=None):
     return p, -normals
 
 
-def _to_vtk(self, iso, subdivisions=None, *, progress=None):
+def _to_vtk(self, iso, subdivisions=None, *, tolerance=None, progress=None):
     """The mesh of `iso` (a value or a sequence of values) as a vtkPolyData with point
     "Normals" (towards lower values) and the point scalars "iso", each vertex's level
     (needs VTK)."""
@@ -261,7 +265,7 @@ def _to_vtk(self, iso, subdivisions=None, *, progress=None):
     from vtkmodules.vtkCommonCore import vtkPoints  # noqa: PLC0415
     from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData  # noqa: PLC0415
 
-    v, f, n, levels = _meshes(self, iso, subdivisions, progress)
+    v, f, n, levels = _meshes(self, iso, subdivisions, progress, tolerance)
     points = vtkPoints()
     points.SetData(numpy_to_vtk(v, deep=True))
     cells = vtkCellArray()
@@ -280,12 +284,12 @@ def _to_vtk(self, iso, subdivisions=None, *, progress=None):
     return pd
 
 
-def _to_pyvista(self, iso, subdivisions=None, *, progress=None):
+def _to_pyvista(self, iso, subdivisions=None, *, tolerance=None, progress=None):
     """The mesh of `iso` (a value or a sequence of values) as a pyvista.PolyData with
     point "Normals" and "iso", as `to_vtk` (needs pyvista)."""
     import pyvista  # noqa: PLC0415
 
-    return pyvista.wrap(_to_vtk(self, iso, subdivisions, progress=progress))
+    return pyvista.wrap(_to_vtk(self, iso, subdivisions, tolerance=tolerance, progress=progress))
 
 
 # The Rust methods (_render, _mesh, _sample_surface) take every argument; these give the defaults.

@@ -493,16 +493,18 @@ impl PyBtVolume {
 
     /// The mesh of the isosurface `iso`: (vertices (n, 3), faces (m, 3) uint32,
     /// normals (n, 3)), vertices on the exact surface (see `btvol.BtVolume.mesh`).
-    #[pyo3(name = "_mesh", signature = (iso, subdivisions, progress=None))]
+    #[pyo3(name = "_mesh", signature = (iso, subdivisions, tolerance, progress=None))]
     fn mesh<'py>(
         &self,
         py: Python<'py>,
         iso: f64,
         subdivisions: usize,
+        tolerance: f64,
         progress: Option<Bound<'py, PyAny>>,
     ) -> PyResult<MeshArrays<'py>> {
         let opts = MeshOptions {
             subdivisions,
+            tolerance,
             ..MeshOptions::default()
         };
         let cubes = self.bt.dims().cubes;
@@ -645,6 +647,7 @@ fn defaults<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     out.set_item("fit", d::FIT_NAME)?;
     out.set_item("refinement", d::REFINEMENT)?;
     out.set_item("mesh_subdivisions", d::MESH_SUBDIVISIONS)?;
+    out.set_item("mesh_tolerance", d::MESH_TOLERANCE)?;
     out.set_item("gaussian_sigma", d::GAUSSIAN_SIGMA)?;
     out.set_item("gaussian_radius", d::GAUSSIAN_RADIUS)?;
     out.set_item("mitchell_bc", d::MITCHELL_BC)?;

@@ -349,6 +349,20 @@ def test_sample_surface_points_on_the_exact_surface():
         bt.sample_surface(float("nan"), 10)
 
 
+def test_error_driven_meshes_follow_the_tolerance():
+    bt = btvol.convolve(sphere(20))
+    v, f, _ = bt.mesh(60.0)
+    fine_v, fine_f, _ = bt.mesh(60.0, tolerance=btvol.defaults["mesh_tolerance"] / 4)
+    assert len(fine_f) > len(f) > 100
+    assert np.abs(bt.value(fine_v) - 60.0).max() < 1e-6 * 60
+    # Uniform meshes (subdivisions 1..8): about 3x marching cubes' triangles.
+    _, uniform_f, _ = bt.mesh(60.0, 1)
+    assert len(uniform_f) > 2 * len(f)
+    with pytest.raises(ValueError, match="tolerance"):
+        bt.mesh(60.0, tolerance=-1.0)
+    assert bt.to_vtk(60.0, tolerance=0.2).GetNumberOfCells() <= len(f)
+
+
 def test_several_levels_in_one_mesh():
     bt = btvol.convolve(sphere(20))
     single = [bt.mesh(iso) for iso in (40.0, 60.0)]

@@ -18,12 +18,16 @@ pub struct btv_defaults {
     pub kernel: btv_kernel_desc,
     /// Samples outside the volume: a `btv_boundary` value.
     pub boundary: u32,
-    /// Mesh cells per BT cube edge (`btv_mesh_extract`'s `subdivisions`).
+    /// `btv_mesh_extract`'s `subdivisions`: 0, error-driven meshes (to
+    /// `mesh_tolerance`), or mesh cells per BT cube edge for uniform meshes.
     pub mesh_subdivisions: u32,
     /// Colour of the first iso level, RGB in [0, 1].
     pub surface_color: [f32; 3],
     /// Background of the front ends' images, RGB in [0, 1].
     pub background: [f32; 3],
+    /// Error-driven meshes: how far, in voxels, the flat triangles may stay from the
+    /// exact surface (`btv_mesh_extract_tolerance`).
+    pub mesh_tolerance: f64,
 }
 
 /// The C kernel type of a built-in kernel (None for a custom one).
@@ -66,6 +70,7 @@ pub(crate) fn defaults() -> btv_defaults {
         mesh_subdivisions: d::MESH_SUBDIVISIONS as u32,
         surface_color: d::SURFACE_COLOR,
         background: d::BACKGROUND,
+        mesh_tolerance: d::MESH_TOLERANCE,
     }
 }
 

@@ -20,8 +20,11 @@ pub struct btv_mesh {
 // ---- meshes -------------------------------------------------------------------------
 
 /// Extracts the isosurface `iso` as a triangle mesh whose vertices lie on the exact
-/// surface; `subdivisions` fine cells per cube edge (0 for the default,
-/// `btvol::defaults::MESH_SUBDIVISIONS` = 1; max 8).
+/// surface. `subdivisions` 0 (the default): an error-driven mesh, about marching
+/// cubes' triangles refined where they leave the surface by more than
+/// `btv_defaults.mesh_tolerance` voxels (`btv_mesh_extract_tolerance` for another
+/// tolerance); 1..8: a uniform mesh of marching tetrahedra on that many cells per cube
+/// edge (about 3 subdivisions^2 times marching cubes' triangles).
 ///
 /// Errors: NULL_POINTER (bt, out); INVALID_ARGUMENT (NaN/Inf iso, subdivisions > 8);
 /// TOO_LARGE (the mesh would have more than `UINT32_MAX / 3` triangles, or more than

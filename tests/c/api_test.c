@@ -849,6 +849,65 @@ static void test_mesh(void) {
     CHECK(half == NULL);
   }
 
+  /* Error-driven meshes: the default (subdivisions 0) is btv_mesh_extract_tolerance at
+     the default tolerance; a finer tolerance gives more triangles, every vertex on the
+     surface; boxes add up; bad tolerances are refused. */
+  {
+    btv_defaults d;
+    btv_bt_info info;
+    btv_mesh *a = NULL, *b = NULL, *fine = NULL, *half = NULL;
+    size_t av = 0, at = 0, bv = 0, bt_ = 0, fv = 0, ft = 0, hv = 0, ht = 0, total = 0, i;
+    size_t lo[3] = {0, 0, 0}, hi[3];
+    EXPECT_OK(btv_get_defaults(&d));
+    EXPECT_OK(btv_bt_get_info(bt, &info));
+    EXPECT_OK(btv_mesh_extract(bt, iso, 0, &a));
+    EXPECT_OK(btv_mesh_extract_tolerance(bt, iso, d.mesh_tolerance, NULL, NULL, &b));
+    EXPECT_OK(btv_mesh_counts(a, &av, &at));
+    EXPECT_OK(btv_mesh_counts(b, &bv, &bt_));
+    CHECK(at > 0 && at == bt_ && av == bv);
+    EXPECT_OK(btv_mesh_extract_tolerance(bt, iso, d.mesh_tolerance / 4.0, NULL, NULL, &fine));
+    EXPECT_OK(btv_mesh_counts(fine, &fv, &ft));
+    CHECK(ft > at);
+    {
+      double *pos = (double *)malloc(3 * fv * sizeof(double));
+      EXPECT_OK(btv_mesh_copy(fine, pos, 3 * fv, NULL, 0, NULL, 0));
+      for (i = 0; i < fv; i += 7) {
+        double value = 0.0;
+        EXPECT_OK(btv_bt_value(bt, &pos[3 * i], &value));
+        CHECK(fabs(value - iso) < 1e-6);
+      }
+      free(pos);
+    }
+    memcpy(hi, info.cubes, sizeof hi);
+    hi[1] = info.cubes[1] / 2;
+    EXPECT_OK(btv_mesh_extract_tolerance(bt, iso, d.mesh_tolerance, lo, hi, &half));
+    EXPECT_OK(btv_mesh_counts(half, &hv, &ht));
+    total += ht;
+    btv_mesh_free(half);
+    half = NULL;
+    lo[1] = hi[1];
+    hi[1] = info.cubes[1];
+    EXPECT_OK(btv_mesh_extract_tolerance(bt, iso, d.mesh_tolerance, lo, hi, &half));
+    EXPECT_OK(btv_mesh_counts(half, &hv, &ht));
+    total += ht;
+    CHECK(total == at);
+    btv_mesh_free(half);
+    half = NULL;
+    EXPECT_STATUS(INVAL, btv_mesh_extract_tolerance(bt, iso, 0.0, NULL, NULL, &half));
+    EXPECT_STATUS(INVAL, btv_mesh_extract_tolerance(bt, iso, -1.0, NULL, NULL, &half));
+    EXPECT_STATUS(INVAL, btv_mesh_extract_tolerance(bt, iso, NAN, NULL, NULL, &half));
+    EXPECT_STATUS(INVAL, btv_mesh_extract_tolerance(bt, iso, INFINITY, NULL, NULL, &half));
+    EXPECT_STATUS(INVAL, btv_mesh_extract_tolerance(bt, NAN, 0.1, NULL, NULL, &half));
+    EXPECT_STATUS(NULLP, btv_mesh_extract_tolerance(bt, iso, 0.1, lo, NULL, &half));
+    EXPECT_STATUS(NULLP, btv_mesh_extract_tolerance(bt, iso, 0.1, NULL, hi, &half));
+    EXPECT_STATUS(NULLP, btv_mesh_extract_tolerance(NULL, iso, 0.1, NULL, NULL, &half));
+    EXPECT_STATUS(NULLP, btv_mesh_extract_tolerance(bt, iso, 0.1, NULL, NULL, NULL));
+    CHECK(half == NULL);
+    btv_mesh_free(a);
+    btv_mesh_free(b);
+    btv_mesh_free(fine);
+  }
+
   EXPECT_STATUS(NULLP, btv_mesh_extract(NULL, iso, 0, &empty));
   EXPECT_STATUS(NULLP, btv_mesh_extract(bt, iso, 0, NULL));
   EXPECT_STATUS(INVAL, btv_mesh_extract(bt, NAN, 0, &empty));
@@ -882,7 +941,8 @@ static void test_misc(void) {
     memset(&d, 0xff, sizeof d);
     EXPECT_OK(btv_get_defaults(&d));
     CHECK(d.kernel.kind == BTV_KERNEL_TYPE_PREFILTERED_BSPLINE && d.kernel.fit == BTV_FIT_MODE_INTERPOLATE);
-    CHECK(d.kernel.refinement == 1 && d.boundary == BTV_BOUNDARY_CLAMP && d.mesh_subdivisions == 1);
+    CHECK(d.kernel.refinement == 1 && d.boundary == BTV_BOUNDARY_CLAMP && d.mesh_subdivisions == 0);
+    CHECK(d.mesh_tolerance > 0.0 && d.mesh_tolerance < 0.5);
     CHECK(d.kernel.sigma > 0 && d.kernel.radius >= 1 && fabs(d.kernel.b - 1.0 / 3.0) < 1e-12);
     CHECK(d.surface_color[0] > d.background[0] && d.background[2] < 0.5f);
     EXPECT_STATUS(NULLP, btv_get_defaults(NULL));

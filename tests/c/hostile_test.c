@@ -855,6 +855,22 @@ static void meshes(void) {
     btv_set_memory_limit(16 << 10);
     CASE(btv_mesh_extract_box, BIG, btv_mesh_extract_box(g_bt, ISO, 8, zero, all, &o_mesh));
     btv_set_memory_limit(0);
+    CASE(btv_mesh_extract_tolerance, NULLP, btv_mesh_extract_tolerance(NULL, ISO, 0.1, NULL, NULL, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, NULLP, btv_mesh_extract_tolerance(g_bt, ISO, 0.1, NULL, NULL, NULL));
+    CASE(btv_mesh_extract_tolerance, NULLP, btv_mesh_extract_tolerance(g_bt, ISO, 0.1, zero, NULL, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, NULLP, btv_mesh_extract_tolerance(g_bt, ISO, 0.1, NULL, all, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, INVAL, btv_mesh_extract_tolerance(g_bt, ISO, 0.0, NULL, NULL, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, INVAL, btv_mesh_extract_tolerance(g_bt, ISO, -0.1, NULL, NULL, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, INVAL, btv_mesh_extract_tolerance(g_bt, ISO, NAN, NULL, NULL, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, INVAL, btv_mesh_extract_tolerance(g_bt, ISO, INFINITY, NULL, NULL, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, INVAL, btv_mesh_extract_tolerance(g_bt, NAN, 0.1, NULL, NULL, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, INVAL, btv_mesh_extract_tolerance(g_bt, ISO, 0.1, zero, past_x, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, INVAL, btv_mesh_extract_tolerance(g_bt, ISO, 0.1, huge, huge, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, OK, btv_mesh_extract_tolerance(g_bt, ISO, 1e-6, NULL, NULL, &o_mesh));
+    CASE(btv_mesh_extract_tolerance, OK, btv_mesh_extract_tolerance(g_bt, ISO, 1e300, zero, all, &o_mesh));
+    btv_set_memory_limit(4 << 10);
+    CASE(btv_mesh_extract_tolerance, BIG, btv_mesh_extract_tolerance(g_bt, ISO, 0.1, NULL, NULL, &o_mesh));
+    btv_set_memory_limit(0);
   }
 
   CASE(btv_mesh_counts, NULLP, btv_mesh_counts(NULL, (size_t *)BUF, (size_t *)BUF2));

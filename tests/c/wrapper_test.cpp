@@ -103,7 +103,7 @@ int main() {
 
     // The library's defaults make a filter as they are.
     const btv_defaults d = btvol::defaults();
-    CHECK(d.kernel.kind == BTV_KERNEL_TYPE_PREFILTERED_BSPLINE && d.mesh_subdivisions == 1);
+    CHECK(d.kernel.kind == BTV_KERNEL_TYPE_PREFILTERED_BSPLINE && d.mesh_subdivisions == 0);
     CHECK(btvol::Filter(d.kernel).get() != nullptr);
 
     btvol::Filter cr(btvol::kernel(BTV_KERNEL_TYPE_CATMULL_ROM, 2));
@@ -269,6 +269,10 @@ int main() {
     auto left = btvol::Mesh::extract_box(bt, 3.0, {0, 0, 0}, {mid, bi.cubes[1], bi.cubes[2]});
     auto right = btvol::Mesh::extract_box(bt, 3.0, {mid, 0, 0}, {bi.cubes[0], bi.cubes[1], bi.cubes[2]});
     CHECK(left.triangle_count() + right.triangle_count() == mesh.triangle_count());
+    // The default mesh is the error-driven one at the default tolerance; finer is larger.
+    CHECK(btvol::Mesh::extract_tolerance(bt, 3.0, btvol::defaults().mesh_tolerance).triangle_count() == mesh.triangle_count());
+    CHECK(btvol::Mesh::extract_tolerance(bt, 3.0, btvol::defaults().mesh_tolerance / 4).triangle_count() > mesh.triangle_count());
+    CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT, btvol::Mesh::extract_tolerance(bt, 3.0, -1.0));
     CHECK_THROWS(BTV_STATUS_INVALID_ARGUMENT,
                  btvol::Mesh::extract_box(bt, 3.0, {0, 0, 0}, {bi.cubes[0] + 1, 1, 1}));
     std::vector<double> nor;

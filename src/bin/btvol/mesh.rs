@@ -28,7 +28,14 @@ pub struct Args {
     /// triangles counter-clockwise around them.
     #[arg(short, long, value_name = "OUT.{ply,obj,stl,vtp}")]
     output: PathBuf,
-    /// Fine cells per BT cube edge, 1..=8 (more gives smaller triangles).
+    /// How far, in voxels, the flat triangles may stay from the exact surface (at their
+    /// edge midpoints and centres): the mesh is refined until they do. Smaller gives
+    /// more triangles.
+    #[arg(long, default_value_t = MeshOptions::default().tolerance)]
+    tolerance: f64,
+    /// A uniform mesh instead: marching tetrahedra on this many fine cells per BT cube
+    /// edge, 1..=8 (about 3 s^2 times marching cubes' triangles); 0 for the
+    /// error-driven mesh.
     #[arg(long, default_value_t = MeshOptions::default().subdivisions)]
     subdivisions: usize,
     #[command(flatten)]
@@ -47,6 +54,7 @@ pub fn run(a: &Args) -> Res<()> {
     let isos = resolve_isos(&bt, &meta, &a.iso);
     let opts = MeshOptions {
         subdivisions: a.subdivisions,
+        tolerance: a.tolerance,
         normals: a.kernel.normals(),
     };
     let mut parts = Vec::with_capacity(isos.len());

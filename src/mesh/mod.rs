@@ -1,17 +1,17 @@
-//! Triangle meshes of the exact BT isosurface: marching tetrahedra on a Kuhn grid `s`
-//! times finer than the BT grid (its tetrahedra nest inside the BT tetrahedra, so every
-//! fine edge lies in one Bezier tetrahedron), with every vertex placed at the exact root
-//! of the cubic along its edge.
+//! Triangle meshes of the exact BT isosurface, every vertex on it: error-driven meshes
+//! ([`adaptive`], the default: marching-cubes-sized triangles, refined where they leave
+//! the surface by more than a tolerance) or uniform ones ([`tetrahedra`]: marching
+//! tetrahedra on a grid `s` times finer than the BT grid).
 
-use std::collections::HashMap;
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod adaptive;
+mod tetrahedra;
 
 use rayon::prelude::*;
 
 use crate::bezier;
 use crate::btvolume::{ActiveCubes, BtVolume};
-use crate::error::{invalid, memory_limit, Error, Result};
-use crate::lattice::{barycentric, tet_vertices};
+use crate::error::{invalid, memory_limit, Result};
+use crate::lattice::barycentric;
 use crate::progress::Progress;
 use crate::reconstruction::Normals;
 use crate::render::camera::{cross, dot, normalize, sub};
@@ -73,6 +73,117 @@ impl Mesh {
             0.0
         }
     }
+
+    /// Edges not shared by exactly two triangles that run along them in opposite
+    /// directions: 0 for a closed, consistently oriented surface (a surface cut by the
+    /// volume's boundary has its rim here).
+    #[must_use]
+    pub fn open_edges(&self) -> usize {
+        let mut directed: Vec<(u32, u32)> = self
+            .triangles
+            .iter()
+            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+            .collect();
+        directed.par_sort_unstable();
+        let has = |e: (u32, u32)| directed.binary_search(&e).is_ok();
+        directed
+            .par_chunk_by(|a, b| a == b)
+            .filter(|run| run.len() != 1 || !has((run[0].1, run[0].0)))
+            .count()
+    }
+}
+
+/// How far a mesh's flat triangles lie from the exact isosurface, in voxels (the
+/// smallest sample spacing), measured at 10 points per triangle (the centre, the edge
+/// midpoints and 6 points between): each point's distance to the nearer of two points
+/// of the surface, the nearest along the triangle's normal and its projection along
+/// the gradient (Newton), an upper bound of its distance to the surface.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SurfaceDistance {
+    /// Largest distance.
+    pub max: f64,
+    /// Mean distance.
+    pub mean: f64,
+    /// 99.9th percentile.
+    pub p999: f64,
+    /// Points whose normal line meets no surface within the triangle's longest edge (or
+    /// a voxel), and points of triangles without area: left out of the figures.
+    pub unreached: usize,
+}
+
+/// [`SurfaceDistance`] of `mesh` from the exact surface of its level in `bt`.
+pub fn surface_distance(bt: &BtVolume, mesh: &Mesh) -> Result<SurfaceDistance> {
+    let iso = mesh
+        .iso
+        .ok_or_else(|| invalid("the mesh has no iso level to measure against"))?;
+    bt.check_isos([iso])?;
+    crate::error::check_memory(mesh.triangles.len().saturating_mul(80), "the distances")?;
+    let voxel = bt
+        .transform()
+        .spacing
+        .iter()
+        .fold(f64::INFINITY, |m, &v| m.min(v));
+    let value = |p: [f64; 3]| bt.value(p);
+    let field = &|p: [f64; 3]| bt.value_gradient(p);
+    const POINTS: [[f64; 3]; 10] = [
+        [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0],
+        [0.5, 0.5, 0.0],
+        [0.0, 0.5, 0.5],
+        [0.5, 0.0, 0.5],
+        [2.0 / 3.0, 1.0 / 6.0, 1.0 / 6.0],
+        [1.0 / 6.0, 2.0 / 3.0, 1.0 / 6.0],
+        [1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0],
+        [0.25, 0.75, 0.0],
+        [0.0, 0.25, 0.75],
+        [0.75, 0.0, 0.25],
+    ];
+    let mut d: Vec<f64> = mesh
+        .triangles
+        .par_iter()
+        .flat_map_iter(|t| {
+            let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+            let reach = [sub(b, a), sub(c, b), sub(a, c)]
+                .iter()
+                .fold(voxel, |m, e| m.max(dot(*e, *e).sqrt()));
+            let face = cross(sub(b, a), sub(c, a));
+            let value = &value;
+            POINTS.iter().map(move |w| {
+                if dot(face, face) == 0.0 {
+                    return f64::NAN;
+                }
+                let p = std::array::from_fn(|k| w[0] * a[k] + w[1] * b[k] + w[2] * c[k]);
+                let along =
+                    adaptive::root_along(value, p, normalize(face), iso, reach, 1e-9 * voxel, None)
+                        .map(|t| t.abs());
+                let newton =
+                    crate::sampling::project_onto_level(field, p, iso, 1e-9 * voxel, reach)
+                        .map(|q| dot(sub(q, p), sub(q, p)).sqrt());
+                // Any point of the surface bounds the distance: the nearer of the two.
+                match (along, newton) {
+                    (Some(x), Some(y)) => x.min(y) / voxel,
+                    (Some(x), None) | (None, Some(x)) => x / voxel,
+                    (None, None) => f64::NAN,
+                }
+            })
+        })
+        .collect();
+    let unreached = d.iter().filter(|v| v.is_nan()).count();
+    d.retain(|v| !v.is_nan());
+    d.par_sort_unstable_by(f64::total_cmp);
+    let n = d.len();
+    Ok(if n == 0 {
+        SurfaceDistance {
+            unreached,
+            ..SurfaceDistance::default()
+        }
+    } else {
+        SurfaceDistance {
+            max: d[n - 1],
+            mean: d.iter().sum::<f64>() / n as f64,
+            p999: d[((n - 1) as f64 * 0.999) as usize],
+            unreached,
+        }
+    })
 }
 
 fn triangle_area(m: &Mesh, t: &[u32; 3]) -> f64 {
@@ -82,10 +193,17 @@ fn triangle_area(m: &Mesh, t: &[u32; 3]) -> f64 {
 }
 
 /// Options of [`extract_mesh`].
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeshOptions {
-    /// Fine cells per BT cube edge (1..=8); more gives smaller triangles.
+    /// 0 (the default): an error-driven mesh, refined to `tolerance`; 1..=8: a uniform
+    /// mesh of marching tetrahedra on this many fine cells per BT cube edge (every
+    /// triangle inside one fine tetrahedron; about `3 s^2` times marching cubes'
+    /// triangles).
     pub subdivisions: usize,
+    /// Error-driven meshes: how far, in voxels (the smallest sample spacing), the flat
+    /// triangles may stay from the exact surface, measured at their edge midpoints and
+    /// centres (> 0; default [`MESH_TOLERANCE`](crate::defaults::MESH_TOLERANCE)).
+    pub tolerance: f64,
     /// Which gradient gives the vertex normals (default: the kernel reconstruction's,
     /// continuous across faces, where the BT Volume knows it).
     pub normals: Normals,
@@ -95,22 +213,10 @@ impl Default for MeshOptions {
     fn default() -> Self {
         Self {
             subdivisions: crate::defaults::MESH_SUBDIVISIONS,
+            tolerance: crate::defaults::MESH_TOLERANCE,
             normals: Normals::default(),
         }
     }
-}
-
-/// Field value at a fine-grid point given in integer fine units: computed from the
-/// point alone, so every fine cube that shares the point sees the same value.
-#[inline]
-fn fine_value(bt: &BtVolume, view: &ActiveCubes<'_>, s: usize, p: [usize; 3]) -> f64 {
-    let q = [
-        p[0] as f64 / s as f64,
-        p[1] as f64 / s as f64,
-        p[2] as f64 / s as f64,
-    ];
-    let (c, h, f) = bt.dims().locate(q);
-    bezier::eval(&view.tet_coefficients(&bt.dims(), c, h), barycentric(f, h))
 }
 
 /// Peak bytes per triangle while a mesh is extracted: the per-cube triangle lists
@@ -124,7 +230,7 @@ fn max_triangles() -> usize {
     (u32::MAX as usize / 3).min(memory_limit() / MESH_BYTES_PER_TRIANGLE)
 }
 
-/// Extracts the isosurface `iso` as a triangle mesh. Fails with [`Error::TooLarge`]
+/// Extracts the isosurface `iso` as a triangle mesh. Fails with [`Error::TooLarge`](crate::Error::TooLarge)
 /// (without finishing the work) once the mesh would exceed `u32::MAX / 3` triangles
 /// or, at about 160 bytes per triangle, the memory limit
 /// ([`memory_limit`](crate::error::memory_limit)).
@@ -147,7 +253,7 @@ pub fn extract_mesh_box(
     extract_mesh_box_with_progress(bt, iso, opts, lo, hi, &Progress::none())
 }
 
-/// [`extract_mesh_box`] reporting to `progress`; [`Error::Cancelled`] when it is
+/// [`extract_mesh_box`] reporting to `progress`; [`Error::Cancelled`](crate::Error::Cancelled) when it is
 /// cancelled. (`lo = 0`, `hi = cubes` for the whole surface.)
 pub fn extract_mesh_box_with_progress(
     bt: &BtVolume,
@@ -168,13 +274,20 @@ pub fn extract_mesh_box_with_progress(
         return Err(invalid(format!("iso value {iso} is not finite")));
     }
     bt.check_isos([iso])?;
-    if !(1..=8).contains(&opts.subdivisions) {
-        return Err(invalid("subdivisions must be in 1..=8"));
+    if opts.subdivisions > 8 {
+        return Err(invalid(
+            "subdivisions must be 0 (error-driven) or in 1..=8 (uniform)",
+        ));
+    }
+    if opts.subdivisions == 0 && !(opts.tolerance > 0.0 && opts.tolerance.is_finite()) {
+        return Err(invalid(format!(
+            "mesh tolerance {} is not a positive number of voxels",
+            opts.tolerance
+        )));
     }
     stage.report(0.0)?;
-    let s = opts.subdivisions;
     let view = bt.active_in(&[iso], stage.sub(0.0, 0.3))?;
-    // PASS 1: the cubes of the box whose range contains the iso value.
+    // The cubes of the box whose range contains the iso value.
     let active: Vec<[usize; 3]> = (lo[2]..hi[2])
         .flat_map(|z| (lo[1]..hi[1]).flat_map(move |y| (lo[0]..hi[0]).map(move |x| [x, y, z])))
         .filter(|&c| {
@@ -182,133 +295,28 @@ pub fn extract_mesh_box_with_progress(
             r[0] as f64 <= iso && iso <= r[1] as f64
         })
         .collect();
-    // PASS 2: per active cube, marching tetrahedra on its fine cells. Edges are keyed by
-    // their fine end points so neighbouring cubes produce the same vertex.
-    type Edge = (u64, u64);
-    let fp = [s * cubes[0] + 1, s * cubes[1] + 1, s * cubes[2] + 1];
-    let key = |p: [usize; 3]| (p[0] + fp[0] * (p[1] + fp[1] * p[2])) as u64;
-    let cap = max_triangles();
-    let made = AtomicUsize::new(0);
-    let done = stage.sub(0.3, 0.8).counter(active.len());
-    let per_cube: Vec<Vec<[Edge; 3]>> = active
-        .par_iter()
-        .map(|&c| {
-            done.add(1)?;
-            if made.load(Ordering::Relaxed) > cap {
-                return Ok(Vec::new());
-            }
-            let base = [c[0] * s, c[1] * s, c[2] * s];
-            let n = s + 1;
-            let mut vals = vec![0.0; n * n * n];
-            for k in 0..n {
-                for j in 0..n {
-                    for i in 0..n {
-                        vals[i + n * (j + n * k)] =
-                            fine_value(bt, &view, s, [base[0] + i, base[1] + j, base[2] + k]) - iso;
-                    }
-                }
-            }
-            let mut tris = Vec::new();
-            for k in 0..s {
-                for j in 0..s {
-                    for i in 0..s {
-                        for h in 0..6 {
-                            let vs = tet_vertices(h)
-                                .map(|v| [i + v[0] as usize, j + v[1] as usize, k + v[2] as usize]);
-                            let f = vs.map(|v| vals[v[0] + n * (v[1] + n * v[2])]);
-                            let g =
-                                vs.map(|v| key([base[0] + v[0], base[1] + v[1], base[2] + v[2]]));
-                            march_tet(&f, &g, &mut tris);
-                        }
-                    }
-                }
-            }
-            made.fetch_add(tris.len(), Ordering::Relaxed);
-            Ok(tris)
-        })
-        .collect::<Result<_>>()?;
-    let made = made.into_inner();
-    if made > cap {
-        return Err(Error::TooLarge(format!(
-            "the isosurface {iso} at {s} subdivisions has more than {cap} triangles \
-             (the u32 index and memory limits); use fewer subdivisions"
-        )));
-    }
-    // PASS 3: one vertex per cut edge, at the exact root along the edge.
-    let mut index: HashMap<Edge, u32> = HashMap::new();
-    let mut edges: Vec<Edge> = Vec::new();
-    let mut triangles = Vec::new();
-    for tris in &per_cube {
-        for t in tris {
-            let ids = t.map(|e| {
-                *index.entry(e).or_insert_with(|| {
-                    edges.push(e);
-                    (edges.len() - 1) as u32
-                })
-            });
-            triangles.push(ids);
-        }
-    }
-    let unkey = |k: u64| {
-        let k = k as usize;
-        [k % fp[0], (k / fp[0]) % fp[1], k / (fp[0] * fp[1])]
+    let mesh = if opts.subdivisions == 0 {
+        adaptive::mesh(
+            bt,
+            &view,
+            iso,
+            opts.tolerance,
+            opts.normals,
+            &active,
+            stage.sub(0.3, 1.0),
+        )?
+    } else {
+        tetrahedra::mesh(
+            bt,
+            &view,
+            iso,
+            opts.subdivisions,
+            opts.normals,
+            &active,
+            stage.sub(0.3, 1.0),
+        )?
     };
-    stage.report(0.85)?;
-    let done = stage.sub(0.85, 1.0).counter(edges.len());
-    let verts: Vec<([f64; 3], [f64; 3])> = edges
-        .par_iter()
-        .map(|&(a, b)| {
-            done.add(1)?;
-            Ok(edge_vertex(
-                bt,
-                &view,
-                s,
-                unkey(a),
-                unkey(b),
-                iso,
-                opts.normals,
-            ))
-        })
-        .collect::<Result<_>>()?;
-    let mut mesh = Mesh {
-        positions: verts.iter().map(|v| v.0).collect(),
-        normals: verts.iter().map(|v| v.1).collect(),
-        triangles,
-        iso: Some(iso),
-    };
-    orient(&mut mesh);
     Ok(mesh)
-}
-
-/// Marching tetrahedra on one fine tetrahedron: `f` are values minus iso at its 4
-/// vertices (>= 0 counts as inside), `g` their keys. Emits cut edges per triangle.
-fn march_tet(f: &[f64; 4], g: &[u64; 4], out: &mut Vec<[(u64, u64); 3]>) {
-    let e = |a: usize, b: usize| {
-        if g[a] < g[b] {
-            (g[a], g[b])
-        } else {
-            (g[b], g[a])
-        }
-    };
-    let inside: Vec<usize> = (0..4).filter(|&i| f[i] >= 0.0).collect();
-    let outside: Vec<usize> = (0..4).filter(|&i| f[i] < 0.0).collect();
-    match inside.len() {
-        1 | 3 => {
-            let (lone, others) = if inside.len() == 1 {
-                (inside[0], &outside)
-            } else {
-                (outside[0], &inside)
-            };
-            out.push([e(lone, others[0]), e(lone, others[1]), e(lone, others[2])]);
-        }
-        2 => {
-            let (a, b) = (inside[0], inside[1]);
-            let (c, d) = (outside[0], outside[1]);
-            out.push([e(a, c), e(a, d), e(b, d)]);
-            out.push([e(a, c), e(b, d), e(b, c)]);
-        }
-        _ => {}
-    }
 }
 
 /// Vertex on the fine edge `a-b` (fine units): the root of the exact cubic along it,

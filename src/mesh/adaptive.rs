@@ -1,0 +1,733 @@
+//! Error-driven meshes: about marching cubes' triangles where they suffice, refined
+//! where they leave the exact surface.
+//!
+//! **Base mesh.** Per active cube, the surface's boundary loops on the cube's faces,
+//! with the faces split along the BT tetrahedra's own diagonals (from a face's lowest
+//! corner to its highest). A loop keeps only its vertices on the cube's axis edges, at
+//! the exact root of the cubic along the edge, and is triangulated as a fan. The case
+//! table (256 corner sign patterns) is made from that rule, so two cubes that share a
+//! face see the same segments on it: the mesh is watertight wherever marching
+//! tetrahedra's is, ambiguous faces included, with marching cubes' triangle count.
+//!
+//! **Refinement.** An edge whose midpoint lies farther than 3/4 of the tolerance from
+//! the surface is split at the surface point on the line through the midpoint along
+//! the ends' mean normal, and each triangle is split into 2, 3 or 4 along its split
+//! edges. Repeated on the new triangles, at most [`MAX_LEVELS`] times. A decision
+//! depends only on the edge's own ends, so neighbours (also in another box of
+//! [`super::extract_mesh_box`]) split a shared edge alike and the mesh stays
+//! watertight; every vertex is on the exact surface. Edges across a fold (end normals
+//! a right angle or more apart) and edges of a few tolerances are left alone.
+
+use std::sync::OnceLock;
+
+use rayon::prelude::*;
+
+use super::{edge_vertex, max_triangles, Mesh};
+use crate::btvolume::{ActiveCubes, BtVolume};
+use crate::error::{Error, Result};
+use crate::progress::Stage;
+use crate::reconstruction::Normals;
+use crate::render::camera::{cross, dot, normalize, sub};
+
+/// Refinement rounds at most (each splits a triangle into at most 4).
+const MAX_LEVELS: usize = 6;
+
+/// The share of the tolerance an edge's midpoint may stay from the surface. Over a
+/// curved patch a triangle's centre lies about 4/3 as far as its edges' midpoints (on
+/// a sphere), so edges within 3/4 of the tolerance keep the whole triangle within it.
+const EDGE_SHARE: f64 = 0.75;
+
+/// Edges no longer than this many tolerances are not split.
+const MIN_SPLIT: f64 = 4.0;
+
+/// Cubes per parallel job (results are joined in cube order, for any thread count).
+const CHUNK: usize = 1024;
+
+/// Corner `i` of the unit cube: bit 0 is x, bit 1 y, bit 2 z.
+fn corner(i: u8) -> [usize; 3] {
+    [
+        (i & 1) as usize,
+        (i >> 1 & 1) as usize,
+        (i >> 2 & 1) as usize,
+    ]
+}
+
+/// The cube's faces as 12 triangles of corner indices, counter-clockwise seen from
+/// outside; each face split along its diagonal from its lowest to its highest corner
+/// (the diagonal of the BT tetrahedra on that face).
+fn face_triangles() -> [[u8; 3]; 12] {
+    let mut out = [[0u8; 3]; 12];
+    let mut n = 0;
+    for a in 0..3 {
+        let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+        for side in 0..2u8 {
+            let base = side << a;
+            let (q00, q10, q11, q01) = (base, base | 1 << u, base | 1 << u | 1 << v, base | 1 << v);
+            // e_u x e_v = e_a: (q00, q10, q11) is counter-clockwise around +e_a.
+            let pair = if side == 1 {
+                [[q00, q10, q11], [q00, q11, q01]]
+            } else {
+                [[q00, q11, q10], [q00, q01, q11]]
+            };
+            out[n] = pair[0];
+            out[n + 1] = pair[1];
+            n += 2;
+        }
+    }
+    out
+}
+
+/// The cube's axis edge from corner `lo` along axis `a` (bit `a` of `lo` clear), as
+/// `4 a + ` the other two bits of `lo`.
+fn axis_edge(lo: u8, a: usize) -> u8 {
+    let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+    (4 * a as u8) | (lo >> u & 1) | (lo >> v & 1) << 1
+}
+
+/// Corner and axis of the cube's axis edge `e` (see [`axis_edge`]).
+fn axis_edge_corner(e: u8) -> (u8, usize) {
+    let a = (e / 4) as usize;
+    let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+    ((e & 1) << u | (e >> 1 & 1) << v, a)
+}
+
+/// Per corner sign pattern (bit `i` set where corner `i` is inside, value >= iso), the
+/// surface's loops as axis edges in order: the inside lies on a loop's left seen from
+/// outside the cube, so a fan over a loop turns counter-clockwise around the normal
+/// that points to higher values.
+fn loop_table() -> &'static [Vec<Vec<u8>>; 256] {
+    static TABLE: OnceLock<[Vec<Vec<u8>>; 256]> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        let faces = face_triangles();
+        std::array::from_fn(|mask| {
+            let inside = |i: u8| mask >> i & 1 == 1;
+            let pair = |p: u8, q: u8| (p.min(q), p.max(q));
+            // next[edge] = the edge the contour goes to, crossing one face triangle.
+            let mut next = std::collections::BTreeMap::new();
+            for t in faces {
+                for k in 0..3 {
+                    let (p, q, r) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+                    // Leave the inside across p-q, come back across r-p.
+                    if inside(p) && !inside(q) {
+                        let back = if inside(r) { pair(q, r) } else { pair(r, p) };
+                        next.insert(pair(p, q), back);
+                    }
+                }
+            }
+            let mut loops = Vec::new();
+            let mut seen = std::collections::BTreeSet::new();
+            for &start in next.keys() {
+                if seen.contains(&start) {
+                    continue;
+                }
+                let mut lp = Vec::new();
+                let mut e = start;
+                while seen.insert(e) {
+                    let (p, q) = e;
+                    if (p ^ q).count_ones() == 1 {
+                        lp.push(axis_edge(p, (p ^ q).trailing_zeros() as usize));
+                    }
+                    e = next[&e];
+                }
+                // A loop over fewer than 3 axis edges spans no area: its two
+                // segments are the neighbours' shared edges, each used once there.
+                if lp.len() >= 3 {
+                    loops.push(lp);
+                }
+            }
+            loops
+        })
+    })
+}
+
+/// A vertex: position and unit normal.
+type Vertex = ([f64; 3], [f64; 3]);
+
+/// The error-driven mesh of `iso` over the `active` cubes (see the module doc);
+/// `tolerance` in voxels.
+pub(super) fn mesh(
+    bt: &BtVolume,
+    view: &ActiveCubes<'_>,
+    iso: f64,
+    tolerance: f64,
+    normals: Normals,
+    active: &[[usize; 3]],
+    stage: Stage<'_>,
+) -> Result<Mesh> {
+    let table = loop_table();
+    let dims = bt.dims();
+    let cubes = dims.cubes;
+    let grid = [cubes[0] + 1, cubes[1] + 1, cubes[2] + 1];
+    let corner_index = |p: [usize; 3]| (p[0] + grid[0] * (p[1] + grid[1] * p[2])) as u64;
+    // Per cube: its loops as global axis edge keys (3 * corner + axis), loop lengths.
+    let done = stage.sub(0.0, 0.4).counter(active.len());
+    let per_chunk: Vec<(Vec<u64>, Vec<u8>)> = active
+        .par_chunks(CHUNK)
+        .map(|chunk| {
+            let (mut keys, mut lens) = (Vec::new(), Vec::new());
+            for &c in chunk {
+                let f = view.corner_values(&dims, c);
+                let mask = (0..8).filter(|&i| f[i] >= iso).fold(0, |m, i| m | 1 << i);
+                for lp in &table[mask] {
+                    lens.push(lp.len() as u8);
+                    keys.extend(lp.iter().map(|&e| {
+                        let (lo, a) = axis_edge_corner(e);
+                        let o = corner(lo);
+                        3 * corner_index([c[0] + o[0], c[1] + o[1], c[2] + o[2]]) + a as u64
+                    }));
+                }
+            }
+            done.add(chunk.len())?;
+            Ok((keys, lens))
+        })
+        .collect::<Result<_>>()?;
+    // One vertex per cut axis edge, at the exact root along it.
+    let mut edges: Vec<u64> = per_chunk.iter().flat_map(|c| c.0.iter().copied()).collect();
+    edges.par_sort_unstable();
+    edges.dedup();
+    if edges.len() > u32::MAX as usize / 2 {
+        return Err(too_large(iso));
+    }
+    let unkey = |k: u64| {
+        let (ci, a) = ((k / 3) as usize, (k % 3) as usize);
+        let p = [
+            ci % grid[0],
+            (ci / grid[0]) % grid[1],
+            ci / (grid[0] * grid[1]),
+        ];
+        let mut q = p;
+        q[a] += 1;
+        (p, q)
+    };
+    stage.report(0.4)?;
+    let done = stage.sub(0.4, 0.6).counter(edges.len());
+    let verts: Vec<Vertex> = edges
+        .par_iter()
+        .map(|&k| {
+            done.add(1)?;
+            let (p, q) = unkey(k);
+            Ok(edge_vertex(bt, view, 1, p, q, iso, normals))
+        })
+        .collect::<Result<_>>()?;
+    let (mut positions, mut vertex_normals): (Vec<_>, Vec<_>) = verts.into_iter().unzip();
+    // Base triangles: a fan over each loop; the loops' edges are the rim, the edges on
+    // cube faces (shared with the neighbouring cube).
+    let base: Vec<(Vec<[u32; 3]>, Vec<u64>)> = per_chunk
+        .par_iter()
+        .map(|(keys, lens)| {
+            let (mut tris, mut rim) = (Vec::new(), Vec::new());
+            let mut at = 0;
+            for &n in lens {
+                let ids: Vec<u32> = keys[at..at + n as usize]
+                    .iter()
+                    .map(|k| edges.binary_search(k).unwrap_or(0) as u32)
+                    .collect();
+                at += n as usize;
+                fan(&ids, &positions, &vertex_normals, &mut tris);
+                rim.extend((0..ids.len()).map(|i| edge_key(ids[i], ids[(i + 1) % ids.len()])));
+            }
+            (tris, rim)
+        })
+        .collect();
+    let mut rim: Vec<u64> = base.iter().flat_map(|b| b.1.iter().copied()).collect();
+    rim.par_sort_unstable();
+    let mut todo: Vec<[u32; 3]> = base.into_iter().flat_map(|b| b.0).collect();
+    drop(per_chunk);
+    // Refinement.
+    let voxel = bt
+        .transform()
+        .spacing
+        .iter()
+        .fold(f64::INFINITY, |m, &v| m.min(v));
+    let surface = Surface {
+        bt,
+        view,
+        iso,
+        tol: tolerance * voxel,
+        exact: 1e-9 * voxel,
+        normals,
+    };
+    let cap = max_triangles();
+    let mut triangles: Vec<[u32; 3]> = Vec::new();
+    let levels = MAX_LEVELS;
+    for level in 0..levels {
+        stage.sub(0.6, 1.0).report(level as f64 / levels as f64)?;
+        if todo.is_empty() {
+            break;
+        }
+        if triangles.len() + todo.len() > cap {
+            return Err(too_large(iso));
+        }
+        // The edges of the triangles to check, each decided once.
+        let mut tedges: Vec<u64> = todo
+            .iter()
+            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+            .map(|(a, b)| edge_key(a, b))
+            .collect();
+        tedges.par_sort_unstable();
+        tedges.dedup();
+        let mut splits: Vec<Option<Vertex>> = tedges
+            .par_iter()
+            .map(|&k| surface.split(ends(k, &positions, &vertex_normals), false))
+            .collect();
+        let find = |k: u64| tedges.binary_search(&k).ok();
+        let on_rim = |k: u64| rim.binary_search(&k).is_ok();
+        // Triangles without a split edge whose centre lies too far: their longest edge
+        // off the rim is split after all (both its triangles are in this cube), or,
+        // with every edge on the rim, the centre's surface point becomes a vertex.
+        let last = level + 1 == levels;
+        let centres: Vec<Option<std::result::Result<u64, Vertex>>> = todo
+            .par_iter()
+            .map(|t| {
+                let keys = [
+                    edge_key(t[0], t[1]),
+                    edge_key(t[1], t[2]),
+                    edge_key(t[2], t[0]),
+                ];
+                if last
+                    || keys
+                        .iter()
+                        .any(|&k| find(k).is_some_and(|i| splits[i].is_some()))
+                {
+                    return None;
+                }
+                let p = t.map(|i| positions[i as usize]);
+                let n = t.map(|i| vertex_normals[i as usize]);
+                let off = surface.off_centre(p, n)?;
+                let length = |k: u64| {
+                    let (e, _) = ends(k, &positions, &vertex_normals);
+                    dot(sub(e[0], e[1]), sub(e[0], e[1]))
+                };
+                Some(
+                    keys.iter()
+                        .copied()
+                        .filter(|&k| !on_rim(k))
+                        .max_by(|&a, &b| length(a).total_cmp(&length(b)).then(a.cmp(&b)))
+                        .ok_or(off),
+                )
+            })
+            .collect();
+        let mut forced: Vec<usize> = centres
+            .iter()
+            .filter_map(|c| match c {
+                Some(Ok(k)) => find(*k),
+                _ => None,
+            })
+            .collect();
+        forced.par_sort_unstable();
+        forced.dedup();
+        let made: Vec<Option<Vertex>> = forced
+            .par_iter()
+            .map(|&i| surface.split(ends(tedges[i], &positions, &vertex_normals), true))
+            .collect();
+        for (&i, v) in forced.iter().zip(made) {
+            splits[i] = v;
+        }
+        let mut mid = vec![u32::MAX; tedges.len()];
+        for (m, s) in mid.iter_mut().zip(splits) {
+            if let Some((p, n)) = s {
+                *m = positions.len() as u32;
+                positions.push(p);
+                vertex_normals.push(n);
+            }
+        }
+        if positions.len() > u32::MAX as usize / 2 {
+            return Err(too_large(iso));
+        }
+        // Per triangle: split along its split edges, or at its centre.
+        let mid_of = |a: u32, b: u32| find(edge_key(a, b)).map_or(u32::MAX, |i| mid[i]);
+        let mut next = Vec::new();
+        for (t, centre) in todo.iter().zip(centres) {
+            let m = [mid_of(t[0], t[1]), mid_of(t[1], t[2]), mid_of(t[2], t[0])];
+            if m.iter().any(|&x| x != u32::MAX) {
+                split_triangle(*t, m, &positions, &mut next);
+            } else if let Some(Err((p, n))) = centre {
+                let c = positions.len() as u32;
+                positions.push(p);
+                vertex_normals.push(n);
+                next.extend([[t[0], t[1], c], [t[1], t[2], c], [t[2], t[0], c]]);
+            } else {
+                triangles.push(*t);
+            }
+        }
+        // A split rim edge leaves two rim edges.
+        rim = rim
+            .iter()
+            .flat_map(|&k| {
+                let (a, b) = ((k >> 32) as u32, (k & 0xffff_ffff) as u32);
+                match find(k).map(|i| mid[i]).filter(|&m| m != u32::MAX) {
+                    Some(m) => vec![edge_key(a, m), edge_key(m, b)],
+                    None => vec![k],
+                }
+            })
+            .collect();
+        rim.par_sort_unstable();
+        todo = next;
+    }
+    triangles.append(&mut todo);
+    if triangles.len() > cap {
+        return Err(too_large(iso));
+    }
+    Ok(Mesh {
+        positions,
+        normals: vertex_normals,
+        triangles,
+        iso: Some(iso),
+    })
+}
+
+fn too_large(iso: f64) -> Error {
+    Error::TooLarge(format!(
+        "the isosurface {iso} has more than {} triangles (the u32 index and memory \
+         limits); use a larger mesh tolerance",
+        max_triangles()
+    ))
+}
+
+/// Key of the edge between vertices `a` and `b`, either way round.
+fn edge_key(a: u32, b: u32) -> u64 {
+    (u64::from(a.min(b)) << 32) | u64::from(a.max(b))
+}
+
+/// How well triangle `t`'s face normal agrees with its vertex normals (the cosine;
+/// 0 for a triangle without area).
+fn agreement(t: [u32; 3], pos: &[[f64; 3]], nor: &[[f64; 3]]) -> f64 {
+    let [a, b, c] = t.map(|i| pos[i as usize]);
+    let face = cross(sub(b, a), sub(c, a));
+    let n = t.iter().fold([0.0; 3], |s, &i| {
+        std::array::from_fn(|k| s[k] + nor[i as usize][k])
+    });
+    let d = (dot(face, face) * dot(n, n)).sqrt();
+    if d > 0.0 {
+        dot(face, n) / d
+    } else {
+        0.0
+    }
+}
+
+/// Triangulates the loop `ids` (in order) as the fan, of those from each vertex, whose
+/// worst triangle agrees best with the vertex normals.
+fn fan(ids: &[u32], pos: &[[f64; 3]], nor: &[[f64; 3]], out: &mut Vec<[u32; 3]>) {
+    let n = ids.len();
+    let tri = |apex: usize, k: usize| [ids[apex], ids[(apex + k) % n], ids[(apex + k + 1) % n]];
+    let mut best = (f64::NEG_INFINITY, 0);
+    for apex in 0..if n == 3 { 1 } else { n } {
+        let worst = (1..n - 1).fold(f64::INFINITY, |w, k| {
+            w.min(agreement(tri(apex, k), pos, nor))
+        });
+        if worst > best.0 {
+            best = (worst, apex);
+        }
+    }
+    out.extend((1..n - 1).map(|k| tri(best.1, k)));
+}
+
+/// Splits `t` at the midpoint vertices `m` of its edges `t0-t1`, `t1-t2`, `t2-t0`
+/// (`u32::MAX` where an edge is kept), keeping its orientation; of the two ways to
+/// split the quadrilateral left by two split edges, the shorter diagonal.
+fn split_triangle(t: [u32; 3], m: [u32; 3], pos: &[[f64; 3]], out: &mut Vec<[u32; 3]>) {
+    let kept = m.iter().filter(|&&x| x == u32::MAX).count();
+    // Rotate so that the pattern starts at edge 0.
+    let r = match kept {
+        0 => 0,
+        1 => (0..3).find(|&i| m[(i + 2) % 3] == u32::MAX).unwrap_or(0),
+        _ => (0..3).find(|&i| m[i] != u32::MAX).unwrap_or(0),
+    };
+    let [a, b, c] = [t[r], t[(r + 1) % 3], t[(r + 2) % 3]];
+    let [ab, bc, ca] = [m[r], m[(r + 1) % 3], m[(r + 2) % 3]];
+    match kept {
+        0 => out.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]),
+        // Edges a-b and b-c split, c-a kept.
+        1 => {
+            out.push([ab, b, bc]);
+            let len = |p: u32, q: u32| {
+                let d = sub(pos[p as usize], pos[q as usize]);
+                dot(d, d)
+            };
+            if len(a, bc) <= len(ab, c) {
+                out.extend([[a, ab, bc], [a, bc, c]]);
+            } else {
+                out.extend([[a, ab, c], [ab, bc, c]]);
+            }
+        }
+        // Edge a-b split.
+        _ => out.extend([[a, ab, c], [ab, b, c]]),
+    }
+}
+
+/// The exact surface as the refinement sees it.
+struct Surface<'a> {
+    bt: &'a BtVolume,
+    view: &'a ActiveCubes<'a>,
+    iso: f64,
+    /// The tolerance, in world units.
+    tol: f64,
+    /// How close a projected point comes to the surface, in world units.
+    exact: f64,
+    normals: Normals,
+}
+
+impl Surface<'_> {
+    /// Where a new vertex goes on the edge `pts` (its ends, with their `normals`): the
+    /// surface point along the mean of the normals through the edge's midpoint, when
+    /// the midpoint lies farther than [`EDGE_SHARE`] of the tolerance from it. None
+    /// when it is within, when no surface lies within half the edge along that line, or
+    /// when the ends or the point found face apart (a fold, another sheet).
+    /// With `force`, the point is found also when the midpoint is within tolerance.
+    fn split(&self, (pts, normals): ([[f64; 3]; 2], [[f64; 3]; 2]), force: bool) -> Option<Vertex> {
+        let m: [f64; 3] = std::array::from_fn(|k| 0.5 * (pts[0][k] + pts[1][k]));
+        let d = sub(pts[0], pts[1]);
+        let reach = 0.5 * dot(d, d).sqrt();
+        let tol = EDGE_SHARE * self.tol;
+        // Edges shorter than a few tolerances are not split: the surface bends there
+        // within a few tolerances (noise, creases of the C0 field) and does not settle.
+        if 2.0 * reach <= MIN_SPLIT * self.tol {
+            return None;
+        }
+        // Ends whose normals turn by a right angle or more straddle a fold or a fin
+        // narrower than the edge: a point found between would be on another side.
+        if dot(normals[0], normals[1]) <= 0.0 {
+            return None;
+        }
+        let field = |p: [f64; 3]| self.bt.value_gradient_in(self.view, p);
+        let (f, g) = field(m);
+        if !force && (f - self.iso).abs() <= tol * dot(g, g).sqrt() {
+            return None;
+        }
+        let along = normalize([
+            normals[0][0] + normals[1][0],
+            normals[0][1] + normals[1][1],
+            normals[0][2] + normals[1][2],
+        ]);
+        let slope = dot(g, along);
+        let guess = (slope != 0.0).then(|| (self.iso - f) / slope);
+        let t = root_along(
+            &|p| field(p).0,
+            m,
+            along,
+            self.iso,
+            reach,
+            self.exact,
+            guess,
+        )?;
+        if !force && t.abs() <= tol {
+            return None;
+        }
+        let p = std::array::from_fn(|k| m[k] + t * along[k]);
+        let (_, g) = field(p);
+        let normal = normalize(self.bt.shading_gradient(p, g, self.normals));
+        normals
+            .iter()
+            .all(|v| dot(*v, normal) > 0.0)
+            .then_some((p, normal))
+    }
+}
+
+impl Surface<'_> {
+    /// The surface point along the corners' mean normal through the centre of the
+    /// triangle `pts`, when the centre lies farther than the tolerance from it (None
+    /// as for [`Self::split`]).
+    fn off_centre(&self, pts: [[f64; 3]; 3], normals: [[f64; 3]; 3]) -> Option<Vertex> {
+        if (0..3).any(|i| dot(normals[i], normals[(i + 1) % 3]) <= 0.0) {
+            return None;
+        }
+        let m: [f64; 3] = std::array::from_fn(|k| (pts[0][k] + pts[1][k] + pts[2][k]) / 3.0);
+        let reach = pts
+            .iter()
+            .map(|p| dot(sub(*p, m), sub(*p, m)).sqrt())
+            .fold(0.0, f64::max);
+        if reach <= MIN_SPLIT * self.tol {
+            return None;
+        }
+        let field = |p: [f64; 3]| self.bt.value_gradient_in(self.view, p);
+        let (f, g) = field(m);
+        if (f - self.iso).abs() <= self.tol * dot(g, g).sqrt() {
+            return None;
+        }
+        let along = normalize(std::array::from_fn(|k| normals.iter().map(|n| n[k]).sum()));
+        let slope = dot(g, along);
+        let guess = (slope != 0.0).then(|| (self.iso - f) / slope);
+        let t = root_along(
+            &|p| field(p).0,
+            m,
+            along,
+            self.iso,
+            reach,
+            self.exact,
+            guess,
+        )?;
+        if t.abs() <= self.tol {
+            return None;
+        }
+        let p = std::array::from_fn(|k| m[k] + t * along[k]);
+        let (_, g) = field(p);
+        let normal = normalize(self.bt.shading_gradient(p, g, self.normals));
+        normals
+            .iter()
+            .all(|v| dot(*v, normal) > 0.0)
+            .then_some((p, normal))
+    }
+}
+
+/// The ends of edge `k` (see [`edge_key`]) with their normals.
+fn ends(k: u64, pos: &[[f64; 3]], nor: &[[f64; 3]]) -> ([[f64; 3]; 2], [[f64; 3]; 2]) {
+    let (a, b) = ((k >> 32) as usize, (k & 0xffff_ffff) as usize);
+    ([pos[a], pos[b]], [nor[a], nor[b]])
+}
+
+/// The signed distance `t`, within `reach` of `m` along the unit vector `dir`, to a
+/// point where `value` meets `iso` (to within `exact`): first between 0 and a little
+/// past `guess` (a Newton step), else the nearest found in 16 steps a side; None when
+/// the line meets no level within reach.
+pub(super) fn root_along(
+    value: &dyn Fn([f64; 3]) -> f64,
+    m: [f64; 3],
+    dir: [f64; 3],
+    iso: f64,
+    reach: f64,
+    exact: f64,
+    guess: Option<f64>,
+) -> Option<f64> {
+    let f = |t: f64| value(std::array::from_fn(|k| m[k] + t * dir[k])) - iso;
+    let f0 = f(0.0);
+    if f0 == 0.0 {
+        return Some(0.0);
+    }
+    if let Some(g) = guess.filter(|g| g.is_finite() && g.abs() <= reach) {
+        let t = (1.25 * g).clamp(-reach, reach);
+        let ft = f(t);
+        if (ft >= 0.0) != (f0 >= 0.0) {
+            return Some(bisect(&f, (0.0, f0), (t, ft), exact));
+        }
+    }
+    const STEPS: usize = 16;
+    let h = reach / STEPS as f64;
+    let mut last = [(0.0, f0), (0.0, f0)];
+    for k in 1..=STEPS {
+        for (side, sign) in [1.0, -1.0].into_iter().enumerate() {
+            let t = sign * k as f64 * h;
+            let ft = f(t);
+            let (t0, f0) = last[side];
+            if (ft >= 0.0) != (f0 >= 0.0) {
+                return Some(bisect(&f, (t0, f0), (t, ft), exact));
+            }
+            last[side] = (t, ft);
+        }
+    }
+    None
+}
+
+/// The root of `f` between `a` and `b` (values of opposite signs), to within `exact`:
+/// false position, with the Illinois step against stalling, then bisection.
+fn bisect(f: &dyn Fn(f64) -> f64, mut a: (f64, f64), mut b: (f64, f64), exact: f64) -> f64 {
+    let mut side = 0i8;
+    for i in 0..100 {
+        if (b.0 - a.0).abs() <= exact {
+            break;
+        }
+        let t = if i < 40 {
+            (a.0 * b.1 - b.0 * a.1) / (b.1 - a.1)
+        } else {
+            0.5 * (a.0 + b.0)
+        };
+        let t = if t.is_finite() && (t - a.0) * (t - b.0) < 0.0 {
+            t
+        } else {
+            0.5 * (a.0 + b.0)
+        };
+        let ft = f(t);
+        if ft == 0.0 {
+            return t;
+        }
+        if (ft >= 0.0) == (a.1 >= 0.0) {
+            a = (t, ft);
+            if side == -1 {
+                b.1 *= 0.5;
+            }
+            side = -1;
+        } else {
+            b = (t, ft);
+            if side == 1 {
+                a.1 *= 0.5;
+            }
+            side = 1;
+        }
+        // False position converges from one side: stop when the step is tiny.
+        if (ft.abs() <= f64::MIN_POSITIVE) || (b.0 - a.0).abs() <= exact {
+            break;
+        }
+    }
+    if a.1.abs() <= b.1.abs() {
+        a.0
+    } else {
+        b.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn face_triangles_cover_each_face_once_outward() {
+        let f = face_triangles();
+        for t in f {
+            let [a, b, c] = t.map(|i| corner(i).map(|v| v as f64));
+            let n = cross(sub(b, a), sub(c, a));
+            // The outward normal: away from the cube's centre.
+            let centre = [0.5; 3];
+            let out = sub(a, centre);
+            assert!(dot(n, out) > 0.0, "{t:?}");
+        }
+    }
+
+    #[test]
+    fn axis_edges_round_trip() {
+        for e in 0..12u8 {
+            let (lo, a) = axis_edge_corner(e);
+            assert_eq!(lo >> a & 1, 0);
+            assert_eq!(axis_edge(lo, a), e);
+        }
+    }
+
+    #[test]
+    fn every_cut_edge_is_on_exactly_one_loop_and_one_corner_gives_a_triangle() {
+        let table = loop_table();
+        for mask in 0..256usize {
+            let mut seen = [0; 12];
+            for lp in &table[mask] {
+                for &e in lp {
+                    seen[e as usize] += 1;
+                }
+            }
+            for e in 0..12u8 {
+                let (lo, a) = axis_edge_corner(e);
+                let hi = lo | 1 << a;
+                let cut = (mask >> lo & 1) != (mask >> hi & 1);
+                assert_eq!(
+                    seen[e as usize],
+                    usize::from(cut),
+                    "mask {mask:#x} edge {e}"
+                );
+            }
+            // Complementary patterns give the same loops, reversed.
+            let mut a: Vec<Vec<u8>> = table[mask].iter().map(|l| canonical(l)).collect();
+            let mut b: Vec<Vec<u8>> = table[255 - mask]
+                .iter()
+                .map(|l| canonical(&l.iter().rev().copied().collect::<Vec<_>>()))
+                .collect();
+            a.sort();
+            b.sort();
+            assert_eq!(a, b, "mask {mask:#x}");
+        }
+        // One inside corner: one triangle around it.
+        assert_eq!(table[1].len(), 1);
+        assert_eq!(table[1][0].len(), 3);
+    }
+
+    /// A loop rotated to start at its smallest edge.
+    fn canonical(l: &[u8]) -> Vec<u8> {
+        let i = (0..l.len()).min_by_key(|&i| l[i]).unwrap_or(0);
+        l[i..].iter().chain(&l[..i]).copied().collect()
+    }
+}
