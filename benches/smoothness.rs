@@ -117,6 +117,7 @@ fn main() {
             let mopts = MeshOptions {
                 subdivisions: 1,
                 normals,
+                ..MeshOptions::default()
             };
             let (mesh, tm) = secs(|| extract_mesh(&bt, d.iso, &mopts).expect("mesh"));
             let rate = mesh.normal_turning_rate();

@@ -151,6 +151,7 @@ fn the_default_smooth_filter_is_continuous_and_smoother_than_the_kernel() {
     let opts = |normals| MeshOptions {
         subdivisions: 2,
         normals,
+        ..MeshOptions::default()
     };
     let a = extract_mesh(&smooth, ISO, &opts(Normals::Reconstruction)).unwrap();
     let b = extract_mesh(&kernel, ISO, &opts(Normals::Reconstruction)).unwrap();

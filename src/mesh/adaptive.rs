@@ -206,7 +206,8 @@ pub(super) fn mesh(
         .map(|&k| {
             done.add(1)?;
             let (p, q) = unkey(k);
-            Ok(edge_vertex(bt, view, 1, p, q, iso, normals))
+            let (world, g) = edge_vertex(bt, view, 1, p, q, iso);
+            Ok((world, normalize(g)))
         })
         .collect::<Result<_>>()?;
     let (mut positions, mut vertex_normals): (Vec<_>, Vec<_>) = verts.into_iter().unzip();
@@ -245,7 +246,6 @@ pub(super) fn mesh(
         iso,
         tol: tolerance * voxel,
         exact: 1e-9 * voxel,
-        normals,
     };
     let cap = max_triangles();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
@@ -260,9 +260,14 @@ pub(super) fn mesh(
         }
         // The edges of the triangles to check, each decided once.
         let mut tedges: Vec<u64> = todo
-            .iter()
-            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
-            .map(|(a, b)| edge_key(a, b))
+            .par_iter()
+            .flat_map_iter(|t| {
+                [
+                    edge_key(t[0], t[1]),
+                    edge_key(t[1], t[2]),
+                    edge_key(t[2], t[0]),
+                ]
+            })
             .collect();
         tedges.par_sort_unstable();
         tedges.dedup();
@@ -336,9 +341,12 @@ pub(super) fn mesh(
         }
         // Per triangle: split along its split edges, or at its centre.
         let mid_of = |a: u32, b: u32| find(edge_key(a, b)).map_or(u32::MAX, |i| mid[i]);
+        let plans: Vec<[u32; 3]> = todo
+            .par_iter()
+            .map(|t| [mid_of(t[0], t[1]), mid_of(t[1], t[2]), mid_of(t[2], t[0])])
+            .collect();
         let mut next = Vec::new();
-        for (t, centre) in todo.iter().zip(centres) {
-            let m = [mid_of(t[0], t[1]), mid_of(t[1], t[2]), mid_of(t[2], t[0])];
+        for ((t, m), centre) in todo.iter().zip(plans).zip(centres) {
             if m.iter().any(|&x| x != u32::MAX) {
                 split_triangle(*t, m, &positions, &mut next);
             } else if let Some(Err((p, n))) = centre {
@@ -352,14 +360,15 @@ pub(super) fn mesh(
         }
         // A split rim edge leaves two rim edges.
         rim = rim
-            .iter()
-            .flat_map(|&k| {
+            .par_iter()
+            .flat_map_iter(|&k| {
                 let (a, b) = ((k >> 32) as u32, (k & 0xffff_ffff) as u32);
                 match find(k).map(|i| mid[i]).filter(|&m| m != u32::MAX) {
-                    Some(m) => vec![edge_key(a, m), edge_key(m, b)],
-                    None => vec![k],
+                    Some(m) => [edge_key(a, m), edge_key(m, b)],
+                    None => [k, u64::MAX],
                 }
             })
+            .filter(|&k| k != u64::MAX)
             .collect();
         rim.par_sort_unstable();
         todo = next;
@@ -367,6 +376,14 @@ pub(super) fn mesh(
     triangles.append(&mut todo);
     if triangles.len() > cap {
         return Err(too_large(iso));
+    }
+    // The refinement follows the BT surface's own normals; the mesh has the shading
+    // normals.
+    if normals != Normals::Bt {
+        vertex_normals
+            .par_iter_mut()
+            .zip(&positions)
+            .for_each(|(n, &p)| *n = normalize(bt.shading_gradient(p, *n, normals)));
     }
     Ok(Mesh {
         positions,
@@ -464,7 +481,6 @@ struct Surface<'a> {
     tol: f64,
     /// How close a projected point comes to the surface, in world units.
     exact: f64,
-    normals: Normals,
 }
 
 impl Surface<'_> {
@@ -514,8 +530,7 @@ impl Surface<'_> {
             return None;
         }
         let p = std::array::from_fn(|k| m[k] + t * along[k]);
-        let (_, g) = field(p);
-        let normal = normalize(self.bt.shading_gradient(p, g, self.normals));
+        let normal = normalize(field(p).1);
         normals
             .iter()
             .all(|v| dot(*v, normal) > 0.0)
@@ -560,8 +575,7 @@ impl Surface<'_> {
             return None;
         }
         let p = std::array::from_fn(|k| m[k] + t * along[k]);
-        let (_, g) = field(p);
-        let normal = normalize(self.bt.shading_gradient(p, g, self.normals));
+        let normal = normalize(field(p).1);
         normals
             .iter()
             .all(|v| dot(*v, normal) > 0.0)

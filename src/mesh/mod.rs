@@ -320,7 +320,7 @@ pub fn extract_mesh_box_with_progress(
 }
 
 /// Vertex on the fine edge `a-b` (fine units): the root of the exact cubic along it,
-/// and the unit shading normal there.
+/// and the BT field's world gradient there.
 fn edge_vertex(
     bt: &BtVolume,
     view: &ActiveCubes<'_>,
@@ -328,7 +328,6 @@ fn edge_vertex(
     a: [usize; 3],
     b: [usize; 3],
     iso: f64,
-    normals: Normals,
 ) -> ([f64; 3], [f64; 3]) {
     let to_cube = |p: [usize; 3]| {
         [
@@ -380,8 +379,7 @@ fn edge_vertex(
         pa[2] + t * (pb[2] - pa[2]),
     ];
     let world = tr.to_world([cube_pt[0] / r, cube_pt[1] / r, cube_pt[2] / r]);
-    let gw = tr.gradient_to_world(g.map(|v| v * r));
-    (world, normalize(bt.shading_gradient(world, gw, normals)))
+    (world, tr.gradient_to_world(g.map(|v| v * r)))
 }
 
 /// Orders each triangle counter-clockwise around the mean vertex normal.

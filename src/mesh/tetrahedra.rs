@@ -15,6 +15,7 @@ use crate::error::{Error, Result};
 use crate::lattice::{barycentric, tet_vertices};
 use crate::progress::Stage;
 use crate::reconstruction::Normals;
+use crate::render::camera::normalize;
 
 /// The mesh of `iso` over the `active` cubes at `s` fine cells per cube edge.
 pub(super) fn mesh(
@@ -104,7 +105,8 @@ pub(super) fn mesh(
         .par_iter()
         .map(|&(a, b)| {
             done.add(1)?;
-            Ok(edge_vertex(bt, view, s, unkey(a), unkey(b), iso, normals))
+            let (world, g) = edge_vertex(bt, view, s, unkey(a), unkey(b), iso);
+            Ok((world, normalize(bt.shading_gradient(world, g, normals))))
         })
         .collect::<Result<_>>()?;
     let mut mesh = Mesh {
