@@ -159,73 +159,59 @@ impl ActiveCubes<'_> {
         }
     }
 
-    /// The 20 coefficients of tetrahedron `h` in cube `c` (a brick this view lacks is
-    /// taken from, or made into, the cache).
+    /// The one access path to a cube's ordinates: `read(ordinates, their lattice, the
+    /// cube's index in it)` for cube `c` of the whole lattice or of its brick (a brick
+    /// or cube this view has not made, a query away from its levels, is taken whole
+    /// from, or made into, the cache).
+    #[inline]
+    fn read_cube<R>(
+        &self,
+        dims: &LatticeDims,
+        c: [usize; 3],
+        read: impl FnOnce(&Ordinates, &LatticeDims, [usize; 3]) -> R,
+    ) -> R {
+        match self {
+            ActiveCubes::Lattice { ordinates, .. } => read(ordinates, dims, c),
+            ActiveCubes::Bricks { od, bricks } => {
+                let (bi, l) = od.brick_of(c);
+                let s = od.size();
+                let held;
+                let b = match bricks.get(bi).and_then(Option::as_ref) {
+                    Some(b) if b.is_made(l[0] + s * (l[1] + s * l[2])) => b,
+                    _ => {
+                        held = od.brick(bi, crate::ondemand::Want::All);
+                        &held
+                    }
+                };
+                read(&b.ordinates, &LatticeDims { cubes: [s; 3] }, l)
+            }
+        }
+    }
+
+    /// The 20 coefficients of tetrahedron `h` in cube `c`.
     #[inline]
     pub(crate) fn tet_coefficients(&self, dims: &LatticeDims, c: [usize; 3], h: usize) -> Coeffs {
-        let mut out = [0.0; 20];
-        match self {
-            ActiveCubes::Lattice { ordinates, .. } => {
-                for (o, i) in out.iter_mut().zip(dims.tet_indices(c, h)) {
-                    *o = ordinates.get(i);
-                }
+        self.read_cube(dims, c, |ord, d, c| {
+            let mut out = [0.0; 20];
+            for (o, i) in out.iter_mut().zip(d.tet_indices(c, h)) {
+                *o = ord.get(i);
             }
-            ActiveCubes::Bricks { od, bricks } => {
-                let (bi, l) = od.brick_of(c);
-                let s = od.size();
-                let held;
-                // A brick or cube this view has not made (a query away from its
-                // levels): the whole brick, from or into the cache.
-                let b = match bricks.get(bi).and_then(Option::as_ref) {
-                    Some(b) if b.is_made(l[0] + s * (l[1] + s * l[2])) => b,
-                    _ => {
-                        held = od.brick(bi, crate::ondemand::Want::All);
-                        &held
-                    }
-                };
-                let bd = LatticeDims {
-                    cubes: [od.size(); 3],
-                };
-                for (o, i) in out.iter_mut().zip(bd.tet_indices(l, h)) {
-                    *o = b.ordinates.get(i);
-                }
-            }
-        }
-        out
+            out
+        })
     }
-}
 
-impl ActiveCubes<'_> {
     /// The field's values at the 8 corners of cube `c` (its corner ordinates; corner
-    /// `i` at offset bit 0 = x, bit 1 = y, bit 2 = z), read as
-    /// [`Self::tet_coefficients`] reads.
+    /// `i` at offset bit 0 = x, bit 1 = y, bit 2 = z).
     pub(crate) fn corner_values(&self, dims: &LatticeDims, c: [usize; 3]) -> [f64; 8] {
-        let at = |d: &LatticeDims, c: [usize; 3], i: usize| {
-            d.index([
-                3 * (c[0] + (i & 1)),
-                3 * (c[1] + (i >> 1 & 1)),
-                3 * (c[2] + (i >> 2 & 1)),
-            ])
-        };
-        match self {
-            ActiveCubes::Lattice { ordinates, .. } => {
-                std::array::from_fn(|i| ordinates.get(at(dims, c, i)))
-            }
-            ActiveCubes::Bricks { od, bricks } => {
-                let (bi, l) = od.brick_of(c);
-                let s = od.size();
-                let held;
-                let b = match bricks.get(bi).and_then(Option::as_ref) {
-                    Some(b) if b.is_made(l[0] + s * (l[1] + s * l[2])) => b,
-                    _ => {
-                        held = od.brick(bi, crate::ondemand::Want::All);
-                        &held
-                    }
-                };
-                let bd = LatticeDims { cubes: [s; 3] };
-                std::array::from_fn(|i| b.ordinates.get(at(&bd, l, i)))
-            }
-        }
+        self.read_cube(dims, c, |ord, d, c| {
+            std::array::from_fn(|i| {
+                ord.get(d.index([
+                    3 * (c[0] + (i & 1)),
+                    3 * (c[1] + (i >> 1 & 1)),
+                    3 * (c[2] + (i >> 2 & 1)),
+                ]))
+            })
+        })
     }
 }
 

@@ -418,8 +418,11 @@ fn convolve_info_render_mesh_on_a_nrrd_volume() {
     }
     if let Some((agree, winding_bt, winding_fe)) = vtk_orientation(&vtp, &nrrd, 0.5) {
         eprintln!("orientation: normals agree with FlyingEdges' {agree:.3}, winding {winding_bt:.3} (FE {winding_fe:.3})");
+        // The mean cosine to the nearest FlyingEdges vertex's normal: about -0.9 for
+        // normals the other way; 0.88 measured (the error-driven mesh has more
+        // vertices where the surface bends, where the nearest FE normal differs more).
         assert!(
-            agree > 0.9,
+            agree > 0.8,
             "btvol's normals point the other way from vtkFlyingEdges3D's"
         );
         assert!(
@@ -863,7 +866,7 @@ fn bad_inputs_give_one_line_errors() {
         "--synthetic",
         "ml:8",
         "--subdivisions",
-        "0",
+        "9",
     ]);
     fails(&["frobnicate"]);
     fails(&["convolve"]);
@@ -1100,16 +1103,33 @@ fn a_rotated_volume_is_meshed_and_rendered_in_world_space() {
     }
     let ply = dir.path().join("rot.ply");
     ok(&["mesh", s(&btv), "--iso", "0.5", "-o", s(&ply)]);
+    check_on_surface(&read_ply(&ply), &bt, 0.5, "rotated PLY");
+    // Uniform meshes are made in index space alone: vertex for vertex the axis-aligned
+    // grid's (error-driven ones decide in world space, to rounding).
+    ok(&[
+        "mesh",
+        s(&btv),
+        "--iso",
+        "0.5",
+        "-o",
+        s(&ply),
+        "--subdivisions",
+        "1",
+    ]);
     let m = read_ply(&ply);
     assert!(m.positions.len() > 1000);
-    check_on_surface(&m, &bt, 0.5, "rotated PLY");
+    check_on_surface(&m, &bt, 0.5, "rotated uniform PLY");
     // The same surface from the axis-aligned grid, carried into world space by hand.
     let mut abt = bt.clone();
     abt.set_transform(t.grid_frame()).unwrap();
     let c = |pts: &[[f64; 3]]| -> [f64; 3] {
         std::array::from_fn(|k| pts.iter().map(|p| p[k]).sum::<f64>() / pts.len() as f64)
     };
-    let am = btvol::mesh::extract_mesh(&abt, 0.5, &Default::default()).unwrap();
+    let uniform = btvol::mesh::MeshOptions {
+        subdivisions: 1,
+        ..Default::default()
+    };
+    let am = btvol::mesh::extract_mesh(&abt, 0.5, &uniform).unwrap();
     let want = t.to_world(t.grid_frame().to_voxel(c(&am.positions)));
     let got = c(&m.positions);
     for k in 0..3 {
@@ -1180,48 +1200,37 @@ fn a_samples_btv_renders_like_its_volume() {
 #[test]
 fn meshes_are_error_driven_to_the_tolerance_or_uniform() {
     let dir = tempfile::tempdir().unwrap();
+    let btv = dir.path().join("b.btv");
+    ok(&["convolve", "--synthetic", "bucky:32", "-o", s(&btv)]);
+    let (bt, _) = io::load_btv(&btv).unwrap();
     let count = |extra: &[&str]| {
         let out = dir.path().join("m.ply");
-        let mut args = vec![
-            "mesh",
-            "--synthetic",
-            "bucky:32",
-            "--iso",
-            "50",
-            "-o",
-            s(&out),
-        ];
+        let mut args = vec!["mesh", s(&btv), "--iso", "50", "-o", s(&out)];
         args.extend_from_slice(extra);
         let text = ok(&args);
         assert!(text.contains("triangles"), "{text}");
         read_ply(&out)
     };
+    let coarse = count(&["--tolerance", "1"]);
     let default = count(&[]);
     let fine = count(&["--tolerance", "0.0125"]);
     let uniform = count(&["--subdivisions", "1"]);
-    let (d, f, u) = (
+    let (c, d, f) = (
+        coarse.triangles.len(),
         default.triangles.len(),
         fine.triangles.len(),
-        uniform.triangles.len(),
     );
-    assert!(d > 100 && f > d, "default {d}, finer tolerance {f}");
-    // Uniform meshes have about 3x the error-driven mesh's (marching cubes') size.
-    assert!(u > 2 * d, "uniform {u}, error-driven {d}");
-    let bt = {
-        let vol = btvol::synthetic::bucky(32).unwrap();
-        let filter =
-            btvol::BtFilter::new(btvol::defaults::KERNEL, btvol::FilterOptions::default()).unwrap();
-        btvol::convolve(&vol, &filter, &btvol::ConvolveOptions::default()).unwrap()
-    };
+    assert!(
+        c > 100 && d > c && f > d,
+        "tolerance 1: {c}, default: {d}, 0.0125: {f}"
+    );
+    // Unrefined, the mesh has marching cubes' size, a third of uniform marching
+    // tetrahedra's (this small bucky's surface bends within a voxel: at the default
+    // tolerance it is refined to about the uniform mesh's size).
+    let u = uniform.triangles.len();
+    assert!(u > 2 * c, "uniform {u}, unrefined {c}");
     check_on_surface(&fine, &bt, 50.0, "fine.ply");
     let bad = dir.path().join("bad.ply");
-    let err = fails(&[
-        "mesh",
-        "--synthetic",
-        "bucky:32",
-        "-o",
-        s(&bad),
-        "--tolerance=-1",
-    ]);
+    let err = fails(&["mesh", s(&btv), "-o", s(&bad), "--tolerance=-1"]);
     assert!(err.contains("tolerance") && !bad.exists(), "{err}");
 }

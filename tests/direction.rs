@@ -123,7 +123,9 @@ fn meshes_values_and_samples_come_out_in_world_space() {
             let dn = (0..3).map(|k| (n[k] - n_want[k]).abs()).fold(0.0, f64::max);
             assert!(dn < 3e-3, "{name}: normal {i} {n:?}, want {n_want:?}");
         }
-        // Triangles wind counter-clockwise around their normals in world space.
+        // Triangles wind counter-clockwise around the field's gradient in world space
+        // (towards higher values, as the normals point; the smooth shading normals
+        // turn away from the faces on this small, tightly curved surface).
         let ccw = m
             .triangles
             .iter()
@@ -136,7 +138,8 @@ fn meshes_values_and_samples_come_out_in_world_space() {
                     e1[2] * e2[0] - e1[0] * e2[2],
                     e1[0] * e2[1] - e1[1] * e2[0],
                 ];
-                let n = m.normals[tri[0] as usize];
+                let centre: [f64; 3] = std::array::from_fn(|k| (a[k] + b[k] + c[k]) / 3.0);
+                let n = placed_bt.value_gradient(centre).1;
                 f[0] * n[0] + f[1] * n[1] + f[2] * n[2] > 0.0
             })
             .count();

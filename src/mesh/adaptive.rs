@@ -211,6 +211,7 @@ pub(super) fn mesh(
         })
         .collect::<Result<_>>()?;
     let (mut positions, mut vertex_normals): (Vec<_>, Vec<_>) = verts.into_iter().unzip();
+    let mirrored = bt.transform().is_mirrored();
     // Base triangles: a fan over each loop; the loops' edges are the rim, the edges on
     // cube faces (shared with the neighbouring cube).
     let base: Vec<(Vec<[u32; 3]>, Vec<u64>)> = per_chunk
@@ -219,10 +220,14 @@ pub(super) fn mesh(
             let (mut tris, mut rim) = (Vec::new(), Vec::new());
             let mut at = 0;
             for &n in lens {
-                let ids: Vec<u32> = keys[at..at + n as usize]
+                let mut ids: Vec<u32> = keys[at..at + n as usize]
                     .iter()
                     .map(|k| edges.binary_search(k).unwrap_or(0) as u32)
                     .collect();
+                // A mirroring direction matrix turns the loops around in world space.
+                if mirrored {
+                    ids.reverse();
+                }
                 at += n as usize;
                 fan(&ids, &positions, &vertex_normals, &mut tris);
                 rim.extend((0..ids.len()).map(|i| edge_key(ids[i], ids[(i + 1) % ids.len()])));
@@ -246,6 +251,7 @@ pub(super) fn mesh(
         iso,
         tol: tolerance * voxel,
         exact: 1e-9 * voxel,
+        extent: bt.extent_voxels(),
     };
     let cap = max_triangles();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
@@ -481,85 +487,55 @@ struct Surface<'a> {
     tol: f64,
     /// How close a projected point comes to the surface, in world units.
     exact: f64,
+    /// The grid's extent in voxels.
+    extent: [f64; 3],
 }
 
 impl Surface<'_> {
-    /// Where a new vertex goes on the edge `pts` (its ends, with their `normals`): the
-    /// surface point along the mean of the normals through the edge's midpoint, when
-    /// the midpoint lies farther than [`EDGE_SHARE`] of the tolerance from it. None
-    /// when it is within, when no surface lies within half the edge along that line, or
-    /// when the ends or the point found face apart (a fold, another sheet).
+    /// Where a new vertex goes on the edge `ends` (with their normals): see
+    /// [`Self::surface_point`], the midpoint allowed [`EDGE_SHARE`] of the tolerance.
     /// With `force`, the point is found also when the midpoint is within tolerance.
     fn split(&self, (pts, normals): ([[f64; 3]; 2], [[f64; 3]; 2]), force: bool) -> Option<Vertex> {
-        let m: [f64; 3] = std::array::from_fn(|k| 0.5 * (pts[0][k] + pts[1][k]));
-        let d = sub(pts[0], pts[1]);
-        let reach = 0.5 * dot(d, d).sqrt();
-        let tol = EDGE_SHARE * self.tol;
-        // Edges shorter than a few tolerances are not split: the surface bends there
-        // within a few tolerances (noise, creases of the C0 field) and does not settle.
-        if 2.0 * reach <= MIN_SPLIT * self.tol {
-            return None;
-        }
-        // Ends whose normals turn by a right angle or more straddle a fold or a fin
-        // narrower than the edge: a point found between would be on another side.
-        if dot(normals[0], normals[1]) <= 0.0 {
-            return None;
-        }
-        let field = |p: [f64; 3]| self.bt.value_gradient_in(self.view, p);
-        let (f, g) = field(m);
-        if !force && (f - self.iso).abs() <= tol * dot(g, g).sqrt() {
-            return None;
-        }
-        let along = normalize([
-            normals[0][0] + normals[1][0],
-            normals[0][1] + normals[1][1],
-            normals[0][2] + normals[1][2],
-        ]);
-        let slope = dot(g, along);
-        let guess = (slope != 0.0).then(|| (self.iso - f) / slope);
-        let t = root_along(
-            &|p| field(p).0,
-            m,
-            along,
-            self.iso,
-            reach,
-            self.exact,
-            guess,
-        )?;
-        if !force && t.abs() <= tol {
-            return None;
-        }
-        let p = std::array::from_fn(|k| m[k] + t * along[k]);
-        let normal = normalize(field(p).1);
-        normals
-            .iter()
-            .all(|v| dot(*v, normal) > 0.0)
-            .then_some((p, normal))
+        self.surface_point(&pts, &normals, (!force).then_some(EDGE_SHARE * self.tol))
     }
-}
 
-impl Surface<'_> {
-    /// The surface point along the corners' mean normal through the centre of the
-    /// triangle `pts`, when the centre lies farther than the tolerance from it (None
-    /// as for [`Self::split`]).
+    /// Where a new vertex goes inside the triangle `pts`: see [`Self::surface_point`].
     fn off_centre(&self, pts: [[f64; 3]; 3], normals: [[f64; 3]; 3]) -> Option<Vertex> {
-        if (0..3).any(|i| dot(normals[i], normals[(i + 1) % 3]) <= 0.0) {
-            return None;
-        }
-        let m: [f64; 3] = std::array::from_fn(|k| (pts[0][k] + pts[1][k] + pts[2][k]) / 3.0);
+        self.surface_point(&pts, &normals, Some(self.tol))
+    }
+
+    /// The surface point on the line through the centre of `pts` (an edge's ends or a
+    /// triangle's corners) along the mean of their `normals`, when the centre lies
+    /// farther than `tol` from the surface (always, for None). None when it is within,
+    /// when the corners are within a few tolerances of each other (the surface bends
+    /// there within a few tolerances: noise, creases of the C0 field), when no surface
+    /// lies within reach along that line, or when two corners, or a corner and the point
+    /// found, face apart (by a right angle or more: a fold, a fin narrower than the
+    /// corners' distance, another sheet).
+    fn surface_point(
+        &self,
+        pts: &[[f64; 3]],
+        normals: &[[f64; 3]],
+        tol: Option<f64>,
+    ) -> Option<Vertex> {
+        let n = pts.len() as f64;
+        let m: [f64; 3] = std::array::from_fn(|k| pts.iter().map(|p| p[k]).sum::<f64>() / n);
         let reach = pts
             .iter()
             .map(|p| dot(sub(*p, m), sub(*p, m)).sqrt())
             .fold(0.0, f64::max);
-        if reach <= MIN_SPLIT * self.tol {
+        if 2.0 * reach <= MIN_SPLIT * self.tol {
+            return None;
+        }
+        if (0..normals.len()).any(|i| normals[i + 1..].iter().any(|b| dot(normals[i], *b) <= 0.0)) {
             return None;
         }
         let field = |p: [f64; 3]| self.bt.value_gradient_in(self.view, p);
         let (f, g) = field(m);
-        if (f - self.iso).abs() <= self.tol * dot(g, g).sqrt() {
+        if tol.is_some_and(|tol| (f - self.iso).abs() <= tol * dot(g, g).sqrt()) {
             return None;
         }
-        let along = normalize(std::array::from_fn(|k| normals.iter().map(|n| n[k]).sum()));
+        let along = normalize(std::array::from_fn(|k| normals.iter().map(|v| v[k]).sum()));
         let slope = dot(g, along);
         let guess = (slope != 0.0).then(|| (self.iso - f) / slope);
         let t = root_along(
@@ -571,10 +547,15 @@ impl Surface<'_> {
             self.exact,
             guess,
         )?;
-        if t.abs() <= self.tol {
+        if tol.is_some_and(|tol| t.abs() <= tol) {
             return None;
         }
         let p = std::array::from_fn(|k| m[k] + t * along[k]);
+        // Beyond the grid the field is the boundary's extension, not data.
+        let v = self.bt.transform().to_voxel(p);
+        if (0..3).any(|k| !(v[k] >= 0.0 && v[k] <= self.extent[k])) {
+            return None;
+        }
         let normal = normalize(field(p).1);
         normals
             .iter()
