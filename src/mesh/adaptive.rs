@@ -40,6 +40,9 @@ const EDGE_SHARE: f64 = 0.75;
 /// Edges no longer than this many tolerances are not split.
 const MIN_SPLIT: f64 = 4.0;
 
+/// Fans whose worst cosine is within this of the best one count as equal.
+const FAN_MARGIN: f64 = 1e-6;
+
 /// Cubes per parallel job (results are joined in cube order, for any thread count).
 const CHUNK: usize = 1024;
 
@@ -429,20 +432,26 @@ fn agreement(t: [u32; 3], pos: &[[f64; 3]], nor: &[[f64; 3]]) -> f64 {
 }
 
 /// Triangulates the loop `ids` (in order) as the fan, of those from each vertex, whose
-/// worst triangle agrees best with the vertex normals.
+/// worst triangle agrees best with the vertex normals; of fans within [`FAN_MARGIN`]
+/// of the best, the first (so that a volume convolved in pieces, whose ordinates
+/// differ by rounding, fans a symmetric loop as the whole volume does).
 fn fan(ids: &[u32], pos: &[[f64; 3]], nor: &[[f64; 3]], out: &mut Vec<[u32; 3]>) {
     let n = ids.len();
     let tri = |apex: usize, k: usize| [ids[apex], ids[(apex + k) % n], ids[(apex + k + 1) % n]];
-    let mut best = (f64::NEG_INFINITY, 0);
-    for apex in 0..if n == 3 { 1 } else { n } {
-        let worst = (1..n - 1).fold(f64::INFINITY, |w, k| {
-            w.min(agreement(tri(apex, k), pos, nor))
-        });
-        if worst > best.0 {
-            best = (worst, apex);
-        }
-    }
-    out.extend((1..n - 1).map(|k| tri(best.1, k)));
+    let apexes = if n == 3 { 1 } else { n };
+    let score: Vec<f64> = (0..apexes)
+        .map(|apex| {
+            (1..n - 1).fold(f64::INFINITY, |w, k| {
+                w.min(agreement(tri(apex, k), pos, nor))
+            })
+        })
+        .collect();
+    let best = score.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let apex = score
+        .iter()
+        .position(|&s| s >= best - FAN_MARGIN)
+        .unwrap_or(0);
+    out.extend((1..n - 1).map(|k| tri(apex, k)));
 }
 
 /// Splits `t` at the midpoint vertices `m` of its edges `t0-t1`, `t1-t2`, `t2-t0`
