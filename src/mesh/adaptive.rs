@@ -12,11 +12,15 @@
 //! **Refinement.** An edge whose midpoint lies farther than 3/4 of the tolerance from
 //! the surface is split at the surface point on the line through the midpoint along
 //! the ends' mean normal, and each triangle is split into 2, 3 or 4 along its split
-//! edges. Repeated on the new triangles, at most [`MAX_LEVELS`] times. A decision
-//! depends only on the edge's own ends, so neighbours (also in another box of
+//! edges. A triangle with no split edge whose centre lies farther than the tolerance
+//! has its longest edge off the rim (the cube-face edges) split too, both its triangles
+//! being in the same cube, or, with every edge on the rim, its centre's surface point
+//! added. Repeated on the new triangles, at most [`MAX_LEVELS`] times. A rim edge's
+//! decision depends only on its own ends, so neighbours (also in another box of
 //! [`super::extract_mesh_box`]) split a shared edge alike and the mesh stays
 //! watertight; every vertex is on the exact surface. Edges across a fold (end normals
-//! a right angle or more apart) and edges of a few tolerances are left alone.
+//! a right angle or more apart) and edges of a few tolerances are left alone. The
+//! refinement follows the BT field's own normals; the mesh gets the shading normals.
 
 use std::sync::OnceLock;
 
