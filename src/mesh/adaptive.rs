@@ -14,8 +14,8 @@
 //! the ends' mean normal, and each triangle is split into 2, 3 or 4 along its split
 //! edges. A triangle with no split edge whose centre lies farther than the tolerance
 //! has its longest edge off the rim (the cube-face edges) split too, both its triangles
-//! being in the same cube, or, with every edge on the rim, its centre's surface point
-//! added. Repeated on the new triangles, at most [`MAX_LEVELS`] times. A rim edge's
+//! being in the same cube and still refined, or, without such an edge, its centre's
+//! surface point added. Repeated on the new triangles, at most [`MAX_LEVELS`] times. A rim edge's
 //! decision depends only on its own ends, so neighbours (also in another box of
 //! [`super::extract_mesh_box`]) split a shared edge alike and the mesh stays
 //! watertight; every vertex is on the exact surface. Edges across a fold (end normals
@@ -283,6 +283,13 @@ pub(super) fn mesh(
             })
             .collect();
         tedges.par_sort_unstable();
+        // Edges both of whose triangles are still refined (a split of an edge whose
+        // other triangle is finished would leave a crack there).
+        let shared: Vec<u64> = tedges
+            .chunk_by(|a, b| a == b)
+            .filter(|run| run.len() > 1)
+            .map(|run| run[0])
+            .collect();
         tedges.dedup();
         let mut splits: Vec<Option<Vertex>> = tedges
             .par_iter()
@@ -291,8 +298,9 @@ pub(super) fn mesh(
         let find = |k: u64| tedges.binary_search(&k).ok();
         let on_rim = |k: u64| rim.binary_search(&k).is_ok();
         // Triangles without a split edge whose centre lies too far: their longest edge
-        // off the rim is split after all (both its triangles are in this cube), or,
-        // with every edge on the rim, the centre's surface point becomes a vertex.
+        // off the rim is split after all (both its triangles are in this cube, and
+        // still refined), or, without such an edge, the centre's surface point becomes
+        // a vertex.
         let last = level + 1 == levels;
         let centres: Vec<Option<std::result::Result<u64, Vertex>>> = todo
             .par_iter()
@@ -319,7 +327,7 @@ pub(super) fn mesh(
                 Some(
                     keys.iter()
                         .copied()
-                        .filter(|&k| !on_rim(k))
+                        .filter(|&k| !on_rim(k) && shared.binary_search(&k).is_ok())
                         .max_by(|&a, &b| length(a).total_cmp(&length(b)).then(a.cmp(&b)))
                         .ok_or(off),
                 )
