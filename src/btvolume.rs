@@ -44,6 +44,16 @@ impl Ordinates {
         }
     }
 
+    /// The ordinates `base + offsets[k]` as f64 (one match on the precision for all).
+    #[inline]
+    #[must_use]
+    pub fn gather<const N: usize>(&self, base: usize, offsets: &[usize; N]) -> [f64; N] {
+        match self {
+            Ordinates::F32(v) => std::array::from_fn(|k| v[base + offsets[k]] as f64),
+            Ordinates::F16(v) => std::array::from_fn(|k| v[base + offsets[k]].to_f64()),
+        }
+    }
+
     /// Number of ordinates.
     #[must_use]
     pub fn len(&self) -> usize {
@@ -192,11 +202,7 @@ impl ActiveCubes<'_> {
     #[inline]
     pub(crate) fn tet_coefficients(&self, dims: &LatticeDims, c: [usize; 3], h: usize) -> Coeffs {
         self.read_cube(dims, c, |ord, d, c| {
-            let mut out = [0.0; 20];
-            for (o, i) in out.iter_mut().zip(d.tet_indices(c, h)) {
-                *o = ord.get(i);
-            }
-            out
+            ord.gather(d.cube_base(c), &d.tet_linear_offsets(h))
         })
     }
 
@@ -204,13 +210,9 @@ impl ActiveCubes<'_> {
     /// `i` at offset bit 0 = x, bit 1 = y, bit 2 = z).
     pub(crate) fn corner_values(&self, dims: &LatticeDims, c: [usize; 3]) -> [f64; 8] {
         self.read_cube(dims, c, |ord, d, c| {
-            std::array::from_fn(|i| {
-                ord.get(d.index([
-                    3 * (c[0] + (i & 1)),
-                    3 * (c[1] + (i >> 1 & 1)),
-                    3 * (c[2] + (i >> 2 & 1)),
-                ]))
-            })
+            let offsets =
+                std::array::from_fn(|i| d.index([3 * (i & 1), 3 * (i >> 1 & 1), 3 * (i >> 2 & 1)]));
+            ord.gather(d.cube_base(c), &offsets)
         })
     }
 }
@@ -748,6 +750,15 @@ impl BtVolume {
     pub fn value_gradient(&self, world: [f64; 3]) -> (f64, [f64; 3]) {
         let (v, g) = self.value_gradient_voxel(self.transform.to_voxel(world));
         (v, self.transform.gradient_to_world(g))
+    }
+
+    /// Field value at a world point, read through `view`.
+    pub(crate) fn value_in(&self, view: &ActiveCubes<'_>, world: [f64; 3]) -> f64 {
+        let (c, h, f) = self.locate_voxel(self.transform.to_voxel(world));
+        bezier::eval(
+            &view.tet_coefficients(&self.dims, c, h),
+            crate::lattice::barycentric(f, h),
+        )
     }
 
     /// [`Self::value_gradient`] reading through `view` (made by [`Self::active`]).

@@ -198,6 +198,7 @@ impl LatticeDims {
     }
 
     /// Linear offsets of the 20 coefficients of tetrahedron `h` from the cube corner.
+    #[inline]
     #[must_use]
     pub fn tet_linear_offsets(&self, h: usize) -> [usize; 20] {
         let mut out = [0usize; 20];

@@ -266,9 +266,22 @@ impl Reconstruction {
     /// clamped into the sampled box.
     #[must_use]
     pub fn value_gradient_voxel(&self, v: [f64; 3]) -> (f64, [f64; 3]) {
+        // The common kernel widths with the tap count known to the compiler (the same
+        // sums in the same order).
+        match 2 * self.pad {
+            2 => self.value_gradient_taps(2, v),
+            4 => self.value_gradient_taps(4, v),
+            6 => self.value_gradient_taps(6, v),
+            8 => self.value_gradient_taps(8, v),
+            taps => self.value_gradient_taps(taps, v),
+        }
+    }
+
+    /// [`Self::value_gradient_voxel`] with `taps` (`2 pad`) taps per axis.
+    #[inline(always)]
+    fn value_gradient_taps(&self, taps: usize, v: [f64; 3]) -> (f64, [f64; 3]) {
         const MAX_TAPS: usize = 2 * crate::kernel::MAX_RADIUS;
         let r = self.pad as i64;
-        let taps = 2 * self.pad;
         let mut first = [0usize; 3];
         let mut w = [[0f64; MAX_TAPS]; 3];
         let mut d = [[0f64; MAX_TAPS]; 3];
@@ -287,14 +300,13 @@ impl Reconstruction {
         }
         let data = self.padded.as_slice().expect("standard layout");
         let (_, py, px) = self.padded.dim();
-        let (wx, dx) = (&w[0][..taps], &d[0][..taps]);
         let (mut f, mut gx, mut gy, mut gz) = (0.0, 0.0, 0.0, 0.0);
         for kz in 0..taps {
             let (mut fz, mut gxz, mut gyz) = (0.0, 0.0, 0.0);
             for ky in 0..taps {
                 let at = ((first[2] + kz) * py + first[1] + ky) * px + first[0];
                 let (mut s, mut ds) = (0.0, 0.0);
-                for ((&v, &a), &b) in data[at..at + taps].iter().zip(wx).zip(dx) {
+                for ((&v, &a), &b) in data[at..at + taps].iter().zip(&w[0]).zip(&d[0]) {
                     s += v as f64 * a;
                     ds += v as f64 * b;
                 }

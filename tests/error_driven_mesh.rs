@@ -221,3 +221,64 @@ fn bad_mesh_options_are_refused() {
     );
     assert!(m.is_ok());
 }
+
+/// White noise: ambiguous faces everywhere, so both cubes across a face often have
+/// loops whose fans could take the same diagonal in that face.
+#[test]
+fn noise_meshes_keep_two_triangles_per_edge() {
+    let vol = SampledVolume::from_fn([24, 24, 24], WorldTransform::default(), |p| {
+        // A hash of the sample's index (splitmix64), in [0, 1).
+        let i = p.iter().fold(0u64, |h, &x| h * 64 + x.round() as u64);
+        let mut z = i.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        (z ^ (z >> 31)) as f64 / u64::MAX as f64
+    })
+    .unwrap();
+    let bt = bt_of(&vol, Storage::Lattice);
+    let extent = bt.extent_voxels();
+    // Within `margin` voxels of the grid's boundary.
+    let near_boundary =
+        |p: [f64; 3], margin: f64| (0..3).any(|k| p[k] <= margin || p[k] >= extent[k] - margin);
+    for (tolerance, margin) in [(1e3, 1e-9), (defaults::MESH_TOLERANCE, 1.0)] {
+        let m = extract_mesh(&bt, 0.5, &with_tolerance(tolerance)).unwrap();
+        let over = m.nonmanifold_edges();
+        println!(
+            "noise 24^3, tolerance {tolerance}: {} triangles, {over} edges with more than two, {} open",
+            m.triangles.len(),
+            m.open_edges()
+        );
+        assert!(m.triangles.len() > 40_000);
+        // Where every fan of a loop has a diagonal in a cube face, the loop is
+        // triangulated to a centre point (before: 1 edge in ~1700 had four triangles).
+        assert_eq!(over, 0);
+        // Open edges are the surface's rim on the grid's boundary (refined ones move
+        // off it by less than a voxel).
+        let mut directed: Vec<(u32, u32)> = m
+            .triangles
+            .iter()
+            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+            .collect();
+        directed.sort_unstable();
+        let open: Vec<(u32, u32)> = directed
+            .iter()
+            .copied()
+            .filter(|&(a, b)| directed.binary_search(&(b, a)).is_err())
+            .collect();
+        assert_eq!(open.len(), m.open_edges());
+        for (a, b) in open {
+            let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
+            assert!(
+                near_boundary(pa, margin) && near_boundary(pb, margin),
+                "{pa:?} {pb:?}"
+            );
+        }
+        for (p, n) in m.positions.iter().zip(&m.normals) {
+            assert!(
+                (bt.value(*p) - 0.5).abs() < 1e-8,
+                "vertex {p:?} off the surface"
+            );
+            assert!((dot(*n, *n) - 1.0).abs() < 1e-9);
+        }
+    }
+}

@@ -4,10 +4,13 @@
 //! **Base mesh.** Per active cube, the surface's boundary loops on the cube's faces,
 //! with the faces split along the BT tetrahedra's own diagonals (from a face's lowest
 //! corner to its highest). A loop keeps only its vertices on the cube's axis edges, at
-//! the exact root of the cubic along the edge, and is triangulated as a fan. The case
-//! table (256 corner sign patterns) is made from that rule, so two cubes that share a
-//! face see the same segments on it: the mesh is watertight wherever marching
-//! tetrahedra's is, ambiguous faces included, with marching cubes' triangle count.
+//! the exact root of the cubic along the edge, and is triangulated as a fan with no
+//! diagonal in a cube face (which the neighbour might take too), or, where every fan
+//! has one (loops over ambiguous faces), as triangles to a surface point near its
+//! centre. The case table (256 corner sign patterns) is made from that rule, so two
+//! cubes that share a face see the same segments on it: the mesh is watertight and
+//! manifold wherever marching tetrahedra's is, ambiguous faces included, with marching
+//! cubes' triangle count.
 //!
 //! **Refinement.** An edge whose midpoint lies farther than 3/4 of the tolerance from
 //! the surface is split at the surface point on the line through the midpoint along
@@ -98,6 +101,13 @@ fn axis_edge_corner(e: u8) -> (u8, usize) {
     ((e & 1) << u | (e >> 1 & 1) << v, a)
 }
 
+/// The cube faces that hold axis edge `e` (see [`axis_edge`]), as bits `2 axis + side`.
+fn axis_edge_faces(e: u8) -> u8 {
+    let a = (e / 4) as usize;
+    let (u, v) = ((a + 1) % 3, (a + 2) % 3);
+    1 << (2 * u + (e & 1) as usize) | 1 << (2 * v + (e >> 1 & 1) as usize)
+}
+
 /// Per corner sign pattern (bit `i` set where corner `i` is inside, value >= iso), the
 /// surface's loops as axis edges in order: the inside lies on a loop's left seen from
 /// outside the cube, so a fan over a loop turns counter-clockwise around the normal
@@ -150,6 +160,13 @@ fn loop_table() -> &'static [Vec<Vec<u8>>; 256] {
 /// A vertex: position and unit normal.
 type Vertex = ([f64; 3], [f64; 3]);
 
+/// Marks a base triangle's vertex as its chunk's loop centre `i & !FRESH` (cut edge
+/// vertices are below `2^31`).
+const FRESH: u32 = 1 << 31;
+
+/// A loop of [`loop_table`]: the corner sign pattern and the loop's place in its list.
+type LoopRef = (u8, u8);
+
 /// The error-driven mesh of `iso` over the `active` cubes (see the module doc);
 /// `tolerance` in voxels.
 pub(super) fn mesh(
@@ -166,17 +183,18 @@ pub(super) fn mesh(
     let cubes = dims.cubes;
     let grid = [cubes[0] + 1, cubes[1] + 1, cubes[2] + 1];
     let corner_index = |p: [usize; 3]| (p[0] + grid[0] * (p[1] + grid[1] * p[2])) as u64;
-    // Per cube: its loops as global axis edge keys (3 * corner + axis), loop lengths.
+    // Per cube: its loops as global axis edge keys (3 * corner + axis), and per loop
+    // its table entry (sign pattern, loop).
     let done = stage.sub(0.0, 0.4).counter(active.len());
-    let per_chunk: Vec<(Vec<u64>, Vec<u8>)> = active
+    let per_chunk: Vec<(Vec<u64>, Vec<LoopRef>)> = active
         .par_chunks(CHUNK)
         .map(|chunk| {
-            let (mut keys, mut lens) = (Vec::new(), Vec::new());
+            let (mut keys, mut loops) = (Vec::new(), Vec::new());
             for &c in chunk {
                 let f = view.corner_values(&dims, c);
                 let mask = (0..8).filter(|&i| f[i] >= iso).fold(0, |m, i| m | 1 << i);
-                for lp in &table[mask] {
-                    lens.push(lp.len() as u8);
+                for (j, lp) in table[mask].iter().enumerate() {
+                    loops.push((mask as u8, j as u8));
                     keys.extend(lp.iter().map(|&e| {
                         let (lo, a) = axis_edge_corner(e);
                         let o = corner(lo);
@@ -185,7 +203,7 @@ pub(super) fn mesh(
                 }
             }
             done.add(chunk.len())?;
-            Ok((keys, lens))
+            Ok((keys, loops))
         })
         .collect::<Result<_>>()?;
     // One vertex per cut axis edge, at the exact root along it.
@@ -219,34 +237,6 @@ pub(super) fn mesh(
         .collect::<Result<_>>()?;
     let (mut positions, mut vertex_normals): (Vec<_>, Vec<_>) = verts.into_iter().unzip();
     let mirrored = bt.transform().is_mirrored();
-    // Base triangles: a fan over each loop; the loops' edges are the rim, the edges on
-    // cube faces (shared with the neighbouring cube).
-    let base: Vec<(Vec<[u32; 3]>, Vec<u64>)> = per_chunk
-        .par_iter()
-        .map(|(keys, lens)| {
-            let (mut tris, mut rim) = (Vec::new(), Vec::new());
-            let mut at = 0;
-            for &n in lens {
-                let mut ids: Vec<u32> = keys[at..at + n as usize]
-                    .iter()
-                    .map(|k| edges.binary_search(k).unwrap_or(0) as u32)
-                    .collect();
-                // A mirroring direction matrix turns the loops around in world space.
-                if mirrored {
-                    ids.reverse();
-                }
-                at += n as usize;
-                fan(&ids, &positions, &vertex_normals, &mut tris);
-                rim.extend((0..ids.len()).map(|i| edge_key(ids[i], ids[(i + 1) % ids.len()])));
-            }
-            (tris, rim)
-        })
-        .collect();
-    let mut rim: Vec<u64> = base.iter().flat_map(|b| b.1.iter().copied()).collect();
-    rim.par_sort_unstable();
-    let mut todo: Vec<[u32; 3]> = base.into_iter().flat_map(|b| b.0).collect();
-    drop(per_chunk);
-    // Refinement.
     let voxel = bt
         .transform()
         .spacing
@@ -260,6 +250,73 @@ pub(super) fn mesh(
         exact: 1e-9 * voxel,
         extent: bt.extent_voxels(),
     };
+    // Base triangles: a fan over each loop (see [`fan`]), or, where every fan has a
+    // diagonal in a cube face, triangles to a surface point near the loop's centre. The
+    // loops' edges are the rim, the edges on cube faces (shared with the neighbouring
+    // cube).
+    let base: Vec<(Vec<Todo>, Vec<Vertex>)> = per_chunk
+        .par_iter()
+        .map(|(keys, loops)| {
+            let (mut tris, mut centres) = (Vec::new(), Vec::new());
+            let mut at = 0;
+            for &(mask, j) in loops {
+                let lp = &table[mask as usize][j as usize];
+                let mut ids: Vec<u32> = keys[at..at + lp.len()]
+                    .iter()
+                    .map(|k| edges.binary_search(k).unwrap_or(0) as u32)
+                    .collect();
+                let mut faces: Vec<u8> = lp.iter().map(|&e| axis_edge_faces(e)).collect();
+                // A mirroring direction matrix turns the loops around in world space.
+                if mirrored {
+                    ids.reverse();
+                    faces.reverse();
+                }
+                at += lp.len();
+                if fan(&ids, &faces, &positions, &vertex_normals, &mut tris) {
+                    continue;
+                }
+                let pts: Vec<[f64; 3]> = ids.iter().map(|&i| positions[i as usize]).collect();
+                match surface.loop_centre(&pts) {
+                    Some(v) => {
+                        let c = FRESH | centres.len() as u32;
+                        centres.push(v);
+                        let n = ids.len();
+                        tris.extend((0..n).map(|i| Todo {
+                            v: [ids[i], ids[(i + 1) % n], c],
+                            rim: 0b001,
+                            fine: 0,
+                        }));
+                    }
+                    // Without one, the fan from the loop's first vertex.
+                    None => {
+                        tris.extend((1..ids.len() - 1).map(|k| loop_triangle(&ids, 0, k, k + 1)))
+                    }
+                }
+            }
+            (tris, centres)
+        })
+        .collect();
+    // The loop centres get the vertices after the cut edges', chunk by chunk.
+    let mut todo: Vec<Todo> = Vec::new();
+    for (tris, centres) in base {
+        let first = positions.len() as u32;
+        todo.extend(tris.into_iter().map(|t| Todo {
+            v: t.v.map(|i| {
+                if i & FRESH != 0 {
+                    first + (i & !FRESH)
+                } else {
+                    i
+                }
+            }),
+            ..t
+        }));
+        for (p, n) in centres {
+            positions.push(p);
+            vertex_normals.push(n);
+        }
+    }
+    drop(per_chunk);
+    // Refinement.
     let cap = max_triangles();
     let mut triangles: Vec<[u32; 3]> = Vec::new();
     let levels = MAX_LEVELS;
@@ -271,72 +328,54 @@ pub(super) fn mesh(
         if triangles.len() + todo.len() > cap {
             return Err(too_large(iso));
         }
-        // The edges of the triangles to check, each decided once.
-        let mut tedges: Vec<u64> = todo
+        let level_edges = Edges::of(&todo, positions.len());
+        // Each edge decided once; an edge kept at an earlier level is kept again.
+        let mut splits: Vec<Option<Vertex>> = level_edges
+            .keys
             .par_iter()
-            .flat_map_iter(|t| {
-                [
-                    edge_key(t[0], t[1]),
-                    edge_key(t[1], t[2]),
-                    edge_key(t[2], t[0]),
-                ]
+            .zip(&level_edges.flags)
+            .map(|(&k, &f)| {
+                (f & FINE == 0)
+                    .then(|| surface.split(ends(k, &positions, &vertex_normals), false))
+                    .flatten()
             })
             .collect();
-        tedges.par_sort_unstable();
-        // Edges both of whose triangles are still refined (a split of an edge whose
-        // other triangle is finished would leave a crack there).
-        let shared: Vec<u64> = tedges
-            .chunk_by(|a, b| a == b)
-            .filter(|run| run.len() > 1)
-            .map(|run| run[0])
-            .collect();
-        tedges.dedup();
-        let mut splits: Vec<Option<Vertex>> = tedges
-            .par_iter()
-            .map(|&k| surface.split(ends(k, &positions, &vertex_normals), false))
-            .collect();
-        let find = |k: u64| tedges.binary_search(&k).ok();
-        let on_rim = |k: u64| rim.binary_search(&k).is_ok();
         // Triangles without a split edge whose centre lies too far: their longest edge
         // off the rim is split after all (both its triangles are in this cube, and
         // still refined), or, without such an edge, the centre's surface point becomes
         // a vertex.
         let last = level + 1 == levels;
-        let centres: Vec<Option<std::result::Result<u64, Vertex>>> = todo
+        let centres: Vec<Option<std::result::Result<u32, Vertex>>> = todo
             .par_iter()
-            .map(|t| {
-                let keys = [
-                    edge_key(t[0], t[1]),
-                    edge_key(t[1], t[2]),
-                    edge_key(t[2], t[0]),
-                ];
-                if last
-                    || keys
-                        .iter()
-                        .any(|&k| find(k).is_some_and(|i| splits[i].is_some()))
-                {
+            .enumerate()
+            .map(|(i, t)| {
+                let ids = level_edges.of_triangle(i);
+                if last || ids.iter().any(|&e| splits[e as usize].is_some()) {
                     return None;
                 }
-                let p = t.map(|i| positions[i as usize]);
-                let n = t.map(|i| vertex_normals[i as usize]);
+                let p = t.v.map(|i| positions[i as usize]);
+                let n = t.v.map(|i| vertex_normals[i as usize]);
                 let off = surface.off_centre(p, n)?;
-                let length = |k: u64| {
-                    let (e, _) = ends(k, &positions, &vertex_normals);
-                    dot(sub(e[0], e[1]), sub(e[0], e[1]))
+                let length = |e: u32| {
+                    let (p, _) = ends(level_edges.keys[e as usize], &positions, &vertex_normals);
+                    dot(sub(p[0], p[1]), sub(p[0], p[1]))
                 };
                 Some(
-                    keys.iter()
+                    ids.iter()
                         .copied()
-                        .filter(|&k| !on_rim(k) && shared.binary_search(&k).is_ok())
+                        .filter(|&e| {
+                            level_edges.flags[e as usize] & RIM == 0
+                                && level_edges.uses[e as usize] > 1
+                        })
                         .max_by(|&a, &b| length(a).total_cmp(&length(b)).then(a.cmp(&b)))
                         .ok_or(off),
                 )
             })
             .collect();
-        let mut forced: Vec<usize> = centres
+        let mut forced: Vec<u32> = centres
             .iter()
             .filter_map(|c| match c {
-                Some(Ok(k)) => find(*k),
+                Some(Ok(e)) => Some(*e),
                 _ => None,
             })
             .collect();
@@ -344,12 +383,17 @@ pub(super) fn mesh(
         forced.dedup();
         let made: Vec<Option<Vertex>> = forced
             .par_iter()
-            .map(|&i| surface.split(ends(tedges[i], &positions, &vertex_normals), true))
+            .map(|&e| {
+                surface.split(
+                    ends(level_edges.keys[e as usize], &positions, &vertex_normals),
+                    true,
+                )
+            })
             .collect();
-        for (&i, v) in forced.iter().zip(made) {
-            splits[i] = v;
+        for (&e, v) in forced.iter().zip(made) {
+            splits[e as usize] = v;
         }
-        let mut mid = vec![u32::MAX; tedges.len()];
+        let mut mid = vec![u32::MAX; level_edges.keys.len()];
         for (m, s) in mid.iter_mut().zip(splits) {
             if let Some((p, n)) = s {
                 *m = positions.len() as u32;
@@ -361,40 +405,24 @@ pub(super) fn mesh(
             return Err(too_large(iso));
         }
         // Per triangle: split along its split edges, or at its centre.
-        let mid_of = |a: u32, b: u32| find(edge_key(a, b)).map_or(u32::MAX, |i| mid[i]);
-        let plans: Vec<[u32; 3]> = todo
-            .par_iter()
-            .map(|t| [mid_of(t[0], t[1]), mid_of(t[1], t[2]), mid_of(t[2], t[0])])
-            .collect();
         let mut next = Vec::new();
-        for ((t, m), centre) in todo.iter().zip(plans).zip(centres) {
+        for (i, (t, centre)) in todo.iter().zip(centres).enumerate() {
+            let m = level_edges.of_triangle(i).map(|e| mid[e as usize]);
             if m.iter().any(|&x| x != u32::MAX) {
-                split_triangle(*t, m, &positions, &mut next);
+                split_triangle(t, m, &positions, &mut next);
             } else if let Some(Err((p, n))) = centre {
                 let c = positions.len() as u32;
                 positions.push(p);
                 vertex_normals.push(n);
-                next.extend([[t[0], t[1], c], [t[1], t[2], c], [t[2], t[0], c]]);
+                let [a, b, d] = t.v;
+                next.extend([[a, b, c], [b, d, c], [d, a, c]].map(|v| t.child(v, m)));
             } else {
-                triangles.push(*t);
+                triangles.push(t.v);
             }
         }
-        // A split rim edge leaves two rim edges.
-        rim = rim
-            .par_iter()
-            .flat_map_iter(|&k| {
-                let (a, b) = ((k >> 32) as u32, (k & 0xffff_ffff) as u32);
-                match find(k).map(|i| mid[i]).filter(|&m| m != u32::MAX) {
-                    Some(m) => [edge_key(a, m), edge_key(m, b)],
-                    None => [k, u64::MAX],
-                }
-            })
-            .filter(|&k| k != u64::MAX)
-            .collect();
-        rim.par_sort_unstable();
         todo = next;
     }
-    triangles.append(&mut todo);
+    triangles.extend(todo.iter().map(|t| t.v));
     if triangles.len() > cap {
         return Err(too_large(iso));
     }
@@ -422,6 +450,123 @@ fn too_large(iso: f64) -> Error {
     ))
 }
 
+/// Edge flag: on the rim (a cube face), decided by the edge alone.
+const RIM: u8 = 1;
+/// Edge flag: tested and kept at an earlier level (the test would keep it again).
+const FINE: u8 = 2;
+
+/// A triangle being refined: its vertices, and per edge `e` (from `v[e]` to
+/// `v[(e + 1) % 3]`) the [`RIM`] and [`FINE`] flags, as bits `e` of `rim` and `fine`.
+#[derive(Clone, Copy, Debug)]
+struct Todo {
+    v: [u32; 3],
+    rim: u8,
+    fine: u8,
+}
+
+impl Todo {
+    /// The flags of edge `e`.
+    fn flags(&self, e: usize) -> u8 {
+        ((self.rim >> e & 1) * RIM) | ((self.fine >> e & 1) * FINE)
+    }
+
+    /// The child triangle `v` of this triangle split at the midpoints `m` of its edges
+    /// (`u32::MAX`: kept, after this level's test): a child edge that is a kept edge
+    /// is [`FINE`] and on the rim where it was, a half of a split edge is on the rim
+    /// where that edge was, every other edge is new.
+    fn child(&self, v: [u32; 3], m: [u32; 3]) -> Todo {
+        let (mut rim, mut fine) = (0, 0);
+        for k in 0..3 {
+            let (p, q) = (v[k], v[(k + 1) % 3]);
+            for (e, &mid) in m.iter().enumerate() {
+                let (a, b) = (self.v[e], self.v[(e + 1) % 3]);
+                let same = |x: u32, y: u32| (p == x && q == y) || (p == y && q == x);
+                if mid == u32::MAX && same(a, b) {
+                    rim |= (self.rim >> e & 1) << k;
+                    fine |= 1 << k;
+                } else if mid != u32::MAX && (same(a, mid) || same(mid, b)) {
+                    rim |= (self.rim >> e & 1) << k;
+                }
+            }
+        }
+        Todo { v, rim, fine }
+    }
+}
+
+/// The edges of the triangles of one refinement level, each once, in key order.
+struct Edges {
+    /// [`edge_key`]s.
+    keys: Vec<u64>,
+    /// The [`RIM`] and [`FINE`] flags (of any of the edge's triangles).
+    flags: Vec<u8>,
+    /// How many of the triangles have the edge (2 inside a closed surface).
+    uses: Vec<u8>,
+    /// Per triangle `t` and its edge `e`, at `3 t + e`, the edge's index.
+    index: Vec<u32>,
+}
+
+impl Edges {
+    /// The edges of `todo`, whose vertices are below `vertices`: the triangles' edge
+    /// slots `3 t + e` bucketed by their lower vertex (a counting sort), each bucket
+    /// sorted by the upper one, so in key order.
+    fn of(todo: &[Todo], vertices: usize) -> Self {
+        let ends = |s: usize| {
+            let (t, e) = (&todo[s / 3].v, s % 3);
+            let (a, b) = (t[e], t[(e + 1) % 3]);
+            (a.min(b), a.max(b))
+        };
+        let slots = 3 * todo.len();
+        let mut start = vec![0u32; vertices + 1];
+        for s in 0..slots {
+            start[ends(s).0 as usize + 1] += 1;
+        }
+        for v in 0..vertices {
+            start[v + 1] += start[v];
+        }
+        let mut order = vec![0u32; slots];
+        let mut fill = start.clone();
+        for s in 0..slots {
+            let lo = ends(s).0 as usize;
+            order[fill[lo] as usize] = s as u32;
+            fill[lo] += 1;
+        }
+        drop(fill);
+        let (mut keys, mut flags, mut uses) = (Vec::new(), Vec::new(), Vec::new());
+        let mut index = vec![0u32; slots];
+        for v in 0..vertices {
+            let bucket = &mut order[start[v] as usize..start[v + 1] as usize];
+            bucket.sort_unstable_by_key(|&s| ends(s as usize).1);
+            for run in bucket.chunk_by(|&a, &b| ends(a as usize).1 == ends(b as usize).1) {
+                let id = keys.len() as u32;
+                let mut f = 0;
+                for &s in run {
+                    index[s as usize] = id;
+                    f |= todo[s as usize / 3].flags(s as usize % 3);
+                }
+                let (a, b) = ends(run[0] as usize);
+                keys.push(edge_key(a, b));
+                flags.push(f);
+                uses.push(run.len().min(255) as u8);
+            }
+        }
+        Edges {
+            keys,
+            flags,
+            uses,
+            index,
+        }
+    }
+
+    /// The indices of triangle `t`'s three edges.
+    fn of_triangle(&self, t: usize) -> [u32; 3] {
+        [
+            self.index[3 * t],
+            self.index[3 * t + 1],
+            self.index[3 * t + 2],
+        ]
+    }
+}
+
 /// Key of the edge between vertices `a` and `b`, either way round.
 fn edge_key(a: u32, b: u32) -> u64 {
     (u64::from(a.min(b)) << 32) | u64::from(a.max(b))
@@ -443,18 +588,29 @@ fn agreement(t: [u32; 3], pos: &[[f64; 3]], nor: &[[f64; 3]]) -> f64 {
     }
 }
 
-/// Triangulates the loop `ids` (in order) as the fan, of those from each vertex, whose
-/// worst triangle agrees best with the vertex normals; of fans within [`FAN_MARGIN`]
-/// of the best, the first (so that a volume convolved in pieces, whose ordinates
-/// differ by rounding, fans a symmetric loop as the whole volume does).
-fn fan(ids: &[u32], pos: &[[f64; 3]], nor: &[[f64; 3]], out: &mut Vec<[u32; 3]>) {
+/// Triangulates the loop `ids` (in order; `faces`: the cube faces each vertex is on,
+/// see [`axis_edge_faces`]) as the fan, of those from each vertex, whose worst
+/// triangle agrees best with the vertex normals; of fans within [`FAN_MARGIN`] of the
+/// best, the first (so that a volume convolved in pieces, whose ordinates differ by
+/// rounding, fans a symmetric loop as the whole volume does). Only fans without a
+/// diagonal in one of the cube's faces count, where the neighbour across that face may
+/// take the same diagonal (four triangles on an edge): false, and nothing made, when
+/// every fan has one.
+fn fan(ids: &[u32], faces: &[u8], pos: &[[f64; 3]], nor: &[[f64; 3]], out: &mut Vec<Todo>) -> bool {
     let n = ids.len();
-    let tri = |apex: usize, k: usize| [ids[apex], ids[(apex + k) % n], ids[(apex + k + 1) % n]];
     let apexes = if n == 3 { 1 } else { n };
+    let through = |apex: usize| (2..n - 1).all(|k| faces[apex] & faces[(apex + k) % n] == 0);
+    if !(0..apexes).any(through) {
+        return false;
+    }
     let score: Vec<f64> = (0..apexes)
         .map(|apex| {
+            if !through(apex) {
+                return f64::NEG_INFINITY;
+            }
             (1..n - 1).fold(f64::INFINITY, |w, k| {
-                w.min(agreement(tri(apex, k), pos, nor))
+                let t = loop_triangle(ids, apex, (apex + k) % n, (apex + k + 1) % n);
+                w.min(agreement(t.v, pos, nor))
             })
         })
         .collect();
@@ -463,13 +619,27 @@ fn fan(ids: &[u32], pos: &[[f64; 3]], nor: &[[f64; 3]], out: &mut Vec<[u32; 3]>)
         .iter()
         .position(|&s| s >= best - FAN_MARGIN)
         .unwrap_or(0);
-    out.extend((1..n - 1).map(|k| tri(apex, k)));
+    out.extend((1..n - 1).map(|k| loop_triangle(ids, apex, (apex + k) % n, (apex + k + 1) % n)));
+    true
+}
+
+/// The triangle of loop vertices `i`, `k`, `j` (in loop order, turning as the loop
+/// does), its sides along the loop on the rim.
+fn loop_triangle(ids: &[u32], i: usize, k: usize, j: usize) -> Todo {
+    let n = ids.len();
+    let along = |a: usize, b: usize| u8::from((a + 1) % n == b);
+    Todo {
+        v: [ids[i], ids[k], ids[j]],
+        rim: along(i, k) | along(k, j) << 1 | along(j, i) << 2,
+        fine: 0,
+    }
 }
 
 /// Splits `t` at the midpoint vertices `m` of its edges `t0-t1`, `t1-t2`, `t2-t0`
 /// (`u32::MAX` where an edge is kept), keeping its orientation; of the two ways to
 /// split the quadrilateral left by two split edges, the shorter diagonal.
-fn split_triangle(t: [u32; 3], m: [u32; 3], pos: &[[f64; 3]], out: &mut Vec<[u32; 3]>) {
+fn split_triangle(parent: &Todo, m: [u32; 3], pos: &[[f64; 3]], out: &mut Vec<Todo>) {
+    let t = parent.v;
     let kept = m.iter().filter(|&&x| x == u32::MAX).count();
     // Rotate so that the pattern starts at edge 0.
     let r = match kept {
@@ -479,24 +649,19 @@ fn split_triangle(t: [u32; 3], m: [u32; 3], pos: &[[f64; 3]], out: &mut Vec<[u32
     };
     let [a, b, c] = [t[r], t[(r + 1) % 3], t[(r + 2) % 3]];
     let [ab, bc, ca] = [m[r], m[(r + 1) % 3], m[(r + 2) % 3]];
-    match kept {
-        0 => out.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]),
+    let len = |p: u32, q: u32| {
+        let d = sub(pos[p as usize], pos[q as usize]);
+        dot(d, d)
+    };
+    let children: &[[u32; 3]] = match kept {
+        0 => &[[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]],
         // Edges a-b and b-c split, c-a kept.
-        1 => {
-            out.push([ab, b, bc]);
-            let len = |p: u32, q: u32| {
-                let d = sub(pos[p as usize], pos[q as usize]);
-                dot(d, d)
-            };
-            if len(a, bc) <= len(ab, c) {
-                out.extend([[a, ab, bc], [a, bc, c]]);
-            } else {
-                out.extend([[a, ab, c], [ab, bc, c]]);
-            }
-        }
+        1 if len(a, bc) <= len(ab, c) => &[[ab, b, bc], [a, ab, bc], [a, bc, c]],
+        1 => &[[ab, b, bc], [a, ab, c], [ab, bc, c]],
         // Edge a-b split.
-        _ => out.extend([[a, ab, c], [ab, b, c]]),
-    }
+        _ => &[[a, ab, c], [ab, b, c]],
+    };
+    out.extend(children.iter().map(|&v| parent.child(v, m)));
 }
 
 /// The exact surface as the refinement sees it.
@@ -523,6 +688,37 @@ impl Surface<'_> {
     /// Where a new vertex goes inside the triangle `pts`: see [`Self::surface_point`].
     fn off_centre(&self, pts: [[f64; 3]; 3], normals: [[f64; 3]; 3]) -> Option<Vertex> {
         self.surface_point(&pts, &normals, Some(self.tol))
+    }
+
+    /// A surface point for the centre of the loop `pts`: from their centroid along the
+    /// field's gradient there (Newton's guess first), within the loop's reach and in
+    /// the grid. None where there is none.
+    fn loop_centre(&self, pts: &[[f64; 3]]) -> Option<Vertex> {
+        let n = pts.len() as f64;
+        let m: [f64; 3] = std::array::from_fn(|k| pts.iter().map(|p| p[k]).sum::<f64>() / n);
+        let reach = pts
+            .iter()
+            .map(|p| dot(sub(*p, m), sub(*p, m)).sqrt())
+            .fold(0.0, f64::max);
+        let (f, g) = self.bt.value_gradient_in(self.view, m);
+        let slope = dot(g, g).sqrt();
+        if slope.is_nan() || slope <= 0.0 {
+            return None;
+        }
+        let along = g.map(|v| v / slope);
+        let value = |p| self.bt.value_in(self.view, p);
+        let guess = Some((self.iso - f) / slope);
+        let t = root_along(&value, m, along, self.iso, reach, self.exact, guess)?;
+        let p = std::array::from_fn(|k| m[k] + t * along[k]);
+        self.in_grid(p)
+            .then(|| (p, normalize(self.bt.value_gradient_in(self.view, p).1)))
+    }
+
+    /// Whether world point `p` is inside the grid (beyond it the field is the
+    /// boundary's extension, not data).
+    fn in_grid(&self, p: [f64; 3]) -> bool {
+        let v = self.bt.transform().to_voxel(p);
+        (0..3).all(|k| v[k] >= 0.0 && v[k] <= self.extent[k])
     }
 
     /// The surface point on the line through the centre of `pts` (an edge's ends or a
@@ -560,7 +756,7 @@ impl Surface<'_> {
         let slope = dot(g, along);
         let guess = (slope != 0.0).then(|| (self.iso - f) / slope);
         let t = root_along(
-            &|p| field(p).0,
+            &|p| self.bt.value_in(self.view, p),
             m,
             along,
             self.iso,
@@ -572,9 +768,7 @@ impl Surface<'_> {
             return None;
         }
         let p = std::array::from_fn(|k| m[k] + t * along[k]);
-        // Beyond the grid the field is the boundary's extension, not data.
-        let v = self.bt.transform().to_voxel(p);
-        if (0..3).any(|k| !(v[k] >= 0.0 && v[k] <= self.extent[k])) {
+        if !self.in_grid(p) {
             return None;
         }
         let normal = normalize(field(p).1);

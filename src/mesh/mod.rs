@@ -91,6 +91,22 @@ impl Mesh {
             .filter(|run| run.len() != 1 || !has((run[0].1, run[0].0)))
             .count()
     }
+
+    /// Edges with more than two triangles (counted among [`Self::open_edges`] too).
+    #[must_use]
+    pub fn nonmanifold_edges(&self) -> usize {
+        let mut edges: Vec<(u32, u32)> = self
+            .triangles
+            .iter()
+            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+            .map(|(a, b)| (a.min(b), a.max(b)))
+            .collect();
+        edges.par_sort_unstable();
+        edges
+            .par_chunk_by(|a, b| a == b)
+            .filter(|run| run.len() > 2)
+            .count()
+    }
 }
 
 /// How far a mesh's flat triangles lie from the exact isosurface, in voxels (the
