@@ -309,7 +309,10 @@ impl BtVolume {
                 ordinates.len()
             )));
         }
-        if let Some(i) = ordinates.iter().position(|v| !v.is_finite()) {
+        // In parallel, then the first bad one (only when there is one).
+        let finite = |c: &[f32]| c.iter().all(|v| v.is_finite());
+        if !ordinates.par_chunks(1 << 16).all(finite) {
+            let i = ordinates.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(invalid(format!("ordinate {i} is not finite")));
         }
         let ordinates = match precision {

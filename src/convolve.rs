@@ -520,11 +520,32 @@ fn correlate_rows<'s>(
     }
 }
 
-/// `out[i] += w * src[i]`, vectorised like [`correlate_rows`].
+/// `out[i] = sum over (src, w) in rows of w * src[i]`, the rows added one at a time in
+/// order (as `out[i] += w * src[i]` row after row from zero would), in blocks of 16
+/// outputs kept in registers; vectorised like [`correlate_rows`].
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
-fn axpy(out: &mut [f32], src: &[f32], w: f32) {
-    for (o, &s) in out.iter_mut().zip(src) {
-        *o += w * s;
+fn combine_rows(out: &mut [f32], rows: &[(&[f32], f32)]) {
+    const B: usize = 16;
+    let mut blocks = out.chunks_exact_mut(B);
+    let mut at = 0;
+    for block in &mut blocks {
+        let mut loc = [0f32; B];
+        for &(src, w) in rows {
+            let s = &src[at..at + B];
+            for j in 0..B {
+                loc[j] += w * s[j];
+            }
+        }
+        block.copy_from_slice(&loc);
+        at += B;
+    }
+    let rest = blocks.into_remainder();
+    for (j, o) in rest.iter_mut().enumerate() {
+        let mut v = 0f32;
+        for &(src, w) in rows {
+            v += w * src[at + j];
+        }
+        *o = v;
     }
 }
 
@@ -582,15 +603,16 @@ fn separable_convolve(
         .enumerate()
         .try_for_each(|(z, out)| {
             stage.check()?;
+            let mut rows = Vec::with_capacity(taps);
             for (m, orow) in out.chunks_mut(l[0]).enumerate() {
                 let (q, p) = (m / ph, m % ph);
-                for t in 0..taps {
-                    let wt = w[p][t];
-                    if wt == 0.0 {
-                        continue;
-                    }
-                    axpy(orow, &a[(z * py + q + t) * l[0]..][..l[0]], wt);
-                }
+                rows.clear();
+                rows.extend(
+                    (0..taps)
+                        .filter(|&t| w[p][t] != 0.0)
+                        .map(|t| (&a[(z * py + q + t) * l[0]..][..l[0]], w[p][t])),
+                );
+                combine_rows(orow, &rows);
             }
             Ok::<_, Error>(())
         })?;
@@ -604,15 +626,17 @@ fn separable_convolve(
         .enumerate()
         .try_for_each(|(q, out)| {
             stage.check()?;
+            let mut rows = Vec::with_capacity(taps);
             for y in 0..l[1] {
                 for (p, oplane) in out.chunks_mut(plane).enumerate() {
                     let orow = &mut oplane[y * l[0]..(y + 1) * l[0]];
-                    for t in 0..taps {
-                        let wt = w[p][t];
-                        if wt != 0.0 {
-                            axpy(orow, &b[(q + t) * plane + y * l[0]..][..l[0]], wt);
-                        }
-                    }
+                    rows.clear();
+                    rows.extend(
+                        (0..taps)
+                            .filter(|&t| w[p][t] != 0.0)
+                            .map(|t| (&b[(q + t) * plane + y * l[0]..][..l[0]], w[p][t])),
+                    );
+                    combine_rows(orow, &rows);
                 }
             }
             Ok::<_, Error>(())

@@ -295,21 +295,44 @@ where
             for (y, row) in plane.chunks_mut(p[0]).enumerate() {
                 let base = (p[0] * (y + p[1] * z)) as isize;
                 let ph_yz = 3 * (y % 3) + 9 * (z % 3);
-                for (x, o) in row.iter_mut().enumerate() {
-                    let ph = x % 3 + ph_yz;
-                    if ph == 0 {
-                        continue;
+                // Each x phase of the row on its own, with its stencil's length known
+                // to the compiler (edge points 4 terms, face points 10).
+                for px in 0..3 {
+                    let terms = &lin[ph_yz + px];
+                    match terms.len() {
+                        _ if ph_yz + px == 0 => {}
+                        4 => apply_stencil(4, terms, values, base, row, px),
+                        10 => apply_stencil(10, terms, values, base, row, px),
+                        n => apply_stencil(n, terms, values, base, row, px),
                     }
-                    let at = base + x as isize;
-                    let mut acc = 0.0f64;
-                    for &(off, w) in &lin[ph] {
-                        acc += w * values[(at + off) as usize].into();
-                    }
-                    *o = T::from_f64(acc);
                 }
             }
         });
     Ok(out)
+}
+
+/// `row[x] = sum of w * values[base + x + off]` over the `n` `terms` (in order), for the
+/// row's points `x = px, px + 3, ...`.
+#[inline(always)]
+fn apply_stencil<T>(
+    n: usize,
+    terms: &[(isize, f64)],
+    values: &[T],
+    base: isize,
+    row: &mut [T],
+    px: usize,
+) where
+    T: Copy + Into<f64> + FromF64,
+{
+    let terms = &terms[..n];
+    for (x, o) in row.iter_mut().enumerate().skip(px).step_by(3) {
+        let at = base + x as isize;
+        let mut acc = 0.0f64;
+        for &(off, w) in terms {
+            acc += w * values[(at + off) as usize].into();
+        }
+        *o = T::from_f64(acc);
+    }
 }
 
 /// Conversion from f64 used by generic lattice code.
