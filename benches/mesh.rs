@@ -80,7 +80,7 @@ fn main() {
             let ratio =
                 |x: f64, y: Option<f64>| y.map_or(String::new(), |y| format!("({:.2}x)", x / y));
             println!(
-                "  {label:<34} {:>9} triangles {:<7} {tm:>7.3} s {:<8} distance max {:.3} p99.9 {:.3} mean {:.4} voxel, {} open edges, turning {:.4}",
+                "  {label:<34} {:>9} triangles {:<7} {tm:>7.3} s {:<8} distance max {:.3} p99.9 {:.3} mean {:.4} voxel, {} open edges ({} with more than two triangles), turning {:.4}",
                 mesh.triangles.len(),
                 ratio(mesh.triangles.len() as f64, fe.map(|f| f.0 as f64)),
                 ratio(tm, fe.map(|f| f.2)),
@@ -88,6 +88,7 @@ fn main() {
                 d.p999,
                 d.mean,
                 mesh.open_edges(),
+                mesh.nonmanifold_edges(),
                 mesh.normal_turning_rate(),
             );
         }

@@ -694,12 +694,7 @@ impl Surface<'_> {
     /// field's gradient there (Newton's guess first), within the loop's reach and in
     /// the grid. None where there is none.
     fn loop_centre(&self, pts: &[[f64; 3]]) -> Option<Vertex> {
-        let n = pts.len() as f64;
-        let m: [f64; 3] = std::array::from_fn(|k| pts.iter().map(|p| p[k]).sum::<f64>() / n);
-        let reach = pts
-            .iter()
-            .map(|p| dot(sub(*p, m), sub(*p, m)).sqrt())
-            .fold(0.0, f64::max);
+        let (m, reach) = centroid_reach(pts);
         let (f, g) = self.bt.value_gradient_in(self.view, m);
         let slope = dot(g, g).sqrt();
         if slope.is_nan() || slope <= 0.0 {
@@ -735,12 +730,7 @@ impl Surface<'_> {
         normals: &[[f64; 3]],
         tol: Option<f64>,
     ) -> Option<Vertex> {
-        let n = pts.len() as f64;
-        let m: [f64; 3] = std::array::from_fn(|k| pts.iter().map(|p| p[k]).sum::<f64>() / n);
-        let reach = pts
-            .iter()
-            .map(|p| dot(sub(*p, m), sub(*p, m)).sqrt())
-            .fold(0.0, f64::max);
+        let (m, reach) = centroid_reach(pts);
         if 2.0 * reach <= MIN_SPLIT * self.tol {
             return None;
         }
@@ -777,6 +767,17 @@ impl Surface<'_> {
             .all(|v| dot(*v, normal) > 0.0)
             .then_some((p, normal))
     }
+}
+
+/// The centroid of `pts` and their largest distance from it.
+fn centroid_reach(pts: &[[f64; 3]]) -> ([f64; 3], f64) {
+    let n = pts.len() as f64;
+    let m: [f64; 3] = std::array::from_fn(|k| pts.iter().map(|p| p[k]).sum::<f64>() / n);
+    let reach = pts
+        .iter()
+        .map(|p| dot(sub(*p, m), sub(*p, m)).sqrt())
+        .fold(0.0, f64::max);
+    (m, reach)
 }
 
 /// The ends of edge `k` (see [`edge_key`]) with their normals.

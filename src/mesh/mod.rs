@@ -44,13 +44,7 @@ impl Mesh {
     /// without edges.
     #[must_use]
     pub fn normal_turning_rate(&self) -> f64 {
-        let mut edges: Vec<(u32, u32)> = self
-            .triangles
-            .iter()
-            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
-            .map(|(a, b)| (a.min(b), a.max(b)))
-            .collect();
-        edges.par_sort_unstable();
+        let mut edges = self.sorted_edges();
         edges.dedup();
         // Fixed chunks summed in order: the same bits for any thread count.
         let sums: Vec<(f64, f64)> = edges
@@ -95,6 +89,15 @@ impl Mesh {
     /// Edges with more than two triangles (counted among [`Self::open_edges`] too).
     #[must_use]
     pub fn nonmanifold_edges(&self) -> usize {
+        self.sorted_edges()
+            .par_chunk_by(|a, b| a == b)
+            .filter(|run| run.len() > 2)
+            .count()
+    }
+
+    /// Every triangle's three edges as (lower, upper) vertex pairs, sorted (an edge
+    /// once per triangle).
+    fn sorted_edges(&self) -> Vec<(u32, u32)> {
         let mut edges: Vec<(u32, u32)> = self
             .triangles
             .iter()
@@ -103,9 +106,6 @@ impl Mesh {
             .collect();
         edges.par_sort_unstable();
         edges
-            .par_chunk_by(|a, b| a == b)
-            .filter(|run| run.len() > 2)
-            .count()
     }
 }
 
