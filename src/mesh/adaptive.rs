@@ -363,6 +363,9 @@ pub(super) fn mesh(
                 Some(
                     ids.iter()
                         .copied()
+                        // Only an edge both of whose triangles are still refined:
+                        // splitting one whose other triangle is finished would
+                        // leave a crack.
                         .filter(|&e| {
                             level_edges.flags[e as usize] & RIM == 0
                                 && level_edges.uses[e as usize] > 1
