@@ -41,6 +41,14 @@ fn bt_of(vol: &SampledVolume, storage: Storage) -> BtVolume {
     convolve(vol, &f, &opts).unwrap()
 }
 
+/// Uniform meshes at `subdivisions` per cube edge.
+fn uniform(subdivisions: usize) -> MeshOptions {
+    MeshOptions {
+        subdivisions,
+        ..MeshOptions::default()
+    }
+}
+
 fn with_tolerance(tolerance: f64) -> MeshOptions {
     MeshOptions {
         subdivisions: 0,
@@ -240,32 +248,33 @@ fn noise_meshes_keep_two_triangles_per_edge() {
     // Within `margin` voxels of the grid's boundary.
     let near_boundary =
         |p: [f64; 3], margin: f64| (0..3).any(|k| p[k] <= margin || p[k] >= extent[k] - margin);
-    for (tolerance, margin) in [(1e3, 1e-9), (defaults::MESH_TOLERANCE, 1.0)] {
-        let m = extract_mesh(&bt, 0.5, &with_tolerance(tolerance)).unwrap();
+    // Error-driven (coarse and default), then uniform meshes (marching tetrahedra on
+    // the BT tetrahedra and on a grid twice as fine, oriented from the signs alone).
+    let cases = [
+        (with_tolerance(1e3), 1e-9),
+        (with_tolerance(defaults::MESH_TOLERANCE), 1.0),
+        (uniform(1), 1e-9),
+        (uniform(2), 1e-9),
+    ];
+    for (opts, margin) in cases {
+        let m = extract_mesh(&bt, 0.5, &opts).unwrap();
         let over = m.nonmanifold_edges();
+        let open = m.open_edge_list();
         println!(
-            "noise 24^3, tolerance {tolerance}: {} triangles, {over} edges with more than two, {} open",
+            "noise 24^3, subdivisions {} tolerance {}: {} triangles, {over} edges with more than two, {} open",
+            opts.subdivisions,
+            opts.tolerance,
             m.triangles.len(),
-            m.open_edges()
+            open.len()
         );
         assert!(m.triangles.len() > 40_000);
         // Where every fan of a loop has a diagonal in a cube face, the loop is
         // triangulated to a centre point (before: 1 edge in ~1700 had four triangles).
         assert_eq!(over, 0);
         // Open edges are the surface's rim on the grid's boundary (refined ones move
-        // off it by less than a voxel).
-        let mut directed: Vec<(u32, u32)> = m
-            .triangles
-            .iter()
-            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
-            .collect();
-        directed.sort_unstable();
-        let open: Vec<(u32, u32)> = directed
-            .iter()
-            .copied()
-            .filter(|&(a, b)| directed.binary_search(&(b, a)).is_err())
-            .collect();
-        assert_eq!(open.len(), m.open_edges());
+        // off it by less than a voxel): every triangle turns the way its neighbours do
+        // (uniform meshes oriented by their vertex normals had 12052 of 138048 edges
+        // the wrong way round on this volume at subdivisions 1).
         for (a, b) in open {
             let (pa, pb) = (m.positions[a as usize], m.positions[b as usize]);
             assert!(

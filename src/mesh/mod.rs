@@ -73,6 +73,13 @@ impl Mesh {
     /// volume's boundary has its rim here).
     #[must_use]
     pub fn open_edges(&self) -> usize {
+        self.open_edge_list().len()
+    }
+
+    /// The directed edges `(a, b)` of [`Self::open_edges`]: those whose triangle has no
+    /// neighbour with the edge `(b, a)`, or that more than one triangle has, sorted.
+    #[must_use]
+    pub fn open_edge_list(&self) -> Vec<(u32, u32)> {
         let mut directed: Vec<(u32, u32)> = self
             .triangles
             .iter()
@@ -83,7 +90,8 @@ impl Mesh {
         directed
             .par_chunk_by(|a, b| a == b)
             .filter(|run| run.len() != 1 || !has((run[0].1, run[0].0)))
-            .count()
+            .map(|run| run[0])
+            .collect()
     }
 
     /// Edges with more than two triangles (counted among [`Self::open_edges`] too).
@@ -396,20 +404,4 @@ fn edge_vertex(
     ];
     let world = tr.to_world([cube_pt[0] / r, cube_pt[1] / r, cube_pt[2] / r]);
     (world, tr.gradient_to_world(g.map(|v| v * r)))
-}
-
-/// Orders each triangle counter-clockwise around the mean vertex normal.
-fn orient(m: &mut Mesh) {
-    let (pos, nor) = (&m.positions, &m.normals);
-    m.triangles.par_iter_mut().for_each(|t| {
-        let [a, b, c] = t.map(|i| pos[i as usize]);
-        let face = cross(sub(b, a), sub(c, a));
-        let n = [0, 1, 2].iter().fold([0.0; 3], |acc, &k| {
-            let v = nor[t[k] as usize];
-            [acc[0] + v[0], acc[1] + v[1], acc[2] + v[2]]
-        });
-        if dot(face, n) < 0.0 {
-            t.swap(1, 2);
-        }
-    });
 }

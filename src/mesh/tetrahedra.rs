@@ -8,14 +8,14 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
-use super::{edge_vertex, max_triangles, orient, Mesh};
+use super::{edge_vertex, max_triangles, Mesh};
 use crate::bezier;
 use crate::btvolume::{ActiveCubes, BtVolume};
 use crate::error::{Error, Result};
 use crate::lattice::{barycentric, tet_vertices};
 use crate::progress::Stage;
 use crate::reconstruction::Normals;
-use crate::render::camera::normalize;
+use crate::render::camera::{cross, dot, normalize, sub};
 
 /// The mesh of `iso` over the `active` cubes at `s` fine cells per cube edge.
 pub(super) fn mesh(
@@ -64,7 +64,7 @@ pub(super) fn mesh(
                             let f = vs.map(|v| vals[v[0] + n * (v[1] + n * v[2])]);
                             let g =
                                 vs.map(|v| key([base[0] + v[0], base[1] + v[1], base[2] + v[2]]));
-                            march_tet(&f, &g, &mut tris);
+                            march_tet(&f, &vs.map(|v| v.map(|c| c as f64)), &g, &mut tris);
                         }
                     }
                 }
@@ -109,14 +109,19 @@ pub(super) fn mesh(
             Ok((world, normalize(bt.shading_gradient(world, g, normals))))
         })
         .collect::<Result<_>>()?;
-    let mut mesh = Mesh {
+    // The triangles turn counter-clockwise around the gradient in index space; a
+    // mirroring direction matrix turns them the other way in world space.
+    if bt.transform().is_mirrored() {
+        triangles
+            .iter_mut()
+            .for_each(|t: &mut [u32; 3]| t.swap(1, 2));
+    }
+    Ok(Mesh {
         positions: verts.iter().map(|v| v.0).collect(),
         normals: verts.iter().map(|v| v.1).collect(),
         triangles,
         iso: Some(iso),
-    };
-    orient(&mut mesh);
-    Ok(mesh)
+    })
 }
 
 /// Field value at a fine-grid point given in integer fine units: computed from the
@@ -133,14 +138,33 @@ fn fine_value(bt: &BtVolume, view: &ActiveCubes<'_>, s: usize, p: [usize; 3]) ->
 }
 
 /// Marching tetrahedra on one fine tetrahedron: `f` are values minus iso at its 4
-/// vertices (>= 0 counts as inside), `g` their keys. Emits cut edges per triangle.
-fn march_tet(f: &[f64; 4], g: &[u64; 4], out: &mut Vec<[(u64, u64); 3]>) {
+/// vertices (>= 0 counts as inside), `p` their positions, `g` their keys. Emits cut
+/// edges per triangle, turning counter-clockwise around the direction of increasing
+/// value: its normal points to an inside vertex of the tetrahedron, away from an outside
+/// one. Which side a vertex lies on does not depend on where the roots lie on their
+/// edges (the triangle's signed volume with it scales by the roots' edge fractions), so
+/// the edges' midpoints decide it and neighbouring triangles agree.
+fn march_tet(f: &[f64; 4], p: &[[f64; 3]; 4], g: &[u64; 4], out: &mut Vec<[(u64, u64); 3]>) {
     let e = |a: usize, b: usize| {
         if g[a] < g[b] {
             (g[a], g[b])
         } else {
             (g[b], g[a])
         }
+    };
+    let mid = |a: usize, b: usize| std::array::from_fn(|k| 0.5 * (p[a][k] + p[b][k]));
+    // The triangle of the edges `tri`, its normal towards vertex `r` when `r` is inside
+    // and away from it when it is outside.
+    let mut push = |tri: [(usize, usize); 3], r: usize| {
+        let [m0, m1, m2]: [[f64; 3]; 3] = tri.map(|(a, b)| mid(a, b));
+        let n = cross(sub(m1, m0), sub(m2, m0));
+        let towards_r = dot(n, sub(p[r], m0)) > 0.0;
+        let t = tri.map(|(a, b)| e(a, b));
+        out.push(if towards_r == (f[r] >= 0.0) {
+            t
+        } else {
+            [t[0], t[2], t[1]]
+        });
     };
     let inside: Vec<usize> = (0..4).filter(|&i| f[i] >= 0.0).collect();
     let outside: Vec<usize> = (0..4).filter(|&i| f[i] < 0.0).collect();
@@ -151,13 +175,16 @@ fn march_tet(f: &[f64; 4], g: &[u64; 4], out: &mut Vec<[(u64, u64); 3]>) {
             } else {
                 (outside[0], &inside)
             };
-            out.push([e(lone, others[0]), e(lone, others[1]), e(lone, others[2])]);
+            push(
+                [(lone, others[0]), (lone, others[1]), (lone, others[2])],
+                lone,
+            );
         }
         2 => {
             let (a, b) = (inside[0], inside[1]);
             let (c, d) = (outside[0], outside[1]);
-            out.push([e(a, c), e(a, d), e(b, d)]);
-            out.push([e(a, c), e(b, d), e(b, c)]);
+            push([(a, c), (a, d), (b, d)], a);
+            push([(a, c), (b, d), (b, c)], b);
         }
         _ => {}
     }
