@@ -6,6 +6,9 @@ use std::time::Instant;
 
 use btvol::*;
 
+mod common;
+use common::load_average;
+
 fn time<T>(f: impl FnOnce() -> T) -> (T, f64) {
     let t = Instant::now();
     let r = f();
@@ -35,8 +38,9 @@ fn main() {
         .unwrap_or(128);
     let small = 16;
     println!(
-        "btvol convolution benchmark ({} rayon threads)",
-        rayon::current_num_threads()
+        "btvol convolution benchmark ({} rayon threads, load {})",
+        rayon::current_num_threads(),
+        load_average()
     );
     let big = volume(n);
     let little = volume(small);
@@ -99,4 +103,45 @@ fn main() {
             half.bytes_per_voxel()
         );
     }
+
+    // The default filter (separable sums: passes, then the stencil) next to the
+    // least-squares fit of the same kernel (phase taps, the same support), whole and
+    // brick by brick (an on-demand volume's bricks for one level, as a render makes).
+    let iso = 0.5;
+    println!(
+        "\n{} (the default kernel), {n}^3: the whole lattice, and the bricks of an on-demand volume for iso {iso}:",
+        defaults::KERNEL.name()
+    );
+    let mut whole = [0.0; 2];
+    let mut bricks = [0.0; 2];
+    for (i, (fit, sums)) in [
+        (FitMode::Interpolate, "separable sums"),
+        (FitMode::LeastSquares, "phase taps"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let filter = BtFilter::new(defaults::KERNEL, FilterOptions { fit, refinement: 1 }).unwrap();
+        let (_, t_whole) = time(|| convolve(&big, &filter, &ConvolveOptions::default()).unwrap());
+        let lazy = ConvolveOptions {
+            storage: Storage::on_demand(),
+            ..Default::default()
+        };
+        let od = convolve(&big, &filter, &lazy).unwrap();
+        let (_, t_bricks) = time(|| od.count_active_tets(&[iso]).unwrap());
+        let c = od.cache_stats().unwrap();
+        println!(
+            "  {fit:?} fit ({sums}): whole lattice {t_whole:.3} s; bricks {t_bricks:.3} s ({} of {} bricks, {:.1}% of the cubes made) (load {})",
+            c.cached,
+            c.bricks,
+            100.0 * c.cubes_made as f64 / od.dims().cube_count() as f64,
+            load_average()
+        );
+        (whole[i], bricks[i]) = (t_whole, t_bricks);
+    }
+    println!(
+        "  separable sums / phase taps: whole {:.2}x, bricks {:.2}x",
+        whole[0] / whole[1],
+        bricks[0] / bricks[1]
+    );
 }

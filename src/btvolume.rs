@@ -439,16 +439,13 @@ impl BtVolume {
                 }
             }
             Store::OnDemand(od) => {
-                let mut row = vec![0f32; c[0] + 1];
-                for y in 0..=c[1] {
-                    let (lo, hi) = ([0, 3 * y, 3 * z], [p[0], 3 * y + 1, 3 * z + 1]);
-                    od.plan().fill_box_step(lo, hi, 3, &mut row, [0, 0]);
-                    let stored = |v: f32| match od.precision() {
-                        Precision::F32 => v,
-                        Precision::F16 => f16::from_f32(v).to_f32(),
-                    };
-                    row.iter().for_each(|&v| f(stored(v)));
-                }
+                let mut plane = vec![0f32; (c[0] + 1) * (c[1] + 1)];
+                od.plan().corner_plane(z, &mut plane);
+                let stored = |v: f32| match od.precision() {
+                    Precision::F32 => v,
+                    Precision::F16 => f16::from_f32(v).to_f32(),
+                };
+                plane.iter().for_each(|&v| f(stored(v)));
             }
         }
     }
@@ -500,8 +497,10 @@ impl BtVolume {
             Precision::F32 => 4,
             Precision::F16 => 2,
         };
+        // The ordinates (f32, then stored at `per` bytes) and, for separable sums, the
+        // values before the stencil and the y pass (a third of the lattice).
         check_memory(
-            n.saturating_mul(per + 4)
+            n.saturating_mul(per + 10)
                 .saturating_add(dims.cube_count() * 8),
             "the whole lattice",
         )?;

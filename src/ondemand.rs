@@ -22,7 +22,7 @@ use half::f16;
 use rayon::prelude::*;
 
 use crate::btvolume::{cube_block_range, Ordinates, Precision};
-use crate::convolve::LatticePlan;
+use crate::convolve::{LatticePlan, PhaseBound};
 use crate::error::{Error, Result};
 use crate::lattice::LatticeDims;
 use crate::progress::Stage;
@@ -159,8 +159,8 @@ impl std::fmt::Debug for OnDemand {
 }
 
 /// Over the phases of a filter: the least and greatest sum of positive weights, of
-/// negative weights, and the greatest rounding factor of a sum (`(n + 4) eps (pos -
-/// neg)` for n taps). An ordinate of any phase from samples in `[lo, hi]` lies in
+/// negative weights, and the greatest relative rounding of a computed ordinate
+/// ([`PhaseBound`]). An ordinate of any phase from samples in `[lo, hi]` lies in
 /// `[min(pos lo) + min(neg hi) - err m, max(pos hi) + max(neg lo) + err m]`, `m` the
 /// samples' largest magnitude.
 #[derive(Clone, Copy, Debug)]
@@ -171,18 +171,16 @@ struct WeightExtremes {
 }
 
 impl WeightExtremes {
-    fn of(sums: &[(f64, f64, usize)]) -> Self {
+    fn of(phases: &[PhaseBound]) -> Self {
         let mut w = Self {
             pos: [f64::INFINITY, f64::NEG_INFINITY],
             neg: [f64::INFINITY, f64::NEG_INFINITY],
             err: 0.0,
         };
-        for &(pos, neg, n) in sums {
-            w.pos = [w.pos[0].min(pos), w.pos[1].max(pos)];
-            w.neg = [w.neg[0].min(neg), w.neg[1].max(neg)];
-            w.err = w
-                .err
-                .max((n as f64 + 4.0) * f32::EPSILON as f64 * (pos - neg));
+        for p in phases {
+            w.pos = [w.pos[0].min(p.pos), w.pos[1].max(p.pos)];
+            w.neg = [w.neg[0].min(p.neg), w.neg[1].max(p.neg)];
+            w.err = w.err.max(p.rounding);
         }
         w
     }
@@ -206,6 +204,20 @@ fn up(x: f64) -> f32 {
     } else {
         f
     }
+}
+
+/// The least and greatest coordinate along `axis` of the cubes set in `new` (x
+/// fastest, `s` per axis); None when none is.
+fn new_extent(new: &[bool], s: usize, axis: usize) -> Option<[usize; 2]> {
+    let stride = s.pow(axis as u32);
+    new.iter()
+        .enumerate()
+        .filter(|(_, &v)| v)
+        .map(|(l, _)| (l / stride) % s)
+        .fold(None, |e, c| match e {
+            None => Some([c, c]),
+            Some([lo, hi]) => Some([lo.min(c), hi.max(c)]),
+        })
 }
 
 /// Min and max of `pad` (x fastest, lengths `len`) over every box `wins[0][i] x
@@ -280,7 +292,7 @@ impl OnDemand {
         // The bounds and a frame's brick slots (with margin).
         crate::error::check_memory(nb.saturating_mul(40), "the brick table")?;
         let mut od = Self {
-            weights: WeightExtremes::of(&plan.weight_sums()),
+            weights: WeightExtremes::of(plan.phase_bounds()),
             plan,
             dims,
             size,
@@ -479,7 +491,7 @@ impl OnDemand {
         let s = self.size;
         let (c0, nc) = self.brick_box(bi);
         let n = 3 * s + 1;
-        let (mut ordinates, mut cube_range, mut made) = match old {
+        let (mut ordinates, cube_range, made) = match old {
             Some(b) => (b.ordinates.clone(), b.cube_range.clone(), b.made.clone()),
             None => {
                 let ordinates = match self.precision {
@@ -518,6 +530,18 @@ impl OnDemand {
             };
             lo..=hi
         };
+        // The box of the new cubes: what a separable plan makes the values of.
+        let Some(box_lo) = (0..3)
+            .map(|a| new_extent(&new, s, a))
+            .collect::<Option<Vec<[usize; 2]>>>()
+        else {
+            return self.finish(ordinates, cube_range, made, &new);
+        };
+        let g0 = c0.map(|c| 3 * c);
+        let block = self.plan.block(
+            std::array::from_fn(|a| g0[a] + 3 * box_lo[a][0]),
+            std::array::from_fn(|a| g0[a] + 3 * box_lo[a][1] + 3),
+        );
         let mut row = vec![0f32; n];
         let mut mask = vec![0u64; words];
         for lz in 0..=3 * nc[2] {
@@ -546,13 +570,8 @@ impl OnDemand {
                     }
                     // The run of cubes x0..x: lattice points 3 x0 ..= 3 x.
                     let (m0, m1) = (3 * x0, 3 * x + 1);
-                    let g = [3 * c0[0], 3 * c0[1] + ly, 3 * c0[2] + lz];
-                    self.plan.fill_box(
-                        [g[0] + m0, g[1], g[2]],
-                        [g[0] + m1, g[1] + 1, g[2] + 1],
-                        &mut row[m0..m1],
-                        [0, 0],
-                    );
+                    let g = [g0[0] + m0, g0[1] + ly, g0[2] + lz];
+                    self.plan.fill_row(&block, g, &mut row[m0..m1]);
                     match &mut ordinates {
                         Ordinates::F32(v) => v[at + m0..at + m1].copy_from_slice(&row[m0..m1]),
                         Ordinates::F16(v) => v[at + m0..at + m1]
@@ -563,6 +582,19 @@ impl OnDemand {
                 }
             }
         }
+        self.finish(ordinates, cube_range, made, &new)
+    }
+
+    /// The brick of `ordinates` with the exact range of every `new` cube, now made.
+    fn finish(
+        &self,
+        ordinates: Ordinates,
+        mut cube_range: Vec<[f32; 2]>,
+        mut made: Vec<bool>,
+        new: &[bool],
+    ) -> Brick {
+        let s = self.size;
+        let n = 3 * s + 1;
         // The exact range of every new cube.
         for (l, _) in new.iter().enumerate().filter(|(_, &v)| v) {
             let c = [l % s, (l / s) % s, l / (s * s)];

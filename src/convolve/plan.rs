@@ -1,0 +1,671 @@
+//! [`LatticePlan`]: the convolution of one volume with one filter, ready to make any
+//! box of output ordinates, by one of two sums:
+//!
+//! * **Separable** (separable kernels with an interpolating fit, the default): the
+//!   field `v * h` at every lattice point by 1D passes along x, y and z, then the
+//!   value-to-ordinate stencil. The filter's ordinates are that stencil applied to the
+//!   kernel's values, so this is the same linear map as the phase sums below, in about
+//!   a quarter of the multiply-adds.
+//! * **Phase taps** (any other filter): integer shifts map the ordinate lattice to
+//!   itself, so `F[m] = sum_n v[n] H[m - 3 r n]`; splitting `m = 3 r q + p` gives one
+//!   3D convolution of `v` per phase `p` with the sub-kernel `H_p[t] = H[3 r t + p]`.
+//!
+//! Either way each ordinate is the same sum in the same order whichever box it is made
+//! in, so the whole lattice ([`LatticePlan::fill_lattice`]) and the bricks an on-demand
+//! BT Volume makes ([`crate::ondemand`]) agree bit for bit.
+
+use rayon::prelude::*;
+
+use super::prefilter::prefilter_padded;
+use crate::btvolume::Ordinates;
+use crate::error::{try_zeroed, Result};
+use crate::fit::{phase_stencils, FitMode};
+use crate::kernel::{BtFilter, Kernel};
+use crate::lattice::LatticeDims;
+use crate::progress::Stage;
+use crate::volume::{Boundary, SampledVolume};
+
+/// One non-zero row of a phase sub-kernel: `(tz, ty, first tap, taps)`.
+type TapRow = (usize, usize, usize, Vec<f32>);
+
+/// How a plan sums an ordinate.
+enum Sums {
+    /// Per phase `px + ph (py + ph pz)`, its sub-kernel rows (taps reversed so that
+    /// `acc[q] += sum_k w[k] * row[q + k]`).
+    Taps(Vec<Vec<TapRow>>),
+    /// Per 1D phase `p`, the kernel's weights `w[p][t] = h1(p / ph - (t - R))` of the
+    /// padded samples `q + t` (lattice point `m = ph q + p`); then the stencil.
+    Separable(Vec<Vec<f32>>),
+}
+
+/// What bounds an ordinate of one phase: the sums of the filter's positive and
+/// negative weights, and the relative rounding of the computed sum (times the largest
+/// sample magnitude, the most it can differ from the exact one).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PhaseBound {
+    pub(crate) pos: f64,
+    pub(crate) neg: f64,
+    pub(crate) rounding: f64,
+}
+
+/// The lattice convolution of one volume with one filter: the padded (prefiltered)
+/// samples and how an ordinate is summed from them.
+pub(crate) struct LatticePlan {
+    /// The samples padded by the filter radius, x fastest.
+    pad: Vec<f32>,
+    /// Padded lengths (x, y, z).
+    pad_len: [usize; 3],
+    sums: Sums,
+    /// Per phase, what bounds its ordinates.
+    bounds: Vec<PhaseBound>,
+    /// Phases per axis: `3 * refinement`.
+    ph: usize,
+    /// Filter radius in samples.
+    radius: usize,
+}
+
+/// The ordinates of a box of lattice points made at once (separable plans; empty
+/// otherwise), for [`LatticePlan::fill_row`]: per lattice phase, those of its points.
+pub(crate) struct OrdinateBlock {
+    /// First lattice point (a multiple of 3 per axis).
+    lo: [usize; 3],
+    /// Points per phase and axis (the most any phase has; the others end in junk).
+    q: [usize; 3],
+    /// 27 arrays of `q[0] q[1] q[2]` ordinates, x fastest, by phase `px + 3 py + 9 pz`.
+    ordinates: Vec<f32>,
+}
+
+impl LatticePlan {
+    /// Pads `volume` (already prefiltered where the kernel needs it) and splits the
+    /// filter into its sums.
+    pub(crate) fn new(
+        volume: &SampledVolume,
+        filter: &BtFilter,
+        boundary: Boundary,
+    ) -> Result<Self> {
+        Ok(Self::from_padded(
+            volume.padded(filter.radius(), boundary)?,
+            filter,
+        ))
+    }
+
+    /// [`Self::new`] of `volume` prefiltered ([`super::prefilter_bspline`]) in its
+    /// padded copy: the same plan, without the unpadded prefiltered copy.
+    pub(crate) fn prefiltered(
+        volume: &SampledVolume,
+        filter: &BtFilter,
+        boundary: Boundary,
+        stage: Stage,
+    ) -> Result<Self> {
+        Ok(Self::from_padded(
+            prefilter_padded(volume, boundary, filter.radius(), stage)?,
+            filter,
+        ))
+    }
+
+    /// The separable plan of `kernel` at `refinement` whatever the filter's fit (the
+    /// interpolating one): [`crate::ConvolveMethod::Separable`].
+    pub(crate) fn separable(
+        volume: &SampledVolume,
+        kernel: &Kernel,
+        refinement: usize,
+        boundary: Boundary,
+    ) -> Result<Self> {
+        let radius = kernel.radius();
+        let ph = 3 * refinement;
+        let w = phase_weights(kernel, ph);
+        let bounds = separable_bounds(&w, None);
+        Ok(Self::with_sums(
+            volume.padded(radius, boundary)?,
+            Sums::Separable(w),
+            bounds,
+            ph,
+            radius,
+        ))
+    }
+
+    /// The plan of samples already padded by the filter radius.
+    fn from_padded(pad: ndarray::Array3<f32>, filter: &BtFilter) -> Self {
+        let big_r = filter.radius();
+        let ph = 3 * filter.refinement();
+        let tap_rows = phase_tap_rows(filter);
+        let taps_bounds: Vec<PhaseBound> = tap_rows.iter().map(|rows| taps_bound(rows)).collect();
+        let kernel = filter.kernel();
+        let (sums, bounds) =
+            if filter.options().fit == FitMode::Interpolate && kernel.is_separable() {
+                let w = phase_weights(kernel, ph);
+                let bounds = separable_bounds(&w, Some(&taps_bounds));
+                (Sums::Separable(w), bounds)
+            } else {
+                (Sums::Taps(tap_rows), taps_bounds)
+            };
+        Self::with_sums(pad, sums, bounds, ph, big_r)
+    }
+
+    fn with_sums(
+        pad: ndarray::Array3<f32>,
+        sums: Sums,
+        bounds: Vec<PhaseBound>,
+        ph: usize,
+        radius: usize,
+    ) -> Self {
+        let (pz, py, px) = pad.dim();
+        Self {
+            pad: pad.into_raw_vec_and_offset().0,
+            pad_len: [px, py, pz],
+            sums,
+            bounds,
+            ph,
+            radius,
+        }
+    }
+
+    /// The padded samples (x fastest) and their lengths (x, y, z).
+    pub(crate) fn padded(&self) -> (&[f32], [usize; 3]) {
+        (&self.pad, self.pad_len)
+    }
+
+    /// Filter radius in samples: output point `m` reads the padded samples
+    /// `m / ph ..= m / ph + 2 radius` per axis.
+    pub(crate) fn radius(&self) -> usize {
+        self.radius
+    }
+
+    /// Phases per axis (`3 * refinement`).
+    pub(crate) fn phases(&self) -> usize {
+        self.ph
+    }
+
+    /// For each phase, what bounds its ordinates.
+    pub(crate) fn phase_bounds(&self) -> &[PhaseBound] {
+        &self.bounds
+    }
+
+    /// The last lattice point per axis.
+    fn last(&self) -> [usize; 3] {
+        self.pad_len.map(|l| self.ph * (l - 2 * self.radius - 1))
+    }
+
+    /// What [`Self::fill_row`] needs to make the ordinates of the lattice points `lo
+    /// ..= hi` (a box of whole cubes: each a multiple of 3): separable plans, all of
+    /// them (the values, then the stencil per phase).
+    pub(crate) fn block(&self, lo: [usize; 3], hi: [usize; 3]) -> OrdinateBlock {
+        match &self.sums {
+            Sums::Taps(_) => OrdinateBlock {
+                lo,
+                q: [0; 3],
+                ordinates: Vec::new(),
+            },
+            Sums::Separable(w) => {
+                // Multiples of 3, so that a point's phase is that of its index here.
+                debug_assert!(lo.iter().all(|v| v % 3 == 0));
+                let n = std::array::from_fn(|a| hi[a] + 1 - lo[a]);
+                let (q, ordinates) = stencil_block(&self.values(w, lo, n, [1; 3]), n);
+                OrdinateBlock { lo, q, ordinates }
+            }
+        }
+    }
+
+    /// The ordinates of the `out.len()` lattice points from `at` along x, all inside
+    /// the box of `block` (separable plans; phase-tap plans sum them here).
+    pub(crate) fn fill_row(&self, block: &OrdinateBlock, at: [usize; 3], out: &mut [f32]) {
+        match &self.sums {
+            Sums::Taps(rows) => {
+                let hi = [at[0] + out.len(), at[1] + 1, at[2] + 1];
+                self.fill_taps(rows, at, hi, 1, out, [0, 0]);
+            }
+            Sums::Separable(_) => {
+                let q = block.q;
+                let len = q[0] * q[1] * q[2];
+                let [y, z] = [1, 2].map(|a| at[a] - block.lo[a]);
+                let yz = 3 * (y % 3) + 9 * (z % 3);
+                let row = q[0] * (y / 3 + q[1] * (z / 3));
+                let x0 = at[0] - block.lo[0];
+                for i in 0..out.len().min(3) {
+                    let x = x0 + i;
+                    let src = &block.ordinates[(x % 3 + yz) * len + row + x / 3..];
+                    for (o, &v) in out[i..].iter_mut().step_by(3).zip(src) {
+                        *o = v;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The ordinates at the cube corners of corner plane `z` (lattice plane `3 z`),
+    /// x fastest: the field's values there (a vertex's ordinate is its value).
+    pub(crate) fn corner_plane(&self, z: usize, out: &mut [f32]) {
+        let last = self.last();
+        let c = [last[0] / 3 + 1, last[1] / 3 + 1];
+        match &self.sums {
+            Sums::Taps(rows) => {
+                for (y, row) in out.chunks_mut(c[0]).enumerate() {
+                    let (lo, hi) = ([0, 3 * y, 3 * z], [last[0] + 1, 3 * y + 1, 3 * z + 1]);
+                    self.fill_taps(rows, lo, hi, 3, row, [0, 0]);
+                }
+            }
+            Sums::Separable(w) => {
+                let v = self.values(w, [0, 0, 3 * z], [c[0], c[1], 1], [3, 3, 1]);
+                out.copy_from_slice(&v[..out.len()]);
+            }
+        }
+    }
+
+    /// The whole lattice of `dims`, in parallel.
+    pub(crate) fn fill_lattice(&self, dims: &LatticeDims, stage: Stage) -> Result<Vec<f32>> {
+        let l = dims.points();
+        let plane = l[0] * l[1];
+        match &self.sums {
+            Sums::Taps(rows) => {
+                let done = stage.counter(l[2]);
+                let mut out = try_zeroed(dims.len(), "the lattice ordinates")?;
+                out.par_chunks_mut(plane)
+                    .enumerate()
+                    .try_for_each(|(mz, oplane)| {
+                        done.check()?;
+                        let (lo, hi) = ([0, 0, mz], [l[0], l[1], mz + 1]);
+                        self.fill_taps(rows, lo, hi, 1, oplane, [l[0], plane]);
+                        done.add(1)
+                    })?;
+                Ok(out)
+            }
+            Sums::Separable(_) => {
+                // Per task a slab of TILE cube layers along z, made in tiles of TILE
+                // cube rows along y (the whole x extent): small blocks, the same sums.
+                const TILE: usize = 16;
+                let mut out = try_zeroed(dims.len(), "the lattice ordinates")?;
+                let done = stage.counter(l[2].div_ceil(3 * TILE));
+                out.par_chunks_mut(3 * TILE * plane)
+                    .enumerate()
+                    .try_for_each(|(i, slab)| {
+                        done.check()?;
+                        let z0 = 3 * TILE * i;
+                        let nz = slab.len() / plane;
+                        let hz = (z0 + 3 * TILE).min(l[2] - 1);
+                        for y0 in (0..l[1]).step_by(3 * TILE) {
+                            let hy = (y0 + 3 * TILE).min(l[1] - 1);
+                            let block = self.block([0, y0, z0], [l[0] - 1, hy, hz]);
+                            for z in z0..z0 + nz {
+                                for y in y0..(y0 + 3 * TILE).min(l[1]) {
+                                    let row = &mut slab[(z - z0) * plane + y * l[0]..][..l[0]];
+                                    self.fill_row(&block, [0, y, z], row);
+                                }
+                            }
+                        }
+                        done.add(1)
+                    })?;
+                Ok(out)
+            }
+        }
+    }
+
+    /// The ordinates of the lattice points `lo <= m < hi` (every `x_step`-th along x
+    /// from `lo[0]`, point `i` of a row at `i / x_step`) by the phase taps into `out`,
+    /// whose point `lo + (i, j, k)` is at `i + strides[0] j + strides[1] k`.
+    fn fill_taps(
+        &self,
+        tap_rows: &[Vec<TapRow>],
+        lo: [usize; 3],
+        hi: [usize; 3],
+        x_step: usize,
+        out: &mut [f32],
+        strides: [usize; 2],
+    ) {
+        let (ph, big_r) = (self.ph, self.radius);
+        let [px_len, py_len, _] = self.pad_len;
+        for mz in lo[2]..hi[2] {
+            let (qz, pz) = (mz / ph, mz % ph);
+            for my in lo[1]..hi[1] {
+                let (qy, py) = (my / ph, my % ph);
+                let row0 = (my - lo[1]) * strides[0] + (mz - lo[2]) * strides[1];
+                for px in (0..ph).filter(|&p| p % x_step == lo[0] % x_step) {
+                    // The q with lo[0] <= q ph + px < hi[0].
+                    let q0 = lo[0].saturating_sub(px).div_ceil(ph);
+                    let q1 = hi[0].saturating_sub(px).div_ceil(ph);
+                    if q1 <= q0 {
+                        continue;
+                    }
+                    let rows = &tap_rows[px + ph * (py + ph * pz)];
+                    let src = |tz: usize, ty: usize, k0: usize| {
+                        let (zrow, yrow) = (qz + 2 * big_r - tz, qy + 2 * big_r - ty);
+                        &self.pad[(zrow * py_len + yrow) * px_len + k0..]
+                    };
+                    // Output q0 at `first`, the next ones `ph / x_step` apart (exact: ph
+                    // is a multiple of 3 and the phases kept are those of lo[0]).
+                    let first = row0 + (q0 * ph + px - lo[0]) / x_step;
+                    correlate_rows(q0, q1, rows, &src, &mut out[first..], ph / x_step);
+                }
+            }
+        }
+    }
+
+    /// The field's values at the lattice points `lo + step * i` (`n` per axis), x
+    /// fastest (and 16 zeros after them): a pass along x over the samples they read,
+    /// then along y, then z.
+    fn values(&self, w: &[Vec<f32>], lo: [usize; 3], n: [usize; 3], step: [usize; 3]) -> Vec<f32> {
+        let (ph, taps) = (self.ph, 2 * self.radius + 1);
+        let m = |a: usize, i: usize| lo[a] + step[a] * i;
+        // The padded samples read per axis: first and count.
+        let s0: [usize; 3] = std::array::from_fn(|a| lo[a] / ph);
+        let sn: [usize; 3] = std::array::from_fn(|a| m(a, n[a] - 1) / ph + taps - s0[a]);
+        let [lx, ly, _] = self.pad_len;
+        // x: (sample z, sample y, point x).
+        // Each array 16 values longer, so that a short row's last block is read whole.
+        let len_a = sn[2] * sn[1] * n[0];
+        let mut a = vec![0f32; len_a + 16];
+        for (r, out) in a[..len_a].chunks_exact_mut(n[0]).enumerate() {
+            let (sy, sz) = (s0[1] + r % sn[1], s0[2] + r / sn[1]);
+            let src = &self.pad[(sz * ly + sy) * lx..][..lx];
+            for (i, o) in out.iter_mut().enumerate() {
+                let mx = m(0, i);
+                *o = x_value(&w[mx % ph], &src[mx / ph..]);
+            }
+        }
+        // y: (sample z, point y, point x).
+        let len_b = sn[2] * n[1] * n[0];
+        let mut b = vec![0f32; len_b + 16];
+        let mut rows = Vec::with_capacity(taps);
+        for (r, out) in b[..len_b].chunks_exact_mut(n[0]).enumerate() {
+            let (j, sz) = (r % n[1], r / n[1]);
+            let my = m(1, j);
+            let q = my / ph - s0[1];
+            rows.clear();
+            rows.extend(
+                tap_terms(&w[my % ph]).map(|(t, wt)| (&a[(sz * sn[1] + q + t) * n[0]..], wt)),
+            );
+            combine_rows(out, &rows);
+        }
+        // z: (point z, point y, point x).
+        let plane = n[1] * n[0];
+        let mut out = vec![0f32; n[2] * plane + 16];
+        for (k, oplane) in out[..n[2] * plane].chunks_exact_mut(plane).enumerate() {
+            let mz = m(2, k);
+            let q = mz / ph - s0[2];
+            rows.clear();
+            rows.extend(tap_terms(&w[mz % ph]).map(|(t, wt)| (&b[(q + t) * plane..], wt)));
+            combine_rows(oplane, &rows);
+        }
+        out
+    }
+}
+
+/// The non-zero taps of one phase's 1D weights, in order.
+#[inline]
+fn tap_terms(w: &[f32]) -> impl Iterator<Item = (usize, f32)> + '_ {
+    w.iter()
+        .enumerate()
+        .filter(|(_, &v)| v != 0.0)
+        .map(|(t, &v)| (t, v))
+}
+
+/// `sum_t w[t] * src[t]`, the taps added one at a time in order from zero.
+#[inline]
+fn x_value(w: &[f32], src: &[f32]) -> f32 {
+    let mut s = 0f32;
+    for (&wt, &v) in w.iter().zip(src) {
+        s += wt * v;
+    }
+    s
+}
+
+/// One term of a value-to-ordinate stencil: lattice offset and weight.
+type Term = ([i32; 3], f32);
+
+/// The stencil's terms per lattice phase `px + 3 py + 9 pz`, in f32.
+fn stencils_f32() -> &'static [Vec<Term>; 27] {
+    static S: std::sync::OnceLock<[Vec<Term>; 27]> = std::sync::OnceLock::new();
+    S.get_or_init(|| {
+        std::array::from_fn(|i| {
+            phase_stencils()[i]
+                .iter()
+                .map(|&(o, w)| (o, w as f32))
+                .collect()
+        })
+    })
+}
+
+/// The ordinates of every point of a block of `values` (x fastest, `n` points per
+/// axis, its first point a multiple of 3 per axis), by phase: the values are split
+/// into the 27 lattice phases (`q` points per axis each, the most any phase has), so
+/// that each term of a phase's stencil reads one phase's array at one shift, and each
+/// phase's ordinates are one pass over its array (in registers, 16 at a time). Every
+/// ordinate adds its stencil's terms in the order of [`phase_stencils`], wherever the
+/// block lies, so blocks that share a point give it the same ordinate.
+fn stencil_block(values: &[f32], n: [usize; 3]) -> ([usize; 3], Vec<f32>) {
+    let q = n.map(|v| v.div_ceil(3));
+    let len = q[0] * q[1] * q[2];
+    let strides = [1, q[0], q[0] * q[1]];
+    // A term of a point at phase p reads the point p + o with p + o in 0..=3 per axis
+    // (the stencil stays in the point's cube): of phase (p + o) mod 3, one step on
+    // where p + o = 3. Each phase's array ends in room for one step per axis and a
+    // whole last block.
+    let span = len + strides.iter().sum::<usize>() + 16;
+    let mut by_phase = vec![0f32; 27 * span];
+    for z in 0..n[2] {
+        for y in 0..n[1] {
+            let row = &values[n[0] * (y + n[1] * z)..][..n[0]];
+            let yz = 3 * (y % 3) + 9 * (z % 3);
+            let at = strides[1] * (y / 3) + strides[2] * (z / 3);
+            for px in 0..3 {
+                let dst = &mut by_phase[(px + yz) * span + at..];
+                for (d, &v) in dst.iter_mut().zip(row.iter().skip(px).step_by(3)) {
+                    *d = v;
+                }
+            }
+        }
+    }
+    let mut out = vec![0f32; 27 * len];
+    let mut rows: Vec<(&[f32], f32)> = Vec::with_capacity(10);
+    for (ph, o_ph) in out.chunks_exact_mut(len).enumerate() {
+        let p = [ph % 3, (ph / 3) % 3, ph / 9];
+        rows.clear();
+        rows.extend(stencils_f32()[ph].iter().map(|&(o, w)| {
+            let at: [usize; 3] = std::array::from_fn(|a| (p[a] as i32 + o[a]) as usize);
+            let src = at[0] % 3 + 3 * (at[1] % 3) + 9 * (at[2] % 3);
+            let shift: usize = (0..3).map(|a| at[a] / 3 * strides[a]).sum();
+            (&by_phase[src * span + shift..], w)
+        }));
+        combine_rows(o_ph, &rows);
+    }
+    (q, out)
+}
+
+/// Per phase of `filter`, the non-zero rows of its sub-kernel.
+fn phase_tap_rows(filter: &BtFilter) -> Vec<Vec<TapRow>> {
+    let big_r = filter.radius();
+    let ph = 3 * filter.refinement();
+    let h = filter
+        .bt()
+        .ordinates()
+        .map(Ordinates::to_f32)
+        .unwrap_or_default();
+    let hd = filter.bt().dims().points()[0];
+    let taps = 2 * big_r + 1;
+    (0..ph * ph * ph)
+        .map(|phase| {
+            let (px, py, pz) = (phase % ph, (phase / ph) % ph, phase / (ph * ph));
+            let mut rows = Vec::new();
+            for tz in (0..taps).take_while(|&t| ph * t + pz < hd) {
+                for ty in (0..taps).take_while(|&t| ph * t + py < hd) {
+                    let (hz, hy) = (ph * tz + pz, ph * ty + py);
+                    let w: Vec<f32> = (0..taps)
+                        .map(|k| {
+                            let hx = ph * (taps - 1 - k) + px;
+                            if hx < hd {
+                                h[(hz * hd + hy) * hd + hx]
+                            } else {
+                                0.0
+                            }
+                        })
+                        .collect();
+                    // Only the span of non-zero taps (zero-boundary filters end in zeros).
+                    if let Some(k0) = w.iter().position(|&v| v != 0.0) {
+                        let k1 = w.iter().rposition(|&v| v != 0.0).unwrap_or(k0);
+                        rows.push((tz, ty, k0, w[k0..=k1].to_vec()));
+                    }
+                }
+            }
+            rows
+        })
+        .collect()
+}
+
+/// The bound of a phase summed by its taps: its weights' positive and negative sums,
+/// and the rounding of an n-term f32 sum, `(n + 4) eps (pos - neg)`.
+fn taps_bound(rows: &[TapRow]) -> PhaseBound {
+    let (mut pos, mut neg, mut n) = (0.0, 0.0, 0);
+    for (_, _, _, w) in rows {
+        for &v in w {
+            if v > 0.0 {
+                pos += v as f64;
+            } else {
+                neg += v as f64;
+            }
+        }
+        n += w.len();
+    }
+    let rounding = (n as f64 + 4.0) * f32::EPSILON as f64 * (pos - neg);
+    PhaseBound { pos, neg, rounding }
+}
+
+/// The bounds of a separable plan's phases: the weight sums of the filter's phases
+/// (`taps`, when there is a filter; else of the products of the 1D weights pushed
+/// through the stencil, bounded by their absolute sums), with the rounding of the
+/// three passes (`taps + 1` terms each, at most `A^3` times the largest sample, `A`
+/// the largest absolute sum of a phase's 1D weights) and of the stencil (up to 10
+/// terms of absolute sum `S`), doubled for the f32 roundings of the weights
+/// themselves.
+fn separable_bounds(w: &[Vec<f32>], taps: Option<&[PhaseBound]>) -> Vec<PhaseBound> {
+    let a = w
+        .iter()
+        .map(|p| p.iter().map(|&v| (v as f64).abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let t = w.first().map_or(0, Vec::len) as f64;
+    let ph = w.len();
+    let s = phase_stencils()
+        .iter()
+        .map(|st| st.iter().map(|&(_, v)| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let eps = f32::EPSILON as f64;
+    let rounding = 2.0 * eps * ((3.0 * (t + 1.0) + 11.0) * s * a * a * a);
+    (0..ph * ph * ph)
+        .map(|p| match taps {
+            Some(b) => PhaseBound {
+                rounding: b[p].rounding + rounding,
+                ..b[p]
+            },
+            // Without the filter: every weight within [-S A^3, S A^3].
+            None => PhaseBound {
+                pos: s * a * a * a,
+                neg: -s * a * a * a,
+                rounding,
+            },
+        })
+        .collect()
+}
+
+/// For every `q` in `q0..q1`, `sum over rows (tz, ty, k0, w) of sum_k w[k] *
+/// src(tz, ty, k0)[q + k]`, into `out[(q - q0) * stride]`. Blocks of 16 outputs stay in
+/// registers across all rows and taps (a short last block too, reading past its end
+/// where the source row allows, and storing only its outputs); compiled for AVX-512 and
+/// AVX2 with a runtime choice. No fused multiply-add, and every output adds the rows
+/// and taps one at a time in the same order wherever it falls, so every target gives
+/// bit-identical results and a piece of a volume (with ghost samples) convolves
+/// bit-identically to the whole, wherever the piece starts.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
+fn correlate_rows<'s>(
+    q0: usize,
+    q1: usize,
+    rows: &[TapRow],
+    src: &dyn Fn(usize, usize, usize) -> &'s [f32],
+    out: &mut [f32],
+    stride: usize,
+) {
+    const B: usize = 16;
+    let mut q = q0;
+    while q < q1 {
+        let n = (q1 - q).min(B);
+        let mut loc = [0f32; B];
+        for (tz, ty, k0, w) in rows {
+            let row = &src(*tz, *ty, *k0)[q..];
+            if row.len() >= B + w.len() - 1 {
+                let row = &row[..B + w.len() - 1];
+                for (k, &wk) in w.iter().enumerate() {
+                    let s = &row[k..k + B];
+                    for j in 0..B {
+                        loc[j] += wk * s[j];
+                    }
+                }
+            } else {
+                for (k, &wk) in w.iter().enumerate() {
+                    for j in 0..n {
+                        loc[j] += wk * row[j + k];
+                    }
+                }
+            }
+        }
+        for (o, &v) in out[(q - q0) * stride..]
+            .iter_mut()
+            .step_by(stride)
+            .zip(&loc[..n])
+        {
+            *o = v;
+        }
+        q += n;
+    }
+}
+
+/// `out[i] = sum over (src, w) in rows of w * src[i]`, the rows added one at a time in
+/// order (as `out[i] += w * src[i]` row after row from zero would), in blocks of 16
+/// outputs kept in registers; vectorised like [`correlate_rows`]. A short last block is
+/// a whole block too where every `src` reaches 16 values past its start (only its
+/// outputs stored), so callers pass sources to the end of their arrays.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
+fn combine_rows(out: &mut [f32], rows: &[(&[f32], f32)]) {
+    const B: usize = 16;
+    let mut at = 0;
+    while at < out.len() {
+        let n = (out.len() - at).min(B);
+        if n == B || rows.iter().all(|(src, _)| src.len() >= at + B) {
+            let mut loc = [0f32; B];
+            for &(src, w) in rows {
+                let s = &src[at..at + B];
+                for j in 0..B {
+                    loc[j] += w * s[j];
+                }
+            }
+            if n == B {
+                out[at..at + B].copy_from_slice(&loc);
+            } else {
+                for (o, &v) in out[at..at + n].iter_mut().zip(&loc) {
+                    *o = v;
+                }
+            }
+        } else {
+            for (j, o) in out[at..].iter_mut().enumerate() {
+                let mut v = 0f32;
+                for &(src, w) in rows {
+                    v += w * src[at + j];
+                }
+                *o = v;
+            }
+        }
+        at += n;
+    }
+}
+
+/// 1D weights per phase: `w[p][j + R] = h1(p / P - j)` for `j in -R..=R`.
+fn phase_weights(kernel: &Kernel, ph: usize) -> Vec<Vec<f32>> {
+    let r = kernel.radius() as i64;
+    (0..ph)
+        .map(|p| {
+            (-r..=r)
+                .map(|j| {
+                    kernel
+                        .profile(p as f64 / ph as f64 - j as f64)
+                        .unwrap_or(0.0) as f32
+                })
+                .collect()
+        })
+        .collect()
+}
