@@ -222,51 +222,66 @@ fn new_extent(new: &[bool], s: usize, axis: usize) -> Option<[usize; 2]> {
 
 /// Min and max of `pad` (x fastest, lengths `len`) over every box `wins[0][i] x
 /// wins[1][j] x wins[2][k]` (inclusive sample ranges per axis, each list increasing),
-/// x fastest: running passes along x, then y, then z, so each sample is read about
-/// once per window that holds it. Samples are finite: plain comparisons.
+/// x fastest: running passes along z (whole rows at once), then y (whole rows), then
+/// x (the short windows of each row), so the first two are plain element-wise passes
+/// over contiguous rows. Samples are finite: plain comparisons.
 fn box_minmax(pad: &[f32], len: [usize; 3], wins: [&[[usize; 2]]; 3]) -> Vec<[f32; 2]> {
-    const EMPTY: [f32; 2] = [f32::INFINITY, f32::NEG_INFINITY];
-    let join = |m: [f32; 2], v: [f32; 2]| {
-        [
-            if v[0] < m[0] { v[0] } else { m[0] },
-            if v[1] > m[1] { v[1] } else { m[1] },
-        ]
-    };
+    /// `lo[i] = min(lo[i], v[i])`.
+    fn min_into(lo: &mut [f32], v: &[f32]) {
+        lo.iter_mut()
+            .zip(v)
+            .for_each(|(l, &x)| *l = if x < *l { x } else { *l });
+    }
+    /// `hi[i] = max(hi[i], v[i])`.
+    fn max_into(hi: &mut [f32], v: &[f32]) {
+        hi.iter_mut()
+            .zip(v)
+            .for_each(|(h, &x)| *h = if x > *h { x } else { *h });
+    }
     let n = wins.map(<[_]>::len);
     let base: [usize; 3] = std::array::from_fn(|a| wins[a][0][0]);
     let span: [usize; 3] = std::array::from_fn(|a| wins[a][n[a] - 1][1] + 1 - base[a]);
-    // x: (z, y, window x).
-    let mut bx = Vec::with_capacity(span[2] * span[1] * n[0]);
-    for z in 0..span[2] {
-        for y in 0..span[1] {
-            let row = &pad[((base[2] + z) * len[1] + base[1] + y) * len[0]..];
-            for w in wins[0] {
-                let mut m = EMPTY;
-                for &v in &row[w[0]..=w[1]] {
-                    m = join(m, [v, v]);
-                }
-                bx.push(m);
-            }
-        }
-    }
-    // y: (z, window y, window x).
-    let mut by = vec![EMPTY; span[2] * n[1] * n[0]];
-    for z in 0..span[2] {
-        for (wy, w) in wins[1].iter().enumerate() {
-            let o = &mut by[(z * n[1] + wy) * n[0]..][..n[0]];
-            for y in w[0]..=w[1] {
-                let i = &bx[(z * span[1] + y - base[1]) * n[0]..][..n[0]];
-                o.iter_mut().zip(i).for_each(|(o, &v)| *o = join(*o, v));
-            }
-        }
-    }
-    // z: (window z, window y, window x).
-    let mut out = vec![EMPTY; n[2] * n[1] * n[0]];
+    let w0 = span[0];
+    let row = |z: usize, y: usize| &pad[(z * len[1] + y) * len[0] + base[0]..][..w0];
+    // z: (window z, y, x).
+    let area = span[1] * w0;
+    let mut zlo = vec![f32::INFINITY; n[2] * area];
+    let mut zhi = vec![f32::NEG_INFINITY; n[2] * area];
     for (wz, w) in wins[2].iter().enumerate() {
-        let o = &mut out[wz * n[1] * n[0]..][..n[1] * n[0]];
         for z in w[0]..=w[1] {
-            let i = &by[(z - base[2]) * n[1] * n[0]..][..n[1] * n[0]];
-            o.iter_mut().zip(i).for_each(|(o, &v)| *o = join(*o, v));
+            for y in 0..span[1] {
+                let at = wz * area + y * w0;
+                min_into(&mut zlo[at..at + w0], row(z, base[1] + y));
+                max_into(&mut zhi[at..at + w0], row(z, base[1] + y));
+            }
+        }
+    }
+    // y: (window z, window y, x).
+    let mut ylo = vec![f32::INFINITY; n[2] * n[1] * w0];
+    let mut yhi = vec![f32::NEG_INFINITY; n[2] * n[1] * w0];
+    for wz in 0..n[2] {
+        for (wy, w) in wins[1].iter().enumerate() {
+            let at = (wz * n[1] + wy) * w0;
+            for y in w[0] - base[1]..=w[1] - base[1] {
+                let src = wz * area + y * w0;
+                min_into(&mut ylo[at..at + w0], &zlo[src..src + w0]);
+                max_into(&mut yhi[at..at + w0], &zhi[src..src + w0]);
+            }
+        }
+    }
+    // x: (window z, window y, window x).
+    let mut out = Vec::with_capacity(n[2] * n[1] * n[0]);
+    for r in 0..n[2] * n[1] {
+        let (lo, hi) = (&ylo[r * w0..], &yhi[r * w0..]);
+        for w in wins[0] {
+            let at = w[0] - base[0]..=w[1] - base[0];
+            let l = lo[at.clone()]
+                .iter()
+                .fold(f32::INFINITY, |m, &v| if v < m { v } else { m });
+            let h = hi[at]
+                .iter()
+                .fold(f32::NEG_INFINITY, |m, &v| if v > m { v } else { m });
+            out.push([l, h]);
         }
     }
     out
