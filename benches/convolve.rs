@@ -106,7 +106,8 @@ fn main() {
 
     // The default filter (separable sums: passes, then the stencil) next to the
     // least-squares fit of the same kernel (phase taps, the same support), whole and
-    // brick by brick (an on-demand volume's bricks for one level, as a render makes).
+    // brick by brick (an on-demand volume's bricks for one level, as a render makes),
+    // the best of three runs.
     let iso = 0.5;
     println!(
         "\n{} (the default kernel), {n}^3: the whole lattice, and the bricks of an on-demand volume for iso {iso}:",
@@ -122,13 +123,19 @@ fn main() {
     .enumerate()
     {
         let filter = BtFilter::new(defaults::KERNEL, FilterOptions { fit, refinement: 1 }).unwrap();
-        let (_, t_whole) = time(|| convolve(&big, &filter, &ConvolveOptions::default()).unwrap());
+        // The best of three runs each (a fresh on-demand volume per run).
+        let best = |f: &dyn Fn() -> f64| (0..3).map(|_| f()).fold(f64::INFINITY, f64::min);
+        let t_whole = best(&|| time(|| convolve(&big, &filter, &ConvolveOptions::default())).1);
         let lazy = ConvolveOptions {
             storage: Storage::on_demand(),
             ..Default::default()
         };
         let od = convolve(&big, &filter, &lazy).unwrap();
-        let (_, t_bricks) = time(|| od.count_active_tets(&[iso]).unwrap());
+        let t_bricks = best(&|| {
+            let od = convolve(&big, &filter, &lazy).unwrap();
+            time(|| od.count_active_tets(&[iso]).unwrap()).1
+        });
+        od.count_active_tets(&[iso]).unwrap();
         let c = od.cache_stats().unwrap();
         println!(
             "  {fit:?} fit ({sums}): whole lattice {t_whole:.3} s; bricks {t_bricks:.3} s ({} of {} bricks, {:.1}% of the cubes made) (load {})",
