@@ -423,29 +423,31 @@ impl BtVolume {
         })
     }
 
-    /// Calls `f` with the ordinate at every cube corner of corner plane `z` (lattice
-    /// plane `3 z`), x fastest: the field's values there. On demand they are made
-    /// without bricks (the same sums, so the same values).
-    pub(crate) fn corner_values(&self, z: usize, f: &mut impl FnMut(f32)) {
+    /// Calls `f` with the ordinate at every cube corner of the corner planes `zs`
+    /// (lattice planes `3 z`), x fastest: the field's values there. On demand they are
+    /// made without bricks (the same sums, so the same values), the planes together.
+    pub(crate) fn corner_values(&self, zs: std::ops::Range<usize>, f: &mut impl FnMut(f32)) {
         let c = self.dims.cubes;
         let p = self.dims.points();
         match &self.storage {
             Store::Lattice { ordinates, .. } => {
-                for y in 0..=c[1] {
-                    let row = p[0] * (3 * y + p[1] * 3 * z);
-                    for x in 0..=c[0] {
-                        f(ordinates.get(row + 3 * x) as f32);
+                for z in zs {
+                    for y in 0..=c[1] {
+                        let row = p[0] * (3 * y + p[1] * 3 * z);
+                        for x in 0..=c[0] {
+                            f(ordinates.get(row + 3 * x) as f32);
+                        }
                     }
                 }
             }
             Store::OnDemand(od) => {
-                let mut plane = vec![0f32; (c[0] + 1) * (c[1] + 1)];
-                od.plan().corner_plane(z, &mut plane);
+                let mut planes = vec![0f32; (c[0] + 1) * (c[1] + 1) * zs.len()];
+                od.plan().corner_planes(zs, &mut planes);
                 let stored = |v: f32| match od.precision() {
                     Precision::F32 => v,
                     Precision::F16 => f16::from_f32(v).to_f32(),
                 };
-                plane.iter().for_each(|&v| f(stored(v)));
+                planes.iter().for_each(|&v| f(stored(v)));
             }
         }
     }

@@ -206,8 +206,12 @@ impl Histogram {
     /// refinement > 1).
     #[must_use]
     pub fn of_bt(bt: &BtVolume, bins: usize) -> Self {
-        let c = bt.dims().cubes;
-        Self::of_chunks(c[2] + 1, bins, |z, f| bt.corner_values(z, &mut |v| f(v)))
+        // Slabs of corner planes: on demand, the planes of a slab share their passes.
+        const SLAB: usize = 8;
+        let planes = bt.dims().cubes[2] + 1;
+        Self::of_chunks(planes.div_ceil(SLAB), bins, |k, f| {
+            bt.corner_values(SLAB * k..(SLAB * (k + 1)).min(planes), &mut |v| f(v))
+        })
     }
 
     /// Number of values counted.

@@ -232,20 +232,22 @@ impl LatticePlan {
         }
     }
 
-    /// The ordinates at the cube corners of corner plane `z` (lattice plane `3 z`),
-    /// x fastest: the field's values there (a vertex's ordinate is its value).
-    pub(crate) fn corner_plane(&self, z: usize, out: &mut [f32]) {
+    /// The ordinates at the cube corners of the corner planes `zs` (lattice planes
+    /// `3 z`), x fastest: the field's values there (a vertex's ordinate is its value).
+    pub(crate) fn corner_planes(&self, zs: std::ops::Range<usize>, out: &mut [f32]) {
         let last = self.last();
         let c = [last[0] / 3 + 1, last[1] / 3 + 1];
         match &self.sums {
             Sums::Taps(rows) => {
-                for (y, row) in out.chunks_mut(c[0]).enumerate() {
+                for (i, row) in out.chunks_mut(c[0]).enumerate() {
+                    let (y, z) = (i % c[1], zs.start + i / c[1]);
                     let (lo, hi) = ([0, 3 * y, 3 * z], [last[0] + 1, 3 * y + 1, 3 * z + 1]);
                     self.fill_taps(rows, lo, hi, 3, row, [0, 0]);
                 }
             }
             Sums::Separable(w) => {
-                let v = self.values(w, [0, 0, 3 * z], [c[0], c[1], 1], [3, 3, 1]);
+                let n = [c[0], c[1], zs.len()];
+                let v = self.values(w, [0, 0, 3 * zs.start], n, [3, 3, 3]);
                 out.copy_from_slice(&v[..out.len()]);
             }
         }

@@ -11,7 +11,8 @@ use crate::volume::{Boundary, SampledVolume};
 /// `(c[n-1] + 4 c[n] + c[n+1]) / 6 = v[n]` along each axis, with `c[-1]` and `c[N]`
 /// given by the same rule, so the B-spline through the coefficients interpolates the
 /// samples. In place on one f32 copy (each line solved in f64), in parallel: rows along
-/// x, planes along y, and along z a plane-by-plane sweep over column blocks.
+/// x (8 rows of a plane swept together), planes along y, and along z a plane-by-plane
+/// sweep over column blocks.
 ///
 /// Errors: `TooLarge` when the copy cannot be allocated.
 pub fn prefilter_bspline(volume: &SampledVolume, boundary: Boundary) -> Result<SampledVolume> {
@@ -40,20 +41,37 @@ pub(crate) fn prefilter_padded(
     volume.padded_after(pad, boundary, |v, len| {
         let plane = len[0] * len[1];
         let inside = |i: usize, n: usize| (pad..pad + n).contains(&i);
-        // x: the inside of each inside row.
+        // x: the inside of each inside row, 8 rows of a plane at a time swept
+        // together (interleaved), so the recurrences of 8 lines run side by side.
+        const ROWS: usize = 8;
         let sx = Sweep::new(nx, boundary);
-        v.par_chunks_mut(len[0])
+        v.par_chunks_mut(plane)
             .enumerate()
-            .filter(|(r, _)| inside(r % len[1], ny) && inside(r / len[1], nz))
-            .try_for_each_init(Vec::new, |line, (_, row)| {
+            .filter(|(z, _)| inside(*z, nz))
+            .try_for_each_init(Vec::new, |buf, (_, pl)| {
                 stage.check()?;
-                let row = &mut row[pad..pad + nx];
-                line.clear();
-                line.extend(row.iter().map(|&x| x as f64));
-                sx.solve(line);
-                row.iter_mut()
-                    .zip(line.iter())
-                    .for_each(|(o, &x)| *o = x as f32);
+                let mut rows: Vec<&mut [f32]> = pl
+                    .chunks_mut(len[0])
+                    .skip(pad)
+                    .take(ny)
+                    .map(|r| &mut r[pad..pad + nx])
+                    .collect();
+                for group in rows.chunks_mut(ROWS) {
+                    let w = group.len();
+                    buf.clear();
+                    buf.resize(nx * w, 0.0);
+                    for (j, r) in group.iter().enumerate() {
+                        for (x, &v) in r.iter().enumerate() {
+                            buf[x * w + j] = v as f64;
+                        }
+                    }
+                    sx.solve_rows(buf, w);
+                    for (j, r) in group.iter_mut().enumerate() {
+                        for (x, o) in r.iter_mut().enumerate() {
+                            *o = buf[x * w + j] as f32;
+                        }
+                    }
+                }
                 Ok::<_, Error>(())
             })?;
         stage.report(1.0 / 3.0)?;
@@ -147,23 +165,6 @@ impl Sweep {
             b[i] -= m[i] * e[i - 1];
         }
         Self { m, b, e, single }
-    }
-
-    /// Solves one line in place: [`Self::solve_rows`] for one line (the same operations
-    /// in the same order), without its per-row slicing.
-    fn solve(&self, v: &mut [f64]) {
-        let n = self.m.len();
-        if n == 1 {
-            v[0] *= self.single;
-            return;
-        }
-        for i in 1..n {
-            v[i] -= self.m[i] * v[i - 1];
-        }
-        v[n - 1] /= self.b[n - 1];
-        for i in (0..n - 1).rev() {
-            v[i] = (v[i] - self.e[i] * v[i + 1]) / self.b[i];
-        }
     }
 
     /// Solves `w` interleaved lines at once: `v` holds `n` rows of `w` values, line `j`
