@@ -119,7 +119,16 @@ impl SampledVolume {
             )));
         }
         checked_product(&[nx, ny, nz], MAX_LATTICE_VALUES, "volume")?;
-        if let Some(x) = data.iter().find(|v| !v.is_finite()) {
+        // The first one (in parallel over blocks when the samples are contiguous).
+        let non_finite = |c: &[f32]| c.iter().copied().find(|v| !v.is_finite());
+        let bad = match data.as_slice() {
+            Some(s) => {
+                use rayon::prelude::*;
+                s.par_chunks(1 << 16).find_map_first(non_finite)
+            }
+            None => data.iter().copied().find(|v| !v.is_finite()),
+        };
+        if let Some(x) = bad {
             return Err(invalid(format!("volume holds a non-finite sample ({x})")));
         }
         let data = if data.is_standard_layout() {

@@ -6,7 +6,7 @@ use std::io::Read;
 
 use crate::btvolume::{WorldTransform, MAX_COORD, MIN_SPACING};
 use crate::error::{
-    check_memory, checked_product, try_with_capacity, Error, Result, MAX_LATTICE_VALUES,
+    check_memory, checked_product, try_with_capacity, try_zeroed, Error, Result, MAX_LATTICE_VALUES,
 };
 use crate::volume::SampledVolume;
 
@@ -104,7 +104,7 @@ pub(crate) fn check_samples_memory(name: &str, n: usize) -> Result<()> {
 }
 
 /// Decodes `n` samples from the start of `bytes` (which must hold them) to f32,
-/// after checking them against the memory limit.
+/// after checking them against the memory limit; in parallel, by blocks of samples.
 pub(crate) fn decode_samples(
     name: &str,
     bytes: &[u8],
@@ -112,29 +112,36 @@ pub(crate) fn decode_samples(
     dtype: DType,
     endian: Endian,
 ) -> Result<Vec<f32>> {
+    use rayon::prelude::*;
+    const BLOCK: usize = 1 << 16;
     check_samples_memory(name, n)?;
-    let mut out = try_with_capacity(n, "the samples")?;
-    decode_raw(bytes, n, dtype, endian, &mut out);
+    let mut out = try_zeroed(n, "the samples")?;
+    let w = dtype.size();
+    out.par_chunks_mut(BLOCK)
+        .zip(bytes[..n * w].par_chunks(BLOCK * w))
+        .for_each(|(o, b)| decode_raw(b, dtype, endian, o));
     Ok(out)
 }
 
-/// [`decode_samples`] without the memory check, appending to `out`.
-fn decode_raw(bytes: &[u8], n: usize, dtype: DType, endian: Endian, out: &mut Vec<f32>) {
+/// Decodes the samples of `bytes` (`out.len()` of them) into `out`.
+fn decode_raw(bytes: &[u8], dtype: DType, endian: Endian, out: &mut [f32]) {
     macro_rules! conv {
         ($t:ty, $w:expr) => {{
-            let it = bytes[..n * $w].chunks_exact($w).map(|c| {
+            for (o, c) in out.iter_mut().zip(bytes.chunks_exact($w)) {
                 let a: [u8; $w] = c.try_into().unwrap_or([0; $w]);
-                match endian {
+                *o = match endian {
                     Endian::Little => <$t>::from_le_bytes(a),
                     Endian::Big => <$t>::from_be_bytes(a),
-                }
-            });
-            out.extend(it.map(|v| v as f32))
+                } as f32;
+            }
         }};
     }
     match dtype {
-        DType::U8 => out.extend(bytes[..n].iter().map(|&v| v as f32)),
-        DType::I8 => out.extend(bytes[..n].iter().map(|&v| v as i8 as f32)),
+        DType::U8 => out.iter_mut().zip(bytes).for_each(|(o, &v)| *o = v as f32),
+        DType::I8 => out
+            .iter_mut()
+            .zip(bytes)
+            .for_each(|(o, &v)| *o = v as i8 as f32),
         DType::U16 => conv!(u16, 2),
         DType::I16 => conv!(i16, 2),
         DType::U32 => conv!(u32, 4),
@@ -255,13 +262,24 @@ pub(crate) fn finish_volume(
 }
 
 /// [`finish_volume`] with any transform.
+/// The index of the first sample that is not finite, found in parallel.
+fn first_non_finite(values: &[f32]) -> Option<usize> {
+    use rayon::prelude::*;
+    const BLOCK: usize = 1 << 16;
+    values
+        .par_chunks(BLOCK)
+        .enumerate()
+        .find_first(|(_, c)| c.iter().any(|v| !v.is_finite()))
+        .and_then(|(k, c)| Some(k * BLOCK + c.iter().position(|v| !v.is_finite())?))
+}
+
 fn finish_transformed(
     name: &str,
     values: Vec<f32>,
     dims: [usize; 3],
     transform: WorldTransform,
 ) -> Result<SampledVolume> {
-    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+    if let Some(i) = first_non_finite(&values) {
         let x = i % dims[0];
         let y = (i / dims[0]) % dims[1];
         let z = i / (dims[0] * dims[1]);
