@@ -120,8 +120,15 @@ btvol_pv_test(paraview_wavelet_capi REQUIRES pv_wavelet
 btvol_pv_test(paraview_wavelet_mpi2 SETUP pv_wavelet_mpi2 PROCESSORS 2
   COMMAND ${_pv_run} -n 2 --no-x ${_pv_script} ${_pv_wavelet} --no-screenshot
     --output "${_pv_out}/wavelet-mpi2.vtp" --summary "${_pv_out}/wavelet-mpi2.json")
+# The truncated ghosts leave the pieces' prefiltered coefficients slightly different
+# (by 0.268^14 of their size at the shared plane), which can turn an ordinate's last f32
+# bit (3e-5 of RTData's ~300) and move a shared vertex by up to a few 1e-6 voxel
+# (2.5e-6 and 4.9e-6 seen, by the phase-tap and the separable sums): its two copies
+# merge within 1e-5 voxel (no two serial vertices are that close), 10x inside the
+# Hausdorff check.
 btvol_pv_test(paraview_wavelet_mpi2_merge REQUIRES "pv_wavelet;pv_wavelet_mpi2"
-  COMMAND ${_pv_run} --no-x ${_pv_check} merge "${_pv_out}/wavelet.vtp" "${_pv_out}/wavelet-mpi2.vtp")
+  COMMAND ${_pv_run} --no-x ${_pv_check} merge "${_pv_out}/wavelet.vtp" "${_pv_out}/wavelet-mpi2.vtp"
+    --merge-tol 1e-5)
 
 # The embedded default (bucky 64^3, iso 50) with the plugin's defaults (btvol's, from
 # btv_get_defaults: the prefiltered B-spline, 1 mesh subdivision), rendered under Xvfb.

@@ -9,9 +9,10 @@
       1e-5) of the C API's, normals opposite (VTK's point towards lower values) and
       triangles the same with flipped winding.
 
-  merge SERIAL.vtp PARALLEL.vtp --spacing SX SY SZ
+  merge SERIAL.vtp PARALLEL.vtp --spacing SX SY SZ [--merge-tol V]
       A distributed run's gathered surface (ranks' pieces appended, vertices on shared
-      planes duplicated) equals the serial one after merging coincident points: same
+      planes duplicated) equals the serial one after merging the points within
+      --merge-tol voxels (default 1e-6) of each other: same
       vertex and triangle counts, the same triangles (each serial triangle exactly once:
       no cracks, no overlaps) and a symmetric vertex Hausdorff distance below --tol voxels
       (default 1e-4).
@@ -228,9 +229,10 @@ def mode_merge(args):
     check(parallel.GetNumberOfPoints() >= serial.GetNumberOfPoints(),
           "the gathered surface repeats the shared vertices (%d extra)"
           % (parallel.GetNumberOfPoints() - serial.GetNumberOfPoints()))
-    ms, mp = merged(serial, 1e-6 * h), merged(parallel, 1e-6 * h)
-    print("merged (1e-6 voxel): serial %d vertices, %d triangles; gathered %d vertices, %d triangles"
-          % (ms.GetNumberOfPoints(), ms.GetNumberOfPolys(), mp.GetNumberOfPoints(), mp.GetNumberOfPolys()))
+    ms, mp = merged(serial, args.merge_tol * h), merged(parallel, args.merge_tol * h)
+    print("merged (%g voxel): serial %d vertices, %d triangles; gathered %d vertices, %d triangles"
+          % (args.merge_tol, ms.GetNumberOfPoints(), ms.GetNumberOfPolys(), mp.GetNumberOfPoints(),
+             mp.GetNumberOfPolys()))
     check(ms.GetNumberOfPoints() == mp.GetNumberOfPoints(), "same vertex count after merging")
     check(ms.GetNumberOfPolys() == mp.GetNumberOfPolys(), "same triangle count after merging")
     check(serial.GetNumberOfPolys() == parallel.GetNumberOfPolys(),
@@ -344,6 +346,8 @@ def main(argv):
     m.add_argument("parallel")
     m.add_argument("--spacing", type=float, nargs=3, default=[1.0, 1.0, 1.0])
     m.add_argument("--tol", type=float, default=1e-4, help="voxels")
+    m.add_argument("--merge-tol", type=float, default=1e-6,
+                   help="voxels: the distance within which the ranks' copies of a vertex merge")
     i = sub.add_parser("image")
     i.add_argument("png")
     i.add_argument("--min-fraction", type=float, default=0.02)

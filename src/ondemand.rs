@@ -546,7 +546,7 @@ impl OnDemand {
             lo..=hi
         };
         // The box of the new cubes: what a separable plan makes the values of.
-        let Some(box_lo) = (0..3)
+        let Some(extent) = (0..3)
             .map(|a| new_extent(&new, s, a))
             .collect::<Option<Vec<[usize; 2]>>>()
         else {
@@ -554,8 +554,8 @@ impl OnDemand {
         };
         let g0 = c0.map(|c| 3 * c);
         let block = self.plan.block(
-            std::array::from_fn(|a| g0[a] + 3 * box_lo[a][0]),
-            std::array::from_fn(|a| g0[a] + 3 * box_lo[a][1] + 3),
+            std::array::from_fn(|a| g0[a] + 3 * extent[a][0]),
+            std::array::from_fn(|a| g0[a] + 3 * extent[a][1] + 3),
         );
         let mut row = vec![0f32; n];
         let mut mask = vec![0u64; words];

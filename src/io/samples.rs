@@ -261,7 +261,6 @@ pub(crate) fn finish_volume(
     )
 }
 
-/// [`finish_volume`] with any transform.
 /// The index of the first sample that is not finite, found in parallel.
 fn first_non_finite(values: &[f32]) -> Option<usize> {
     use rayon::prelude::*;
@@ -273,6 +272,7 @@ fn first_non_finite(values: &[f32]) -> Option<usize> {
         .and_then(|(k, c)| Some(k * BLOCK + c.iter().position(|v| !v.is_finite())?))
 }
 
+/// [`finish_volume`] with any transform.
 fn finish_transformed(
     name: &str,
     values: Vec<f32>,
