@@ -11,8 +11,8 @@ use crate::volume::{Boundary, SampledVolume};
 /// `(c[n-1] + 4 c[n] + c[n+1]) / 6 = v[n]` along each axis, with `c[-1]` and `c[N]`
 /// given by the same rule, so the B-spline through the coefficients interpolates the
 /// samples. In place on one f32 copy (each line solved in f64), in parallel: rows along
-/// x (8 rows of a plane swept together), planes along y, and along z a plane-by-plane
-/// sweep over column blocks.
+/// x (8 rows of a plane swept together) and then y, plane by plane, and along z a
+/// plane-by-plane sweep over column blocks.
 ///
 /// Errors: `TooLarge` when the copy cannot be allocated.
 pub fn prefilter_bspline(volume: &SampledVolume, boundary: Boundary) -> Result<SampledVolume> {
@@ -41,10 +41,11 @@ pub(crate) fn prefilter_padded(
     volume.padded_after(pad, boundary, |v, len| {
         let plane = len[0] * len[1];
         let inside = |i: usize, n: usize| (pad..pad + n).contains(&i);
-        // x: the inside of each inside row, 8 rows of a plane at a time swept
-        // together (interleaved), so the recurrences of 8 lines run side by side.
+        // x, then y, plane by plane: the inside of each inside row, 8 rows at a time
+        // swept together (interleaved, so the recurrences of 8 lines run side by side);
+        // then the plane's ny rows of nx swept together along y.
         const ROWS: usize = 8;
-        let sx = Sweep::new(nx, boundary);
+        let (sx, sy) = (Sweep::new(nx, boundary), Sweep::new(ny, boundary));
         v.par_chunks_mut(plane)
             .enumerate()
             .filter(|(z, _)| inside(*z, nz))
@@ -72,25 +73,12 @@ pub(crate) fn prefilter_padded(
                         }
                     }
                 }
-                Ok::<_, Error>(())
-            })?;
-        stage.report(1.0 / 3.0)?;
-        // y: each inside plane as ny rows of nx, swept together.
-        let sy = Sweep::new(ny, boundary);
-        v.par_chunks_mut(plane)
-            .enumerate()
-            .filter(|(z, _)| inside(*z, nz))
-            .try_for_each_init(Vec::new, |buf, (_, pl)| {
-                stage.check()?;
-                let rows = || pl.chunks(len[0]).skip(pad).take(ny);
                 buf.clear();
-                rows().for_each(|r| buf.extend(r[pad..pad + nx].iter().map(|&x| x as f64)));
+                rows.iter()
+                    .for_each(|r| buf.extend(r.iter().map(|&x| x as f64)));
                 sy.solve_rows(buf, nx);
-                for (r, src) in pl.chunks_mut(len[0]).skip(pad).zip(buf.chunks(nx)) {
-                    r[pad..pad + nx]
-                        .iter_mut()
-                        .zip(src)
-                        .for_each(|(o, &x)| *o = x as f32);
+                for (r, src) in rows.iter_mut().zip(buf.chunks(nx)) {
+                    r.iter_mut().zip(src).for_each(|(o, &x)| *o = x as f32);
                 }
                 Ok::<_, Error>(())
             })?;
