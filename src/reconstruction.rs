@@ -8,6 +8,8 @@
 //! at the exact BT hit point gives continuous normals, as marching cubes' interpolated
 //! central differences do, without moving the surface.
 
+use std::sync::Arc;
+
 use ndarray::Array3;
 
 use crate::kernel::Kernel;
@@ -166,11 +168,13 @@ fn samples_bytes(dims: [usize; 3]) -> usize {
     dims.iter().fold(4usize, |b, &n| b.saturating_mul(n))
 }
 
-/// The samples (padded by the kernel radius with the boundary rule; prefiltered for
-/// the prefiltered B-spline) and the separable kernel of a convolution.
+/// The samples (prefiltered for the prefiltered B-spline), read beyond the grid by the
+/// boundary rule, and the separable kernel of a convolution.
 #[derive(Clone, Debug)]
 pub struct Reconstruction {
-    padded: Array3<f32>,
+    /// The volume's own samples, shared with it: no copy is made.
+    samples: Arc<Array3<f32>>,
+    boundary: Boundary,
     pad: usize,
     dims: [usize; 3],
     kernel: Kernel,
@@ -179,9 +183,9 @@ pub struct Reconstruction {
 
 impl Reconstruction {
     /// The reconstruction of `samples` (already prefiltered where the kernel needs it)
-    /// with `kernel` under `boundary`; None for kernels that are not separable and for
-    /// the box (piecewise constant: no gradient); `TooLarge` when the padded copy
-    /// cannot be allocated.
+    /// with `kernel` under `boundary`, reading the volume's samples where they are; None
+    /// for kernels that are not separable and for the box (piecewise constant: no
+    /// gradient).
     pub fn new(
         samples: &SampledVolume,
         kernel: &Kernel,
@@ -191,10 +195,10 @@ impl Reconstruction {
         let Some(profile) = Profile::of(kernel) else {
             return Ok(None);
         };
-        let pad = kernel.radius();
         Ok(Some(Self {
-            padded: samples.padded(pad, boundary)?,
-            pad,
+            samples: samples.shared_data(),
+            boundary,
+            pad: kernel.radius(),
             dims: samples.dims(),
             kernel: kernel.clone(),
             profile,
@@ -210,15 +214,9 @@ impl Reconstruction {
         kernel: &Kernel,
         boundary: Boundary,
     ) -> crate::Result<Option<Self>> {
-        // The padded copy, and for the prefiltered B-spline the coefficients first.
-        let padded = samples_bytes(volume.dims().map(|n| n.saturating_add(2 * kernel.radius())));
-        let coefficients = samples_bytes(volume.dims());
-        let prefiltered = matches!(kernel, Kernel::PrefilteredBSpline);
-        crate::error::check_memory(
-            padded.saturating_add(if prefiltered { coefficients } else { 0 }),
-            "the kernel reconstruction",
-        )?;
-        if prefiltered {
+        // The prefiltered B-spline's coefficients (the other kernels read the volume).
+        if matches!(kernel, Kernel::PrefilteredBSpline) {
+            crate::error::check_memory(samples_bytes(volume.dims()), "the kernel reconstruction")?;
             let coeffs = crate::convolve::prefilter_bspline(volume, boundary)?;
             Self::new(&coeffs, kernel, boundary)
         } else {
@@ -232,10 +230,40 @@ impl Reconstruction {
         &self.kernel
     }
 
-    /// The samples padded by [`Self::pad`] per side (z, y, x order).
+    /// Lengths (x, y, z) of the samples padded by [`Self::pad`] per side: the grid the
+    /// GPU renderer reads.
     #[must_use]
-    pub fn padded(&self) -> &Array3<f32> {
-        &self.padded
+    pub fn padded_dims(&self) -> [usize; 3] {
+        self.dims.map(|n| n + 2 * self.pad)
+    }
+
+    /// Planes `first..first + count` (z) of the samples padded by [`Self::pad`] per side
+    /// with the boundary rule, x fastest: a copy of just those planes (`TooLarge` when it
+    /// cannot be allocated).
+    pub fn padded_planes(&self, first: usize, count: usize) -> crate::Result<Vec<f32>> {
+        use rayon::prelude::*;
+        let len = self.padded_dims();
+        let p = self.pad as isize;
+        let at = |a: usize| -> Vec<Option<usize>> {
+            (0..len[a])
+                .map(|i| self.boundary.resolve(i as isize - p, self.dims[a]))
+                .collect()
+        };
+        let (xs, ys, zs) = (at(0), at(1), at(2));
+        let n = len[0].saturating_mul(len[1]).saturating_mul(count);
+        let mut out = crate::error::try_zeroed(n, "the padded sample planes")?;
+        let data = self.samples.as_slice().expect("standard layout");
+        let [nx, ny, _] = self.dims;
+        out.par_chunks_mut(len[0]).enumerate().for_each(|(r, row)| {
+            let (y, z) = (r % len[1], first + r / len[1]);
+            if let (Some(sy), Some(Some(sz))) = (ys[y], zs.get(z)) {
+                let src = &data[(sz * ny + sy) * nx..][..nx];
+                for (o, x) in row.iter_mut().zip(&xs) {
+                    *o = x.map_or(0.0, |sx| src[sx]);
+                }
+            }
+        });
+        Ok(out)
     }
 
     /// Padding per side: the kernel radius.
@@ -256,10 +284,10 @@ impl Reconstruction {
         self.dims
     }
 
-    /// Bytes held (the padded samples).
+    /// Bytes of the samples it reads (shared with the volume it was made from).
     #[must_use]
     pub fn memory_bytes(&self) -> usize {
-        self.padded.len() * 4
+        self.samples.len() * 4
     }
 
     /// Value and gradient (per voxel unit) at `v` in voxel units (sample `n` at `n`),
@@ -282,33 +310,42 @@ impl Reconstruction {
     fn value_gradient_taps(&self, taps: usize, v: [f64; 3]) -> (f64, [f64; 3]) {
         const MAX_TAPS: usize = 2 * crate::kernel::MAX_RADIUS;
         let r = self.pad as i64;
-        let mut first = [0usize; 3];
+        // Per axis, the sample each tap reads (by the boundary rule beyond the grid;
+        // a tap outside under `Zero` reads sample 0 with weight 0).
+        let mut at = [[0usize; MAX_TAPS]; 3];
         let mut w = [[0f64; MAX_TAPS]; 3];
         let mut d = [[0f64; MAX_TAPS]; 3];
         for a in 0..3 {
+            let n = self.dims[a];
             let x = if v[a].is_nan() {
                 0.0
             } else {
-                v[a].clamp(0.0, (self.dims[a] - 1) as f64)
+                v[a].clamp(0.0, (n - 1) as f64)
             };
             let i0 = x.floor() as i64 - r + 1;
-            // Padded index of sample i0 (>= 0 since i0 >= 1 - r).
-            first[a] = (i0 + r) as usize;
             for k in 0..taps {
-                (w[a][k], d[a][k]) = self.profile.eval(x - (i0 + k as i64) as f64);
+                let i = i0 + k as i64;
+                match self.boundary.resolve(i as isize, n) {
+                    Some(s) => {
+                        at[a][k] = s;
+                        (w[a][k], d[a][k]) = self.profile.eval(x - i as f64);
+                    }
+                    None => (w[a][k], d[a][k]) = (0.0, 0.0),
+                }
             }
         }
-        let data = self.padded.as_slice().expect("standard layout");
-        let (_, py, px) = self.padded.dim();
+        let data = self.samples.as_slice().expect("standard layout");
+        let [nx, ny, _] = self.dims;
         let (mut f, mut gx, mut gy, mut gz) = (0.0, 0.0, 0.0, 0.0);
         for kz in 0..taps {
             let (mut fz, mut gxz, mut gyz) = (0.0, 0.0, 0.0);
             for ky in 0..taps {
-                let at = ((first[2] + kz) * py + first[1] + ky) * px + first[0];
+                let row = &data[(at[2][kz] * ny + at[1][ky]) * nx..][..nx];
                 let (mut s, mut ds) = (0.0, 0.0);
-                for ((&v, &a), &b) in data[at..at + taps].iter().zip(&w[0]).zip(&d[0]) {
-                    s += v as f64 * a;
-                    ds += v as f64 * b;
+                for k in 0..taps {
+                    let v = row[at[0][k]] as f64;
+                    s += v * w[0][k];
+                    ds += v * d[0][k];
                 }
                 fz += s * w[1][ky];
                 gxz += ds * w[1][ky];
@@ -402,6 +439,66 @@ mod tests {
             .unwrap();
         let (f, _) = rec.value_gradient_voxel([3.0, 2.0, 1.0]);
         assert!((f - vol.sample(3, 2, 1, Boundary::Clamp) as f64).abs() < 1e-5);
+    }
+
+    /// Beyond the grid, every boundary rule reads what the padded copy holds: values
+    /// and gradients agree with the sum over `SampledVolume::sample`, and the GPU's
+    /// padded planes are the padded copy's, bit for bit; the samples are not copied.
+    #[test]
+    fn boundary_rules_read_the_samples_in_place() {
+        let vol = SampledVolume::from_fn([6, 5, 7], WorldTransform::default(), |p| {
+            (0.9 * p[0]).cos() + 0.4 * p[1] * p[2] - 0.2 * p[2] + 1.5
+        })
+        .unwrap();
+        let k = Kernel::Gaussian {
+            sigma: 0.9,
+            radius: 3,
+        };
+        let profile = Profile::of(&k).unwrap();
+        for b in [Boundary::Clamp, Boundary::Zero, Boundary::Mirror] {
+            let rec = Reconstruction::new(&vol, &k, b).unwrap().unwrap();
+            assert_eq!(rec.samples.as_ptr(), vol.data().as_ptr(), "a copy was made");
+            let padded = vol.padded(3, b).unwrap();
+            let [px, py, pz] = rec.padded_dims();
+            assert_eq!(padded.dim(), (pz, py, px));
+            let all = padded.as_slice().unwrap();
+            for (first, count) in [(0, pz), (2, 3), (pz - 1, 1)] {
+                let planes = rec.padded_planes(first, count).unwrap();
+                let want = &all[first * px * py..(first + count) * px * py];
+                assert!(planes
+                    .iter()
+                    .zip(want)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()));
+                assert_eq!(planes.len(), want.len());
+            }
+            for q in [
+                [0.2, 0.1, 0.3],
+                [5.0, 4.0, 6.0],
+                [4.7, 0.0, 5.5],
+                [2.5, 2.5, 3.5],
+            ] {
+                let (f, g) = rec.value_gradient_voxel(q);
+                let (mut wf, mut wg) = (0.0, [0.0; 3]);
+                for z in -4..11 {
+                    for y in -4..9 {
+                        for x in -4..10 {
+                            let v = vol.sample(x, y, z, b) as f64;
+                            let (ex, dx) = profile.eval(q[0] - x as f64);
+                            let (ey, dy) = profile.eval(q[1] - y as f64);
+                            let (ez, dz) = profile.eval(q[2] - z as f64);
+                            wf += v * ex * ey * ez;
+                            wg[0] += v * dx * ey * ez;
+                            wg[1] += v * ex * dy * ez;
+                            wg[2] += v * ex * ey * dz;
+                        }
+                    }
+                }
+                assert!((f - wf).abs() < 1e-9, "{b:?} {q:?}: {f} vs {wf}");
+                for a in 0..3 {
+                    assert!((g[a] - wg[a]).abs() < 1e-9, "{b:?} {q:?} axis {a}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -5,6 +5,7 @@
 //! `[[k, j, i]]` (z, y, x), so x is fastest in memory, as in VTK and raw files.
 
 use ndarray::{Array3, ArrayView3};
+use std::sync::Arc;
 
 use crate::btvolume::WorldTransform;
 use crate::error::{
@@ -72,7 +73,9 @@ impl Boundary {
 /// A regular grid of scalar samples (stored as f32) with its world transform.
 #[derive(Clone, Debug)]
 pub struct SampledVolume {
-    data: Array3<f32>,
+    /// Shared, never changed in place: a reconstruction made from the volume reads the
+    /// same samples without a copy.
+    data: Arc<Array3<f32>>,
     transform: WorldTransform,
 }
 
@@ -105,7 +108,10 @@ impl SampledVolume {
             return Err(invalid("volume holds a sample beyond the f32 range"));
         }
         let data = Array3::from_shape_vec((nz, ny, nx), out).map_err(|e| invalid(e.to_string()))?;
-        Ok(Self { data, transform })
+        Ok(Self {
+            data: Arc::new(data),
+            transform,
+        })
     }
 
     /// Takes an f32 array indexed `[[z, y, x]]` as it is (no copy). Fails like
@@ -136,7 +142,10 @@ impl SampledVolume {
         } else {
             data.as_standard_layout().into_owned()
         };
-        Ok(Self { data, transform })
+        Ok(Self {
+            data: Arc::new(data),
+            transform,
+        })
     }
 
     /// Builds from a flat x-fastest buffer of `dims = [nx, ny, nz]` samples.
@@ -207,7 +216,10 @@ impl SampledVolume {
         }
         let data = Array3::from_shape_vec((dims[2], dims[1], dims[0]), data)
             .map_err(|e| invalid(e.to_string()))?;
-        Ok(Self { data, transform })
+        Ok(Self {
+            data: Arc::new(data),
+            transform,
+        })
     }
 
     /// Samples per axis `[nx, ny, nz]`.
@@ -221,6 +233,11 @@ impl SampledVolume {
     #[must_use]
     pub fn data(&self) -> &Array3<f32> {
         &self.data
+    }
+
+    /// The samples, shared (no copy).
+    pub(crate) fn shared_data(&self) -> Arc<Array3<f32>> {
+        Arc::clone(&self.data)
     }
 
     /// Voxel-to-world transform.
@@ -318,7 +335,7 @@ impl SampledVolume {
     /// Replaces the samples by `f(samples)`; used by prefilters.
     pub(crate) fn with_data(&self, data: Array3<f32>) -> Self {
         Self {
-            data,
+            data: Arc::new(data),
             transform: self.transform,
         }
     }

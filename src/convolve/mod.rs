@@ -157,11 +157,11 @@ pub fn convolve_with_progress(
     }
     let (dims, points) = LatticeDims::checked(cubes, "output lattice")?;
     // f32 output (and, separable, the values before the stencil), f16 copy, padded
-    // and prefiltered (f64) copies of the samples.
-    // The reconstruction kept for shading normals holds another padded f32 copy.
+    // and prefiltered (f64) copies of the samples (the reconstruction kept for the
+    // shading normals shares the samples it reads).
     let bytes = points
         .saturating_mul(12)
-        .saturating_add(volume.data().len().saturating_mul(20));
+        .saturating_add(volume.data().len().saturating_mul(16));
     check_memory(bytes, "the convolution")?;
     let raw = volume;
     let coeffs;
@@ -225,11 +225,11 @@ fn convolve_on_demand(
         crate::ondemand::MAX_POINTS,
         "output lattice (on demand)",
     )?;
-    // At most three f32 copies of the samples at once besides the input (kernel
-    // shading: the prefiltered ones, their padded copy, the reconstruction's; else
-    // the padded (prefiltered) copy and the reconstruction's).
+    // At most two f32 copies of the samples at once besides the input (kernel
+    // shading: the prefiltered ones, which the reconstruction shares, and their padded
+    // copy; else the padded prefiltered copy, the reconstruction sharing the input).
     check_memory(
-        volume.data().len().saturating_mul(12),
+        volume.data().len().saturating_mul(8),
         "the on-demand convolution",
     )?;
     let (plan, shading) = if !filter.kernel().needs_prefilter() {

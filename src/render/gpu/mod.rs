@@ -587,7 +587,7 @@ impl GpuRenderer {
         let plan = plan_slabs(dims, f16, limit)
             .ok_or_else(|| too_large_error(dims, f16, limit, &limits, opts.max_slab_bytes))?;
         if let Some(rec) = bt.reconstruction() {
-            let (_, sy, sx) = rec.padded().dim();
+            let [sx, sy, _] = rec.padded_dims();
             for &(first, layers) in &plan {
                 let (_, np) = slab_sample_planes(rec, bt.refinement(), first, layers);
                 let bytes = 4 * (np * sx * sy) as u64;
@@ -647,7 +647,7 @@ impl GpuRenderer {
         let (recon_kind, recon, recon_dims, recon_max) = match bt.reconstruction() {
             Some(rec) => {
                 let (kind, c) = profile_uniforms(rec.profile());
-                let (_, sy, sx) = rec.padded().dim();
+                let [sx, sy, _] = rec.padded_dims();
                 let n = rec.dims();
                 let max = [(n[0] - 1) as f32, (n[1] - 1) as f32, (n[2] - 1) as f32, 0.0];
                 (kind, c, [sx as u32, sy as u32, rec.pad() as u32, 0], max)
@@ -768,10 +768,8 @@ impl GpuRenderer {
             let (samples, samples_first) = match bt.reconstruction() {
                 Some(rec) => {
                     let (p0, np) = slab_sample_planes(rec, bt.refinement(), first, layers);
-                    let (_, sy, sx) = rec.padded().dim();
-                    let all = rec.padded().as_slice().expect("standard layout");
-                    let planes = &all[p0 * sx * sy..(p0 + np) * sx * sy];
-                    (filled("samples", bytemuck::cast_slice(planes))?, p0)
+                    let planes = rec.padded_planes(p0, np).ok()?;
+                    (filled("samples", bytemuck::cast_slice(&planes))?, p0)
                 }
                 None => (filled("samples", &[0; 4])?, 0),
             };
