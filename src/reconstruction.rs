@@ -336,16 +336,26 @@ impl Reconstruction {
         }
         let data = self.samples.as_slice().expect("standard layout");
         let [nx, ny, _] = self.dims;
+        // Inside the grid along x (the common case) the taps read a run of samples.
+        let x0 = at[0][0];
+        let run = (0..taps).all(|k| at[0][k] == x0 + k);
         let (mut f, mut gx, mut gy, mut gz) = (0.0, 0.0, 0.0, 0.0);
         for kz in 0..taps {
             let (mut fz, mut gxz, mut gyz) = (0.0, 0.0, 0.0);
             for ky in 0..taps {
                 let row = &data[(at[2][kz] * ny + at[1][ky]) * nx..][..nx];
                 let (mut s, mut ds) = (0.0, 0.0);
-                for k in 0..taps {
-                    let v = row[at[0][k]] as f64;
-                    s += v * w[0][k];
-                    ds += v * d[0][k];
+                if run {
+                    for ((&v, &a), &b) in row[x0..x0 + taps].iter().zip(&w[0]).zip(&d[0]) {
+                        s += v as f64 * a;
+                        ds += v as f64 * b;
+                    }
+                } else {
+                    for k in 0..taps {
+                        let v = row[at[0][k]] as f64;
+                        s += v * w[0][k];
+                        ds += v * d[0][k];
+                    }
                 }
                 fz += s * w[1][ky];
                 gxz += ds * w[1][ky];
