@@ -39,6 +39,72 @@ pub struct Hit {
     pub gradient: [f64; 3],
 }
 
+/// How far a trace goes, for benchmarks that split its cost: the macrocell walk alone,
+/// also the cube walks in active macrocells (without solving their cubes), or all of
+/// it. Only [`TraceDepth::Full`] finds hits.
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TraceDepth {
+    Blocks,
+    Cubes,
+    #[default]
+    Full,
+}
+
+/// Tallies of a trace's work ([`PreparedTrace::trace_counted`]), for benchmarks that
+/// show where its time goes.
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct TraceCounts {
+    /// Rays traced.
+    pub rays: usize,
+    /// Rays that enter the grid box.
+    pub rays_in: usize,
+    /// Macrocells walked through.
+    pub blocks: usize,
+    /// Active macrocells whose cubes are walked.
+    pub block_entries: usize,
+    /// Cubes walked through in them.
+    pub cubes: usize,
+    /// Cubes whose range holds a level, their segments solved.
+    pub active_cubes: usize,
+    /// Tetrahedron segments restricted to a cubic.
+    pub segments: usize,
+    /// Cubics handed to the root finder (not ruled out by their coefficients).
+    pub root_calls: usize,
+}
+
+impl TraceCounts {
+    /// Adds `o`'s tallies.
+    pub fn add(&mut self, o: &TraceCounts) {
+        self.rays += o.rays;
+        self.rays_in += o.rays_in;
+        self.blocks += o.blocks;
+        self.block_entries += o.block_entries;
+        self.cubes += o.cubes;
+        self.active_cubes += o.active_cubes;
+        self.segments += o.segments;
+        self.root_calls += o.root_calls;
+    }
+}
+
+/// Where a trace tallies its work: nowhere (`()`, compiled away) or a [`TraceCounts`].
+trait Tally {
+    fn count(&mut self, f: impl FnOnce(&mut TraceCounts));
+}
+
+impl Tally for () {
+    #[inline(always)]
+    fn count(&mut self, _: impl FnOnce(&mut TraceCounts)) {}
+}
+
+impl Tally for TraceCounts {
+    #[inline(always)]
+    fn count(&mut self, f: impl FnOnce(&mut TraceCounts)) {
+        f(self)
+    }
+}
+
 /// Ray state in cube units, with the reciprocals the traversal needs.
 struct CubeRay {
     o: [f64; 3],
@@ -503,7 +569,17 @@ pub fn trace(
 ) -> Result<usize> {
     if bt.is_on_demand() {
         let store = Store::new(bt, isos, None)?;
-        return Ok(trace_with(bt, &store, ray, isos, t_min, t_max, on_hit));
+        let run = Run::full(isos);
+        return Ok(trace_with(
+            bt,
+            &store,
+            ray,
+            run,
+            t_min,
+            t_max,
+            &mut (),
+            on_hit,
+        ));
     }
     let view = bt.active(isos)?;
     let cull = RangeCull {
@@ -519,11 +595,31 @@ pub fn trace(
     Ok(match ordinates {
         Ordinates::F32(ord) => {
             let cubes = LatticeCubes { ord, dims, offsets };
-            trace_typed(bt, &cubes, &cull, ray, isos, t_min, t_max, on_hit)
+            trace_typed(
+                bt,
+                &cubes,
+                &cull,
+                ray,
+                Run::full(isos),
+                t_min,
+                t_max,
+                &mut (),
+                on_hit,
+            )
         }
         Ordinates::F16(ord) => {
             let cubes = LatticeCubes { ord, dims, offsets };
-            trace_typed(bt, &cubes, &cull, ray, isos, t_min, t_max, on_hit)
+            trace_typed(
+                bt,
+                &cubes,
+                &cull,
+                ray,
+                Run::full(isos),
+                t_min,
+                t_max,
+                &mut (),
+                on_hit,
+            )
         }
     })
 }
@@ -536,6 +632,7 @@ pub struct PreparedTrace<'a> {
     bt: &'a BtVolume,
     isos: &'a [f64],
     store: Store<'a>,
+    depth: TraceDepth,
 }
 
 impl<'a> PreparedTrace<'a> {
@@ -552,7 +649,16 @@ impl<'a> PreparedTrace<'a> {
             bt,
             isos,
             store: Store::new(bt, isos, None)?,
+            depth: TraceDepth::Full,
         })
+    }
+
+    /// This trace stopped at `depth`, for benchmarks that split its cost.
+    #[doc(hidden)]
+    #[must_use]
+    pub fn with_depth(mut self, depth: TraceDepth) -> Self {
+        self.depth = depth;
+        self
     }
 
     /// The iso levels.
@@ -570,7 +676,54 @@ impl<'a> PreparedTrace<'a> {
         t_max: f64,
         on_hit: impl FnMut(&Hit) -> bool,
     ) -> usize {
-        trace_with(self.bt, &self.store, ray, self.isos, t_min, t_max, on_hit)
+        let run = Run {
+            isos: self.isos,
+            depth: self.depth,
+        };
+        trace_with(
+            self.bt,
+            &self.store,
+            ray,
+            run,
+            t_min,
+            t_max,
+            &mut (),
+            on_hit,
+        )
+    }
+
+    /// [`Self::trace`], adding what it did to `counts`.
+    #[doc(hidden)]
+    pub fn trace_counted(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        counts: &mut TraceCounts,
+        on_hit: impl FnMut(&Hit) -> bool,
+    ) -> usize {
+        let run = Run {
+            isos: self.isos,
+            depth: self.depth,
+        };
+        counts.rays += 1;
+        trace_with(self.bt, &self.store, ray, run, t_min, t_max, counts, on_hit)
+    }
+}
+
+/// The levels a trace looks for, and how far it goes.
+#[derive(Clone, Copy)]
+struct Run<'a> {
+    isos: &'a [f64],
+    depth: TraceDepth,
+}
+
+impl<'a> Run<'a> {
+    fn full(isos: &'a [f64]) -> Self {
+        Self {
+            isos,
+            depth: TraceDepth::Full,
+        }
     }
 }
 
@@ -607,36 +760,40 @@ impl Ordinate for f16 {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn trace_with(
+fn trace_with<K: Tally>(
     bt: &BtVolume,
     store: &Store<'_>,
     ray: &Ray,
-    isos: &[f64],
+    run: Run<'_>,
     t_min: f64,
     t_max: f64,
+    tally: &mut K,
     on_hit: impl FnMut(&Hit) -> bool,
 ) -> usize {
     match store {
-        Store::LatticeF32(s, c) => trace_typed(bt, s, c, ray, isos, t_min, t_max, on_hit),
-        Store::LatticeF16(s, c) => trace_typed(bt, s, c, ray, isos, t_min, t_max, on_hit),
-        Store::LazyF32(s) => trace_typed(bt, s, s, ray, isos, t_min, t_max, on_hit),
-        Store::LazyF16(s) => trace_typed(bt, s, s, ray, isos, t_min, t_max, on_hit),
+        Store::LatticeF32(s, c) => trace_typed(bt, s, c, ray, run, t_min, t_max, tally, on_hit),
+        Store::LatticeF16(s, c) => trace_typed(bt, s, c, ray, run, t_min, t_max, tally, on_hit),
+        Store::LazyF32(s) => trace_typed(bt, s, s, ray, run, t_min, t_max, tally, on_hit),
+        Store::LazyF16(s) => trace_typed(bt, s, s, ray, run, t_min, t_max, tally, on_hit),
     }
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn trace_typed<S: Cubes, C: Cull>(
+fn trace_typed<S: Cubes, C: Cull, K: Tally>(
     bt: &BtVolume,
     store: &S,
     cull: &C,
     ray: &Ray,
-    isos: &[f64],
+    run: Run<'_>,
     t_min: f64,
     t_max: f64,
+    tally: &mut K,
     mut on_hit: impl FnMut(&Hit) -> bool,
 ) -> usize {
+    let isos = run.isos;
     let tr = bt.transform();
     let r = bt.refinement() as f64;
     let o = tr.to_voxel(ray.origin);
@@ -666,6 +823,7 @@ fn trace_typed<S: Cubes, C: Cull>(
     if t0.is_nan() || t1.is_nan() || t0 >= t1 {
         return 0;
     }
+    tally.count(|k| k.rays_in += 1);
     let mut tracer = Tracer {
         bt,
         store,
@@ -677,6 +835,8 @@ fn trace_typed<S: Cubes, C: Cull>(
         carry: None,
         segments: 0,
         stop: false,
+        depth: run.depth,
+        tally,
     };
     let m = cull.block_size() as i64;
     let md = cull.block_dims();
@@ -687,7 +847,9 @@ fn trace_typed<S: Cubes, C: Cull>(
         let te = fmin(mw.exit(), t1);
         let [x, y, z] = mw.cell;
         let mi = x as usize + md[0] * (y as usize + md[1] * z as usize);
-        if cull.block_active(mi) && te > t {
+        tracer.tally.count(|k| k.blocks += 1);
+        if run.depth != TraceDepth::Blocks && cull.block_active(mi) && te > t {
+            tracer.tally.count(|k| k.block_entries += 1);
             let lo = [x * m, y * m, z * m];
             let chi = [
                 ((x + 1) * m).min(cubes[0] as i64),
@@ -718,7 +880,7 @@ struct Prepared {
     coeffs: Coeffs,
 }
 
-struct Tracer<'a, S, C> {
+struct Tracer<'a, S, C, K> {
     bt: &'a BtVolume,
     store: &'a S,
     cull: &'a C,
@@ -730,9 +892,11 @@ struct Tracer<'a, S, C> {
     carry: Option<f64>,
     segments: usize,
     stop: bool,
+    depth: TraceDepth,
+    tally: &'a mut K,
 }
 
-impl<S: Cubes, C: Cull> Tracer<'_, S, C> {
+impl<S: Cubes, C: Cull, K: Tally> Tracer<'_, S, C, K> {
     #[inline(always)]
     fn walk_cubes(
         &mut self,
@@ -749,8 +913,14 @@ impl<S: Cubes, C: Cull> Tracer<'_, S, C> {
             let te = fmin(w.exit(), tb);
             let c = [w.cell[0] as usize, w.cell[1] as usize, w.cell[2] as usize];
             let ci = c[0] + cubes[0] * (c[1] + cubes[1] * c[2]);
+            self.tally.count(|k| k.cubes += 1);
             if te > t && self.cull.cube_active(c, ci) {
-                self.cube_segments(c, t, te, on_hit);
+                self.tally.count(|k| k.active_cubes += 1);
+                if self.depth != TraceDepth::Full {
+                    self.carry = None;
+                } else {
+                    self.cube_segments(c, t, te, on_hit);
+                }
                 if self.stop {
                     return;
                 }
@@ -858,6 +1028,7 @@ impl<S: Cubes, C: Cull> Tracer<'_, S, C> {
     #[inline(always)]
     fn prepare(&mut self, ord: &[S::T], base: usize, cf: [f64; 3], ta: f64, tb: f64) -> Prepared {
         self.segments += 1;
+        self.tally.count(|k| k.segments += 1);
         let h = kuhn_tet(self.local(cf, 0.5 * (ta + tb)));
         let la = barycentric(self.local(cf, ta), h);
         let lb = barycentric(self.local(cf, tb), h);
@@ -901,6 +1072,7 @@ impl<S: Cubes, C: Cull> Tracer<'_, S, C> {
             if surely_no_root(c_lo - iso, c_hi - iso) {
                 continue;
             }
+            self.tally.count(|k| k.root_calls += 1);
             let b = [
                 cubic[0] - iso,
                 cubic[1] - iso,
@@ -1014,7 +1186,8 @@ mod tests {
                             got.push((h.t.to_bits(), h.level));
                             true
                         };
-                        trace_with(&bt, store, &ray, &isos, 0.0, f64::INFINITY, run);
+                        let what = Run::full(&isos);
+                        trace_with(&bt, store, &ray, what, 0.0, f64::INFINITY, &mut (), run);
                         assert_eq!(got, want, "block {block}");
                     }
                 }
