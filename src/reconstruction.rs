@@ -87,41 +87,61 @@ impl Profile {
     #[inline]
     #[must_use]
     pub fn eval(&self, x: f64) -> (f64, f64) {
-        let a = x.abs();
-        let sign = if x < 0.0 { -1.0 } else { 1.0 };
-        let (v, d) = match *self {
-            Profile::Tent => {
+        let (mut w, mut d) = ([0.0], [0.0]);
+        self.eval_taps(x, 0, &mut w, &mut d);
+        (w[0], d[0])
+    }
+
+    /// Values and derivatives at `x - i` for the taps `i = first, first + 1, ...` (as
+    /// many as `w` and `d` hold): one axis of a reconstruction, each profile's
+    /// constants worked out once (products with reciprocals, no division per tap).
+    #[inline]
+    pub fn eval_taps(&self, x: f64, first: i64, w: &mut [f64], d: &mut [f64]) {
+        /// `f` (value and derivative at `|x - i|`) on every tap, the derivative's sign
+        /// turned for `x - i < 0`.
+        #[inline(always)]
+        fn each(x: f64, first: i64, w: &mut [f64], d: &mut [f64], f: impl Fn(f64) -> (f64, f64)) {
+            for (k, (w, d)) in w.iter_mut().zip(d.iter_mut()).enumerate() {
+                let t = x - (first + k as i64) as f64;
+                let (v, dv) = f(t.abs());
+                *w = v;
+                *d = if t < 0.0 { -dv } else { dv };
+            }
+        }
+        const SIXTH: f64 = 1.0 / 6.0;
+        match *self {
+            Profile::Tent => each(x, first, w, d, |a| {
                 if a < 1.0 {
                     (1.0 - a, -1.0)
                 } else {
                     (0.0, 0.0)
                 }
-            }
+            }),
             Profile::Mitchell { b, c } => {
-                if a < 1.0 {
-                    let (p3, p2, p0) = (
-                        12.0 - 9.0 * b - 6.0 * c,
-                        -18.0 + 12.0 * b + 6.0 * c,
-                        6.0 - 2.0 * b,
-                    );
-                    (
-                        (p3 * a * a * a + p2 * a * a + p0) / 6.0,
-                        (3.0 * p3 * a * a + 2.0 * p2 * a) / 6.0,
-                    )
-                } else if a < 2.0 {
-                    let (p3, p2, p1, p0) = (
-                        -b - 6.0 * c,
-                        6.0 * b + 30.0 * c,
-                        -12.0 * b - 48.0 * c,
-                        8.0 * b + 24.0 * c,
-                    );
-                    (
-                        (p3 * a * a * a + p2 * a * a + p1 * a + p0) / 6.0,
-                        (3.0 * p3 * a * a + 2.0 * p2 * a + p1) / 6.0,
-                    )
-                } else {
-                    (0.0, 0.0)
-                }
+                // Inner and outer pieces' coefficients, divided by 6.
+                let (p3, p2, p0) = (
+                    (12.0 - 9.0 * b - 6.0 * c) * SIXTH,
+                    (-18.0 + 12.0 * b + 6.0 * c) * SIXTH,
+                    (6.0 - 2.0 * b) * SIXTH,
+                );
+                let (q3, q2, q1, q0) = (
+                    (-b - 6.0 * c) * SIXTH,
+                    (6.0 * b + 30.0 * c) * SIXTH,
+                    (-12.0 * b - 48.0 * c) * SIXTH,
+                    (8.0 * b + 24.0 * c) * SIXTH,
+                );
+                each(x, first, w, d, |a| {
+                    if a < 1.0 {
+                        ((p3 * a + p2) * a * a + p0, (3.0 * p3 * a + 2.0 * p2) * a)
+                    } else if a < 2.0 {
+                        (
+                            ((q3 * a + q2) * a + q1) * a + q0,
+                            (3.0 * q3 * a + 2.0 * q2) * a + q1,
+                        )
+                    } else {
+                        (0.0, 0.0)
+                    }
+                })
             }
             Profile::Gaussian {
                 sigma,
@@ -129,24 +149,30 @@ impl Profile {
                 tail,
                 norm,
             } => {
-                if a < radius {
-                    let g = (-a * a / (2.0 * sigma * sigma)).exp();
-                    ((g - tail).max(0.0) / norm, -a / (sigma * sigma) * g / norm)
-                } else {
-                    (0.0, 0.0)
-                }
+                let (half_inv_var, inv_var, inv_norm) =
+                    (0.5 / (sigma * sigma), 1.0 / (sigma * sigma), 1.0 / norm);
+                each(x, first, w, d, |a| {
+                    if a < radius {
+                        let g = (-a * a * half_inv_var).exp();
+                        ((g - tail).max(0.0) * inv_norm, -a * inv_var * g * inv_norm)
+                    } else {
+                        (0.0, 0.0)
+                    }
+                })
             }
             Profile::Lanczos { a: n } => {
-                if a < n {
-                    let (s1, d1) = sinc_and_derivative(a);
-                    let (s2, d2) = sinc_and_derivative(a / n);
-                    (s1 * s2, d1 * s2 + s1 * d2 / n)
-                } else {
-                    (0.0, 0.0)
-                }
+                let inv_n = 1.0 / n;
+                each(x, first, w, d, |a| {
+                    if a < n {
+                        let (s1, d1) = sinc_and_derivative(a);
+                        let (s2, d2) = sinc_and_derivative(a * inv_n);
+                        (s1 * s2, d1 * s2 + s1 * d2 * inv_n)
+                    } else {
+                        (0.0, 0.0)
+                    }
+                })
             }
-        };
-        (v, sign * d)
+        }
     }
 }
 
@@ -296,25 +322,26 @@ impl Reconstruction {
     pub fn value_gradient_voxel(&self, v: [f64; 3]) -> (f64, [f64; 3]) {
         // The common kernel widths with the tap count known to the compiler (the same
         // sums in the same order).
+        const MAX_TAPS: usize = 2 * crate::kernel::MAX_RADIUS;
         match 2 * self.pad {
-            2 => self.value_gradient_taps(2, v),
-            4 => self.value_gradient_taps(4, v),
-            6 => self.value_gradient_taps(6, v),
-            8 => self.value_gradient_taps(8, v),
-            taps => self.value_gradient_taps(taps, v),
+            2 => self.value_gradient_taps::<2>(2, v),
+            4 => self.value_gradient_taps::<4>(4, v),
+            6 => self.value_gradient_taps::<6>(6, v),
+            8 => self.value_gradient_taps::<8>(8, v),
+            taps => self.value_gradient_taps::<MAX_TAPS>(taps, v),
         }
     }
 
-    /// [`Self::value_gradient_voxel`] with `taps` (`2 pad`) taps per axis.
+    /// [`Self::value_gradient_voxel`] with `taps` (`2 pad`, at most `T`) taps per axis
+    /// (tables of `T` entries: no more to set up than the kernel reads).
     #[inline(always)]
-    fn value_gradient_taps(&self, taps: usize, v: [f64; 3]) -> (f64, [f64; 3]) {
-        const MAX_TAPS: usize = 2 * crate::kernel::MAX_RADIUS;
+    fn value_gradient_taps<const T: usize>(&self, taps: usize, v: [f64; 3]) -> (f64, [f64; 3]) {
         let r = self.pad as i64;
         // Per axis, the sample each tap reads (by the boundary rule beyond the grid;
         // a tap outside under `Zero` reads sample 0 with weight 0).
-        let mut at = [[0usize; MAX_TAPS]; 3];
-        let mut w = [[0f64; MAX_TAPS]; 3];
-        let mut d = [[0f64; MAX_TAPS]; 3];
+        let mut at = [[0usize; T]; 3];
+        let mut w = [[0f64; T]; 3];
+        let mut d = [[0f64; T]; 3];
         for a in 0..3 {
             let n = self.dims[a];
             let x = if v[a].is_nan() {
@@ -323,13 +350,11 @@ impl Reconstruction {
                 v[a].clamp(0.0, (n - 1) as f64)
             };
             let i0 = x.floor() as i64 - r + 1;
+            self.profile
+                .eval_taps(x, i0, &mut w[a][..taps], &mut d[a][..taps]);
             for k in 0..taps {
-                let i = i0 + k as i64;
-                match self.boundary.resolve(i as isize, n) {
-                    Some(s) => {
-                        at[a][k] = s;
-                        (w[a][k], d[a][k]) = self.profile.eval(x - i as f64);
-                    }
+                match self.boundary.resolve((i0 + k as i64) as isize, n) {
+                    Some(s) => at[a][k] = s,
                     None => (w[a][k], d[a][k]) = (0.0, 0.0),
                 }
             }
