@@ -912,9 +912,20 @@ static void meshes(void) {
   CASE(btv_reconstruction_new, NULLP, btv_reconstruction_new(g_vol, g_tent, BTV_BOUNDARY_CLAMP, NULL));
   CASE(btv_reconstruction_new, INVAL, btv_reconstruction_new(g_vol, g_tent, 7, &o_rec));
   CASE(btv_reconstruction_new, INVAL, btv_reconstruction_new(g_vol, g_custom, BTV_BOUNDARY_CLAMP, &o_rec));
-  btv_set_memory_limit(1000);
-  CASE(btv_reconstruction_new, BIG, btv_reconstruction_new(g_vol, g_tent, BTV_BOUNDARY_CLAMP, &o_rec));
-  btv_set_memory_limit(0);
+  {
+    /* The tent's reconstruction reads the volume's samples in place (nothing to
+       allocate); the prefiltered B-spline's needs its coefficients first. */
+    btv_kernel_desc bspline = {BTV_KERNEL_TYPE_PREFILTERED_BSPLINE, 0, 0, 1.0, 2,
+                               BTV_FIT_MODE_INTERPOLATE, 1};
+    btv_filter *prefiltered = NULL;
+    must(btv_filter_new(&bspline, &prefiltered), "prefiltered B-spline filter");
+    btv_set_memory_limit(1000);
+    CASE(btv_reconstruction_new, BIG,
+         btv_reconstruction_new(g_vol, prefiltered, BTV_BOUNDARY_CLAMP, &o_rec));
+    CASE(btv_reconstruction_new, OK, btv_reconstruction_new(g_vol, g_tent, BTV_BOUNDARY_CLAMP, &o_rec));
+    btv_set_memory_limit(0);
+    btv_filter_free(prefiltered);
+  }
   {
     btv_reconstruction *rec = NULL, *flat = NULL;
     const double p[3] = {3.5, 3.0, 2.5}, bad[3] = {NAN, 0, 0};
