@@ -569,17 +569,17 @@ pub fn trace(
 ) -> Result<usize> {
     if bt.is_on_demand() {
         let store = Store::new(bt, isos, None)?;
-        let run = Run::full(isos);
-        return Ok(trace_with(
+        let segments = trace_with(
             bt,
             &store,
             ray,
-            run,
+            Run::full(isos),
             t_min,
             t_max,
             &mut (),
             on_hit,
-        ));
+        );
+        return Ok(segments);
     }
     let view = bt.active(isos)?;
     let cull = RangeCull {
@@ -592,34 +592,15 @@ pub fn trace(
     };
     let dims = bt.dims();
     let offsets = tet_offsets(&dims);
+    let run = Run::full(isos);
     Ok(match ordinates {
         Ordinates::F32(ord) => {
             let cubes = LatticeCubes { ord, dims, offsets };
-            trace_typed(
-                bt,
-                &cubes,
-                &cull,
-                ray,
-                Run::full(isos),
-                t_min,
-                t_max,
-                &mut (),
-                on_hit,
-            )
+            trace_typed(bt, &cubes, &cull, ray, run, t_min, t_max, &mut (), on_hit)
         }
         Ordinates::F16(ord) => {
             let cubes = LatticeCubes { ord, dims, offsets };
-            trace_typed(
-                bt,
-                &cubes,
-                &cull,
-                ray,
-                Run::full(isos),
-                t_min,
-                t_max,
-                &mut (),
-                on_hit,
-            )
+            trace_typed(bt, &cubes, &cull, ray, run, t_min, t_max, &mut (), on_hit)
         }
     })
 }
@@ -676,20 +657,7 @@ impl<'a> PreparedTrace<'a> {
         t_max: f64,
         on_hit: impl FnMut(&Hit) -> bool,
     ) -> usize {
-        let run = Run {
-            isos: self.isos,
-            depth: self.depth,
-        };
-        trace_with(
-            self.bt,
-            &self.store,
-            ray,
-            run,
-            t_min,
-            t_max,
-            &mut (),
-            on_hit,
-        )
+        self.trace_tallied(ray, t_min, t_max, &mut (), on_hit)
     }
 
     /// [`Self::trace`], adding what it did to `counts`.
@@ -702,12 +670,24 @@ impl<'a> PreparedTrace<'a> {
         counts: &mut TraceCounts,
         on_hit: impl FnMut(&Hit) -> bool,
     ) -> usize {
+        counts.rays += 1;
+        self.trace_tallied(ray, t_min, t_max, counts, on_hit)
+    }
+
+    #[inline(always)]
+    fn trace_tallied<K: Tally>(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        tally: &mut K,
+        on_hit: impl FnMut(&Hit) -> bool,
+    ) -> usize {
         let run = Run {
             isos: self.isos,
             depth: self.depth,
         };
-        counts.rays += 1;
-        trace_with(self.bt, &self.store, ray, run, t_min, t_max, counts, on_hit)
+        trace_with(self.bt, &self.store, ray, run, t_min, t_max, tally, on_hit)
     }
 }
 
