@@ -66,8 +66,8 @@ fn main() {
 }
 
 /// Traces every pixel's centre ray as the renderer does (in the same order, stopping
-/// once opaque),
-/// stopped at `depth`; the seconds and, when `counts`, the tallies.
+/// once opaque): stopped at `depth`, or whole and tallied when `counts`. The seconds,
+/// and the tallies (empty unless `counts`).
 fn trace_frame(
     s: &Scene,
     levels: &[IsoLevel],
@@ -78,7 +78,7 @@ fn trace_frame(
     let rays = s.camera.rays();
     let (w, h) = (s.camera.width as usize, s.camera.height as usize);
     let (k, t) = secs(|| {
-        let prepared = PreparedTrace::new(&s.bt, &isos).unwrap().with_depth(depth);
+        let prepared = PreparedTrace::new(&s.bt, &isos).unwrap();
         // Bands of 16 rows in parallel, tiles of 16 columns in each, as the renderer.
         (0..h.div_ceil(16))
             .into_par_iter()
@@ -96,7 +96,7 @@ fn trace_frame(
                             if counts {
                                 prepared.trace_counted(&ray, 0.0, f64::INFINITY, &mut k, on_hit);
                             } else {
-                                prepared.trace(&ray, 0.0, f64::INFINITY, on_hit);
+                                prepared.trace_to_depth(&ray, 0.0, f64::INFINITY, depth, on_hit);
                             }
                         }
                     }

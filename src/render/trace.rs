@@ -88,17 +88,29 @@ impl TraceCounts {
     }
 }
 
-/// Where a trace tallies its work: nowhere (`()`, compiled away) or a [`TraceCounts`].
-trait Tally {
-    fn count(&mut self, f: impl FnOnce(&mut TraceCounts));
-}
-
-impl Tally for () {
+/// What watches a trace, for benchmarks: nothing (`()`, compiled away: the renderers'
+/// traces), a [`TraceDepth`] that stops it early, or [`TraceCounts`] that tally it.
+trait Probe {
+    /// How far the trace goes.
+    #[inline(always)]
+    fn depth(&self) -> TraceDepth {
+        TraceDepth::Full
+    }
+    /// Tallies a step of the trace.
     #[inline(always)]
     fn count(&mut self, _: impl FnOnce(&mut TraceCounts)) {}
 }
 
-impl Tally for TraceCounts {
+impl Probe for () {}
+
+impl Probe for TraceDepth {
+    #[inline(always)]
+    fn depth(&self) -> TraceDepth {
+        *self
+    }
+}
+
+impl Probe for TraceCounts {
     #[inline(always)]
     fn count(&mut self, f: impl FnOnce(&mut TraceCounts)) {
         f(self)
@@ -569,17 +581,16 @@ pub fn trace(
 ) -> Result<usize> {
     if bt.is_on_demand() {
         let store = Store::new(bt, isos, None)?;
-        let segments = trace_with(
+        return Ok(trace_with(
             bt,
             &store,
             ray,
-            Run::full(isos),
+            isos,
             t_min,
             t_max,
             &mut (),
             on_hit,
-        );
-        return Ok(segments);
+        ));
     }
     let view = bt.active(isos)?;
     let cull = RangeCull {
@@ -592,15 +603,14 @@ pub fn trace(
     };
     let dims = bt.dims();
     let offsets = tet_offsets(&dims);
-    let run = Run::full(isos);
     Ok(match ordinates {
         Ordinates::F32(ord) => {
             let cubes = LatticeCubes { ord, dims, offsets };
-            trace_typed(bt, &cubes, &cull, ray, run, t_min, t_max, &mut (), on_hit)
+            trace_typed(bt, &cubes, &cull, ray, isos, t_min, t_max, &mut (), on_hit)
         }
         Ordinates::F16(ord) => {
             let cubes = LatticeCubes { ord, dims, offsets };
-            trace_typed(bt, &cubes, &cull, ray, run, t_min, t_max, &mut (), on_hit)
+            trace_typed(bt, &cubes, &cull, ray, isos, t_min, t_max, &mut (), on_hit)
         }
     })
 }
@@ -613,7 +623,6 @@ pub struct PreparedTrace<'a> {
     bt: &'a BtVolume,
     isos: &'a [f64],
     store: Store<'a>,
-    depth: TraceDepth,
 }
 
 impl<'a> PreparedTrace<'a> {
@@ -630,16 +639,7 @@ impl<'a> PreparedTrace<'a> {
             bt,
             isos,
             store: Store::new(bt, isos, None)?,
-            depth: TraceDepth::Full,
         })
-    }
-
-    /// This trace stopped at `depth`, for benchmarks that split its cost.
-    #[doc(hidden)]
-    #[must_use]
-    pub fn with_depth(mut self, depth: TraceDepth) -> Self {
-        self.depth = depth;
-        self
     }
 
     /// The iso levels.
@@ -657,7 +657,38 @@ impl<'a> PreparedTrace<'a> {
         t_max: f64,
         on_hit: impl FnMut(&Hit) -> bool,
     ) -> usize {
-        self.trace_tallied(ray, t_min, t_max, &mut (), on_hit)
+        trace_with(
+            self.bt,
+            &self.store,
+            ray,
+            self.isos,
+            t_min,
+            t_max,
+            &mut (),
+            on_hit,
+        )
+    }
+
+    /// [`Self::trace`] stopped at `depth`, for benchmarks that split its cost.
+    #[doc(hidden)]
+    pub fn trace_to_depth(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        mut depth: TraceDepth,
+        on_hit: impl FnMut(&Hit) -> bool,
+    ) -> usize {
+        trace_with(
+            self.bt,
+            &self.store,
+            ray,
+            self.isos,
+            t_min,
+            t_max,
+            &mut depth,
+            on_hit,
+        )
     }
 
     /// [`Self::trace`], adding what it did to `counts`.
@@ -671,39 +702,16 @@ impl<'a> PreparedTrace<'a> {
         on_hit: impl FnMut(&Hit) -> bool,
     ) -> usize {
         counts.rays += 1;
-        self.trace_tallied(ray, t_min, t_max, counts, on_hit)
-    }
-
-    #[inline(always)]
-    fn trace_tallied<K: Tally>(
-        &self,
-        ray: &Ray,
-        t_min: f64,
-        t_max: f64,
-        tally: &mut K,
-        on_hit: impl FnMut(&Hit) -> bool,
-    ) -> usize {
-        let run = Run {
-            isos: self.isos,
-            depth: self.depth,
-        };
-        trace_with(self.bt, &self.store, ray, run, t_min, t_max, tally, on_hit)
-    }
-}
-
-/// The levels a trace looks for, and how far it goes.
-#[derive(Clone, Copy)]
-struct Run<'a> {
-    isos: &'a [f64],
-    depth: TraceDepth,
-}
-
-impl<'a> Run<'a> {
-    fn full(isos: &'a [f64]) -> Self {
-        Self {
-            isos,
-            depth: TraceDepth::Full,
-        }
+        trace_with(
+            self.bt,
+            &self.store,
+            ray,
+            self.isos,
+            t_min,
+            t_max,
+            counts,
+            on_hit,
+        )
     }
 }
 
@@ -742,38 +750,37 @@ impl Ordinate for f16 {
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn trace_with<K: Tally>(
+fn trace_with<K: Probe>(
     bt: &BtVolume,
     store: &Store<'_>,
     ray: &Ray,
-    run: Run<'_>,
+    isos: &[f64],
     t_min: f64,
     t_max: f64,
-    tally: &mut K,
+    probe: &mut K,
     on_hit: impl FnMut(&Hit) -> bool,
 ) -> usize {
     match store {
-        Store::LatticeF32(s, c) => trace_typed(bt, s, c, ray, run, t_min, t_max, tally, on_hit),
-        Store::LatticeF16(s, c) => trace_typed(bt, s, c, ray, run, t_min, t_max, tally, on_hit),
-        Store::LazyF32(s) => trace_typed(bt, s, s, ray, run, t_min, t_max, tally, on_hit),
-        Store::LazyF16(s) => trace_typed(bt, s, s, ray, run, t_min, t_max, tally, on_hit),
+        Store::LatticeF32(s, c) => trace_typed(bt, s, c, ray, isos, t_min, t_max, probe, on_hit),
+        Store::LatticeF16(s, c) => trace_typed(bt, s, c, ray, isos, t_min, t_max, probe, on_hit),
+        Store::LazyF32(s) => trace_typed(bt, s, s, ray, isos, t_min, t_max, probe, on_hit),
+        Store::LazyF16(s) => trace_typed(bt, s, s, ray, isos, t_min, t_max, probe, on_hit),
     }
 }
 
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn trace_typed<S: Cubes, C: Cull, K: Tally>(
+fn trace_typed<S: Cubes, C: Cull, K: Probe>(
     bt: &BtVolume,
     store: &S,
     cull: &C,
     ray: &Ray,
-    run: Run<'_>,
+    isos: &[f64],
     t_min: f64,
     t_max: f64,
-    tally: &mut K,
+    probe: &mut K,
     mut on_hit: impl FnMut(&Hit) -> bool,
 ) -> usize {
-    let isos = run.isos;
     let tr = bt.transform();
     let r = bt.refinement() as f64;
     let o = tr.to_voxel(ray.origin);
@@ -803,7 +810,7 @@ fn trace_typed<S: Cubes, C: Cull, K: Tally>(
     if t0.is_nan() || t1.is_nan() || t0 >= t1 {
         return 0;
     }
-    tally.count(|k| k.rays_in += 1);
+    probe.count(|k| k.rays_in += 1);
     let mut tracer = Tracer {
         bt,
         store,
@@ -815,8 +822,7 @@ fn trace_typed<S: Cubes, C: Cull, K: Tally>(
         carry: None,
         segments: 0,
         stop: false,
-        depth: run.depth,
-        tally,
+        probe,
     };
     let m = cull.block_size() as i64;
     let md = cull.block_dims();
@@ -827,9 +833,9 @@ fn trace_typed<S: Cubes, C: Cull, K: Tally>(
         let te = fmin(mw.exit(), t1);
         let [x, y, z] = mw.cell;
         let mi = x as usize + md[0] * (y as usize + md[1] * z as usize);
-        tracer.tally.count(|k| k.blocks += 1);
-        if run.depth != TraceDepth::Blocks && cull.block_active(mi) && te > t {
-            tracer.tally.count(|k| k.block_entries += 1);
+        tracer.probe.count(|k| k.blocks += 1);
+        if tracer.probe.depth() != TraceDepth::Blocks && cull.block_active(mi) && te > t {
+            tracer.probe.count(|k| k.block_entries += 1);
             let lo = [x * m, y * m, z * m];
             let chi = [
                 ((x + 1) * m).min(cubes[0] as i64),
@@ -872,11 +878,10 @@ struct Tracer<'a, S, C, K> {
     carry: Option<f64>,
     segments: usize,
     stop: bool,
-    depth: TraceDepth,
-    tally: &'a mut K,
+    probe: &'a mut K,
 }
 
-impl<S: Cubes, C: Cull, K: Tally> Tracer<'_, S, C, K> {
+impl<S: Cubes, C: Cull, K: Probe> Tracer<'_, S, C, K> {
     #[inline(always)]
     fn walk_cubes(
         &mut self,
@@ -893,10 +898,10 @@ impl<S: Cubes, C: Cull, K: Tally> Tracer<'_, S, C, K> {
             let te = fmin(w.exit(), tb);
             let c = [w.cell[0] as usize, w.cell[1] as usize, w.cell[2] as usize];
             let ci = c[0] + cubes[0] * (c[1] + cubes[1] * c[2]);
-            self.tally.count(|k| k.cubes += 1);
+            self.probe.count(|k| k.cubes += 1);
             if te > t && self.cull.cube_active(c, ci) {
-                self.tally.count(|k| k.active_cubes += 1);
-                if self.depth != TraceDepth::Full {
+                self.probe.count(|k| k.active_cubes += 1);
+                if self.probe.depth() != TraceDepth::Full {
                     self.carry = None;
                 } else {
                     self.cube_segments(c, t, te, on_hit);
@@ -1008,7 +1013,7 @@ impl<S: Cubes, C: Cull, K: Tally> Tracer<'_, S, C, K> {
     #[inline(always)]
     fn prepare(&mut self, ord: &[S::T], base: usize, cf: [f64; 3], ta: f64, tb: f64) -> Prepared {
         self.segments += 1;
-        self.tally.count(|k| k.segments += 1);
+        self.probe.count(|k| k.segments += 1);
         let h = kuhn_tet(self.local(cf, 0.5 * (ta + tb)));
         let la = barycentric(self.local(cf, ta), h);
         let lb = barycentric(self.local(cf, tb), h);
@@ -1052,7 +1057,7 @@ impl<S: Cubes, C: Cull, K: Tally> Tracer<'_, S, C, K> {
             if surely_no_root(c_lo - iso, c_hi - iso) {
                 continue;
             }
-            self.tally.count(|k| k.root_calls += 1);
+            self.probe.count(|k| k.root_calls += 1);
             let b = [
                 cubic[0] - iso,
                 cubic[1] - iso,
@@ -1166,13 +1171,70 @@ mod tests {
                             got.push((h.t.to_bits(), h.level));
                             true
                         };
-                        let what = Run::full(&isos);
-                        trace_with(&bt, store, &ray, what, 0.0, f64::INFINITY, &mut (), run);
+                        trace_with(&bt, store, &ray, &isos, 0.0, f64::INFINITY, &mut (), run);
                         assert_eq!(got, want, "block {block}");
                     }
                 }
             }
         }
         assert!(total > 500, "{total}");
+    }
+
+    /// The benchmark probes watch a trace without changing it: counted and full-depth
+    /// traces give the plain trace's hits and segments, the tallies add up, and a trace
+    /// stopped before the cubes are solved finds nothing.
+    #[test]
+    fn probes_do_not_change_the_trace() {
+        type Hits = Vec<(u64, usize)>;
+        let vol = synthetic::bucky(20).unwrap();
+        let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+        let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
+        let (lo, hi) = bt.world_bounds();
+        let isos = [60.0, 120.0];
+        let p = PreparedTrace::new(&bt, &isos).unwrap();
+        let cam = Camera::framing(lo, hi, [0.4, 0.5, -0.75], [0.0, 0.0, 1.0], true, 40, 30);
+        let mut k = TraceCounts::default();
+        let (mut segments, mut hits) = (0, 0);
+        for y in 0..cam.height {
+            for x in 0..cam.width {
+                let ray = cam.ray(x as f64 + 0.5, y as f64 + 0.5);
+                let collect = |f: &mut dyn FnMut(&mut Hits) -> usize| {
+                    let mut v = vec![];
+                    let n = f(&mut v);
+                    (n, v)
+                };
+                let inf = f64::INFINITY;
+                let push = |v: &mut Hits, h: &Hit| {
+                    v.push((h.t.to_bits(), h.level));
+                    true
+                };
+                let plain = collect(&mut |v| p.trace(&ray, 0.0, inf, |h| push(v, h)));
+                let counted =
+                    collect(&mut |v| p.trace_counted(&ray, 0.0, inf, &mut k, |h| push(v, h)));
+                let full = collect(&mut |v| {
+                    p.trace_to_depth(&ray, 0.0, inf, TraceDepth::Full, |h| push(v, h))
+                });
+                assert_eq!(counted, plain);
+                assert_eq!(full, plain);
+                for depth in [TraceDepth::Blocks, TraceDepth::Cubes] {
+                    let n = p.trace_to_depth(&ray, 0.0, inf, depth, |_| panic!("a hit"));
+                    assert_eq!(n, 0, "{depth:?}");
+                }
+                segments += plain.0;
+                hits += plain.1.len();
+            }
+        }
+        assert!(hits > 100, "{hits}");
+        assert_eq!(k.rays, 1200);
+        assert_eq!(k.segments, segments);
+        assert!(0 < k.rays_in && k.rays_in < k.rays, "{k:?}");
+        assert!(
+            k.block_entries <= k.blocks && k.active_cubes <= k.cubes,
+            "{k:?}"
+        );
+        assert!(
+            k.root_calls >= hits / 3 && k.root_calls <= 2 * k.segments,
+            "{k:?}"
+        );
     }
 }
