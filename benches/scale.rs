@@ -38,7 +38,8 @@ fn peak_rss() -> usize {
 }
 
 /// One measurement in this process: `path`, storage, two levels. Prints
-/// `first_image_s iso_change_s peak_rss_bytes bricks_held bricks cubes_made cubes`.
+/// `first_image_s iso_change_s peak_rss_bytes bricks_held bricks cubes_made cubes
+/// cubes_kept`.
 fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
     let t0 = Instant::now();
     let vol = io::read_volume(path, &ReadOptions::default()).expect("read");
@@ -86,9 +87,9 @@ fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
     let t1 = Instant::now();
     render_cpu(&bt, &cam, &level(iso2), &RenderOptions::default()).expect("render");
     let change = t1.elapsed().as_secs_f64();
-    let (held, bricks, cubes) = bt
-        .cache_stats()
-        .map_or((0, 0, 0), |c| (c.cached, c.bricks, c.cubes_made));
+    let (held, bricks, cubes, kept) = bt.cache_stats().map_or((0, 0, 0, 0), |c| {
+        (c.cached, c.bricks, c.cubes_made, c.cubes_kept)
+    });
     // Where the first image's time went, for the next step (stderr: not parsed).
     eprintln!(
         "    {storage}: read {t_read:.2} s, convolve {:.2} s, bounds {:.2} s, render {:.2} s",
@@ -98,7 +99,7 @@ fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
     );
     let all = bt.dims().cube_count();
     println!(
-        "{first} {change} {} {held} {bricks} {cubes} {all}",
+        "{first} {change} {} {held} {bricks} {cubes} {all} {kept}",
         peak_rss()
     );
 }
@@ -265,7 +266,7 @@ fn main() {
         }
         for (storage, fig) in rows {
             match fig {
-                Some(f) if f.len() >= 7 => println!(
+                Some(f) if f.len() >= 8 => println!(
                     "  {:<32} first image {:>7.2} s {:<12} iso change {:>6.2} s {:<12} peak RSS {:>7.0} MB {:<12}{}",
                     format!("btvol {storage}"),
                     f[0],
@@ -276,10 +277,11 @@ fn main() {
                     ratio(f[2], 2),
                     if f[4] > 0.0 {
                         format!(
-                            "  {} of {} bricks hold {:.1}% of the cubes",
+                            "  {} of {} bricks; {:.1}% of the cubes made, {:.1}% kept",
                             f[3],
                             f[4],
-                            100.0 * f[5] / f[6]
+                            100.0 * f[5] / f[6],
+                            100.0 * f[7] / f[6]
                         )
                     } else {
                         String::new()

@@ -87,6 +87,40 @@ impl Ordinates {
         }
     }
 
+    /// `len` zero ordinates of precision `p`.
+    pub(crate) fn zeros(p: Precision, len: usize) -> Self {
+        match p {
+            Precision::F32 => Ordinates::F32(vec![0.0; len]),
+            Precision::F16 => Ordinates::F16(vec![f16::ZERO; len]),
+        }
+    }
+
+    /// Stores `v` (rounded to the precision) as ordinate `i`.
+    #[inline]
+    pub(crate) fn set(&mut self, i: usize, v: f32) {
+        match self {
+            Ordinates::F32(o) => o[i] = v,
+            Ordinates::F16(o) => o[i] = f16::from_f32(v),
+        }
+    }
+
+    /// Appends `values` (rounded to the precision).
+    #[inline]
+    pub(crate) fn extend(&mut self, values: impl Iterator<Item = f32>) {
+        match self {
+            Ordinates::F32(o) => o.extend(values),
+            Ordinates::F16(o) => o.extend(values.map(f16::from_f32)),
+        }
+    }
+
+    /// Room for `more` ordinates, exactly.
+    pub(crate) fn reserve(&mut self, more: usize) {
+        match self {
+            Ordinates::F32(o) => o.reserve_exact(more),
+            Ordinates::F16(o) => o.reserve_exact(more),
+        }
+    }
+
     /// Bytes used by the ordinates.
     #[must_use]
     pub fn bytes(&self) -> usize {
@@ -169,31 +203,34 @@ impl ActiveCubes<'_> {
         }
     }
 
-    /// The one access path to a cube's ordinates: `read(ordinates, their lattice, the
-    /// cube's index in it)` for cube `c` of the whole lattice or of its brick (a brick
-    /// or cube this view has not made, a query away from its levels, is taken whole
-    /// from, or made into, the cache).
+    /// The one access path to a cube's ordinates: `read(ordinates, the index of the
+    /// cube's corner in them, the lattice they lie in)` for cube `c` of the whole
+    /// lattice or of its brick (whose point strides give the offsets of the cube's
+    /// coefficients). A cube this view does not hold, a query away from its levels, is
+    /// taken from, or made into, the cache.
     #[inline]
     fn read_cube<R>(
         &self,
         dims: &LatticeDims,
         c: [usize; 3],
-        read: impl FnOnce(&Ordinates, &LatticeDims, [usize; 3]) -> R,
+        read: impl FnOnce(&Ordinates, usize, &LatticeDims) -> R,
     ) -> R {
         match self {
-            ActiveCubes::Lattice { ordinates, .. } => read(ordinates, dims, c),
+            ActiveCubes::Lattice { ordinates, .. } => read(ordinates, dims.cube_base(c), dims),
             ActiveCubes::Bricks { od, bricks } => {
-                let (bi, l) = od.brick_of(c);
+                let (bi, p) = od.brick_of(c);
                 let s = od.size();
+                let l = p[0] + s * (p[1] + s * p[2]);
                 let held;
                 let b = match bricks.get(bi).and_then(Option::as_ref) {
-                    Some(b) if b.is_made(l[0] + s * (l[1] + s * l[2])) => b,
+                    Some(b) if b.kept(l) => b,
                     _ => {
-                        held = od.brick(bi, crate::ondemand::Want::All);
+                        held = od.brick(bi, crate::ondemand::Want::Cube(l));
                         &held
                     }
                 };
-                read(&b.ordinates, &LatticeDims { cubes: [s; 3] }, l)
+                let (base, d) = b.cube(l, p, s);
+                read(&b.ordinates, base, &d)
             }
         }
     }
@@ -201,18 +238,18 @@ impl ActiveCubes<'_> {
     /// The 20 coefficients of tetrahedron `h` in cube `c`.
     #[inline]
     pub(crate) fn tet_coefficients(&self, dims: &LatticeDims, c: [usize; 3], h: usize) -> Coeffs {
-        self.read_cube(dims, c, |ord, d, c| {
-            ord.gather(d.cube_base(c), &d.tet_linear_offsets(h))
+        self.read_cube(dims, c, |ord, base, d| {
+            ord.gather(base, &d.tet_linear_offsets(h))
         })
     }
 
     /// The field's values at the 8 corners of cube `c` (its corner ordinates; corner
     /// `i` at offset bit 0 = x, bit 1 = y, bit 2 = z).
     pub(crate) fn corner_values(&self, dims: &LatticeDims, c: [usize; 3]) -> [f64; 8] {
-        self.read_cube(dims, c, |ord, d, c| {
+        self.read_cube(dims, c, |ord, base, d| {
             let offsets =
                 std::array::from_fn(|i| d.index([3 * (i & 1), 3 * (i >> 1 & 1), 3 * (i >> 2 & 1)]));
-            ord.gather(d.cube_base(c), &offsets)
+            ord.gather(base, &offsets)
         })
     }
 }

@@ -2,17 +2,18 @@
 //! stored data; the ordinate lattice is made brick by brick, only for the bricks whose
 //! bound can hold a requested iso level, and kept in a cache under a memory budget.
 //!
-//! A brick is a cube of `size^3` BT cubes with its own `(3 size + 1)^3` lattice (the
-//! shared faces are made in both neighbours, bit-identically: [`LatticePlan`] sums every
-//! ordinate in the same order wherever it is made). Bounds come from the samples alone:
-//! the min/max of the samples the ordinates read, pushed through each phase's positive
-//! and negative weight sums, widened by the worst f32 rounding of the sums (and of f16
-//! storage). Inside a brick only the cubes whose own bound can hold a requested level
-//! get ordinates (with their upper neighbours, whose lattice a point on the cube's
-//! closure is read from); a later request for other levels fills the cubes it needs.
-//! A cube whose bound misses every level has no exact range that holds one, so
-//! skipping it changes nothing: the cubes a consumer visits, and their ordinates, are
-//! those of the materialised lattice.
+//! A brick is a cube of `size^3` BT cubes. Its ordinates are summed in a `(3 size +
+//! 1)^3` lattice (the shared faces are made in both neighbours, bit-identically:
+//! [`LatticePlan`] sums every ordinate in the same order wherever it is made). Bounds
+//! come from the samples alone: the min/max of the samples the ordinates read, pushed
+//! through each phase's positive and negative weight sums, widened by the worst f32
+//! rounding of the sums (and of f16 storage). Inside a brick only the cubes whose own
+//! bound can hold a requested level are made, and of those only the cubes whose exact
+//! range holds one are kept (as compact 4^3 blocks, or the brick's lattice when that is
+//! smaller); a later request for other levels makes the cubes it needs, and a query
+//! elsewhere the one cube it reads. A cube whose range misses every level cannot hold
+//! a surface, so skipping it changes nothing: the cubes a consumer visits, and their
+//! ordinates, are those of the materialised lattice.
 
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -34,28 +35,61 @@ pub const DEFAULT_BRICK_CUBES: usize = 8;
 /// refinement 3): its brick table, cube walks and bounds stay sized by the grid.
 pub const MAX_POINTS: usize = 1 << 40;
 
-/// One brick: the ordinates of the cubes made so far, and each cube's range.
+/// A brick's `slot` for a cube whose ordinates it does not keep.
+const NOT_KEPT: u32 = u32::MAX;
+
+/// One brick: the ordinates of the cubes it keeps, and each cube's range.
+///
+/// Two layouts behind one accessor ([`Brick::cube`]): *compact*, the 4^3 ordinates of
+/// each kept cube in a block of its own (a brick keeps only the cubes whose exact range
+/// holds a requested level, usually a small share of those its bounds made); or
+/// *dense*, the brick's whole `(3 size + 1)^3` lattice, when it keeps so many cubes
+/// that the lattice is smaller. Either way a cube's ordinates are the same values.
 #[derive(Debug)]
 pub(crate) struct Brick {
-    /// `(3 size + 1)^3` ordinates, x fastest; those of cubes not made yet are 0.
+    /// Compact: 64 per kept cube (its block, x fastest); dense: the brick's lattice, x
+    /// fastest (those of cubes not made are 0).
     pub(crate) ordinates: Ordinates,
+    /// `ordinates` is the brick's lattice.
+    dense: bool,
+    /// Per cube: its block's index (compact; dense: 0), or [`NOT_KEPT`].
+    slot: Vec<u32>,
     /// `size^3` cube ranges, x fastest: exact for made cubes; for the others their
     /// bound from the samples (cubes outside the grid: empty).
     pub(crate) cube_range: Vec<[f32; 2]>,
-    /// Per cube: its ordinates are made (cubes outside the grid count as made).
+    /// Per cube: its ordinates were made, so its range is exact (cubes outside the grid
+    /// count as made).
     made: Vec<bool>,
 }
 
+/// The brick-lattice indices (a brick of `s^3` cubes, x fastest) of cube `l`'s 64
+/// points, in the order of its compact block (x fastest).
+fn cube_points(l: usize, s: usize) -> impl Iterator<Item = usize> {
+    let n = 3 * s + 1;
+    let base = 3 * (l % s) + n * (3 * ((l / s) % s) + n * 3 * (l / (s * s)));
+    (0..64).map(move |k| base + (k & 3) + n * ((k >> 2 & 3) + n * (k >> 4)))
+}
+
+thread_local! {
+    /// Per thread, a brick lattice that bricks are filled in before they are stored.
+    static SCRATCH: std::cell::RefCell<Vec<f32>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// The lattice of a compact cube block (4^3 points).
+const BLOCK: LatticeDims = LatticeDims { cubes: [1; 3] };
+
 impl Brick {
-    /// True when every cube that `want` may visit is made.
+    /// True when every cube that `want` may visit is kept.
     fn serves(&self, want: Want<'_>) -> bool {
-        self.made
-            .iter()
-            .zip(&self.cube_range)
-            .all(|(&m, &r)| m || !want.holds(r))
+        match want {
+            Want::Cube(l) => self.kept(l),
+            Want::Levels(_) => {
+                (0..self.slot.len()).all(|l| self.kept(l) || !want.needs(l, self.cube_range[l]))
+            }
+        }
     }
 
-    /// Number of cubes inside the grid whose ordinates are made.
+    /// Number of cubes inside the grid whose ordinates were made.
     fn cubes_made(&self) -> usize {
         self.made
             .iter()
@@ -64,28 +98,57 @@ impl Brick {
             .count()
     }
 
-    /// True when local cube `l` (index in the brick) is made.
+    /// Number of cubes whose ordinates are kept.
+    fn cubes_kept(&self) -> usize {
+        (0..self.slot.len()).filter(|&l| self.kept(l)).count()
+    }
+
+    /// True when local cube `l` (index in the brick) has its ordinates here.
     #[inline]
-    pub(crate) fn is_made(&self, l: usize) -> bool {
-        self.made[l]
+    pub(crate) fn kept(&self, l: usize) -> bool {
+        self.slot[l] != NOT_KEPT
+    }
+
+    /// Where kept cube `l` (at `p` in the brick, of `s^3` cubes) is: the index of its
+    /// corner in `ordinates`, and the lattice it lies in (the brick's, or its own
+    /// block), whose point strides give the offsets of its coefficients.
+    #[inline(always)]
+    pub(crate) fn cube(&self, l: usize, p: [usize; 3], s: usize) -> (usize, LatticeDims) {
+        if self.dense {
+            let d = LatticeDims { cubes: [s; 3] };
+            (d.cube_base(p), d)
+        } else {
+            (64 * self.slot[l] as usize, BLOCK)
+        }
+    }
+
+    /// True when the ordinates are the brick's lattice (else compact blocks).
+    #[inline(always)]
+    pub(crate) fn is_dense(&self) -> bool {
+        self.dense
+    }
+
+    /// Bytes this brick holds.
+    fn bytes(&self) -> usize {
+        self.ordinates.bytes() + self.slot.len() * 13 + std::mem::size_of::<Self>()
     }
 }
 
-/// Which cubes of a brick a request needs made.
+/// Which cubes of a brick a request needs kept.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Want<'a> {
-    /// Every cube (value queries anywhere).
-    All,
-    /// The cubes whose bound holds one of these levels.
+    /// One cube, by its index in the brick (a query away from the levels in view).
+    Cube(usize),
+    /// The cubes whose range (or bound) holds one of these levels.
     Levels(&'a [f64]),
 }
 
 impl Want<'_> {
-    /// True when a cube of range (or bound) `r` is needed.
+    /// True when cube `l` of range (or bound) `r` is needed.
     #[inline]
-    fn holds(self, r: [f32; 2]) -> bool {
+    fn needs(self, l: usize, r: [f32; 2]) -> bool {
         match self {
-            Want::All => r[0] <= r[1],
+            Want::Cube(c) => c == l,
             Want::Levels(isos) => range_has_level(r, isos),
         }
     }
@@ -109,11 +172,17 @@ pub struct CacheStats {
     pub made: usize,
     /// Bricks held now.
     pub cached: usize,
-    /// Cubes of the held bricks whose ordinates are made (a brick makes only the cubes
-    /// that can hold a requested level).
+    /// Cubes of the held bricks whose ordinates were made (a brick makes only the
+    /// cubes whose bound can hold a requested level).
     pub cubes_made: usize,
+    /// Cubes of the held bricks whose ordinates are kept (those whose exact range holds
+    /// a requested level, or a query's cube).
+    pub cubes_kept: usize,
     /// Bytes the held bricks use.
     pub cached_bytes: usize,
+    /// The most bytes one brick may hold (every cube kept); budgets are checked
+    /// against this many per brick a request may need.
+    pub brick_bytes: usize,
     /// The cache budget in bytes.
     pub budget: usize,
     /// Bytes of the stored samples (padded, prefiltered where the kernel needs it).
@@ -206,14 +275,12 @@ fn up(x: f64) -> f32 {
     }
 }
 
-/// The least and greatest coordinate along `axis` of the cubes set in `new` (x
-/// fastest, `s` per axis); None when none is.
-fn new_extent(new: &[bool], s: usize, axis: usize) -> Option<[usize; 2]> {
+/// The least and greatest coordinate along `axis` of the cubes `new` (indices in a
+/// brick of `s^3`, x fastest); None when there are none.
+fn new_extent(new: &[usize], s: usize, axis: usize) -> Option<[usize; 2]> {
     let stride = s.pow(axis as u32);
     new.iter()
-        .enumerate()
-        .filter(|(_, &v)| v)
-        .map(|(l, _)| (l / stride) % s)
+        .map(|&l| (l / stride) % s)
         .fold(None, |e, c| match e {
             None => Some([c, c]),
             Some([lo, hi]) => Some([lo.min(c), hi.max(c)]),
@@ -420,14 +487,14 @@ impl OnDemand {
         self.precision
     }
 
-    /// Bytes one brick holds.
+    /// The most bytes one brick may hold (dense, every cube kept).
     pub(crate) fn brick_bytes(&self) -> usize {
         let n = 3 * self.size + 1;
         let per = match self.precision {
             Precision::F32 => 4,
             Precision::F16 => 2,
         };
-        n * n * n * per + self.size.pow(3) * 9 + std::mem::size_of::<Brick>()
+        n * n * n * per + self.size.pow(3) * 13 + std::mem::size_of::<Brick>()
     }
 
     /// Sets the cache budget; fails when it cannot hold one brick.
@@ -455,7 +522,9 @@ impl OnDemand {
             made: self.made.load(Ordering::Relaxed),
             cached: cache.map.len(),
             cubes_made: cache.map.values().map(|e| e.brick.cubes_made()).sum(),
+            cubes_kept: cache.map.values().map(|e| e.brick.cubes_kept()).sum(),
             cached_bytes: cache.bytes,
+            brick_bytes: self.brick_bytes(),
             budget: self.budget.load(Ordering::Relaxed),
             sample_bytes: self.plan.padded().0.len() * 4,
         }
@@ -500,37 +569,111 @@ impl OnDemand {
         out
     }
 
-    /// Brick `bi` with every cube `want` needs made: `old` (a brick made for other
+    /// Brick `bi` with every cube `want` needs kept: `old` (a brick made for other
     /// levels) extended, or a new one. No cache.
     fn make(&self, bi: usize, want: Want<'_>, old: Option<&Brick>) -> Brick {
         let s = self.size;
         let (c0, nc) = self.brick_box(bi);
         let n = 3 * s + 1;
-        let (mut ordinates, cube_range, made) = match old {
-            Some(b) => (b.ordinates.clone(), b.cube_range.clone(), b.made.clone()),
+        let (mut cube_range, mut made) = match old {
+            Some(b) => (b.cube_range.clone(), b.made.clone()),
             None => {
-                let ordinates = match self.precision {
-                    Precision::F32 => Ordinates::F32(vec![0.0; n * n * n]),
-                    Precision::F16 => Ordinates::F16(vec![f16::ZERO; n * n * n]),
-                };
                 let range = self.cube_bounds(c0, nc);
                 let made = range.iter().map(|r| r[0] > r[1]).collect();
-                (ordinates, range, made)
+                (range, made)
             }
         };
-        // Cubes to make: those needed. A cube's bound covers its lower neighbours'
-        // samples too, so the cubes that a point on a needed cube's closure is read
-        // from (the point's lowest corner) are needed as well.
-        let new: Vec<bool> = made
-            .iter()
-            .zip(&cube_range)
-            .map(|(&m, &r)| !m && want.holds(r))
+        // Cubes to make: those needed and not kept (a cube made for other levels and
+        // not kept is made again).
+        let new: Vec<usize> = (0..s * s * s)
+            .filter(|&l| !old.is_some_and(|b| b.kept(l)) && want.needs(l, cube_range[l]))
             .collect();
+        SCRATCH.with_borrow_mut(|lat| {
+            lat.resize(n * n * n, 0.0);
+            self.fill(&new, c0, nc, lat);
+            if self.precision == Precision::F16 {
+                // As stored (rounding twice is rounding once).
+                for &l in &new {
+                    cube_points(l, s).for_each(|i| lat[i] = f16::from_f32(lat[i]).to_f32());
+                }
+            }
+            // The exact range of every new cube; those that hold a wanted level (or are
+            // the wanted cube) are kept.
+            let mut keep = Vec::with_capacity(new.len());
+            for &l in &new {
+                let p = [l % s, (l / s) % s, l / (s * s)];
+                cube_range[l] = cube_block_range(|i| lat[i], p, [n; 3]);
+                made[l] = true;
+                if want.needs(l, cube_range[l]) {
+                    keep.push(l);
+                }
+            }
+            let kept_before = old.map_or(0, Brick::cubes_kept);
+            let (ordinates, slot, dense) = if old.is_some_and(|b| b.dense)
+                || 64 * (kept_before + keep.len()) > n * n * n
+            {
+                // Dense: the old brick's lattice (or a new one with the old blocks put
+                // in), with every new cube's block written in.
+                let mut slot = old.map_or_else(|| vec![NOT_KEPT; s * s * s], |b| b.slot.clone());
+                let mut ord = match old {
+                    Some(b) if b.dense => b.ordinates.clone(),
+                    _ => {
+                        let mut ord = Ordinates::zeros(self.precision, n * n * n);
+                        if let Some(b) = old {
+                            for l in (0..s * s * s).filter(|&l| b.kept(l)) {
+                                let at = 64 * b.slot[l] as usize;
+                                for (k, i) in cube_points(l, s).enumerate() {
+                                    ord.set(i, b.ordinates.get(at + k) as f32);
+                                }
+                                slot[l] = 0;
+                            }
+                        }
+                        ord
+                    }
+                };
+                for &l in &new {
+                    cube_points(l, s).for_each(|i| ord.set(i, lat[i]));
+                    slot[l] = 0;
+                }
+                (ord, slot, true)
+            } else {
+                // Compact: the old blocks, then the new kept ones.
+                let (mut ord, mut slot) = match old {
+                    Some(b) => (b.ordinates.clone(), b.slot.clone()),
+                    None => (
+                        Ordinates::zeros(self.precision, 0),
+                        vec![NOT_KEPT; s * s * s],
+                    ),
+                };
+                ord.reserve(64 * keep.len());
+                for &l in &keep {
+                    slot[l] = (ord.len() / 64) as u32;
+                    ord.extend(cube_points(l, s).map(|i| lat[i]));
+                }
+                (ord, slot, false)
+            };
+            self.made.fetch_add(1, Ordering::Relaxed);
+            Brick {
+                ordinates,
+                dense,
+                slot,
+                cube_range,
+                made,
+            }
+        })
+    }
+
+    /// Fills, in `lat` (the brick's `(3 size + 1)^3` lattice, x fastest), the
+    /// ordinates of the cubes `new` (indices in the brick at cube `c0`, `nc` cubes per
+    /// axis); the rest of `lat` is left as it was.
+    fn fill(&self, new: &[usize], c0: [usize; 3], nc: [usize; 3], lat: &mut [f32]) {
+        let s = self.size;
+        let n = 3 * s + 1;
         // Per cube row (y, z): the new cubes along x as bits; then each lattice row
         // (ly, lz) of the new cubes is filled as runs of cubes along x.
         let words = s.div_ceil(64);
         let mut bits = vec![0u64; s * s * words];
-        for (l, _) in new.iter().enumerate().filter(|(_, &v)| v) {
+        for &l in new {
             let x = l % s;
             bits[(l / s) * words + x / 64] |= 1 << (x % 64);
         }
@@ -547,17 +690,16 @@ impl OnDemand {
         };
         // The box of the new cubes: what a separable plan makes the values of.
         let Some(extent) = (0..3)
-            .map(|a| new_extent(&new, s, a))
+            .map(|a| new_extent(new, s, a))
             .collect::<Option<Vec<[usize; 2]>>>()
         else {
-            return self.finish(ordinates, cube_range, made, &new);
+            return;
         };
         let g0 = c0.map(|c| 3 * c);
         let block = self.plan.block(
             std::array::from_fn(|a| g0[a] + 3 * extent[a][0]),
             std::array::from_fn(|a| g0[a] + 3 * extent[a][1] + 3),
         );
-        let mut row = vec![0f32; n];
         let mut mask = vec![0u64; words];
         for lz in 0..=3 * nc[2] {
             for ly in 0..=3 * nc[1] {
@@ -586,44 +728,9 @@ impl OnDemand {
                     // The run of cubes x0..x: lattice points 3 x0 ..= 3 x.
                     let (m0, m1) = (3 * x0, 3 * x + 1);
                     let g = [g0[0] + m0, g0[1] + ly, g0[2] + lz];
-                    self.plan.fill_row(&block, g, &mut row[m0..m1]);
-                    match &mut ordinates {
-                        Ordinates::F32(v) => v[at + m0..at + m1].copy_from_slice(&row[m0..m1]),
-                        Ordinates::F16(v) => v[at + m0..at + m1]
-                            .iter_mut()
-                            .zip(&row[m0..m1])
-                            .for_each(|(o, &r)| *o = f16::from_f32(r)),
-                    }
+                    self.plan.fill_row(&block, g, &mut lat[at + m0..at + m1]);
                 }
             }
-        }
-        self.finish(ordinates, cube_range, made, &new)
-    }
-
-    /// The brick of `ordinates` with the exact range of every `new` cube, now made.
-    fn finish(
-        &self,
-        ordinates: Ordinates,
-        mut cube_range: Vec<[f32; 2]>,
-        mut made: Vec<bool>,
-        new: &[bool],
-    ) -> Brick {
-        let s = self.size;
-        let n = 3 * s + 1;
-        // The exact range of every new cube.
-        for (l, _) in new.iter().enumerate().filter(|(_, &v)| v) {
-            let c = [l % s, (l / s) % s, l / (s * s)];
-            cube_range[l] = match &ordinates {
-                Ordinates::F32(v) => cube_block_range(|i| v[i], c, [n; 3]),
-                Ordinates::F16(v) => cube_block_range(|i| v[i].to_f32(), c, [n; 3]),
-            };
-            made[l] = true;
-        }
-        self.made.fetch_add(1, Ordering::Relaxed);
-        Brick {
-            ordinates,
-            cube_range,
-            made,
         }
     }
 
@@ -668,10 +775,12 @@ impl OnDemand {
             if e.brick.serves(want) {
                 return e.brick.clone();
             }
+            let was = e.brick.bytes();
             e.brick = brick.clone();
+            cache.bytes = cache.bytes - was + brick.bytes();
             return brick;
         }
-        cache.bytes += self.brick_bytes();
+        cache.bytes += brick.bytes();
         cache.map.insert(
             bi,
             Entry {
@@ -700,13 +809,14 @@ impl OnDemand {
             if cache.bytes <= budget {
                 break;
             }
-            cache.map.remove(&k);
-            cache.bytes -= self.brick_bytes();
+            if let Some(e) = cache.map.remove(&k) {
+                cache.bytes -= e.brick.bytes();
+            }
         }
     }
 
-    /// The bricks whose bound holds one of `isos`; fails when they would not fit the
-    /// cache budget or the memory limit.
+    /// The bricks whose bound holds one of `isos`; fails when they might not fit the
+    /// cache budget or the memory limit (counting each at its most, every cube kept).
     pub(crate) fn check_budget(&self, isos: &[f64]) -> Result<Vec<usize>> {
         let need: Vec<usize> = (0..self.bounds.len())
             .filter(|&i| range_has_level(self.bounds[i], isos))
@@ -715,9 +825,9 @@ impl OnDemand {
         let budget = self.budget.load(Ordering::Relaxed);
         if bytes > budget {
             return Err(Error::TooLarge(format!(
-                "the {} bricks that can hold iso {isos:?} need {} MB, more than the cache \
-                 budget of {} MB; raise the budget (CLI --cache-mb) or choose a level with \
-                 less surface",
+                "the {} bricks that can hold iso {isos:?} may need up to {} MB, more than \
+                 the cache budget of {} MB; raise the budget (CLI --cache-mb) or choose a \
+                 level with less surface",
                 need.len(),
                 bytes >> 20,
                 budget >> 20

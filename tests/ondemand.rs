@@ -291,12 +291,6 @@ fn corner_distance() -> SampledVolume {
     .unwrap()
 }
 
-/// Bytes the cache counts per brick of `bt`.
-fn brick_bytes(bt: &BtVolume) -> usize {
-    let s = bt.cache_stats().unwrap();
-    s.cached_bytes / s.cached
-}
-
 /// An iso change makes only the bricks that become active; returning to an earlier
 /// level reuses them; nothing is made before the first request.
 #[test]
@@ -319,6 +313,13 @@ fn iso_changes_make_only_new_bricks() {
         s1.cubes_made,
         s1.cached
     );
+    // And of those only the ones whose exact range holds the level are kept, as
+    // compact blocks: the held bricks are far smaller than whole brick lattices.
+    assert!(
+        s1.cubes_kept > 0 && s1.cubes_kept < s1.cubes_made / 2,
+        "{s1:?}"
+    );
+    assert!(s1.cached_bytes < s1.cached * s1.brick_bytes / 3, "{s1:?}");
     let _ = render(30.0).unwrap();
     let s2 = stats();
     assert!(
@@ -329,12 +330,13 @@ fn iso_changes_make_only_new_bricks() {
     assert_eq!(render(12.0).unwrap().rgba, first.rgba);
     assert_eq!(stats().made, s2.made, "going back reuses the cache");
     assert_eq!(stats().cached, s2.cached);
-    assert!(brick_bytes(&lazy) > 25 * 25 * 25 * 4 + 512 * 8);
+    assert!(stats().brick_bytes > 25 * 25 * 25 * 4 + 512 * 8);
 }
 
-/// Under a budget that holds one level's bricks but not two, bricks are evicted and
-/// made again, with the same images; a budget below one brick, or below the bricks one
-/// request needs, is a clear error.
+/// Under a budget that holds a level's bricks but not also those that queries all over
+/// the volume fill, bricks are evicted and made again, with the same images and
+/// values; a budget below one brick, or below the bricks one request may need, is a
+/// clear error.
 #[test]
 fn eviction_and_budgets() {
     let vol = corner_distance();
@@ -342,7 +344,7 @@ fn eviction_and_budgets() {
     let (lo, hi) = lazy.world_bounds();
     let cam = Camera::framing(lo, hi, [0.2, 0.5, -1.0], [0.0, 1.0, 0.0], true, 40, 30);
     let opts = RenderOptions::default();
-    // The bricks each level may need: those whose bound holds it (the macrocells of an
+    // The bricks a level may need: those whose bound holds it (the macrocells of an
     // on-demand volume are its bricks).
     let need = |iso: f64| {
         let b = lazy.macro_ranges();
@@ -350,21 +352,28 @@ fn eviction_and_budgets() {
             .filter(|r| r[0] as f64 <= iso && iso <= r[1] as f64)
             .count()
     };
-    let (na, nb) = (need(12.0), need(30.0));
-    render_cpu(&lazy, &cam, &levels(&[12.0]), &opts).unwrap();
-    let brick = brick_bytes(&lazy);
-    lazy.set_cache_budget(na.max(nb) * brick).unwrap();
+    let brick = lazy.cache_stats().unwrap().brick_bytes;
+    lazy.set_cache_budget(need(12.0) * brick).unwrap();
     let mut made = vec![];
-    for iso in [12.0, 30.0, 12.0, 30.0] {
-        let want = render_cpu(&whole, &cam, &levels(&[iso]), &opts).unwrap();
-        let got = render_cpu(&lazy, &cam, &levels(&[iso]), &opts).unwrap();
-        assert!(got.rgba == want.rgba, "iso {iso} after eviction");
+    for round in 0..2 {
+        let want = render_cpu(&whole, &cam, &levels(&[12.0]), &opts).unwrap();
+        let got = render_cpu(&lazy, &cam, &levels(&[12.0]), &opts).unwrap();
+        assert!(got.rgba == want.rgba, "round {round}");
+        made.push(lazy.cache_stats().unwrap().made);
+        // A value at the centre of every cube: each brick gets all its cubes.
+        for z in 0..32 {
+            for y in 0..32 {
+                for x in 0..32 {
+                    let p = [x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5];
+                    assert_eq!(lazy.value(p).to_bits(), whole.value(p).to_bits(), "{p:?}");
+                }
+            }
+        }
         let s = lazy.cache_stats().unwrap();
         assert!(s.cached_bytes <= s.budget, "{s:?}");
-        made.push(s.made);
     }
     assert!(
-        made[3] > made[1],
+        made[1] > made[0],
         "bricks were evicted and made again: {made:?}"
     );
     // Too small for one brick.

@@ -436,10 +436,9 @@ fn tet_offsets(dims: &LatticeDims) -> [[usize; 20]; 6] {
 /// Where the tracer reads a cube's ordinates.
 trait Cubes: Sync {
     type T: Ordinate;
-    /// The ordinates cube `c` reads from, and the index of its corner among them.
-    fn cube(&self, c: [usize; 3]) -> (&[Self::T], usize);
-    /// The offsets of each tetrahedron's 20 coefficients from a cube's corner.
-    fn offsets(&self) -> &[[usize; 20]; 6];
+    /// The ordinates cube `c` reads from, the index of its corner among them, and the
+    /// offsets of each tetrahedron's 20 coefficients from that corner.
+    fn cube(&self, c: [usize; 3]) -> (&[Self::T], usize, &[[usize; 20]; 6]);
 }
 
 /// The whole lattice.
@@ -452,12 +451,8 @@ struct LatticeCubes<'a, T> {
 impl<T: Ordinate> Cubes for LatticeCubes<'_, T> {
     type T = T;
     #[inline(always)]
-    fn cube(&self, c: [usize; 3]) -> (&[T], usize) {
-        (self.ord, self.dims.cube_base(c))
-    }
-    #[inline(always)]
-    fn offsets(&self) -> &[[usize; 20]; 6] {
-        &self.offsets
+    fn cube(&self, c: [usize; 3]) -> (&[T], usize, &[[usize; 20]; 6]) {
+        (self.ord, self.dims.cube_base(c), &self.offsets)
     }
 }
 
@@ -468,22 +463,22 @@ struct LazyBricks<'a, T> {
     od: &'a OnDemand,
     isos: &'a [f64],
     slots: Vec<OnceLock<Arc<Brick>>>,
-    brick_dims: LatticeDims,
-    offsets: [[usize; 20]; 6],
+    /// Offsets in a dense brick's lattice, and in a compact cube block.
+    dense_offsets: [[usize; 20]; 6],
+    block_offsets: [[usize; 20]; 6],
     _type: std::marker::PhantomData<T>,
 }
 
 impl<'a, T: Ordinate> LazyBricks<'a, T> {
     fn new(od: &'a OnDemand, isos: &'a [f64]) -> Self {
-        let brick_dims = LatticeDims {
-            cubes: [od.size(); 3],
-        };
         Self {
             od,
             isos,
             slots: (0..od.bounds().len()).map(|_| OnceLock::new()).collect(),
-            brick_dims,
-            offsets: tet_offsets(&brick_dims),
+            dense_offsets: tet_offsets(&LatticeDims {
+                cubes: [od.size(); 3],
+            }),
+            block_offsets: tet_offsets(&LatticeDims { cubes: [1; 3] }),
             _type: std::marker::PhantomData,
         }
     }
@@ -521,14 +516,18 @@ impl<T: Ordinate> Cull for LazyBricks<'_, T> {
 impl<T: Ordinate> Cubes for LazyBricks<'_, T> {
     type T = T;
     #[inline(always)]
-    fn cube(&self, c: [usize; 3]) -> (&[T], usize) {
-        let (bi, l) = self.od.brick_of(c);
-        let ord = T::slice(&self.brick(bi).ordinates).unwrap_or(&[]);
-        (ord, self.brick_dims.cube_base(l))
-    }
-    #[inline(always)]
-    fn offsets(&self) -> &[[usize; 20]; 6] {
-        &self.offsets
+    fn cube(&self, c: [usize; 3]) -> (&[T], usize, &[[usize; 20]; 6]) {
+        let (bi, p) = self.od.brick_of(c);
+        let s = self.od.size();
+        let b = self.brick(bi);
+        let ord = T::slice(&b.ordinates).unwrap_or(&[]);
+        let (base, _) = b.cube(p[0] + s * (p[1] + s * p[2]), p, s);
+        let offsets = if b.is_dense() {
+            &self.dense_offsets
+        } else {
+            &self.block_offsets
+        };
+        (ord, base, offsets)
     }
 }
 
@@ -930,7 +929,7 @@ impl<S: Cubes, C: Cull, K: Probe> Tracer<'_, S, C, K> {
         on_hit: &mut impl FnMut(&Hit) -> bool,
     ) {
         let cf = [c[0] as f64, c[1] as f64, c[2] as f64];
-        let (ord, base) = self.store.cube(c);
+        let (ord, base, off) = self.store.cube(c);
         let mut cuts = [tb; 4];
         let mut n = 0;
         for (p, (i, j)) in PAIRS.into_iter().enumerate() {
@@ -970,8 +969,8 @@ impl<S: Cubes, C: Cull, K: Probe> Tracer<'_, S, C, K> {
         let mut i = 0;
         while i + 1 < ns {
             let p = [
-                self.prepare(ord, base, cf, st[i], en[i]),
-                self.prepare(ord, base, cf, st[i + 1], en[i + 1]),
+                self.prepare(ord, base, off, cf, st[i], en[i]),
+                self.prepare(ord, base, off, cf, st[i + 1], en[i + 1]),
             ];
             let mut coeffs = [[0.0; 2]; 20];
             let mut la = [[0.0; 2]; 4];
@@ -996,7 +995,7 @@ impl<S: Cubes, C: Cull, K: Probe> Tracer<'_, S, C, K> {
             i += 2;
         }
         if i < ns {
-            let p = self.prepare(ord, base, cf, st[i], en[i]);
+            let p = self.prepare(ord, base, off, cf, st[i], en[i]);
             let cubic = bezier::restrict_to_segment(&p.coeffs, p.la, p.lb);
             self.solve(&p, cubic, st[i], en[i], on_hit);
         }
@@ -1008,17 +1007,26 @@ impl<S: Cubes, C: Cull, K: Probe> Tracer<'_, S, C, K> {
         [p[0] - cf[0], p[1] - cf[1], p[2] - cf[2]]
     }
 
-    /// The tetrahedron of the segment `[ta, tb]` of the cube at lattice index `base`
-    /// (corner `cf`), the segment's barycentric ends and the coefficients.
+    /// The tetrahedron of the segment `[ta, tb]` of the cube at index `base` of `ord`
+    /// (corner `cf`, coefficient offsets `off`), the segment's barycentric ends and the
+    /// coefficients.
     #[inline(always)]
-    fn prepare(&mut self, ord: &[S::T], base: usize, cf: [f64; 3], ta: f64, tb: f64) -> Prepared {
+    fn prepare(
+        &mut self,
+        ord: &[S::T],
+        base: usize,
+        off: &[[usize; 20]; 6],
+        cf: [f64; 3],
+        ta: f64,
+        tb: f64,
+    ) -> Prepared {
         self.segments += 1;
         self.probe.count(|k| k.segments += 1);
         let h = kuhn_tet(self.local(cf, 0.5 * (ta + tb)));
         let la = barycentric(self.local(cf, ta), h);
         let lb = barycentric(self.local(cf, tb), h);
         let ord = &ord[base..];
-        let off = &self.store.offsets()[h];
+        let off = &off[h];
         let mut coeffs: Coeffs = [0.0; 20];
         for (c, &o) in coeffs.iter_mut().zip(off) {
             *c = ord[o].to_f64();

@@ -130,12 +130,14 @@ fn print_bt(bt: &BtVolume, meta: &BtvMeta) {
     if let Some(c) = bt.cache_stats() {
         let whole = d.points().iter().product::<usize>() * if p == "f16" { 2 } else { 4 };
         outln!(
-            "storage: on demand, {} bricks of {}^3 cubes ({} made, {} cached with {} cubes: \
-             {:.2} MB of a {:.0} MB budget); the whole lattice would take {:.2} MB",
+            "storage: on demand, {} bricks of {}^3 cubes ({} made, {} cached keeping {} of \
+             the {} cubes made: {:.2} MB of a {:.0} MB budget); the whole lattice would take \
+             {:.2} MB",
             c.bricks,
             c.brick_cubes,
             c.made,
             c.cached,
+            c.cubes_kept,
             c.cubes_made,
             mb(c.cached_bytes),
             mb(c.budget),

@@ -215,10 +215,11 @@ pub fn run(a: &Args) -> Res<()> {
     }
     if let Some(c) = bt.cache_stats() {
         outln!(
-            "on demand: {} of {} bricks hold ordinates ({} cubes, {:.1} MB), {} made to frame \
-             the surface in {}",
+            "on demand: {} of {} bricks hold ordinates ({} cubes kept of {} made, {:.1} MB), \
+             {} made to frame the surface in {}",
             c.cached,
             c.bricks,
+            c.cubes_kept,
             c.cubes_made,
             mb(c.cached_bytes),
             framing_made,
