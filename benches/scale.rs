@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
+use btvol::convolve::convolve_owned;
 use btvol::io::{self, DType, ReadOptions, WriteOptions};
 use btvol::render::{render_cpu, Camera, IsoLevel, RenderOptions};
 use btvol::*;
@@ -60,11 +61,11 @@ fn child(path: &str, storage: &str, iso: f64, iso2: f64) {
         },
         ..ConvolveOptions::default()
     };
-    let bt = convolve(&vol, &filter, &opts).unwrap_or_else(|e| {
+    // As the CLI does: the volume is given up to the convolution.
+    let bt = convolve_owned(vol, &filter, &opts, &Progress::none()).unwrap_or_else(|e| {
         eprintln!("refused: {e}");
         std::process::exit(2)
     });
-    drop(vol);
     let t_convolve = t0.elapsed().as_secs_f64();
     let (lo, hi) = bt
         .active_bounds(&[iso])

@@ -194,12 +194,60 @@ fn samples_bytes(dims: [usize; 3]) -> usize {
     dims.iter().fold(4usize, |b, &n| b.saturating_mul(n))
 }
 
+/// The samples a reconstruction reads: the volume's own, shared with it, or a copy
+/// in a narrower type that holds every sample exactly (integer samples, as read from
+/// uint8 or int16 files), for a reconstruction that outlives its volume. Every sample
+/// reads as the same f32 either way.
+#[derive(Clone, Debug)]
+enum Samples {
+    F32(Arc<Array3<f32>>),
+    U8(Arc<Vec<u8>>),
+    I16(Arc<Vec<i16>>),
+}
+
+/// A sample type the tap sums read (as f64, exactly).
+trait Sample: Copy + Into<f64> + Sync {}
+impl Sample for f32 {}
+impl Sample for u8 {}
+impl Sample for i16 {}
+
+impl Samples {
+    /// Bytes they take.
+    fn bytes(&self) -> usize {
+        match self {
+            Samples::F32(a) => a.len() * 4,
+            Samples::U8(v) => v.len(),
+            Samples::I16(v) => v.len() * 2,
+        }
+    }
+}
+
+/// Calls `$f(data)` with the samples `$s` as a slice of their own type.
+macro_rules! with_samples {
+    ($s:expr, |$data:ident| $f:expr) => {
+        match $s {
+            Samples::F32(a) => {
+                let $data = a.as_slice().expect("standard layout");
+                $f
+            }
+            Samples::U8(v) => {
+                let $data = &v[..];
+                $f
+            }
+            Samples::I16(v) => {
+                let $data = &v[..];
+                $f
+            }
+        }
+    };
+}
+
 /// The samples (prefiltered for the prefiltered B-spline), read beyond the grid by the
 /// boundary rule, and the separable kernel of a convolution.
 #[derive(Clone, Debug)]
 pub struct Reconstruction {
-    /// The volume's own samples, shared with it: no copy is made.
-    samples: Arc<Array3<f32>>,
+    /// The volume's own samples, shared with it (no copy), or an exact narrow copy.
+    samples: Samples,
     boundary: Boundary,
     pad: usize,
     dims: [usize; 3],
@@ -222,7 +270,7 @@ impl Reconstruction {
             return Ok(None);
         };
         Ok(Some(Self {
-            samples: samples.shared_data(),
+            samples: Samples::F32(samples.shared_data()),
             boundary,
             pad: kernel.radius(),
             dims: samples.dims(),
@@ -278,16 +326,17 @@ impl Reconstruction {
         let (xs, ys, zs) = (at(0), at(1), at(2));
         let n = len[0].saturating_mul(len[1]).saturating_mul(count);
         let mut out = crate::error::try_zeroed(n, "the padded sample planes")?;
-        let data = self.samples.as_slice().expect("standard layout");
         let [nx, ny, _] = self.dims;
-        out.par_chunks_mut(len[0]).enumerate().for_each(|(r, row)| {
-            let (y, z) = (r % len[1], first + r / len[1]);
-            if let (Some(sy), Some(Some(sz))) = (ys[y], zs.get(z)) {
-                let src = &data[(sz * ny + sy) * nx..][..nx];
-                for (o, x) in row.iter_mut().zip(&xs) {
-                    *o = x.map_or(0.0, |sx| src[sx]);
+        with_samples!(&self.samples, |data| {
+            out.par_chunks_mut(len[0]).enumerate().for_each(|(r, row)| {
+                let (y, z) = (r % len[1], first + r / len[1]);
+                if let (Some(sy), Some(Some(sz))) = (ys[y], zs.get(z)) {
+                    let src = &data[(sz * ny + sy) * nx..][..nx];
+                    for (o, x) in row.iter_mut().zip(&xs) {
+                        *o = x.map_or(0.0, |sx| f64::from(src[sx]) as f32);
+                    }
                 }
-            }
+            })
         });
         Ok(out)
     }
@@ -310,10 +359,58 @@ impl Reconstruction {
         self.dims
     }
 
-    /// Bytes of the samples it reads (shared with the volume it was made from).
+    /// Bytes of the samples it reads (shared with the volume it was made from, unless
+    /// [narrowed](Self::narrowed)).
     #[must_use]
     pub fn memory_bytes(&self) -> usize {
-        self.samples.len() * 4
+        self.samples.bytes()
+    }
+
+    /// This reconstruction reading its own copy of the samples in the narrowest type
+    /// that holds every one exactly (uint8 or int16; the same values, so the same
+    /// results), for one that outlives its volume; None when they are not all such
+    /// integers, or already narrow. `TooLarge` when the copy cannot be allocated.
+    pub(crate) fn narrowed(&self) -> crate::Result<Option<Self>> {
+        use rayon::prelude::*;
+        let Samples::F32(a) = &self.samples else {
+            return Ok(None);
+        };
+        let v = a.as_slice().expect("standard layout");
+        // Integers (not -0) and their range.
+        let (lo, hi, ints) = v
+            .par_chunks(1 << 16)
+            .map(|c| {
+                c.iter().fold(
+                    (f32::INFINITY, f32::NEG_INFINITY, true),
+                    |(lo, hi, ok), &x| {
+                        let int = x == x.trunc() && !(x == 0.0 && x.is_sign_negative());
+                        (lo.min(x), hi.max(x), ok && int)
+                    },
+                )
+            })
+            .reduce(
+                || (f32::INFINITY, f32::NEG_INFINITY, true),
+                |a, b| (a.0.min(b.0), a.1.max(b.1), a.2 && b.2),
+            );
+        if !ints {
+            return Ok(None);
+        }
+        let what = "the shading normals' copy of the samples";
+        let samples = if lo >= 0.0 && hi <= 255.0 {
+            let mut out = crate::error::try_with_capacity(v.len(), what)?;
+            out.par_extend(v.par_iter().map(|&x| x as u8));
+            Samples::U8(Arc::new(out))
+        } else if lo >= -32768.0 && hi <= 32767.0 {
+            let mut out = crate::error::try_with_capacity(v.len(), what)?;
+            out.par_extend(v.par_iter().map(|&x| x as i16));
+            Samples::I16(Arc::new(out))
+        } else {
+            return Ok(None);
+        };
+        Ok(Some(Self {
+            samples,
+            ..self.clone()
+        }))
     }
 
     /// Value and gradient (per voxel unit) at `v` in voxel units (sample `n` at `n`),
@@ -359,40 +456,57 @@ impl Reconstruction {
                 }
             }
         }
-        let data = self.samples.as_slice().expect("standard layout");
-        let [nx, ny, _] = self.dims;
-        // Inside the grid along x (the common case) the taps read a run of samples.
-        let x0 = at[0][0];
-        let run = (0..taps).all(|k| at[0][k] == x0 + k);
-        let (mut f, mut gx, mut gy, mut gz) = (0.0, 0.0, 0.0, 0.0);
-        for kz in 0..taps {
-            let (mut fz, mut gxz, mut gyz) = (0.0, 0.0, 0.0);
-            for ky in 0..taps {
-                let row = &data[(at[2][kz] * ny + at[1][ky]) * nx..][..nx];
-                let (mut s, mut ds) = (0.0, 0.0);
-                if run {
-                    for ((&v, &a), &b) in row[x0..x0 + taps].iter().zip(&w[0]).zip(&d[0]) {
-                        s += v as f64 * a;
-                        ds += v as f64 * b;
-                    }
-                } else {
-                    for k in 0..taps {
-                        let v = row[at[0][k]] as f64;
-                        s += v * w[0][k];
-                        ds += v * d[0][k];
-                    }
-                }
-                fz += s * w[1][ky];
-                gxz += ds * w[1][ky];
-                gyz += s * d[1][ky];
-            }
-            f += fz * w[2][kz];
-            gx += gxz * w[2][kz];
-            gy += gyz * w[2][kz];
-            gz += fz * d[2][kz];
-        }
-        (f, [gx, gy, gz])
+        with_samples!(&self.samples, |data| tap_sums(
+            data, self.dims, taps, &at, &w, &d
+        ))
     }
+}
+
+/// The value and gradient sums of [`Reconstruction::value_gradient_voxel`] over the
+/// samples `data` (x fastest, `dims`): per axis, tap `k` reads sample `at[a][k]` with
+/// weight `w[a][k]` and derivative weight `d[a][k]`.
+#[inline(always)]
+fn tap_sums<S: Sample, const T: usize>(
+    data: &[S],
+    dims: [usize; 3],
+    taps: usize,
+    at: &[[usize; T]; 3],
+    w: &[[f64; T]; 3],
+    d: &[[f64; T]; 3],
+) -> (f64, [f64; 3]) {
+    let [nx, ny, _] = dims;
+    // Inside the grid along x (the common case) the taps read a run of samples.
+    let x0 = at[0][0];
+    let run = (0..taps).all(|k| at[0][k] == x0 + k);
+    let (mut f, mut gx, mut gy, mut gz) = (0.0, 0.0, 0.0, 0.0);
+    for kz in 0..taps {
+        let (mut fz, mut gxz, mut gyz) = (0.0, 0.0, 0.0);
+        for ky in 0..taps {
+            let row = &data[(at[2][kz] * ny + at[1][ky]) * nx..][..nx];
+            let (mut s, mut ds) = (0.0, 0.0);
+            if run {
+                for ((&v, &a), &b) in row[x0..x0 + taps].iter().zip(&w[0]).zip(&d[0]) {
+                    let v: f64 = v.into();
+                    s += v * a;
+                    ds += v * b;
+                }
+            } else {
+                for k in 0..taps {
+                    let v: f64 = row[at[0][k]].into();
+                    s += v * w[0][k];
+                    ds += v * d[0][k];
+                }
+            }
+            fz += s * w[1][ky];
+            gxz += ds * w[1][ky];
+            gyz += s * d[1][ky];
+        }
+        f += fz * w[2][kz];
+        gx += gxz * w[2][kz];
+        gy += gyz * w[2][kz];
+        gz += fz * d[2][kz];
+    }
+    (f, [gx, gy, gz])
 }
 
 #[cfg(test)]
@@ -492,7 +606,10 @@ mod tests {
         let profile = Profile::of(&k).unwrap();
         for b in [Boundary::Clamp, Boundary::Zero, Boundary::Mirror] {
             let rec = Reconstruction::new(&vol, &k, b).unwrap().unwrap();
-            assert_eq!(rec.samples.as_ptr(), vol.data().as_ptr(), "a copy was made");
+            let Samples::F32(shared) = &rec.samples else {
+                panic!("a copy was made")
+            };
+            assert_eq!(shared.as_ptr(), vol.data().as_ptr(), "a copy was made");
             let padded = vol.padded(3, b).unwrap();
             let [px, py, pz] = rec.padded_dims();
             assert_eq!(padded.dim(), (pz, py, px));

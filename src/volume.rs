@@ -291,11 +291,9 @@ impl SampledVolume {
     ) -> crate::Result<Array3<f32>> {
         use rayon::prelude::*;
         let [nx, ny, nz] = self.dims();
-        let p = pad as isize;
         let len = [nx + 2 * pad, ny + 2 * pad, nz + 2 * pad];
-        let plane = len[0] * len[1];
         let src = self.data.as_slice().unwrap_or_default();
-        let mut out = crate::error::try_zeroed(plane * len[2], "the padded samples")?;
+        let mut out = try_zeroed(len[0] * len[1] * len[2], "the padded samples")?;
         let inside = |i: usize, n: usize| (pad..pad + n).contains(&i);
         out.par_chunks_mut(len[0]).enumerate().for_each(|(r, row)| {
             let (y, z) = (r % len[1], r / len[1]);
@@ -303,33 +301,50 @@ impl SampledVolume {
                 row[pad..pad + nx].copy_from_slice(&src[((z - pad) * ny + y - pad) * nx..][..nx]);
             }
         });
-        prepare(&mut out, len)?;
-        // The padding by the rule, from the inside: x in the inside rows, then the
-        // outside rows of the inside planes, then the outside planes.
-        out.par_chunks_mut(plane)
-            .enumerate()
-            .filter(|(z, _)| inside(*z, nz))
-            .for_each(|(_, pl)| {
-                for row in pl.chunks_mut(len[0]).skip(pad).take(ny) {
-                    for x in (0..pad).chain(pad + nx..len[0]) {
-                        row[x] = b.resolve(x as isize - p, nx).map_or(0.0, |i| row[pad + i]);
-                    }
-                }
-                for y in (0..pad).chain(pad + ny..len[1]) {
-                    if let Some(sy) = b.resolve(y as isize - p, ny) {
-                        let from = (pad + sy) * len[0];
-                        pl.copy_within(from..from + len[0], y * len[0]);
-                    }
-                }
-            });
-        for z in (0..pad).chain(pad + nz..len[2]) {
-            if let Some(sz) = b.resolve(z as isize - p, nz) {
-                let from = (pad + sz) * plane;
-                out.copy_within(from..from + plane, z * plane);
+        fill_padding(out, [nx, ny, nz], pad, b, prepare)
+    }
+
+    /// [`Self::padded_after`], consuming the volume: when nothing else shares its
+    /// samples, the padded copy is made in their own buffer (grown, and the rows moved
+    /// up), so the samples are never held twice; else as [`Self::padded_after`].
+    pub(crate) fn into_padded_after(
+        self,
+        pad: usize,
+        b: Boundary,
+        prepare: impl FnOnce(&mut [f32], [usize; 3]) -> crate::Result<()>,
+    ) -> crate::Result<Array3<f32>> {
+        let [nx, ny, nz] = self.dims();
+        let transform = self.transform;
+        let data = match Arc::try_unwrap(self.data) {
+            Ok(a) if a.is_standard_layout() => a,
+            Ok(a) => return Self::from_f32_array(a, transform)?.padded_after(pad, b, prepare),
+            Err(shared) => {
+                let v = Self {
+                    data: shared,
+                    transform,
+                };
+                return v.padded_after(pad, b, prepare);
             }
+        };
+        let len = [nx + 2 * pad, ny + 2 * pad, nz + 2 * pad];
+        let total = len[0] * len[1] * len[2];
+        let (mut v, offset) = data.into_raw_vec_and_offset();
+        debug_assert_eq!(offset.unwrap_or(0), 0);
+        v.try_reserve_exact(total - v.len()).map_err(|_| {
+            crate::Error::TooLarge(format!(
+                "the padded samples: could not allocate {} bytes",
+                total.saturating_mul(4)
+            ))
+        })?;
+        v.resize(total, 0.0);
+        // Row r of the samples moves to a higher index than any row before it, so the
+        // rows move last first without overwriting one not yet moved.
+        for r in (0..ny * nz).rev() {
+            let (y, z) = (r % ny, r / ny);
+            let to = ((z + pad) * len[1] + y + pad) * len[0] + pad;
+            v.copy_within(r * nx..(r + 1) * nx, to);
         }
-        Array3::from_shape_vec((len[2], len[1], len[0]), out)
-            .map_err(|e| crate::Error::TooLarge(format!("the padded samples: {e}")))
+        fill_padding(v, [nx, ny, nz], pad, b, prepare)
     }
 
     /// Replaces the samples by `f(samples)`; used by prefilters.
@@ -339,4 +354,54 @@ impl SampledVolume {
             transform: self.transform,
         }
     }
+}
+
+/// The padded samples `out` (x fastest, `n + 2 pad` per axis, the samples `n` inside):
+/// `prepare` run on them, then the padding filled by the rule `b` from the inside (x in
+/// the inside rows, then the outside rows of the inside planes, then the outside
+/// planes; zero where the rule reads nothing), whatever `out` held there.
+fn fill_padding(
+    mut out: Vec<f32>,
+    n: [usize; 3],
+    pad: usize,
+    b: Boundary,
+    prepare: impl FnOnce(&mut [f32], [usize; 3]) -> crate::Result<()>,
+) -> crate::Result<Array3<f32>> {
+    use rayon::prelude::*;
+    let [nx, ny, nz] = n;
+    let p = pad as isize;
+    let len = [nx + 2 * pad, ny + 2 * pad, nz + 2 * pad];
+    let plane = len[0] * len[1];
+    let inside = |i: usize, n: usize| (pad..pad + n).contains(&i);
+    prepare(&mut out, len)?;
+    out.par_chunks_mut(plane)
+        .enumerate()
+        .filter(|(z, _)| inside(*z, nz))
+        .for_each(|(_, pl)| {
+            for row in pl.chunks_mut(len[0]).skip(pad).take(ny) {
+                for x in (0..pad).chain(pad + nx..len[0]) {
+                    row[x] = b.resolve(x as isize - p, nx).map_or(0.0, |i| row[pad + i]);
+                }
+            }
+            for y in (0..pad).chain(pad + ny..len[1]) {
+                match b.resolve(y as isize - p, ny) {
+                    Some(sy) => {
+                        let from = (pad + sy) * len[0];
+                        pl.copy_within(from..from + len[0], y * len[0]);
+                    }
+                    None => pl[y * len[0]..(y + 1) * len[0]].fill(0.0),
+                }
+            }
+        });
+    for z in (0..pad).chain(pad + nz..len[2]) {
+        match b.resolve(z as isize - p, nz) {
+            Some(sz) => {
+                let from = (pad + sz) * plane;
+                out.copy_within(from..from + plane, z * plane);
+            }
+            None => out[z * plane..(z + 1) * plane].fill(0.0),
+        }
+    }
+    Array3::from_shape_vec((len[2], len[1], len[0]), out)
+        .map_err(|e| crate::Error::TooLarge(format!("the padded samples: {e}")))
 }

@@ -416,3 +416,71 @@ fn to_lattice_equals_the_whole_convolution() {
         io::btv::encode(&lazy, &meta, &opts).unwrap()
     );
 }
+
+/// Convolving a volume that is given up (`convolve_owned`, as the CLI does) gives the
+/// same BT Volume, bit for bit (ordinates, bounds, shading normals), for every boundary
+/// rule, with and without the prefilter: its padded samples are made in the volume's
+/// own buffer, and the smooth shading normals read a copy of integer samples in uint8
+/// (1 byte each) or int16 (2 bytes), other samples where they are (4 bytes).
+#[test]
+fn owned_convolution_is_the_same_in_less_memory() {
+    let dims = [9, 8, 7];
+    let scale = |k: f64, t: f64| {
+        let r = random_volume(dims, 7);
+        let v: Vec<f64> = r
+            .data()
+            .iter()
+            .map(|&x| (k * (x as f64 + t)).round())
+            .collect();
+        SampledVolume::from_slice(&v, dims, WorldTransform::default()).unwrap()
+    };
+    let make = |what: &str| match what {
+        "uint8" => scale(127.0, 1.0),
+        "int16" => scale(3000.0, 0.0),
+        _ => random_volume(dims, 7),
+    };
+    for (what, bytes) in [("uint8", 1), ("int16", 2), ("float", 4)] {
+        for boundary in [Boundary::Clamp, Boundary::Zero, Boundary::Mirror] {
+            for kernel in [defaults::KERNEL, Kernel::CatmullRom] {
+                let filter = BtFilter::new(kernel.clone(), FilterOptions::default()).unwrap();
+                let opts = ConvolveOptions {
+                    boundary,
+                    storage: Storage::OnDemand {
+                        brick_cubes: 4,
+                        cache_bytes: 1 << 30,
+                    },
+                    ..Default::default()
+                };
+                let case = format!("{what} {boundary:?} {}", kernel.name());
+                let vol = make(what);
+                let kept = convolve(&vol, &filter, &opts).unwrap();
+                drop(vol);
+                let given =
+                    btvol::convolve::convolve_owned(make(what), &filter, &opts, &Progress::none())
+                        .unwrap();
+                assert_eq!(
+                    kept.to_lattice().unwrap().ordinates(),
+                    given.to_lattice().unwrap().ordinates(),
+                    "{case}"
+                );
+                assert_eq!(kept.macro_ranges(), given.macro_ranges(), "{case}");
+                let rec = given.reconstruction().unwrap();
+                assert_eq!(rec.memory_bytes(), bytes * 9 * 8 * 7, "{case}");
+                assert_eq!(
+                    kept.reconstruction().unwrap().memory_bytes(),
+                    4 * 9 * 8 * 7,
+                    "{case}"
+                );
+                let mut rng = Rng(3);
+                for _ in 0..50 {
+                    let p = [8.0, 7.0, 6.0].map(|n: f64| rng.range(-0.5, n + 0.5));
+                    let g = |bt: &BtVolume| {
+                        bt.shading_gradient(p, [0.0; 3], Normals::Reconstruction)
+                            .map(f64::to_bits)
+                    };
+                    assert_eq!(g(&kept), g(&given), "{case} at {p:?}");
+                }
+            }
+        }
+    }
+}

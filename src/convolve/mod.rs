@@ -136,6 +136,33 @@ pub fn convolve_with_progress(
     opts: &ConvolveOptions,
     progress: &Progress,
 ) -> Result<BtVolume> {
+    convolve_from(volume.clone(), false, filter, opts, progress)
+}
+
+/// [`convolve_with_progress`], consuming `volume`, for a caller that does not keep it:
+/// the same BT Volume, bit for bit, in less memory. On demand, the padded samples the
+/// bricks are made from are made in the volume's own buffer, and the smooth shading
+/// normals (the default) keep a copy of the samples in uint8 or int16 where every
+/// sample is such an integer (as read from such files), so the f32 samples are never
+/// held twice (a 1024^3 uint8 volume: one f32 copy and a uint8 one instead of two f32
+/// copies).
+pub fn convolve_owned(
+    volume: SampledVolume,
+    filter: &BtFilter,
+    opts: &ConvolveOptions,
+    progress: &Progress,
+) -> Result<BtVolume> {
+    convolve_from(volume, true, filter, opts, progress)
+}
+
+/// [`convolve_with_progress`] of `volume`, which nothing else keeps when `owned`.
+fn convolve_from(
+    volume: SampledVolume,
+    owned: bool,
+    filter: &BtFilter,
+    opts: &ConvolveOptions,
+    progress: &Progress,
+) -> Result<BtVolume> {
     let stage = progress.stage();
     let n = volume.dims();
     if n.iter().any(|&d| d < 2) {
@@ -151,10 +178,19 @@ pub fn convolve_with_progress(
         cache_bytes,
     } = opts.storage
     {
-        let bt = convolve_on_demand(volume, filter, opts, brick_cubes, cache_bytes, cubes, stage)?;
+        let bt = convolve_on_demand(
+            volume,
+            owned,
+            filter,
+            opts,
+            [brick_cubes, cache_bytes],
+            cubes,
+            stage,
+        )?;
         stage.report(1.0)?;
         return Ok(bt);
     }
+    let volume = &volume;
     let (dims, points) = LatticeDims::checked(cubes, "output lattice")?;
     // f32 output (and, separable, the values before the stencil), f16 copy, padded
     // and prefiltered (f64) copies of the samples (the reconstruction kept for the
@@ -210,13 +246,15 @@ fn shading_reconstruction(
 }
 
 /// [`convolve`] into an on-demand BT Volume: the padded samples and the brick bounds
-/// now, the ordinates later, per brick.
+/// now, the ordinates later, per brick (`brick` = [cubes per brick edge, cache bytes]).
+/// When `owned` (nothing else keeps `volume`), the smooth shading normals keep an exact
+/// narrow copy of integer samples and the padded copy reuses the samples' buffer.
 fn convolve_on_demand(
-    volume: &SampledVolume,
+    volume: SampledVolume,
+    owned: bool,
     filter: &BtFilter,
     opts: &ConvolveOptions,
-    brick_cubes: usize,
-    cache_bytes: usize,
+    brick: [usize; 2],
     cubes: [usize; 3],
     stage: Stage,
 ) -> Result<BtVolume> {
@@ -232,26 +270,38 @@ fn convolve_on_demand(
         volume.data().len().saturating_mul(8),
         "the on-demand convolution",
     )?;
-    let (plan, shading) = if !filter.kernel().needs_prefilter() {
-        (LatticePlan::new(volume, filter, opts.boundary)?, None)
-    } else if opts.shading == ShadingFilter::Kernel {
-        // The kernel's reconstruction reads the coefficients too.
-        let coeffs = prefilter_in(volume, opts.boundary, stage.sub(0.0, 0.4))?;
-        let plan = LatticePlan::new(&coeffs, filter, opts.boundary)?;
-        let kernel_shading = shading_reconstruction(volume, &coeffs, filter, opts)?;
-        (plan, Some(kernel_shading))
-    } else {
-        // The smooth filter reads the raw samples: the coefficients exist only padded.
-        let plan = LatticePlan::prefiltered(volume, filter, opts.boundary, stage.sub(0.0, 0.4))?;
-        (plan, None)
-    };
+    let transform = volume.transform();
+    let (plan, shading) =
+        if filter.kernel().needs_prefilter() && opts.shading == ShadingFilter::Kernel {
+            // The kernel's reconstruction reads the coefficients too.
+            let coeffs = prefilter_in(&volume, opts.boundary, stage.sub(0.0, 0.4))?;
+            let plan = LatticePlan::new(&coeffs, filter, opts.boundary)?;
+            let shading = shading_reconstruction(&volume, &coeffs, filter, opts)?;
+            (plan, shading)
+        } else {
+            // The smooth filter reads the raw samples (or the kernel's, unprefiltered):
+            // shared with the volume, or a narrow copy when the volume is given up.
+            let mut shading = shading_reconstruction(&volume, &volume, filter, opts)?;
+            if owned {
+                if let Some(narrow) = shading
+                    .as_deref()
+                    .map(Reconstruction::narrowed)
+                    .transpose()?
+                {
+                    shading = narrow.map(std::sync::Arc::new).or(shading);
+                }
+            }
+            let plan = if filter.kernel().needs_prefilter() {
+                // The coefficients exist only padded.
+                LatticePlan::prefiltered(volume, filter, opts.boundary, stage.sub(0.0, 0.4))?
+            } else {
+                LatticePlan::new_owned(volume, filter, opts.boundary)?
+            };
+            (plan, shading)
+        };
     stage.report(0.6)?;
-    let shading = match shading {
-        Some(s) => s,
-        None => shading_reconstruction(volume, volume, filter, opts)?,
-    };
-    let od = crate::ondemand::OnDemand::new(plan, dims, brick_cubes, opts.precision, cache_bytes)?;
-    let mut bt = BtVolume::from_on_demand(dims, filter.refinement(), volume.transform(), od)?;
+    let od = crate::ondemand::OnDemand::new(plan, dims, brick[0], opts.precision, brick[1])?;
+    let mut bt = BtVolume::from_on_demand(dims, filter.refinement(), transform, od)?;
     bt.set_reconstruction(shading);
     Ok(bt)
 }

@@ -16,7 +16,7 @@
 
 use rayon::prelude::*;
 
-use super::prefilter::prefilter_padded;
+use super::prefilter::prefilter_padded_owned;
 use crate::btvolume::Ordinates;
 use crate::error::{try_zeroed, Result};
 use crate::fit::{phase_stencils, FitMode};
@@ -89,16 +89,31 @@ impl LatticePlan {
         ))
     }
 
+    /// [`Self::new`], consuming the volume: the padded samples are made in its own
+    /// buffer when nothing else shares it.
+    pub(crate) fn new_owned(
+        volume: SampledVolume,
+        filter: &BtFilter,
+        boundary: Boundary,
+    ) -> Result<Self> {
+        Ok(Self::from_padded(
+            volume.into_padded_after(filter.radius(), boundary, |_, _| Ok(()))?,
+            filter,
+        ))
+    }
+
     /// [`Self::new`] of `volume` prefiltered ([`super::prefilter_bspline`]) in its
-    /// padded copy: the same plan, without the unpadded prefiltered copy.
+    /// padded copy: the same plan, without the unpadded prefiltered copy; consuming the
+    /// volume, the padded coefficients are made in its own buffer when nothing else
+    /// shares it.
     pub(crate) fn prefiltered(
-        volume: &SampledVolume,
+        volume: SampledVolume,
         filter: &BtFilter,
         boundary: Boundary,
         stage: Stage,
     ) -> Result<Self> {
         Ok(Self::from_padded(
-            prefilter_padded(volume, boundary, filter.radius(), stage)?,
+            prefilter_padded_owned(volume, boundary, filter.radius(), stage)?,
             filter,
         ))
     }

@@ -37,8 +37,38 @@ pub(crate) fn prefilter_padded(
     pad: usize,
     stage: Stage,
 ) -> Result<ndarray::Array3<f32>> {
-    let [nx, ny, nz] = volume.dims();
+    let n = volume.dims();
     volume.padded_after(pad, boundary, |v, len| {
+        prefilter_inside(v, len, n, pad, boundary, stage)
+    })
+}
+
+/// [`prefilter_padded`] consuming the volume: in its own buffer when nothing else
+/// shares it ([`SampledVolume::into_padded_after`]).
+pub(crate) fn prefilter_padded_owned(
+    volume: SampledVolume,
+    boundary: Boundary,
+    pad: usize,
+    stage: Stage,
+) -> Result<ndarray::Array3<f32>> {
+    let n = volume.dims();
+    volume.into_padded_after(pad, boundary, |v, len| {
+        prefilter_inside(v, len, n, pad, boundary, stage)
+    })
+}
+
+/// The prefilter in place on the inside (`n` samples per axis, from `pad` on) of `v`,
+/// padded samples of lengths `len`, x fastest.
+fn prefilter_inside(
+    v: &mut [f32],
+    len: [usize; 3],
+    n: [usize; 3],
+    pad: usize,
+    boundary: Boundary,
+    stage: Stage,
+) -> Result<()> {
+    let [nx, ny, nz] = n;
+    {
         let plane = len[0] * len[1];
         let inside = |i: usize, n: usize| (pad..pad + n).contains(&i);
         // x, then y, plane by plane: the inside of each inside row, 8 rows at a time
@@ -110,7 +140,7 @@ pub(crate) fn prefilter_padded(
             Ok::<_, Error>(())
         })?;
         stage.report(1.0)
-    })
+    }
 }
 
 struct Sweep {

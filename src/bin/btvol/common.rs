@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use btvol::io::{self, BtvMeta, DType, Endian, RawSpec, ReadOptions};
 use btvol::{
-    convolve::convolve_with_progress, defaults, Boundary, BtFilter, BtVolume, ConvolveMethod,
+    convolve::convolve_owned, defaults, Boundary, BtFilter, BtVolume, ConvolveMethod,
     ConvolveOptions, FilterOptions, FitMode, IsoChoice, Kernel, Precision, Progress, SampledVolume,
     ShadingFilter, Storage, WorldTransform,
 };
@@ -502,17 +502,17 @@ impl InputArgs {
             Input::Bt { bt, meta, .. } => Ok((*bt, meta)),
             Input::Volume(vol, name) => {
                 let (bt, meta, _) =
-                    convolve_volume(&vol, &name, kernel, Precision::F32, kernel.storage())?;
+                    convolve_volume(vol, &name, kernel, Precision::F32, kernel.storage())?;
                 Ok((bt, meta))
             }
         }
     }
 }
 
-/// Convolves with a progress bar; returns the volume, its metadata and the time taken
-/// by the convolution itself.
+/// Convolves with a progress bar, giving up the volume (so that it is not held twice);
+/// returns the BT Volume, its metadata and the time taken by the convolution itself.
 pub fn convolve_volume(
-    vol: &SampledVolume,
+    vol: SampledVolume,
     name: &str,
     kernel: &KernelArgs,
     precision: Precision,
@@ -522,7 +522,7 @@ pub fn convolve_volume(
     let opts = kernel.convolve_options(precision, storage);
     let t = Instant::now();
     let bt = with_bar(format!("convolving with {}", filter.kernel().name()), |p| {
-        convolve_with_progress(vol, &filter, &opts, p)
+        convolve_owned(vol, &filter, &opts, p)
     })?;
     Ok((bt, BtvMeta::from_filter(&filter, name), t.elapsed()))
 }

@@ -83,12 +83,13 @@ pub fn run(a: &Args) -> Res<()> {
     if a.store == StoreName::Samples {
         return store_samples(a, &vol, source, precision);
     }
+    let samples = vol.dims();
     let (bt, mut meta, took) =
-        convolve_volume(&vol, &name, &a.kernel, precision, btvol::Storage::Lattice)?;
+        convolve_volume(vol, &name, &a.kernel, precision, btvol::Storage::Lattice)?;
     meta.source = source;
     outln!(
         "convolved {} samples with {} ({}, refinement {}) in {}",
-        dims3(vol.dims()),
+        dims3(samples),
         meta.kernel,
         meta.fit_mode,
         bt.refinement(),

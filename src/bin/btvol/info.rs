@@ -227,7 +227,7 @@ pub fn run(a: &Args) -> Res<()> {
             }
             print_levels(&Histogram::of_samples(&vol, HISTOGRAM_BINS), "the samples");
             let (bt, meta, took) =
-                convolve_volume(&vol, &name, &a.kernel, Precision::F32, a.kernel.storage())?;
+                convolve_volume(vol, &name, &a.kernel, Precision::F32, a.kernel.storage())?;
             if bt.is_on_demand() {
                 outln!(
                     "prepared on demand in {:.3} s (brick bounds only; no ordinates made):",
