@@ -208,7 +208,7 @@ fn convolve_from(
         volume
     };
     let ord = match opts.method {
-        ConvolveMethod::Lattice => LatticePlan::new(volume, filter, opts.boundary)?
+        ConvolveMethod::Lattice => LatticePlan::new(volume.clone(), filter, opts.boundary)?
             .fill_lattice(&dims, stage.sub(0.1, 1.0))?,
         ConvolveMethod::Separable => {
             if !filter.kernel().is_separable() {
@@ -275,7 +275,7 @@ fn convolve_on_demand(
         if filter.kernel().needs_prefilter() && opts.shading == ShadingFilter::Kernel {
             // The kernel's reconstruction reads the coefficients too.
             let coeffs = prefilter_in(&volume, opts.boundary, stage.sub(0.0, 0.4))?;
-            let plan = LatticePlan::new(&coeffs, filter, opts.boundary)?;
+            let plan = LatticePlan::new(coeffs.clone(), filter, opts.boundary)?;
             let shading = shading_reconstruction(&volume, &coeffs, filter, opts)?;
             (plan, shading)
         } else {
@@ -295,7 +295,7 @@ fn convolve_on_demand(
                 // The coefficients exist only padded.
                 LatticePlan::prefiltered(volume, filter, opts.boundary, stage.sub(0.0, 0.4))?
             } else {
-                LatticePlan::new_owned(volume, filter, opts.boundary)?
+                LatticePlan::new(volume, filter, opts.boundary)?
             };
             (plan, shading)
         };

@@ -16,7 +16,7 @@
 
 use rayon::prelude::*;
 
-use super::prefilter::prefilter_padded_owned;
+use super::prefilter::prefilter_padded;
 use crate::btvolume::Ordinates;
 use crate::error::{try_zeroed, Result};
 use crate::fit::{phase_stencils, FitMode};
@@ -77,21 +77,8 @@ pub(crate) struct OrdinateBlock {
 
 impl LatticePlan {
     /// Pads `volume` (already prefiltered where the kernel needs it) and splits the
-    /// filter into its sums.
+    /// filter into its sums: in the samples' own buffer when nothing else shares them.
     pub(crate) fn new(
-        volume: &SampledVolume,
-        filter: &BtFilter,
-        boundary: Boundary,
-    ) -> Result<Self> {
-        Ok(Self::from_padded(
-            volume.padded(filter.radius(), boundary)?,
-            filter,
-        ))
-    }
-
-    /// [`Self::new`], consuming the volume: the padded samples are made in its own
-    /// buffer when nothing else shares it.
-    pub(crate) fn new_owned(
         volume: SampledVolume,
         filter: &BtFilter,
         boundary: Boundary,
@@ -113,7 +100,7 @@ impl LatticePlan {
         stage: Stage,
     ) -> Result<Self> {
         Ok(Self::from_padded(
-            prefilter_padded_owned(volume, boundary, filter.radius(), stage)?,
+            prefilter_padded(volume, boundary, filter.radius(), stage)?,
             filter,
         ))
     }

@@ -25,27 +25,14 @@ pub(super) fn prefilter_in(
     boundary: Boundary,
     stage: Stage,
 ) -> Result<SampledVolume> {
-    Ok(volume.with_data(prefilter_padded(volume, boundary, 0, stage)?))
+    Ok(volume.with_data(prefilter_padded(volume.clone(), boundary, 0, stage)?))
 }
 
 /// [`prefilter_bspline`] into a copy padded by `pad` per side with the boundary rule
 /// (what [`SampledVolume::padded`] of the prefiltered volume gives, bit for bit,
-/// without the unpadded copy), reporting to `stage`.
+/// without the unpadded copy), reporting to `stage`: in the samples' own buffer when
+/// nothing else shares them ([`SampledVolume::into_padded_after`]).
 pub(crate) fn prefilter_padded(
-    volume: &SampledVolume,
-    boundary: Boundary,
-    pad: usize,
-    stage: Stage,
-) -> Result<ndarray::Array3<f32>> {
-    let n = volume.dims();
-    volume.padded_after(pad, boundary, |v, len| {
-        prefilter_inside(v, len, n, pad, boundary, stage)
-    })
-}
-
-/// [`prefilter_padded`] consuming the volume: in its own buffer when nothing else
-/// shares it ([`SampledVolume::into_padded_after`]).
-pub(crate) fn prefilter_padded_owned(
     volume: SampledVolume,
     boundary: Boundary,
     pad: usize,
