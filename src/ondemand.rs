@@ -386,13 +386,13 @@ impl OnDemand {
             made: AtomicUsize::new(0),
             cache: Mutex::new(Cache::default()),
         };
-        // Per axis, the padded samples each brick's cubes (and their lower
-        // neighbours) read; min/max over those boxes a slab of bricks at a time.
+        // Per axis, the padded samples each brick's cubes read; min/max over those
+        // boxes a slab of bricks at a time.
         let win: [Vec<[usize; 2]>; 3] = std::array::from_fn(|a| {
             (0..grid[a])
                 .map(|b| {
                     let c0 = b * size;
-                    od.sample_window(c0, (c0 + size).min(dims.cubes[a]) - 1)
+                    od.sample_window(a, c0, (c0 + size).min(dims.cubes[a]) - 1)
                 })
                 .collect()
         });
@@ -423,16 +423,11 @@ impl OnDemand {
         Ok(od)
     }
 
-    /// The padded samples (per axis, first and last) read by the ordinates of cubes
-    /// `c0 ..= c1` and of the lower neighbour of `c0`: output point `m` reads
-    /// `m / ph ..= m / ph + 2 radius`, cube `c` the points `3 c ..= 3 c + 3`.
+    /// The padded samples along `axis` (first and last) that the ordinates of cubes
+    /// `c0 ..= c1` (lattice coordinates `3 c0 ..= 3 c1 + 3`) read.
     #[inline]
-    fn sample_window(&self, c0: usize, c1: usize) -> [usize; 2] {
-        let ph = self.plan.phases();
-        [
-            3 * c0.saturating_sub(1) / ph,
-            (3 * c1 + 3) / ph + 2 * self.plan.radius(),
-        ]
+    fn sample_window(&self, axis: usize, c0: usize, c1: usize) -> [usize; 2] {
+        self.plan.sample_window(axis, 3 * c0, 3 * c1 + 3)
     }
 
     /// What an ordinate can reach from samples in `[lo, hi]`: through the extremes of
@@ -551,12 +546,12 @@ impl OnDemand {
     }
 
     /// The bound of every cube of the brick at `c0` (`nc` cubes per axis) from the
-    /// samples it and its lower neighbours read (cubes outside the grid: empty).
+    /// samples its ordinates read (cubes outside the grid: empty).
     fn cube_bounds(&self, c0: [usize; 3], nc: [usize; 3]) -> Vec<[f32; 2]> {
         let s = self.size;
         let win: [Vec<[usize; 2]>; 3] = std::array::from_fn(|a| {
             (0..nc[a])
-                .map(|i| self.sample_window(c0[a] + i, c0[a] + i))
+                .map(|i| self.sample_window(a, c0[a] + i, c0[a] + i))
                 .collect()
         });
         let (pad, len) = self.plan.padded();

@@ -62,6 +62,9 @@ pub(crate) struct LatticePlan {
     ph: usize,
     /// Filter radius in samples.
     radius: usize,
+    /// Per axis and 1D phase `p`, the first and last padded sample (from `q`) that an
+    /// ordinate at lattice coordinate `m = ph q + p` reads with a non-zero weight.
+    reach: [Vec<[usize; 2]>; 3],
 }
 
 /// The ordinates of a box of lattice points made at once (separable plans; empty
@@ -117,12 +120,13 @@ impl LatticePlan {
         let ph = 3 * refinement;
         let w = phase_weights(kernel, ph);
         let bounds = separable_bounds(&w, None);
+        let reach = separable_reach(&w, ph, radius);
         Ok(Self::with_sums(
             volume.padded(radius, boundary)?,
             Sums::Separable(w),
             bounds,
-            ph,
-            radius,
+            [ph, radius],
+            reach,
         ))
     }
 
@@ -133,23 +137,26 @@ impl LatticePlan {
         let tap_rows = phase_tap_rows(filter);
         let taps_bounds: Vec<PhaseBound> = tap_rows.iter().map(|rows| taps_bound(rows)).collect();
         let kernel = filter.kernel();
-        let (sums, bounds) =
+        let (sums, bounds, reach) =
             if filter.options().fit == FitMode::Interpolate && kernel.is_separable() {
                 let w = phase_weights(kernel, ph);
                 let bounds = separable_bounds(&w, Some(&taps_bounds));
-                (Sums::Separable(w), bounds)
+                let reach = separable_reach(&w, ph, big_r);
+                (Sums::Separable(w), bounds, reach)
             } else {
-                (Sums::Taps(tap_rows), taps_bounds)
+                let reach = taps_reach(&tap_rows, ph, big_r);
+                (Sums::Taps(tap_rows), taps_bounds, reach)
             };
-        Self::with_sums(pad, sums, bounds, ph, big_r)
+        Self::with_sums(pad, sums, bounds, [ph, big_r], reach)
     }
 
+    /// `[ph, radius]`: phases per axis and filter radius.
     fn with_sums(
         pad: ndarray::Array3<f32>,
         sums: Sums,
         bounds: Vec<PhaseBound>,
-        ph: usize,
-        radius: usize,
+        [ph, radius]: [usize; 2],
+        reach: [Vec<[usize; 2]>; 3],
     ) -> Self {
         let (pz, py, px) = pad.dim();
         Self {
@@ -159,23 +166,23 @@ impl LatticePlan {
             bounds,
             ph,
             radius,
+            reach,
         }
+    }
+
+    /// The first and last padded sample along `axis` that the ordinates at lattice
+    /// coordinates `m0 ..= m1` read with a non-zero weight: what bounds them.
+    pub(crate) fn sample_window(&self, axis: usize, m0: usize, m1: usize) -> [usize; 2] {
+        let ph = self.ph;
+        (m0..=m1).fold([usize::MAX, 0], |w, m| {
+            let r = self.reach[axis][m % ph];
+            [w[0].min(m / ph + r[0]), w[1].max(m / ph + r[1])]
+        })
     }
 
     /// The padded samples (x fastest) and their lengths (x, y, z).
     pub(crate) fn padded(&self) -> (&[f32], [usize; 3]) {
         (&self.pad, self.pad_len)
-    }
-
-    /// Filter radius in samples: output point `m` reads the padded samples
-    /// `m / ph ..= m / ph + 2 radius` per axis.
-    pub(crate) fn radius(&self) -> usize {
-        self.radius
-    }
-
-    /// Phases per axis (`3 * refinement`).
-    pub(crate) fn phases(&self) -> usize {
-        self.ph
     }
 
     /// For each phase, what bounds its ordinates.
@@ -472,6 +479,73 @@ fn stencil_block(values: &[f32], n: [usize; 3]) -> ([usize; 3], Vec<f32>) {
         combine_rows(o_ph, &rows);
     }
     (q, out)
+}
+
+/// [`LatticePlan::reach`] of a separable plan with 1D weights `w`: a value at lattice
+/// coordinate `m` reads the samples `m / ph + t` with `w[m % ph][t] != 0`, and the
+/// stencil of a point of 1D phase `p % 3` reads the values at `m + o` for the offsets
+/// `o` of its terms along the axis (over the phases of the other axes).
+fn separable_reach(w: &[Vec<f32>], ph: usize, radius: usize) -> [Vec<[usize; 2]>; 3] {
+    let taps: Vec<Option<[usize; 2]>> = w
+        .iter()
+        .map(|wp| {
+            Some([
+                wp.iter().position(|&v| v != 0.0)?,
+                wp.iter().rposition(|&v| v != 0.0)?,
+            ])
+        })
+        .collect();
+    std::array::from_fn(|a| {
+        // The stencil's offsets along axis `a` per 1D phase (0..3).
+        let mut offsets: [Vec<i32>; 3] = Default::default();
+        for (i, terms) in stencils_f32().iter().enumerate() {
+            let p = [i % 3, (i / 3) % 3, i / 9][a];
+            offsets[p].extend(terms.iter().map(|(o, _)| o[a]));
+        }
+        (0..ph)
+            .map(|p| {
+                let r = offsets[p % 3]
+                    .iter()
+                    .filter_map(|&o| {
+                        let m = (p as i32 + o) as usize;
+                        taps[m % ph].map(|t| [m / ph + t[0], m / ph + t[1]])
+                    })
+                    .fold([usize::MAX, 0], |r, t| [r[0].min(t[0]), r[1].max(t[1])]);
+                if r[0] > r[1] {
+                    [0, 2 * radius]
+                } else {
+                    r
+                }
+            })
+            .collect()
+    })
+}
+
+/// [`LatticePlan::reach`] of a phase-tap plan: per axis and 1D phase, over the phases
+/// of the other axes, the samples its rows read (row `(tz, ty, k0, w)` of phase
+/// `(px, py, pz)` at `m = ph q + p` reads x samples `q + k0 ..` (`w.len()` of them), y
+/// sample `q + 2 radius - ty`, z sample `q + 2 radius - tz`).
+fn taps_reach(rows: &[Vec<TapRow>], ph: usize, radius: usize) -> [Vec<[usize; 2]>; 3] {
+    let mut reach = [(); 3].map(|_| vec![[usize::MAX, 0]; ph]);
+    for (i, phase_rows) in rows.iter().enumerate() {
+        let p = [i % ph, (i / ph) % ph, i / (ph * ph)];
+        for (tz, ty, k0, w) in phase_rows {
+            let span = [
+                [*k0, k0 + w.len() - 1],
+                [2 * radius - ty, 2 * radius - ty],
+                [2 * radius - tz, 2 * radius - tz],
+            ];
+            for a in 0..3 {
+                let r = &mut reach[a][p[a]];
+                *r = [r[0].min(span[a][0]), r[1].max(span[a][1])];
+            }
+        }
+    }
+    reach.map(|per| {
+        per.into_iter()
+            .map(|r| if r[0] > r[1] { [0, 2 * radius] } else { r })
+            .collect()
+    })
 }
 
 /// Per phase of `filter`, the non-zero rows of its sub-kernel.
