@@ -309,7 +309,8 @@ typedef struct btv_cache_stats {
   size_t bricks;
   /**
    * Bricks made or extended so far (a brick evicted and made again, or extended
-   * with the cubes of another level, counts again).
+   * with the cubes of another level, counts again; one extended by the cube a query
+   * away from the levels reads does not).
    */
   size_t made;
   /**
@@ -1038,6 +1039,24 @@ enum btv_status btv_convolve(const struct btv_volume *volume,
                              const struct btv_filter *filter,
                              const struct btv_convolve_options *options,
                              struct btv_bt **out_bt);
+
+/**
+ * Convolves like [`btv_convolve`], giving the volume up: the same BT Volume in less
+ * memory. On demand (`BTV_METHOD_ON_DEMAND`), the padded samples the bricks are made
+ * from are made in the volume's own buffer, and the smooth shading normals keep a
+ * uint8 or int16 copy of the samples where every sample is such an integer, so the
+ * float samples are not held twice (a 1024^3 uint8 volume: 4.3 GB less).
+ *
+ * Once the arguments are checked, `*volume` is freed and set to NULL, whether the
+ * convolution then succeeds or fails (a cancelled or refused call keeps nothing).
+ *
+ * Errors: NULL_POINTER (volume, *volume, filter, out), with nothing freed; then as
+ * [`btv_convolve`].
+ */
+enum btv_status btv_convolve_consume(struct btv_volume **volume,
+                                     const struct btv_filter *filter,
+                                     const struct btv_convolve_options *options,
+                                     struct btv_bt **out_bt);
 
 /**
  * Fits `f(user, x, y, z)` (world coordinates) by least squares (or interpolation) on

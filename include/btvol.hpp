@@ -256,6 +256,8 @@ class Volume {
   }
   const btv_volume* get() const noexcept { return p_.get(); }
   explicit Volume(btv_volume* owned) noexcept : p_(owned) {}
+  /// Gives up the handle (the caller frees it); the Volume is empty afterwards.
+  btv_volume* release() noexcept { return p_.release(); }
 
  private:
   detail::Owned<btv_volume, btv_volume_free> p_;
@@ -324,6 +326,18 @@ class BtVolume {
                            const btv_convolve_options& options = convolve_options()) {
     btv_bt* b = nullptr;
     check(btv_convolve(volume.get(), filter.get(), &options, &b));
+    return BtVolume(b);
+  }
+  /// Convolves a volume given up (`std::move(volume)`, or a temporary): the same BT
+  /// Volume in less memory (btv_convolve_consume). `volume` is empty afterwards, also
+  /// when this throws.
+  static BtVolume convolve(Volume&& volume, const Filter& filter,
+                           const btv_convolve_options& options = convolve_options()) {
+    btv_volume* v = volume.release();
+    btv_bt* b = nullptr;
+    const btv_status s = btv_convolve_consume(&v, filter.get(), &options, &b);
+    btv_volume_free(v);  // NULL once consumed
+    check(s);
     return BtVolume(b);
   }
   /// Fits f(user, x, y, z) (world coordinates, thread-safe) on a box of voxels.

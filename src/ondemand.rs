@@ -168,7 +168,8 @@ pub struct CacheStats {
     /// Number of bricks of the grid.
     pub bricks: usize,
     /// Bricks made or extended since the volume was made (a brick evicted and made
-    /// again, or extended for another level, counts again).
+    /// again, or extended for another level, counts again; one extended by the cube a
+    /// query away from the levels reads does not).
     pub made: usize,
     /// Bricks held now.
     pub cached: usize,
@@ -647,7 +648,10 @@ impl OnDemand {
                 }
                 (ord, slot, false)
             };
-            self.made.fetch_add(1, Ordering::Relaxed);
+            // A cube added for a query is not a brick made.
+            if old.is_none() || matches!(want, Want::Levels(_)) {
+                self.made.fetch_add(1, Ordering::Relaxed);
+            }
             Brick {
                 ordinates,
                 dense,

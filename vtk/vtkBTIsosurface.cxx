@@ -510,11 +510,13 @@ int vtkBTIsosurface::RequestData(
     opts.precision = BTV_PRECISION_F32;
     {
       ProgressScope progress(this, 0.05, 0.2);
-      s = btv_convolve(vol.P, filter.P, &opts, &this->BT);
+      // The volume is a copy made for this call: given up, it becomes the padded
+      // samples the bricks are made from (the float samples are not held twice).
+      s = btv_convolve_consume(&vol.P, filter.P, &opts, &this->BT);
     }
     if (s != BTV_STATUS_OK)
     {
-      return fail("btv_convolve", s);
+      return fail("btv_convolve_consume", s);
     }
     *this->BTKey = key;
     this->ConvolveTime = Seconds(start);

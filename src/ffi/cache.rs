@@ -12,7 +12,8 @@ pub struct btv_cache_stats {
     /// Bricks of the grid.
     pub bricks: usize,
     /// Bricks made or extended so far (a brick evicted and made again, or extended
-    /// with the cubes of another level, counts again).
+    /// with the cubes of another level, counts again; one extended by the cube a query
+    /// away from the levels reads does not).
     pub made: usize,
     /// Bricks held now.
     pub cached: usize,

@@ -8,7 +8,7 @@ use super::{
     value_gradient_at, vec3_or, FfiError,
 };
 use crate::btvolume::{BtVolume, Precision, WorldTransform};
-use crate::convolve::{convolve_with_progress, ConvolveMethod, ConvolveOptions};
+use crate::convolve::{convolve_owned, convolve_with_progress, ConvolveMethod, ConvolveOptions};
 use crate::error::{checked_product, invalid, MAX_LATTICE_VALUES};
 use crate::fit::{fit_with_progress, FitMode, FitOptions, Grid};
 use crate::kernel::{BtFilter, FilterOptions, Kernel};
@@ -560,6 +560,39 @@ pub extern "C" fn btv_convolve(
         let f = &arg(filter, "filter")?.inner;
         let o = convolve_options_of(options)?;
         let inner = with_progress(|p| Ok(convolve_with_progress(v, f, &o, p)?))?;
+        give(out_bt, btv_bt { inner })
+    })
+}
+
+/// Convolves like [`btv_convolve`], giving the volume up: the same BT Volume in less
+/// memory. On demand (`BTV_METHOD_ON_DEMAND`), the padded samples the bricks are made
+/// from are made in the volume's own buffer, and the smooth shading normals keep a
+/// uint8 or int16 copy of the samples where every sample is such an integer, so the
+/// float samples are not held twice (a 1024^3 uint8 volume: 4.3 GB less).
+///
+/// Once the arguments are checked, `*volume` is freed and set to NULL, whether the
+/// convolution then succeeds or fails (a cancelled or refused call keeps nothing).
+///
+/// Errors: NULL_POINTER (volume, *volume, filter, out), with nothing freed; then as
+/// [`btv_convolve`].
+#[no_mangle]
+pub extern "C" fn btv_convolve_consume(
+    volume: *mut *mut btv_volume,
+    filter: *const btv_filter,
+    options: *const btv_convolve_options,
+    out_bt: *mut *mut btv_bt,
+) -> btv_status {
+    boundary(|| {
+        out(out_bt, "out_bt")?;
+        let slot = out(volume, "volume")?;
+        arg(*slot as *const btv_volume, "*volume")?;
+        let f = &arg(filter, "filter")?.inner;
+        let o = convolve_options_of(options)?;
+        // SAFETY: `*slot` is a live handle made by `give` (Box::into_raw); it is taken
+        // once, and the caller's pointer is cleared so that it is not freed again.
+        let v = unsafe { Box::from_raw(*slot) };
+        *slot = std::ptr::null_mut();
+        let inner = with_progress(|p| Ok(convolve_owned(v.inner, f, &o, p)?))?;
         give(out_bt, btv_bt { inner })
     })
 }

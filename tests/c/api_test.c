@@ -417,6 +417,26 @@ static void test_bt(void) {
     CHECK(memcmp(ia, ib, sizeof ia) == 0);
     EXPECT_OK(btv_bt_get_cache_stats(lazy, &st));
     CHECK(st.made > 0 && st.made <= st.bricks && st.cached_bytes <= st.budget);
+    /* A volume given up: the same image; the handle freed and cleared; NULL
+       arguments and bad options free nothing. */
+    {
+      btv_volume *given = sphere_volume(12);
+      btv_bt *consumed = NULL;
+      btv_convolve_options bad = o;
+      bad.method = 99;
+      EXPECT_STATUS(NULLP, btv_convolve_consume(NULL, cr, &o, &consumed));
+      EXPECT_STATUS(NULLP, btv_convolve_consume(&given, NULL, &o, &consumed));
+      EXPECT_STATUS(NULLP, btv_convolve_consume(&given, cr, &o, NULL));
+      EXPECT_STATUS(INVAL, btv_convolve_consume(&given, cr, &bad, &consumed));
+      CHECK(given != NULL && consumed == NULL);
+      EXPECT_OK(btv_convolve_consume(&given, cr, &o, &consumed));
+      CHECK(given == NULL && consumed != NULL);
+      EXPECT_STATUS(NULLP, btv_convolve_consume(&given, cr, &o, &consumed));
+      memset(ib, 0, sizeof ib);
+      EXPECT_OK(btv_render_cpu(consumed, &cam, &lvl, 1, NULL, ib, sizeof ib, NULL, 0));
+      CHECK(memcmp(ia, ib, sizeof ia) == 0);
+      btv_bt_free(consumed);
+    }
     btv_mesh_free(ma);
     btv_mesh_free(mb);
     btv_bt_free(whole);

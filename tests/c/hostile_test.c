@@ -502,6 +502,33 @@ static void convolution(void) {
   btv_set_memory_limit(4096);
   CASE(btv_convolve, BIG, btv_convolve(g_vol, g_tent, NULL, &o_bt));
   btv_set_memory_limit(0);
+  /* Giving the volume up: NULL arguments and bad options free nothing; once the
+     arguments are checked the volume is freed and cleared, whatever the outcome. */
+  {
+    btv_volume *v = NULL, *none = NULL;
+    size_t dims[3];
+    CASE(btv_convolve_consume, NULLP, btv_convolve_consume(NULL, g_tent, NULL, &o_bt));
+    CASE(btv_convolve_consume, NULLP, btv_convolve_consume(&none, g_tent, NULL, &o_bt));
+    if (btv_volume_new(BTV_DTYPE_F32, g_samples, NV, NX, NY, NZ, NULL, NULL, &v) == OK) {
+      CASE(btv_convolve_consume, NULLP, btv_convolve_consume(&v, NULL, NULL, &o_bt));
+      CASE(btv_convolve_consume, NULLP, btv_convolve_consume(&v, g_tent, NULL, NULL));
+      CASE(btv_convolve_consume, INVAL, btv_convolve_consume(&v, g_tent, OPT(method, 4), &o_bt));
+      CASE_TRUE(btv_convolve_consume, v != NULL && btv_volume_info(v, dims, NULL) == OK);
+      btv_set_memory_limit(4096);
+      CASE(btv_convolve_consume, BIG, btv_convolve_consume(&v, g_tent, NULL, &o_bt));
+      btv_set_memory_limit(0);
+      CASE_TRUE(btv_convolve_consume, v == NULL);
+    } else {
+      g_skipped++;
+    }
+    if (btv_volume_new(BTV_DTYPE_F32, g_samples, NV, NX, NY, NZ, NULL, NULL, &v) == OK) {
+      CASE(btv_convolve_consume, OK,
+           btv_convolve_consume(&v, g_tent, OPT(method, BTV_METHOD_ON_DEMAND), &o_bt));
+      CASE_TRUE(btv_convolve_consume, v == NULL);
+    } else {
+      g_skipped++;
+    }
+  }
 #undef OPT
 }
 

@@ -164,6 +164,11 @@ int main() {
     auto img2 = lazy.render_cpu(cam, levels, nullptr, true);
     CHECK(img2.rgba == img.rgba);
     CHECK(lazy.cache_stats().made > 0);
+    // A volume given up (moved in): the same image, the Volume left empty.
+    auto copy = btvol::Volume::from_samples(vol.samples(), vol.dims(), vol.spacing(), vol.origin());
+    auto given = btvol::BtVolume::convolve(std::move(copy), moved, opts);
+    CHECK(copy.get() == nullptr);
+    CHECK(given.render_cpu(cam, levels, nullptr, true).rgba == img.rgba);
     lazy.set_cache_budget(size_t(1) << 28);
     bool threw = false;
     try {
