@@ -137,7 +137,8 @@ impl Brick {
 /// Which cubes of a brick a request needs kept.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum Want<'a> {
-    /// One cube, by its index in the brick (a query away from the levels in view).
+    /// One cube, by its index in the brick (a query away from the levels in view):
+    /// made with its neighbours.
     Cube(usize),
     /// The cubes whose range (or bound) holds one of these levels.
     Levels(&'a [f64]),
@@ -580,10 +581,27 @@ impl OnDemand {
             }
         };
         // Cubes to make: those needed and not kept (a cube made for other levels and
-        // not kept is made again).
-        let new: Vec<usize> = (0..s * s * s)
-            .filter(|&l| !old.is_some_and(|b| b.kept(l)) && want.needs(l, cube_range[l]))
-            .collect();
+        // not kept is made again). A query makes its cube's neighbourhood, which the
+        // queries after it are likely to read, and once a brick's queries have filled
+        // an eighth of it, the rest: so queries all over a brick fill it in a few steps.
+        let not_kept = |l: usize| !old.is_some_and(|b| b.kept(l));
+        let in_grid = |l: usize| cube_range[l][0] <= cube_range[l][1];
+        let new: Vec<usize> = match want {
+            Want::Levels(_) => (0..s * s * s)
+                .filter(|&l| not_kept(l) && want.needs(l, cube_range[l]))
+                .collect(),
+            Want::Cube(_) if old.is_some_and(|b| 8 * b.cubes_kept() >= s * s * s) => (0..s * s * s)
+                .filter(|&l| not_kept(l) && in_grid(l))
+                .collect(),
+            Want::Cube(c) => {
+                let p = [c % s, (c / s) % s, c / (s * s)];
+                let near = |a: usize, v: usize| p[a].abs_diff(v) <= 1;
+                (0..s * s * s)
+                    .filter(|&l| near(0, l % s) && near(1, (l / s) % s) && near(2, l / (s * s)))
+                    .filter(|&l| not_kept(l) && in_grid(l))
+                    .collect()
+            }
+        };
         SCRATCH.with_borrow_mut(|lat| {
             lat.resize(n * n * n, 0.0);
             self.fill(&new, c0, nc, lat);
@@ -593,14 +611,14 @@ impl OnDemand {
                     cube_points(l, s).for_each(|i| lat[i] = f16::from_f32(lat[i]).to_f32());
                 }
             }
-            // The exact range of every new cube; those that hold a wanted level (or are
-            // the wanted cube) are kept.
+            // The exact range of every new cube; those that hold a wanted level (or, for
+            // a query, all of them) are kept.
             let mut keep = Vec::with_capacity(new.len());
             for &l in &new {
                 let p = [l % s, (l / s) % s, l / (s * s)];
                 cube_range[l] = cube_block_range(|i| lat[i], p, [n; 3]);
                 made[l] = true;
-                if want.needs(l, cube_range[l]) {
+                if matches!(want, Want::Cube(_)) || want.needs(l, cube_range[l]) {
                     keep.push(l);
                 }
             }
