@@ -11,7 +11,7 @@
 //! bound can hold a requested level are made, and of those only the cubes whose exact
 //! range holds one are kept (as compact 4^3 blocks, or the brick's lattice when that is
 //! smaller); a later request for other levels makes the cubes it needs, and a query
-//! elsewhere the one cube it reads. A cube whose range misses every level cannot hold
+//! elsewhere the cubes around the one it reads. A cube whose range misses every level cannot hold
 //! a surface, so skipping it changes nothing: the cubes a consumer visits, and their
 //! ordinates, are those of the materialised lattice.
 
