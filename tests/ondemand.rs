@@ -282,6 +282,52 @@ fn meshes_samples_queries_are_identical() {
     assert_eq!(Histogram::of_bt(&whole, 64), Histogram::of_bt(&lazy, 64));
 }
 
+/// Larger bricks (9^3 cubes, partial at the edges) give the same ordinates too, as made
+/// for levels and as made for queries (a cube's neighbourhood, then the rest).
+#[test]
+fn bricks_filled_in_blocks_match() {
+    let vol = random_volume([13, 12, 11], 5);
+    for kernel in [defaults::KERNEL, Kernel::CatmullRom] {
+        for fit in [FitMode::Interpolate, FitMode::LeastSquares] {
+            for refinement in [1, 2] {
+                let (whole, lazy) = both(
+                    &vol,
+                    kernel.clone(),
+                    fit,
+                    refinement,
+                    Boundary::Zero,
+                    Precision::F32,
+                    9,
+                )
+                .unwrap();
+                let what = format!("{} {fit:?} r{refinement}", kernel.name());
+                let r = whole.value_range();
+                for iso in [0.3, 0.6].map(|f| r[0] as f64 + f * (r[1] - r[0]) as f64) {
+                    assert_eq!(
+                        lazy.count_active_tets(&[iso]).unwrap(),
+                        whole.count_active_tets(&[iso]).unwrap(),
+                        "{what}: iso {iso}"
+                    );
+                }
+                let c = whole.dims().cubes;
+                for z in 0..c[2] {
+                    for y in 0..c[1] {
+                        for x in 0..c[0] {
+                            for h in 0..6 {
+                                assert_eq!(
+                                    bits(lazy.tet_coefficients([x, y, z], h)),
+                                    bits(whole.tet_coefficients([x, y, z], h)),
+                                    "{what}: cube {x},{y},{z} tet {h}"
+                                );
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Distance from the corner (0, 0, 0) on 33^3 samples: small levels have small
 /// surfaces near the corner, larger ones cross more bricks.
 fn corner_distance() -> SampledVolume {
