@@ -206,10 +206,10 @@ enum Samples {
 }
 
 /// A sample type the tap sums read (as f64, exactly).
-trait Sample: Copy + Into<f64> + Sync {}
-impl Sample for f32 {}
-impl Sample for u8 {}
-impl Sample for i16 {}
+trait TapSample: Copy + Into<f64> + Sync {}
+impl TapSample for f32 {}
+impl TapSample for u8 {}
+impl TapSample for i16 {}
 
 impl Samples {
     /// Bytes they take.
@@ -466,7 +466,7 @@ impl Reconstruction {
 /// samples `data` (x fastest, `dims`): per axis, tap `k` reads sample `at[a][k]` with
 /// weight `w[a][k]` and derivative weight `d[a][k]`.
 #[inline(always)]
-fn tap_sums<S: Sample, const T: usize>(
+fn tap_sums<S: TapSample, const T: usize>(
     data: &[S],
     dims: [usize; 3],
     taps: usize,
