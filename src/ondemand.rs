@@ -83,9 +83,8 @@ impl Brick {
     fn serves(&self, want: Want<'_>) -> bool {
         match want {
             Want::Cube(l) => self.kept(l),
-            Want::Levels(_) => {
-                (0..self.slot.len()).all(|l| self.kept(l) || !want.needs(l, self.cube_range[l]))
-            }
+            Want::Levels(isos) => (0..self.slot.len())
+                .all(|l| self.kept(l) || !range_has_level(self.cube_range[l], isos)),
         }
     }
 
@@ -142,17 +141,6 @@ pub(crate) enum Want<'a> {
     Cube(usize),
     /// The cubes whose range (or bound) holds one of these levels.
     Levels(&'a [f64]),
-}
-
-impl Want<'_> {
-    /// True when cube `l` of range (or bound) `r` is needed.
-    #[inline]
-    fn needs(self, l: usize, r: [f32; 2]) -> bool {
-        match self {
-            Want::Cube(c) => c == l,
-            Want::Levels(isos) => range_has_level(r, isos),
-        }
-    }
 }
 
 /// True when one of `isos` lies in `r`.
@@ -587,8 +575,8 @@ impl OnDemand {
         let not_kept = |l: usize| !old.is_some_and(|b| b.kept(l));
         let in_grid = |l: usize| cube_range[l][0] <= cube_range[l][1];
         let new: Vec<usize> = match want {
-            Want::Levels(_) => (0..s * s * s)
-                .filter(|&l| not_kept(l) && want.needs(l, cube_range[l]))
+            Want::Levels(isos) => (0..s * s * s)
+                .filter(|&l| not_kept(l) && range_has_level(cube_range[l], isos))
                 .collect(),
             Want::Cube(_) if old.is_some_and(|b| 8 * b.cubes_kept() >= s * s * s) => (0..s * s * s)
                 .filter(|&l| not_kept(l) && in_grid(l))
@@ -618,7 +606,11 @@ impl OnDemand {
                 let p = [l % s, (l / s) % s, l / (s * s)];
                 cube_range[l] = cube_block_range(|i| lat[i], p, [n; 3]);
                 made[l] = true;
-                if matches!(want, Want::Cube(_)) || want.needs(l, cube_range[l]) {
+                let wanted = match want {
+                    Want::Cube(_) => true,
+                    Want::Levels(isos) => range_has_level(cube_range[l], isos),
+                };
+                if wanted {
                     keep.push(l);
                 }
             }

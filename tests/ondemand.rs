@@ -63,6 +63,17 @@ fn bits(c: [f64; 20]) -> [u64; 20] {
     c.map(f64::to_bits)
 }
 
+/// The 6 tetrahedra of cube `c` have the same coefficients, bit for bit, in both.
+fn assert_same_cube(whole: &BtVolume, lazy: &BtVolume, c: [usize; 3], what: &str) {
+    for h in 0..6 {
+        assert_eq!(
+            bits(lazy.tet_coefficients(c, h)),
+            bits(whole.tet_coefficients(c, h)),
+            "{what}: cube {c:?} tet {h}"
+        );
+    }
+}
+
 const KERNELS: [Kernel; 8] = [
     Kernel::Tent,
     Kernel::CubicBSpline,
@@ -124,13 +135,7 @@ fn ordinates_and_bounds_match_every_kernel_fit_boundary_refinement() {
                     for z in 0..c[2] {
                         for y in 0..c[1] {
                             for x in 0..c[0] {
-                                for h in 0..6 {
-                                    assert_eq!(
-                                        bits(lazy.tet_coefficients([x, y, z], h)),
-                                        bits(whole.tet_coefficients([x, y, z], h)),
-                                        "{what}: cube {x},{y},{z} tet {h}"
-                                    );
-                                }
+                                assert_same_cube(&whole, &lazy, [x, y, z], &what);
                                 let r = ranges[x + c[0] * (y + c[1] * z)];
                                 let b = bounds[x / m + g[0] * (y / m + g[1] * (z / m))];
                                 assert!(
@@ -313,13 +318,7 @@ fn bricks_filled_in_blocks_match() {
                 for z in 0..c[2] {
                     for y in 0..c[1] {
                         for x in 0..c[0] {
-                            for h in 0..6 {
-                                assert_eq!(
-                                    bits(lazy.tet_coefficients([x, y, z], h)),
-                                    bits(whole.tet_coefficients([x, y, z], h)),
-                                    "{what}: cube {x},{y},{z} tet {h}"
-                                );
-                            }
+                            assert_same_cube(&whole, &lazy, [x, y, z], &what);
                         }
                     }
                 }
