@@ -7,8 +7,8 @@
 //!
 //! Then, where `invesalius-examples` is installed, the CT head (Cranium.inv3,
 //! 256x256x108, Catmull-Rom, iso 300) at BTVOL_BENCH_CT_SIZE (default 400x300), f32
-//! and f16: 720 MB of f32 ordinates, several slabs where storage buffers are smaller
-//! (128 MB on lavapipe).
+//! and f16: 720 MB of f32 ordinates as a whole lattice, of which the GPU holds only the
+//! cubes that can hold the level.
 
 mod common;
 
@@ -85,8 +85,10 @@ fn ct_head(ctx: &GpuContext, filter: &BtFilter) {
         let (_, t2) = secs(|| r.render(&cam, &levels, &opts).unwrap());
         let (mean, within) = compare(&cpu, &first);
         println!(
-            "  GPU {precision:?}: {} slabs, upload {t_up:.2} s, first frame (culling + draw) {t1:.2} s, next frame {t2:.2} s, {} tetrahedra drawn; vs CPU: mean diff {mean:.3}/255, {:.2}% of pixels within 2/255",
-            r.slab_count(),
+            "  GPU {precision:?}: renderer {t_up:.2} s, first frame (upload of {} cubes, {:.0} MB, in {} chunks; culling + draw) {t1:.2} s, next frame {t2:.2} s, {} tetrahedra drawn; vs CPU: mean diff {mean:.3}/255, {:.2}% of pixels within 2/255",
+            r.pool_cubes().0,
+            r.pool_bytes() as f64 / 1e6,
+            r.chunk_count(),
             r.drawn_tets(),
             100.0 * within
         );
@@ -131,11 +133,13 @@ fn main() {
                 1e3 / c
             );
         }
-        // Changing the iso level: the culling pass runs again, then the frame.
+        // Changing the iso level: the new level's cubes are uploaded, the culling pass
+        // runs again, then the frame.
         let g = ms(&mut || drop(gpu.render(&s.camera, &s.changed, &opts).unwrap()));
         println!(
-            "{:20} iso change -> new image: GPU {g:7.1} ms (incl. culling); upload of the BT Volume {:.0} ms",
+            "{:20} iso change -> new image: GPU {g:7.1} ms (incl. uploading {} cubes and culling); renderer made in {:.0} ms",
             s.name,
+            gpu.pool_cubes().1,
             upload * 1e3
         );
     }

@@ -232,7 +232,8 @@ fn main() {
                 let (next, t2) = timed(|| r.render(&gcam, &d.levels, &opts));
                 next?;
                 Ok(format!(
-                    "upload {t_up:.2} s, first frame {t1:.2} s, next frame {t2:.2} s ({} tetrahedra drawn)",
+                    "renderer {t_up:.2} s, first frame (uploads {} cubes) {t1:.2} s, next frame {t2:.2} s ({} tetrahedra drawn)",
+                    r.pool_cubes().0,
                     r.drawn_tets()
                 ))
             };

@@ -19,8 +19,6 @@ struct Frame {
     spacing: vec4<f32>,
     // xyz: cubes per axis; w: number of iso levels.
     cubes: vec4<u32>,
-    // xyz: lattice points per axis; w: number of tetrahedra.
-    points: vec4<u32>,
     iso: vec4<f32>,
     // rgb and opacity per level.
     colors: array<vec4<f32>, 4>,
@@ -38,15 +36,20 @@ struct Frame {
     recon_max: vec4<f32>,
 }
 
-// One slab of the volume: a run of whole cube layers along z with its own ordinate
-// buffer (lattice planes 3 first ..= 3 (first + layers), indexed from plane 3 first)
-// and survivor list; tetrahedron ids count from the slab's first cube.
-struct Slab {
-    first: u32,
-    layers: u32,
-    tets: u32,
-    // First padded sample plane (z) in the slab's samples buffer.
+// One chunk of the GPU's cube pool: the 4^3 ordinates of each of its cubes in a block
+// of its own (block b's point o at 64 b + o.x + 4 o.y + 16 o.z) and, per block, the
+// cube's index and range; tetrahedron ids count 6 per block.
+struct Chunk {
+    blocks: u32,
+    // First padded sample plane (z) in the chunk's samples buffer.
     samples_first: u32,
+    pad0: u32,
+    pad1: u32,
+}
+
+// Index of lattice point `o` (0..3 per axis) of block `b` in a chunk's ordinates.
+fn block_point(b: u32, o: vec3<u32>) -> u32 {
+    return 64u * b + o.x + 4u * (o.y + 4u * o.z);
 }
 
 // Accumulated opacity at which a pixel stops (the CPU renderer's OPAQUE).

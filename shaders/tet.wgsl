@@ -1,5 +1,5 @@
 // Render pass: each surviving tetrahedron is drawn as its 4 outward faces (12
-// vertices), one indirect draw per slab. The fragment shader forms the exact cubic along the pixel's ray inside
+// vertices), one indirect draw per chunk of the cube pool. The fragment shader forms the exact cubic along the pixel's ray inside
 // the tetrahedron, finds its roots for every iso level, keeps the nearest one beyond
 // the previous depth-peeling layer, shades it and writes its depth.
 
@@ -10,9 +10,11 @@
 @group(0) @binding(3) var prev_t: texture_2d<f32>;
 // Accumulated colour and opacity per pixel (opaque pixels stop early).
 @group(0) @binding(4) var<storage, read> accum: array<vec4<f32>>;
-@group(0) @binding(5) var<uniform> slab: Slab;
-// The padded sample planes of this slab's shading normals (Frame.recon_dims).
+@group(0) @binding(5) var<uniform> chunk: Chunk;
+// The padded sample planes of this chunk's shading normals (Frame.recon_dims).
 @group(0) @binding(6) var<storage, read> samples: array<f32>;
+// Per block: its cube's index (x fastest), min and max ordinate (the cull pass's).
+@group(0) @binding(7) var<storage, read> blocks: array<u32>;
 
 // Gradient (per voxel) of the kernel reconstruction at voxel point v, clamped into the
 // sampled box (the CPU's Reconstruction::value_gradient_voxel).
@@ -34,7 +36,7 @@ fn recon_gradient(v_in: vec3<f32>) -> vec3<f32> {
             d[a][k] = e.y;
         }
     }
-    first.z -= i32(slab.samples_first);
+    first.z -= i32(chunk.samples_first);
     let sx = i32(frame.recon_dims.x);
     let sy = i32(frame.recon_dims.y);
     var g = vec3<f32>(0.0);
@@ -71,6 +73,7 @@ fn ordinate(i: u32) -> f32 {
 struct VsOut {
     @builtin(position) pos: vec4<f32>,
     @location(0) @interpolate(flat) tet: u32,
+    @location(1) @interpolate(flat) cube: vec3<u32>,
 }
 
 // World position of cube-unit point p.
@@ -82,7 +85,8 @@ fn to_world(p: vec3<f32>) -> vec3<f32> {
 fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> VsOut {
     let id = survivors[ii];
     let h = id % 6u;
-    let c = vec3<f32>(cube_of(id / 6u, frame.cubes.xyz) + vec3<u32>(0u, 0u, slab.first));
+    let cu = cube_of(blocks[3u * (id / 6u)], frame.cubes.xyz);
+    let c = vec3<f32>(cu);
     // Face `f` is opposite vertex `f`; order its corners so the face points outward.
     let face = vi / 3u;
     var corner = array<u32, 3>(0u, 0u, 0u);
@@ -104,6 +108,7 @@ fn vs_main(@builtin(vertex_index) vi: u32, @builtin(instance_index) ii: u32) -> 
     var out: VsOut;
     out.pos = frame.view_proj * vec4<f32>(p, 1.0);
     out.tet = id;
+    out.cube = cu;
     return out;
 }
 
@@ -123,9 +128,7 @@ fn fs_main(in: VsOut) -> FsOut {
     var rd: vec3<f32>;
     camera_ray(frame, in.pos.xy, &ro, &rd);
     let h = in.tet % 6u;
-    // The cube relative to the slab (for the slab's ordinates) and in the volume.
-    let cu = cube_of(in.tet / 6u, frame.cubes.xyz);
-    let c = vec3<f32>(cu + vec3<u32>(0u, 0u, slab.first));
+    let c = vec3<f32>(in.cube);
     let r = frame.proj.w;
     // Work relative to the point of the ray nearest the cube's centre, so the f32
     // arithmetic sees small numbers: t = t_c + s, f(s) = o + s d in local coordinates.
@@ -153,10 +156,9 @@ fn fs_main(in: VsOut) -> FsOut {
     t_in = max(t_in, -t_c);
     if (!(t_in < t_out)) { discard; }
     var b: array<f32, 20>;
-    let base = 3u * cu;
+    let block = in.tet / 6u;
     for (var a = 0u; a < 20u; a++) {
-        let q = base + tet_offset(h, a);
-        b[a] = ordinate(q.x + frame.points.x * (q.y + frame.points.y * q.z));
+        b[a] = ordinate(block_point(block, tet_offset(h, a)));
     }
     let la = l0 + t_in * l1;
     let lb = l0 + t_out * l1;

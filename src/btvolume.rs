@@ -156,13 +156,13 @@ pub struct BtVolume {
     reconstruction: Option<Arc<Reconstruction>>,
 }
 
-/// Where a BT Volume's ordinates are.
+/// Where a BT Volume's ordinates are (shared by clones: neither is changed once made).
 #[derive(Clone, Debug)]
 enum Store {
     /// The whole lattice and the exact range of every cube.
     Lattice {
-        ordinates: Ordinates,
-        cube_range: Vec<[f32; 2]>,
+        ordinates: Arc<Ordinates>,
+        cube_range: Arc<[[f32; 2]]>,
     },
     /// Made brick by brick from the samples, where a level can be (shared by clones).
     OnDemand(Arc<OnDemand>),
@@ -241,6 +241,67 @@ impl ActiveCubes<'_> {
         self.read_cube(dims, c, |ord, base, d| {
             ord.gather(base, &d.tet_linear_offsets(h))
         })
+    }
+
+    /// The cubes whose range holds one of `isos`, by index (x fastest), ascending.
+    pub(crate) fn cubes_holding(&self, dims: &LatticeDims, isos: &[f64]) -> Vec<usize> {
+        match self {
+            ActiveCubes::Lattice { cube_range, .. } => {
+                let bits = level_bits(cube_range, isos);
+                let mut out = Vec::new();
+                for (wi, &w) in bits.iter().enumerate() {
+                    let mut w = w;
+                    while w != 0 {
+                        out.push(64 * wi + w.trailing_zeros() as usize);
+                        w &= w - 1;
+                    }
+                }
+                out
+            }
+            ActiveCubes::Bricks { od, bricks } => {
+                let (s, g, c) = (od.size(), od.grid(), dims.cubes);
+                let mut out: Vec<usize> = bricks
+                    .par_iter()
+                    .enumerate()
+                    .filter_map(|(bi, b)| b.as_ref().map(|b| (bi, b)))
+                    .flat_map_iter(|(bi, b)| {
+                        let o = [bi % g[0], bi / g[0] % g[1], bi / (g[0] * g[1])].map(|v| s * v);
+                        (0..s * s * s).filter_map(move |l| {
+                            let p = [o[0] + l % s, o[1] + l / s % s, o[2] + l / (s * s)];
+                            let inside = p.iter().zip(&c).all(|(a, b)| a < b);
+                            (inside && crate::ondemand::range_has_level(b.cube_range[l], isos))
+                                .then(|| p[0] + c[0] * (p[1] + c[1] * p[2]))
+                        })
+                    })
+                    .collect();
+                out.par_sort_unstable();
+                out
+            }
+        }
+    }
+
+    /// Cube `c`'s 4^3 ordinates (x fastest) in their storage precision, as u32 words:
+    /// 64 f32 bit patterns, or 32 pairs of f16 (the lower half first). `out` has 64 or
+    /// 32 words.
+    pub(crate) fn cube_block(&self, dims: &LatticeDims, c: [usize; 3], out: &mut [u32]) {
+        self.read_cube(dims, c, |ord, base, d| {
+            let at = |k: usize| base + d.index([k & 3, k >> 2 & 3, k >> 4]);
+            match ord {
+                Ordinates::F32(v) => {
+                    debug_assert_eq!(out.len(), 64);
+                    for (k, w) in out.iter_mut().enumerate() {
+                        *w = v[at(k)].to_bits();
+                    }
+                }
+                Ordinates::F16(v) => {
+                    debug_assert_eq!(out.len(), 32);
+                    for (k, w) in out.iter_mut().enumerate() {
+                        *w = v[at(2 * k)].to_bits() as u32
+                            | (v[at(2 * k + 1)].to_bits() as u32) << 16;
+                    }
+                }
+            }
+        });
     }
 
     /// The field's values at the 8 corners of cube `c` (its corner ordinates; corner
@@ -391,8 +452,8 @@ impl BtVolume {
             refinement,
             transform,
             storage: Store::Lattice {
-                ordinates,
-                cube_range,
+                ordinates: Arc::new(ordinates),
+                cube_range: cube_range.into(),
             },
             macrocell,
             macro_dims,
@@ -821,7 +882,7 @@ impl BtVolume {
     /// A copy in another precision.
     pub fn with_precision(&self, p: Precision) -> Result<Self> {
         let ordinates = match &self.storage {
-            Store::Lattice { ordinates, .. } if p != ordinates.precision() => ordinates,
+            Store::Lattice { ordinates, .. } if p != ordinates.precision() => &**ordinates,
             Store::Lattice { .. } => return Ok(self.clone()),
             Store::OnDemand(_) => return self.to_lattice()?.with_precision(p),
         };

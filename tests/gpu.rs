@@ -276,18 +276,26 @@ fn gpu_culling_draws_exactly_the_active_tetrahedra() {
     }
 }
 
-/// Bytes of the ordinate buffer of a slab of `layers` cube layers (as the renderer packs it).
-fn slab_bytes(bt: &BtVolume, layers: usize) -> u64 {
-    let [px, py, _] = bt.dims().points();
-    let values = ((3 * layers + 1) * px * py) as u64;
-    match bt.ordinates().unwrap() {
-        Ordinates::F32(_) => 4 * values,
-        Ordinates::F16(_) => 4 * values.div_ceil(2),
+/// Bytes of the blocks of `cubes` cubes (as the renderer packs them: 64 ordinates each).
+fn block_bytes(bt: &BtVolume, cubes: u64) -> u64 {
+    match bt.precision() {
+        Precision::F32 => 256 * cubes,
+        Precision::F16 => 128 * cubes,
     }
 }
 
+/// Pixels whose colour or depth differ between two images.
+fn differing(a: &Image, b: &Image) -> usize {
+    a.rgba
+        .chunks(4)
+        .zip(b.rgba.chunks(4))
+        .zip(a.depth.iter().zip(&b.depth))
+        .filter(|((x, y), (dx, dy))| x != y || dx.to_bits() != dy.to_bits())
+        .count()
+}
+
 #[test]
-fn gpu_volume_split_into_slabs_renders_like_one_slab_and_the_cpu() {
+fn gpu_pool_split_into_chunks_renders_like_one_chunk_and_the_cpu() {
     let Some(ctx) = gpu() else { return };
     let bt = convolved(btvol::synthetic::bucky(32).unwrap(), Kernel::CatmullRom);
     let levels = vec![
@@ -302,57 +310,190 @@ fn gpu_volume_split_into_slabs_renders_like_one_slab_and_the_cpu() {
     let (lo, hi) = bt.world_bounds();
     let cam = Camera::framing(lo, hi, [0.3, -0.45, -1.0], [0.0, 1.0, 0.0], true, 200, 160);
     let opts = RenderOptions::default();
-    let cz = bt.dims().cubes[2];
     for precision in [Precision::F32, Precision::F16] {
         let bt = bt.with_precision(precision).unwrap();
         let cpu = render_cpu(&bt, &cam, &levels, &opts).unwrap();
         let mut whole = GpuRenderer::new(&ctx, &bt).unwrap();
-        assert_eq!(whole.slab_count(), 1);
+        assert_eq!(whole.chunk_count(), 0, "nothing is uploaded before a frame");
         let one = whole.render(&cam, &levels, &opts).unwrap();
+        assert_eq!(whole.chunk_count(), 1);
         assert_eq!(
             whole.drawn_tets() as usize,
             bt.count_active_tets(&isos).unwrap()
         );
-        // One layer per slab, then 4 layers per slab (the last one shorter).
-        for (layers, slabs) in [(1, cz), (4, cz.div_ceil(4))] {
-            let max_slab_bytes = slab_bytes(&bt, layers);
-            let mut r =
-                GpuRenderer::with_options(&ctx, &bt, &GpuRendererOptions { max_slab_bytes })
-                    .unwrap();
-            assert_eq!(r.slab_count(), slabs, "{precision:?} {layers} layers");
+        let (cubes, uploaded) = whole.pool_cubes();
+        assert_eq!(cubes, uploaded);
+        // The pool holds the cubes whose range holds a level: a small share of them all.
+        let ranges = bt.cube_ranges().unwrap();
+        let active = ranges
+            .iter()
+            .filter(|r| isos.iter().any(|&t| r[0] as f64 <= t && t <= r[1] as f64))
+            .count();
+        assert_eq!(cubes, active, "{precision:?}");
+        assert!(
+            cubes * 5 < ranges.len(),
+            "{cubes} of {} cubes",
+            ranges.len()
+        );
+        // Buffers of 256 KB, then 64 KB: several chunks, and at 64 KB several slabs of
+        // sample planes too.
+        for max_buffer_bytes in [256 << 10, 64 << 10] {
+            let mut r = match GpuRenderer::with_options(
+                &ctx,
+                &bt,
+                &GpuRendererOptions {
+                    max_buffer_bytes,
+                    ..Default::default()
+                },
+            ) {
+                Ok(r) => r,
+                Err(e) => panic!("{precision:?} {max_buffer_bytes} bytes per buffer: {e}"),
+            };
             let img = r.render(&cam, &levels, &opts).unwrap();
-            let name = format!("{precision:?}, {slabs} slabs");
+            let chunks = r.chunk_count();
+            let name = format!("{precision:?}, {chunks} chunks");
+            let per = max_buffer_bytes / block_bytes(&bt, 1);
+            assert!(chunks as u64 >= (cubes as u64).div_ceil(per), "{name}");
+            assert!(chunks > 2, "{name}");
             assert_eq!(r.drawn_tets(), whole.drawn_tets(), "{name}");
-            let differ = one
-                .rgba
-                .chunks(4)
-                .zip(img.rgba.chunks(4))
-                .zip(one.depth.iter().zip(&img.depth))
-                .filter(|((a, b), (da, db))| a != b || da.to_bits() != db.to_bits())
-                .count();
-            eprintln!("{name}: {differ} pixels differ from the one-slab image");
+            let differ = differing(&one, &img);
+            eprintln!("{name}: {differ} pixels differ from the one-chunk image");
             // Bit-identical here; only the order of equal-depth fragments may differ.
             assert!(
                 differ * 1000 <= one.rgba.len() / 4,
                 "{name}: {differ} pixels differ"
             );
             let cos_at = cos_at_hits(&bt, &cam, &cpu);
-            assert_parity(&format!("{name} vs one slab"), &one, &img, &cos_at);
+            assert_parity(&format!("{name} vs one chunk"), &one, &img, &cos_at);
             assert_parity(&format!("{name} vs CPU"), &cpu, &img, &cos_at);
         }
-        // Less than one layer per buffer: a clear error, f16 suggested only for f32.
-        let max_slab_bytes = slab_bytes(&bt, 1) - 4;
-        let err = GpuRenderer::with_options(&ctx, &bt, &GpuRendererOptions { max_slab_bytes })
-            .err()
-            .expect("one layer does not fit");
+        // Less than one block per buffer: a clear error.
+        let max_buffer_bytes = block_bytes(&bt, 1) - 4;
+        let err = GpuRenderer::with_options(
+            &ctx,
+            &bt,
+            &GpuRendererOptions {
+                max_buffer_bytes,
+                ..Default::default()
+            },
+        )
+        .err()
+        .expect("one block does not fit");
         let msg = err.to_string();
         eprintln!("{precision:?}: {msg}");
         assert!(matches!(err, Error::TooLarge(_)), "{msg}");
-        assert!(msg.contains("max_slab_bytes"), "{msg}");
+        assert!(msg.contains("one cube's block"), "{msg}");
+    }
+}
+
+/// An on-demand volume on the GPU: the same image as its whole lattice, from only the
+/// cubes of the levels drawn; a new level uploads only the cubes the pool lacks, an
+/// earlier one none; a pool budget smaller than a level's cubes is a clear refusal, and
+/// one that holds them but not the earlier levels' too drops those.
+#[test]
+fn gpu_renders_on_demand_volumes_from_the_cubes_of_their_levels() {
+    let Some(ctx) = gpu() else { return };
+    let vol = btvol::synthetic::bucky(40).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let whole = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
+    let lazy = convolve(
+        &vol,
+        &filter,
+        &ConvolveOptions {
+            storage: Storage::OnDemand {
+                brick_cubes: 8,
+                cache_bytes: 1 << 30,
+            },
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(lazy.is_on_demand());
+    let (lo, hi) = whole.world_bounds();
+    let cam = Camera::framing(lo, hi, [0.3, -0.45, -1.0], [0.0, 1.0, 0.0], true, 160, 128);
+    let opts = RenderOptions::default();
+    let levels = |v: f64| vec![IsoLevel::opaque(v, [1.0, 0.8, 0.3])];
+    let mut a = GpuRenderer::new(&ctx, &whole).unwrap();
+    let mut b = GpuRenderer::new(&ctx, &lazy).unwrap();
+    let mut uploads = Vec::new();
+    for iso in [120.0, 60.0, 120.0] {
+        let ia = a.render(&cam, &levels(iso), &opts).unwrap();
+        let ib = b.render(&cam, &levels(iso), &opts).unwrap();
+        assert_eq!(ia.rgba, ib.rgba, "iso {iso}");
+        assert_eq!(a.drawn_tets(), b.drawn_tets(), "iso {iso}");
+        assert_eq!(a.pool_cubes(), b.pool_cubes(), "iso {iso}");
+        uploads.push(b.pool_cubes());
+    }
+    let stats = lazy.cache_stats().unwrap();
+    eprintln!("pool (cubes, uploaded) per frame: {uploads:?}; cache: {stats:?}");
+    let first = uploads[0].1;
+    assert!(first > 0 && uploads[0].0 == first);
+    // The second level adds its cubes only (some are shared with the first).
+    assert!(uploads[1].1 > 0 && uploads[1].0 == first + uploads[1].1);
+    // Back to the first level: nothing to upload.
+    assert_eq!(uploads[2], (uploads[1].0, 0));
+    // On demand, the cubes of neither level were made beyond the bricks of the levels.
+    assert!(
+        stats.cubes_kept < whole.dims().cube_count() / 3,
+        "{stats:?}"
+    );
+
+    // A budget of the first level's cubes only: the second level's cubes do not fit,
+    // a clear error; the first level still renders.
+    let per_cube = |bt: &BtVolume| block_bytes(bt, 1) + 12 + 24;
+    let budget = first as u64 * per_cube(&lazy);
+    let mut small = GpuRenderer::with_options(
+        &ctx,
+        &lazy,
+        &GpuRendererOptions {
+            max_pool_bytes: budget,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let img = small.render(&cam, &levels(120.0), &opts).unwrap();
+    assert_eq!(
+        differing(&img, &a.render(&cam, &levels(120.0), &opts).unwrap()),
+        0
+    );
+    let err = small
+        .render(&cam, &levels(60.0), &opts)
+        .expect_err("over budget");
+    let msg = err.to_string();
+    eprintln!("{msg}");
+    assert!(
+        matches!(err, Error::TooLarge(_)) && msg.contains("max_pool_bytes"),
+        "{msg}"
+    );
+    // A budget that holds either level but not both: the pool is rebuilt per level.
+    let need = |iso: f64| {
+        let mut r = GpuRenderer::new(&ctx, &lazy).unwrap();
+        r.render(&cam, &levels(iso), &opts).unwrap();
+        r.pool_cubes().0
+    };
+    let (n120, n60) = (need(120.0), need(60.0));
+    assert!(n120 == first && uploads[1].1 <= n60);
+    let budget = n120.max(n60) as u64 * per_cube(&lazy);
+    assert!(budget < uploads[1].0 as u64 * per_cube(&lazy));
+    let mut tight = GpuRenderer::with_options(
+        &ctx,
+        &lazy,
+        &GpuRendererOptions {
+            max_pool_bytes: budget,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    for (iso, n) in [(120.0, n120), (60.0, n60), (120.0, n120)] {
+        let img = tight.render(&cam, &levels(iso), &opts).unwrap();
         assert_eq!(
-            msg.contains("f16 (half"),
-            precision == Precision::F32,
-            "{msg}"
+            tight.pool_cubes(),
+            (n, n),
+            "iso {iso}: rebuilt with its cubes only"
+        );
+        assert_eq!(
+            differing(&img, &a.render(&cam, &levels(iso), &opts).unwrap()),
+            0
         );
     }
 }

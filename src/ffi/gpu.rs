@@ -100,12 +100,15 @@ pub extern "C" fn btv_gpu_context_free(ctx: *mut btv_gpu_context) {
     super::take(ctx)
 }
 
-/// Uploads a BT Volume for GPU rendering. A volume larger than the adapter's storage
-/// buffer limit is cut along z into slabs of whole cube layers, one buffer each.
+/// A GPU renderer of a BT Volume (lattice or on demand). Each render uploads the cubes
+/// that can hold its levels and the GPU does not hold yet (on demand, only those cubes
+/// are made), so a volume whose whole lattice exceeds GPU memory renders when the cubes
+/// of its levels fit. The renderer shares the volume's storage: `bt` may be freed first.
 ///
-/// Errors: NULL_POINTER (ctx, bt, out); TOO_LARGE (one layer of cubes exceeds the
-/// adapter's buffer limits, or the GPU runs out of memory; the message gives the sizes
-/// and what would help); UNSUPPORTED.
+/// Errors: NULL_POINTER (ctx, bt, out); TOO_LARGE (the samples behind one cube layer's
+/// shading normals exceed the adapter's buffer limits; at render: the cubes of the
+/// levels exceed the renderer's 2 GiB budget or GPU memory; the message gives the
+/// sizes); UNSUPPORTED.
 #[no_mangle]
 pub extern "C" fn btv_gpu_renderer_new(
     ctx: *const btv_gpu_context,
@@ -132,11 +135,13 @@ pub extern "C" fn btv_gpu_renderer_new(
 }
 
 /// Renders on the GPU with the same arguments, checks and image as `btv_render_cpu`.
-/// Changing the camera or iso levels between calls needs no re-upload.
+/// Changing the camera needs no upload; new iso levels upload only the cubes the GPU
+/// does not hold yet.
 ///
 /// Errors: as `btv_render_cpu`; INVALID_ARGUMENT (more than 16384 pixels per edge
 /// including supersampling); TOO_LARGE (the frame's buffers exceed the adapter's
-/// buffer size, or about 80 bytes per pixel exceed the memory limit); UNSUPPORTED.
+/// buffer size, about 80 bytes per pixel exceed the memory limit, or the cubes of the
+/// levels exceed the renderer's 2 GiB budget or GPU memory); UNSUPPORTED.
 #[no_mangle]
 #[allow(clippy::too_many_arguments)]
 pub extern "C" fn btv_gpu_render(

@@ -255,10 +255,12 @@ fn render_gpu(
     let img = r.render(camera, levels, opts)?;
     let took = t.elapsed();
     let how = format!(
-        "GPU {}, {} tetrahedra drawn, setup and upload {}",
+        "GPU {}, device setup {}; the frame includes uploading the {} cubes that can hold the levels ({:.1} MB), {} tetrahedra drawn",
         ctx.adapter_name(),
+        secs(setup),
+        r.pool_cubes().0,
+        r.pool_bytes() as f64 / 1e6,
         r.drawn_tets(),
-        secs(setup)
     );
     Ok((img, how, took))
 }

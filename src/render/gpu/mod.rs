@@ -13,25 +13,30 @@
 //! 3. `composite.wgsl` (compute): front-to-back accumulation of each layer and the
 //!    final RGBA8 resolve, the same arithmetic as the CPU renderer.
 //!
-//! The volume is uploaded in *slabs*: runs of whole cube layers along z, each with its
-//! own ordinate buffer (the lattice planes `3 * first ..= 3 * (first + layers)`, one
-//! plane shared with the next slab, so a tetrahedron's 20 reads never leave its slab)
-//! and its own survivor list and indirect draw. Stages 1 and 2 run once per slab with
-//! that slab's buffers bound, so no buffer exceeds the adapter's storage binding size
-//! and the shaders bind as many buffers as for one slab. A small volume is one slab.
+//! The volume is uploaded as a pool of the cubes that can hold the levels drawn
+//! (`pool.rs`): each cube's 64 ordinates in a block of its own, in chunks that fit the
+//! adapter's buffers, each with its own survivor list and indirect draw. Stages 1 and 2
+//! run once per chunk with that chunk's buffers bound. A volume whose whole lattice
+//! exceeds GPU memory renders when the cubes of its levels fit, and an on-demand volume
+//! makes only those cubes. New levels upload only the cubes the pool lacks.
 
-use std::sync::mpsc;
-
-use crate::btvolume::{BtVolume, KeptLevels, Ordinates, WorldTransform};
+use crate::btvolume::{BtVolume, KeptLevels, WorldTransform};
 use crate::error::{check_memory, invalid, Error, Result};
-use crate::lattice::LatticeDims;
-use crate::reconstruction::{Normals, Profile, Reconstruction};
+use crate::reconstruction::{Normals, Profile};
 use crate::render::camera::{dot, sub};
 use crate::render::{
     validate_levels, Camera, Image, IsoLevel, Projection, RenderOptions, MAX_LEVELS,
 };
 
+mod context;
+mod pipelines;
+mod pool;
 pub mod twin;
+
+use context::read_buffer;
+pub use context::GpuContext;
+use pipelines::{Pipelines, COLOR_FORMAT, DEPTH_FORMAT, T_FORMAT};
+use pool::Pool;
 
 /// The WGSL sources, embedded at build time.
 pub mod shaders {
@@ -72,7 +77,6 @@ pub struct FrameUniforms {
     origin: [f32; 4],
     spacing: [f32; 4],
     cubes: [u32; 4],
-    points: [u32; 4],
     iso: [f32; 4],
     colors: [[f32; 4]; 4],
     shading: [f32; 4],
@@ -87,7 +91,7 @@ pub struct FrameUniforms {
     recon_max: [f32; 4],
 }
 
-const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 20 * 16 + 64);
+const _: () = assert!(std::mem::size_of::<FrameUniforms>() == 19 * 16 + 64);
 
 /// The reconstruction's profile as the shader's kind and constants (`recon` in Frame).
 fn profile_uniforms(p: Profile) -> (u32, [f32; 4]) {
@@ -104,401 +108,40 @@ fn profile_uniforms(p: Profile) -> (u32, [f32; 4]) {
     }
 }
 
-/// The padded sample planes `(first, count)` a slab's shading normals read: the taps of
-/// every point of cube layers `first..first + layers` (refinement `r`), with a sample of
-/// slack either side.
-fn slab_sample_planes(
-    rec: &Reconstruction,
-    r: usize,
-    first: usize,
-    layers: usize,
-) -> (usize, usize) {
-    let n = rec.dims()[2];
-    let lo = (first / r).saturating_sub(1);
-    let hi = ((first + layers) / r + 1).min(n - 1);
-    // Sample s reads padded planes s + 1 ..= s + 2 R.
-    (lo + 1, hi - lo + 2 * rec.pad())
-}
-
-/// The uniforms of one slab (`Slab` in common.wgsl).
-#[repr(C)]
-#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
-struct SlabUniforms {
-    /// First cube layer (z) of the slab.
-    first: u32,
-    /// Cube layers in the slab.
-    layers: u32,
-    /// Tetrahedra in the slab (6 per cube).
-    tets: u32,
-    /// First padded sample plane (z) of the slab's samples buffer.
-    samples_first: u32,
-}
-
-const _: () = assert!(std::mem::size_of::<SlabUniforms>() == 16);
-
 /// Storage buffers per shader stage the pipelines bind at most (the compositing pass).
 const STORAGE_BUFFERS_PER_STAGE: u32 = 4;
 
 /// Options of a [`GpuRenderer`], fixed when it is made.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct GpuRendererOptions {
-    /// Most bytes in one GPU buffer of the volume (a slab's ordinates or its survivor
-    /// list). The adapter's `max_storage_buffer_binding_size` and `max_buffer_size`
-    /// cap it further; a smaller value cuts the volume into more slabs (this is how the
-    /// tests exercise the split on small volumes). Default: no cap of its own.
-    pub max_slab_bytes: u64,
+    /// Most bytes in one GPU buffer of the volume (a chunk's blocks or survivor list,
+    /// a slab of samples). The adapter's `max_storage_buffer_binding_size` and
+    /// `max_buffer_size` cap it further; a smaller value cuts the pool into more chunks
+    /// (this is how the tests exercise the split on small volumes). Default: no cap of
+    /// its own.
+    pub max_buffer_bytes: u64,
+    /// Most bytes of cubes the renderer keeps on the GPU (about 316 per cube in f32,
+    /// 188 in f16). Cubes of earlier levels are dropped when new levels would exceed
+    /// it; levels whose own cubes exceed it fail with [`Error::TooLarge`]. Default
+    /// 2 GiB.
+    pub max_pool_bytes: u64,
 }
 
 impl Default for GpuRendererOptions {
     fn default() -> Self {
         Self {
-            max_slab_bytes: u64::MAX,
+            max_buffer_bytes: u64::MAX,
+            max_pool_bytes: 2 << 30,
         }
     }
 }
 
-/// Bytes of the ordinate buffer of a slab of `layers` cube layers (whole lattice planes
-/// `3 * layers + 1`, f16 packed in pairs into u32 words).
-fn slab_ordinate_bytes(dims: LatticeDims, f16: bool, layers: usize) -> u64 {
-    let [px, py, _] = dims.points();
-    let values = (3 * layers as u64 + 1) * px as u64 * py as u64;
-    if f16 {
-        values.div_ceil(2) * 4
-    } else {
-        values * 4
-    }
-}
-
-/// Bytes of the survivor list of a slab of `layers` cube layers (one u32 per tetrahedron).
-fn slab_survivor_bytes(dims: LatticeDims, layers: usize) -> u64 {
-    24 * dims.cubes[0] as u64 * dims.cubes[1] as u64 * layers as u64
-}
-
-/// Bytes of the cube ranges of a slab of `layers` cube layers (min and max f32 per cube:
-/// a third of its survivor list, so the survivor limit bounds it too).
-fn slab_cube_range_bytes(dims: LatticeDims, layers: usize) -> u64 {
-    slab_survivor_bytes(dims, layers) / 3
-}
-
-/// Cuts the cube layers `0..cubes[2]` into as few slabs as fit `limit` bytes per buffer,
-/// of equal size but the last: `(first layer, layers)` each. None when one layer does
-/// not fit.
-fn plan_slabs(dims: LatticeDims, f16: bool, limit: u64) -> Option<Vec<(usize, usize)>> {
-    let [cx, cy, cz] = dims.cubes;
-    let [px, py, _] = dims.points();
-    let by_survivors = limit / (24 * cx as u64 * cy as u64);
-    let values = if f16 { limit / 4 * 2 } else { limit / 4 };
-    let planes = values / (px as u64 * py as u64);
-    let by_ordinates = planes.saturating_sub(1) / 3;
-    let most = by_survivors.min(by_ordinates).min(cz as u64) as usize;
-    if most == 0 {
-        return None;
-    }
-    debug_assert!(slab_ordinate_bytes(dims, f16, most) <= limit);
-    debug_assert!(slab_survivor_bytes(dims, most) <= limit);
-    let per = cz.div_ceil(cz.div_ceil(most));
-    Some(
-        (0..cz)
-            .step_by(per)
-            .map(|first| (first, per.min(cz - first)))
-            .collect(),
-    )
-}
-
 /// Bytes for messages: "12.3 MB", or "4096 bytes" under a MB.
-fn fmt_bytes(b: u64) -> String {
+pub(super) fn fmt_bytes(b: u64) -> String {
     if b < 1 << 20 {
         format!("{b} bytes")
     } else {
         format!("{:.1} MB", b as f64 / (1u64 << 20) as f64)
-    }
-}
-
-/// The error when one layer of cubes does not fit one buffer: the sizes, the limits
-/// and what would help (f16 only where the volume is f32 and f16 would fit).
-fn too_large_error(
-    dims: LatticeDims,
-    f16: bool,
-    limit: u64,
-    limits: &wgpu::Limits,
-    max_slab_bytes: u64,
-) -> Error {
-    let [px, py, _] = dims.points();
-    let mut options = Vec::new();
-    if !f16 && plan_slabs(dims, true, limit).is_some() {
-        options.push("store the ordinates as f16 (half the size)");
-    }
-    options.push("crop or downsample the volume in x and y (it is split along z only)");
-    options.push("use an adapter with larger buffer limits");
-    Error::TooLarge(format!(
-        "one layer of cubes of the {}x{}x{}-cube BT Volume needs {} of ordinates ({px}x{py} lattice points x 4 planes, {}) and {} of tetrahedron list, but one GPU buffer may hold {} (adapter: max_storage_buffer_binding_size {}, max_buffer_size {}{}); options: {}",
-        dims.cubes[0],
-        dims.cubes[1],
-        dims.cubes[2],
-        fmt_bytes(slab_ordinate_bytes(dims, f16, 1)),
-        if f16 { "f16" } else { "f32" },
-        fmt_bytes(slab_survivor_bytes(dims, 1)),
-        fmt_bytes(limit),
-        fmt_bytes(limits.max_storage_buffer_binding_size),
-        fmt_bytes(limits.max_buffer_size),
-        if max_slab_bytes < u64::MAX {
-            format!(", max_slab_bytes {}", fmt_bytes(max_slab_bytes))
-        } else {
-            String::new()
-        },
-        options.join(", ")
-    ))
-}
-
-/// A slab of the volume on the GPU: its cube layers, ordinates, survivors and draw.
-struct Slab {
-    uniforms: wgpu::Buffer,
-    ordinates: wgpu::Buffer,
-    survivors: wgpu::Buffer,
-    /// The padded sample planes its shading normals read (4 bytes when the volume has
-    /// no reconstruction).
-    samples: wgpu::Buffer,
-    /// The indirect draw: vertex_count 12, instance_count = survivors (by culling).
-    draw_args: wgpu::Buffer,
-    cull_bind_group: wgpu::BindGroup,
-    tets: u32,
-    /// Survivors of the last culling (slabs without any are not drawn).
-    drawn: u32,
-}
-
-/// A wgpu device and queue, shared by renderers and reused across frames.
-#[derive(Clone, Debug)]
-pub struct GpuContext {
-    device: wgpu::Device,
-    queue: wgpu::Queue,
-    adapter_info: wgpu::AdapterInfo,
-}
-
-impl GpuContext {
-    /// Opens the first adapter wgpu finds (Vulkan, else GL; a software adapter such as
-    /// lavapipe counts). [`Error::NoAdapter`] when there is none.
-    pub fn new() -> Result<Self> {
-        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends: wgpu::Backends::VULKAN | wgpu::Backends::GL,
-            ..wgpu::InstanceDescriptor::new_without_display_handle_from_env()
-        });
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            ..Default::default()
-        }))
-        .map_err(|e| Error::NoAdapter(format!("no GPU adapter: {e}")))?;
-        Self::from_adapter(&adapter)
-    }
-
-    /// Opens a device on a given adapter (for callers that also present to a window).
-    pub fn from_adapter(adapter: &wgpu::Adapter) -> Result<Self> {
-        let limits = adapter.limits();
-        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
-            label: Some("btvol"),
-            required_features: wgpu::Features::empty(),
-            required_limits: limits,
-            experimental_features: wgpu::ExperimentalFeatures::disabled(),
-            memory_hints: wgpu::MemoryHints::Performance,
-            trace: wgpu::Trace::Off,
-        }))
-        .map_err(|e| Error::NoAdapter(format!("could not open the GPU device: {e}")))?;
-        Ok(Self {
-            device,
-            queue,
-            adapter_info: adapter.get_info(),
-        })
-    }
-
-    /// A description of the adapter, e.g. "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan, Cpu)".
-    #[must_use]
-    pub fn adapter_name(&self) -> String {
-        let i = &self.adapter_info;
-        format!("{} ({:?}, {:?})", i.name, i.backend, i.device_type)
-    }
-
-    /// True for a software adapter (Mesa lavapipe or llvmpipe, SwiftShader), whose
-    /// "GPU" work runs on the CPU cores.
-    #[must_use]
-    pub fn is_software(&self) -> bool {
-        self.adapter_info.device_type == wgpu::DeviceType::Cpu
-    }
-
-    /// The wgpu device.
-    #[must_use]
-    pub fn device(&self) -> &wgpu::Device {
-        &self.device
-    }
-
-    /// The wgpu queue.
-    #[must_use]
-    pub fn queue(&self) -> &wgpu::Queue {
-        &self.queue
-    }
-}
-
-struct Pipelines {
-    cull: wgpu::ComputePipeline,
-    tet: wgpu::RenderPipeline,
-    accumulate: wgpu::ComputePipeline,
-    resolve: wgpu::ComputePipeline,
-    cull_layout: wgpu::BindGroupLayout,
-    tet_layout: wgpu::BindGroupLayout,
-    composite_layout: wgpu::BindGroupLayout,
-}
-
-const COLOR_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba32Float;
-const T_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Float;
-const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-
-fn layout_entry(
-    binding: u32,
-    visibility: wgpu::ShaderStages,
-    ty: wgpu::BindingType,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility,
-        ty,
-        count: None,
-    }
-}
-
-fn uniform() -> wgpu::BindingType {
-    wgpu::BindingType::Buffer {
-        ty: wgpu::BufferBindingType::Uniform,
-        has_dynamic_offset: false,
-        min_binding_size: None,
-    }
-}
-
-fn storage(read_only: bool) -> wgpu::BindingType {
-    wgpu::BindingType::Buffer {
-        ty: wgpu::BufferBindingType::Storage { read_only },
-        has_dynamic_offset: false,
-        min_binding_size: None,
-    }
-}
-
-fn texture() -> wgpu::BindingType {
-    wgpu::BindingType::Texture {
-        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-        view_dimension: wgpu::TextureViewDimension::D2,
-        multisampled: false,
-    }
-}
-
-impl Pipelines {
-    fn new(device: &wgpu::Device) -> Self {
-        use wgpu::ShaderStages as S;
-        let module = |name: &str, src: &str| {
-            device.create_shader_module(wgpu::ShaderModuleDescriptor {
-                label: Some(name),
-                source: wgpu::ShaderSource::Wgsl(shaders::source(src).into()),
-            })
-        };
-        let bgl = |label: &str, entries: &[wgpu::BindGroupLayoutEntry]| {
-            device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                label: Some(label),
-                entries,
-            })
-        };
-        let all = S::COMPUTE | S::VERTEX | S::FRAGMENT;
-        let cull_layout = bgl(
-            "cull",
-            &[
-                layout_entry(0, S::COMPUTE, uniform()),
-                layout_entry(1, S::COMPUTE, storage(true)),
-                layout_entry(2, S::COMPUTE, storage(false)),
-                layout_entry(3, S::COMPUTE, storage(false)),
-                layout_entry(4, S::COMPUTE, uniform()),
-                layout_entry(5, S::COMPUTE, storage(true)),
-            ],
-        );
-        let tet_layout = bgl(
-            "tet",
-            &[
-                layout_entry(0, all, uniform()),
-                layout_entry(1, S::FRAGMENT, storage(true)),
-                layout_entry(2, S::VERTEX, storage(true)),
-                layout_entry(3, S::FRAGMENT, texture()),
-                layout_entry(4, S::FRAGMENT, storage(true)),
-                layout_entry(5, S::VERTEX | S::FRAGMENT, uniform()),
-                layout_entry(6, S::FRAGMENT, storage(true)),
-            ],
-        );
-        let composite_layout = bgl(
-            "composite",
-            &[
-                layout_entry(0, S::COMPUTE, uniform()),
-                layout_entry(1, S::COMPUTE, texture()),
-                layout_entry(2, S::COMPUTE, texture()),
-                layout_entry(3, S::COMPUTE, storage(false)),
-                layout_entry(4, S::COMPUTE, storage(false)),
-                layout_entry(5, S::COMPUTE, storage(false)),
-                layout_entry(6, S::COMPUTE, storage(false)),
-            ],
-        );
-        let pl = |l: &wgpu::BindGroupLayout| {
-            device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                label: None,
-                bind_group_layouts: &[Some(l)],
-                immediate_size: 0,
-            })
-        };
-        let compute = |layout: &wgpu::BindGroupLayout, m: &wgpu::ShaderModule, entry: &str| {
-            device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&pl(layout)),
-                module: m,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-        };
-        let cull_m = module("cull", shaders::CULL);
-        let tet_m = module("tet", shaders::TET);
-        let comp_m = module("composite", shaders::COMPOSITE);
-        let tet = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("tet"),
-            layout: Some(&pl(&tet_layout)),
-            vertex: wgpu::VertexState {
-                module: &tet_m,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                front_face: wgpu::FrontFace::Ccw,
-                cull_mode: Some(wgpu::Face::Back),
-                ..Default::default()
-            },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: DEPTH_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::Less),
-                stencil: Default::default(),
-                bias: Default::default(),
-            }),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &tet_m,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(COLOR_FORMAT.into()), Some(T_FORMAT.into())],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
-        Self {
-            cull: compute(&cull_layout, &cull_m, "cull"),
-            accumulate: compute(&composite_layout, &comp_m, "accumulate"),
-            resolve: compute(&composite_layout, &comp_m, "resolve"),
-            tet,
-            cull_layout,
-            tet_layout,
-            composite_layout,
-        }
     }
 }
 
@@ -517,15 +160,14 @@ struct Targets {
     counter_readback: wgpu::Buffer,
 }
 
-/// Renders one BT Volume on the GPU. The ordinates are uploaded once; changing the
-/// camera or the iso levels needs no re-upload (new levels re-run only the culling).
+/// Renders one BT Volume on the GPU. The cubes that can hold the levels drawn are
+/// uploaded when those levels are first drawn; changing the camera needs no upload, and
+/// new levels upload only the cubes the GPU lacks.
 pub struct GpuRenderer {
     ctx: GpuContext,
     pipes: Pipelines,
     frame: wgpu::Buffer,
-    slabs: Vec<Slab>,
-    /// The slabs' draw arguments, 16 bytes each, read back after culling.
-    args_readback: wgpu::Buffer,
+    pool: Pool,
     base: FrameUniforms,
     /// The volume's transform: the renderer works in its grid frame (the camera is
     /// mapped there, so the shaders see an axis-aligned grid).
@@ -541,28 +183,21 @@ pub struct GpuRenderer {
 }
 
 impl GpuRenderer {
-    /// Uploads `bt` (its ordinates in their storage precision, f32 or f16) with the
-    /// default options.
+    /// A renderer of `bt` (its ordinates in their storage precision, f32 or f16) with
+    /// the default options.
     pub fn new(ctx: &GpuContext, bt: &BtVolume) -> Result<Self> {
         Self::with_options(ctx, bt, &GpuRendererOptions::default())
     }
 
-    /// Uploads `bt` in as few slabs as the adapter's buffer limits and
-    /// `opts.max_slab_bytes` allow. [`Error::TooLarge`] when one layer of cubes does not
-    /// fit one buffer, or the GPU runs out of memory. An on-demand volume is made whole
-    /// first ([`BtVolume::to_lattice`]): the slabs hold every ordinate.
+    /// A renderer of `bt` (sharing its storage; nothing is uploaded until the first
+    /// frame). [`Error::TooLarge`] when one cube's block, or the samples of one cube
+    /// layer's shading normals, do not fit one buffer; [`Error::Unsupported`] when the
+    /// adapter binds too few storage buffers.
     pub fn with_options(
         ctx: &GpuContext,
         bt: &BtVolume,
         opts: &GpuRendererOptions,
     ) -> Result<Self> {
-        let whole;
-        let bt = if bt.is_on_demand() {
-            whole = bt.to_lattice()?;
-            &whole
-        } else {
-            bt
-        };
         let device = &ctx.device;
         let limits = device.limits();
         if limits.max_storage_buffers_per_shader_stage < STORAGE_BUFFERS_PER_STAGE {
@@ -572,36 +207,13 @@ impl GpuRenderer {
             )));
         }
         let dims = bt.dims();
-        let tets = dims
-            .cube_count()
-            .checked_mul(6)
-            .filter(|&n| n <= u32::MAX as usize)
-            .ok_or_else(|| Error::TooLarge("too many tetrahedra for the GPU renderer".into()))?;
         let f16 = bt.precision() == crate::btvolume::Precision::F16;
-        // PASS 0: cut the volume into slabs that fit the adapter's buffers.
         let limit = limits
             .max_storage_buffer_binding_size
             .min(limits.max_buffer_size)
-            .min(opts.max_slab_bytes)
+            .min(opts.max_buffer_bytes)
             & !3;
-        let plan = plan_slabs(dims, f16, limit)
-            .ok_or_else(|| too_large_error(dims, f16, limit, &limits, opts.max_slab_bytes))?;
-        if let Some(rec) = bt.reconstruction() {
-            let [sx, sy, _] = rec.padded_dims();
-            for &(first, layers) in &plan {
-                let (_, np) = slab_sample_planes(rec, bt.refinement(), first, layers);
-                let bytes = 4 * (np * sx * sy) as u64;
-                if bytes > limit {
-                    return Err(Error::TooLarge(format!(
-                        "the samples behind a slab's shading normals need {} in one buffer, \
-                         the adapter allows {}; render with BT normals (Normals::Bt) or a \
-                         smaller kernel radius",
-                        fmt_bytes(bytes),
-                        fmt_bytes(limit)
-                    )));
-                }
-            }
-        }
+        let pool = Pool::new(bt, limit, opts.max_pool_bytes)?;
         let frame = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("frame"),
             size: std::mem::size_of::<FrameUniforms>() as u64,
@@ -609,41 +221,7 @@ impl GpuRenderer {
             mapped_at_creation: false,
         });
         let pipes = Pipelines::new(device);
-        // PASS 1: upload each slab, out-of-memory errors caught by an error scope.
-        let scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let slabs = Self::upload(ctx, bt, &plan, &pipes, &frame);
-        let oom = pollster::block_on(scope.pop());
-        let slabs = match (slabs, oom) {
-            (Some(slabs), None) => slabs,
-            _ => {
-                let total: u64 = plan
-                    .iter()
-                    .map(|&(_, n)| {
-                        slab_ordinate_bytes(dims, f16, n)
-                            + slab_survivor_bytes(dims, n)
-                            + slab_cube_range_bytes(dims, n)
-                    })
-                    .sum();
-                return Err(Error::TooLarge(format!(
-                    "the GPU ran out of memory for the BT Volume ({} in {} slabs{})",
-                    fmt_bytes(total),
-                    plan.len(),
-                    if f16 {
-                        ""
-                    } else {
-                        "; f16 ordinates need about half"
-                    }
-                )));
-            }
-        };
-        let args_readback = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("draw args readback"),
-            size: 16 * slabs.len() as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
         let t = bt.transform();
-        let p = dims.points();
         let (recon_kind, recon, recon_dims, recon_max) = match bt.reconstruction() {
             Some(rec) => {
                 let (kind, c) = profile_uniforms(rec.profile());
@@ -673,7 +251,6 @@ impl GpuRenderer {
                 dims.cubes[2] as u32,
                 0,
             ],
-            points: [p[0] as u32, p[1] as u32, p[2] as u32, tets as u32],
             proj: [0.0, 0.0, 0.0, bt.refinement() as f32],
             recon,
             recon_dims,
@@ -684,8 +261,7 @@ impl GpuRenderer {
             pipes,
             ctx: ctx.clone(),
             frame,
-            slabs,
-            args_readback,
+            pool,
             base,
             transform: t,
             bounds: t.grid_frame().world_box([0.0; 3], bt.extent_voxels()),
@@ -697,122 +273,23 @@ impl GpuRenderer {
         })
     }
 
-    /// Makes the slabs of `plan` (first cube layer, layers) and uploads their ordinates.
-    /// None when a buffer could not be mapped (out of memory).
-    fn upload(
-        ctx: &GpuContext,
-        bt: &BtVolume,
-        plan: &[(usize, usize)],
-        pipes: &Pipelines,
-        frame: &wgpu::Buffer,
-    ) -> Option<Vec<Slab>> {
-        use wgpu::BufferUsages as B;
-        let device = &ctx.device;
-        let dims = bt.dims();
-        let [px, py, _] = dims.points();
-        let (ordinates, cube_range) = (bt.ordinates()?, bt.cube_ranges()?);
-        let plane = px * py;
-        let mut slabs = Vec::with_capacity(plan.len());
-        for &(first, layers) in plan {
-            let tets = 6 * dims.cubes[0] * dims.cubes[1] * layers;
-            // Lattice planes 3 * first ..= 3 * (first + layers).
-            let range = 3 * first * plane..(3 * (first + layers) + 1) * plane;
-            let words: Vec<u32> = match ordinates {
-                Ordinates::F32(v) => v[range].iter().map(|x| x.to_bits()).collect(),
-                Ordinates::F16(v) => v[range]
-                    .chunks(2)
-                    .map(|p| {
-                        p[0].to_bits() as u32 | (p.get(1).map_or(0, |x| x.to_bits()) as u32) << 16
-                    })
-                    .collect(),
-            };
-            let filled = |label, bytes: &[u8]| -> Option<wgpu::Buffer> {
-                let buf = device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size: bytes.len() as u64,
-                    usage: B::STORAGE,
-                    mapped_at_creation: true,
-                });
-                buf.get_mapped_range_mut(..).ok()?.copy_from_slice(bytes);
-                buf.unmap();
-                Some(buf)
-            };
-            let ordinates = filled("ordinates", bytemuck::cast_slice(&words))?;
-            drop(words);
-            let slab_cubes = dims.cubes[0] * dims.cubes[1];
-            let cube_ranges = filled(
-                "cube ranges",
-                bytemuck::cast_slice(
-                    &cube_range[first * slab_cubes..(first + layers) * slab_cubes],
-                ),
-            )?;
-            let buffer = |label, size, usage| {
-                device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some(label),
-                    size,
-                    usage,
-                    mapped_at_creation: false,
-                })
-            };
-            let survivors = buffer("survivors", 4 * tets as u64, B::STORAGE);
-            let draw_args = buffer(
-                "draw args",
-                16,
-                B::STORAGE | B::INDIRECT | B::COPY_DST | B::COPY_SRC,
-            );
-            let uniforms = buffer(
-                "slab",
-                std::mem::size_of::<SlabUniforms>() as u64,
-                B::UNIFORM | B::COPY_DST,
-            );
-            let (samples, samples_first) = match bt.reconstruction() {
-                Some(rec) => {
-                    let (p0, np) = slab_sample_planes(rec, bt.refinement(), first, layers);
-                    let planes = rec.padded_planes(p0, np).ok()?;
-                    (filled("samples", bytemuck::cast_slice(&planes))?, p0)
-                }
-                None => (filled("samples", &[0; 4])?, 0),
-            };
-            ctx.queue.write_buffer(
-                &uniforms,
-                0,
-                bytemuck::bytes_of(&SlabUniforms {
-                    first: first as u32,
-                    layers: layers as u32,
-                    tets: tets as u32,
-                    samples_first: samples_first as u32,
-                }),
-            );
-            let cull_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("cull"),
-                layout: &pipes.cull_layout,
-                entries: &[
-                    entry(0, frame),
-                    entry(1, &ordinates),
-                    entry(2, &survivors),
-                    entry(3, &draw_args),
-                    entry(4, &uniforms),
-                    entry(5, &cube_ranges),
-                ],
-            });
-            slabs.push(Slab {
-                uniforms,
-                ordinates,
-                survivors,
-                samples,
-                draw_args,
-                cull_bind_group,
-                tets: tets as u32,
-                drawn: 0,
-            });
-        }
-        Some(slabs)
+    /// How many chunks the GPU's cube pool is in (1 unless it exceeds a buffer limit,
+    /// or later levels added cubes; 0 before the first frame).
+    #[must_use]
+    pub fn chunk_count(&self) -> usize {
+        self.pool.chunks.len()
     }
 
-    /// How many slabs the volume was cut into (1 unless it exceeds a buffer limit).
+    /// Cubes on the GPU now, and how many of them the last change of levels uploaded.
     #[must_use]
-    pub fn slab_count(&self) -> usize {
-        self.slabs.len()
+    pub fn pool_cubes(&self) -> (usize, usize) {
+        (self.pool.len(), self.pool.uploaded)
+    }
+
+    /// Bytes of the GPU's cube pool (blocks, block table, survivor lists).
+    #[must_use]
+    pub fn pool_bytes(&self) -> u64 {
+        self.pool.bytes()
     }
 
     /// Tetrahedra drawn in the last frame (the culling pass's survivors).
@@ -874,6 +351,8 @@ impl GpuRenderer {
             .queue
             .write_buffer(&self.frame, 0, bytemuck::bytes_of(&u));
         if self.culled_for.as_deref() != Some(&isos[..]) {
+            self.culled_for = None;
+            self.pool.hold(&self.ctx, &self.pipes, &self.frame, &isos)?;
             self.cull()?;
             self.culled_for = Some(isos);
         }
@@ -993,17 +472,30 @@ impl GpuRenderer {
         }
     }
 
+    /// Runs the culling pass over every chunk of the pool and reads back how many
+    /// tetrahedra each draws.
     fn cull(&mut self) -> Result<()> {
         let d = &self.ctx.device;
+        let chunks = &mut self.pool.chunks;
+        if chunks.is_empty() {
+            self.drawn = 0;
+            return Ok(());
+        }
+        let args_readback = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("draw args readback"),
+            size: 16 * chunks.len() as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
         let mut enc = d.create_command_encoder(&Default::default());
-        for (i, slab) in self.slabs.iter().enumerate() {
+        for (i, chunk) in chunks.iter().enumerate() {
             self.ctx.queue.write_buffer(
-                &slab.draw_args,
+                &chunk.draw_args,
                 0,
                 bytemuck::cast_slice(&[12u32, 0, 0, 0]),
             );
-            // One invocation per cube.
-            let groups = (slab.tets / 6).div_ceil(256);
+            // One invocation per block.
+            let groups = chunk.len.div_ceil(256);
             let (gx, gy) = if groups <= 65535 {
                 (groups.max(1), 1)
             } else {
@@ -1012,17 +504,17 @@ impl GpuRenderer {
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
                 pass.set_pipeline(&self.pipes.cull);
-                pass.set_bind_group(0, &slab.cull_bind_group, &[]);
+                pass.set_bind_group(0, &chunk.cull_bind_group, &[]);
                 pass.dispatch_workgroups(gx, gy, 1);
             }
-            enc.copy_buffer_to_buffer(&slab.draw_args, 0, &self.args_readback, 16 * i as u64, 16);
+            enc.copy_buffer_to_buffer(&chunk.draw_args, 0, &args_readback, 16 * i as u64, 16);
         }
         self.ctx.queue.submit([enc.finish()]);
-        let args: Vec<u32> = read_buffer(&self.ctx, &self.args_readback)?;
-        for (slab, a) in self.slabs.iter_mut().zip(args.chunks(4)) {
-            slab.drawn = a[1];
+        let args: Vec<u32> = read_buffer(&self.ctx, &args_readback)?;
+        for (chunk, a) in chunks.iter_mut().zip(args.chunks(4)) {
+            chunk.drawn = a[1];
         }
-        self.drawn = self.slabs.iter().map(|s| s.drawn).sum();
+        self.drawn = chunks.iter().map(|c| c.drawn).sum();
         Ok(())
     }
 
@@ -1092,29 +584,30 @@ impl GpuRenderer {
         let (w, h) = (tg.width, tg.height);
         let n = (w as usize) * (h as usize);
         q.write_buffer(&tg.depth_out, 0, bytemuck::cast_slice(&vec![3.0e38f32; n]));
-        let tet_bg = |slab: &Slab, prev: &wgpu::TextureView| {
+        let tet_bg = |chunk: &pool::Chunk, prev: &wgpu::TextureView| {
             d.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("tet"),
                 layout: &self.pipes.tet_layout,
                 entries: &[
                     entry(0, &self.frame),
-                    entry(1, &slab.ordinates),
-                    entry(2, &slab.survivors),
+                    entry(1, &chunk.ordinates),
+                    entry(2, &chunk.survivors),
                     wgpu::BindGroupEntry {
                         binding: 3,
                         resource: wgpu::BindingResource::TextureView(prev),
                     },
                     entry(4, &tg.accum),
-                    entry(5, &slab.uniforms),
-                    entry(6, &slab.samples),
+                    entry(5, &chunk.uniforms),
+                    entry(6, self.pool.samples_of(chunk)),
+                    entry(7, &chunk.blocks),
                 ],
             })
         };
-        // Per slab, the bind groups reading t[0] and t[1] as the previous layer.
-        let drawn: Vec<&Slab> = self.slabs.iter().filter(|s| s.drawn > 0).collect();
+        // Per chunk, the bind groups reading t[0] and t[1] as the previous layer.
+        let drawn: Vec<&pool::Chunk> = self.pool.chunks.iter().filter(|c| c.drawn > 0).collect();
         let tet_bgs: Vec<[wgpu::BindGroup; 2]> = drawn
             .iter()
-            .map(|slab| [tet_bg(slab, &tg.t[0]), tet_bg(slab, &tg.t[1])])
+            .map(|chunk| [tet_bg(chunk, &tg.t[0]), tet_bg(chunk, &tg.t[1])])
             .collect();
         let comp_bg = |layer: &wgpu::TextureView| {
             d.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -1169,9 +662,9 @@ impl GpuRenderer {
                     ..Default::default()
                 });
                 pass.set_pipeline(&self.pipes.tet);
-                for (slab, bgs) in drawn.iter().zip(&tet_bgs) {
+                for (chunk, bgs) in drawn.iter().zip(&tet_bgs) {
                     pass.set_bind_group(0, &bgs[prev], &[]);
-                    pass.draw_indirect(&slab.draw_args, 0);
+                    pass.draw_indirect(&chunk.draw_args, 0);
                 }
             }
             {
@@ -1223,7 +716,7 @@ impl GpuRenderer {
     }
 }
 
-fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
+pub(super) fn entry(binding: u32, buffer: &wgpu::Buffer) -> wgpu::BindGroupEntry<'_> {
     wgpu::BindGroupEntry {
         binding,
         resource: buffer.as_entire_binding(),
@@ -1253,32 +746,6 @@ fn clear_target(enc: &mut wgpu::CommandEncoder, view: &wgpu::TextureView, value:
         color_attachments: &[Some(color_attachment(view, value))],
         ..Default::default()
     });
-}
-
-/// Maps a MAP_READ buffer and copies it out (blocking).
-fn read_buffer<T: bytemuck::Pod>(ctx: &GpuContext, buf: &wgpu::Buffer) -> Result<Vec<T>> {
-    let (tx, rx) = mpsc::channel();
-    buf.slice(..).map_async(wgpu::MapMode::Read, move |r| {
-        let _ = tx.send(r);
-    });
-    ctx.device
-        .poll(wgpu::PollType::Wait {
-            submission_index: None,
-            timeout: None,
-        })
-        .map_err(|e| Error::Unsupported(format!("GPU poll failed: {e}")))?;
-    rx.recv()
-        .map_err(|_| Error::Unsupported("GPU readback was dropped".into()))?
-        .map_err(|e| Error::Unsupported(format!("GPU readback failed: {e}")))?;
-    let out = {
-        let view = buf
-            .slice(..)
-            .get_mapped_range()
-            .map_err(|e| Error::Unsupported(format!("GPU readback failed: {e:?}")))?;
-        bytemuck::cast_slice(&view).to_vec()
-    };
-    buf.unmap();
-    Ok(out)
 }
 
 /// Box-filters an `s`-times supersampled image down to `w x h` (depth: nearest of the samples).
