@@ -300,7 +300,7 @@ pub fn read_source(source: &ViewerSource) -> Result<SourceData> {
 }
 
 /// Convolves `volume` with `kernel` (default filter options) on demand (bricks made as
-/// the renderer reaches them; the GPU renderer makes the whole lattice), reporting
+/// the renderer reaches them; the GPU renderer makes the cubes of its levels), reporting
 /// progress in [0, 1].
 pub fn convolve_volume(
     volume: &SampledVolume,
