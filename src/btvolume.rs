@@ -961,53 +961,98 @@ impl BtVolume {
 
 fn compute_cube_ranges(dims: &LatticeDims, ord: &Ordinates) -> Result<Vec<[f32; 2]>> {
     match ord {
-        Ordinates::F32(v) => cube_ranges_of(dims, |i| v[i]),
-        Ordinates::F16(v) => cube_ranges_of(dims, |i| v[i].to_f32()),
+        Ordinates::F32(v) => cube_ranges_of(dims, v),
+        Ordinates::F16(v) => cube_ranges_of(dims, v),
     }
 }
 
-/// Min/max over each cube's 4x4x4 lattice block.
-fn cube_ranges_of(dims: &LatticeDims, get: impl Fn(usize) -> f32 + Sync) -> Result<Vec<[f32; 2]>> {
+/// An ordinate as f32 (f32 itself, or f16 widened).
+pub(crate) trait AsF32: Copy + Sync {
+    fn as_f32(self) -> f32;
+}
+
+impl AsF32 for f32 {
+    #[inline(always)]
+    fn as_f32(self) -> f32 {
+        self
+    }
+}
+
+impl AsF32 for f16 {
+    #[inline(always)]
+    fn as_f32(self) -> f32 {
+        self.to_f32()
+    }
+}
+
+/// Min/max over each cube's 4x4x4 lattice block, a plane of cubes at a time: every
+/// lattice row of the plane's 4 lattice planes is read once, in order, its windows of 4
+/// points (each cube's x extent) folded into the ranges of the cube rows it borders.
+fn cube_ranges_of<T: AsF32>(dims: &LatticeDims, v: &[T]) -> Result<Vec<[f32; 2]>> {
     let c = dims.cubes;
     let p = dims.points();
-    let mut out = try_filled(dims.cube_count(), [0f32; 2], "the cube ranges")?;
+    let mut out = try_filled(
+        dims.cube_count(),
+        [f32::INFINITY, f32::NEG_INFINITY],
+        "the cube ranges",
+    )?;
     out.par_chunks_mut(c[0] * c[1])
         .enumerate()
         .for_each(|(z, plane)| {
-            for y in 0..c[1] {
-                for x in 0..c[0] {
-                    plane[x + c[0] * y] = cube_block_range(&get, [x, y, z], p);
+            let mut window = vec![[0f32; 2]; c[0]];
+            for lz in 3 * z..3 * z + 4 {
+                for ly in 0..p[1] {
+                    let row = &v[p[0] * (ly + p[1] * lz)..][..p[0]];
+                    for (w, pts) in window.iter_mut().zip(row.windows(4).step_by(3)) {
+                        let x: [f32; 4] = std::array::from_fn(|k| pts[k].as_f32());
+                        let m = |a: f32, b: f32| if a < b { a } else { b };
+                        let mx = |a: f32, b: f32| if a > b { a } else { b };
+                        *w = [
+                            m(m(x[0], x[1]), m(x[2], x[3])),
+                            mx(mx(x[0], x[1]), mx(x[2], x[3])),
+                        ];
+                    }
+                    // Lattice row ly borders cube row ly / 3, and the one below where
+                    // it is their shared face.
+                    let below = (ly % 3 == 0 && ly >= 3).then(|| ly / 3 - 1);
+                    for y in [(ly / 3 < c[1]).then_some(ly / 3), below]
+                        .into_iter()
+                        .flatten()
+                    {
+                        for (r, w) in plane[c[0] * y..][..c[0]].iter_mut().zip(&window) {
+                            r[0] = if w[0] < r[0] { w[0] } else { r[0] };
+                            r[1] = if w[1] > r[1] { w[1] } else { r[1] };
+                        }
+                    }
                 }
             }
         });
     Ok(out)
 }
 
-/// Min/max of the 4x4x4 lattice block of cube `c` in a lattice of `p` points per axis
-/// (x fastest), reading ordinate `i` with `get(i)`. Ordinates are finite: plain
-/// comparisons, no NaN rules.
+/// Min/max of the 4x4x4 lattice block of cube `c` in the lattice `v` of `p` points per
+/// axis (x fastest): 16 rows of 4. Ordinates are finite: plain comparisons, no NaN
+/// rules.
 #[inline]
-pub(crate) fn cube_block_range(
-    get: impl Fn(usize) -> f32,
-    c: [usize; 3],
-    p: [usize; 3],
-) -> [f32; 2] {
-    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+pub(crate) fn cube_block_range<T: AsF32>(v: &[T], c: [usize; 3], p: [usize; 3]) -> [f32; 2] {
+    let (mut lo, mut hi) = ([f32::INFINITY; 4], [f32::NEG_INFINITY; 4]);
     for dz in 0..4 {
         for dy in 0..4 {
-            let row = 3 * c[0] + p[0] * ((3 * c[1] + dy) + p[1] * (3 * c[2] + dz));
-            for dx in 0..4 {
-                let v = get(row + dx);
-                if v < lo {
-                    lo = v;
-                }
-                if v > hi {
-                    hi = v;
-                }
+            let at = 3 * c[0] + p[0] * ((3 * c[1] + dy) + p[1] * (3 * c[2] + dz));
+            let row: &[T; 4] = v[at..at + 4].try_into().expect("4 points");
+            for k in 0..4 {
+                let x = row[k].as_f32();
+                lo[k] = if x < lo[k] { x } else { lo[k] };
+                hi[k] = if x > hi[k] { x } else { hi[k] };
             }
         }
     }
-    [lo, hi]
+    let m = |a: f32, b: f32| if a < b { a } else { b };
+    let mx = |a: f32, b: f32| if a > b { a } else { b };
+    [
+        m(m(lo[0], lo[1]), m(lo[2], lo[3])),
+        mx(mx(hi[0], hi[1]), mx(hi[2], hi[3])),
+    ]
 }
 
 /// The smallest interval holding every range of `ranges`.

@@ -604,7 +604,7 @@ impl OnDemand {
             let mut keep = Vec::with_capacity(new.len());
             for &l in &new {
                 let p = [l % s, (l / s) % s, l / (s * s)];
-                cube_range[l] = cube_block_range(|i| lat[i], p, [n; 3]);
+                cube_range[l] = cube_block_range(lat, p, [n; 3]);
                 made[l] = true;
                 let wanted = match want {
                     Want::Cube(_) => true,

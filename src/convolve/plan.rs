@@ -209,7 +209,9 @@ impl LatticePlan {
                 // Multiples of 3, so that a point's phase is that of its index here.
                 debug_assert!(lo.iter().all(|v| v % 3 == 0));
                 let n = std::array::from_fn(|a| hi[a] + 1 - lo[a]);
-                let (q, ordinates) = stencil_block(&self.values(w, lo, n, [1; 3]), n);
+                let values = self.values(w, lo, n, [1; 3]);
+                let (q, ordinates) = stencil_block(&values, n);
+                recycle(values);
                 OrdinateBlock { lo, q, ordinates }
             }
         }
@@ -258,6 +260,7 @@ impl LatticePlan {
                 let n = [c[0], c[1], zs.len()];
                 let v = self.values(w, [0, 0, 3 * zs.start], n, [3, 3, 3]);
                 out.copy_from_slice(&v[..out.len()]);
+                recycle(v);
             }
         }
     }
@@ -351,8 +354,8 @@ impl LatticePlan {
     }
 
     /// The field's values at the lattice points `lo + step * i` (`n` per axis), x
-    /// fastest (and 16 zeros after them): a pass along x over the samples they read,
-    /// then along y, then z.
+    /// fastest (and 16 values of no meaning after them, a buffer of this thread's
+    /// scratch): a pass along x over the samples they read, then along y, then z.
     fn values(&self, w: &[Vec<f32>], lo: [usize; 3], n: [usize; 3], step: [usize; 3]) -> Vec<f32> {
         let (ph, taps) = (self.ph, 2 * self.radius + 1);
         let m = |a: usize, i: usize| lo[a] + step[a] * i;
@@ -363,7 +366,7 @@ impl LatticePlan {
         // x: (sample z, sample y, point x).
         // Each array 16 values longer, so that a short row's last block is read whole.
         let len_a = sn[2] * sn[1] * n[0];
-        let mut a = vec![0f32; len_a + 16];
+        let mut a = scratch(len_a + 16);
         for (r, out) in a[..len_a].chunks_exact_mut(n[0]).enumerate() {
             let (sy, sz) = (s0[1] + r % sn[1], s0[2] + r / sn[1]);
             let src = &self.pad[(sz * ly + sy) * lx..][..lx];
@@ -374,7 +377,7 @@ impl LatticePlan {
         }
         // y: (sample z, point y, point x).
         let len_b = sn[2] * n[1] * n[0];
-        let mut b = vec![0f32; len_b + 16];
+        let mut b = scratch(len_b + 16);
         let mut rows = Vec::with_capacity(taps);
         for (r, out) in b[..len_b].chunks_exact_mut(n[0]).enumerate() {
             let (j, sz) = (r % n[1], r / n[1]);
@@ -388,7 +391,7 @@ impl LatticePlan {
         }
         // z: (point z, point y, point x).
         let plane = n[1] * n[0];
-        let mut out = vec![0f32; n[2] * plane + 16];
+        let mut out = scratch(n[2] * plane + 16);
         for (k, oplane) in out[..n[2] * plane].chunks_exact_mut(plane).enumerate() {
             let mz = m(2, k);
             let q = mz / ph - s0[2];
@@ -396,7 +399,60 @@ impl LatticePlan {
             rows.extend(tap_terms(&w[mz % ph]).map(|(t, wt)| (&b[(q + t) * plane..], wt)));
             combine_rows(oplane, &rows);
         }
+        drop(rows);
+        recycle(a);
+        recycle(b);
         out
+    }
+}
+
+thread_local! {
+    /// Per thread, buffers of earlier blocks, kept for the next ones (a block's
+    /// temporaries are megabytes: fresh ones would cost a page fault per 4 KB).
+    static SCRATCH: std::cell::RefCell<Vec<Vec<f32>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A buffer of `len` values from this thread's scratch. Its contents are left from
+/// earlier blocks (zeros where it grew): callers write every value they later read.
+fn scratch(len: usize) -> Vec<f32> {
+    let mut v = SCRATCH.with(|s| {
+        let mut s = s.borrow_mut();
+        // The smallest that holds `len`; else a new one (growing an old one would copy
+        // what it holds) in place of the largest.
+        let fit = (0..s.len())
+            .filter(|&i| s[i].capacity() >= len)
+            .min_by_key(|&i| s[i].capacity());
+        match fit {
+            Some(i) => s.swap_remove(i),
+            None => {
+                if let Some(i) = (0..s.len()).max_by_key(|&i| s[i].capacity()) {
+                    s.swap_remove(i);
+                }
+                Vec::with_capacity(len)
+            }
+        }
+    });
+    if v.len() < len {
+        v.resize(len, 0.0);
+    } else {
+        v.truncate(len);
+    }
+    v
+}
+
+/// Gives a buffer back to this thread's scratch.
+fn recycle(v: Vec<f32>) {
+    SCRATCH.with(|s| {
+        let mut s = s.borrow_mut();
+        if s.len() < 6 {
+            s.push(v);
+        }
+    });
+}
+
+impl Drop for OrdinateBlock {
+    fn drop(&mut self) {
+        recycle(std::mem::take(&mut self.ordinates));
     }
 }
 
@@ -451,7 +507,8 @@ fn stencil_block(values: &[f32], n: [usize; 3]) -> ([usize; 3], Vec<f32>) {
     // where p + o = 3. Each phase's array ends in room for one step per axis and a
     // whole last block.
     let span = len + strides.iter().sum::<usize>() + 16;
-    let mut by_phase = vec![0f32; 27 * span];
+    // Points a phase lacks, and the room after each array, are read only for junk.
+    let mut by_phase = scratch(27 * span);
     for z in 0..n[2] {
         for y in 0..n[1] {
             let row = &values[n[0] * (y + n[1] * z)..][..n[0]];
@@ -465,7 +522,7 @@ fn stencil_block(values: &[f32], n: [usize; 3]) -> ([usize; 3], Vec<f32>) {
             }
         }
     }
-    let mut out = vec![0f32; 27 * len];
+    let mut out = scratch(27 * len);
     let mut rows: Vec<(&[f32], f32)> = Vec::with_capacity(10);
     for (ph, o_ph) in out.chunks_exact_mut(len).enumerate() {
         let p = [ph % 3, (ph / 3) % 3, ph / 9];
@@ -478,6 +535,8 @@ fn stencil_block(values: &[f32], n: [usize; 3]) -> ([usize; 3], Vec<f32>) {
         }));
         combine_rows(o_ph, &rows);
     }
+    drop(rows);
+    recycle(by_phase);
     (q, out)
 }
 
