@@ -190,7 +190,7 @@ impl LatticeDims {
     }
 
     /// Linear index of lattice point `m` (x fastest).
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn index(&self, m: [usize; 3]) -> usize {
         let p = self.points();
@@ -201,11 +201,10 @@ impl LatticeDims {
     #[inline]
     #[must_use]
     pub fn tet_linear_offsets(&self, h: usize) -> [usize; 20] {
-        let mut out = [0usize; 20];
-        for (a, o) in TET_OFFSETS[h].iter().enumerate() {
-            out[a] = self.index([o[0] as usize, o[1] as usize, o[2] as usize]);
-        }
-        out
+        let p = self.points();
+        let (sy, sz) = (p[0], p[0] * p[1]);
+        let t = &TET_OFFSETS[h];
+        std::array::from_fn(|a| t[a][0] as usize + sy * t[a][1] as usize + sz * t[a][2] as usize)
     }
 
     /// Linear index of the corner lattice point `3c` of cube `c`.
