@@ -120,8 +120,8 @@ pub struct GpuRendererOptions {
     /// (this is how the tests exercise the split on small volumes). Default: no cap of
     /// its own.
     pub max_buffer_bytes: u64,
-    /// Most bytes of cubes the renderer keeps on the GPU (about 316 per cube in f32,
-    /// 188 in f16). Cubes of earlier levels are dropped when new levels would exceed
+    /// Most bytes of cubes the renderer keeps on the GPU (292 per cube in f32, 164 in
+    /// f16). Cubes of earlier levels are dropped when new levels would exceed
     /// it; levels whose own cubes exceed it fail with [`Error::TooLarge`]. Default
     /// 2 GiB.
     pub max_pool_bytes: u64,
