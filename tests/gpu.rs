@@ -441,16 +441,14 @@ fn gpu_renders_on_demand_volumes_from_the_cubes_of_their_levels() {
     // A budget of the first level's cubes only: the second level's cubes do not fit,
     // a clear error; the first level still renders.
     let per_cube = |bt: &BtVolume| block_bytes(bt, 1) + 12 + 24;
-    let budget = first as u64 * per_cube(&lazy);
-    let mut small = GpuRenderer::with_options(
-        &ctx,
-        &lazy,
-        &GpuRendererOptions {
-            max_pool_bytes: budget,
+    let with_budget = |max_pool_bytes| {
+        let opts = GpuRendererOptions {
+            max_pool_bytes,
             ..Default::default()
-        },
-    )
-    .unwrap();
+        };
+        GpuRenderer::with_options(&ctx, &lazy, &opts).unwrap()
+    };
+    let mut small = with_budget(first as u64 * per_cube(&lazy));
     let img = small.render(&cam, &levels(120.0), &opts).unwrap();
     assert_eq!(
         differing(&img, &a.render(&cam, &levels(120.0), &opts).unwrap()),
@@ -475,15 +473,7 @@ fn gpu_renders_on_demand_volumes_from_the_cubes_of_their_levels() {
     assert!(n120 == first && uploads[1].1 <= n60);
     let budget = n120.max(n60) as u64 * per_cube(&lazy);
     assert!(budget < uploads[1].0 as u64 * per_cube(&lazy));
-    let mut tight = GpuRenderer::with_options(
-        &ctx,
-        &lazy,
-        &GpuRendererOptions {
-            max_pool_bytes: budget,
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let mut tight = with_budget(budget);
     for (iso, n) in [(120.0, n120), (60.0, n60), (120.0, n120)] {
         let img = tight.render(&cam, &levels(iso), &opts).unwrap();
         assert_eq!(

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <string>
 #include <type_traits>
 
@@ -127,6 +128,32 @@ int main() {
     for (float d : img.depth) hits += std::isfinite(d) ? 1 : 0;
     CHECK(hits > 100 && img.rgba.size() == 4 * 80 * 60);
     check_gpu(bt, cam, levels, img, 0.5);
+    // The GPU renderer shares its volume's storage (its first frame uploads the cubes):
+    // the volume may be freed before that frame (ASan checks the reads in the sanitize
+    // build).
+    if (!std::getenv("BTVOL_TEST_NO_GPU")) {
+      try {
+        btvol::GpuContext ctx;
+        std::optional<btvol::GpuRenderer> gpu;
+        {
+          auto gone = btvol::BtVolume::convolve(vol, moved);
+          gpu.emplace(ctx, gone);
+        }
+        auto late = gpu->render(cam, levels, nullptr, true);
+        double diff = 0;
+        for (size_t i = 0; i < late.rgba.size(); i++)
+          diff += std::abs(int(late.rgba[i]) - int(img.rgba[i]));
+        CHECK(late.rgba.size() == img.rgba.size() && diff / double(img.rgba.size()) <= 1.0);
+        CHECK(gpu->drawn_tets() == bt.count_active_tets({3.0}));
+      } catch (const btvol::Error& e) {
+        const bool absent =
+            e.status() == BTV_STATUS_NO_ADAPTER || e.status() == BTV_STATUS_UNSUPPORTED;
+        if (!absent || std::getenv("BTVOL_REQUIRE_GPU")) {
+          std::fprintf(stderr, "GPU after its volume was freed: %s\n", e.what());
+          g_failures++;
+        }
+      }
+    }
 
     // Coloured by a scalar at each hit: a one-entry table in the level's colour is the
     // plain image; a two-entry table splits the surface at z = 0; a throw comes back.
