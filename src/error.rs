@@ -232,35 +232,9 @@ pub(crate) fn try_zeroed<T: bytemuck::Zeroable>(n: usize, what: &str) -> Result<
     if p.is_null() {
         return Err(too_large());
     }
-    advise_huge_pages(p.cast(), layout.size());
     // SAFETY: `p` comes from the global allocator with the layout of `[T; n]` (what a
     // Vec<T> of capacity n uses), and all-zero bytes are a valid `T` (Zeroable).
     Ok(unsafe { Vec::from_raw_parts(p, n, n) })
-}
-
-/// Asks Linux to back a large fresh allocation with transparent huge pages (where the
-/// system allows them on request), so that writing it first faults once per 2 MB
-/// instead of once per 4 KB page. Only a hint: nothing changes where it is refused.
-fn advise_huge_pages(p: *mut u8, len: usize) {
-    #[cfg(target_os = "linux")]
-    {
-        const HUGE: usize = 2 << 20;
-        if len < 16 * HUGE {
-            return;
-        }
-        // The whole 2 MB pages inside the allocation.
-        let start = (p as usize).next_multiple_of(HUGE);
-        let end = (p as usize + len) / HUGE * HUGE;
-        if end > start {
-            // SAFETY: [start, end) lies inside the allocation just made; madvise with
-            // MADV_HUGEPAGE changes no contents and fails harmlessly where unsupported.
-            unsafe {
-                libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
-            }
-        }
-    }
-    #[cfg(not(target_os = "linux"))]
-    let _ = (p, len);
 }
 
 /// `n` copies of `value`, allocated as [`try_with_capacity`] does.
