@@ -20,7 +20,6 @@ use super::pipelines::Pipelines;
 use super::{entry, fmt_bytes, GpuContext};
 use crate::btvolume::{ActiveCubes, BtVolume, Precision};
 use crate::error::{try_with_capacity, Error, Result};
-use crate::lattice::LatticeDims;
 use crate::reconstruction::Reconstruction;
 
 /// The uniforms of one chunk (`Chunk` in common.wgsl).
@@ -244,7 +243,7 @@ impl Pool {
         }
         let before = self.chunks.len();
         let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
-        let added = self.upload(ctx, pipes, frame, &view, &dims, &new);
+        let added = self.upload(ctx, pipes, frame, &view, &new);
         let oom = pollster::block_on(scope.pop());
         match (added, oom) {
             (Ok(()), None) => {
@@ -282,9 +281,9 @@ impl Pool {
         pipes: &Pipelines,
         frame: &wgpu::Buffer,
         view: &ActiveCubes<'_>,
-        dims: &LatticeDims,
         new: &[u32],
     ) -> Result<()> {
+        let dims = self.bt.dims();
         let words = words_per_block(self.f16());
         let most = (self.limit / (4 * words as u64).max(SURVIVOR_BYTES)) as usize;
         let layer = dims.cubes[0] * dims.cubes[1];
@@ -301,7 +300,7 @@ impl Pool {
             let (run, tail) = rest.split_at(n);
             rest = tail;
             self.ensure_samples(ctx, slab)?;
-            let chunk = self.chunk(ctx, pipes, frame, view, dims, run, slab)?;
+            let chunk = self.chunk(ctx, pipes, frame, view, run, slab)?;
             self.chunks.push(chunk);
         }
         Ok(())
@@ -322,17 +321,16 @@ impl Pool {
     }
 
     /// One chunk holding the cubes `run` (in sample slab `slab`).
-    #[allow(clippy::too_many_arguments)]
     fn chunk(
         &self,
         ctx: &GpuContext,
         pipes: &Pipelines,
         frame: &wgpu::Buffer,
         view: &ActiveCubes<'_>,
-        dims: &LatticeDims,
         run: &[u32],
         slab: usize,
     ) -> Result<Chunk> {
+        let dims = &self.bt.dims();
         use wgpu::BufferUsages as B;
         let words = words_per_block(self.f16());
         let c = dims.cubes;
