@@ -23,7 +23,7 @@ use half::f16;
 use rayon::prelude::*;
 
 use crate::btvolume::{cube_block_range, Ordinates, Precision};
-use crate::convolve::{LatticePlan, PhaseBound};
+use crate::convolve::{window_bound, LatticePlan, PhaseBound};
 use crate::error::{Error, Result};
 use crate::lattice::LatticeDims;
 use crate::progress::Stage;
@@ -217,28 +217,27 @@ impl std::fmt::Debug for OnDemand {
     }
 }
 
-/// Over the phases of a filter: the least and greatest sum of positive weights, of
-/// negative weights, and the greatest relative rounding of a computed ordinate
-/// ([`PhaseBound`]). An ordinate of any phase from samples in `[lo, hi]` lies in
-/// `[min(pos lo) + min(neg hi) - err m, max(pos hi) + max(neg lo) + err m]`, `m` the
-/// samples' largest magnitude.
+/// Over the phases of a filter: the least and greatest sum of weights, the greatest
+/// sum of their magnitudes, and the greatest relative rounding of a computed ordinate
+/// ([`PhaseBound`]). An ordinate of any phase from samples in `[lo, hi]` lies within
+/// [`window_bound`] of them, widened by `err m`, `m` the samples' largest magnitude.
 #[derive(Clone, Copy, Debug)]
 struct WeightExtremes {
-    pos: [f64; 2],
-    neg: [f64; 2],
+    sum: [f64; 2],
+    abs: f64,
     err: f64,
 }
 
 impl WeightExtremes {
     fn of(phases: &[PhaseBound]) -> Self {
         let mut w = Self {
-            pos: [f64::INFINITY, f64::NEG_INFINITY],
-            neg: [f64::INFINITY, f64::NEG_INFINITY],
+            sum: [f64::INFINITY, f64::NEG_INFINITY],
+            abs: 0.0,
             err: 0.0,
         };
         for p in phases {
-            w.pos = [w.pos[0].min(p.pos), w.pos[1].max(p.pos)];
-            w.neg = [w.neg[0].min(p.neg), w.neg[1].max(p.neg)];
+            w.sum = [w.sum[0].min(p.pos + p.neg), w.sum[1].max(p.pos + p.neg)];
+            w.abs = w.abs.max(p.pos - p.neg);
             w.err = w.err.max(p.rounding);
         }
         w
@@ -421,15 +420,21 @@ impl OnDemand {
     }
 
     /// What an ordinate can reach from samples in `[lo, hi]`: through the extremes of
-    /// the phases' positive and negative weight sums, widened by the worst rounding of
-    /// an n-term f32 sum (and of the f16 store).
+    /// the phases' weight sums, widened as [`Self::widen`] does.
     #[inline]
     fn bound(&self, lo: f32, hi: f32) -> [f32; 2] {
         let w = &self.weights;
         let (lo, hi) = (lo as f64, hi as f64);
-        let err = w.err * lo.abs().max(hi.abs());
-        let a = (w.pos[0] * lo).min(w.pos[1] * lo) + (w.neg[0] * hi).min(w.neg[1] * hi) - err;
-        let c = (w.pos[0] * hi).max(w.pos[1] * hi) + (w.neg[0] * lo).max(w.neg[1] * lo) + err;
+        self.widen(window_bound(w.sum, w.abs, lo, hi), lo.abs().max(hi.abs()))
+    }
+
+    /// The exact bound `[a, c]` of ordinates from samples of magnitude at most `m`,
+    /// widened by the worst rounding of an n-term f32 sum (and of the f16 store), as
+    /// f32.
+    #[inline]
+    fn widen(&self, [a, c]: [f64; 2], m: f64) -> [f32; 2] {
+        let err = self.weights.err * m;
+        let (a, c) = (a - err, c + err);
         let f16_margin = match self.precision {
             Precision::F32 => 0.0,
             Precision::F16 => 1.0 / 1024.0,
@@ -536,7 +541,9 @@ impl OnDemand {
     }
 
     /// The bound of every cube of the brick at `c0` (`nc` cubes per axis) from the
-    /// samples its ordinates read (cubes outside the grid: empty).
+    /// samples its ordinates read (cubes outside the grid: empty): by the min and max of
+    /// the nested boxes of [`LatticePlan::cube_rings`] where the plan has them, else
+    /// of the whole window.
     fn cube_bounds(&self, c0: [usize; 3], nc: [usize; 3]) -> Vec<[f32; 2]> {
         let s = self.size;
         let win: [Vec<[usize; 2]>; 3] = std::array::from_fn(|a| {
@@ -545,11 +552,42 @@ impl OnDemand {
                 .collect()
         });
         let (pad, len) = self.plan.padded();
-        let m = box_minmax(pad, len, [&win[0], &win[1], &win[2]]);
+        let minmax = |w: &[Vec<[usize; 2]>; 3]| box_minmax(pad, len, [&w[0], &w[1], &w[2]]);
+        let bounds: Vec<[f32; 2]> = match self.plan.cube_rings() {
+            None => minmax(&win)
+                .iter()
+                .map(|r| self.bound(r[0], r[1]))
+                .collect(),
+            Some(rings) => {
+                // Per box, the min and max of each cube's samples there.
+                let boxes: Vec<Vec<[f32; 2]>> = (0..rings.boxes())
+                    .map(|b| {
+                        minmax(&std::array::from_fn(|a| {
+                            win[a]
+                                .iter()
+                                .enumerate()
+                                .map(|(i, &w)| rings.box_window(c0[a] + i, b, w))
+                                .collect()
+                        }))
+                    })
+                    .collect();
+                let window = boxes.last().expect("a box");
+                let mut range = vec![[0f32; 2]; boxes.len()];
+                (0..window.len())
+                    .map(|i| {
+                        let p = [i % nc[0], (i / nc[0]) % nc[1], i / (nc[0] * nc[1])];
+                        range.iter_mut().zip(&boxes).for_each(|(r, b)| *r = b[i]);
+                        let m = window[i][0].abs().max(window[i][1].abs()) as f64;
+                        let c = std::array::from_fn(|a| c0[a] + p[a]);
+                        self.widen(rings.bound(c, &range), m)
+                    })
+                    .collect()
+            }
+        };
         let mut out = vec![[f32::INFINITY, f32::NEG_INFINITY]; s * s * s];
-        for (i, r) in m.iter().enumerate() {
+        for (i, r) in bounds.into_iter().enumerate() {
             let (x, y, z) = (i % nc[0], (i / nc[0]) % nc[1], i / (nc[0] * nc[1]));
-            out[x + s * (y + s * z)] = self.bound(r[0], r[1]);
+            out[x + s * (y + s * z)] = r;
         }
         out
     }

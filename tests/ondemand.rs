@@ -529,3 +529,56 @@ fn owned_convolution_is_the_same_in_less_memory() {
         }
     }
 }
+
+/// Cube bounds weigh the samples near a cube by the weight they carry: on a smooth
+/// field a brick makes few more cubes than it keeps, and far from zero (a CT's air at
+/// -1000, say) as few as near it, for every kind of filter. (Bounds by the weight sums'
+/// extremes times the window's range made every cube of the field far from zero, and
+/// 8-60 times the cubes kept near it.)
+#[test]
+fn cube_bounds_are_tight_wherever_the_values_lie() {
+    let field = |offset: f64| {
+        SampledVolume::from_fn([33, 33, 33], WorldTransform::default(), move |p| {
+            offset + 40.0 * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
+        })
+        .unwrap()
+    };
+    let gaussian = Kernel::Gaussian {
+        sigma: 1.0,
+        radius: 3,
+    };
+    // Kernel, fit, and the most cubes made per cube kept at refinements 1 and 2.
+    let cases = [
+        (defaults::KERNEL, FitMode::Interpolate, [3.0, 4.5]),
+        (Kernel::CatmullRom, FitMode::LeastSquares, [7.0, 7.5]),
+        (gaussian, FitMode::Interpolate, [3.5, 6.5]),
+        (Kernel::Lanczos { a: 3 }, FitMode::Interpolate, [20.0, 20.0]),
+    ];
+    for (kernel, fit, most) in cases {
+        for (refinement, most) in [1, 2].into_iter().zip(most) {
+            let made_per_kept = |offset: f64| {
+                let (_, lazy) = both(
+                    &field(offset),
+                    kernel.clone(),
+                    fit,
+                    refinement,
+                    Boundary::Clamp,
+                    Precision::F32,
+                    8,
+                )
+                .unwrap();
+                lazy.count_active_tets(&[offset + 600.0]).unwrap();
+                let s = lazy.cache_stats().unwrap();
+                assert!(s.cubes_kept > 400, "{s:?}");
+                s.cubes_made as f64 / s.cubes_kept as f64
+            };
+            let what = format!("{} {fit:?} r{refinement}", kernel.name());
+            let (near, far) = (made_per_kept(0.0), made_per_kept(-20000.0));
+            assert!(near <= most, "{what}: {near:.2} cubes made per cube kept");
+            assert!(
+                far <= 1.1 * near,
+                "{what}: {far:.2} far from 0, {near:.2} near"
+            );
+        }
+    }
+}

@@ -13,12 +13,15 @@
 //! * [`ConvolveMethod::Reference`]: equation 13 evaluated per output tetrahedron by
 //!   summing the shifted filter tetrahedra; slow and obviously correct, for tests.
 //!
-//! `plan.rs` holds the sums, `prefilter.rs` the cubic B-spline prefilter.
+//! `plan.rs` holds the sums, `bounds.rs` what bounds their results from the samples
+//! alone, `prefilter.rs` the cubic B-spline prefilter.
 
+mod bounds;
 mod plan;
 mod prefilter;
 
-pub(crate) use plan::{LatticePlan, PhaseBound};
+pub(crate) use bounds::{window_bound, PhaseBound};
+pub(crate) use plan::LatticePlan;
 pub use prefilter::prefilter_bspline;
 use prefilter::prefilter_in;
 

@@ -16,6 +16,7 @@
 
 use rayon::prelude::*;
 
+use super::bounds::{separable_bounds, taps_bound, CubeRings, PhaseBound};
 use super::prefilter::prefilter_padded;
 use crate::btvolume::Ordinates;
 use crate::error::{try_zeroed, Result};
@@ -26,7 +27,7 @@ use crate::progress::Stage;
 use crate::volume::{Boundary, SampledVolume};
 
 /// One non-zero row of a phase sub-kernel: `(tz, ty, first tap, taps)`.
-type TapRow = (usize, usize, usize, Vec<f32>);
+pub(super) type TapRow = (usize, usize, usize, Vec<f32>);
 
 /// How a plan sums an ordinate.
 enum Sums {
@@ -36,16 +37,6 @@ enum Sums {
     /// Per 1D phase `p`, the kernel's weights `w[p][t] = h1(p / ph - (t - R))` of the
     /// padded samples `q + t` (lattice point `m = ph q + p`); then the stencil.
     Separable(Vec<Vec<f32>>),
-}
-
-/// What bounds an ordinate of one phase: the sums of the filter's positive and
-/// negative weights, and the relative rounding of the computed sum (times the largest
-/// sample magnitude, the most it can differ from the exact one).
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct PhaseBound {
-    pub(crate) pos: f64,
-    pub(crate) neg: f64,
-    pub(crate) rounding: f64,
 }
 
 /// The lattice convolution of one volume with one filter: the padded (prefiltered)
@@ -58,6 +49,8 @@ pub(crate) struct LatticePlan {
     sums: Sums,
     /// Per phase, what bounds its ordinates.
     bounds: Vec<PhaseBound>,
+    /// Per cube, how its ordinates' weights fall around it (plans of a filter).
+    rings: Option<CubeRings>,
     /// Phases per axis: `3 * refinement`.
     ph: usize,
     /// Filter radius in samples.
@@ -135,6 +128,7 @@ impl LatticePlan {
         let big_r = filter.radius();
         let ph = 3 * filter.refinement();
         let tap_rows = phase_tap_rows(filter);
+        let rings = CubeRings::of(&tap_rows, ph, big_r);
         let taps_bounds: Vec<PhaseBound> = tap_rows.iter().map(|rows| taps_bound(rows)).collect();
         let kernel = filter.kernel();
         let (sums, bounds, reach) =
@@ -147,7 +141,10 @@ impl LatticePlan {
                 let reach = taps_reach(&tap_rows, ph, big_r);
                 (Sums::Taps(tap_rows), taps_bounds, reach)
             };
-        Self::with_sums(pad, sums, bounds, [ph, big_r], reach)
+        Self {
+            rings: Some(rings),
+            ..Self::with_sums(pad, sums, bounds, [ph, big_r], reach)
+        }
     }
 
     /// `[ph, radius]`: phases per axis and filter radius.
@@ -164,6 +161,7 @@ impl LatticePlan {
             pad_len: [px, py, pz],
             sums,
             bounds,
+            rings: None,
             ph,
             radius,
             reach,
@@ -188,6 +186,12 @@ impl LatticePlan {
     /// For each phase, what bounds its ordinates.
     pub(crate) fn phase_bounds(&self) -> &[PhaseBound] {
         &self.bounds
+    }
+
+    /// How a cube's ordinates' weights fall on the samples around it (plans of a
+    /// filter; None for [`Self::separable`]).
+    pub(crate) fn cube_rings(&self) -> Option<&CubeRings> {
+        self.rings.as_ref()
     }
 
     /// The last lattice point per axis.
@@ -643,60 +647,6 @@ fn phase_tap_rows(filter: &BtFilter) -> Vec<Vec<TapRow>> {
                 }
             }
             rows
-        })
-        .collect()
-}
-
-/// The bound of a phase summed by its taps: its weights' positive and negative sums,
-/// and the rounding of an n-term f32 sum, `(n + 4) eps (pos - neg)`.
-fn taps_bound(rows: &[TapRow]) -> PhaseBound {
-    let (mut pos, mut neg, mut n) = (0.0, 0.0, 0);
-    for (_, _, _, w) in rows {
-        for &v in w {
-            if v > 0.0 {
-                pos += v as f64;
-            } else {
-                neg += v as f64;
-            }
-        }
-        n += w.len();
-    }
-    let rounding = (n as f64 + 4.0) * f32::EPSILON as f64 * (pos - neg);
-    PhaseBound { pos, neg, rounding }
-}
-
-/// The bounds of a separable plan's phases: the weight sums of the filter's phases
-/// (`taps`, when there is a filter; else of the products of the 1D weights pushed
-/// through the stencil, bounded by their absolute sums), with the rounding of the
-/// three passes (`taps + 1` terms each, at most `A^3` times the largest sample, `A`
-/// the largest absolute sum of a phase's 1D weights) and of the stencil (up to 10
-/// terms of absolute sum `S`), doubled for the f32 roundings of the weights
-/// themselves.
-fn separable_bounds(w: &[Vec<f32>], taps: Option<&[PhaseBound]>) -> Vec<PhaseBound> {
-    let a = w
-        .iter()
-        .map(|p| p.iter().map(|&v| (v as f64).abs()).sum::<f64>())
-        .fold(0.0, f64::max);
-    let t = w.first().map_or(0, Vec::len) as f64;
-    let ph = w.len();
-    let s = phase_stencils()
-        .iter()
-        .map(|st| st.iter().map(|&(_, v)| v.abs()).sum::<f64>())
-        .fold(0.0, f64::max);
-    let eps = f32::EPSILON as f64;
-    let rounding = 2.0 * eps * ((3.0 * (t + 1.0) + 11.0) * s * a * a * a);
-    (0..ph * ph * ph)
-        .map(|p| match taps {
-            Some(b) => PhaseBound {
-                rounding: b[p].rounding + rounding,
-                ..b[p]
-            },
-            // Without the filter: every weight within [-S A^3, S A^3].
-            None => PhaseBound {
-                pos: s * a * a * a,
-                neg: -s * a * a * a,
-                rounding,
-            },
         })
         .collect()
 }
