@@ -13,12 +13,13 @@
 //! * [`ConvolveMethod::Reference`]: equation 13 evaluated per output tetrahedron by
 //!   summing the shifted filter tetrahedra; slow and obviously correct, for tests.
 //!
-//! `plan.rs` holds the sums, `bounds.rs` what bounds their results from the samples
+//! `plan.rs` holds the sums (`rows.rs` their vectorised row sums), `bounds.rs` what bounds their results from the samples
 //! alone, `prefilter.rs` the cubic B-spline prefilter.
 
 mod bounds;
 mod plan;
 mod prefilter;
+mod rows;
 
 pub(crate) use bounds::{window_bound, PhaseBound};
 pub(crate) use plan::LatticePlan;

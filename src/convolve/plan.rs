@@ -18,6 +18,7 @@ use rayon::prelude::*;
 
 use super::bounds::{separable_bounds, taps_bound, CubeRings, PhaseBound};
 use super::prefilter::prefilter_padded;
+use super::rows::{combine_rows, correlate_rows, recycle, scratch, tap_terms, Scratch, XPhases};
 use crate::btvolume::Ordinates;
 use crate::error::{try_zeroed, Result};
 use crate::fit::{phase_stencils, FitMode};
@@ -68,7 +69,7 @@ pub(crate) struct OrdinateBlock {
     /// Points per phase and axis (the most any phase has; the others end in junk).
     q: [usize; 3],
     /// 27 arrays of `q[0] q[1] q[2]` ordinates, x fastest, by phase `px + 3 py + 9 pz`.
-    ordinates: Vec<f32>,
+    ordinates: Scratch,
 }
 
 impl LatticePlan {
@@ -207,7 +208,7 @@ impl LatticePlan {
             Sums::Taps(_) => OrdinateBlock {
                 lo,
                 q: [0; 3],
-                ordinates: Vec::new(),
+                ordinates: Scratch::default(),
             },
             Sums::Separable(w) => {
                 // Multiples of 3, so that a point's phase is that of its index here.
@@ -236,6 +237,22 @@ impl LatticePlan {
                 let yz = 3 * (y % 3) + 9 * (z % 3);
                 let row = q[0] * (y / 3 + q[1] * (z / 3));
                 let x0 = at[0] - block.lo[0];
+                let src = |i: usize| &block.ordinates[(i % 3 + yz) * len + row + x0 / 3 + i / 3..];
+                if x0.is_multiple_of(3) {
+                    // The three phases interleaved in one pass of whole writes.
+                    let (s0, s1, s2) = (src(0), src(1), src(2));
+                    let k = out.len() / 3;
+                    let mut triples = out.chunks_exact_mut(3);
+                    for (o, ((&a, &b), &c)) in (&mut triples).zip(s0.iter().zip(s1).zip(s2)) {
+                        o[0] = a;
+                        o[1] = b;
+                        o[2] = c;
+                    }
+                    for (i, o) in triples.into_remainder().iter_mut().enumerate() {
+                        *o = src(i)[k];
+                    }
+                    return;
+                }
                 for i in 0..out.len().min(3) {
                     let x = x0 + i;
                     let src = &block.ordinates[(x % 3 + yz) * len + row + x / 3..];
@@ -357,10 +374,13 @@ impl LatticePlan {
         }
     }
 
-    /// The field's values at the lattice points `lo + step * i` (`n` per axis), x
-    /// fastest (and 16 values of no meaning after them, a buffer of this thread's
-    /// scratch): a pass along x over the samples they read, then along y, then z.
-    fn values(&self, w: &[Vec<f32>], lo: [usize; 3], n: [usize; 3], step: [usize; 3]) -> Vec<f32> {
+    /// The field's values at the lattice points `lo + step * i` (`n` per axis; `lo` a
+    /// multiple of 3, `step` 1 or 3 along x), x fastest, each row grouped by the points'
+    /// lattice phase along x (`m % 3`: the stencil's phase; points in order within a
+    /// group, so with step 3 the row is in order), and 16 values of no meaning after
+    /// them, a buffer of this thread's scratch: a pass along x over the samples they
+    /// read, then along y, then z.
+    fn values(&self, w: &[Vec<f32>], lo: [usize; 3], n: [usize; 3], step: [usize; 3]) -> Scratch {
         let (ph, taps) = (self.ph, 2 * self.radius + 1);
         let m = |a: usize, i: usize| lo[a] + step[a] * i;
         // The padded samples read per axis: first and count.
@@ -371,13 +391,13 @@ impl LatticePlan {
         // Each array 16 values longer, so that a short row's last block is read whole.
         let len_a = sn[2] * sn[1] * n[0];
         let mut a = scratch(len_a + 16);
+        let xs = XPhases::new(lo[0], n[0], step[0], ph);
+        let mut tmp = Vec::new();
+        let mut taps_of: Vec<(&[f32], f32)> = Vec::with_capacity(taps);
         for (r, out) in a[..len_a].chunks_exact_mut(n[0]).enumerate() {
             let (sy, sz) = (s0[1] + r % sn[1], s0[2] + r / sn[1]);
             let src = &self.pad[(sz * ly + sy) * lx..][..lx];
-            for (i, o) in out.iter_mut().enumerate() {
-                let mx = m(0, i);
-                *o = x_value(&w[mx % ph], &src[mx / ph..]);
-            }
+            xs.fill(w, src, out, &mut tmp, &mut taps_of);
         }
         // y: (sample z, point y, point x).
         let len_b = sn[2] * n[1] * n[0];
@@ -410,73 +430,10 @@ impl LatticePlan {
     }
 }
 
-thread_local! {
-    /// Per thread, buffers of earlier blocks, kept for the next ones (a block's
-    /// temporaries are megabytes: fresh ones would cost a page fault per 4 KB).
-    static SCRATCH: std::cell::RefCell<Vec<Vec<f32>>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
-/// A buffer of `len` values from this thread's scratch. Its contents are left from
-/// earlier blocks (zeros where it grew): callers write every value they later read.
-fn scratch(len: usize) -> Vec<f32> {
-    let mut v = SCRATCH.with(|s| {
-        let mut s = s.borrow_mut();
-        // The smallest that holds `len`; else a new one (growing an old one would copy
-        // what it holds) in place of the largest.
-        let fit = (0..s.len())
-            .filter(|&i| s[i].capacity() >= len)
-            .min_by_key(|&i| s[i].capacity());
-        match fit {
-            Some(i) => s.swap_remove(i),
-            None => {
-                if let Some(i) = (0..s.len()).max_by_key(|&i| s[i].capacity()) {
-                    s.swap_remove(i);
-                }
-                Vec::with_capacity(len)
-            }
-        }
-    });
-    if v.len() < len {
-        v.resize(len, 0.0);
-    } else {
-        v.truncate(len);
-    }
-    v
-}
-
-/// Gives a buffer back to this thread's scratch.
-fn recycle(v: Vec<f32>) {
-    SCRATCH.with(|s| {
-        let mut s = s.borrow_mut();
-        if s.len() < 6 {
-            s.push(v);
-        }
-    });
-}
-
 impl Drop for OrdinateBlock {
     fn drop(&mut self) {
         recycle(std::mem::take(&mut self.ordinates));
     }
-}
-
-/// The non-zero taps of one phase's 1D weights, in order.
-#[inline]
-fn tap_terms(w: &[f32]) -> impl Iterator<Item = (usize, f32)> + '_ {
-    w.iter()
-        .enumerate()
-        .filter(|(_, &v)| v != 0.0)
-        .map(|(t, &v)| (t, v))
-}
-
-/// `sum_t w[t] * src[t]`, the taps added one at a time in order from zero.
-#[inline]
-fn x_value(w: &[f32], src: &[f32]) -> f32 {
-    let mut s = 0f32;
-    for (&wt, &v) in w.iter().zip(src) {
-        s += wt * v;
-    }
-    s
 }
 
 /// One term of a value-to-ordinate stencil: lattice offset and weight.
@@ -502,7 +459,7 @@ fn stencils_f32() -> &'static [Vec<Term>; 27] {
 /// phase's ordinates are one pass over its array (in registers, 16 at a time). Every
 /// ordinate adds its stencil's terms in the order of [`phase_stencils`], wherever the
 /// block lies, so blocks that share a point give it the same ordinate.
-fn stencil_block(values: &[f32], n: [usize; 3]) -> ([usize; 3], Vec<f32>) {
+fn stencil_block(values: &[f32], n: [usize; 3]) -> ([usize; 3], Scratch) {
     let q = n.map(|v| v.div_ceil(3));
     let len = q[0] * q[1] * q[2];
     let strides = [1, q[0], q[0] * q[1]];
@@ -518,11 +475,12 @@ fn stencil_block(values: &[f32], n: [usize; 3]) -> ([usize; 3], Vec<f32>) {
             let row = &values[n[0] * (y + n[1] * z)..][..n[0]];
             let yz = 3 * (y % 3) + 9 * (z % 3);
             let at = strides[1] * (y / 3) + strides[2] * (z / 3);
+            // The row is grouped by phase along x ([`LatticePlan::values`]).
+            let mut from = 0;
             for px in 0..3 {
-                let dst = &mut by_phase[(px + yz) * span + at..];
-                for (d, &v) in dst.iter_mut().zip(row.iter().skip(px).step_by(3)) {
-                    *d = v;
-                }
+                let k = (n[0] + 2 - px) / 3;
+                by_phase[(px + yz) * span + at..][..k].copy_from_slice(&row[from..from + k]);
+                from += k;
             }
         }
     }
@@ -649,96 +607,6 @@ fn phase_tap_rows(filter: &BtFilter) -> Vec<Vec<TapRow>> {
             rows
         })
         .collect()
-}
-
-/// For every `q` in `q0..q1`, `sum over rows (tz, ty, k0, w) of sum_k w[k] *
-/// src(tz, ty, k0)[q + k]`, into `out[(q - q0) * stride]`. Blocks of 16 outputs stay in
-/// registers across all rows and taps (a short last block too, reading past its end
-/// where the source row allows, and storing only its outputs); compiled for AVX-512 and
-/// AVX2 with a runtime choice. No fused multiply-add, and every output adds the rows
-/// and taps one at a time in the same order wherever it falls, so every target gives
-/// bit-identical results and a piece of a volume (with ghost samples) convolves
-/// bit-identically to the whole, wherever the piece starts.
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
-fn correlate_rows<'s>(
-    q0: usize,
-    q1: usize,
-    rows: &[TapRow],
-    src: &dyn Fn(usize, usize, usize) -> &'s [f32],
-    out: &mut [f32],
-    stride: usize,
-) {
-    const B: usize = 16;
-    let mut q = q0;
-    while q < q1 {
-        let n = (q1 - q).min(B);
-        let mut loc = [0f32; B];
-        for (tz, ty, k0, w) in rows {
-            let row = &src(*tz, *ty, *k0)[q..];
-            if row.len() >= B + w.len() - 1 {
-                let row = &row[..B + w.len() - 1];
-                for (k, &wk) in w.iter().enumerate() {
-                    let s = &row[k..k + B];
-                    for j in 0..B {
-                        loc[j] += wk * s[j];
-                    }
-                }
-            } else {
-                for (k, &wk) in w.iter().enumerate() {
-                    for j in 0..n {
-                        loc[j] += wk * row[j + k];
-                    }
-                }
-            }
-        }
-        for (o, &v) in out[(q - q0) * stride..]
-            .iter_mut()
-            .step_by(stride)
-            .zip(&loc[..n])
-        {
-            *o = v;
-        }
-        q += n;
-    }
-}
-
-/// `out[i] = sum over (src, w) in rows of w * src[i]`, the rows added one at a time in
-/// order (as `out[i] += w * src[i]` row after row from zero would), in blocks of 16
-/// outputs kept in registers; vectorised like [`correlate_rows`]. A short last block is
-/// a whole block too where every `src` reaches 16 values past its start (only its
-/// outputs stored), so callers pass sources to the end of their arrays.
-#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
-fn combine_rows(out: &mut [f32], rows: &[(&[f32], f32)]) {
-    const B: usize = 16;
-    let mut at = 0;
-    while at < out.len() {
-        let n = (out.len() - at).min(B);
-        if n == B || rows.iter().all(|(src, _)| src.len() >= at + B) {
-            let mut loc = [0f32; B];
-            for &(src, w) in rows {
-                let s = &src[at..at + B];
-                for j in 0..B {
-                    loc[j] += w * s[j];
-                }
-            }
-            if n == B {
-                out[at..at + B].copy_from_slice(&loc);
-            } else {
-                for (o, &v) in out[at..at + n].iter_mut().zip(&loc) {
-                    *o = v;
-                }
-            }
-        } else {
-            for (j, o) in out[at..].iter_mut().enumerate() {
-                let mut v = 0f32;
-                for &(src, w) in rows {
-                    v += w * src[at + j];
-                }
-                *o = v;
-            }
-        }
-        at += n;
-    }
 }
 
 /// 1D weights per phase: `w[p][j + R] = h1(p / P - j)` for `j in -R..=R`.
