@@ -277,7 +277,7 @@ fn new_extent(new: &[usize], s: usize, axis: usize) -> Option<[usize; 2]> {
 }
 
 /// Min and max of `pad` (x fastest, lengths `len`) over every box `wins[0][i] x
-/// wins[1][j] x wins[2][k]` (inclusive sample ranges per axis, each list increasing),
+/// wins[1][j] x wins[2][k]` (inclusive sample ranges per axis, none empty),
 /// x fastest: running passes along z (whole rows at once), then y (whole rows), then
 /// x (the short windows of each row), so the first two are plain element-wise passes
 /// over contiguous rows. Samples are finite: plain comparisons.
@@ -295,8 +295,9 @@ fn box_minmax(pad: &[f32], len: [usize; 3], wins: [&[[usize; 2]]; 3]) -> Vec<[f3
             .for_each(|(h, &x)| *h = if x > *h { x } else { *h });
     }
     let n = wins.map(<[_]>::len);
-    let base: [usize; 3] = std::array::from_fn(|a| wins[a][0][0]);
-    let span: [usize; 3] = std::array::from_fn(|a| wins[a][n[a] - 1][1] + 1 - base[a]);
+    let base: [usize; 3] = std::array::from_fn(|a| wins[a].iter().map(|w| w[0]).min().unwrap_or(0));
+    let span: [usize; 3] =
+        std::array::from_fn(|a| wins[a].iter().map(|w| w[1] + 1).max().unwrap_or(0) - base[a]);
     let w0 = span[0];
     let row = |z: usize, y: usize| &pad[(z * len[1] + y) * len[0] + base[0]..][..w0];
     // z: (window z, y, x).
@@ -357,6 +358,11 @@ impl OnDemand {
             return Err(crate::error::invalid(format!(
                 "brick size {size} must be in 1..=256 cubes"
             )));
+        }
+        if plan.cube_rings().is_none() {
+            return Err(crate::error::invalid(
+                "an on-demand BT Volume needs the plan of a filter (its cube bounds)",
+            ));
         }
         let grid = dims.cubes.map(|c| c.div_ceil(size));
         let nb = grid.iter().fold(1usize, |n, &g| n.saturating_mul(g));
@@ -542,8 +548,7 @@ impl OnDemand {
 
     /// The bound of every cube of the brick at `c0` (`nc` cubes per axis) from the
     /// samples its ordinates read (cubes outside the grid: empty): by the min and max of
-    /// the nested boxes of [`LatticePlan::cube_rings`] where the plan has them, else
-    /// of the whole window.
+    /// the nested boxes of [`LatticePlan::cube_rings`].
     fn cube_bounds(&self, c0: [usize; 3], nc: [usize; 3]) -> Vec<[f32; 2]> {
         let s = self.size;
         let win: [Vec<[usize; 2]>; 3] = std::array::from_fn(|a| {
@@ -553,39 +558,30 @@ impl OnDemand {
         });
         let (pad, len) = self.plan.padded();
         let minmax = |w: &[Vec<[usize; 2]>; 3]| box_minmax(pad, len, [&w[0], &w[1], &w[2]]);
-        let bounds: Vec<[f32; 2]> = match self.plan.cube_rings() {
-            None => minmax(&win)
-                .iter()
-                .map(|r| self.bound(r[0], r[1]))
-                .collect(),
-            Some(rings) => {
-                // Per box, the min and max of each cube's samples there.
-                let boxes: Vec<Vec<[f32; 2]>> = (0..rings.boxes())
-                    .map(|b| {
-                        minmax(&std::array::from_fn(|a| {
-                            win[a]
-                                .iter()
-                                .enumerate()
-                                .map(|(i, &w)| rings.box_window(c0[a] + i, b, w))
-                                .collect()
-                        }))
-                    })
-                    .collect();
-                let window = boxes.last().expect("a box");
-                let mut range = vec![[0f32; 2]; boxes.len()];
-                (0..window.len())
-                    .map(|i| {
-                        let p = [i % nc[0], (i / nc[0]) % nc[1], i / (nc[0] * nc[1])];
-                        range.iter_mut().zip(&boxes).for_each(|(r, b)| *r = b[i]);
-                        let m = window[i][0].abs().max(window[i][1].abs()) as f64;
-                        let c = std::array::from_fn(|a| c0[a] + p[a]);
-                        self.widen(rings.bound(c, &range), m)
-                    })
-                    .collect()
-            }
-        };
+        let rings = self.plan.cube_rings().expect("checked in new");
+        // Per box, the min and max of each cube's samples there.
+        let boxes: Vec<Vec<[f32; 2]>> = (0..rings.boxes())
+            .map(|b| {
+                minmax(&std::array::from_fn(|a| {
+                    win[a]
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &w)| rings.box_window(c0[a] + i, b, w))
+                        .collect()
+                }))
+            })
+            .collect();
+        let window = boxes.last().expect("a box");
+        let mut range = vec![[0f32; 2]; boxes.len()];
+        let bounds = (0..window.len()).map(|i| {
+            let p = [i % nc[0], (i / nc[0]) % nc[1], i / (nc[0] * nc[1])];
+            range.iter_mut().zip(&boxes).for_each(|(r, b)| *r = b[i]);
+            let m = window[i][0].abs().max(window[i][1].abs()) as f64;
+            let c = std::array::from_fn(|a| c0[a] + p[a]);
+            self.widen(rings.bound(c, &range), m)
+        });
         let mut out = vec![[f32::INFINITY, f32::NEG_INFINITY]; s * s * s];
-        for (i, r) in bounds.into_iter().enumerate() {
+        for (i, r) in bounds.enumerate() {
             let (x, y, z) = (i % nc[0], (i / nc[0]) % nc[1], i / (nc[0] * nc[1]));
             out[x + s * (y + s * z)] = r;
         }
