@@ -237,27 +237,6 @@ pub(crate) fn try_zeroed<T: bytemuck::Zeroable>(n: usize, what: &str) -> Result<
     Ok(unsafe { Vec::from_raw_parts(p, n, n) })
 }
 
-/// [`try_zeroed`] for a buffer about to be written whole at once (the whole ordinate
-/// lattice): its pages are asked to be huge ones (2 MB where transparent huge pages are
-/// on or on request), so that writing it costs a page fault per 2 MB instead of per
-/// 4 KB. Not for buffers written sparsely or kept long half-empty.
-pub(crate) fn try_zeroed_dense<T: bytemuck::Zeroable>(n: usize, what: &str) -> Result<Vec<T>> {
-    let v = try_zeroed(n, what)?;
-    let bytes = std::mem::size_of_val(v.as_slice());
-    if bytes >= 1 << 22 {
-        // The whole 4 KB pages inside the buffer.
-        let start = (v.as_ptr() as usize).next_multiple_of(4096);
-        let end = (v.as_ptr() as usize + bytes) & !4095;
-        // SAFETY: the range lies inside the buffer, which this function owns; the
-        // advice changes how its pages are backed, never their contents (still zero).
-        // Its result is ignored: without huge pages the buffer is the same.
-        unsafe {
-            libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
-        }
-    }
-    Ok(v)
-}
-
 /// `n` copies of `value`, allocated as [`try_with_capacity`] does.
 pub(crate) fn try_filled<T: Clone>(n: usize, value: T, what: &str) -> Result<Vec<T>> {
     let mut v = try_with_capacity(n, what)?;
@@ -304,14 +283,5 @@ mod tests {
         assert!(try_zeroed::<[f32; 2]>(0, "x").unwrap().is_empty());
         let big = try_zeroed::<f32>(1 << 22, "x").unwrap();
         assert!(big.len() == 1 << 22 && big.iter().all(|&v| v == 0.0));
-        // Dense buffers: the same zeros (advised in whole pages, small ones not).
-        let e = try_zeroed_dense::<f32>(usize::MAX / 4, "the dense buffer").unwrap_err();
-        assert!(e.to_string().contains("the dense buffer"), "{e}");
-        for n in [5, (1 << 20) + 3, 3 << 21] {
-            let mut v = try_zeroed_dense::<f32>(n, "x").unwrap();
-            assert!(v.len() == n && v.iter().all(|&x| x == 0.0));
-            v.iter_mut().enumerate().for_each(|(i, x)| *x = i as f32);
-            assert!(v.iter().enumerate().all(|(i, &x)| x == i as f32));
-        }
     }
 }

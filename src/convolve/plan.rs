@@ -20,7 +20,7 @@ use super::bounds::{separable_bounds, taps_bound, CubeRings, PhaseBound};
 use super::prefilter::prefilter_padded;
 use super::rows::{combine_rows, correlate_rows, recycle, scratch, tap_terms, Scratch, XPhases};
 use crate::btvolume::Ordinates;
-use crate::error::{try_zeroed_dense, Result};
+use crate::error::{try_zeroed, Result};
 use crate::fit::{phase_stencils, FitMode};
 use crate::kernel::{BtFilter, Kernel};
 use crate::lattice::LatticeDims;
@@ -293,7 +293,7 @@ impl LatticePlan {
         match &self.sums {
             Sums::Taps(rows) => {
                 let done = stage.counter(l[2]);
-                let mut out = try_zeroed_dense(dims.len(), "the lattice ordinates")?;
+                let mut out = try_zeroed(dims.len(), "the lattice ordinates")?;
                 out.par_chunks_mut(plane)
                     .enumerate()
                     .try_for_each(|(mz, oplane)| {
@@ -308,7 +308,7 @@ impl LatticePlan {
                 // Per task a slab of TILE cube layers along z, made in tiles of TILE
                 // cube rows along y (the whole x extent): small blocks, the same sums.
                 const TILE: usize = 16;
-                let mut out = try_zeroed_dense(dims.len(), "the lattice ordinates")?;
+                let mut out = try_zeroed(dims.len(), "the lattice ordinates")?;
                 let done = stage.counter(l[2].div_ceil(3 * TILE));
                 out.par_chunks_mut(3 * TILE * plane)
                     .enumerate()
