@@ -244,6 +244,7 @@ impl ActiveCubes<'_> {
     }
 
     /// The cubes whose range holds one of `isos`, by index (x fastest), ascending.
+    #[cfg(feature = "gpu")]
     pub(crate) fn cubes_holding(&self, dims: &LatticeDims, isos: &[f64]) -> Vec<usize> {
         match self {
             ActiveCubes::Lattice { cube_range, .. } => {
@@ -283,6 +284,7 @@ impl ActiveCubes<'_> {
     /// Cube `c`'s 4^3 ordinates (x fastest) in their storage precision, as u32 words:
     /// 64 f32 bit patterns, or 32 pairs of f16 (the lower half first). `out` has 64 or
     /// 32 words.
+    #[cfg(feature = "gpu")]
     pub(crate) fn cube_block(&self, dims: &LatticeDims, c: [usize; 3], out: &mut [u32]) {
         self.read_cube(dims, c, |ord, base, d| {
             let at = |k: usize| base + d.index([k & 3, k >> 2 & 3, k >> 4]);
