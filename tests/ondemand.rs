@@ -152,15 +152,51 @@ fn ordinates_and_bounds_match_every_kernel_fit_boundary_refinement() {
     assert!(runs >= 40, "{runs} kernel/fit combinations ran");
 }
 
-/// Bounds stay conservative on f16 storage too (its rounding is in the margin), and
-/// the f16 bricks equal the f16 lattice.
+/// Bounds stay conservative where they are tightest, a flat field (the f32 sums' and
+/// the f16 store's rounding are in their margin: without either margin this fails), and
+/// on f16 storage of random volumes; the f16 bricks equal the f16 lattice.
 #[test]
 fn f16_bricks_match_and_bounds_hold() {
+    // A flat field, whose ordinates are the sums' rounding (and f16's) off its value: a
+    // level at the stored value holds every tetrahedron only if the bounds allow for
+    // that rounding.
+    let flat = SampledVolume::from_fn([9, 8, 7], WorldTransform::default(), |_| 1000.3).unwrap();
+    for precision in [Precision::F32, Precision::F16] {
+        let (whole, lazy) = both(
+            &flat,
+            defaults::KERNEL,
+            FitMode::Interpolate,
+            1,
+            Boundary::Clamp,
+            precision,
+            4,
+        )
+        .unwrap();
+        let stored = whole.cube_ranges().unwrap()[0][0] as f64;
+        if precision == Precision::F16 {
+            assert_ne!(stored, 1000.3f32 as f64, "f16 rounds the field");
+        }
+        let all = whole.count_active_tets(&[stored]).unwrap();
+        // (f32 ordinates differ by an ulp or so from cube to cube.)
+        if precision == Precision::F16 {
+            assert_eq!(all, 6 * 8 * 7 * 6);
+        }
+        assert!(all > 0);
+        assert_eq!(
+            lazy.count_active_tets(&[stored]).unwrap(),
+            all,
+            "{precision:?}"
+        );
+    }
     let vol = random_volume([9, 8, 7], 5);
-    for kernel in [Kernel::CatmullRom, Kernel::Lanczos { a: 3 }] {
+    for kernel in [
+        Kernel::CatmullRom,
+        Kernel::Lanczos { a: 3 },
+        defaults::KERNEL,
+    ] {
         let (whole, lazy) = both(
             &vol,
-            kernel,
+            kernel.clone(),
             FitMode::Interpolate,
             1,
             Boundary::Clamp,
@@ -170,6 +206,21 @@ fn f16_bricks_match_and_bounds_hold() {
         .unwrap();
         let c = whole.dims().cubes;
         let ranges = whole.cube_ranges().unwrap();
+        // The cube bounds (f16 rounding in their margin) miss no active tetrahedron.
+        let lo = ranges.iter().map(|r| r[0]).fold(f32::INFINITY, f32::min) as f64;
+        let hi = ranges
+            .iter()
+            .map(|r| r[1])
+            .fold(f32::NEG_INFINITY, f32::max) as f64;
+        for f in [0.1, 0.3, 0.5, 0.7, 0.9] {
+            let iso = lo + f * (hi - lo);
+            assert_eq!(
+                lazy.count_active_tets(&[iso]).unwrap(),
+                whole.count_active_tets(&[iso]).unwrap(),
+                "{} f16 at iso {iso}",
+                kernel.name()
+            );
+        }
         let (m, g) = (lazy.macrocell_size(), lazy.macro_dims());
         for (i, r) in ranges.iter().enumerate() {
             let p = [i % c[0], (i / c[0]) % c[1], i / (c[0] * c[1])];
