@@ -14,7 +14,7 @@ thread_local! {
 
 /// `len` values of a buffer of this thread's scratch ([`scratch`]), as a slice.
 #[derive(Default)]
-pub(crate) struct Scratch {
+pub(super) struct Scratch {
     buf: Vec<f32>,
     len: usize,
 }
