@@ -162,7 +162,7 @@ enum Store {
     /// The whole lattice and the exact range of every cube.
     Lattice {
         ordinates: Arc<Ordinates>,
-        cube_range: Arc<[[f32; 2]]>,
+        cube_range: Arc<Vec<[f32; 2]>>,
     },
     /// Made brick by brick from the samples, where a level can be (shared by clones).
     OnDemand(Arc<OnDemand>),
@@ -395,6 +395,41 @@ impl BtVolume {
         transform: WorldTransform,
         precision: Precision,
     ) -> Result<Self> {
+        Self::from_lattice_ranged(cubes, refinement, ordinates, None, transform, precision)
+    }
+
+    /// [`Self::from_lattice`] of a lattice the convolution made, with its cube ranges
+    /// (its ordinates checked finite as they were made).
+    pub(crate) fn from_filled(
+        cubes: [usize; 3],
+        refinement: usize,
+        filled: crate::convolve::FilledLattice,
+        transform: WorldTransform,
+        precision: Precision,
+    ) -> Result<Self> {
+        let crate::convolve::FilledLattice {
+            ordinates,
+            cube_ranges,
+        } = filled;
+        Self::from_lattice_ranged(
+            cubes,
+            refinement,
+            ordinates,
+            Some(cube_ranges),
+            transform,
+            precision,
+        )
+    }
+
+    /// [`Self::from_lattice`], with the cube ranges of finite `ordinates` where known.
+    fn from_lattice_ranged(
+        cubes: [usize; 3],
+        refinement: usize,
+        ordinates: Vec<f32>,
+        cube_ranges: Option<Vec<[f32; 2]>>,
+        transform: WorldTransform,
+        precision: Precision,
+    ) -> Result<Self> {
         if !(1..=16).contains(&refinement) {
             return Err(invalid(format!(
                 "refinement {refinement} must be in 1..=16"
@@ -411,12 +446,12 @@ impl BtVolume {
         }
         // In parallel, then the first bad one (only when there is one).
         let finite = |c: &[f32]| c.iter().all(|v| v.is_finite());
-        if !ordinates.par_chunks(1 << 16).all(finite) {
+        if cube_ranges.is_none() && !ordinates.par_chunks(1 << 16).all(finite) {
             let i = ordinates.iter().position(|v| !v.is_finite()).unwrap_or(0);
             return Err(invalid(format!("ordinate {i} is not finite")));
         }
-        let ordinates = match precision {
-            Precision::F32 => Ordinates::F32(ordinates),
+        let (ordinates, cube_ranges) = match precision {
+            Precision::F32 => (Ordinates::F32(ordinates), cube_ranges),
             Precision::F16 => {
                 let max = ordinates.iter().fold(0f32, |m, v| m.max(v.abs()));
                 if max > f16::MAX.to_f32() {
@@ -427,10 +462,22 @@ impl BtVolume {
                 }
                 let mut h = try_with_capacity(n, "the f16 ordinates")?;
                 h.extend(ordinates.iter().map(|&v| f16::from_f32(v)));
-                Ordinates::F16(h)
+                // Rounding moves the ranges.
+                (Ordinates::F16(h), None)
             }
         };
-        Self::from_ordinates(dims, refinement, transform, ordinates, DEFAULT_MACROCELL)
+        let cube_range = match cube_ranges {
+            Some(r) => r,
+            None => compute_cube_ranges(&dims, &ordinates)?,
+        };
+        Self::with_ranges(
+            dims,
+            refinement,
+            transform,
+            ordinates,
+            cube_range,
+            DEFAULT_MACROCELL,
+        )
     }
 
     /// Builds from already-validated ordinates and computes the ranges.
@@ -442,20 +489,34 @@ impl BtVolume {
         macrocell: usize,
     ) -> Result<Self> {
         let cube_range = compute_cube_ranges(&dims, &ordinates)?;
+        Self::with_ranges(
+            dims, refinement, transform, ordinates, cube_range, macrocell,
+        )
+    }
+
+    /// [`Self::from_ordinates`] with the cube ranges of `ordinates`.
+    fn with_ranges(
+        dims: LatticeDims,
+        refinement: usize,
+        transform: WorldTransform,
+        ordinates: Ordinates,
+        cube_range: Vec<[f32; 2]>,
+        macrocell: usize,
+    ) -> Result<Self> {
         let macro_dims = [
             dims.cubes[0].div_ceil(macrocell),
             dims.cubes[1].div_ceil(macrocell),
             dims.cubes[2].div_ceil(macrocell),
         ];
         let macro_range = compute_macro_ranges(&dims, &cube_range, macrocell, macro_dims);
-        let value_range = union_of(&cube_range);
+        let value_range = union_of(&macro_range);
         Ok(Self {
             dims,
             refinement,
             transform,
             storage: Store::Lattice {
                 ordinates: Arc::new(ordinates),
-                cube_range: cube_range.into(),
+                cube_range: Arc::new(cube_range),
             },
             macrocell,
             macro_dims,
@@ -609,7 +670,7 @@ impl BtVolume {
         let vals = od
             .plan()
             .fill_lattice(&dims, crate::Progress::none().stage())?;
-        let mut out = Self::from_lattice(
+        let mut out = Self::from_filled(
             self.dims.cubes,
             self.refinement,
             vals,
@@ -1074,12 +1135,12 @@ fn compute_macro_ranges(
 ) -> Vec<[f32; 2]> {
     let c = dims.cubes;
     let mut out = vec![[f32::INFINITY, f32::NEG_INFINITY]; md[0] * md[1] * md[2]];
-    for z in 0..c[2] {
-        for y in 0..c[1] {
-            for x in 0..c[0] {
-                let r = cube_range[x + c[0] * (y + c[1] * z)];
-                let mi = x / m + md[0] * (y / m + md[1] * (z / m));
-                let o = &mut out[mi];
+    // A row of cubes at a time: its runs of `m` fold into one row of macrocells.
+    for (i, row) in cube_range.chunks_exact(c[0]).enumerate() {
+        let (y, z) = (i % c[1], i / c[1]);
+        let cells = &mut out[md[0] * (y / m + md[1] * (z / m))..][..md[0]];
+        for (o, run) in cells.iter_mut().zip(row.chunks(m)) {
+            for r in run {
                 o[0] = o[0].min(r[0]);
                 o[1] = o[1].max(r[1]);
             }

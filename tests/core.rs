@@ -447,6 +447,69 @@ fn fast_paths_equal_the_equation_13_reference() {
     }
 }
 
+/// The cube ranges the convolution keeps (folded while it makes the lattice, slab by
+/// slab) are those of its ordinates, for both sums (separable and phase taps) and grids
+/// whose cube layers fill their last slab exactly, by one, or by less.
+#[test]
+fn convolved_cube_ranges_are_those_of_their_ordinates() {
+    let filters = [
+        (Kernel::PrefilteredBSpline, FitMode::Interpolate, 1),
+        (Kernel::CatmullRom, FitMode::LeastSquares, 1),
+        (Kernel::CatmullRom, FitMode::LeastSquares, 2),
+    ];
+    for (i, dims) in [[6, 5, 17], [5, 7, 18], [4, 3, 33], [17, 4, 3]]
+        .into_iter()
+        .enumerate()
+    {
+        let vol = random_volume(dims, 90 + i as u64);
+        for (kernel, fit, refinement) in filters.clone() {
+            let filter = BtFilter::new(kernel.clone(), FilterOptions { fit, refinement }).unwrap();
+            let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
+            let ordinates = bt.ordinates().unwrap().to_f32();
+            let again = BtVolume::from_lattice(
+                bt.dims().cubes,
+                refinement,
+                ordinates,
+                WorldTransform::default(),
+                Precision::F32,
+            )
+            .unwrap();
+            let what = format!("{kernel:?} {fit:?} r{refinement} on {dims:?}");
+            assert_eq!(bt.cube_ranges(), again.cube_ranges(), "{what}");
+            assert_eq!(bt.macro_ranges(), again.macro_ranges(), "{what}");
+            assert_eq!(bt.value_range(), again.value_range(), "{what}");
+        }
+    }
+}
+
+/// Samples near the f32 limit whose sums overflow give an error that says so, by
+/// either sum, not infinite ordinates or a panic.
+#[test]
+fn convolution_past_the_f32_range_is_an_error() {
+    let v: Vec<f32> = (0..6 * 6 * 6)
+        .map(|i| {
+            if (i + i / 6 + i / 36) % 2 == 0 {
+                3e38
+            } else {
+                -3e38
+            }
+        })
+        .collect();
+    let vol = SampledVolume::from_slice(&v, [6, 6, 6], WorldTransform::default()).unwrap();
+    for (kernel, fit) in [
+        (Kernel::CatmullRom, FitMode::LeastSquares),
+        (Kernel::CatmullRom, FitMode::Interpolate),
+        (Kernel::PrefilteredBSpline, FitMode::Interpolate),
+    ] {
+        let filter = BtFilter::new(kernel.clone(), FilterOptions { fit, refinement: 1 }).unwrap();
+        let err = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap_err();
+        assert!(
+            err.to_string().contains("not finite"),
+            "{kernel:?} {fit:?}: {err}"
+        );
+    }
+}
+
 #[test]
 fn refined_filters_convolve_consistently() {
     let vol = random_volume([7, 6, 5], 43);

@@ -22,7 +22,7 @@ mod prefilter;
 mod rows;
 
 pub(crate) use bounds::{window_bound, PhaseBound};
-pub(crate) use plan::LatticePlan;
+pub(crate) use plan::{FilledLattice, LatticePlan};
 pub use prefilter::prefilter_bspline;
 use prefilter::prefilter_in;
 
@@ -211,9 +211,13 @@ fn convolve_from(
     } else {
         volume
     };
-    let ord = match opts.method {
-        ConvolveMethod::Lattice => LatticePlan::new(volume.clone(), filter, opts.boundary)?
-            .fill_lattice(&dims, stage.sub(0.1, 1.0))?,
+    let (transform, precision) = (volume.transform(), opts.precision);
+    let fill = |plan: LatticePlan| -> Result<BtVolume> {
+        let filled = plan.fill_lattice(&dims, stage.sub(0.1, 1.0))?;
+        BtVolume::from_filled(cubes, r, filled, transform, precision)
+    };
+    let mut bt = match opts.method {
+        ConvolveMethod::Lattice => fill(LatticePlan::new(volume.clone(), filter, opts.boundary)?)?,
         ConvolveMethod::Separable => {
             if !filter.kernel().is_separable() {
                 return Err(invalid(format!(
@@ -221,15 +225,20 @@ fn convolve_from(
                     filter.kernel().name()
                 )));
             }
-            LatticePlan::separable(volume, filter.kernel(), r, opts.boundary)?
-                .fill_lattice(&dims, stage.sub(0.1, 1.0))?
+            fill(LatticePlan::separable(
+                volume,
+                filter.kernel(),
+                r,
+                opts.boundary,
+            )?)?
         }
         ConvolveMethod::Reference => {
-            reference_convolve(volume, filter, opts.boundary, &dims, stage.sub(0.1, 1.0))?
+            let ord =
+                reference_convolve(volume, filter, opts.boundary, &dims, stage.sub(0.1, 1.0))?;
+            BtVolume::from_lattice(cubes, r, ord, transform, precision)?
         }
     };
     stage.report(1.0)?;
-    let mut bt = BtVolume::from_lattice(cubes, r, ord, volume.transform(), opts.precision)?;
     bt.set_reconstruction(shading_reconstruction(raw, volume, filter, opts)?);
     Ok(bt)
 }

@@ -18,9 +18,12 @@ use rayon::prelude::*;
 
 use super::bounds::{separable_bounds, taps_bound, CubeRings, PhaseBound};
 use super::prefilter::prefilter_padded;
-use super::rows::{combine_rows, correlate_rows, recycle, scratch, tap_terms, Scratch, XPhases};
+use super::rows::{
+    combine_rows, combine_rows3, correlate_rows, cube_windows, fold_ranges, recycle, scratch,
+    tap_terms, Scratch, XPhases,
+};
 use crate::btvolume::Ordinates;
-use crate::error::{try_zeroed, Result};
+use crate::error::{invalid, try_filled, try_zeroed, Result};
 use crate::fit::{phase_stencils, FitMode};
 use crate::kernel::{BtFilter, Kernel};
 use crate::lattice::LatticeDims;
@@ -61,15 +64,31 @@ pub(crate) struct LatticePlan {
     reach: [Vec<[usize; 2]>; 3],
 }
 
-/// The ordinates of a box of lattice points made at once (separable plans; empty
-/// otherwise), for [`LatticePlan::fill_row`]: per lattice phase, those of its points.
+/// What a separable plan makes the ordinates of a box of lattice points from (empty
+/// for phase-tap plans), for [`LatticePlan::fill_row`]: the field's values at its points.
 pub(crate) struct OrdinateBlock {
     /// First lattice point (a multiple of 3 per axis).
     lo: [usize; 3],
-    /// Points per phase and axis (the most any phase has; the others end in junk).
-    q: [usize; 3],
-    /// 27 arrays of `q[0] q[1] q[2]` ordinates, x fastest, by phase `px + 3 py + 9 pz`.
-    ordinates: Scratch,
+    /// Points per axis.
+    n: [usize; 3],
+    /// The values, laid out as [`LatticePlan::values`] makes them.
+    values: Scratch,
+    /// Where each x phase group starts in a row of `values`.
+    groups: [usize; 3],
+    /// Per lattice phase `p` (`terms[starts[p]..starts[p + 1]]`), its stencil's terms:
+    /// where in `values` the value a term reads is from the point's own value, and the
+    /// term's weight.
+    terms: Vec<(isize, f32)>,
+    starts: [usize; 28],
+}
+
+/// A whole ordinate lattice ([`LatticePlan::fill_lattice`]), with what
+/// [`crate::BtVolume`] keeps of it: each cube's least and greatest ordinate.
+pub(crate) struct FilledLattice {
+    /// The ordinates, x fastest.
+    pub(crate) ordinates: Vec<f32>,
+    /// Per cube (x fastest), the min and max of its 64 ordinates.
+    pub(crate) cube_ranges: Vec<[f32; 2]>,
 }
 
 impl LatticePlan {
@@ -201,66 +220,47 @@ impl LatticePlan {
     }
 
     /// What [`Self::fill_row`] needs to make the ordinates of the lattice points `lo
-    /// ..= hi` (a box of whole cubes: each a multiple of 3): separable plans, all of
-    /// them (the values, then the stencil per phase).
+    /// ..= hi` (a box of whole cubes: each a multiple of 3): separable plans, the
+    /// field's values at all of them.
     pub(crate) fn block(&self, lo: [usize; 3], hi: [usize; 3]) -> OrdinateBlock {
         match &self.sums {
             Sums::Taps(_) => OrdinateBlock {
                 lo,
-                q: [0; 3],
-                ordinates: Scratch::default(),
+                n: [0; 3],
+                values: Scratch::default(),
+                groups: [0; 3],
+                terms: Vec::new(),
+                starts: [0; 28],
             },
             Sums::Separable(w) => {
                 // Multiples of 3, so that a point's phase is that of its index here.
                 debug_assert!(lo.iter().all(|v| v % 3 == 0));
                 let n = std::array::from_fn(|a| hi[a] + 1 - lo[a]);
                 let values = self.values(w, lo, n, [1; 3]);
-                let (q, ordinates) = stencil_block(&values, n);
-                recycle(values);
-                OrdinateBlock { lo, q, ordinates }
+                let groups = std::array::from_fn(|g| (0..g).map(|h| (n[0] + 2 - h) / 3).sum());
+                let (terms, starts) = stencil_offsets(n, groups);
+                OrdinateBlock {
+                    lo,
+                    n,
+                    values,
+                    groups,
+                    terms,
+                    starts,
+                }
             }
         }
     }
 
     /// The ordinates of the `out.len()` lattice points from `at` along x, all inside
-    /// the box of `block` (separable plans; phase-tap plans sum them here).
+    /// the box of `block` (separable plans: `at` a multiple of 3 from the block's
+    /// start along x; phase-tap plans sum them here).
     pub(crate) fn fill_row(&self, block: &OrdinateBlock, at: [usize; 3], out: &mut [f32]) {
         match &self.sums {
             Sums::Taps(rows) => {
                 let hi = [at[0] + out.len(), at[1] + 1, at[2] + 1];
                 self.fill_taps(rows, at, hi, 1, out, [0, 0]);
             }
-            Sums::Separable(_) => {
-                let q = block.q;
-                let len = q[0] * q[1] * q[2];
-                let [y, z] = [1, 2].map(|a| at[a] - block.lo[a]);
-                let yz = 3 * (y % 3) + 9 * (z % 3);
-                let row = q[0] * (y / 3 + q[1] * (z / 3));
-                let x0 = at[0] - block.lo[0];
-                let src = |i: usize| &block.ordinates[(i % 3 + yz) * len + row + x0 / 3 + i / 3..];
-                if x0.is_multiple_of(3) {
-                    // The three phases interleaved in one pass of whole writes.
-                    let (s0, s1, s2) = (src(0), src(1), src(2));
-                    let k = out.len() / 3;
-                    let mut triples = out.chunks_exact_mut(3);
-                    for (o, ((&a, &b), &c)) in (&mut triples).zip(s0.iter().zip(s1).zip(s2)) {
-                        o[0] = a;
-                        o[1] = b;
-                        o[2] = c;
-                    }
-                    for (i, o) in triples.into_remainder().iter_mut().enumerate() {
-                        *o = src(i)[k];
-                    }
-                    return;
-                }
-                for i in 0..out.len().min(3) {
-                    let x = x0 + i;
-                    let src = &block.ordinates[(x % 3 + yz) * len + row + x / 3..];
-                    for (o, &v) in out[i..].iter_mut().step_by(3).zip(src) {
-                        *o = v;
-                    }
-                }
-            }
+            Sums::Separable(_) => stencil_row(block, at, out),
         }
     }
 
@@ -286,52 +286,92 @@ impl LatticePlan {
         }
     }
 
-    /// The whole lattice of `dims`, in parallel.
-    pub(crate) fn fill_lattice(&self, dims: &LatticeDims, stage: Stage) -> Result<Vec<f32>> {
-        let l = dims.points();
-        let plane = l[0] * l[1];
-        match &self.sums {
-            Sums::Taps(rows) => {
-                let done = stage.counter(l[2]);
-                let mut out = try_zeroed(dims.len(), "the lattice ordinates")?;
-                out.par_chunks_mut(plane)
-                    .enumerate()
-                    .try_for_each(|(mz, oplane)| {
-                        done.check()?;
-                        let (lo, hi) = ([0, 0, mz], [l[0], l[1], mz + 1]);
-                        self.fill_taps(rows, lo, hi, 1, oplane, [l[0], plane]);
-                        done.add(1)
-                    })?;
-                Ok(out)
-            }
-            Sums::Separable(_) => {
-                // Per task a slab of TILE cube layers along z, made in tiles of TILE
-                // cube rows along y (the whole x extent): small blocks, the same sums.
-                const TILE: usize = 16;
-                let mut out = try_zeroed(dims.len(), "the lattice ordinates")?;
-                let done = stage.counter(l[2].div_ceil(3 * TILE));
-                out.par_chunks_mut(3 * TILE * plane)
-                    .enumerate()
-                    .try_for_each(|(i, slab)| {
-                        done.check()?;
-                        let z0 = 3 * TILE * i;
-                        let nz = slab.len() / plane;
-                        let hz = (z0 + 3 * TILE).min(l[2] - 1);
-                        for y0 in (0..l[1]).step_by(3 * TILE) {
-                            let hy = (y0 + 3 * TILE).min(l[1] - 1);
-                            let block = self.block([0, y0, z0], [l[0] - 1, hy, hz]);
-                            for z in z0..z0 + nz {
-                                for y in y0..(y0 + 3 * TILE).min(l[1]) {
-                                    let row = &mut slab[(z - z0) * plane + y * l[0]..][..l[0]];
-                                    self.fill_row(&block, [0, y, z], row);
+    /// The whole lattice of `dims` and its cube ranges, in parallel: per task a slab
+    /// of cube layers along z (16 for separable plans, one for phase taps), made in
+    /// tiles of 16 cube rows along y (the whole x extent; separable plans' blocks,
+    /// small); each row's cube windows are folded into the ranges while it is in cache.
+    /// An error when an ordinate is not finite (sums past the f32 range).
+    pub(crate) fn fill_lattice(&self, dims: &LatticeDims, stage: Stage) -> Result<FilledLattice> {
+        const TILE: usize = 16;
+        const EMPTY: [f32; 2] = [f32::INFINITY, f32::NEG_INFINITY];
+        let slab = match self.sums {
+            Sums::Taps(_) => 1,
+            Sums::Separable(_) => TILE,
+        };
+        let (l, c) = (dims.points(), dims.cubes);
+        let (plane, cplane) = (l[0] * l[1], c[0] * c[1]);
+        let slabs = c[2].div_ceil(slab);
+        let mut ordinates = try_zeroed(dims.len(), "the lattice ordinates")?;
+        let mut cube_ranges = try_filled(dims.cube_count(), EMPTY, "the cube ranges")?;
+        // Per slab, what its first plane adds to the ranges of the cubes below it; the
+        // lattice's last plane is one more slab, of no cubes.
+        let mut faces = try_filled((slabs + 1) * cplane, EMPTY, "the cube ranges")?;
+        let (body, top) = ordinates.split_at_mut(3 * c[2] * plane);
+        let tasks: Vec<_> = body
+            .chunks_mut(3 * slab * plane)
+            .chain([top])
+            .zip(cube_ranges.chunks_mut(slab * cplane).chain([&mut [][..]]))
+            .zip(faces.chunks_mut(cplane))
+            .collect();
+        let done = stage.counter(tasks.len());
+        tasks
+            .into_par_iter()
+            .enumerate()
+            .try_for_each(|(i, ((lattice, ranges), face))| {
+                done.check()?;
+                let z0 = (3 * slab * i).min(3 * c[2]);
+                let hz = (z0 + 3 * slab).min(l[2] - 1);
+                let mut windows = vec![EMPTY; c[0]];
+                for y0 in (0..l[1]).step_by(3 * TILE) {
+                    let hy = (y0 + 3 * TILE).min(l[1] - 1);
+                    let block = self.block([0, y0, z0], [l[0] - 1, hy, hz]);
+                    for k in 0..lattice.len() / plane {
+                        for y in y0..(y0 + 3 * TILE).min(l[1]) {
+                            let at = k * plane + y * l[0];
+                            let row = &mut lattice[at..][..l[0]];
+                            self.fill_row(&block, [0, y, z0 + k], row);
+                            if !cube_windows(row, &mut windows) {
+                                let x = row.iter().position(|v| !v.is_finite()).unwrap_or(0);
+                                return Err(invalid(format!(
+                                    "ordinate {} is not finite (the sums exceed f32)",
+                                    z0 * plane + at + x
+                                )));
+                            }
+                            // The cubes the row borders: those it lies in, and those
+                            // below where it is their shared face (below the slab's
+                            // first plane: the previous slab's, folded in after).
+                            let cys = [
+                                (y / 3 < c[1]).then_some(y / 3),
+                                (y % 3 == 0 && y >= 3).then(|| y / 3 - 1),
+                            ];
+                            let fold = |plane: &mut [[f32; 2]]| {
+                                for cy in cys.into_iter().flatten() {
+                                    fold_ranges(&mut plane[cy * c[0]..][..c[0]], &windows);
                                 }
+                            };
+                            if k / 3 < ranges.len() / cplane {
+                                fold(&mut ranges[k / 3 * cplane..][..cplane]);
+                            }
+                            match k {
+                                0 => fold(face),
+                                _ if k % 3 == 0 => {
+                                    fold(&mut ranges[(k / 3 - 1) * cplane..][..cplane])
+                                }
+                                _ => {}
                             }
                         }
-                        done.add(1)
-                    })?;
-                Ok(out)
-            }
+                    }
+                }
+                done.add(1)
+            })?;
+        for i in 1..=slabs {
+            let below = &mut cube_ranges[((slab * i).min(c[2]) - 1) * cplane..][..cplane];
+            fold_ranges(below, &faces[i * cplane..][..cplane]);
         }
+        Ok(FilledLattice {
+            ordinates,
+            cube_ranges,
+        })
     }
 
     /// The ordinates of the lattice points `lo <= m < hi` (every `x_step`-th along x
@@ -432,7 +472,7 @@ impl LatticePlan {
 
 impl Drop for OrdinateBlock {
     fn drop(&mut self) {
-        recycle(std::mem::take(&mut self.ordinates));
+        recycle(std::mem::take(&mut self.values));
     }
 }
 
@@ -452,54 +492,46 @@ fn stencils_f32() -> &'static [Vec<Term>; 27] {
     })
 }
 
-/// The ordinates of every point of a block of `values` (x fastest, `n` points per
-/// axis, its first point a multiple of 3 per axis), by phase: the values are split
-/// into the 27 lattice phases (`q` points per axis each, the most any phase has), so
-/// that each term of a phase's stencil reads one phase's array at one shift, and each
-/// phase's ordinates are one pass over its array (in registers, 16 at a time). Every
-/// ordinate adds its stencil's terms in the order of [`phase_stencils`], wherever the
-/// block lies, so blocks that share a point give it the same ordinate.
-fn stencil_block(values: &[f32], n: [usize; 3]) -> ([usize; 3], Scratch) {
-    let q = n.map(|v| v.div_ceil(3));
-    let len = q[0] * q[1] * q[2];
-    let strides = [1, q[0], q[0] * q[1]];
-    // A term of a point at phase p reads the point p + o with p + o in 0..=3 per axis
-    // (the stencil stays in the point's cube): of phase (p + o) mod 3, one step on
-    // where p + o = 3. Each phase's array ends in room for one step per axis and a
-    // whole last block.
-    let span = len + strides.iter().sum::<usize>() + 16;
-    // Points a phase lacks, and the room after each array, are read only for junk.
-    let mut by_phase = scratch(27 * span);
-    for z in 0..n[2] {
-        for y in 0..n[1] {
-            let row = &values[n[0] * (y + n[1] * z)..][..n[0]];
-            let yz = 3 * (y % 3) + 9 * (z % 3);
-            let at = strides[1] * (y / 3) + strides[2] * (z / 3);
-            // The row is grouped by phase along x ([`LatticePlan::values`]).
-            let mut from = 0;
-            for px in 0..3 {
-                let k = (n[0] + 2 - px) / 3;
-                by_phase[(px + yz) * span + at..][..k].copy_from_slice(&row[from..from + k]);
-                from += k;
-            }
-        }
-    }
-    let mut out = scratch(27 * len);
-    let mut rows: Vec<(&[f32], f32)> = Vec::with_capacity(10);
-    for (ph, o_ph) in out.chunks_exact_mut(len).enumerate() {
-        let p = [ph % 3, (ph / 3) % 3, ph / 9];
-        rows.clear();
-        rows.extend(stencils_f32()[ph].iter().map(|&(o, w)| {
-            let at: [usize; 3] = std::array::from_fn(|a| (p[a] as i32 + o[a]) as usize);
-            let src = at[0] % 3 + 3 * (at[1] % 3) + 9 * (at[2] % 3);
-            let shift: usize = (0..3).map(|a| at[a] / 3 * strides[a]).sum();
-            (&by_phase[src * span + shift..], w)
+/// [`OrdinateBlock::terms`] and `starts` of a block of `n` points per axis whose value
+/// rows' x phase groups start at `groups`. A point at `(x, y, z)` of phase `p` (each
+/// coordinate's remainder by 3) is the value `n0 (y + n1 z) + groups[px] + x / 3`; its
+/// term of offset `o` reads the point `(x, y, z) - p + a` of its cube, `a = p + o` in
+/// `0..=3` per axis, whose value is a fixed distance from its own.
+fn stencil_offsets(n: [usize; 3], groups: [usize; 3]) -> (Vec<(isize, f32)>, [usize; 28]) {
+    let mut terms = Vec::with_capacity(27 * 10);
+    let mut starts = [0; 28];
+    for (phase, stencil) in stencils_f32().iter().enumerate() {
+        let p = [phase % 3, (phase / 3) % 3, phase / 9].map(|v| v as isize);
+        terms.extend(stencil.iter().map(|&(o, w)| {
+            let a: [isize; 3] = std::array::from_fn(|k| p[k] + o[k] as isize);
+            let rows = (a[1] - p[1]) + n[1] as isize * (a[2] - p[2]);
+            let x =
+                groups[(a[0] % 3) as usize] as isize + a[0] / 3 - groups[p[0] as usize] as isize;
+            (n[0] as isize * rows + x, w)
         }));
-        combine_rows(o_ph, &rows);
+        starts[phase + 1] = terms.len();
     }
-    drop(rows);
-    recycle(by_phase);
-    (q, out)
+    (terms, starts)
+}
+
+/// The ordinates of the `out.len()` lattice points from `at` along x (a multiple of 3
+/// from the block's start) by the value-to-ordinate stencil of their phases, from the
+/// values of `block`. A row's points of one x phase read, per term of their stencil,
+/// consecutive values at one distance from their own, so the row is three combinations
+/// of value rows, interleaved ([`combine_rows3`]). Every ordinate adds its stencil's
+/// terms in the order of [`phase_stencils`], wherever the block lies, so blocks that
+/// share a point give it the same ordinate.
+fn stencil_row(block: &OrdinateBlock, at: [usize; 3], out: &mut [f32]) {
+    let n = block.n;
+    let [x0, y, z] = std::array::from_fn(|a| at[a] - block.lo[a]);
+    debug_assert!(x0.is_multiple_of(3) && x0 + out.len() <= n[0]);
+    let own = n[0] * (y + n[1] * z) + x0 / 3;
+    let yz = 3 * (y % 3) + 9 * (z % 3);
+    let phase = |px: usize| {
+        let terms = &block.terms[block.starts[px + yz]..block.starts[px + yz + 1]];
+        (own + block.groups[px], terms)
+    };
+    combine_rows3(out, &block.values, [phase(0), phase(1), phase(2)]);
 }
 
 /// [`LatticePlan::reach`] of a separable plan with 1D weights `w`: a value at lattice

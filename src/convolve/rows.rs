@@ -1,8 +1,9 @@
 //! The row sums every [`super::LatticePlan`] is made of, vectorised (AVX-512 and AVX2
 //! picked at run time, no fused multiply-add, so that every target and every box gives
 //! the same bits): [`correlate_rows`] for the phase taps, [`combine_rows`] for the
-//! separable passes and the stencil, [`XPhases`] for the x pass; and the per-thread
-//! [`Scratch`] buffers the blocks are summed in.
+//! separable passes, [`combine_rows3`] for the stencil, [`XPhases`] for the x pass,
+//! [`cube_windows`] for the cube ranges; and the per-thread [`Scratch`] buffers the
+//! blocks are summed in.
 
 use super::plan::TapRow;
 
@@ -219,6 +220,39 @@ pub(super) fn correlate_rows<'s>(
     }
 }
 
+/// Outputs per block of the row sums, kept in registers.
+const B: usize = 16;
+
+/// The block of `B` sums `sum over (src, w) in rows of w * src[at + j]` (every row
+/// holds them), the rows added one at a time in order from zero.
+#[inline(always)]
+fn block(rows: &[(&[f32], f32)], at: usize) -> [f32; B] {
+    let mut loc = [0f32; B];
+    for &(src, w) in rows {
+        let s: &[f32; B] = src[at..at + B].try_into().expect("B values");
+        for j in 0..B {
+            loc[j] += w * s[j];
+        }
+    }
+    loc
+}
+
+/// [`block`] of the `count <= B` sums from `at`: a whole block where every row
+/// reaches `B` values past `at`, else one sum at a time (the same bits).
+#[inline(always)]
+fn short_block(rows: &[(&[f32], f32)], at: usize, count: usize) -> [f32; B] {
+    if rows.iter().all(|(src, _)| src.len() >= at + B) {
+        return block(rows, at);
+    }
+    let mut loc = [0f32; B];
+    for (j, v) in loc.iter_mut().enumerate().take(count) {
+        for &(src, w) in rows {
+            *v += w * src[at + j];
+        }
+    }
+    loc
+}
+
 /// `out[i] = sum over (src, w) in rows of w * src[i]`, the rows added one at a time in
 /// order (as `out[i] += w * src[i]` row after row from zero would), in blocks of 16
 /// outputs kept in registers; vectorised like [`correlate_rows`]. A short last block is
@@ -226,19 +260,6 @@ pub(super) fn correlate_rows<'s>(
 /// outputs stored), so callers pass sources to the end of their arrays.
 #[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
 pub(super) fn combine_rows(out: &mut [f32], rows: &[(&[f32], f32)]) {
-    const B: usize = 16;
-    /// The block of `B` sums from `at` (every row holds them).
-    #[inline(always)]
-    fn block(rows: &[(&[f32], f32)], at: usize) -> [f32; B] {
-        let mut loc = [0f32; B];
-        for &(src, w) in rows {
-            let s: &[f32; B] = src[at..at + B].try_into().expect("B values");
-            for j in 0..B {
-                loc[j] += w * s[j];
-            }
-        }
-        loc
-    }
     // Whole blocks stored as arrays (a store whose length the compiler cannot see
     // became a memcpy call per block).
     let full = out.len() / B * B;
@@ -246,22 +267,105 @@ pub(super) fn combine_rows(out: &mut [f32], rows: &[(&[f32], f32)]) {
         let o: &mut [f32; B] = o.try_into().expect("B values");
         *o = block(rows, k * B);
     }
-    let at = full;
-    if at == out.len() {
-        return;
+    if full < out.len() {
+        let rest = out.len() - full;
+        out[full..].copy_from_slice(&short_block(rows, full, rest)[..rest]);
     }
-    if rows.iter().all(|(src, _)| src.len() >= at + B) {
-        let loc = block(rows, at);
-        for (o, &v) in out[at..].iter_mut().zip(&loc) {
-            *o = v;
+}
+
+/// [`block`] of the sums `sum over (offset, w) in terms of w * values[start + offset +
+/// at + j]`, of which the first `count` are wanted: a whole block where every term
+/// reaches `B` values, else one sum at a time (the same bits).
+#[inline(always)]
+fn block_at(
+    values: &[f32],
+    start: usize,
+    terms: &[(isize, f32)],
+    at: usize,
+    count: usize,
+) -> [f32; B] {
+    let from = |off: isize| start.wrapping_add_signed(off) + at;
+    let mut loc = [0f32; B];
+    if terms.iter().all(|&(off, _)| from(off) + B <= values.len()) {
+        for &(off, w) in terms {
+            let s: &[f32; B] = values[from(off)..][..B].try_into().expect("B values");
+            for j in 0..B {
+                loc[j] += w * s[j];
+            }
         }
     } else {
-        for (j, o) in out[at..].iter_mut().enumerate() {
-            let mut v = 0f32;
-            for &(src, w) in rows {
-                v += w * src[at + j];
+        for (j, v) in loc.iter_mut().enumerate().take(count) {
+            for &(off, w) in terms {
+                *v += w * values[from(off) + j];
             }
-            *o = v;
         }
+    }
+    loc
+}
+
+/// Three combinations of `values` interleaved: `out[3 i + p] = sum over (offset, w) in
+/// rows[p].1 of w * values[rows[p].0 + offset + i]`, each term added in order from zero
+/// (as [`combine_rows`] does), 16 of each phase at a time, interleaved in registers.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
+pub(super) fn combine_rows3(out: &mut [f32], values: &[f32], rows: [(usize, &[(isize, f32)]); 3]) {
+    let full = out.len() / (3 * B) * (3 * B);
+    let [(s0, t0), (s1, t1), (s2, t2)] = rows;
+    for (k, o) in out[..full].chunks_exact_mut(3 * B).enumerate() {
+        let o: &mut [f32; 3 * B] = o.try_into().expect("3 B values");
+        let at = k * B;
+        let (a, b, c) = (
+            block_at(values, s0, t0, at, B),
+            block_at(values, s1, t1, at, B),
+            block_at(values, s2, t2, at, B),
+        );
+        for j in 0..B {
+            o[3 * j] = a[j];
+            o[3 * j + 1] = b[j];
+            o[3 * j + 2] = c[j];
+        }
+    }
+    let rest = out.len() - full;
+    for (p, (start, terms)) in rows.into_iter().enumerate() {
+        let count = rest.saturating_sub(p).div_ceil(3);
+        if count > 0 {
+            let loc = block_at(values, start, terms, full / 3, count);
+            for (o, &v) in out[full + p..].iter_mut().step_by(3).zip(&loc[..count]) {
+                *o = v;
+            }
+        }
+    }
+}
+
+/// Per cube along a lattice row (its points `3 x ..= 3 x + 3`), the least and greatest
+/// of its 4 points into `out`, one per cube; whether every point is finite.
+#[multiversion::multiversion(targets("x86_64+avx512f+avx512vl", "x86_64+avx2"))]
+pub(super) fn cube_windows(row: &[f32], out: &mut [[f32; 2]]) -> bool {
+    // `v * 0` is NaN exactly where `v` is not finite, and NaN stays in a sum.
+    let mut nan = [0f32; B];
+    let mut blocks = row.chunks_exact(B);
+    for b in &mut blocks {
+        for j in 0..B {
+            nan[j] += b[j] * 0.0;
+        }
+    }
+    for (j, &v) in blocks.remainder().iter().enumerate() {
+        nan[j] += v * 0.0;
+    }
+    let m = |a: f32, b: f32| if a < b { a } else { b };
+    let mx = |a: f32, b: f32| if a > b { a } else { b };
+    for (w, p) in out.iter_mut().zip(row.windows(4).step_by(3)) {
+        *w = [
+            m(m(p[0], p[1]), m(p[2], p[3])),
+            mx(mx(p[0], p[1]), mx(p[2], p[3])),
+        ];
+    }
+    nan.iter().all(|v| !v.is_nan())
+}
+
+/// Widens each range of `ranges` to hold the matching one of `by`.
+pub(super) fn fold_ranges(ranges: &mut [[f32; 2]], by: &[[f32; 2]]) {
+    for (r, w) in ranges.iter_mut().zip(by) {
+        r[0] = if w[0] < r[0] { w[0] } else { r[0] };
+        r[1] = if w[1] > r[1] { w[1] } else { r[1] };
     }
 }
