@@ -708,7 +708,8 @@ impl OnDemand {
 
     /// Fills, in `lat` (the brick's `(3 size + 1)^3` lattice, x fastest), the
     /// ordinates of the cubes `new` (indices in the brick at cube `c0`, `nc` cubes per
-    /// axis); the rest of `lat` is left as it was.
+    /// axis), and for plans that fill spans the cubes between them along x too (with
+    /// their own ordinates); the rest of `lat` is left as it was.
     fn fill(&self, new: &[usize], c0: [usize; 3], nc: [usize; 3], lat: &mut [f32]) {
         let s = self.size;
         let n = 3 * s + 1;
@@ -758,6 +759,21 @@ impl OnDemand {
                 }
                 let at = n * (ly + n * lz);
                 let has = |x: usize| mask[x / 64] >> (x % 64) & 1 == 1;
+                let mut fill = |x0: usize, x1: usize| {
+                    // The cubes x0..x1: lattice points 3 x0 ..= 3 x1.
+                    let (m0, m1) = (3 * x0, 3 * x1 + 1);
+                    let g = [g0[0] + m0, g0[1] + ly, g0[2] + lz];
+                    self.plan.fill_row(&block, g, &mut lat[at + m0..at + m1]);
+                };
+                if self.plan.fills_spans() {
+                    // One span from the first new cube to the last.
+                    let first = (0..nc[0]).find(|&x| has(x));
+                    let last = (0..nc[0]).rev().find(|&x| has(x));
+                    if let (Some(x0), Some(x1)) = (first, last) {
+                        fill(x0, x1 + 1);
+                    }
+                    continue;
+                }
                 let mut x = 0;
                 while x < nc[0] {
                     if !has(x) {
@@ -768,10 +784,7 @@ impl OnDemand {
                     while x < nc[0] && has(x) {
                         x += 1;
                     }
-                    // The run of cubes x0..x: lattice points 3 x0 ..= 3 x.
-                    let (m0, m1) = (3 * x0, 3 * x + 1);
-                    let g = [g0[0] + m0, g0[1] + ly, g0[2] + lz];
-                    self.plan.fill_row(&block, g, &mut lat[at + m0..at + m1]);
+                    fill(x0, x);
                 }
             }
         }

@@ -251,6 +251,13 @@ impl LatticePlan {
         }
     }
 
+    /// Whether a row is made faster whole than run by run ([`Self::fill_row`] of
+    /// separable plans stencils the values of a block made at once; phase taps sum
+    /// every point from the samples).
+    pub(crate) fn fills_spans(&self) -> bool {
+        matches!(self.sums, Sums::Separable(_))
+    }
+
     /// The ordinates of the `out.len()` lattice points from `at` along x, all inside
     /// the box of `block` (separable plans: `at` a multiple of 3 from the block's
     /// start along x; phase-tap plans sum them here).
