@@ -70,8 +70,12 @@ fn main() {
         };
         let _ = convolve(&little, &filter, &opts(ConvolveMethod::Lattice)).unwrap();
         let (bt, t_lat) = time(|| convolve(&big, &filter, &opts(ConvolveMethod::Lattice)).unwrap());
-        let (_, t_sep) =
-            time(|| convolve(&big, &filter, &opts(ConvolveMethod::Separable)).unwrap());
+        // The separable path three times: its first run, and the best (the machine's
+        // noise is up to 2x from run to run).
+        let seps: Vec<f64> = (0..3)
+            .map(|_| time(|| convolve(&big, &filter, &opts(ConvolveMethod::Separable)).unwrap()).1)
+            .collect();
+        let t_sep = seps.iter().copied().fold(f64::INFINITY, f64::min);
         let (_, t_ref) =
             time(|| convolve(&little, &filter, &opts(ConvolveMethod::Reference)).unwrap());
         let (_, t_lat_small) =
@@ -82,8 +86,9 @@ fn main() {
             per(t_lat, n)
         );
         println!(
-            "  separable path {n}^3: {t_sep:8.3} s  ({:7.1} ns/voxel)",
-            per(t_sep, n)
+            "  separable path {n}^3: {t_sep:8.3} s  ({:7.1} ns/voxel; best of 3, the first {:.3} s)",
+            per(t_sep, n),
+            seps[0]
         );
         println!(
             "  eq-13 reference {small}^3: {t_ref:7.3} s  ({:7.1} ns/voxel)",
