@@ -53,7 +53,7 @@ fn main() {
         Kernel::CubicBSpline,
     ] {
         let (filter, tf) =
-            time(|| BtFilter::new(kernel.clone(), FilterOptions::default()).unwrap());
+            time(|| BtFilter::new(kernel.clone(), FilterOptions::LEAST_SQUARES).unwrap());
         let e = filter.error();
         println!(
             "\n{}: filter {}^3 support, least-squares fit {:.3} s, max error {:.2e} rms {:.2e} (peak {:.3})",

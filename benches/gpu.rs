@@ -109,7 +109,7 @@ fn main() {
         ctx.adapter_name(),
         rayon::current_num_threads()
     );
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let opts = RenderOptions::default();
     let runs = runs(3);
     let one_level_only = std::env::var("BTVOL_BENCH_LEVELS").is_ok_and(|v| v.trim() == "1");

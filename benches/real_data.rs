@@ -119,7 +119,7 @@ fn main() {
         "btvol real-data benchmark: Catmull-Rom (least squares, refinement 1), {w}x{h}, {} rayon threads",
         rayon::current_num_threads()
     );
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     #[cfg(feature = "gpu")]
     let gpu = if no_gpu {

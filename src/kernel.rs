@@ -247,11 +247,21 @@ pub struct FilterOptions {
     pub refinement: usize,
 }
 
+impl FilterOptions {
+    /// The paper's fit: least squares with zero boundary, refinement 1.
+    pub const LEAST_SQUARES: FilterOptions = FilterOptions {
+        fit: FitMode::LeastSquares,
+        refinement: 1,
+    };
+}
+
+/// The library's defaults ([`crate::defaults::FIT`], [`crate::defaults::REFINEMENT`]),
+/// as the command line, the C ABI and the VTK filter use them.
 impl Default for FilterOptions {
     fn default() -> Self {
         Self {
-            fit: FitMode::LeastSquares,
-            refinement: 1,
+            fit: crate::defaults::FIT,
+            refinement: crate::defaults::REFINEMENT,
         }
     }
 }

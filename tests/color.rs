@@ -18,7 +18,7 @@ use common::*;
 /// shading normals from its kernel reconstruction, as users get them.
 fn ml_bt() -> BtVolume {
     let vol = marschner_lobb_volume(24);
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     convolve(&vol, &filter, &ConvolveOptions::default()).unwrap()
 }
 

@@ -573,7 +573,7 @@ fn marschner_lobb_matches_the_exact_reconstruction() {
 #[test]
 fn f16_storage_round_trips() {
     let vol = marschner_lobb_volume(21);
-    let filter = BtFilter::new(Kernel::CubicBSpline, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CubicBSpline, FilterOptions::LEAST_SQUARES).unwrap();
     let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
     let half = bt.with_precision(Precision::F16).unwrap();
     assert!(half.memory_bytes() < bt.memory_bytes() * 6 / 10);
@@ -649,13 +649,13 @@ fn bad_inputs_are_errors() {
             sigma: -1.0,
             radius: 2
         },
-        FilterOptions::default()
+        FilterOptions::LEAST_SQUARES
     )
     .is_err());
-    assert!(BtFilter::new(Kernel::Lanczos { a: 0 }, FilterOptions::default()).is_err());
-    assert!(BtFilter::new(Kernel::Lanczos { a: 1000 }, FilterOptions::default()).is_err());
+    assert!(BtFilter::new(Kernel::Lanczos { a: 0 }, FilterOptions::LEAST_SQUARES).is_err());
+    assert!(BtFilter::new(Kernel::Lanczos { a: 1000 }, FilterOptions::LEAST_SQUARES).is_err());
     let flat = SampledVolume::from_slice(&[1u8; 4], [4, 1, 1], t).unwrap();
-    let f = BtFilter::new(Kernel::Tent, FilterOptions::default()).unwrap();
+    let f = BtFilter::new(Kernel::Tent, FilterOptions::LEAST_SQUARES).unwrap();
     assert!(convolve(&flat, &f, &ConvolveOptions::default()).is_err());
     let huge = [1usize << 40, 1 << 40, 1 << 40];
     assert!(matches!(

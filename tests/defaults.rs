@@ -34,6 +34,31 @@ fn the_c_abi_gives_the_library_defaults() {
     );
 }
 
+/// The Rust API's defaults are the same: `FilterOptions::default()` is the fit and
+/// refinement the C ABI, the command line and the VTK filter use (it was the paper's
+/// least-squares fit), and `ConvolveOptions::default()` is the C ABI's boundary and
+/// shading.
+#[test]
+fn the_rust_api_defaults_are_the_library_defaults() {
+    use btvol::{ConvolveOptions, FilterOptions, FitMode};
+    let c = c_defaults();
+    let f = FilterOptions::default();
+    assert_eq!(
+        f.fit,
+        if c.kernel.fit == 1 {
+            FitMode::Interpolate
+        } else {
+            FitMode::LeastSquares
+        }
+    );
+    assert_eq!(f.refinement, c.kernel.refinement as usize);
+    assert_eq!(f.fit, btvol::defaults::FIT);
+    let o = ConvolveOptions::default();
+    assert_eq!(o.boundary, btvol::Boundary::Clamp);
+    assert_eq!(c.boundary, 0, "clamp");
+    assert_eq!(o.shading, btvol::defaults::SHADING);
+}
+
 /// `default_values` of the plugin property `name`.
 fn xml_default(xml: &str, name: &str) -> String {
     let at = xml

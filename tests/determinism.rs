@@ -112,7 +112,7 @@ fn fits_are_bit_identical_for_any_thread_count() {
 #[test]
 fn cpu_render_and_mesh_are_bit_identical_for_any_thread_count() {
     let vol = volume();
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
     let (lo, hi) = bt.world_bounds();
     let levels = [

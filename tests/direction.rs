@@ -21,7 +21,7 @@ fn volumes() -> (BtVolume, Vec<(&'static str, BtVolume)>) {
     t.origin = [5.0, -3.0, 2.0];
     t.spacing = [1.0, 0.7, 1.3];
     vol.set_transform(t).unwrap();
-    let f = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let f = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let bt = convolve(&vol, &f, &ConvolveOptions::default()).unwrap();
     let rot = rotation([1.0, 2.0, -0.5], 0.9);
     let mut mirror = rot;

@@ -33,7 +33,7 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 }
 
 fn bt_of(vol: &SampledVolume, storage: Storage) -> BtVolume {
-    let f = BtFilter::new(defaults::KERNEL, FilterOptions::default()).unwrap();
+    let f = BtFilter::new(defaults::KERNEL, FilterOptions::LEAST_SQUARES).unwrap();
     let opts = ConvolveOptions {
         storage,
         ..ConvolveOptions::default()

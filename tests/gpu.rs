@@ -75,7 +75,7 @@ fn gpu() -> Option<GpuContext> {
 fn convolved(vol: SampledVolume, k: Kernel) -> BtVolume {
     convolve(
         &vol,
-        &BtFilter::new(k, FilterOptions::default()).unwrap(),
+        &BtFilter::new(k, FilterOptions::LEAST_SQUARES).unwrap(),
         &ConvolveOptions::default(),
     )
     .unwrap()
@@ -394,7 +394,7 @@ fn gpu_pool_split_into_chunks_renders_like_one_chunk_and_the_cpu() {
 fn gpu_renders_on_demand_volumes_from_the_cubes_of_their_levels() {
     let Some(ctx) = gpu() else { return };
     let vol = btvol::synthetic::bucky(40).unwrap();
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let whole = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
     let lazy = convolve(
         &vol,

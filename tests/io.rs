@@ -912,7 +912,7 @@ fn random_bt(cubes: [usize; 3], refinement: usize, seed: u64, p: Precision) -> B
 /// A smooth BT Volume with structure: many cubes are far from any iso window.
 fn smooth_bt(p: Precision) -> BtVolume {
     let vol = marschner_lobb_volume(17);
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     convolve(
         &vol,
         &filter,
@@ -993,7 +993,7 @@ fn btv_round_trip_f16() {
 
 #[test]
 fn btv_meta_from_filter_round_trips() {
-    let filter = BtFilter::new(Kernel::CubicBSpline, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CubicBSpline, FilterOptions::LEAST_SQUARES).unwrap();
     let vol = random_volume([5, 4, 3], 11);
     let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
     let m = BtvMeta::from_filter(&filter, "random 5x4x3");
@@ -1568,7 +1568,7 @@ fn real_volume_round_trips_through_nrrd_and_btv() {
     )
     .unwrap();
     same_volume(&v, &read(&p).unwrap());
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let bt = convolve(&v, &filter, &ConvolveOptions::default()).unwrap();
     let q = dir.path().join("water.btv");
     let m = BtvMeta::from_filter(&filter, "watermolecule.dx");

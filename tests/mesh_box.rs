@@ -41,7 +41,7 @@ fn bt_of(vol: &SampledVolume, kernel: Kernel, refinement: usize) -> btvol::BtVol
         kernel,
         FilterOptions {
             refinement,
-            ..FilterOptions::default()
+            ..FilterOptions::LEAST_SQUARES
         },
     )
     .unwrap();

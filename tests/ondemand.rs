@@ -538,7 +538,7 @@ fn owned_convolution_is_the_same_in_less_memory() {
     for (what, bytes) in [("uint8", 1), ("int16", 2), ("float", 4)] {
         for boundary in [Boundary::Clamp, Boundary::Zero, Boundary::Mirror] {
             for kernel in [defaults::KERNEL, Kernel::CatmullRom] {
-                let filter = BtFilter::new(kernel.clone(), FilterOptions::default()).unwrap();
+                let filter = BtFilter::new(kernel.clone(), FilterOptions::LEAST_SQUARES).unwrap();
                 let opts = ConvolveOptions {
                     boundary,
                     storage: Storage::OnDemand {

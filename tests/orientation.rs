@@ -158,7 +158,7 @@ fn a_flipped_nrrd_places_its_blob_and_mesh_at_the_true_centre() {
         let d = [-5.0f64, -10.0, -20.0];
         (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() as f32
     });
-    let f = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let f = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let bt = convolve(&v, &f, &ConvolveOptions::default()).unwrap();
     let mesh = extract_mesh(&bt, 3.0, &MeshOptions::default()).unwrap();
     let n = mesh.positions.len() as f64;

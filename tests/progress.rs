@@ -21,7 +21,7 @@ fn bucky(n: usize) -> SampledVolume {
 }
 
 fn filter() -> BtFilter {
-    BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap()
+    BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap()
 }
 
 fn camera(bt: &btvol::BtVolume, w: u32, h: u32) -> Camera {
@@ -156,7 +156,7 @@ fn a_callback_that_says_stop_cancels_each_long_call() {
         );
     }
     cancelled(
-        BtFilter::new_with_progress(Kernel::CubicBSpline, FilterOptions::default(), &p())
+        BtFilter::new_with_progress(Kernel::CubicBSpline, FilterOptions::LEAST_SQUARES, &p())
             .map(|_| ()),
         "filter",
     );

@@ -76,7 +76,7 @@ fn sphere_is_watertight_and_exact_at_1024() {
 fn every_hit_lies_on_its_surface() {
     // Marschner-Lobb with a Catmull-Rom filter: a field with detail, several levels.
     let vol = btvol::synthetic::marschner_lobb_volume(33).unwrap();
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
     let range = (bt.value_range()[1] - bt.value_range()[0]) as f64;
     let (lo, hi) = bt.world_bounds();
@@ -106,7 +106,7 @@ fn prepared_traces_equal_plain_traces() {
     // Per-frame preparation (cell bits, its own block size) must not change a single
     // bit of any hit, for one or several levels and both storage precisions.
     let vol = btvol::synthetic::marschner_lobb_volume(25).unwrap();
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
     let (lo, hi) = bt.world_bounds();
     for bt in [bt.clone(), bt.with_precision(Precision::F16).unwrap()] {
@@ -341,13 +341,13 @@ fn sphere_mesh_is_closed_exact_and_has_the_right_area() {
 fn golden_scenes() -> Vec<(&'static str, BtVolume, Camera, Vec<IsoLevel>)> {
     let ml = convolve(
         &btvol::synthetic::marschner_lobb_volume(41).unwrap(),
-        &BtFilter::new(Kernel::CubicBSpline, FilterOptions::default()).unwrap(),
+        &BtFilter::new(Kernel::CubicBSpline, FilterOptions::LEAST_SQUARES).unwrap(),
         &ConvolveOptions::default(),
     )
     .unwrap();
     let bucky = convolve(
         &btvol::synthetic::bucky(32).unwrap(),
-        &BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap(),
+        &BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap(),
         &ConvolveOptions::default(),
     )
     .unwrap();

@@ -30,7 +30,7 @@ fn sphere_distance_bt(spacing: [f64; 3]) -> BtVolume {
             .sqrt()
     })
     .unwrap();
-    let filter = BtFilter::new(btvol::defaults::KERNEL, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(btvol::defaults::KERNEL, FilterOptions::LEAST_SQUARES).unwrap();
     convolve(&vol, &filter, &ConvolveOptions::default()).unwrap()
 }
 
@@ -81,7 +81,7 @@ fn samples_are_uniform_by_area_for_any_mesh() {
         (0..3).map(|k| (p[k] - c[k]).powi(2)).sum::<f64>()
     })
     .unwrap();
-    let filter = BtFilter::new(btvol::defaults::KERNEL, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(btvol::defaults::KERNEL, FilterOptions::LEAST_SQUARES).unwrap();
     let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
     for s in [1, 3] {
         let m = mesh(&bt, 1.5 * 1.5, s);
@@ -115,7 +115,7 @@ fn samples_are_uniform_by_area_for_any_mesh() {
 fn samples_lie_on_the_exact_surface() {
     let vol = btvol::synthetic::marschner_lobb_volume(41).unwrap();
     let voxel = vol.transform().spacing[0];
-    let filter = BtFilter::new(btvol::defaults::KERNEL, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(btvol::defaults::KERNEL, FilterOptions::LEAST_SQUARES).unwrap();
     let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
     let m = mesh(&bt, 0.5, 1);
     let s = sample_surface(&bt, &m, 0.5, 20_000, 3).unwrap();

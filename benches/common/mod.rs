@@ -47,7 +47,7 @@ pub struct Scene {
 
 /// Bucky and Marschner-Lobb, 64^3, Catmull-Rom, at `w` x `h`.
 pub fn scenes(w: u32, h: u32) -> Vec<Scene> {
-    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+    let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
     let colors = [[0.9, 0.5, 0.3], [0.3, 0.8, 0.4], [0.3, 0.5, 0.9]];
     [
         (

@@ -1132,7 +1132,7 @@ mod tests {
     #[test]
     fn block_size_does_not_change_hits() {
         let vol = synthetic::bucky(20).unwrap();
-        let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+        let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
         let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
         let (lo, hi) = bt.world_bounds();
         let isos = [60.0, 120.0];
@@ -1195,7 +1195,7 @@ mod tests {
     fn probes_do_not_change_the_trace() {
         type Hits = Vec<(u64, usize)>;
         let vol = synthetic::bucky(20).unwrap();
-        let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::default()).unwrap();
+        let filter = BtFilter::new(Kernel::CatmullRom, FilterOptions::LEAST_SQUARES).unwrap();
         let bt = convolve(&vol, &filter, &ConvolveOptions::default()).unwrap();
         let (lo, hi) = bt.world_bounds();
         let isos = [60.0, 120.0];
